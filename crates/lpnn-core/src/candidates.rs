@@ -1,8 +1,11 @@
 //! The dense candidate lattice.
 //!
 //! Candidates are the points of a regular lattice over an axis-aligned box (world space,
-//! metres). The lattice is centred in the box, so the margin is equal on both sides of each
-//! axis. Index order is x fastest, then y, then z: `i + nx * (j + ny * k)`.
+//! metres): the centres of the cubic cells of side `spacing` that fit in the box, the whole
+//! lattice centred in it. So no candidate lies on the box's faces (in a closed room those are
+//! the walls), and the margin, at least half a cell, is equal on both sides of each axis. An
+//! axis shorter than one cell gets one candidate at its middle. Index order is x fastest, then
+//! y, then z: `i + nx * (j + ny * k)`.
 
 use glam::{UVec3, Vec3};
 use serde::{Deserialize, Serialize};
@@ -29,7 +32,7 @@ pub const MAX_CANDIDATES: u64 = 10_000_000;
 pub enum Density {
     /// Distance between neighbouring candidates, metres.
     Spacing(f32),
-    /// Number of cells along the box's longest axis.
+    /// Number of cells (candidates) along the box's longest axis.
     Resolution(u32),
 }
 
@@ -63,16 +66,16 @@ impl Lattice {
                 longest / r as f32
             }
         };
-        let cells = (extent / spacing + Vec3::splat(1e-4)).floor();
+        let cells = (extent / spacing + Vec3::splat(1e-4)).floor().max(Vec3::ONE);
         let total = cells
             .to_array()
             .iter()
-            .map(|c| *c as f64 + 1.0)
+            .map(|c| *c as f64)
             .product::<f64>();
         if total > MAX_CANDIDATES as f64 {
             return Err(LatticeError::TooLarge(total as u64, MAX_CANDIDATES));
         }
-        let dims = cells.as_uvec3() + UVec3::ONE;
+        let dims = cells.as_uvec3();
         let span = (dims - UVec3::ONE).as_vec3() * spacing;
         let origin = (min + max) * 0.5 - span * 0.5;
         Ok(Lattice {
@@ -161,17 +164,17 @@ mod tests {
     #[test]
     fn spacing_lattice_is_centred() {
         let l = Lattice::new(Vec3::ZERO, Vec3::new(2.0, 1.0, 0.55), Density::Spacing(0.5)).unwrap();
-        assert_eq!(l.dims, UVec3::new(5, 3, 2));
-        assert!((l.origin.z - 0.025).abs() < 1e-6);
-        assert_eq!(l.coords(l.index(UVec3::new(3, 2, 1))), UVec3::new(3, 2, 1));
-        assert!((l.position(l.len() - 1) - Vec3::new(2.0, 1.0, 0.525)).length() < 1e-5);
+        assert_eq!(l.dims, UVec3::new(4, 2, 1));
+        assert!((l.origin - Vec3::new(0.25, 0.25, 0.275)).length() < 1e-6);
+        assert_eq!(l.coords(l.index(UVec3::new(3, 1, 0))), UVec3::new(3, 1, 0));
+        assert!((l.position(l.len() - 1) - Vec3::new(1.75, 0.75, 0.275)).length() < 1e-5);
     }
 
     #[test]
     fn resolution_lattice() {
         let l = Lattice::new(Vec3::ZERO, Vec3::new(4.0, 2.0, 1.0), Density::Resolution(8)).unwrap();
         assert_eq!(l.spacing, 0.5);
-        assert_eq!(l.dims, UVec3::new(9, 5, 3));
+        assert_eq!(l.dims, UVec3::new(8, 4, 2));
     }
 
     #[test]
@@ -190,6 +193,6 @@ mod tests {
     #[test]
     fn flat_box_gives_a_plane_of_candidates() {
         let l = Lattice::new(Vec3::ZERO, Vec3::new(1.0, 0.0, 1.0), Density::Spacing(0.5)).unwrap();
-        assert_eq!(l.dims, UVec3::new(3, 1, 3));
+        assert_eq!(l.dims, UVec3::new(2, 1, 2));
     }
 }

@@ -145,7 +145,11 @@ mod tests {
     use crate::candidates::Density;
 
     fn linear_field(classes: Vec<CandidateClass>) -> (Lattice, ShField) {
-        let l = Lattice::new(Vec3::ZERO, Vec3::splat(2.0), Density::Spacing(1.0)).unwrap();
+        let l = Lattice {
+            origin: Vec3::ZERO,
+            spacing: 1.0,
+            dims: UVec3::splat(3),
+        };
         let sh = l
             .positions()
             .iter()
@@ -181,7 +185,7 @@ mod tests {
 
     #[test]
     fn all_inside_is_an_error() {
-        let l = Lattice::new(Vec3::ZERO, Vec3::ONE, Density::Spacing(1.0)).unwrap();
+        let l = Lattice::new(Vec3::ZERO, Vec3::ONE, Density::Spacing(0.5)).unwrap();
         let r = ShField::new(l, &[CandidateClass::InsideGeometry; 8], vec![Sh9Rgb::ZERO; 8]);
         assert!(matches!(r, Err(FieldError::NoFreeCandidate)));
     }

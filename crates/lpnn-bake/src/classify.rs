@@ -1,0 +1,68 @@
+//! Candidate classification: free space or inside geometry.
+//!
+//! As Unity's APV validity and DDGI's probe relocation decide it: from each candidate, `rays`
+//! directions (spherical Fibonacci under a seeded random rotation) are traced without a length
+//! limit; if more than `back_face_fraction` of *all* rays hit a back face (by winding), the
+//! candidate is inside geometry. The default 0.25 is DDGI's: a point in the open sees at most a
+//! few back faces (the underside of a floor seen from below counts, so candidates under a
+//! terrain are inside too), a point inside a closed mesh sees nothing else.
+
+use crate::bvh::SceneBvh;
+use glam::Vec3;
+use indicatif::ProgressBar;
+use lpnn_core::candidates::CandidateClass;
+use lpnn_core::ray::RayQuery;
+use lpnn_core::rng::{stage, stream};
+use lpnn_core::sphere::{fibonacci_point, random_rotation};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Classification parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClassifySettings {
+    pub rays: u32,
+    /// A candidate is inside when more than this share of its rays hit back faces.
+    pub back_face_fraction: f32,
+    pub seed: u64,
+}
+
+impl Default for ClassifySettings {
+    fn default() -> Self {
+        ClassifySettings {
+            rays: 64,
+            back_face_fraction: 0.25,
+            seed: 0,
+        }
+    }
+}
+
+/// The class of every point.
+pub fn classify(
+    bvh: &SceneBvh,
+    points: &[Vec3],
+    settings: &ClassifySettings,
+    progress: &ProgressBar,
+) -> Vec<CandidateClass> {
+    let n = settings.rays.max(1) as usize;
+    points
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let mut rng = stream(settings.seed, stage::CLASSIFY, i as u64);
+            let rot = random_rotation(&mut rng);
+            let back = (0..n)
+                .filter(|k| {
+                    let d = (rot * fibonacci_point(*k, n)).normalize();
+                    bvh.closest_hit(*p, d, f32::INFINITY)
+                        .is_some_and(|h| !h.front_face)
+                })
+                .count();
+            progress.inc(1);
+            if back as f32 > settings.back_face_fraction * n as f32 {
+                CandidateClass::InsideGeometry
+            } else {
+                CandidateClass::Free
+            }
+        })
+        .collect()
+}

@@ -1,0 +1,618 @@
+//! glTF 2.0 import (`.gltf` and `.glb`) into a [`Scene`].
+//!
+//! Read: the default scene's node hierarchy (matrix or TRS, composed in f64), every triangle
+//! primitive (indexed or not; strips and fans converted; points and lines skipped and counted),
+//! base colour factor and texture (sRGB), emissive factor and texture with
+//! `KHR_materials_emissive_strength`, `KHR_texture_transform`, double-sidedness,
+//! `KHR_lights_punctual` and the first perspective camera. `EXT_meshopt_compression` views are
+//! decoded with meshoptimizer and `KHR_mesh_quantization` attributes of any component type are
+//! dequantised by our own accessor reader. Extensions that change only specular or sheen
+//! response are ignored (lpnn's surfaces are Lambertian); any other required extension is an
+//! error.
+//!
+//! Buffers and images are loaded here rather than by the gltf crate, because its loader cannot
+//! leave a meshopt fallback buffer empty and cannot name the failing part.
+
+mod accessor;
+pub mod error;
+
+use crate::scene::{Camera, ImportStats, Light, LightKind, Material, Scene, Texture, TextureRef, Wrap};
+use base64::Engine;
+use error::{ImportError, Part};
+use glam::{DMat4, DVec3, Vec2, Vec3, Vec4};
+use gltf::mesh::Mode;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// Extensions whose meaning we implement.
+const IMPLEMENTED: &[&str] = &[
+    "KHR_lights_punctual",
+    "KHR_texture_transform",
+    "KHR_materials_emissive_strength",
+    "KHR_mesh_quantization",
+    "EXT_meshopt_compression",
+];
+/// Extensions that only change what a Lambertian integrator does not model.
+const IGNORABLE: &[&str] = &[
+    "KHR_materials_ior",
+    "KHR_materials_specular",
+    "KHR_materials_sheen",
+    "KHR_materials_clearcoat",
+    "KHR_materials_variants",
+    "KHR_materials_iridescence",
+    "KHR_materials_anisotropy",
+    "KHR_materials_dispersion",
+];
+
+/// Most node nesting followed (deeper hierarchies are reported as errors, never overflow).
+const MAX_DEPTH: usize = 256;
+
+enum ViewData {
+    /// Bytes `range` of buffer `buffer`.
+    Slice { buffer: usize, range: std::ops::Range<usize> },
+    /// Decoded meshopt data.
+    Owned(Vec<u8>),
+}
+
+pub(crate) struct Ctx {
+    file: PathBuf,
+    buffers: Vec<Vec<u8>>,
+    views: Vec<ViewData>,
+}
+
+impl Ctx {
+    fn err(&self, part: Part, message: String) -> ImportError {
+        ImportError {
+            file: self.file.clone(),
+            part,
+            message,
+        }
+    }
+
+    fn view_bytes(&self, i: usize) -> Result<&[u8], ImportError> {
+        match self.views.get(i) {
+            Some(ViewData::Slice { buffer, range }) => Ok(&self.buffers[*buffer][range.clone()]),
+            Some(ViewData::Owned(v)) => Ok(v),
+            None => Err(self.err(Part::BufferView(i), "does not exist".into())),
+        }
+    }
+}
+
+/// Import the glTF file at `path`.
+pub fn load(path: &Path) -> Result<Scene, ImportError> {
+    let file = path.to_path_buf();
+    let fail = |part: Part, message: String| ImportError {
+        file: file.clone(),
+        part,
+        message,
+    };
+    let bytes = std::fs::read(path).map_err(|e| fail(Part::File, format!("cannot read: {e}")))?;
+    let gltf = gltf::Gltf::from_slice_without_validation(&bytes)
+        .map_err(|e| fail(Part::File, format!("not a glTF file: {e}")))?;
+    let blob = gltf.blob;
+    let mut root = gltf.document.into_json();
+
+    for ext in &root.extensions_required {
+        if !IMPLEMENTED.contains(&ext.as_str()) && !IGNORABLE.contains(&ext.as_str()) {
+            return Err(fail(
+                Part::Extension(ext.clone()),
+                "is required by the file but not supported by lpnn".into(),
+            ));
+        }
+    }
+    // The gltf crate's validator rejects required extensions it does not know; we checked them.
+    let required = std::mem::take(&mut root.extensions_required);
+    validate(&root).map_err(|(p, m)| fail(Part::Json(p), m))?;
+    root.extensions_required = required;
+    let doc = gltf::Document::from_json_without_validation(root);
+
+    let base = path.parent().unwrap_or(Path::new("."));
+    let mut ctx = Ctx {
+        file: file.clone(),
+        buffers: Vec::new(),
+        views: Vec::new(),
+    };
+    load_buffers(&mut ctx, &doc, base, blob)?;
+    load_views(&mut ctx, &doc)?;
+
+    let mut b = Builder {
+        ctx: &ctx,
+        doc: &doc,
+        base,
+        world: Vec::new(),
+        material: Vec::new(),
+        uv: Vec::new(),
+        lights: Vec::new(),
+        camera: None,
+        stats: ImportStats::default(),
+        texture_map: HashMap::new(),
+        textures: Vec::new(),
+    };
+    let materials = b.materials()?;
+    let roots: Vec<gltf::Node> = match doc.default_scene().or_else(|| doc.scenes().next()) {
+        Some(s) => s.nodes().collect(),
+        None => {
+            let mut is_child = vec![false; doc.nodes().len()];
+            for n in doc.nodes() {
+                for c in n.children() {
+                    is_child[c.index()] = true;
+                }
+            }
+            doc.nodes().filter(|n| !is_child[n.index()]).collect()
+        }
+    };
+    let mut on_path = vec![false; doc.nodes().len()];
+    for n in roots {
+        b.node(&n, DMat4::IDENTITY, 0, &mut on_path)?;
+    }
+    b.finish(materials, file)
+}
+
+fn validate(root: &gltf::json::Root) -> Result<(), (String, String)> {
+    use gltf::json::validation::Validate;
+    let mut first: Option<(String, String)> = None;
+    root.validate(root, gltf::json::Path::new, &mut |path, e| {
+        if first.is_none() {
+            first = Some((path().to_string(), format!("{e}")));
+        }
+    });
+    first.map_or(Ok(()), Err)
+}
+
+fn read_uri(ctx: &Ctx, base: &Path, uri: &str, part: Part) -> Result<Vec<u8>, ImportError> {
+    if let Some(rest) = uri.strip_prefix("data:") {
+        let (_, data) = rest
+            .split_once(";base64,")
+            .ok_or_else(|| ctx.err(part.clone(), "data URI is not base64".into()))?;
+        return base64::engine::general_purpose::STANDARD
+            .decode(data)
+            .map_err(|e| ctx.err(part, format!("bad base64 in data URI: {e}")));
+    }
+    let decoded = percent_decode(uri);
+    let p = base.join(&decoded);
+    std::fs::read(&p).map_err(|e| ctx.err(part, format!("cannot read {}: {e}", p.display())))
+}
+
+fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' && i + 2 < b.len() {
+            if let Ok(v) = u8::from_str_radix(&s[i + 1..i + 3], 16) {
+                out.push(v);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(b[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+fn meshopt_fallback(buffer: &gltf::Buffer) -> bool {
+    buffer
+        .extension_value("EXT_meshopt_compression")
+        .and_then(|v| v.get("fallback"))
+        .and_then(|v| v.as_bool())
+        .unwrap_or(false)
+}
+
+fn load_buffers(
+    ctx: &mut Ctx,
+    doc: &gltf::Document,
+    base: &Path,
+    mut blob: Option<Vec<u8>>,
+) -> Result<(), ImportError> {
+    for buffer in doc.buffers() {
+        let part = Part::Buffer(buffer.index());
+        let data = match buffer.source() {
+            gltf::buffer::Source::Uri(uri) => read_uri(ctx, base, uri, part.clone())?,
+            gltf::buffer::Source::Bin => match blob.take() {
+                Some(b) if buffer.index() == 0 => b,
+                _ if meshopt_fallback(&buffer) => vec![0; buffer.length()],
+                _ => return Err(ctx.err(part, "has no uri and there is no GLB binary chunk".into())),
+            },
+        };
+        if data.len() < buffer.length() {
+            return Err(ctx.err(
+                part,
+                format!("has {} bytes, byteLength says {}", data.len(), buffer.length()),
+            ));
+        }
+        ctx.buffers.push(data);
+    }
+    Ok(())
+}
+
+fn load_views(ctx: &mut Ctx, doc: &gltf::Document) -> Result<(), ImportError> {
+    for view in doc.views() {
+        let part = Part::BufferView(view.index());
+        if let Some(ext) = view.extension_value("EXT_meshopt_compression") {
+            let data = decode_meshopt(ctx, ext, view.length())
+                .map_err(|m| ctx.err(part.clone(), format!("EXT_meshopt_compression: {m}")))?;
+            ctx.views.push(ViewData::Owned(data));
+            continue;
+        }
+        let buffer = view.buffer().index();
+        let range = view.offset()..view.offset().saturating_add(view.length());
+        if range.end > ctx.buffers[buffer].len() {
+            return Err(ctx.err(
+                part,
+                format!(
+                    "bytes {}..{} lie outside buffer {buffer} ({} bytes)",
+                    range.start,
+                    range.end,
+                    ctx.buffers[buffer].len()
+                ),
+            ));
+        }
+        ctx.views.push(ViewData::Slice { buffer, range });
+    }
+    Ok(())
+}
+
+fn decode_meshopt(ctx: &Ctx, ext: &serde_json::Value, view_len: usize) -> Result<Vec<u8>, String> {
+    let num = |k: &str| ext.get(k).and_then(|v| v.as_u64()).map(|v| v as usize);
+    let buffer = num("buffer").ok_or("missing buffer")?;
+    let offset = num("byteOffset").unwrap_or(0);
+    let length = num("byteLength").ok_or("missing byteLength")?;
+    let stride = num("byteStride").ok_or("missing byteStride")?;
+    let count = num("count").ok_or("missing count")?;
+    let mode = ext.get("mode").and_then(|v| v.as_str()).ok_or("missing mode")?;
+    let filter = ext.get("filter").and_then(|v| v.as_str()).unwrap_or("NONE");
+    let src = ctx
+        .buffers
+        .get(buffer)
+        .and_then(|b| b.get(offset..offset.checked_add(length)?))
+        .ok_or_else(|| format!("source bytes {offset}+{length} lie outside buffer {buffer}"))?;
+    if stride == 0 || stride > 256 || count.checked_mul(stride).is_none() {
+        return Err(format!("bad byteStride {stride} or count {count}"));
+    }
+    let mut dst = vec![0u8; (count * stride).max(view_len)];
+    // SAFETY: dst holds count * stride bytes and src is a valid slice; meshoptimizer writes at
+    // most count * stride bytes and reads at most src.len() bytes.
+    let rc = unsafe {
+        let d = dst.as_mut_ptr().cast();
+        match mode {
+            "ATTRIBUTES" => meshopt::ffi::meshopt_decodeVertexBuffer(d, count, stride, src.as_ptr(), src.len()),
+            "TRIANGLES" if stride == 2 || stride == 4 => {
+                meshopt::ffi::meshopt_decodeIndexBuffer(d, count, stride, src.as_ptr(), src.len())
+            }
+            "INDICES" if stride == 2 || stride == 4 => {
+                meshopt::ffi::meshopt_decodeIndexSequence(d, count, stride, src.as_ptr(), src.len())
+            }
+            _ => return Err(format!("unsupported mode {mode} with byteStride {stride}")),
+        }
+    };
+    if rc != 0 {
+        return Err(format!("decoding failed (code {rc})"));
+    }
+    // SAFETY: as above; the filters rewrite count elements of stride bytes in place.
+    unsafe {
+        let d = dst.as_mut_ptr().cast();
+        match (filter, stride) {
+            ("NONE", _) => {}
+            ("OCTAHEDRAL", 4 | 8) => meshopt::ffi::meshopt_decodeFilterOct(d, count, stride),
+            ("QUATERNION", 8) => meshopt::ffi::meshopt_decodeFilterQuat(d, count, stride),
+            ("EXPONENTIAL", s) if s % 4 == 0 => meshopt::ffi::meshopt_decodeFilterExp(d, count, stride),
+            ("COLOR", 4 | 8) => meshopt::ffi::meshopt_decodeFilterColor(d, count, stride),
+            _ => return Err(format!("unsupported filter {filter} with byteStride {stride}")),
+        }
+    }
+    Ok(dst)
+}
+
+struct Builder<'a> {
+    ctx: &'a Ctx,
+    doc: &'a gltf::Document,
+    base: &'a Path,
+    world: Vec<[DVec3; 3]>,
+    material: Vec<u32>,
+    uv: Vec<[[Vec2; 3]; 2]>,
+    lights: Vec<(gltf::khr_lights_punctual::Kind, DVec3, DVec3, Vec3, Option<f32>)>,
+    camera: Option<(DVec3, DVec3, DVec3, f32)>,
+    stats: ImportStats,
+    texture_map: HashMap<usize, usize>,
+    textures: Vec<Texture>,
+}
+
+impl Builder<'_> {
+    fn texture(&mut self, info: gltf::texture::Info) -> Result<TextureRef, ImportError> {
+        let tex = info.texture();
+        let idx = match self.texture_map.get(&tex.index()) {
+            Some(i) => *i,
+            None => {
+                let t = self.decode_texture(&tex)?;
+                self.textures.push(t);
+                self.texture_map.insert(tex.index(), self.textures.len() - 1);
+                self.textures.len() - 1
+            }
+        };
+        let mut tex_coord = info.tex_coord();
+        let mut transform = [1.0, 0.0, 0.0, 1.0, 0.0, 0.0];
+        if let Some(t) = info.texture_transform() {
+            let [ox, oy] = t.offset();
+            let [sx, sy] = t.scale();
+            let (s, c) = t.rotation().sin_cos();
+            transform = [c * sx, -s * sx, s * sy, c * sy, ox, oy];
+            if let Some(tc) = t.tex_coord() {
+                tex_coord = tc;
+            }
+        }
+        Ok(TextureRef {
+            texture: idx,
+            tex_coord,
+            transform,
+        })
+    }
+
+    fn decode_texture(&self, tex: &gltf::Texture) -> Result<Texture, ImportError> {
+        let image = tex.source();
+        let part = Part::Image(image.index());
+        let bytes = match image.source() {
+            gltf::image::Source::View { view, .. } => self.ctx.view_bytes(view.index())?.to_vec(),
+            gltf::image::Source::Uri { uri, .. } => read_uri(self.ctx, self.base, uri, part.clone())?,
+        };
+        let img = image::load_from_memory(&bytes)
+            .map_err(|e| self.ctx.err(part, format!("cannot decode: {e}")))?
+            .to_rgb8();
+        let wrap = |m: gltf::texture::WrappingMode| match m {
+            gltf::texture::WrappingMode::ClampToEdge => Wrap::Clamp,
+            gltf::texture::WrappingMode::MirroredRepeat => Wrap::Mirror,
+            gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
+        };
+        let s = tex.sampler();
+        Ok(Texture {
+            width: img.width(),
+            height: img.height(),
+            srgb: img.pixels().map(|p| p.0).collect(),
+            wrap: [wrap(s.wrap_s()), wrap(s.wrap_t())],
+        })
+    }
+
+    fn materials(&mut self) -> Result<Vec<Material>, ImportError> {
+        let mut out = Vec::new();
+        for m in self.doc.materials() {
+            let pbr = m.pbr_metallic_roughness();
+            let base_color_texture = pbr.base_color_texture().map(|i| self.texture(i)).transpose()?;
+            let emissive = Vec3::from_array(m.emissive_factor()) * m.emissive_strength().unwrap_or(1.0);
+            let emissive_texture = match emissive == Vec3::ZERO {
+                true => None,
+                false => m.emissive_texture().map(|i| self.texture(i)).transpose()?,
+            };
+            out.push(Material {
+                name: m.name().map(str::to_owned),
+                base_color: Vec4::from_array(pbr.base_color_factor()),
+                base_color_texture,
+                emissive,
+                emissive_texture,
+                double_sided: m.double_sided(),
+            });
+        }
+        // The default material, for primitives without one.
+        out.push(Material::default());
+        Ok(out)
+    }
+
+    fn node(
+        &mut self,
+        node: &gltf::Node,
+        parent: DMat4,
+        depth: usize,
+        on_path: &mut [bool],
+    ) -> Result<(), ImportError> {
+        let part = Part::Node(node.index());
+        if on_path[node.index()] {
+            return Err(self.ctx.err(part, "is its own ancestor (cycle in the hierarchy)".into()));
+        }
+        if depth > MAX_DEPTH {
+            return Err(self.ctx.err(part, format!("is nested deeper than {MAX_DEPTH} levels")));
+        }
+        let local = node.transform().matrix();
+        let local = DMat4::from_cols_array_2d(&local.map(|c| c.map(|v| v as f64)));
+        if !local.is_finite() {
+            return Err(self.ctx.err(part, "transform is not finite".into()));
+        }
+        let world = parent * local;
+        self.stats.nodes += 1;
+        if let Some(mesh) = node.mesh() {
+            for prim in mesh.primitives() {
+                self.primitive(&mesh, &prim, &world)?;
+            }
+        }
+        if let Some(light) = node.light() {
+            let pos = world.transform_point3(DVec3::ZERO);
+            let dir = world.transform_vector3(DVec3::NEG_Z).normalize_or_zero();
+            if dir == DVec3::ZERO && !matches!(light.kind(), gltf::khr_lights_punctual::Kind::Point) {
+                return Err(self.ctx.err(part, "light direction is degenerate (zero scale)".into()));
+            }
+            let intensity = Vec3::from_array(light.color()) * light.intensity();
+            if !intensity.is_finite() || intensity.min_element() < 0.0 {
+                return Err(self.ctx.err(part, format!("light intensity {intensity} is not finite and non-negative")));
+            }
+            self.lights.push((light.kind(), pos, dir, intensity, light.range()));
+        }
+        if let (None, Some(cam)) = (&self.camera, node.camera())
+            && let gltf::camera::Projection::Perspective(p) = cam.projection()
+        {
+            self.camera = Some((
+                world.transform_point3(DVec3::ZERO),
+                world.transform_vector3(DVec3::NEG_Z).normalize_or_zero(),
+                world.transform_vector3(DVec3::Y).normalize_or_zero(),
+                p.yfov(),
+            ));
+        }
+        on_path[node.index()] = true;
+        for child in node.children() {
+            self.node(&child, world, depth + 1, on_path)?;
+        }
+        on_path[node.index()] = false;
+        Ok(())
+    }
+
+    fn primitive(&mut self, mesh: &gltf::Mesh, prim: &gltf::Primitive, world: &DMat4) -> Result<(), ImportError> {
+        let part = Part::Primitive {
+            mesh: mesh.index(),
+            primitive: prim.index(),
+        };
+        let mode = prim.mode();
+        if matches!(mode, Mode::Points | Mode::Lines | Mode::LineLoop | Mode::LineStrip) {
+            self.stats.skipped_point_line_primitives += 1;
+            return Ok(());
+        }
+        self.stats.primitives += 1;
+        let pos_acc = prim
+            .get(&gltf::Semantic::Positions)
+            .ok_or_else(|| self.ctx.err(part.clone(), "has no POSITION attribute".into()))?;
+        let (pos, _) = accessor::read_f32(self.ctx, &pos_acc, &[3])?;
+        let vcount = pos.len() / 3;
+        let mut uvs: [Option<Vec<f32>>; 2] = [None, None];
+        for (set, slot) in uvs.iter_mut().enumerate() {
+            if let Some(a) = prim.get(&gltf::Semantic::TexCoords(set as u32)) {
+                let (v, _) = accessor::read_f32(self.ctx, &a, &[2])?;
+                if v.len() / 2 != vcount {
+                    return Err(self.ctx.err(Part::Accessor(a.index()), format!("TEXCOORD_{set} has {} elements, POSITION has {vcount}", v.len() / 2)));
+                }
+                *slot = Some(v);
+            }
+        }
+        let indices = match prim.indices() {
+            Some(a) => {
+                let idx = accessor::read_indices(self.ctx, &a)?;
+                if let Some(bad) = idx.iter().find(|i| **i as usize >= vcount) {
+                    return Err(self.ctx.err(Part::Accessor(a.index()), format!("index {bad} is out of range (POSITION has {vcount} vertices)")));
+                }
+                idx
+            }
+            None => (0..vcount as u32).collect(),
+        };
+        let tris = assemble(mode, &indices);
+        let material = prim.material().index().map_or(self.doc.materials().len(), |i| i) as u32;
+        let flip = world.determinant() < 0.0;
+        for mut t in tris {
+            if flip {
+                t.swap(1, 2);
+            }
+            let p = t.map(|i| {
+                let i = i as usize;
+                world.transform_point3(DVec3::new(pos[3 * i] as f64, pos[3 * i + 1] as f64, pos[3 * i + 2] as f64))
+            });
+            if (p[1] - p[0]).cross(p[2] - p[0]).length_squared() <= 0.0 {
+                self.stats.skipped_degenerate_triangles += 1;
+                continue;
+            }
+            if !p.iter().all(|v| v.is_finite()) {
+                return Err(self.ctx.err(part, "transformed position is not finite".into()));
+            }
+            let uv = [0, 1].map(|s| match &uvs[s] {
+                Some(v) => t.map(|i| Vec2::new(v[2 * i as usize], v[2 * i as usize + 1])),
+                None => [Vec2::ZERO; 3],
+            });
+            self.world.push(p);
+            self.material.push(material);
+            self.uv.push(uv);
+        }
+        Ok(())
+    }
+
+    fn finish(self, materials: Vec<Material>, file: PathBuf) -> Result<Scene, ImportError> {
+        if self.world.is_empty() {
+            return Err(self.ctx.err(Part::Scene, "has no triangles".into()));
+        }
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for t in &self.world {
+            for p in t {
+                lo = lo.min(*p);
+                hi = hi.max(*p);
+            }
+        }
+        let origin = (lo + hi) * 0.5;
+        let positions: Vec<[Vec3; 3]> = self.world.iter().map(|t| t.map(|p| (p - origin).as_vec3())).collect();
+        let lights = self
+            .lights
+            .iter()
+            .map(|(kind, pos, dir, intensity, range)| Light {
+                kind: match kind {
+                    gltf::khr_lights_punctual::Kind::Point => LightKind::Point,
+                    gltf::khr_lights_punctual::Kind::Directional => LightKind::Directional,
+                    gltf::khr_lights_punctual::Kind::Spot {
+                        inner_cone_angle,
+                        outer_cone_angle,
+                    } => LightKind::Spot {
+                        cos_inner: inner_cone_angle.cos(),
+                        cos_outer: outer_cone_angle.cos(),
+                    },
+                },
+                position: (*pos - origin).as_vec3(),
+                direction: dir.as_vec3(),
+                intensity: *intensity,
+                range: *range,
+            })
+            .collect::<Vec<_>>();
+        let camera = self.camera.map(|(p, f, u, yfov)| Camera {
+            position: (p - origin).as_vec3(),
+            forward: f.as_vec3(),
+            up: u.as_vec3(),
+            yfov,
+        });
+        let mut stats = self.stats;
+        stats.triangles = positions.len();
+        stats.lights = lights.len();
+        stats.textures = self.textures.len();
+        Ok(Scene {
+            source: file,
+            origin,
+            bounds_min: (lo - origin).as_vec3(),
+            bounds_max: (hi - origin).as_vec3(),
+            positions,
+            material: self.material,
+            uv: self.uv,
+            materials,
+            textures: self.textures,
+            lights,
+            camera,
+            stats,
+        })
+    }
+}
+
+/// Triangles (vertex index triples) of a triangle list, strip or fan.
+fn assemble(mode: Mode, idx: &[u32]) -> Vec<[u32; 3]> {
+    match mode {
+        Mode::Triangles => idx.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+        Mode::TriangleStrip => (0..idx.len().saturating_sub(2))
+            .map(|i| {
+                if i % 2 == 0 {
+                    [idx[i], idx[i + 1], idx[i + 2]]
+                } else {
+                    [idx[i + 1], idx[i], idx[i + 2]]
+                }
+            })
+            .collect(),
+        Mode::TriangleFan => (1..idx.len().saturating_sub(1))
+            .map(|i| [idx[i], idx[i + 1], idx[0]])
+            .collect(),
+        _ => Vec::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strips_and_fans() {
+        assert_eq!(assemble(Mode::TriangleStrip, &[0, 1, 2, 3]), vec![[0, 1, 2], [2, 1, 3]]);
+        assert_eq!(assemble(Mode::TriangleFan, &[0, 1, 2, 3]), vec![[1, 2, 0], [2, 3, 0]]);
+        assert!(assemble(Mode::Triangles, &[0, 1]).is_empty());
+    }
+
+    #[test]
+    fn percent_decoding() {
+        assert_eq!(percent_decode("a%20b.bin"), "a b.bin");
+        assert_eq!(percent_decode("100%"), "100%");
+    }
+}

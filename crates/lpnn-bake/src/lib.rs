@@ -1,0 +1,17 @@
+//! # lpnn-bake
+//!
+//! Baking for lpnn: glTF import ([`gltf_import`]), the BVH ([`bvh`]), candidate
+//! classification ([`classify`]), the radiance integrator ([`radiance`]) behind the
+//! [`backend::BakeBackend`] trait, and the chain that turns a scene into candidates with SH
+//! and features ([`pipeline`]).
+
+pub mod gltf_import;
+pub mod scene;
+pub mod backend;
+pub mod bvh;
+pub mod classify;
+pub mod radiance;
+pub mod sky;
+pub mod output;
+pub mod pipeline;
+pub mod preview;

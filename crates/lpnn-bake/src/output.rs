@@ -1,0 +1,207 @@
+//! Files the chain writes: the candidates as JSON, the feature matrix as `.npy`. Every file is
+//! written to a temporary sibling and renamed into place, so a failed run never leaves a
+//! half-written file or destroys the previous one.
+
+use crate::pipeline::{CandidateSet, ChainSettings};
+use lpnn_core::candidates::CandidateClass;
+use lpnn_core::features::{FEATURES, FeatureLayout};
+use serde::Serialize;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// An output that could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: cannot write: {source}", path.display())]
+pub struct WriteError {
+    pub path: PathBuf,
+    pub source: std::io::Error,
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    let fail = |source| WriteError {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let name = path.file_name().ok_or_else(|| {
+        fail(std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file name"))
+    })?;
+    let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(fail)
+}
+
+/// The `.npy` (format 1.0) bytes of a row-major little-endian f32 matrix.
+pub fn npy_f32(rows: usize, cols: usize, data: &[f32]) -> Vec<u8> {
+    assert_eq!(rows * cols, data.len());
+    let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({rows}, {cols}), }}");
+    // Magic (6) + version (2) + length (2) + header + '\n' must be a multiple of 64.
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = Vec::with_capacity(10 + header.len() + data.len() * 4);
+    out.extend_from_slice(b"\x93NUMPY\x01\x00");
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    for v in data {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    out
+}
+
+#[derive(Serialize)]
+struct Conventions {
+    axes: &'static str,
+    units: &'static str,
+    sh_basis: &'static str,
+    sh_layout: &'static str,
+    sh_quantity: &'static str,
+}
+
+/// The conventions every lpnn file states.
+const CONVENTIONS: Conventions = Conventions {
+    axes: "glTF: right-handed, +Y up, -Z forward",
+    units: "metres; radiance in the scene's emissive units, punctual lights in candela and lux",
+    sh_basis: "real orthonormal L2 spherical harmonics, index l(l+1)+m, no Condon-Shortley phase, world axes",
+    sh_layout: "27 floats, coefficient-major, RGB innermost: c0.r c0.g c0.b c1.r ...",
+    sh_quantity: "incoming radiance (not convolved); irradiance = band l times pi, 2pi/3, pi/4",
+};
+
+#[derive(Serialize)]
+struct CandidateOut<'a> {
+    index: usize,
+    position: [f64; 3],
+    class: CandidateClass,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    row: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sh: Option<Vec<f32>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    features: Option<&'a [f32]>,
+}
+
+#[derive(Serialize)]
+struct CandidatesFile<'a> {
+    format: &'static str,
+    version: u32,
+    scene: String,
+    conventions: Conventions,
+    feature_layout: FeatureLayout,
+    settings: SettingsOut,
+    lattice: LatticeOut,
+    counts: lpnn_core::candidates::ClassCounts,
+    timings: crate::pipeline::Timings,
+    npy: Option<String>,
+    candidates: Vec<CandidateOut<'a>>,
+}
+
+#[derive(Serialize)]
+struct LatticeOut {
+    origin: [f64; 3],
+    spacing: f32,
+    dims: [u32; 3],
+}
+
+#[derive(Serialize)]
+struct SettingsOut {
+    samples: u32,
+    bounces: u32,
+    seed: u64,
+    classify: crate::classify::ClassifySettings,
+    features: lpnn_core::features::FeatureParams,
+}
+
+/// The candidates JSON and the `.npy` of the free candidates' features (rows in candidate index
+/// order; each free candidate's `row` names its row).
+pub fn candidates_files(
+    set: &CandidateSet,
+    settings: &ChainSettings,
+    scene: &Path,
+    npy_name: Option<&str>,
+) -> (Vec<u8>, Vec<u8>) {
+    let mut rows = Vec::new();
+    let mut candidates = Vec::with_capacity(set.classes.len());
+    for i in 0..set.classes.len() {
+        let row = set.features[i].as_ref().map(|f| {
+            rows.extend_from_slice(f);
+            rows.len() / FEATURES - 1
+        });
+        let free = set.classes[i] == CandidateClass::Free;
+        candidates.push(CandidateOut {
+            index: i,
+            position: set.world_position(i).to_array(),
+            class: set.classes[i],
+            row,
+            sh: free.then(|| set.sh[i].to_flat().to_vec()),
+            features: set.features[i].as_ref().map(|f| f.as_slice()),
+        });
+    }
+    let origin = set.origin + set.lattice.origin.as_dvec3();
+    let file = CandidatesFile {
+        format: "lpnn-candidates",
+        version: 1,
+        scene: scene.display().to_string(),
+        conventions: CONVENTIONS,
+        feature_layout: FeatureLayout::LPNN_UNITY_30_V1,
+        settings: SettingsOut {
+            samples: settings.radiance.samples,
+            bounces: settings.radiance.bounces,
+            seed: settings.radiance.seed,
+            classify: settings.classify,
+            features: settings.features,
+        },
+        lattice: LatticeOut {
+            origin: origin.to_array(),
+            spacing: set.lattice.spacing,
+            dims: set.lattice.dims.to_array(),
+        },
+        counts: set.counts,
+        timings: set.timings,
+        npy: npy_name.map(str::to_owned),
+        candidates,
+    };
+    let json = serde_json::to_vec_pretty(&file).expect("candidates serialise");
+    let npy = npy_f32(rows.len() / FEATURES, FEATURES, &rows);
+    (json, npy)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn npy_header_is_aligned() {
+        let b = npy_f32(2, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        let hlen = u16::from_le_bytes([b[8], b[9]]) as usize;
+        assert_eq!((10 + hlen) % 64, 0);
+        assert!(std::str::from_utf8(&b[10..10 + hlen]).unwrap().contains("'shape': (2, 3)"));
+        assert_eq!(b.len(), 10 + hlen + 24);
+        assert_eq!(f32::from_le_bytes(b[10 + hlen..14 + hlen].try_into().unwrap()), 1.0);
+    }
+
+    #[test]
+    fn atomic_write_replaces_and_keeps_old_on_failure() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("out.json");
+        write_atomic(&p, b"one").unwrap();
+        write_atomic(&p, b"two").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"two");
+        // A path whose folder does not exist fails and leaves nothing behind.
+        let bad = dir.path().join("missing/out.json");
+        assert!(write_atomic(&bad, b"x").is_err());
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+}

@@ -1,0 +1,208 @@
+//! The baking chain: scene → lattice → classes → SH at the free candidates → features.
+//!
+//! ```no_run
+//! use lpnn_bake::pipeline::{bake_candidates, ChainSettings, Progress};
+//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, gltf_import, sky::Sky};
+//!
+//! let scene = gltf_import::load("level.glb".as_ref())?;
+//! let bvh = SceneBvh::build(&scene);
+//! let set = bake_candidates(&scene, &bvh, &Sky::None, &CpuBackend, &ChainSettings::default(), &Progress::quiet())?;
+//! println!("{} free of {} candidates", set.counts.free, set.counts.total);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use crate::backend::BakeBackend;
+use crate::bvh::SceneBvh;
+use crate::classify::{ClassifySettings, classify};
+use crate::radiance::{RadianceSettings, Tracer};
+use crate::scene::Scene;
+use crate::sky::Sky;
+use glam::{DVec3, Vec3};
+use indicatif::{ProgressBar, ProgressStyle};
+use lpnn_core::candidates::{CandidateClass, ClassCounts, Density, Lattice, LatticeError};
+use lpnn_core::features::{FeatureParams, FeatureVector, features};
+use lpnn_core::field::{FieldError, ShField};
+use lpnn_core::sh::Sh9Rgb;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::time::Instant;
+
+/// Everything the chain takes besides the scene.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChainSettings {
+    pub density: Density,
+    /// A user box in world coordinates (metres); the scene's bounds when `None`.
+    pub bounds: Option<(DVec3, DVec3)>,
+    pub radiance: RadianceSettings,
+    pub classify: ClassifySettings,
+    pub features: FeatureParams,
+}
+
+impl Default for ChainSettings {
+    /// 16 cells along the longest axis, 256 samples, 2 bounces, the prototype's features.
+    fn default() -> Self {
+        ChainSettings {
+            density: Density::Resolution(16),
+            bounds: None,
+            radiance: RadianceSettings::default(),
+            classify: ClassifySettings::default(),
+            features: FeatureParams::default(),
+        }
+    }
+}
+
+impl ChainSettings {
+    /// The same settings with every stage's seed set to `seed`.
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.radiance.seed = seed;
+        self.classify.seed = seed;
+        self.features.seed = seed;
+        self
+    }
+}
+
+/// A failure of the chain.
+#[derive(Debug, thiserror::Error)]
+pub enum ChainError {
+    #[error("candidate lattice: {0}")]
+    Lattice(#[from] LatticeError),
+    #[error("SH field: {0}")]
+    Field(#[from] FieldError),
+    #[error("bounds {0:?}..{1:?} do not overlap the scene")]
+    BoundsOutsideScene(DVec3, DVec3),
+}
+
+/// Progress display: one bar per stage, or none.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress {
+    pub enabled: bool,
+}
+
+impl Progress {
+    pub fn quiet() -> Progress {
+        Progress { enabled: false }
+    }
+
+    /// A bar of `len` steps named `stage` (hidden when quiet).
+    pub fn bar(&self, len: usize, stage: &str) -> ProgressBar {
+        if !self.enabled {
+            return ProgressBar::hidden();
+        }
+        let bar = ProgressBar::new(len as u64);
+        if let Ok(style) = ProgressStyle::with_template(
+            "{prefix:>10} [{elapsed_precise}] {wide_bar} {pos}/{len} ({eta})",
+        ) {
+            bar.set_style(style);
+        }
+        bar.set_prefix(stage.to_string());
+        bar
+    }
+}
+
+/// Seconds spent in each stage.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Timings {
+    pub classify_s: f64,
+    pub radiance_s: f64,
+    pub features_s: f64,
+}
+
+/// The candidates with their lighting.
+#[derive(Clone, Debug)]
+pub struct CandidateSet {
+    /// The lattice, in the scene's local (recentred) frame.
+    pub lattice: Lattice,
+    /// World position of the local frame's origin.
+    pub origin: DVec3,
+    pub classes: Vec<CandidateClass>,
+    /// SH per candidate (zero where not free).
+    pub sh: Vec<Sh9Rgb>,
+    /// Features per candidate (`None` where not free).
+    pub features: Vec<Option<FeatureVector>>,
+    pub counts: ClassCounts,
+    pub timings: Timings,
+}
+
+impl CandidateSet {
+    /// World position of candidate `i`.
+    pub fn world_position(&self, i: usize) -> DVec3 {
+        self.origin + self.lattice.position(i).as_dvec3()
+    }
+}
+
+/// Runs the chain on `scene`.
+pub fn bake_candidates(
+    scene: &Scene,
+    bvh: &SceneBvh,
+    sky: &Sky,
+    backend: &dyn BakeBackend,
+    settings: &ChainSettings,
+    progress: &Progress,
+) -> Result<CandidateSet, ChainError> {
+    let (lo, hi) = match settings.bounds {
+        Some((a, b)) => {
+            let (lo, hi) = (scene.to_local(a.min(b)), scene.to_local(a.max(b)));
+            let (lo, hi) = (lo.max(scene.bounds_min), hi.min(scene.bounds_max));
+            if hi.cmplt(lo).any() {
+                return Err(ChainError::BoundsOutsideScene(a, b));
+            }
+            (lo, hi)
+        }
+        None => (scene.bounds_min, scene.bounds_max),
+    };
+    let lattice = Lattice::new(lo, hi, settings.density)?;
+    let points = lattice.positions();
+
+    let t = Instant::now();
+    let bar = progress.bar(points.len(), "classify");
+    let classes = classify(bvh, &points, &settings.classify, &bar);
+    bar.finish_and_clear();
+    let classify_s = t.elapsed().as_secs_f64();
+
+    let free: Vec<usize> = (0..points.len())
+        .filter(|i| classes[*i] == CandidateClass::Free)
+        .collect();
+    let free_points: Vec<Vec3> = free.iter().map(|i| points[*i]).collect();
+    let tracer = Tracer { scene, bvh, sky };
+    let t = Instant::now();
+    let bar = progress.bar(free.len(), "radiance");
+    // Each probe's random stream is named by its lattice index.
+    let ids: Vec<u64> = free.iter().map(|i| *i as u64).collect();
+    let baked = backend.bake(&tracer, &free_points, &ids, &settings.radiance, &bar);
+    let mut sh = vec![Sh9Rgb::ZERO; points.len()];
+    for (i, s) in free.iter().zip(baked) {
+        sh[*i] = s;
+    }
+    bar.finish_and_clear();
+    let radiance_s = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let field = ShField::new(lattice, &classes, sh.clone())?;
+    let bar = progress.bar(free.len(), "features");
+    let feats: Vec<FeatureVector> = free
+        .par_iter()
+        .map(|i| {
+            let f = features(*i, points[*i], &field, bvh, &settings.features);
+            bar.inc(1);
+            f
+        })
+        .collect();
+    bar.finish_and_clear();
+    let mut features_out = vec![None; points.len()];
+    for (i, f) in free.iter().zip(feats) {
+        features_out[*i] = Some(f);
+    }
+    Ok(CandidateSet {
+        lattice,
+        origin: scene.origin,
+        counts: ClassCounts::from_classes(&classes),
+        classes,
+        sh,
+        features: features_out,
+        timings: Timings {
+            classify_s,
+            radiance_s,
+            features_s: t.elapsed().as_secs_f64(),
+        },
+    })
+}

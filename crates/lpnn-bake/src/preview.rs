@@ -1,0 +1,111 @@
+//! A small path-traced picture of the scene, to check that geometry, materials and lights were
+//! read right. The camera is the scene's first perspective camera, or an automatic one inside
+//! the bounds near the +Z side looking at the centre (closed levels are seen from within).
+//! Exposure is automatic (the 95th percentile of luminance maps to 0.9), then sRGB-encoded.
+
+use crate::radiance::Tracer;
+use crate::scene::Camera;
+use glam::Vec3;
+use indicatif::ProgressBar;
+use lpnn_core::features::luminance;
+use lpnn_core::rng::{stage, stream};
+use rand::Rng;
+use rayon::prelude::*;
+
+/// Picture parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PreviewSettings {
+    pub width: u32,
+    pub height: u32,
+    /// Paths per pixel.
+    pub spp: u32,
+    pub bounces: u32,
+    pub seed: u64,
+}
+
+impl Default for PreviewSettings {
+    fn default() -> Self {
+        PreviewSettings {
+            width: 320,
+            height: 240,
+            spp: 16,
+            bounces: 2,
+            seed: 0,
+        }
+    }
+}
+
+/// The camera used for `tracer`'s scene.
+pub fn preview_camera(tracer: &Tracer) -> Camera {
+    if let Some(c) = tracer.scene.camera {
+        return c;
+    }
+    let s = tracer.scene;
+    let centre = (s.bounds_min + s.bounds_max) * 0.5;
+    let ext = s.bounds_max - s.bounds_min;
+    let position = centre + Vec3::new(0.0, 0.1 * ext.y, 0.45 * ext.z);
+    let forward = (centre - position).try_normalize().unwrap_or(Vec3::NEG_Z);
+    Camera {
+        position,
+        forward,
+        up: Vec3::Y,
+        yfov: 60f32.to_radians(),
+    }
+}
+
+/// Renders linear RGB, row-major from the top-left.
+pub fn render_linear(tracer: &Tracer, settings: &PreviewSettings, progress: &ProgressBar) -> Vec<Vec3> {
+    let cam = preview_camera(tracer);
+    let (w, h) = (settings.width.max(1), settings.height.max(1));
+    let right = cam.forward.cross(cam.up).try_normalize().unwrap_or(Vec3::X);
+    let up = right.cross(cam.forward);
+    let tan = (cam.yfov * 0.5).tan();
+    let aspect = w as f32 / h as f32;
+    (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            let mut rng = stream(settings.seed, stage::PREVIEW, i as u64);
+            let mut sum = Vec3::ZERO;
+            for _ in 0..settings.spp.max(1) {
+                let sx = (2.0 * (x as f32 + rng.random::<f32>()) / w as f32 - 1.0) * tan * aspect;
+                let sy = (1.0 - 2.0 * (y as f32 + rng.random::<f32>()) / h as f32) * tan;
+                let d = (cam.forward + right * sx + up * sy).normalize();
+                sum += tracer.path_radiance(cam.position, d, settings.bounces, &mut rng);
+            }
+            if x == 0 {
+                progress.inc(1);
+            }
+            sum / settings.spp.max(1) as f32
+        })
+        .collect()
+}
+
+/// Tone-mapped 8-bit sRGB.
+pub fn to_srgb8(pixels: &[Vec3]) -> Vec<u8> {
+    let mut lum: Vec<f32> = pixels.iter().map(|p| luminance(*p)).filter(|l| l.is_finite()).collect();
+    lum.sort_by(f32::total_cmp);
+    let p95 = lum.get(lum.len() * 95 / 100).copied().unwrap_or(1.0);
+    let scale = if p95 > 0.0 { 0.9 / p95 } else { 1.0 };
+    let enc = |c: f32| {
+        let c = (c * scale).clamp(0.0, 1.0);
+        let s = if c <= 0.003_130_8 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 };
+        (s * 255.0 + 0.5) as u8
+    };
+    pixels.iter().flat_map(|p| [enc(p.x), enc(p.y), enc(p.z)]).collect()
+}
+
+/// PNG bytes of a rendered picture.
+pub fn png(pixels: &[Vec3], width: u32, height: u32) -> Vec<u8> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    image::write_buffer_with_format(
+        &mut out,
+        &to_srgb8(pixels),
+        width,
+        height,
+        image::ExtendedColorType::Rgb8,
+        image::ImageFormat::Png,
+    )
+    .expect("PNG encoding into memory cannot fail");
+    out.into_inner()
+}

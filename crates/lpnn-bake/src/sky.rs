@@ -1,0 +1,134 @@
+//! What a ray that leaves the scene sees.
+//!
+//! Equirectangular maps are indexed with +Y up: `u = 0.5 + atan2(d.x, −d.z) / 2π` (u = 0.5 looks
+//! down −Z, glTF's forward), `v = acos(d.y) / π` (v = 0 at the zenith, first image row).
+
+use glam::Vec3;
+use std::f32::consts::PI;
+use std::path::Path;
+
+/// Environment radiance for escaping rays (linear RGB, the units of the scene's emission).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum Sky {
+    /// Black: the default, right for closed levels whose light comes from their own lights.
+    #[default]
+    None,
+    /// The same radiance from every direction.
+    Constant(Vec3),
+    /// An equirectangular map.
+    Equirect {
+        width: usize,
+        height: usize,
+        texels: Vec<Vec3>,
+    },
+}
+
+/// A sky that cannot be read.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {message}", path.display())]
+pub struct SkyError {
+    pub path: std::path::PathBuf,
+    pub message: String,
+}
+
+impl Sky {
+    /// Reads an equirectangular OpenEXR file (its first RGB(A) layer).
+    pub fn from_exr(path: &Path) -> Result<Sky, SkyError> {
+        use exr::prelude::*;
+        let fail = |message: String| SkyError {
+            path: path.to_path_buf(),
+            message,
+        };
+        let img = read_first_rgba_layer_from_file(
+            path,
+            |res, _| {
+                (
+                    res.width(),
+                    res.height(),
+                    vec![Vec3::ZERO; res.width() * res.height()],
+                )
+            },
+            |(w, _, px), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+                px[pos.y() * *w + pos.x()] = Vec3::new(r, g, b);
+            },
+        )
+        .map_err(|e| fail(format!("cannot read OpenEXR: {e}")))?;
+        let (width, height, texels) = img.layer_data.channel_data.pixels;
+        if width == 0 || height == 0 {
+            return Err(fail("image is empty".into()));
+        }
+        if let Some(i) = texels.iter().position(|t| !t.is_finite() || t.min_element() < 0.0) {
+            return Err(fail(format!(
+                "pixel ({}, {}) is negative or not finite",
+                i % width,
+                i / width
+            )));
+        }
+        Ok(Sky::Equirect {
+            width,
+            height,
+            texels,
+        })
+    }
+
+    /// Whether it is black everywhere (escaping rays need no lookup).
+    pub fn is_black(&self) -> bool {
+        match self {
+            Sky::None => true,
+            Sky::Constant(c) => *c == Vec3::ZERO,
+            Sky::Equirect { .. } => false,
+        }
+    }
+
+    /// Radiance arriving from direction `d` (unit, pointing away from the receiver).
+    pub fn radiance(&self, d: Vec3) -> Vec3 {
+        match self {
+            Sky::None => Vec3::ZERO,
+            Sky::Constant(c) => *c,
+            Sky::Equirect {
+                width,
+                height,
+                texels,
+            } => {
+                let u = 0.5 + d.x.atan2(-d.z) / (2.0 * PI);
+                let v = d.y.clamp(-1.0, 1.0).acos() / PI;
+                let x = ((u * *width as f32) as usize).min(width - 1);
+                let y = ((v * *height as f32) as usize).min(height - 1);
+                texels[y * width + x]
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn equirect_orientation() {
+        // Top row red, bottom row blue.
+        let mut texels = vec![Vec3::X; 8];
+        texels.extend(vec![Vec3::Z; 8]);
+        let s = Sky::Equirect {
+            width: 8,
+            height: 2,
+            texels,
+        };
+        assert_eq!(s.radiance(Vec3::Y), Vec3::X);
+        assert_eq!(s.radiance(Vec3::NEG_Y), Vec3::Z);
+    }
+
+    #[test]
+    fn reads_exr() {
+        use exr::prelude::*;
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("sky.exr");
+        write_rgb_file(&p, 4, 2, |_x, y| if y == 0 { (1.0f32, 2.0f32, 3.0f32) } else { (0.0, 0.0, 0.5) }).unwrap();
+        let s = Sky::from_exr(&p).unwrap();
+        assert_eq!(s.radiance(Vec3::Y), Vec3::new(1.0, 2.0, 3.0));
+        let bad = dir.path().join("not.exr");
+        std::fs::write(&bad, b"nope").unwrap();
+        let e = Sky::from_exr(&bad).unwrap_err();
+        assert!(e.to_string().contains("not.exr"));
+    }
+}
