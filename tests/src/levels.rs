@@ -1,0 +1,195 @@
+//! Generated levels. Sizes are metres; every generator is deterministic.
+
+use crate::Gltf;
+use glam::Vec3;
+use serde_json::json;
+
+/// Triangles under construction (one material).
+#[derive(Clone, Debug, Default)]
+pub struct MeshData {
+    pub positions: Vec<[f32; 3]>,
+    pub indices: Vec<u32>,
+}
+
+impl MeshData {
+    /// Triangles in the mesh.
+    pub fn triangles(&self) -> usize {
+        self.indices.len() / 3
+    }
+
+    /// A parallelogram `o + s u + t v`, s, t in [0, 1], cut into `nu` x `nv` cells (two
+    /// triangles each), facing `u × v`.
+    pub fn quad(&mut self, o: Vec3, u: Vec3, v: Vec3, nu: u32, nv: u32) {
+        let (nu, nv) = (nu.max(1), nv.max(1));
+        let base = self.positions.len() as u32;
+        for j in 0..=nv {
+            for i in 0..=nu {
+                let p = o + u * (i as f32 / nu as f32) + v * (j as f32 / nv as f32);
+                self.positions.push(p.to_array());
+            }
+        }
+        let row = nu + 1;
+        for j in 0..nv {
+            for i in 0..nu {
+                let a = base + j * row + i;
+                let (b, c, d) = (a + 1, a + row, a + row + 1);
+                self.indices.extend_from_slice(&[a, b, d, a, d, c]);
+            }
+        }
+    }
+
+    /// The six faces of the box `[min, max]`, facing out (or in, for a room), each cut `n` x `n`.
+    pub fn cuboid(&mut self, min: Vec3, max: Vec3, inward: bool, n: u32) {
+        let e = max - min;
+        let (x, y, z) = (Vec3::X * e.x, Vec3::Y * e.y, Vec3::Z * e.z);
+        // (origin, u, v) with u × v pointing out of the box.
+        let faces = [
+            (min, z, y),         // -x
+            (min + x, y, z),     // +x
+            (min, x, z),         // -y
+            (min + y, z, x),     // +y
+            (min, y, x),         // -z
+            (min + z, x, y),     // +z
+        ];
+        for (o, u, v) in faces {
+            if inward {
+                self.quad(o, v, u, n, n);
+            } else {
+                self.quad(o, u, v, n, n);
+            }
+        }
+    }
+
+    /// A closed cylinder standing on `base`, facing out, with `segments` around and `rings` up.
+    pub fn cylinder(&mut self, base: Vec3, radius: f32, height: f32, segments: u32, rings: u32) {
+        let segments = segments.max(3);
+        let rings = rings.max(1);
+        let start = self.positions.len() as u32;
+        for j in 0..=rings {
+            for i in 0..segments {
+                let a = std::f32::consts::TAU * i as f32 / segments as f32;
+                let p = base + Vec3::new(radius * a.cos(), height * j as f32 / rings as f32, radius * a.sin());
+                self.positions.push(p.to_array());
+            }
+        }
+        for j in 0..rings {
+            for i in 0..segments {
+                let a = start + j * segments + i;
+                let b = start + j * segments + (i + 1) % segments;
+                let (c, d) = (a + segments, b + segments);
+                self.indices.extend_from_slice(&[a, c, d, a, d, b]);
+            }
+        }
+        // Caps as fans around a centre vertex.
+        for (y, up) in [(0.0, false), (height, true)] {
+            let centre = self.positions.len() as u32;
+            self.positions.push((base + Vec3::Y * y).to_array());
+            let ring = start + if up { rings * segments } else { 0 };
+            for i in 0..segments {
+                let (a, b) = (ring + i, ring + (i + 1) % segments);
+                if up {
+                    self.indices.extend_from_slice(&[centre, b, a]);
+                } else {
+                    self.indices.extend_from_slice(&[centre, a, b]);
+                }
+            }
+        }
+    }
+
+    /// Adds the mesh to `g` on a root node with `material`.
+    pub fn add_to(&self, g: &mut Gltf, material: usize) -> usize {
+        let m = g.mesh(&self.positions, Some(&self.indices), Some(material), 4);
+        g.instance(m)
+    }
+}
+
+/// A closed box room of half-size `half` centred at the origin, faces inward, one material:
+/// the white furnace when it emits.
+pub fn furnace(half: Vec3, albedo: f32, emission: f32) -> Gltf {
+    let mut g = Gltf::new();
+    let m = g.material([albedo; 3], [1.0; 3], Some(emission), true);
+    let mut mesh = MeshData::default();
+    mesh.cuboid(-half, half, true, 2);
+    mesh.add_to(&mut g, m);
+    g
+}
+
+/// An atrium: a closed 40 x 12 x 30 m hall with a 6 x 4 grid of pillars, a balcony with a
+/// parapet along the -z wall, two warm point lights under the balcony and a spot light from the
+/// ceiling. `min_triangles` sets the tessellation (the result has at least that many).
+pub fn atrium(min_triangles: usize) -> Gltf {
+    let (w, h, d) = (40.0f32, 12.0f32, 30.0f32);
+    // Triangles ~ walls 6 n² x 2 + pillars (segments x rings x 2) + balcony and roof.
+    let n = (((min_triangles as f32) * 0.5 / 12.0).sqrt().ceil() as u32).max(2);
+    let (segments, rings) = ((n / 2).clamp(8, 256), (n / 4).clamp(1, 256));
+    let mut g = Gltf::new();
+    let wall = g.material([0.75, 0.72, 0.68], [0.0; 3], None, false);
+    let stone = g.material([0.55, 0.5, 0.45], [0.0; 3], None, false);
+    let red = g.material([0.7, 0.15, 0.1], [0.0; 3], None, false);
+
+    let mut shell = MeshData::default();
+    let (lo, hi) = (Vec3::new(-w / 2.0, 0.0, -d / 2.0), Vec3::new(w / 2.0, h, d / 2.0));
+    shell.cuboid(lo, Vec3::new(hi.x, hi.y, hi.z), true, n);
+    shell.add_to(&mut g, wall);
+
+    let mut columns = MeshData::default();
+    for i in 0..6 {
+        for k in 0..4 {
+            let x = -w / 2.0 + w * (i as f32 + 0.5) / 6.0;
+            let z = -d / 2.0 + d * (k as f32 + 0.5) / 4.0;
+            columns.cylinder(Vec3::new(x, 0.0, z), 0.6, h, segments, rings);
+        }
+    }
+    columns.add_to(&mut g, stone);
+
+    let mut balcony = MeshData::default();
+    // A slab 5 m high along the -z wall, 4 m deep, with a parapet.
+    balcony.cuboid(Vec3::new(-w / 2.0, 5.0, -d / 2.0), Vec3::new(w / 2.0, 5.3, -d / 2.0 + 4.0), false, n / 2);
+    balcony.cuboid(Vec3::new(-w / 2.0, 5.3, -d / 2.0 + 3.8), Vec3::new(w / 2.0, 6.3, -d / 2.0 + 4.0), false, n / 4);
+    balcony.add_to(&mut g, red);
+
+    g.light(
+        json!({"type": "point", "color": [1.0, 0.85, 0.6], "intensity": 4000.0, "range": 30.0}),
+        json!({"translation": [-10.0, 4.0, -12.0]}),
+    );
+    g.light(
+        json!({"type": "point", "color": [1.0, 0.85, 0.6], "intensity": 4000.0, "range": 30.0}),
+        json!({"translation": [10.0, 4.0, -12.0]}),
+    );
+    g.light(
+        json!({"type": "spot", "color": [0.8, 0.9, 1.0], "intensity": 20000.0,
+               "spot": {"innerConeAngle": 0.3, "outerConeAngle": 0.6}}),
+        // Pointing down: -Z of the node rotated -90 degrees about X.
+        json!({"translation": [0.0, 11.5, 5.0], "rotation": [-0.70710678, 0.0, 0.0, 0.70710678]}),
+    );
+    g
+}
+
+/// A corridor level: `rooms` closed 8 x 3 x 8 m rooms in a row along +x with a closed 2 m wide
+/// corridor box between neighbours (the walls are not cut open: each room is lit by its own
+/// point light), every face cut `n` x `n`.
+pub fn corridors(rooms: u32, n: u32) -> Gltf {
+    let mut g = Gltf::new();
+    let wall = g.material([0.7, 0.7, 0.7], [0.0; 3], None, true);
+    let mut mesh = MeshData::default();
+    let size = 8.0;
+    let gap = 4.0;
+    for r in 0..rooms.max(1) {
+        let x0 = r as f32 * (size + gap);
+        mesh.cuboid(Vec3::new(x0, 0.0, 0.0), Vec3::new(x0 + size, 3.0, size), true, n);
+        if r + 1 < rooms {
+            mesh.cuboid(
+                Vec3::new(x0 + size, 0.0, size / 2.0 - 1.0),
+                Vec3::new(x0 + size + gap, 2.5, size / 2.0 + 1.0),
+                true,
+                n,
+            );
+        }
+        g.light(
+            json!({"type": "point", "color": [1.0, 1.0, 1.0], "intensity": 500.0}),
+            json!({"translation": [x0 + size / 2.0, 2.5, size / 2.0]}),
+        );
+    }
+    mesh.add_to(&mut g, wall);
+    g
+}

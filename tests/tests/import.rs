@@ -1,0 +1,271 @@
+//! glTF import: the shared scenes, transforms, primitive modes and every bad input we promise
+//! to reject with an error naming the file and the part.
+
+mod common;
+
+use common::{shared_scene, write};
+use glam::Vec3;
+use lpnn_bake::gltf_import::{self, error::Part};
+use lpnn_bake::scene::LightKind;
+use lpnn_tests::Gltf;
+use serde_json::json;
+
+#[test]
+fn shared_scenes_load_with_expected_counts() {
+    for (name, triangles, lights) in [
+        ("CornellBox.glb", 36, 0),
+        ("cornell_box.glb", 4_410, 0),
+        ("cornell_box.meshopt.glb", 4_410, 0),
+        ("PCCMExample.glb", 12, 1),
+        ("MixedLightingExample/MixedLightingExample.gltf", 40_898, 1),
+    ] {
+        let s = gltf_import::load(&shared_scene(name)).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.triangle_count(), triangles, "{name}");
+        assert_eq!(s.lights.len(), lights, "{name}");
+    }
+}
+
+#[test]
+fn shared_scene_materials_and_lights_are_read() {
+    let cb = gltf_import::load(&shared_scene("CornellBox.glb")).unwrap();
+    // Emitter: factor 1 x KHR_materials_emissive_strength 100.
+    assert!(cb.materials.iter().any(|m| m.emissive == Vec3::splat(100.0)));
+    let pccm = gltf_import::load(&shared_scene("PCCMExample.glb")).unwrap();
+    assert_eq!(pccm.lights[0].kind, LightKind::Point);
+    assert!((pccm.lights[0].intensity.x - 108_702.83).abs() < 0.1);
+    assert_eq!(pccm.textures.len(), 1, "the embedded base colour texture");
+    let mixed = gltf_import::load(&shared_scene("MixedLightingExample/MixedLightingExample.gltf")).unwrap();
+    assert_eq!(mixed.lights[0].kind, LightKind::Directional);
+    assert!(mixed.textures.len() >= 2, "base colour JPEGs are decoded");
+    assert!(
+        mixed.materials.iter().any(|m| m.base_color_texture.is_some_and(|t| t.transform != [1.0, 0.0, 0.0, 1.0, 0.0, 0.0])),
+        "KHR_texture_transform is read"
+    );
+}
+
+#[test]
+fn meshopt_scene_matches_the_plain_one_within_quantization() {
+    let a = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let b = gltf_import::load(&shared_scene("cornell_box.meshopt.glb")).unwrap();
+    assert_eq!(a.triangle_count(), b.triangle_count());
+    let world = |s: &lpnn_bake::scene::Scene| -> Vec<[Vec3; 3]> {
+        s.positions.iter().map(|t| t.map(|p| s.to_world(p).as_vec3())).collect()
+    };
+    let (wa, wb) = (world(&a), world(&b));
+    // Quantization: 16-bit positions over meshes of a few metres, plus node transforms.
+    let tol = 2e-3;
+    let mut grid: std::collections::HashMap<[i32; 3], Vec<usize>> = Default::default();
+    let cell = |p: Vec3| (p / 0.05).floor().as_ivec3().to_array();
+    for (i, t) in wa.iter().enumerate() {
+        grid.entry(cell((t[0] + t[1] + t[2]) / 3.0)).or_default().push(i);
+    }
+    let mut worst = 0.0f32;
+    for t in &wb {
+        let c = (t[0] + t[1] + t[2]) / 3.0;
+        let k = cell(c);
+        let mut best = f32::INFINITY;
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    for &i in grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]).into_iter().flatten() {
+                        // Same triangle up to a rotation of its vertices (winding kept).
+                        for r in 0..3 {
+                            let d = (0..3)
+                                .map(|v| (wa[i][(v + r) % 3] - t[v]).length())
+                                .fold(0.0, f32::max);
+                            best = best.min(d);
+                        }
+                    }
+                }
+            }
+        }
+        worst = worst.max(best);
+    }
+    assert!(worst < tol, "largest vertex distance {worst} m");
+}
+
+#[test]
+fn nested_transforms_place_triangles() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut g = Gltf::new();
+    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], None, None, 4);
+    // child: matrix translate (0, 0, 5); parent: TRS scale 2, rotate 90 degrees about Y, move +x 10.
+    let child = g.node(json!({"mesh": mesh, "matrix": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,5,1]}));
+    let s = std::f32::consts::FRAC_1_SQRT_2;
+    let parent = g.node(json!({"children": [child], "translation": [10.0, 0.0, 0.0], "rotation": [0.0, s, 0.0, s], "scale": [2.0, 2.0, 2.0]}));
+    g.root(parent);
+    let scene = gltf_import::load(&write(dir.path(), "nested.glb", &g)).unwrap();
+    let t = scene.positions[0].map(|p| scene.to_world(p).as_vec3());
+    // p -> R(S(p + (0,0,5))) + (10,0,0); R maps x -> -z, z -> x.
+    let expect = [Vec3::new(20.0, 0.0, 0.0), Vec3::new(20.0, 0.0, -2.0), Vec3::new(20.0, 2.0, 0.0)];
+    for (a, b) in t.iter().zip(expect) {
+        assert!((*a - b).length() < 1e-4, "{a} vs {b}");
+    }
+}
+
+#[test]
+fn mirrored_nodes_keep_front_faces() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut g = Gltf::new();
+    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], None, None, 4);
+    let n = g.node(json!({"mesh": mesh, "scale": [-1.0, 1.0, 1.0]}));
+    g.root(n);
+    let s = gltf_import::load(&write(dir.path(), "mirror.glb", &g)).unwrap();
+    let t = s.positions[0];
+    // The original faces +z; mirrored in x it must still face +z.
+    assert!((t[1] - t[0]).cross(t[2] - t[0]).z > 0.0);
+}
+
+#[test]
+fn strips_fans_points_and_lines() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut g = Gltf::new();
+    let quad = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]];
+    let strip = g.mesh(&quad, None, None, 5);
+    let fan = g.mesh(&quad, Some(&[0, 1, 3, 2]), None, 6);
+    let points = g.mesh(&quad, None, None, 0);
+    let lines = g.mesh(&quad, None, None, 1);
+    for m in [strip, fan, points, lines] {
+        g.instance(m);
+    }
+    let s = gltf_import::load(&write(dir.path(), "modes.glb", &g)).unwrap();
+    assert_eq!(s.triangle_count(), 4);
+    assert_eq!(s.stats.skipped_point_line_primitives, 2);
+    // Every converted triangle faces +z (strip winding alternates correctly).
+    for t in &s.positions {
+        assert!((t[1] - t[0]).cross(t[2] - t[0]).z > 0.0);
+    }
+}
+
+#[test]
+fn spot_and_directional_lights_are_oriented() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut g = Gltf::new();
+    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], None, None, 4);
+    g.instance(mesh);
+    let s = std::f32::consts::FRAC_1_SQRT_2;
+    g.light(
+        json!({"type": "spot", "intensity": 10.0, "color": [1.0, 0.5, 0.25], "range": 4.0, "spot": {"innerConeAngle": 0.2, "outerConeAngle": 0.4}}),
+        json!({"translation": [0.0, 3.0, 0.0], "rotation": [-s, 0.0, 0.0, s]}),
+    );
+    g.light(json!({"type": "directional", "intensity": 2.0}), json!({}));
+    let scene = gltf_import::load(&write(dir.path(), "lights.glb", &g)).unwrap();
+    let spot = scene.lights[0];
+    assert!((spot.direction - Vec3::NEG_Y).length() < 1e-5, "{}", spot.direction);
+    assert_eq!(spot.intensity, Vec3::new(10.0, 5.0, 2.5));
+    assert_eq!(spot.range, Some(4.0));
+    assert!(matches!(spot.kind, LightKind::Spot { cos_inner, cos_outer } if (cos_inner - 0.2f32.cos()).abs() < 1e-6 && (cos_outer - 0.4f32.cos()).abs() < 1e-6));
+    assert!((scene.to_world(spot.position).as_vec3() - Vec3::new(0.0, 3.0, 0.0)).length() < 1e-5);
+    assert_eq!(scene.lights[1].direction, Vec3::NEG_Z);
+}
+
+/// A valid one-triangle GLB to break.
+fn triangle() -> Gltf {
+    let mut g = Gltf::new();
+    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], Some(&[0, 1, 2]), None, 4);
+    g.instance(mesh);
+    g
+}
+
+fn expect_error(g: &Gltf, name: &str, part: impl Fn(&Part) -> bool, words: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), name, g);
+    let e = gltf_import::load(&p).expect_err("must fail");
+    let text = e.to_string();
+    assert!(part(&e.part), "{name}: wrong part in {text}");
+    assert!(text.contains(name), "{name}: file not named in {text}");
+    assert!(text.contains(words), "{name}: {text:?} lacks {words:?}");
+}
+
+#[test]
+fn bad_inputs_are_errors_naming_file_and_part() {
+    let mut g = triangle();
+    g.uses("KHR_draco_mesh_compression", true);
+    expect_error(&g, "draco.glb", |p| matches!(p, Part::Extension(e) if e == "KHR_draco_mesh_compression"), "not supported");
+
+    let mut g = triangle();
+    g.json["accessors"][0]["count"] = json!(1000);
+    expect_error(&g, "range.glb", |p| *p == Part::Accessor(0), "do not fit");
+
+    let mut g = triangle();
+    g.json["accessors"][1]["bufferView"] = json!(99);
+    expect_error(&g, "badindex.glb", |p| matches!(p, Part::Json(s) if s.contains("accessors[1]")), "");
+
+    let mut g = Gltf::new();
+    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [f32::NAN, 0.0, 0.0], [0.0, 1.0, 0.0]], None, None, 4);
+    g.instance(mesh);
+    expect_error(&g, "nan.glb", |p| *p == Part::Accessor(0), "not finite");
+
+    let mut g = Gltf::new();
+    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [f32::INFINITY, 0.0, 0.0], [0.0, 1.0, 0.0]], None, None, 4);
+    g.instance(mesh);
+    // The JSON bounds are finite (JSON has no infinity); the binary data is not.
+    g.json["accessors"][0]["min"] = json!([0.0, 0.0, 0.0]);
+    g.json["accessors"][0]["max"] = json!([1.0, 1.0, 0.0]);
+    expect_error(&g, "inf.glb", |p| *p == Part::Accessor(0), "not finite");
+
+    let mut g = triangle();
+    g.json["accessors"][1] = json!({"bufferView": 1, "componentType": 5125, "count": 3, "type": "SCALAR"});
+    let mut bad = g.clone();
+    // Index 7 into 3 vertices.
+    let off = bad.json["bufferViews"][1]["byteOffset"].as_u64().unwrap() as usize;
+    bad.bin[off..off + 4].copy_from_slice(&7u32.to_le_bytes());
+    expect_error(&bad, "index.glb", |p| *p == Part::Accessor(1), "out of range");
+
+    let mut g = Gltf::new();
+    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], None, None, 1);
+    g.instance(mesh);
+    expect_error(&g, "lines.glb", |p| *p == Part::Scene, "no triangles");
+
+    let g = Gltf::new();
+    expect_error(&g, "empty.glb", |p| *p == Part::Scene, "no triangles");
+
+    let mut g = triangle();
+    g.json["nodes"][0]["children"] = json!([0]);
+    expect_error(&g, "cycle.glb", |p| matches!(p, Part::Node(0) | Part::Json(_)), "");
+
+    // A .gltf whose buffer file is missing.
+    let dir = tempfile::tempdir().unwrap();
+    let g = triangle();
+    let mut doc = g.json.clone();
+    doc["buffers"] = json!([{"byteLength": g.bin.len(), "uri": "missing.bin"}]);
+    let p = dir.path().join("nobuffer.gltf");
+    std::fs::write(&p, serde_json::to_vec(&doc).unwrap()).unwrap();
+    let e = gltf_import::load(&p).unwrap_err();
+    assert_eq!(e.part, Part::Buffer(0));
+    assert!(e.to_string().contains("missing.bin") && e.to_string().contains("nobuffer.gltf"), "{e}");
+
+    // A missing image.
+    let mut doc = g.json.clone();
+    doc["buffers"] = json!([{"byteLength": g.bin.len(), "uri": "tri.bin"}]);
+    std::fs::write(dir.path().join("tri.bin"), &g.bin).unwrap();
+    doc["images"] = json!([{"uri": "gone.png"}]);
+    doc["textures"] = json!([{"source": 0}]);
+    doc["materials"] = json!([{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}]);
+    doc["meshes"][0]["primitives"][0]["material"] = json!(0);
+    let p = dir.path().join("noimage.gltf");
+    std::fs::write(&p, serde_json::to_vec(&doc).unwrap()).unwrap();
+    let e = gltf_import::load(&p).unwrap_err();
+    assert_eq!(e.part, Part::Image(0), "{e}");
+
+    // Not glTF at all, and a truncated GLB.
+    let p = dir.path().join("junk.glb");
+    std::fs::write(&p, b"this is not a glTF file").unwrap();
+    assert_eq!(gltf_import::load(&p).unwrap_err().part, Part::File);
+    let full = triangle().to_glb();
+    std::fs::write(&p, &full[..full.len() / 2]).unwrap();
+    assert!(gltf_import::load(&p).is_err());
+    assert_eq!(gltf_import::load(&dir.path().join("absent.glb")).unwrap_err().part, Part::File);
+}
+
+#[test]
+fn generated_levels_reach_their_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = lpnn_tests::levels::atrium(120_000);
+    let s = gltf_import::load(&write(dir.path(), "atrium.glb", &g)).unwrap();
+    assert!(s.triangle_count() >= 100_000, "{}", s.triangle_count());
+    assert_eq!(s.lights.len(), 3);
+    let g = lpnn_tests::levels::corridors(4, 4);
+    let s = gltf_import::load(&write(dir.path(), "corridors.glb", &g)).unwrap();
+    assert_eq!(s.lights.len(), 4);
+}
