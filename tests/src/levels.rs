@@ -44,12 +44,12 @@ impl MeshData {
         let (x, y, z) = (Vec3::X * e.x, Vec3::Y * e.y, Vec3::Z * e.z);
         // (origin, u, v) with u × v pointing out of the box.
         let faces = [
-            (min, z, y),         // -x
-            (min + x, y, z),     // +x
-            (min, x, z),         // -y
-            (min + y, z, x),     // +y
-            (min, y, x),         // -z
-            (min + z, x, y),     // +z
+            (min, z, y),     // -x
+            (min + x, y, z), // +x
+            (min, x, z),     // -y
+            (min + y, z, x), // +y
+            (min, y, x),     // -z
+            (min + z, x, y), // +z
         ];
         for (o, u, v) in faces {
             if inward {
@@ -68,7 +68,12 @@ impl MeshData {
         for j in 0..=rings {
             for i in 0..segments {
                 let a = std::f32::consts::TAU * i as f32 / segments as f32;
-                let p = base + Vec3::new(radius * a.cos(), height * j as f32 / rings as f32, radius * a.sin());
+                let p = base
+                    + Vec3::new(
+                        radius * a.cos(),
+                        height * j as f32 / rings as f32,
+                        radius * a.sin(),
+                    );
                 self.positions.push(p.to_array());
             }
         }
@@ -128,7 +133,10 @@ pub fn atrium(min_triangles: usize) -> Gltf {
     let red = g.material([0.7, 0.15, 0.1], [0.0; 3], None, false);
 
     let mut shell = MeshData::default();
-    let (lo, hi) = (Vec3::new(-w / 2.0, 0.0, -d / 2.0), Vec3::new(w / 2.0, h, d / 2.0));
+    let (lo, hi) = (
+        Vec3::new(-w / 2.0, 0.0, -d / 2.0),
+        Vec3::new(w / 2.0, h, d / 2.0),
+    );
     shell.cuboid(lo, Vec3::new(hi.x, hi.y, hi.z), true, n);
     shell.add_to(&mut g, wall);
 
@@ -144,8 +152,18 @@ pub fn atrium(min_triangles: usize) -> Gltf {
 
     let mut balcony = MeshData::default();
     // A slab 5 m high along the -z wall, 4 m deep, with a parapet.
-    balcony.cuboid(Vec3::new(-w / 2.0, 5.0, -d / 2.0), Vec3::new(w / 2.0, 5.3, -d / 2.0 + 4.0), false, n / 2);
-    balcony.cuboid(Vec3::new(-w / 2.0, 5.3, -d / 2.0 + 3.8), Vec3::new(w / 2.0, 6.3, -d / 2.0 + 4.0), false, n / 4);
+    balcony.cuboid(
+        Vec3::new(-w / 2.0, 5.0, -d / 2.0),
+        Vec3::new(w / 2.0, 5.3, -d / 2.0 + 4.0),
+        false,
+        n / 2,
+    );
+    balcony.cuboid(
+        Vec3::new(-w / 2.0, 5.3, -d / 2.0 + 3.8),
+        Vec3::new(w / 2.0, 6.3, -d / 2.0 + 4.0),
+        false,
+        n / 4,
+    );
     balcony.add_to(&mut g, red);
 
     g.light(
@@ -160,7 +178,7 @@ pub fn atrium(min_triangles: usize) -> Gltf {
         json!({"type": "spot", "color": [0.8, 0.9, 1.0], "intensity": 20000.0,
                "spot": {"innerConeAngle": 0.3, "outerConeAngle": 0.6}}),
         // Pointing down: -Z of the node rotated -90 degrees about X.
-        json!({"translation": [0.0, 11.5, 5.0], "rotation": [-0.70710678, 0.0, 0.0, 0.70710678]}),
+        json!({"translation": [0.0, 11.5, 5.0], "rotation": [-std::f32::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f32::consts::FRAC_1_SQRT_2]}),
     );
     g
 }
@@ -176,7 +194,12 @@ pub fn corridors(rooms: u32, n: u32) -> Gltf {
     let gap = 4.0;
     for r in 0..rooms.max(1) {
         let x0 = r as f32 * (size + gap);
-        mesh.cuboid(Vec3::new(x0, 0.0, 0.0), Vec3::new(x0 + size, 3.0, size), true, n);
+        mesh.cuboid(
+            Vec3::new(x0, 0.0, 0.0),
+            Vec3::new(x0 + size, 3.0, size),
+            true,
+            n,
+        );
         if r + 1 < rooms {
             mesh.cuboid(
                 Vec3::new(x0 + size, 0.0, size / 2.0 - 1.0),

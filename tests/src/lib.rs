@@ -47,7 +47,7 @@ impl Gltf {
     }
 
     fn view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
-        while self.bin.len() % 4 != 0 {
+        while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         let offset = self.bin.len();
@@ -71,7 +71,8 @@ impl Gltf {
                 hi[k] = hi[k].max(v[k]);
             }
         }
-        let mut acc = json!({"bufferView": view, "componentType": 5126, "count": p.len(), "type": "VEC3"});
+        let mut acc =
+            json!({"bufferView": view, "componentType": 5126, "count": p.len(), "type": "VEC3"});
         // Bounds only when finite: JSON has no infinity, and tests feed non-finite positions.
         if lo.iter().chain(&hi).all(|v| v.is_finite()) {
             acc["min"] = json!(lo);
@@ -103,7 +104,13 @@ impl Gltf {
     }
 
     /// A Lambertian material; `emissive` is the factor, `strength` the emissive strength.
-    pub fn material(&mut self, base: [f32; 3], emissive: [f32; 3], strength: Option<f32>, double_sided: bool) -> usize {
+    pub fn material(
+        &mut self,
+        base: [f32; 3],
+        emissive: [f32; 3],
+        strength: Option<f32>,
+        double_sided: bool,
+    ) -> usize {
         let mut m = json!({
             "pbrMetallicRoughness": {"baseColorFactor": [base[0], base[1], base[2], 1.0], "metallicFactor": 0.0},
             "emissiveFactor": emissive,
@@ -118,8 +125,15 @@ impl Gltf {
 
     /// Declares an extension used (and required).
     pub fn uses(&mut self, ext: &str, required: bool) {
-        for key in ["extensionsUsed"].into_iter().chain(required.then_some("extensionsRequired")) {
-            let have = self.json.get(key).and_then(|v| v.as_array()).is_some_and(|a| a.iter().any(|e| e == ext));
+        for key in ["extensionsUsed"]
+            .into_iter()
+            .chain(required.then_some("extensionsRequired"))
+        {
+            let have = self
+                .json
+                .get(key)
+                .and_then(|v| v.as_array())
+                .is_some_and(|a| a.iter().any(|e| e == ext));
             if !have {
                 push(&mut self.json, key, json!(ext));
             }
@@ -127,7 +141,13 @@ impl Gltf {
     }
 
     /// A mesh of one primitive (mode 4 = triangles) and returns its index.
-    pub fn mesh(&mut self, positions: &[[f32; 3]], indices: Option<&[u32]>, material: Option<usize>, mode: u32) -> usize {
+    pub fn mesh(
+        &mut self,
+        positions: &[[f32; 3]],
+        indices: Option<&[u32]>,
+        material: Option<usize>,
+        mode: u32,
+    ) -> usize {
         let pos = self.positions(positions);
         let mut prim = json!({"attributes": {"POSITION": pos}, "mode": mode});
         if let Some(i) = indices {
@@ -146,7 +166,10 @@ impl Gltf {
 
     /// Makes node `n` a root of the scene.
     pub fn root(&mut self, n: usize) {
-        self.json["scenes"][0]["nodes"].as_array_mut().expect("nodes").push(json!(n));
+        self.json["scenes"][0]["nodes"]
+            .as_array_mut()
+            .expect("nodes")
+            .push(json!(n));
     }
 
     /// A root node holding a mesh.
@@ -186,11 +209,11 @@ impl Gltf {
             doc["buffers"] = json!([{"byteLength": self.bin.len()}]);
         }
         let mut js = serde_json::to_vec(&doc).expect("json");
-        while js.len() % 4 != 0 {
+        while !js.len().is_multiple_of(4) {
             js.push(b' ');
         }
         let mut bin = self.bin.clone();
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let total = 12 + 8 + js.len() + if bin.is_empty() { 0 } else { 8 + bin.len() };

@@ -26,7 +26,11 @@ fn load(g: &Gltf) -> Scene {
 
 fn bake_one(scene: &Scene, sky: &Sky, p: Vec3, settings: RadianceSettings) -> Sh9Rgb {
     let bvh = SceneBvh::build(scene);
-    let tracer = Tracer { scene, bvh: &bvh, sky };
+    let tracer = Tracer {
+        scene,
+        bvh: &bvh,
+        sky,
+    };
     CpuBackend.bake(&tracer, &[p], &[0], &settings, &ProgressBar::hidden())[0]
 }
 
@@ -36,20 +40,40 @@ fn white_furnace_gives_the_geometric_series() {
     let scene = load(&levels::furnace(Vec3::new(1.0, 1.5, 2.0), a, le));
     let p = Vec3::new(0.2, -0.3, 0.4);
     for bounces in 0..=2u32 {
-        let settings = RadianceSettings { samples: 512, bounces, seed: 3 };
+        let settings = RadianceSettings {
+            samples: 512,
+            bounces,
+            seed: 3,
+        };
         let sh = bake_one(&scene, &Sky::None, p, settings);
         let expect: f32 = (0..=bounces).map(|k| le * a.powi(k as i32)).sum();
         let c0 = sh.coeffs[0][0] / (4.0 * PI).sqrt();
         // Every path carries exactly the series (uniform emission and albedo): no noise.
-        assert!((c0 - expect).abs() < 1e-4 * expect, "bounces {bounces}: {c0} vs {expect}");
+        assert!(
+            (c0 - expect).abs() < 1e-4 * expect,
+            "bounces {bounces}: {c0} vs {expect}"
+        );
         for (i, c) in sh.coeffs.iter().enumerate().skip(1) {
-            assert!(c[0].abs() < 2e-2 * sh.coeffs[0][0], "bounces {bounces}: band coefficient {i} = {}", c[0]);
+            assert!(
+                c[0].abs() < 2e-2 * sh.coeffs[0][0],
+                "bounces {bounces}: band coefficient {i} = {}",
+                c[0]
+            );
         }
         let e = sh.irradiance(Vec3::new(0.3, 0.9, -0.3).normalize());
         assert!((e.x - PI * expect).abs() < 3e-2 * PI * expect);
     }
     // Past the second bounce Russian roulette starts: unbiased, so close on average.
-    let sh = bake_one(&scene, &Sky::None, p, RadianceSettings { samples: 8192, bounces: 4, seed: 1 });
+    let sh = bake_one(
+        &scene,
+        &Sky::None,
+        p,
+        RadianceSettings {
+            samples: 8192,
+            bounces: 4,
+            seed: 1,
+        },
+    );
     let expect: f32 = (0..=4).map(|k| le * a.powi(k)).sum();
     let c0 = sh.coeffs[0][0] / (4.0 * PI).sqrt();
     assert!((c0 - expect).abs() < 1e-2 * expect, "{c0} vs {expect}");
@@ -59,13 +83,30 @@ fn white_furnace_gives_the_geometric_series() {
 fn point_light_scene(intensity: f32, occluder: bool) -> Scene {
     let mut g = Gltf::new();
     let black = g.material([0.0; 3], [0.0; 3], None, false);
-    let far = g.mesh(&[[500.0, 500.0, 500.0], [500.1, 500.0, 500.0], [500.0, 500.1, 500.0]], None, Some(black), 4);
+    let far = g.mesh(
+        &[
+            [500.0, 500.0, 500.0],
+            [500.1, 500.0, 500.0],
+            [500.0, 500.1, 500.0],
+        ],
+        None,
+        Some(black),
+        4,
+    );
     g.instance(far);
     if occluder {
-        let wall = g.mesh(&[[1.0, -5.0, -5.0], [1.0, 5.0, -5.0], [1.0, 0.0, 5.0]], None, Some(black), 4);
+        let wall = g.mesh(
+            &[[1.0, -5.0, -5.0], [1.0, 5.0, -5.0], [1.0, 0.0, 5.0]],
+            None,
+            Some(black),
+            4,
+        );
         g.instance(wall);
     }
-    g.light(json!({"type": "point", "intensity": intensity, "color": [1.0, 0.5, 0.25]}), json!({"translation": [2.0, 0.0, 0.0]}));
+    g.light(
+        json!({"type": "point", "intensity": intensity, "color": [1.0, 0.5, 0.25]}),
+        json!({"translation": [2.0, 0.0, 0.0]}),
+    );
     load(&g)
 }
 
@@ -78,8 +119,15 @@ fn point_light_irradiance_is_inverse_square_with_l2_factor() {
     let e = sh.irradiance(Vec3::X);
     let exact = i / (d * d);
     // The L2 truncation of a delta, reconstructed facing it: 1/4 + 1/2 + 5/16 = 1.0625.
-    assert!((e.x - 1.0625 * exact).abs() < 1e-4 * exact, "{e} vs {}", 1.0625 * exact);
-    assert!((e.y - 0.5 * 1.0625 * exact).abs() < 1e-4 * exact, "colour is kept");
+    assert!(
+        (e.x - 1.0625 * exact).abs() < 1e-4 * exact,
+        "{e} vs {}",
+        1.0625 * exact
+    );
+    assert!(
+        (e.y - 0.5 * 1.0625 * exact).abs() < 1e-4 * exact,
+        "colour is kept"
+    );
     // Facing away: 1/4 - 1/2 + 5/16 = 1/16 (the truncation's ringing).
     assert!((sh.irradiance(Vec3::NEG_X).x - 0.0625 * exact).abs() < 1e-4 * exact);
 
@@ -94,25 +142,44 @@ fn point_light_irradiance_is_inverse_square_with_l2_factor() {
 fn constant_sky_in_open_space() {
     let scene = point_light_scene(0.0, false);
     let p = scene.to_local(glam::DVec3::ZERO);
-    let sh = bake_one(&scene, &Sky::Constant(Vec3::splat(0.5)), p, RadianceSettings::default());
+    let sh = bake_one(
+        &scene,
+        &Sky::Constant(Vec3::splat(0.5)),
+        p,
+        RadianceSettings::default(),
+    );
     for n in [Vec3::X, Vec3::NEG_Y, Vec3::Z] {
-        assert!((sh.irradiance(n).x - 0.5 * PI).abs() < 1e-2, "{}", sh.irradiance(n));
+        assert!(
+            (sh.irradiance(n).x - 0.5 * PI).abs() < 1e-2,
+            "{}",
+            sh.irradiance(n)
+        );
     }
 }
 
 #[test]
 fn bvh_barycentrics_and_faces() {
     let mut g = Gltf::new();
-    let m = g.mesh(&[[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0]], None, None, 4);
+    let m = g.mesh(
+        &[[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0]],
+        None,
+        None,
+        4,
+    );
     g.instance(m);
     let scene = load(&g);
     let bvh = SceneBvh::build(&scene);
     let o = scene.to_local(glam::DVec3::new(0.5, 0.25, 3.0));
     let h = bvh.closest_hit(o, Vec3::NEG_Z, f32::INFINITY).unwrap();
     assert!((h.t - 3.0).abs() < 1e-5);
-    assert!((h.u - 0.25).abs() < 1e-5 && (h.v - 0.125).abs() < 1e-5, "{h:?}");
+    assert!(
+        (h.u - 0.25).abs() < 1e-5 && (h.v - 0.125).abs() < 1e-5,
+        "{h:?}"
+    );
     assert!(h.front_face && (h.normal - Vec3::Z).length() < 1e-6);
-    let back = bvh.closest_hit(o - Vec3::Z * 6.0, Vec3::Z, f32::INFINITY).unwrap();
+    let back = bvh
+        .closest_hit(o - Vec3::Z * 6.0, Vec3::Z, f32::INFINITY)
+        .unwrap();
     assert!(!back.front_face);
     assert!(bvh.occluded(o, Vec3::NEG_Z, 10.0));
     assert!(!bvh.occluded(o, Vec3::NEG_Z, 2.9));
@@ -127,20 +194,42 @@ fn candidates_inside_solid_blocks_are_left_out() {
     room.cuboid(Vec3::splat(-4.0), Vec3::splat(4.0), true, 2);
     room.add_to(&mut g, wall);
     let mut block = levels::MeshData::default();
-    block.cuboid(Vec3::new(-1.2, -4.0, -1.2), Vec3::new(1.2, 0.2, 1.2), false, 2);
+    block.cuboid(
+        Vec3::new(-1.2, -4.0, -1.2),
+        Vec3::new(1.2, 0.2, 1.2),
+        false,
+        2,
+    );
     block.add_to(&mut g, wall);
-    g.light(json!({"type": "point", "intensity": 50.0}), json!({"translation": [0.0, 3.0, 0.0]}));
+    g.light(
+        json!({"type": "point", "intensity": 50.0}),
+        json!({"translation": [0.0, 3.0, 0.0]}),
+    );
     let scene = load(&g);
     let bvh = SceneBvh::build(&scene);
-    let mut settings = ChainSettings::default();
-    settings.density = Density::Spacing(1.0);
+    let mut settings = ChainSettings {
+        density: Density::Spacing(1.0),
+        ..Default::default()
+    };
     settings.radiance.samples = 32;
-    let set = bake_candidates(&scene, &bvh, &Sky::None, &CpuBackend, &settings, &Progress::quiet()).unwrap();
+    let set = bake_candidates(
+        &scene,
+        &bvh,
+        &Sky::None,
+        &CpuBackend,
+        &settings,
+        &Progress::quiet(),
+    )
+    .unwrap();
     assert_eq!(set.lattice.dims, UVec3::splat(8));
     for i in 0..set.classes.len() {
         let p = set.world_position(i).as_vec3();
         let inside = p.x.abs() < 1.2 && p.z.abs() < 1.2 && p.y < 0.2;
-        let want = if inside { CandidateClass::InsideGeometry } else { CandidateClass::Free };
+        let want = if inside {
+            CandidateClass::InsideGeometry
+        } else {
+            CandidateClass::Free
+        };
         assert_eq!(set.classes[i], want, "candidate {i} at {p}");
         assert_eq!(set.features[i].is_some(), !inside);
         if let Some(f) = set.features[i] {
@@ -155,13 +244,24 @@ fn candidates_inside_solid_blocks_are_left_out() {
 
 fn chain(threads: usize, seed: u64) -> (Vec<Sh9Rgb>, Vec<Option<[f32; 30]>>) {
     let scene = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
     pool.install(|| {
         let bvh = SceneBvh::build(&scene);
         let mut settings = ChainSettings::default().with_seed(seed);
         settings.density = Density::Resolution(8);
         settings.radiance.samples = 64;
-        let set = bake_candidates(&scene, &bvh, &Sky::None, &CpuBackend, &settings, &Progress::quiet()).unwrap();
+        let set = bake_candidates(
+            &scene,
+            &bvh,
+            &Sky::None,
+            &CpuBackend,
+            &settings,
+            &Progress::quiet(),
+        )
+        .unwrap();
         (set.sh, set.features)
     })
 }
@@ -178,21 +278,42 @@ fn same_seed_same_bits_whatever_the_threads() {
             .collect()
     };
     assert_eq!(bits(&one), bits(&two));
-    assert_ne!(bits(&one), bits(&chain(2, 8)), "another seed gives other noise");
+    assert_ne!(
+        bits(&one),
+        bits(&chain(2, 8)),
+        "another seed gives other noise"
+    );
 }
 
 #[test]
 fn shared_scenes_bake_to_finite_lighting() {
-    for name in ["CornellBox.glb", "PCCMExample.glb", "MixedLightingExample/MixedLightingExample.gltf"] {
+    for name in [
+        "CornellBox.glb",
+        "PCCMExample.glb",
+        "MixedLightingExample/MixedLightingExample.gltf",
+    ] {
         let scene = gltf_import::load(&shared_scene(name)).unwrap();
         let bvh = SceneBvh::build(&scene);
-        let mut settings = ChainSettings::default();
-        settings.density = Density::Resolution(6);
+        let mut settings = ChainSettings {
+            density: Density::Resolution(6),
+            ..Default::default()
+        };
         settings.radiance.samples = 64;
-        let set = bake_candidates(&scene, &bvh, &Sky::Constant(Vec3::splat(0.1)), &CpuBackend, &settings, &Progress::quiet()).unwrap();
+        let set = bake_candidates(
+            &scene,
+            &bvh,
+            &Sky::Constant(Vec3::splat(0.1)),
+            &CpuBackend,
+            &settings,
+            &Progress::quiet(),
+        )
+        .unwrap();
         assert!(set.counts.free > 0, "{name}");
         let lit = set.sh.iter().filter(|s| s.coeffs[0][0] > 0.0).count();
-        assert!(lit * 2 > set.counts.free, "{name}: most free candidates receive light");
+        assert!(
+            lit * 2 > set.counts.free,
+            "{name}: most free candidates receive light"
+        );
         assert!(set.sh.iter().all(|s| s.is_finite()), "{name}");
     }
 }

@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 
 /// `../shared/scenes/NAME`, relative to the workspace root.
 pub fn shared_scene(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/scenes").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/scenes")
+        .join(name)
 }
 
 /// Writes a generated scene into `dir` and returns its path.

@@ -29,16 +29,25 @@ fn shared_scenes_load_with_expected_counts() {
 fn shared_scene_materials_and_lights_are_read() {
     let cb = gltf_import::load(&shared_scene("CornellBox.glb")).unwrap();
     // Emitter: factor 1 x KHR_materials_emissive_strength 100.
-    assert!(cb.materials.iter().any(|m| m.emissive == Vec3::splat(100.0)));
+    assert!(
+        cb.materials
+            .iter()
+            .any(|m| m.emissive == Vec3::splat(100.0))
+    );
     let pccm = gltf_import::load(&shared_scene("PCCMExample.glb")).unwrap();
     assert_eq!(pccm.lights[0].kind, LightKind::Point);
     assert!((pccm.lights[0].intensity.x - 108_702.83).abs() < 0.1);
     assert_eq!(pccm.textures.len(), 1, "the embedded base colour texture");
-    let mixed = gltf_import::load(&shared_scene("MixedLightingExample/MixedLightingExample.gltf")).unwrap();
+    let mixed = gltf_import::load(&shared_scene(
+        "MixedLightingExample/MixedLightingExample.gltf",
+    ))
+    .unwrap();
     assert_eq!(mixed.lights[0].kind, LightKind::Directional);
     assert!(mixed.textures.len() >= 2, "base colour JPEGs are decoded");
     assert!(
-        mixed.materials.iter().any(|m| m.base_color_texture.is_some_and(|t| t.transform != [1.0, 0.0, 0.0, 1.0, 0.0, 0.0])),
+        mixed.materials.iter().any(|m| m
+            .base_color_texture
+            .is_some_and(|t| t.transform != [1.0, 0.0, 0.0, 1.0, 0.0, 0.0])),
         "KHR_texture_transform is read"
     );
 }
@@ -49,7 +58,10 @@ fn meshopt_scene_matches_the_plain_one_within_quantization() {
     let b = gltf_import::load(&shared_scene("cornell_box.meshopt.glb")).unwrap();
     assert_eq!(a.triangle_count(), b.triangle_count());
     let world = |s: &lpnn_bake::scene::Scene| -> Vec<[Vec3; 3]> {
-        s.positions.iter().map(|t| t.map(|p| s.to_world(p).as_vec3())).collect()
+        s.positions
+            .iter()
+            .map(|t| t.map(|p| s.to_world(p).as_vec3()))
+            .collect()
     };
     let (wa, wb) = (world(&a), world(&b));
     // Quantization: 16-bit positions over meshes of a few metres, plus node transforms.
@@ -57,7 +69,9 @@ fn meshopt_scene_matches_the_plain_one_within_quantization() {
     let mut grid: std::collections::HashMap<[i32; 3], Vec<usize>> = Default::default();
     let cell = |p: Vec3| (p / 0.05).floor().as_ivec3().to_array();
     for (i, t) in wa.iter().enumerate() {
-        grid.entry(cell((t[0] + t[1] + t[2]) / 3.0)).or_default().push(i);
+        grid.entry(cell((t[0] + t[1] + t[2]) / 3.0))
+            .or_default()
+            .push(i);
     }
     let mut worst = 0.0f32;
     for t in &wb {
@@ -67,7 +81,11 @@ fn meshopt_scene_matches_the_plain_one_within_quantization() {
         for dx in -1..=1 {
             for dy in -1..=1 {
                 for dz in -1..=1 {
-                    for &i in grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]).into_iter().flatten() {
+                    for &i in grid
+                        .get(&[k[0] + dx, k[1] + dy, k[2] + dz])
+                        .into_iter()
+                        .flatten()
+                    {
                         // Same triangle up to a rotation of its vertices (winding kept).
                         for r in 0..3 {
                             let d = (0..3)
@@ -88,7 +106,12 @@ fn meshopt_scene_matches_the_plain_one_within_quantization() {
 fn nested_transforms_place_triangles() {
     let dir = tempfile::tempdir().unwrap();
     let mut g = Gltf::new();
-    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], None, None, 4);
+    let mesh = g.mesh(
+        &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+        None,
+        None,
+        4,
+    );
     // child: matrix translate (0, 0, 5); parent: TRS scale 2, rotate 90 degrees about Y, move +x 10.
     let child = g.node(json!({"mesh": mesh, "matrix": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,5,1]}));
     let s = std::f32::consts::FRAC_1_SQRT_2;
@@ -97,7 +120,11 @@ fn nested_transforms_place_triangles() {
     let scene = gltf_import::load(&write(dir.path(), "nested.glb", &g)).unwrap();
     let t = scene.positions[0].map(|p| scene.to_world(p).as_vec3());
     // p -> R(S(p + (0,0,5))) + (10,0,0); R maps x -> -z, z -> x.
-    let expect = [Vec3::new(20.0, 0.0, 0.0), Vec3::new(20.0, 0.0, -2.0), Vec3::new(20.0, 2.0, 0.0)];
+    let expect = [
+        Vec3::new(20.0, 0.0, 0.0),
+        Vec3::new(20.0, 0.0, -2.0),
+        Vec3::new(20.0, 2.0, 0.0),
+    ];
     for (a, b) in t.iter().zip(expect) {
         assert!((*a - b).length() < 1e-4, "{a} vs {b}");
     }
@@ -107,7 +134,12 @@ fn nested_transforms_place_triangles() {
 fn mirrored_nodes_keep_front_faces() {
     let dir = tempfile::tempdir().unwrap();
     let mut g = Gltf::new();
-    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], None, None, 4);
+    let mesh = g.mesh(
+        &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+        None,
+        None,
+        4,
+    );
     let n = g.node(json!({"mesh": mesh, "scale": [-1.0, 1.0, 1.0]}));
     g.root(n);
     let s = gltf_import::load(&write(dir.path(), "mirror.glb", &g)).unwrap();
@@ -120,7 +152,12 @@ fn mirrored_nodes_keep_front_faces() {
 fn strips_fans_points_and_lines() {
     let dir = tempfile::tempdir().unwrap();
     let mut g = Gltf::new();
-    let quad = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]];
+    let quad = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [1.0, 1.0, 0.0],
+    ];
     let strip = g.mesh(&quad, None, None, 5);
     let fan = g.mesh(&quad, Some(&[0, 1, 3, 2]), None, 6);
     let points = g.mesh(&quad, None, None, 0);
@@ -141,7 +178,12 @@ fn strips_fans_points_and_lines() {
 fn spot_and_directional_lights_are_oriented() {
     let dir = tempfile::tempdir().unwrap();
     let mut g = Gltf::new();
-    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], None, None, 4);
+    let mesh = g.mesh(
+        &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+        None,
+        None,
+        4,
+    );
     g.instance(mesh);
     let s = std::f32::consts::FRAC_1_SQRT_2;
     g.light(
@@ -151,10 +193,16 @@ fn spot_and_directional_lights_are_oriented() {
     g.light(json!({"type": "directional", "intensity": 2.0}), json!({}));
     let scene = gltf_import::load(&write(dir.path(), "lights.glb", &g)).unwrap();
     let spot = scene.lights[0];
-    assert!((spot.direction - Vec3::NEG_Y).length() < 1e-5, "{}", spot.direction);
+    assert!(
+        (spot.direction - Vec3::NEG_Y).length() < 1e-5,
+        "{}",
+        spot.direction
+    );
     assert_eq!(spot.intensity, Vec3::new(10.0, 5.0, 2.5));
     assert_eq!(spot.range, Some(4.0));
-    assert!(matches!(spot.kind, LightKind::Spot { cos_inner, cos_outer } if (cos_inner - 0.2f32.cos()).abs() < 1e-6 && (cos_outer - 0.4f32.cos()).abs() < 1e-6));
+    assert!(
+        matches!(spot.kind, LightKind::Spot { cos_inner, cos_outer } if (cos_inner - 0.2f32.cos()).abs() < 1e-6 && (cos_outer - 0.4f32.cos()).abs() < 1e-6)
+    );
     assert!((scene.to_world(spot.position).as_vec3() - Vec3::new(0.0, 3.0, 0.0)).length() < 1e-5);
     assert_eq!(scene.lights[1].direction, Vec3::NEG_Z);
 }
@@ -162,7 +210,12 @@ fn spot_and_directional_lights_are_oriented() {
 /// A valid one-triangle GLB to break.
 fn triangle() -> Gltf {
     let mut g = Gltf::new();
-    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], Some(&[0, 1, 2]), None, 4);
+    let mesh = g.mesh(
+        &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+        Some(&[0, 1, 2]),
+        None,
+        4,
+    );
     g.instance(mesh);
     g
 }
@@ -181,7 +234,12 @@ fn expect_error(g: &Gltf, name: &str, part: impl Fn(&Part) -> bool, words: &str)
 fn bad_inputs_are_errors_naming_file_and_part() {
     let mut g = triangle();
     g.uses("KHR_draco_mesh_compression", true);
-    expect_error(&g, "draco.glb", |p| matches!(p, Part::Extension(e) if e == "KHR_draco_mesh_compression"), "not supported");
+    expect_error(
+        &g,
+        "draco.glb",
+        |p| matches!(p, Part::Extension(e) if e == "KHR_draco_mesh_compression"),
+        "not supported",
+    );
 
     let mut g = triangle();
     g.json["accessors"][0]["count"] = json!(1000);
@@ -189,15 +247,30 @@ fn bad_inputs_are_errors_naming_file_and_part() {
 
     let mut g = triangle();
     g.json["accessors"][1]["bufferView"] = json!(99);
-    expect_error(&g, "badindex.glb", |p| matches!(p, Part::Json(s) if s.contains("accessors[1]")), "");
+    expect_error(
+        &g,
+        "badindex.glb",
+        |p| matches!(p, Part::Json(s) if s.contains("accessors[1]")),
+        "",
+    );
 
     let mut g = Gltf::new();
-    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [f32::NAN, 0.0, 0.0], [0.0, 1.0, 0.0]], None, None, 4);
+    let mesh = g.mesh(
+        &[[0.0, 0.0, 0.0], [f32::NAN, 0.0, 0.0], [0.0, 1.0, 0.0]],
+        None,
+        None,
+        4,
+    );
     g.instance(mesh);
     expect_error(&g, "nan.glb", |p| *p == Part::Accessor(0), "not finite");
 
     let mut g = Gltf::new();
-    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [f32::INFINITY, 0.0, 0.0], [0.0, 1.0, 0.0]], None, None, 4);
+    let mesh = g.mesh(
+        &[[0.0, 0.0, 0.0], [f32::INFINITY, 0.0, 0.0], [0.0, 1.0, 0.0]],
+        None,
+        None,
+        4,
+    );
     g.instance(mesh);
     // The JSON bounds are finite (JSON has no infinity); the binary data is not.
     g.json["accessors"][0]["min"] = json!([0.0, 0.0, 0.0]);
@@ -205,12 +278,18 @@ fn bad_inputs_are_errors_naming_file_and_part() {
     expect_error(&g, "inf.glb", |p| *p == Part::Accessor(0), "not finite");
 
     let mut g = triangle();
-    g.json["accessors"][1] = json!({"bufferView": 1, "componentType": 5125, "count": 3, "type": "SCALAR"});
+    g.json["accessors"][1] =
+        json!({"bufferView": 1, "componentType": 5125, "count": 3, "type": "SCALAR"});
     let mut bad = g.clone();
     // Index 7 into 3 vertices.
     let off = bad.json["bufferViews"][1]["byteOffset"].as_u64().unwrap() as usize;
     bad.bin[off..off + 4].copy_from_slice(&7u32.to_le_bytes());
-    expect_error(&bad, "index.glb", |p| *p == Part::Accessor(1), "out of range");
+    expect_error(
+        &bad,
+        "index.glb",
+        |p| *p == Part::Accessor(1),
+        "out of range",
+    );
 
     let mut g = Gltf::new();
     let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], None, None, 1);
@@ -222,7 +301,12 @@ fn bad_inputs_are_errors_naming_file_and_part() {
 
     let mut g = triangle();
     g.json["nodes"][0]["children"] = json!([0]);
-    expect_error(&g, "cycle.glb", |p| matches!(p, Part::Node(0) | Part::Json(_)), "");
+    expect_error(
+        &g,
+        "cycle.glb",
+        |p| matches!(p, Part::Node(0) | Part::Json(_)),
+        "",
+    );
 
     // A .gltf whose buffer file is missing.
     let dir = tempfile::tempdir().unwrap();
@@ -233,7 +317,10 @@ fn bad_inputs_are_errors_naming_file_and_part() {
     std::fs::write(&p, serde_json::to_vec(&doc).unwrap()).unwrap();
     let e = gltf_import::load(&p).unwrap_err();
     assert_eq!(e.part, Part::Buffer(0));
-    assert!(e.to_string().contains("missing.bin") && e.to_string().contains("nobuffer.gltf"), "{e}");
+    assert!(
+        e.to_string().contains("missing.bin") && e.to_string().contains("nobuffer.gltf"),
+        "{e}"
+    );
 
     // A missing image.
     let mut doc = g.json.clone();
@@ -255,7 +342,12 @@ fn bad_inputs_are_errors_naming_file_and_part() {
     let full = triangle().to_glb();
     std::fs::write(&p, &full[..full.len() / 2]).unwrap();
     assert!(gltf_import::load(&p).is_err());
-    assert_eq!(gltf_import::load(&dir.path().join("absent.glb")).unwrap_err().part, Part::File);
+    assert_eq!(
+        gltf_import::load(&dir.path().join("absent.glb"))
+            .unwrap_err()
+            .part,
+        Part::File
+    );
 }
 
 #[test]

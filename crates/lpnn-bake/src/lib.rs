@@ -5,13 +5,13 @@
 //! [`backend::BakeBackend`] trait, and the chain that turns a scene into candidates with SH
 //! and features ([`pipeline`]).
 
-pub mod gltf_import;
-pub mod scene;
 pub mod backend;
 pub mod bvh;
 pub mod classify;
-pub mod radiance;
-pub mod sky;
+pub mod gltf_import;
 pub mod output;
 pub mod pipeline;
 pub mod preview;
+pub mod radiance;
+pub mod scene;
+pub mod sky;

@@ -54,7 +54,11 @@ pub fn preview_camera(tracer: &Tracer) -> Camera {
 }
 
 /// Renders linear RGB, row-major from the top-left.
-pub fn render_linear(tracer: &Tracer, settings: &PreviewSettings, progress: &ProgressBar) -> Vec<Vec3> {
+pub fn render_linear(
+    tracer: &Tracer,
+    settings: &PreviewSettings,
+    progress: &ProgressBar,
+) -> Vec<Vec3> {
     let cam = preview_camera(tracer);
     let (w, h) = (settings.width.max(1), settings.height.max(1));
     let right = cam.forward.cross(cam.up).try_normalize().unwrap_or(Vec3::X);
@@ -83,16 +87,27 @@ pub fn render_linear(tracer: &Tracer, settings: &PreviewSettings, progress: &Pro
 
 /// Tone-mapped 8-bit sRGB.
 pub fn to_srgb8(pixels: &[Vec3]) -> Vec<u8> {
-    let mut lum: Vec<f32> = pixels.iter().map(|p| luminance(*p)).filter(|l| l.is_finite()).collect();
+    let mut lum: Vec<f32> = pixels
+        .iter()
+        .map(|p| luminance(*p))
+        .filter(|l| l.is_finite())
+        .collect();
     lum.sort_by(f32::total_cmp);
     let p95 = lum.get(lum.len() * 95 / 100).copied().unwrap_or(1.0);
     let scale = if p95 > 0.0 { 0.9 / p95 } else { 1.0 };
     let enc = |c: f32| {
         let c = (c * scale).clamp(0.0, 1.0);
-        let s = if c <= 0.003_130_8 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 };
+        let s = if c <= 0.003_130_8 {
+            12.92 * c
+        } else {
+            1.055 * c.powf(1.0 / 2.4) - 0.055
+        };
         (s * 255.0 + 0.5) as u8
     };
-    pixels.iter().flat_map(|p| [enc(p.x), enc(p.y), enc(p.z)]).collect()
+    pixels
+        .iter()
+        .flat_map(|p| [enc(p.x), enc(p.y), enc(p.z)])
+        .collect()
 }
 
 /// PNG bytes of a rendered picture.

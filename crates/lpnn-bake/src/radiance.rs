@@ -109,7 +109,11 @@ impl Tracer<'_> {
             if cos <= 0.0 {
                 continue;
             }
-            let t_max = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
+            let t_max = if dist.is_finite() {
+                dist * (1.0 - 1e-4)
+            } else {
+                f32::INFINITY
+            };
             if !self.bvh.occluded(p, wi, t_max) {
                 e += irr * cos;
             }
@@ -131,7 +135,11 @@ impl Tracer<'_> {
         }
         for light in &self.scene.lights {
             if let Some((irr, wi, dist)) = light.incident(p) {
-                let t_max = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
+                let t_max = if dist.is_finite() {
+                    dist * (1.0 - 1e-4)
+                } else {
+                    f32::INFINITY
+                };
                 if !self.bvh.occluded(p, wi, t_max) {
                     sh.add_radiance(wi, irr, 1.0);
                 }

@@ -174,7 +174,10 @@ pub struct Light {
 pub enum LightKind {
     Point,
     /// Cosines of the inner and outer cone angles.
-    Spot { cos_inner: f32, cos_outer: f32 },
+    Spot {
+        cos_inner: f32,
+        cos_outer: f32,
+    },
     Directional,
 }
 
@@ -300,8 +303,14 @@ mod tests {
         assert!((e.x - 25.0 * (1.0 - 0.2f32.powi(4))).abs() < 1e-3);
         assert_eq!(wi, Vec3::Y);
         assert_eq!(d, 2.0);
-        assert!(l.incident(Vec3::new(2.0, -0.1, 0.0)).is_none(), "outside the cone");
-        assert!(l.incident(Vec3::new(0.0, -11.0, 0.0)).is_none(), "past the range");
+        assert!(
+            l.incident(Vec3::new(2.0, -0.1, 0.0)).is_none(),
+            "outside the cone"
+        );
+        assert!(
+            l.incident(Vec3::new(0.0, -11.0, 0.0)).is_none(),
+            "past the range"
+        );
     }
 
     #[test]

@@ -57,7 +57,10 @@ impl Sky {
         if width == 0 || height == 0 {
             return Err(fail("image is empty".into()));
         }
-        if let Some(i) = texels.iter().position(|t| !t.is_finite() || t.min_element() < 0.0) {
+        if let Some(i) = texels
+            .iter()
+            .position(|t| !t.is_finite() || t.min_element() < 0.0)
+        {
             return Err(fail(format!(
                 "pixel ({}, {}) is negative or not finite",
                 i % width,
@@ -123,7 +126,14 @@ mod tests {
         use exr::prelude::*;
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("sky.exr");
-        write_rgb_file(&p, 4, 2, |_x, y| if y == 0 { (1.0f32, 2.0f32, 3.0f32) } else { (0.0, 0.0, 0.5) }).unwrap();
+        write_rgb_file(&p, 4, 2, |_x, y| {
+            if y == 0 {
+                (1.0f32, 2.0f32, 3.0f32)
+            } else {
+                (0.0, 0.0, 0.5)
+            }
+        })
+        .unwrap();
         let s = Sky::from_exr(&p).unwrap();
         assert_eq!(s.radiance(Vec3::Y), Vec3::new(1.0, 2.0, 3.0));
         let bad = dir.path().join("not.exr");

@@ -16,7 +16,11 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 #[derive(Parser)]
-#[command(name = "lpnn", version, about = "Automatic light-probe placement for glTF levels")]
+#[command(
+    name = "lpnn",
+    version,
+    about = "Automatic light-probe placement for glTF levels"
+)]
 struct Cli {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long, global = true)]
@@ -110,7 +114,11 @@ fn load_sky(a: &SceneArgs) -> Result<Sky> {
         if v.iter().any(|x| *x < 0.0) {
             bail!("--sky {s:?}: radiance cannot be negative");
         }
-        return Ok(Sky::Constant(Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32)));
+        return Ok(Sky::Constant(Vec3::new(
+            v[0] as f32,
+            v[1] as f32,
+            v[2] as f32,
+        )));
     }
     if let Some(p) = &a.env {
         return Ok(Sky::from_exr(p)?);
@@ -126,7 +134,9 @@ fn main() -> Result<()> {
             .build_global()
             .context("cannot set up the thread pool")?;
     }
-    let progress = Progress { enabled: !cli.quiet };
+    let progress = Progress {
+        enabled: !cli.quiet,
+    };
     match cli.command {
         Command::Features(a) => features(a, progress),
         Command::Preview(a) => preview(a, progress),
@@ -152,7 +162,9 @@ fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
     }
     let set = bake_candidates(&scene, &bvh, &sky, &CpuBackend, &settings, &progress)?;
     let npy_path = a.out.with_extension("npy");
-    let npy_name = npy_path.file_name().map(|n| n.to_string_lossy().into_owned());
+    let npy_name = npy_path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned());
     let (json, npy) = candidates_files(&set, &settings, &a.scene.scene, npy_name.as_deref());
     write_atomic(&npy_path, &npy)?;
     write_atomic(&a.out, &json)?;
@@ -188,7 +200,11 @@ fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
     let sky = load_sky(&a.scene)?;
     let scene = gltf_import::load(&a.scene.scene)?;
     let bvh = SceneBvh::build(&scene);
-    let tracer = Tracer { scene: &scene, bvh: &bvh, sky: &sky };
+    let tracer = Tracer {
+        scene: &scene,
+        bvh: &bvh,
+        sky: &sky,
+    };
     let settings = PreviewSettings {
         width: a.width.clamp(1, 8192),
         height: a.height.clamp(1, 8192),

@@ -66,12 +66,10 @@ impl Lattice {
                 longest / r as f32
             }
         };
-        let cells = (extent / spacing + Vec3::splat(1e-4)).floor().max(Vec3::ONE);
-        let total = cells
-            .to_array()
-            .iter()
-            .map(|c| *c as f64)
-            .product::<f64>();
+        let cells = (extent / spacing + Vec3::splat(1e-4))
+            .floor()
+            .max(Vec3::ONE);
+        let total = cells.to_array().iter().map(|c| *c as f64).product::<f64>();
         if total > MAX_CANDIDATES as f64 {
             return Err(LatticeError::TooLarge(total as u64, MAX_CANDIDATES));
         }

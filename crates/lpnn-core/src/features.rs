@@ -154,7 +154,8 @@ pub fn features(
     let mut normals = Vec::new();
     for _ in 0..params.normal_rays {
         let d = random_unit_vector(&mut rng);
-        if let Some(hit) = rays.closest_hit(p + d * params.normal_radius, -d, params.normal_ray_length)
+        if let Some(hit) =
+            rays.closest_hit(p + d * params.normal_radius, -d, params.normal_ray_length)
         {
             normals.push(hit.normal);
         }
@@ -225,14 +226,28 @@ mod tests {
         let lat = Lattice::new(Vec3::splat(-3.0), Vec3::splat(3.0), Density::Spacing(1.0)).unwrap();
         let mut sh = Sh9Rgb::ZERO;
         sh.coeffs[0] = [l * (4.0 * std::f32::consts::PI).sqrt(); 3];
-        ShField::new(lat, &vec![CandidateClass::Free; lat.len()], vec![sh; lat.len()]).unwrap()
+        ShField::new(
+            lat,
+            &vec![CandidateClass::Free; lat.len()],
+            vec![sh; lat.len()],
+        )
+        .unwrap()
     }
 
     #[test]
     fn uniform_field_has_no_variance_and_unit_alpha() {
-        let f = features(3, Vec3::new(0.0, 0.5, 0.0), &uniform_field(2.0), &Floor, &FeatureParams::default());
+        let f = features(
+            3,
+            Vec3::new(0.0, 0.5, 0.0),
+            &uniform_field(2.0),
+            &Floor,
+            &FeatureParams::default(),
+        );
         for k in 0..6 {
-            assert!((f[4 * k] - 2.0).abs() < 1e-5, "diffuse shading of uniform L is L");
+            assert!(
+                (f[4 * k] - 2.0).abs() < 1e-5,
+                "diffuse shading of uniform L is L"
+            );
             assert_eq!(f[4 * k + 3], 1.0);
         }
         assert!(f[24].abs() < 1e-9 && f[27..].iter().all(|v| v.abs() < 1e-9));
@@ -247,7 +262,10 @@ mod tests {
         let field = uniform_field(1.0);
         let p = Vec3::new(0.1, 0.4, 0.2);
         let params = FeatureParams::default();
-        assert_eq!(features(7, p, &field, &Floor, &params), features(7, p, &field, &Floor, &params));
+        assert_eq!(
+            features(7, p, &field, &Floor, &params),
+            features(7, p, &field, &Floor, &params)
+        );
     }
 
     #[test]

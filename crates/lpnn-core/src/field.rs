@@ -179,14 +179,21 @@ mod tests {
         let (_, f) = linear_field(classes);
         // At the invalid corner itself the remaining neighbours answer, never its zero value.
         let s = f.sample(Vec3::ZERO);
-        assert!(s.coeffs[0][1] == 1.0, "partition of unity after renormalisation");
+        assert!(
+            s.coeffs[0][1] == 1.0,
+            "partition of unity after renormalisation"
+        );
         assert!(s.coeffs[0][0] > 0.0);
     }
 
     #[test]
     fn all_inside_is_an_error() {
         let l = Lattice::new(Vec3::ZERO, Vec3::ONE, Density::Spacing(0.5)).unwrap();
-        let r = ShField::new(l, &[CandidateClass::InsideGeometry; 8], vec![Sh9Rgb::ZERO; 8]);
+        let r = ShField::new(
+            l,
+            &[CandidateClass::InsideGeometry; 8],
+            vec![Sh9Rgb::ZERO; 8],
+        );
         assert!(matches!(r, Err(FieldError::NoFreeCandidate)));
     }
 }

@@ -214,7 +214,11 @@ mod tests {
             0.0,
         ];
         for (i, e) in expect.iter().enumerate() {
-            assert!((sh.coeffs[i][0] - e).abs() < 2e-3, "c{i} = {} vs {e}", sh.coeffs[i][0]);
+            assert!(
+                (sh.coeffs[i][0] - e).abs() < 2e-3,
+                "c{i} = {} vs {e}",
+                sh.coeffs[i][0]
+            );
         }
     }
 

@@ -26,7 +26,11 @@ fn component(b: &[u8], t: DataType, normalized: bool) -> f32 {
         }
         DataType::I16 => {
             let x = i16::from_le_bytes([b[0], b[1]]) as f32;
-            if normalized { (x / 32767.0).max(-1.0) } else { x }
+            if normalized {
+                (x / 32767.0).max(-1.0)
+            } else {
+                x
+            }
         }
         DataType::U16 => {
             let x = u16::from_le_bytes([b[0], b[1]]) as f32;
@@ -98,7 +102,10 @@ pub(super) fn read_f32(
         d => return Err(ctx.err(part, format!("type {d:?} is not a vertex attribute type"))),
     };
     if !allowed.contains(&n) {
-        return Err(ctx.err(part, format!("has {n} components, expected one of {allowed:?}")));
+        return Err(ctx.err(
+            part,
+            format!("has {n} components, expected one of {allowed:?}"),
+        ));
     }
     let t = accessor.data_type();
     let csize = component_size(t);
@@ -129,7 +136,10 @@ pub(super) fn read_f32(
         for s in 0..k {
             let i = unsigned(&ib[idx.offset() + s * isz..], it) as usize;
             if i >= count {
-                return Err(ctx.err(part, format!("sparse index {i} is out of range (count {count})")));
+                return Err(ctx.err(
+                    part,
+                    format!("sparse index {i} is out of range (count {count})"),
+                ));
             }
             for c in 0..n {
                 let at = vals.offset() + (s * n + c) * csize;
@@ -138,7 +148,10 @@ pub(super) fn read_f32(
         }
     }
     if let Some(bad) = out.iter().position(|v| !v.is_finite()) {
-        return Err(ctx.err(part, format!("element {} is not finite ({})", bad / n, out[bad])));
+        return Err(ctx.err(
+            part,
+            format!("element {} is not finite ({})", bad / n, out[bad]),
+        ));
     }
     Ok((out, n))
 }
@@ -151,7 +164,10 @@ pub(super) fn read_indices(ctx: &Ctx, accessor: &gltf::Accessor) -> Result<Vec<u
     }
     let t = accessor.data_type();
     if !matches!(t, DataType::U8 | DataType::U16 | DataType::U32) {
-        return Err(ctx.err(part, format!("indices must be unsigned integers, got {t:?}")));
+        return Err(ctx.err(
+            part,
+            format!("indices must be unsigned integers, got {t:?}"),
+        ));
     }
     let count = accessor.count();
     let Some(view) = accessor.view() else {

@@ -17,7 +17,10 @@ pub enum Part {
     Accessor(usize),
     Image(usize),
     Node(usize),
-    Primitive { mesh: usize, primitive: usize },
+    Primitive {
+        mesh: usize,
+        primitive: usize,
+    },
     /// The scene as a whole (no triangles, no scene).
     Scene,
 }

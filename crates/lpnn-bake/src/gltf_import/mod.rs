@@ -16,7 +16,9 @@
 mod accessor;
 pub mod error;
 
-use crate::scene::{Camera, ImportStats, Light, LightKind, Material, Scene, Texture, TextureRef, Wrap};
+use crate::scene::{
+    Camera, ImportStats, Light, LightKind, Material, Scene, Texture, TextureRef, Wrap,
+};
 use base64::Engine;
 use error::{ImportError, Part};
 use glam::{DMat4, DVec3, Vec2, Vec3, Vec4};
@@ -49,7 +51,10 @@ const MAX_DEPTH: usize = 256;
 
 enum ViewData {
     /// Bytes `range` of buffer `buffer`.
-    Slice { buffer: usize, range: std::ops::Range<usize> },
+    Slice {
+        buffer: usize,
+        range: std::ops::Range<usize>,
+    },
     /// Decoded meshopt data.
     Owned(Vec<u8>),
 }
@@ -178,15 +183,21 @@ fn percent_decode(s: &str) -> String {
     let mut out = Vec::with_capacity(b.len());
     let mut i = 0;
     while i < b.len() {
-        if b[i] == b'%' && i + 2 < b.len() {
-            if let Ok(v) = u8::from_str_radix(&s[i + 1..i + 3], 16) {
+        // Bytes, not str slices: a '%' may precede a multi-byte character.
+        let hex = b
+            .get(i + 1..i + 3)
+            .and_then(|h| std::str::from_utf8(h).ok())
+            .and_then(|h| u8::from_str_radix(h, 16).ok());
+        match (b[i], hex) {
+            (b'%', Some(v)) => {
                 out.push(v);
                 i += 3;
-                continue;
+            }
+            (c, _) => {
+                out.push(c);
+                i += 1;
             }
         }
-        out.push(b[i]);
-        i += 1;
     }
     String::from_utf8_lossy(&out).into_owned()
 }
@@ -212,13 +223,19 @@ fn load_buffers(
             gltf::buffer::Source::Bin => match blob.take() {
                 Some(b) if buffer.index() == 0 => b,
                 _ if meshopt_fallback(&buffer) => vec![0; buffer.length()],
-                _ => return Err(ctx.err(part, "has no uri and there is no GLB binary chunk".into())),
+                _ => {
+                    return Err(ctx.err(part, "has no uri and there is no GLB binary chunk".into()));
+                }
             },
         };
         if data.len() < buffer.length() {
             return Err(ctx.err(
                 part,
-                format!("has {} bytes, byteLength says {}", data.len(), buffer.length()),
+                format!(
+                    "has {} bytes, byteLength says {}",
+                    data.len(),
+                    buffer.length()
+                ),
             ));
         }
         ctx.buffers.push(data);
@@ -260,7 +277,10 @@ fn decode_meshopt(ctx: &Ctx, ext: &serde_json::Value, view_len: usize) -> Result
     let length = num("byteLength").ok_or("missing byteLength")?;
     let stride = num("byteStride").ok_or("missing byteStride")?;
     let count = num("count").ok_or("missing count")?;
-    let mode = ext.get("mode").and_then(|v| v.as_str()).ok_or("missing mode")?;
+    let mode = ext
+        .get("mode")
+        .and_then(|v| v.as_str())
+        .ok_or("missing mode")?;
     let filter = ext.get("filter").and_then(|v| v.as_str()).unwrap_or("NONE");
     let src = ctx
         .buffers
@@ -276,7 +296,9 @@ fn decode_meshopt(ctx: &Ctx, ext: &serde_json::Value, view_len: usize) -> Result
     let rc = unsafe {
         let d = dst.as_mut_ptr().cast();
         match mode {
-            "ATTRIBUTES" => meshopt::ffi::meshopt_decodeVertexBuffer(d, count, stride, src.as_ptr(), src.len()),
+            "ATTRIBUTES" => {
+                meshopt::ffi::meshopt_decodeVertexBuffer(d, count, stride, src.as_ptr(), src.len())
+            }
             "TRIANGLES" if stride == 2 || stride == 4 => {
                 meshopt::ffi::meshopt_decodeIndexBuffer(d, count, stride, src.as_ptr(), src.len())
             }
@@ -296,9 +318,15 @@ fn decode_meshopt(ctx: &Ctx, ext: &serde_json::Value, view_len: usize) -> Result
             ("NONE", _) => {}
             ("OCTAHEDRAL", 4 | 8) => meshopt::ffi::meshopt_decodeFilterOct(d, count, stride),
             ("QUATERNION", 8) => meshopt::ffi::meshopt_decodeFilterQuat(d, count, stride),
-            ("EXPONENTIAL", s) if s % 4 == 0 => meshopt::ffi::meshopt_decodeFilterExp(d, count, stride),
+            ("EXPONENTIAL", s) if s % 4 == 0 => {
+                meshopt::ffi::meshopt_decodeFilterExp(d, count, stride)
+            }
             ("COLOR", 4 | 8) => meshopt::ffi::meshopt_decodeFilterColor(d, count, stride),
-            _ => return Err(format!("unsupported filter {filter} with byteStride {stride}")),
+            _ => {
+                return Err(format!(
+                    "unsupported filter {filter} with byteStride {stride}"
+                ));
+            }
         }
     }
     Ok(dst)
@@ -311,7 +339,13 @@ struct Builder<'a> {
     world: Vec<[DVec3; 3]>,
     material: Vec<u32>,
     uv: Vec<[[Vec2; 3]; 2]>,
-    lights: Vec<(gltf::khr_lights_punctual::Kind, DVec3, DVec3, Vec3, Option<f32>)>,
+    lights: Vec<(
+        gltf::khr_lights_punctual::Kind,
+        DVec3,
+        DVec3,
+        Vec3,
+        Option<f32>,
+    )>,
     camera: Option<(DVec3, DVec3, DVec3, f32)>,
     stats: ImportStats,
     texture_map: HashMap<usize, usize>,
@@ -326,7 +360,8 @@ impl Builder<'_> {
             None => {
                 let t = self.decode_texture(&tex)?;
                 self.textures.push(t);
-                self.texture_map.insert(tex.index(), self.textures.len() - 1);
+                self.texture_map
+                    .insert(tex.index(), self.textures.len() - 1);
                 self.textures.len() - 1
             }
         };
@@ -353,7 +388,9 @@ impl Builder<'_> {
         let part = Part::Image(image.index());
         let bytes = match image.source() {
             gltf::image::Source::View { view, .. } => self.ctx.view_bytes(view.index())?.to_vec(),
-            gltf::image::Source::Uri { uri, .. } => read_uri(self.ctx, self.base, uri, part.clone())?,
+            gltf::image::Source::Uri { uri, .. } => {
+                read_uri(self.ctx, self.base, uri, part.clone())?
+            }
         };
         let img = image::load_from_memory(&bytes)
             .map_err(|e| self.ctx.err(part, format!("cannot decode: {e}")))?
@@ -376,8 +413,12 @@ impl Builder<'_> {
         let mut out = Vec::new();
         for m in self.doc.materials() {
             let pbr = m.pbr_metallic_roughness();
-            let base_color_texture = pbr.base_color_texture().map(|i| self.texture(i)).transpose()?;
-            let emissive = Vec3::from_array(m.emissive_factor()) * m.emissive_strength().unwrap_or(1.0);
+            let base_color_texture = pbr
+                .base_color_texture()
+                .map(|i| self.texture(i))
+                .transpose()?;
+            let emissive =
+                Vec3::from_array(m.emissive_factor()) * m.emissive_strength().unwrap_or(1.0);
             let emissive_texture = match emissive == Vec3::ZERO {
                 true => None,
                 false => m.emissive_texture().map(|i| self.texture(i)).transpose()?,
@@ -405,10 +446,14 @@ impl Builder<'_> {
     ) -> Result<(), ImportError> {
         let part = Part::Node(node.index());
         if on_path[node.index()] {
-            return Err(self.ctx.err(part, "is its own ancestor (cycle in the hierarchy)".into()));
+            return Err(self
+                .ctx
+                .err(part, "is its own ancestor (cycle in the hierarchy)".into()));
         }
         if depth > MAX_DEPTH {
-            return Err(self.ctx.err(part, format!("is nested deeper than {MAX_DEPTH} levels")));
+            return Err(self
+                .ctx
+                .err(part, format!("is nested deeper than {MAX_DEPTH} levels")));
         }
         let local = node.transform().matrix();
         let local = DMat4::from_cols_array_2d(&local.map(|c| c.map(|v| v as f64)));
@@ -425,14 +470,21 @@ impl Builder<'_> {
         if let Some(light) = node.light() {
             let pos = world.transform_point3(DVec3::ZERO);
             let dir = world.transform_vector3(DVec3::NEG_Z).normalize_or_zero();
-            if dir == DVec3::ZERO && !matches!(light.kind(), gltf::khr_lights_punctual::Kind::Point) {
-                return Err(self.ctx.err(part, "light direction is degenerate (zero scale)".into()));
+            if dir == DVec3::ZERO && !matches!(light.kind(), gltf::khr_lights_punctual::Kind::Point)
+            {
+                return Err(self
+                    .ctx
+                    .err(part, "light direction is degenerate (zero scale)".into()));
             }
             let intensity = Vec3::from_array(light.color()) * light.intensity();
             if !intensity.is_finite() || intensity.min_element() < 0.0 {
-                return Err(self.ctx.err(part, format!("light intensity {intensity} is not finite and non-negative")));
+                return Err(self.ctx.err(
+                    part,
+                    format!("light intensity {intensity} is not finite and non-negative"),
+                ));
             }
-            self.lights.push((light.kind(), pos, dir, intensity, light.range()));
+            self.lights
+                .push((light.kind(), pos, dir, intensity, light.range()));
         }
         if let (None, Some(cam)) = (&self.camera, node.camera())
             && let gltf::camera::Projection::Perspective(p) = cam.projection()
@@ -452,20 +504,29 @@ impl Builder<'_> {
         Ok(())
     }
 
-    fn primitive(&mut self, mesh: &gltf::Mesh, prim: &gltf::Primitive, world: &DMat4) -> Result<(), ImportError> {
+    fn primitive(
+        &mut self,
+        mesh: &gltf::Mesh,
+        prim: &gltf::Primitive,
+        world: &DMat4,
+    ) -> Result<(), ImportError> {
         let part = Part::Primitive {
             mesh: mesh.index(),
             primitive: prim.index(),
         };
         let mode = prim.mode();
-        if matches!(mode, Mode::Points | Mode::Lines | Mode::LineLoop | Mode::LineStrip) {
+        if matches!(
+            mode,
+            Mode::Points | Mode::Lines | Mode::LineLoop | Mode::LineStrip
+        ) {
             self.stats.skipped_point_line_primitives += 1;
             return Ok(());
         }
         self.stats.primitives += 1;
-        let pos_acc = prim
-            .get(&gltf::Semantic::Positions)
-            .ok_or_else(|| self.ctx.err(part.clone(), "has no POSITION attribute".into()))?;
+        let pos_acc = prim.get(&gltf::Semantic::Positions).ok_or_else(|| {
+            self.ctx
+                .err(part.clone(), "has no POSITION attribute".into())
+        })?;
         let (pos, _) = accessor::read_f32(self.ctx, &pos_acc, &[3])?;
         let vcount = pos.len() / 3;
         let mut uvs: [Option<Vec<f32>>; 2] = [None, None];
@@ -473,7 +534,13 @@ impl Builder<'_> {
             if let Some(a) = prim.get(&gltf::Semantic::TexCoords(set as u32)) {
                 let (v, _) = accessor::read_f32(self.ctx, &a, &[2])?;
                 if v.len() / 2 != vcount {
-                    return Err(self.ctx.err(Part::Accessor(a.index()), format!("TEXCOORD_{set} has {} elements, POSITION has {vcount}", v.len() / 2)));
+                    return Err(self.ctx.err(
+                        Part::Accessor(a.index()),
+                        format!(
+                            "TEXCOORD_{set} has {} elements, POSITION has {vcount}",
+                            v.len() / 2
+                        ),
+                    ));
                 }
                 *slot = Some(v);
             }
@@ -482,14 +549,20 @@ impl Builder<'_> {
             Some(a) => {
                 let idx = accessor::read_indices(self.ctx, &a)?;
                 if let Some(bad) = idx.iter().find(|i| **i as usize >= vcount) {
-                    return Err(self.ctx.err(Part::Accessor(a.index()), format!("index {bad} is out of range (POSITION has {vcount} vertices)")));
+                    return Err(self.ctx.err(
+                        Part::Accessor(a.index()),
+                        format!("index {bad} is out of range (POSITION has {vcount} vertices)"),
+                    ));
                 }
                 idx
             }
             None => (0..vcount as u32).collect(),
         };
         let tris = assemble(mode, &indices);
-        let material = prim.material().index().map_or(self.doc.materials().len(), |i| i) as u32;
+        let material = prim
+            .material()
+            .index()
+            .map_or(self.doc.materials().len(), |i| i) as u32;
         let flip = world.determinant() < 0.0;
         for mut t in tris {
             if flip {
@@ -497,14 +570,20 @@ impl Builder<'_> {
             }
             let p = t.map(|i| {
                 let i = i as usize;
-                world.transform_point3(DVec3::new(pos[3 * i] as f64, pos[3 * i + 1] as f64, pos[3 * i + 2] as f64))
+                world.transform_point3(DVec3::new(
+                    pos[3 * i] as f64,
+                    pos[3 * i + 1] as f64,
+                    pos[3 * i + 2] as f64,
+                ))
             });
             if (p[1] - p[0]).cross(p[2] - p[0]).length_squared() <= 0.0 {
                 self.stats.skipped_degenerate_triangles += 1;
                 continue;
             }
             if !p.iter().all(|v| v.is_finite()) {
-                return Err(self.ctx.err(part, "transformed position is not finite".into()));
+                return Err(self
+                    .ctx
+                    .err(part, "transformed position is not finite".into()));
             }
             let uv = [0, 1].map(|s| match &uvs[s] {
                 Some(v) => t.map(|i| Vec2::new(v[2 * i as usize], v[2 * i as usize + 1])),
@@ -530,7 +609,11 @@ impl Builder<'_> {
             }
         }
         let origin = (lo + hi) * 0.5;
-        let positions: Vec<[Vec3; 3]> = self.world.iter().map(|t| t.map(|p| (p - origin).as_vec3())).collect();
+        let positions: Vec<[Vec3; 3]> = self
+            .world
+            .iter()
+            .map(|t| t.map(|p| (p - origin).as_vec3()))
+            .collect();
         let lights = self
             .lights
             .iter()
@@ -605,8 +688,14 @@ mod tests {
 
     #[test]
     fn strips_and_fans() {
-        assert_eq!(assemble(Mode::TriangleStrip, &[0, 1, 2, 3]), vec![[0, 1, 2], [2, 1, 3]]);
-        assert_eq!(assemble(Mode::TriangleFan, &[0, 1, 2, 3]), vec![[1, 2, 0], [2, 3, 0]]);
+        assert_eq!(
+            assemble(Mode::TriangleStrip, &[0, 1, 2, 3]),
+            vec![[0, 1, 2], [2, 1, 3]]
+        );
+        assert_eq!(
+            assemble(Mode::TriangleFan, &[0, 1, 2, 3]),
+            vec![[1, 2, 0], [2, 3, 0]]
+        );
         assert!(assemble(Mode::Triangles, &[0, 1]).is_empty());
     }
 
@@ -614,5 +703,6 @@ mod tests {
     fn percent_decoding() {
         assert_eq!(percent_decode("a%20b.bin"), "a b.bin");
         assert_eq!(percent_decode("100%"), "100%");
+        assert_eq!(percent_decode("%é.bin"), "%é.bin");
     }
 }

@@ -1,0 +1,165 @@
+//! The `lpnn` binary: outputs, errors, and that a failed run keeps what was there.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn lpnn() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_lpnn"))
+}
+
+fn scene(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/scenes")
+        .join(name)
+}
+
+#[test]
+fn features_writes_json_and_npy() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cands.json");
+    let r = lpnn()
+        .args([
+            "-q",
+            "features",
+            "--resolution",
+            "6",
+            "--samples",
+            "32",
+            "--scene",
+        ])
+        .arg(scene("cornell_box.glb"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        stderr.contains("free") && stderr.contains("inside geometry"),
+        "{stderr}"
+    );
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let free = json["counts"]["free"].as_u64().unwrap() as usize;
+    assert_eq!(json["feature_layout"]["len"], 30);
+    let cands = json["candidates"].as_array().unwrap();
+    assert_eq!(
+        cands.len(),
+        json["counts"]["total"].as_u64().unwrap() as usize
+    );
+    let first_free = cands.iter().find(|c| c["class"] == "free").unwrap();
+    assert_eq!(first_free["sh"].as_array().unwrap().len(), 27);
+    assert_eq!(first_free["features"].as_array().unwrap().len(), 30);
+    let npy = std::fs::read(dir.path().join("cands.npy")).unwrap();
+    assert!(npy.starts_with(b"\x93NUMPY"));
+    let hlen = u16::from_le_bytes([npy[8], npy[9]]) as usize;
+    assert_eq!(npy.len(), 10 + hlen + free * 30 * 4);
+    // The row of a free candidate holds its features.
+    let row = first_free["row"].as_u64().unwrap() as usize;
+    let at = 10 + hlen + row * 120;
+    let v = f32::from_le_bytes(npy[at..at + 4].try_into().unwrap());
+    assert_eq!(v, first_free["features"][0].as_f64().unwrap() as f32);
+}
+
+#[test]
+fn same_seed_same_files_with_one_or_two_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |threads: &str, name: &str| {
+        let out = dir.path().join(name);
+        let r = lpnn()
+            .args([
+                "-q",
+                "--threads",
+                threads,
+                "features",
+                "--resolution",
+                "5",
+                "--samples",
+                "16",
+                "--seed",
+                "11",
+                "--scene",
+            ])
+            .arg(scene("PCCMExample.glb"))
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(r.status.success());
+        let mut json: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+        json["timings"] = serde_json::Value::Null;
+        (json, std::fs::read(out.with_extension("npy")).unwrap())
+    };
+    let (j1, n1) = run("1", "a.json");
+    let (j2, n2) = run("2", "b.json");
+    assert_eq!(n1, n2, ".npy bit-identical");
+    assert_eq!(j1["candidates"], j2["candidates"]);
+}
+
+#[test]
+fn preview_writes_a_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("view.png");
+    let r = lpnn()
+        .args([
+            "-q", "preview", "--width", "40", "--height", "30", "--spp", "2", "--scene",
+        ])
+        .arg(scene("PCCMExample.glb"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let img = image::open(&out).unwrap();
+    assert_eq!((img.width(), img.height()), (40, 30));
+    assert!(
+        img.to_rgb8().pixels().any(|p| p.0 != [0, 0, 0]),
+        "something is lit"
+    );
+}
+
+#[test]
+fn bad_input_is_a_clear_error_and_keeps_old_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("broken.glb");
+    std::fs::write(&bad, b"glTF\x02\x00\x00\x00garbage").unwrap();
+    let out = dir.path().join("keep.json");
+    std::fs::write(&out, b"previous").unwrap();
+    let r = lpnn()
+        .args(["-q", "features", "--scene"])
+        .arg(&bad)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("broken.glb") && !err.contains("panicked"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), b"previous");
+
+    for args in [
+        vec!["--sky", "1,2"],
+        vec!["--spacing", "0"],
+        vec!["--bounds", "0,0,0,1,1"],
+        vec!["--bounds", "100,100,100,101,101,101"],
+    ] {
+        let r = lpnn()
+            .args(["-q", "features", "--scene"])
+            .arg(scene("cornell_box.glb"))
+            .args(&args)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(!r.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(
+            !err.contains("panicked") && err.len() > 10,
+            "{args:?}: {err}"
+        );
+    }
+    assert_eq!(std::fs::read(&out).unwrap(), b"previous");
+}
