@@ -1,5 +1,6 @@
-//! Closest-hit and occlusion rays per second: our CWBVH (`SceneBvh`) against obvhs's binary
-//! BVH2 on the same incoherent rays, multithreaded, on cornell_box.glb and a generated
+//! Closest-hit and occlusion rays per second, multithreaded, on the same incoherent rays:
+//! `SceneBvh` (binned-SAH tree, obvhs CWBVH traversal) against the baseline of obvhs's own
+//! PLOC-built CWBVH (same traversal, other builder), on cornell_box.glb and the generated
 //! 1M-triangle atrium.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
@@ -27,11 +28,16 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene) {
             v2: t[2].into(),
         })
         .collect();
-    let bvh2 = obvhs::bvh2::builder::build_bvh2_from_tris(
+    let ploc = obvhs::cwbvh::builder::build_cwbvh_from_tris(
         &tris,
         obvhs::BvhBuildParams::medium_build(),
         &mut Duration::default(),
     );
+    let ploc_tris: Vec<Triangle> = ploc
+        .primitive_indices
+        .iter()
+        .map(|i| tris[*i as usize])
+        .collect();
     let rays = incoherent_rays(scene, RAYS, 1);
     let mut g = c.benchmark_group(format!("rays/{label}"));
     g.throughput(Throughput::Elements(RAYS as u64));
@@ -43,13 +49,13 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene) {
                 .count()
         })
     });
-    g.bench_function(BenchmarkId::new("closest_hit", "bvh2_baseline"), |b| {
+    g.bench_function(BenchmarkId::new("closest_hit", "ploc_baseline"), |b| {
         b.iter(|| {
             rays.par_iter()
                 .filter(|(o, d)| {
                     let mut hit = RayHit::none();
-                    bvh2.ray_traverse(Ray::new_inf((*o).into(), (*d).into()), &mut hit, |r, id| {
-                        tris[bvh2.primitive_indices[id] as usize].intersect(r)
+                    ploc.ray_traverse(Ray::new_inf((*o).into(), (*d).into()), &mut hit, |r, id| {
+                        ploc_tris[id].intersect(r)
                     })
                 })
                 .count()

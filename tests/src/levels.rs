@@ -119,52 +119,84 @@ pub fn furnace(half: Vec3, albedo: f32, emission: f32) -> Gltf {
     g
 }
 
-/// An atrium: a closed 40 x 12 x 30 m hall with a 6 x 4 grid of pillars, a balcony with a
-/// parapet along the -z wall, two warm point lights under the balcony and a spot light from the
-/// ceiling. `min_triangles` sets the tessellation (the result has at least that many).
+/// An atrium: a closed 40 x 12 x 30 m hall (walls tessellated at about 1 m) with a 6 x 4 grid
+/// of pillars, a balcony along the -z wall with a balustrade of 160 balusters, crates scattered
+/// on the floor, two warm point lights under the balcony and a spot light from the ceiling.
+/// Past the fixed part (about 45k triangles), `min_triangles` is spent half on the pillars'
+/// tessellation and half on the number of crates, as detail is spent in real levels.
 pub fn atrium(min_triangles: usize) -> Gltf {
     let (w, h, d) = (40.0f32, 12.0f32, 30.0f32);
-    // Triangles ~ walls 6 n² x 2 + pillars (segments x rings x 2) + balcony and roof.
-    let n = (((min_triangles as f32) * 0.5 / 12.0).sqrt().ceil() as u32).max(2);
-    let (segments, rings) = ((n / 2).clamp(8, 256), (n / 4).clamp(1, 256));
     let mut g = Gltf::new();
     let wall = g.material([0.75, 0.72, 0.68], [0.0; 3], None, false);
     let stone = g.material([0.55, 0.5, 0.45], [0.0; 3], None, false);
     let red = g.material([0.7, 0.15, 0.1], [0.0; 3], None, false);
+    let wood = g.material([0.45, 0.3, 0.15], [0.0; 3], None, false);
 
     let mut shell = MeshData::default();
-    let (lo, hi) = (
+    shell.cuboid(
         Vec3::new(-w / 2.0, 0.0, -d / 2.0),
         Vec3::new(w / 2.0, h, d / 2.0),
+        true,
+        40,
     );
-    shell.cuboid(lo, Vec3::new(hi.x, hi.y, hi.z), true, n);
     shell.add_to(&mut g, wall);
 
+    let mut balcony = MeshData::default();
+    let z0 = -d / 2.0;
+    balcony.cuboid(
+        Vec3::new(-w / 2.0 + 0.01, 5.0, z0 + 0.01),
+        Vec3::new(w / 2.0 - 0.01, 5.3, z0 + 4.0),
+        false,
+        20,
+    );
+    balcony.cuboid(
+        Vec3::new(-w / 2.0 + 0.01, 6.3, z0 + 3.9),
+        Vec3::new(w / 2.0 - 0.01, 6.4, z0 + 4.0),
+        false,
+        10,
+    );
+    for i in 0..160 {
+        let x = -w / 2.0 + 0.125 + i as f32 * 0.25;
+        balcony.cylinder(Vec3::new(x, 5.3, z0 + 3.95), 0.03, 1.0, 12, 4);
+    }
+    balcony.add_to(&mut g, red);
+
+    let fixed = shell.triangles() + balcony.triangles();
+    let rest = min_triangles.saturating_sub(fixed);
+    // Pillars: 24 x (2 s r + 2 s) triangles with r = s / 2.
+    let s = (((rest / 2) as f32 / 24.0).sqrt().ceil() as u32).max(8);
     let mut columns = MeshData::default();
     for i in 0..6 {
         for k in 0..4 {
             let x = -w / 2.0 + w * (i as f32 + 0.5) / 6.0;
             let z = -d / 2.0 + d * (k as f32 + 0.5) / 4.0;
-            columns.cylinder(Vec3::new(x, 0.0, z), 0.6, h, segments, rings);
+            columns.cylinder(Vec3::new(x, 0.0, z), 0.6, h, s, s / 2);
         }
     }
     columns.add_to(&mut g, stone);
 
-    let mut balcony = MeshData::default();
-    // A slab 5 m high along the -z wall, 4 m deep, with a parapet.
-    balcony.cuboid(
-        Vec3::new(-w / 2.0, 5.0, -d / 2.0),
-        Vec3::new(w / 2.0, 5.3, -d / 2.0 + 4.0),
-        false,
-        n / 2,
-    );
-    balcony.cuboid(
-        Vec3::new(-w / 2.0, 5.3, -d / 2.0 + 3.8),
-        Vec3::new(w / 2.0, 6.3, -d / 2.0 + 4.0),
-        false,
-        n / 4,
-    );
-    balcony.add_to(&mut g, red);
+    // Crates of 192 triangles, at hashed positions and sizes.
+    let crates = rest.saturating_sub(columns.triangles()).div_ceil(192);
+    let mut props = MeshData::default();
+    let hash = |i: u64, k: u64| {
+        let mut z = i.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ k.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 31)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        (z >> 40) as f32 / (1u64 << 24) as f32
+    };
+    for c in 0..crates as u64 {
+        let size = 0.3 + 0.7 * hash(c, 3);
+        let x = -w / 2.0 + size + (w - 2.0 * size) * hash(c, 1);
+        let z = -d / 2.0 + 4.5 + (d - 4.5 - 2.0 * size) * hash(c, 2);
+        props.cuboid(
+            Vec3::new(x, 0.0, z),
+            Vec3::new(x + size, size, z + size),
+            false,
+            4,
+        );
+    }
+    if props.triangles() > 0 {
+        props.add_to(&mut g, wood);
+    }
 
     g.light(
         json!({"type": "point", "color": [1.0, 0.85, 0.6], "intensity": 4000.0, "range": 30.0}),

@@ -187,6 +187,47 @@ fn bvh_barycentrics_and_faces() {
 }
 
 #[test]
+fn bvh_agrees_with_brute_force() {
+    let scene = load(&levels::atrium(20_000));
+    let bvh = SceneBvh::build(&scene);
+    let mut rng = lpnn_core::rng::stream(5, 0, 0);
+    let (lo, hi) = (scene.bounds_min, scene.bounds_max);
+    for _ in 0..2_000 {
+        use rand::Rng;
+        let o = lo + (hi - lo) * Vec3::new(rng.random(), rng.random(), rng.random());
+        let d = lpnn_core::sphere::random_unit_vector(&mut rng);
+        // Möller-Trumbore over every triangle, in f64.
+        let mut best = f64::INFINITY;
+        for t in &scene.positions {
+            let [a, b, c] = t.map(|p| p.as_dvec3());
+            let (e1, e2) = (b - a, c - a);
+            let pv = d.as_dvec3().cross(e2);
+            let det = e1.dot(pv);
+            if det.abs() < 1e-12 {
+                continue;
+            }
+            let s = o.as_dvec3() - a;
+            let u = s.dot(pv) / det;
+            let q = s.cross(e1);
+            let v = d.as_dvec3().dot(q) / det;
+            let tt = e2.dot(q) / det;
+            if u >= 0.0 && v >= 0.0 && u + v <= 1.0 && tt > 0.0 {
+                best = best.min(tt);
+            }
+        }
+        let hit = bvh.closest_hit(o, d, f32::INFINITY);
+        match hit {
+            Some(h) => assert!(
+                (h.t as f64 - best).abs() < 1e-3 * best.max(1.0),
+                "{} vs {best}",
+                h.t
+            ),
+            None => assert!(best.is_infinite(), "missed a hit at {best}"),
+        }
+    }
+}
+
+#[test]
 fn candidates_inside_solid_blocks_are_left_out() {
     let mut g = Gltf::new();
     let wall = g.material([0.8; 3], [0.0; 3], None, false);

@@ -1,5 +1,6 @@
 //! The scene's BVH: obvhs's compressed wide BVH (CWBVH, 8-wide) over the recentred triangles,
-//! traversed on the CPU.
+//! traversed on the CPU. The binary tree it is converted from comes from our binned-SAH
+//! builder ([`binned_sah`], which says why) rather than obvhs's PLOC.
 //!
 //! Triangles are stored in BVH leaf order so the traversal callback indexes them directly;
 //! `original` maps back to the scene's triangle index. Rays start at `t = 0`: callers offset
@@ -11,7 +12,8 @@ use lpnn_core::ray::{Hit, RayQuery};
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::{Ray, RayHit};
 use obvhs::triangle::Triangle;
-use std::time::Duration;
+
+pub mod binned_sah;
 
 /// A built BVH over a scene's triangles.
 pub struct SceneBvh {
@@ -22,7 +24,7 @@ pub struct SceneBvh {
 }
 
 impl SceneBvh {
-    /// Builds the BVH (in parallel on rayon's pool).
+    /// Builds the BVH.
     pub fn build(scene: &Scene) -> SceneBvh {
         let tris: Vec<Triangle> = scene
             .positions
@@ -33,11 +35,9 @@ impl SceneBvh {
                 v2: t[2].into(),
             })
             .collect();
-        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
-            &tris,
-            obvhs::BvhBuildParams::medium_build(),
-            &mut Duration::default(),
-        );
+        let aabbs: Vec<_> = tris.iter().map(|t| t.aabb()).collect();
+        let bvh2 = binned_sah::build(&aabbs);
+        let bvh = obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(&bvh2, 3, true, false);
         let original = bvh.primitive_indices.clone();
         let tris = original.iter().map(|i| tris[*i as usize]).collect();
         let extent = (scene.bounds_max - scene.bounds_min).max_element();
