@@ -31,3 +31,4 @@ pub mod ray;
 pub mod rng;
 pub mod sh;
 pub mod sphere;
+pub mod tetra;
