@@ -47,6 +47,9 @@ pub struct Delaunay3 {
     pub points: Vec<P3>,
     /// All cells, finite and infinite (dead slots removed at the end of construction).
     pub cells: Vec<Cell>,
+    /// Hull triangles (outward-facing, counter-clockwise seen from outside) with their
+    /// infinite cell.
+    pub hull: Vec<([u32; 3], u32)>,
 }
 
 /// Whether `p` lies on the side of face `k` of cell `c` away from vertex `k`, exactly.
@@ -69,6 +72,7 @@ impl Delaunay3 {
         let mut d = Delaunay3 {
             points,
             cells: Vec::new(),
+            hull: Vec::new(),
         };
         d.init(first);
         let order = insertion_order(&d.points, first, seed);
@@ -289,6 +293,19 @@ impl Delaunay3 {
             }
         }
         self.cells = live;
+        // Hull faces: an infinite cell with the infinite vertex at k; putting an outside point
+        // at k is positive, so the other three in cyclic order after k face outward when k is
+        // odd and inward when even (the parity of the permutation moving k to the front).
+        self.hull = self
+            .cells
+            .iter()
+            .enumerate()
+            .filter_map(|(i, c)| {
+                let k = c.vertices.iter().position(|v| *v == INFINITE)?;
+                let f = [1, 2, 3].map(|j| c.vertices[(k + j) % 4]);
+                Some((if k % 2 == 1 { f } else { [f[0], f[2], f[1]] }, i as u32))
+            })
+            .collect();
     }
 
     /// The finite cells.
@@ -410,6 +427,11 @@ impl Delaunay3 {
                     if orient(q[0], q[1], q[2], q[3]) > 0 {
                         return Err(format!("hull face of cell {ci} has point {pi} beyond it"));
                     }
+                }
+                let f = self.hull.iter().find(|(_, cell)| *cell as usize == ci).ok_or(format!("cell {ci} is missing from the hull list"))?;
+                let fp = f.0.map(|v| &pts[v as usize]);
+                if let Some(pi) = pts.iter().position(|p| orient(fp[0], fp[1], fp[2], p) > 0) {
+                    return Err(format!("hull triangle {:?} does not face outward (point {pi})", f.0));
                 }
             } else if global {
                 let t = c.vertices.map(|v| &pts[v as usize]);

@@ -416,9 +416,6 @@ fn volume_weights(d: &Delaunay3, q: DVec3, hint: &mut u32) -> Weights {
             });
             inside.then_some(i as usize)
         });
-        if found.is_none() {
-            c = d.cells.iter().position(|x| x.is_infinite()).unwrap_or(0);
-        }
     }
     if let Some(c) = found {
         *hint = c as u32;
@@ -433,45 +430,24 @@ fn volume_weights(d: &Delaunay3, q: DVec3, hint: &mut u32) -> Weights {
         ];
         return Weights::normalised(v, w, false);
     }
-    // Outside: descend over hull faces (infinite cells) to the nearest one.
-    let face_of = |cell: usize| {
-        let v = d.cells[cell].vertices;
-        let k = v.iter().position(|x| *x == INFINITE).unwrap_or(0);
-        (k, v)
-    };
-    let eval = |cell: usize| {
-        let (k, v) = face_of(cell);
-        let f: Vec<u32> = (0..4).filter(|i| *i != k).map(|i| v[i]).collect();
-        let (w, d2) = triangle_closest(
-            DVec3::from_array(pts[f[0] as usize]),
-            DVec3::from_array(pts[f[1] as usize]),
-            DVec3::from_array(pts[f[2] as usize]),
-            q,
-        );
-        (d2, [f[0], f[1], f[2]], w)
-    };
-    let mut cur = c;
-    let mut best = eval(cur);
-    loop {
-        let (k, _) = face_of(cur);
-        let mut moved = false;
-        for j in 0..4 {
-            if j == k {
-                continue;
-            }
-            let n = d.cells[cur].neighbors[j] as usize;
-            let e = eval(n);
-            if e.0 < best.0 {
-                best = e;
-                cur = n;
-                moved = true;
-            }
+    // Outside: the nearest point lies on a hull face that the query is beyond (or on its
+    // edges), so only those are measured; ties go to the first face.
+    let mut best: Option<(f64, [u32; 3], [f64; 3], u32)> = None;
+    for (f, cell) in &d.hull {
+        let v = f.map(|i| DVec3::from_array(pts[i as usize]));
+        let n = (v[1] - v[0]).cross(v[2] - v[0]);
+        if n.dot(q - v[0]) < -1e-12 * n.length() * (q - v[0]).length() {
+            continue;
         }
-        if !moved {
-            break;
+        let (w, d2) = triangle_closest(v[0], v[1], v[2], q);
+        if best.is_none_or(|b| d2 < b.0) {
+            best = Some((d2, *f, w, *cell));
         }
     }
-    *hint = d.cells[cur].neighbors[face_of(cur).0];
-    let (_, f, w) = best;
+    let Some((_, f, w, cell)) = best else {
+        return Weights::single(d.cells.iter().find(|c| !c.is_infinite()).map_or(0, |c| c.vertices[0]));
+    };
+    let c = &d.cells[cell as usize];
+    *hint = c.neighbors[c.vertices.iter().position(|x| *x == INFINITE).unwrap_or(0)];
     Weights::normalised([f[0], f[1], f[2], f[0]], [w[0], w[1], w[2], 0.0], true)
 }
