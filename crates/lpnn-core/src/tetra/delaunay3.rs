@@ -189,27 +189,37 @@ impl Delaunay3 {
     fn insert(&mut self, pi: u32, hint: u32, s: &mut Scratch) -> u32 {
         let start = self.locate_conflict(pi, hint);
         let p = self.points[pi as usize];
-        // Cavity: the connected conflicting cells.
+        // Cavity: the connected conflicting cells. `mark`: 0 untested, 1 in conflict, 2 tested
+        // and not in conflict (a neighbour of several cavity cells is tested once).
         s.cavity.clear();
         s.boundary.clear();
-        s.mark.resize(self.cells.len(), false);
+        s.tested.clear();
+        s.mark.resize(self.cells.len(), 0);
         s.stack.clear();
         s.stack.push(start);
-        s.mark[start as usize] = true;
+        s.mark[start as usize] = 1;
         while let Some(c) = s.stack.pop() {
             s.cavity.push(c);
             for k in 0..4 {
                 let n = self.cells[c as usize].neighbors[k];
-                if s.mark[n as usize] {
-                    continue;
-                }
-                if self.conflict(&self.cells[n as usize], &p, pi) {
-                    s.mark[n as usize] = true;
-                    s.stack.push(n);
-                } else {
-                    s.boundary.push((c, k as u8, n));
+                match s.mark[n as usize] {
+                    1 => continue,
+                    2 => s.boundary.push((c, k as u8, n)),
+                    _ => {
+                        if self.conflict(&self.cells[n as usize], &p, pi) {
+                            s.mark[n as usize] = 1;
+                            s.stack.push(n);
+                        } else {
+                            s.mark[n as usize] = 2;
+                            s.tested.push(n);
+                            s.boundary.push((c, k as u8, n));
+                        }
+                    }
                 }
             }
+        }
+        for &n in &s.tested {
+            s.mark[n as usize] = 0;
         }
         // New cells: each boundary face with its conflicting cell's vertex replaced by p.
         s.new_cells.clear();
@@ -225,7 +235,7 @@ impl Delaunay3 {
                 }
                 None => {
                     self.cells.push(Cell { vertices: v, neighbors: nb });
-                    s.mark.push(false);
+                    s.mark.push(0);
                     (self.cells.len() - 1) as u32
                 }
             };
@@ -258,15 +268,31 @@ impl Delaunay3 {
                 s.edges.push((e, id, j as u8));
             }
         }
-        s.edges.sort_unstable_by_key(|x| x.0);
-        for pair in s.edges.chunks_exact(2) {
-            let ((e0, a, ja), (e1, b, jb)) = (pair[0], pair[1]);
-            debug_assert_eq!(e0, e1, "each face through p is shared by two new cells");
-            self.cells[a as usize].neighbors[ja as usize] = b;
-            self.cells[b as usize].neighbors[jb as usize] = a;
+        // Each key occurs exactly twice: match the pairs through a small open-addressing table
+        // (sorting them cost a third of the build time).
+        let bits = (2 * s.edges.len()).next_power_of_two().trailing_zeros().max(4);
+        s.table.clear();
+        s.table.resize(1 << bits, (u64::MAX, 0, 0));
+        for &(e, a, ja) in &s.edges {
+            let key = ((e[0] as u64) << 32) | e[1] as u64;
+            let mut h = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - bits)) as usize;
+            loop {
+                let slot = s.table[h];
+                if slot.0 == u64::MAX {
+                    s.table[h] = (key, a, ja);
+                    break;
+                }
+                if slot.0 == key {
+                    let (b, jb) = (slot.1, slot.2);
+                    self.cells[a as usize].neighbors[ja as usize] = b;
+                    self.cells[b as usize].neighbors[jb as usize] = a;
+                    break;
+                }
+                h = (h + 1) & ((1 << bits) - 1);
+            }
         }
         for &c in &s.cavity {
-            s.mark[c as usize] = false;
+            s.mark[c as usize] = 0;
             self.cells[c as usize].vertices = [NONE; 4];
             s.free.push(c);
         }
@@ -322,10 +348,12 @@ impl Delaunay3 {
 struct Scratch {
     cavity: Vec<u32>,
     boundary: Vec<(u32, u8, u32)>,
-    mark: Vec<bool>,
+    mark: Vec<u8>,
+    tested: Vec<u32>,
     stack: Vec<u32>,
     new_cells: Vec<(u32, u8)>,
     edges: Vec<([u32; 2], u32, u8)>,
+    table: Vec<(u64, u32, u8)>,
     free: Vec<u32>,
 }
 

@@ -1,0 +1,72 @@
+//! Tetrahedralization and interpolation. Targets (2 cores): 10k random points in 0.06 s, the
+//! 10x10x10 grid in 0.025 s, 100k random points in 1 s; locating and interpolating 1M queries
+//! in 0.5 s. The baseline in the same run is the same build on 1k random points (cost per
+//! point should stay near-constant with size).
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use glam::DVec3;
+use lpnn_core::rng::stream;
+use lpnn_core::sh::Sh9Rgb;
+use lpnn_core::tetra::Tetrahedralization;
+use rand::Rng;
+use rayon::prelude::*;
+
+fn random_points(n: usize, seed: u64) -> Vec<DVec3> {
+    let mut r = stream(seed, 77, 0);
+    (0..n).map(|_| DVec3::new(r.random(), r.random(), r.random()) * 10.0).collect()
+}
+
+fn grid(n: usize) -> Vec<DVec3> {
+    (0..n * n * n)
+        .map(|i| DVec3::new((i % n) as f64, ((i / n) % n) as f64, (i / (n * n)) as f64))
+        .collect()
+}
+
+fn build(c: &mut Criterion) {
+    let mut g = c.benchmark_group("tetra/build");
+    g.sample_size(10);
+    for n in [1_000usize, 10_000, 100_000] {
+        let p = random_points(n, 1);
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_function(BenchmarkId::new("random", n), |b| b.iter(|| Tetrahedralization::new(&p, 1).unwrap()));
+    }
+    let p = grid(10);
+    g.throughput(Throughput::Elements(1000));
+    g.bench_function(BenchmarkId::new("grid", "10x10x10"), |b| b.iter(|| Tetrahedralization::new(&p, 1).unwrap()));
+    g.finish();
+}
+
+fn interpolate(c: &mut Criterion) {
+    let p = random_points(10_000, 2);
+    let t = Tetrahedralization::new(&p, 1).unwrap();
+    let sh: Vec<Sh9Rgb> = p
+        .iter()
+        .map(|x| {
+            let mut s = Sh9Rgb::ZERO;
+            s.coeffs[0] = [x.x as f32, x.y as f32, x.z as f32];
+            s
+        })
+        .collect();
+    let q = random_points(1_000_000, 3);
+    let mut g = c.benchmark_group("tetra/interpolate");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(q.len() as u64));
+    g.bench_function("locate_and_interpolate_1m", |b| {
+        b.iter(|| {
+            let w = t.weights_batch(&q);
+            w.par_iter()
+                .map(|w| {
+                    let mut s = Sh9Rgb::ZERO;
+                    for k in 0..4 {
+                        s.lerp_add(&sh[w.indices[k] as usize], w.weights[k] as f32);
+                    }
+                    s.coeffs[0][0]
+                })
+                .sum::<f32>()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, build, interpolate);
+criterion_main!(benches);
