@@ -13,7 +13,9 @@ use rayon::prelude::*;
 
 fn random_points(n: usize, seed: u64) -> Vec<DVec3> {
     let mut r = stream(seed, 77, 0);
-    (0..n).map(|_| DVec3::new(r.random(), r.random(), r.random()) * 10.0).collect()
+    (0..n)
+        .map(|_| DVec3::new(r.random(), r.random(), r.random()) * 10.0)
+        .collect()
 }
 
 fn grid(n: usize) -> Vec<DVec3> {
@@ -28,11 +30,15 @@ fn build(c: &mut Criterion) {
     for n in [1_000usize, 10_000, 100_000] {
         let p = random_points(n, 1);
         g.throughput(Throughput::Elements(n as u64));
-        g.bench_function(BenchmarkId::new("random", n), |b| b.iter(|| Tetrahedralization::new(&p, 1).unwrap()));
+        g.bench_function(BenchmarkId::new("random", n), |b| {
+            b.iter(|| Tetrahedralization::new(&p, 1).unwrap())
+        });
     }
     let p = grid(10);
     g.throughput(Throughput::Elements(1000));
-    g.bench_function(BenchmarkId::new("grid", "10x10x10"), |b| b.iter(|| Tetrahedralization::new(&p, 1).unwrap()));
+    g.bench_function(BenchmarkId::new("grid", "10x10x10"), |b| {
+        b.iter(|| Tetrahedralization::new(&p, 1).unwrap())
+    });
     g.finish();
 }
 

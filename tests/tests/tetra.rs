@@ -25,7 +25,9 @@ fn check_valid(t: &Tetrahedralization, global: bool) {
 
 /// Reconstructs Σ w_i p_i.
 fn reconstruct(points: &[DVec3], w: &Weights) -> DVec3 {
-    (0..4).map(|k| points[w.indices[k] as usize] * w.weights[k]).sum()
+    (0..4)
+        .map(|k| points[w.indices[k] as usize] * w.weights[k])
+        .sum()
 }
 
 fn check_weights(points: &[DVec3], w: &Weights) {
@@ -46,9 +48,18 @@ fn check_linear(points: &[DVec3], t: &Tetrahedralization, queries: &[DVec3], sca
         let w = t.weights(*q, &mut hint);
         check_weights(points, &w);
         if !w.outside {
-            let v: f64 = (0..4).map(|k| values[w.indices[k] as usize] * w.weights[k]).sum();
-            assert!((v - f(*q)).abs() < 1e-7 * (1.0 + f(*q).abs()) * scale.max(1.0), "{v} vs {} at {q}", f(*q));
-            assert!((reconstruct(points, &w) - *q).length() < 1e-7 * scale, "weights reproduce the position");
+            let v: f64 = (0..4)
+                .map(|k| values[w.indices[k] as usize] * w.weights[k])
+                .sum();
+            assert!(
+                (v - f(*q)).abs() < 1e-7 * (1.0 + f(*q).abs()) * scale.max(1.0),
+                "{v} vs {} at {q}",
+                f(*q)
+            );
+            assert!(
+                (reconstruct(points, &w) - *q).length() < 1e-7 * scale,
+                "weights reproduce the position"
+            );
         }
     }
 }
@@ -60,15 +71,34 @@ fn regular_grids_from_3_to_20() {
         let t = Tetrahedralization::new(&p, 1).unwrap();
         check_valid(&t, n <= 6);
         // (n-1)^3 cubes, each split into at least 5 tetrahedra.
-        assert!(t.tetrahedron_count() >= 5 * (n - 1).pow(3), "{n}: {}", t.tetrahedron_count());
-        let q: Vec<DVec3> = (0..200).map(|i| DVec3::new((i % 7) as f64 * 0.37, (i % 11) as f64 * 0.29, (i % 13) as f64 * 0.31) * (n as f64 - 1.0) / 3.5).collect();
+        assert!(
+            t.tetrahedron_count() >= 5 * (n - 1).pow(3),
+            "{n}: {}",
+            t.tetrahedron_count()
+        );
+        let q: Vec<DVec3> = (0..200)
+            .map(|i| {
+                DVec3::new(
+                    (i % 7) as f64 * 0.37,
+                    (i % 11) as f64 * 0.29,
+                    (i % 13) as f64 * 0.31,
+                ) * (n as f64 - 1.0)
+                    / 3.5
+            })
+            .collect();
         check_linear(&p, &t, &q, n as f64);
     }
     // Anisotropic grids and a single layer (coplanar).
     let t = Tetrahedralization::new(&grid(5, 2, 3), 2).unwrap();
     check_valid(&t, true);
-    assert!(matches!(Tetrahedralization::new(&grid(5, 4, 1), 2).unwrap().kind, Kind::Plane(_)));
-    assert!(matches!(Tetrahedralization::new(&grid(5, 1, 1), 2).unwrap().kind, Kind::Line { .. }));
+    assert!(matches!(
+        Tetrahedralization::new(&grid(5, 4, 1), 2).unwrap().kind,
+        Kind::Plane(_)
+    ));
+    assert!(matches!(
+        Tetrahedralization::new(&grid(5, 1, 1), 2).unwrap().kind,
+        Kind::Line { .. }
+    ));
 }
 
 #[test]
@@ -83,7 +113,11 @@ fn grid_with_duplicates_merges_and_reports() {
     check_valid(&t, true);
     let mut hint = 0;
     let w = t.weights(p[5], &mut hint);
-    assert_eq!(w.indices[w.weights.iter().position(|x| *x == 1.0).unwrap()], 5, "the kept index answers");
+    assert_eq!(
+        w.indices[w.weights.iter().position(|x| *x == 1.0).unwrap()],
+        5,
+        "the kept index answers"
+    );
 }
 
 #[test]
@@ -109,7 +143,14 @@ fn cospherical_points() {
 
 #[test]
 fn jittered_grid_slivers_offsets_and_scales() {
-    for (offset, scale, jitter) in [(0.0, 1.0, 1e-12), (1e6, 1.0, 0.0), (1e6, 1.0, 1e-9), (0.0, 1e-6, 0.0), (0.0, 1e-6, 1e-18), (-3e5, 1e3, 0.0)] {
+    for (offset, scale, jitter) in [
+        (0.0, 1.0, 1e-12),
+        (1e6, 1.0, 0.0),
+        (1e6, 1.0, 1e-9),
+        (0.0, 1e-6, 0.0),
+        (0.0, 1e-6, 1e-18),
+        (-3e5, 1e3, 0.0),
+    ] {
         let mut s = 7u64;
         let mut r = move || {
             s ^= s << 13;
@@ -123,7 +164,16 @@ fn jittered_grid_slivers_offsets_and_scales() {
             .collect();
         let t = Tetrahedralization::new(&p, 5).unwrap();
         check_valid(&t, true);
-        let q: Vec<DVec3> = (0..100).map(|i| DVec3::splat(offset) + DVec3::new((i % 5) as f64 + 0.3, (i % 3) as f64 + 0.6, (i % 4) as f64 + 0.45) * scale).collect();
+        let q: Vec<DVec3> = (0..100)
+            .map(|i| {
+                DVec3::splat(offset)
+                    + DVec3::new(
+                        (i % 5) as f64 + 0.3,
+                        (i % 3) as f64 + 0.6,
+                        (i % 4) as f64 + 0.45,
+                    ) * scale
+            })
+            .collect();
         check_linear(&p, &t, &q, scale);
     }
 }
@@ -135,24 +185,38 @@ fn small_and_degenerate_sets() {
     let one = Tetrahedralization::new(&[DVec3::ONE], 0).unwrap();
     assert!(matches!(one.kind, Kind::Point));
     let mut h = 0;
-    assert_eq!(one.weights(DVec3::new(9.0, 9.0, 9.0), &mut h).weights[0], 1.0);
+    assert_eq!(
+        one.weights(DVec3::new(9.0, 9.0, 9.0), &mut h).weights[0],
+        1.0
+    );
     let two = [DVec3::ZERO, DVec3::new(2.0, 0.0, 0.0)];
     let t = Tetrahedralization::new(&two, 0).unwrap();
     let w = t.weights(DVec3::new(0.5, 3.0, 0.0), &mut h);
-    assert_eq!((w.indices[0], w.weights[0], w.indices[1], w.weights[1]), (0, 0.75, 1, 0.25));
+    assert_eq!(
+        (w.indices[0], w.weights[0], w.indices[1], w.weights[1]),
+        (0, 0.75, 1, 0.25)
+    );
     assert!(t.weights(DVec3::new(-1.0, 0.0, 0.0), &mut h).outside);
     let tri = [DVec3::ZERO, DVec3::X, DVec3::Y];
     let t = Tetrahedralization::new(&tri, 0).unwrap();
     assert!(matches!(t.kind, Kind::Plane(_)));
     let w = t.weights(DVec3::new(0.25, 0.25, 7.0), &mut h);
     assert!(!w.outside);
-    assert!((reconstruct(&tri, &w) - DVec3::new(0.25, 0.25, 0.0)).length() < 1e-12, "projected onto the plane");
+    assert!(
+        (reconstruct(&tri, &w) - DVec3::new(0.25, 0.25, 0.0)).length() < 1e-12,
+        "projected onto the plane"
+    );
     let tet = [DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::Z];
     let t = Tetrahedralization::new(&tet, 0).unwrap();
     assert_eq!(t.tetrahedron_count(), 1);
     check_valid(&t, true);
     // Collinear with duplicates, unsorted.
-    let line = [DVec3::splat(3.0), DVec3::ZERO, DVec3::splat(1.0), DVec3::splat(1.0)];
+    let line = [
+        DVec3::splat(3.0),
+        DVec3::ZERO,
+        DVec3::splat(1.0),
+        DVec3::splat(1.0),
+    ];
     let t = Tetrahedralization::new(&line, 0).unwrap();
     assert!(matches!(t.kind, Kind::Line { .. }));
     assert_eq!(t.duplicates, vec![(3, 2)]);
@@ -164,10 +228,16 @@ fn small_and_degenerate_sets() {
 fn tilted_coplanar_grid() {
     // Exactly coplanar: integer combinations of two integer vectors.
     let (u, v) = (DVec3::new(1.0, 2.0, 3.0), DVec3::new(-2.0, 1.0, 1.0));
-    let p: Vec<DVec3> = (0..64).map(|i| DVec3::new(5.0, -1.0, 2.0) + u * (i % 8) as f64 + v * (i / 8) as f64).collect();
+    let p: Vec<DVec3> = (0..64)
+        .map(|i| DVec3::new(5.0, -1.0, 2.0) + u * (i % 8) as f64 + v * (i / 8) as f64)
+        .collect();
     let t = Tetrahedralization::new(&p, 0).unwrap();
     assert!(matches!(t.kind, Kind::Plane(_)));
-    let q: Vec<DVec3> = (0..50).map(|i| DVec3::new(5.0, -1.0, 2.0) + u * (0.3 + (i % 6) as f64) + v * (0.7 + (i % 5) as f64)).collect();
+    let q: Vec<DVec3> = (0..50)
+        .map(|i| {
+            DVec3::new(5.0, -1.0, 2.0) + u * (0.3 + (i % 6) as f64) + v * (0.7 + (i % 5) as f64)
+        })
+        .collect();
     check_linear(&p, &t, &q, 10.0);
 }
 
@@ -175,12 +245,20 @@ fn tilted_coplanar_grid() {
 fn queries_on_vertices_edges_faces_and_continuity() {
     let p = grid(4, 4, 4);
     let t = Tetrahedralization::new(&p, 9).unwrap();
-    let Kind::Volume(d) = &t.kind else { panic!("volume") };
+    let Kind::Volume(d) = &t.kind else {
+        panic!("volume")
+    };
     let mut hint = 0;
     for (ci, c) in d.finite_cells().take(40) {
         let v = c.vertices.map(|i| p[i as usize]);
         let w = t.weights(v[0], &mut hint);
-        assert!(w.weights.iter().zip(w.indices).any(|(x, i)| (*x - 1.0).abs() < 1e-12 && i == c.vertices[0]), "on a vertex");
+        assert!(
+            w.weights
+                .iter()
+                .zip(w.indices)
+                .any(|(x, i)| (*x - 1.0).abs() < 1e-12 && i == c.vertices[0]),
+            "on a vertex"
+        );
         let mid = (v[0] + v[1]) * 0.5;
         let w = t.weights(mid, &mut hint);
         assert!((reconstruct(&p, &w) - mid).length() < 1e-12, "on an edge");
@@ -198,7 +276,9 @@ fn queries_on_vertices_edges_faces_and_continuity() {
             let normal = (f[1] - f[0]).cross(f[2] - f[0]).normalize();
             let mut field = |q: DVec3| {
                 let w = t.weights(q, &mut hint);
-                (0..4).map(|j| (w.indices[j] as f64).sin() * w.weights[j]).sum::<f64>()
+                (0..4)
+                    .map(|j| (w.indices[j] as f64).sin() * w.weights[j])
+                    .sum::<f64>()
             };
             let (a, b) = (field(centre + normal * 1e-9), field(centre - normal * 1e-9));
             assert!((a - b).abs() < 1e-6, "cell {ci} face {k}: {a} vs {b}");
@@ -217,13 +297,20 @@ fn outside_queries_take_the_nearest_hull_point() {
     };
     let p: Vec<DVec3> = (0..200).map(|_| DVec3::new(r(), r(), r())).collect();
     let t = Tetrahedralization::new(&p, 1).unwrap();
-    let Kind::Volume(d) = &t.kind else { panic!("volume") };
+    let Kind::Volume(d) = &t.kind else {
+        panic!("volume")
+    };
     let hull: Vec<[DVec3; 3]> = d
         .cells
         .iter()
         .filter(|c| c.is_infinite())
         .map(|c| {
-            let f: Vec<DVec3> = c.vertices.iter().filter(|v| **v != lpnn_core::tetra::delaunay3::INFINITE).map(|v| p[*v as usize]).collect();
+            let f: Vec<DVec3> = c
+                .vertices
+                .iter()
+                .filter(|v| **v != lpnn_core::tetra::delaunay3::INFINITE)
+                .map(|v| p[*v as usize])
+                .collect();
             [f[0], f[1], f[2]]
         })
         .collect();
@@ -258,7 +345,15 @@ fn outside_queries_take_the_nearest_hull_point() {
 fn batch_weights_match_single_queries() {
     let p = grid(5, 5, 5);
     let t = Tetrahedralization::new(&p, 2).unwrap();
-    let q: Vec<DVec3> = (0..3000).map(|i| DVec3::new((i % 17) as f64 * 0.3 - 0.5, (i % 13) as f64 * 0.35, (i % 11) as f64 * 0.41)).collect();
+    let q: Vec<DVec3> = (0..3000)
+        .map(|i| {
+            DVec3::new(
+                (i % 17) as f64 * 0.3 - 0.5,
+                (i % 13) as f64 * 0.35,
+                (i % 11) as f64 * 0.41,
+            )
+        })
+        .collect();
     let batch = t.weights_batch(&q);
     let mut hint = 0;
     for (qi, w) in q.iter().zip(&batch) {

@@ -36,33 +36,44 @@ impl Default for ClassifySettings {
     }
 }
 
-/// The class of every point.
+/// The class of every point (point i uses random stream i).
 pub fn classify(
     bvh: &SceneBvh,
     points: &[Vec3],
     settings: &ClassifySettings,
     progress: &ProgressBar,
 ) -> Vec<CandidateClass> {
-    let n = settings.rays.max(1) as usize;
     points
         .par_iter()
         .enumerate()
         .map(|(i, p)| {
-            let mut rng = stream(settings.seed, stage::CLASSIFY, i as u64);
-            let rot = random_rotation(&mut rng);
-            let back = (0..n)
-                .filter(|k| {
-                    let d = (rot * fibonacci_point(*k, n)).normalize();
-                    bvh.closest_hit(*p, d, f32::INFINITY)
-                        .is_some_and(|h| !h.front_face)
-                })
-                .count();
+            let c = classify_point(bvh, *p, settings, i as u64);
             progress.inc(1);
-            if back as f32 > settings.back_face_fraction * n as f32 {
-                CandidateClass::InsideGeometry
-            } else {
-                CandidateClass::Free
-            }
+            c
         })
         .collect()
+}
+
+/// The class of one point, drawing from random stream `stream_id`.
+pub fn classify_point(
+    bvh: &SceneBvh,
+    p: Vec3,
+    settings: &ClassifySettings,
+    stream_id: u64,
+) -> CandidateClass {
+    let n = settings.rays.max(1) as usize;
+    let mut rng = stream(settings.seed, stage::CLASSIFY, stream_id);
+    let rot = random_rotation(&mut rng);
+    let back = (0..n)
+        .filter(|k| {
+            let d = (rot * fibonacci_point(*k, n)).normalize();
+            bvh.closest_hit(p, d, f32::INFINITY)
+                .is_some_and(|h| !h.front_face)
+        })
+        .count();
+    if back as f32 > settings.back_face_fraction * n as f32 {
+        CandidateClass::InsideGeometry
+    } else {
+        CandidateClass::Free
+    }
 }

@@ -220,3 +220,106 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 }
+
+/// Probes read back from a file: world positions and SH, with how they were baked.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ProbeFile {
+    pub positions: Vec<glam::DVec3>,
+    pub sh: Vec<lpnn_core::sh::Sh9Rgb>,
+    pub samples: u32,
+    pub bounces: u32,
+    /// World box of the candidate lattice (cell faces), metres.
+    pub bounds: (glam::DVec3, glam::DVec3),
+}
+
+/// A probe file that cannot be read.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {part}: {message}", path.display())]
+pub struct ReadError {
+    pub path: PathBuf,
+    /// JSON path of the bad part (`candidates[3].sh`), or "file".
+    pub part: String,
+    pub message: String,
+}
+
+/// Reads the free candidates of an `lpnn features` file as probes.
+pub fn read_candidates(path: &Path) -> Result<ProbeFile, ReadError> {
+    let fail = |part: &str, message: String| ReadError {
+        path: path.to_path_buf(),
+        part: part.to_string(),
+        message,
+    };
+    let bytes = std::fs::read(path).map_err(|e| fail("file", format!("cannot read: {e}")))?;
+    let v: serde_json::Value =
+        serde_json::from_slice(&bytes).map_err(|e| fail("file", format!("not JSON: {e}")))?;
+    if v["format"] != "lpnn-candidates" {
+        return Err(fail(
+            "format",
+            format!("expected \"lpnn-candidates\", found {}", v["format"]),
+        ));
+    }
+    let num = |part: &str, x: &serde_json::Value| {
+        x.as_f64().ok_or_else(|| fail(part, "not a number".into()))
+    };
+    let vec3 = |part: &str, x: &serde_json::Value| -> Result<glam::DVec3, ReadError> {
+        let a = x
+            .as_array()
+            .filter(|a| a.len() == 3)
+            .ok_or_else(|| fail(part, "expected 3 numbers".into()))?;
+        let p = glam::DVec3::new(num(part, &a[0])?, num(part, &a[1])?, num(part, &a[2])?);
+        if !p.is_finite() {
+            return Err(fail(part, "not finite".into()));
+        }
+        Ok(p)
+    };
+    let samples = v["settings"]["samples"]
+        .as_u64()
+        .ok_or_else(|| fail("settings.samples", "missing".into()))? as u32;
+    let bounces = v["settings"]["bounces"]
+        .as_u64()
+        .ok_or_else(|| fail("settings.bounces", "missing".into()))? as u32;
+    let origin = vec3("lattice.origin", &v["lattice"]["origin"])?;
+    let spacing = num("lattice.spacing", &v["lattice"]["spacing"])?;
+    let dims = vec3("lattice.dims", &v["lattice"]["dims"])?;
+    let half = glam::DVec3::splat(spacing * 0.5);
+    let bounds = (
+        origin - half,
+        origin + (dims - glam::DVec3::ONE) * spacing + half,
+    );
+    let list = v["candidates"]
+        .as_array()
+        .ok_or_else(|| fail("candidates", "missing".into()))?;
+    let (mut positions, mut sh) = (Vec::new(), Vec::new());
+    for (i, c) in list.iter().enumerate() {
+        if c["class"] != "free" {
+            continue;
+        }
+        positions.push(vec3(&format!("candidates[{i}].position"), &c["position"])?);
+        let part = format!("candidates[{i}].sh");
+        let a = c["sh"]
+            .as_array()
+            .filter(|a| a.len() == 27)
+            .ok_or_else(|| fail(&part, "expected 27 numbers".into()))?;
+        let mut flat = [0.0f32; 27];
+        for (k, x) in a.iter().enumerate() {
+            flat[k] = num(&part, x)? as f32;
+        }
+        if flat.iter().any(|x| !x.is_finite()) {
+            return Err(fail(&part, "not finite".into()));
+        }
+        sh.push(lpnn_core::sh::Sh9Rgb::from_flat(&flat));
+    }
+    if positions.is_empty() {
+        return Err(fail(
+            "candidates",
+            "no free candidate to use as a probe".into(),
+        ));
+    }
+    Ok(ProbeFile {
+        positions,
+        sh,
+        samples,
+        bounces,
+        bounds,
+    })
+}

@@ -38,6 +38,27 @@ enum Command {
     Features(FeaturesArgs),
     /// Path-trace a small picture of the scene, to check what was imported.
     Preview(PreviewArgs),
+    /// Error of a layout at evaluation points against a reference bake, with the noise floor.
+    Eval(EvalArgs),
+}
+
+#[derive(Args)]
+struct EvalArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// The layout: for now a candidates file from `lpnn features` (its free candidates are the
+    /// probes).
+    #[arg(long)]
+    layout: PathBuf,
+    /// Evaluation points.
+    #[arg(long, default_value_t = 256)]
+    eps: usize,
+    /// Directions of the reference bake (default: 4x the layout's).
+    #[arg(long)]
+    ref_samples: Option<u32>,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -54,9 +75,9 @@ struct SceneArgs {
     /// Seed of every random choice.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Surface bounces of light followed.
-    #[arg(long, default_value_t = 2)]
-    bounces: u32,
+    /// Surface bounces of light followed (default 2; `eval` defaults to the layout's).
+    #[arg(long)]
+    bounces: Option<u32>,
 }
 
 #[derive(Args)]
@@ -140,6 +161,7 @@ fn main() -> Result<()> {
     match cli.command {
         Command::Features(a) => features(a, progress),
         Command::Preview(a) => preview(a, progress),
+        Command::Eval(a) => eval(a, progress),
     }
 }
 
@@ -150,7 +172,7 @@ fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
     let bvh = SceneBvh::build(&scene);
     let mut settings = ChainSettings::default().with_seed(a.scene.seed);
     settings.radiance.samples = a.samples;
-    settings.radiance.bounces = a.scene.bounces;
+    settings.radiance.bounces = a.scene.bounces.unwrap_or(2);
     settings.density = match (a.spacing, a.resolution) {
         (Some(s), _) => Density::Spacing(s),
         (None, Some(r)) => Density::Resolution(r),
@@ -209,7 +231,7 @@ fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
         width: a.width.clamp(1, 8192),
         height: a.height.clamp(1, 8192),
         spp: a.spp,
-        bounces: a.scene.bounces,
+        bounces: a.scene.bounces.unwrap_or(2),
         seed: a.scene.seed,
     };
     let bar = progress.bar(settings.height as usize, "preview");
@@ -217,5 +239,101 @@ fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
     bar.finish_and_clear();
     write_atomic(&a.out, &png(&px, settings.width, settings.height))?;
     eprintln!("wrote {}", a.out.display());
+    Ok(())
+}
+
+fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
+    let t0 = Instant::now();
+    let sky = load_sky(&a.scene)?;
+    let layout = lpnn_bake::output::read_candidates(&a.layout)?;
+    let scene = gltf_import::load(&a.scene.scene)?;
+    let bvh = SceneBvh::build(&scene);
+    let tracer = Tracer {
+        scene: &scene,
+        bvh: &bvh,
+        sky: &sky,
+    };
+    if a.eps == 0 {
+        bail!("--eps must be at least 1");
+    }
+    let settings = lpnn_bake::eval_points::EvalSettings {
+        eps: a.eps,
+        ref_samples: a
+            .ref_samples
+            .unwrap_or(layout.samples.saturating_mul(4))
+            .max(1),
+        bounces: a.scene.bounces.unwrap_or(layout.bounces),
+        seed: a.scene.seed,
+        ..Default::default()
+    };
+    let (lo, hi) = layout.bounds;
+    let eps = lpnn_bake::eval_points::bake_eval_points(
+        &tracer,
+        &CpuBackend,
+        lo,
+        hi,
+        &settings,
+        &progress,
+    );
+    if eps.positions.is_empty() {
+        bail!(
+            "{}: no evaluation point found in free space inside the layout's bounds",
+            a.scene.scene.display()
+        );
+    }
+    let report =
+        lpnn_bake::eval_points::evaluate(&layout.positions, &layout.sh, &eps, a.scene.seed)
+            .with_context(|| format!("{}: cannot tetrahedralize the probes", a.layout.display()))?;
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "layout": a.layout.display().to_string(),
+                "probes": layout.positions.len(),
+                "eps": eps.positions.len(),
+                "ref_samples": settings.ref_samples,
+                "report": report,
+                "seconds": t0.elapsed().as_secs_f64(),
+            }))?
+        );
+        return Ok(());
+    }
+    let (l, n) = (&report.layout, &report.noise_floor);
+    println!(
+        "{} probes, {} EPs, reference {} samples x {} bounces",
+        layout.positions.len(),
+        eps.positions.len(),
+        settings.ref_samples,
+        settings.bounces
+    );
+    println!("{:<28}{:>12}{:>14}", "metric", "layout", "noise floor");
+    for (name, x, y) in [
+        (
+            "VVP21 cost (chrominance) %",
+            l.vvp21_percent,
+            n.vvp21_percent,
+        ),
+        (
+            "VVP21 cost (luminance) %",
+            l.vvp21_luminance_percent,
+            n.vvp21_luminance_percent,
+        ),
+        (
+            "VVP21 cost (RGB) %",
+            l.vvp21_rgb_percent,
+            n.vvp21_rgb_percent,
+        ),
+        ("relative RMSE", l.relative_rmse, n.relative_rmse),
+        ("per-EP cost p95 %", l.p95_percent, n.p95_percent),
+        ("per-EP cost max %", l.max_percent, n.max_percent),
+    ] {
+        println!("{name:<28}{x:>12.4}{y:>14.4}");
+    }
+    if report.below_noise_floor {
+        println!(
+            "the layout's error is below the noise floor: it cannot be told from Monte Carlo noise"
+        );
+    }
+    eprintln!("eval took {:.2}s", t0.elapsed().as_secs_f64());
     Ok(())
 }

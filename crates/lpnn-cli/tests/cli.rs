@@ -163,3 +163,78 @@ fn bad_input_is_a_clear_error_and_keeps_old_output() {
     }
     assert_eq!(std::fs::read(&out).unwrap(), b"previous");
 }
+
+#[test]
+fn eval_reports_metrics_and_noise_floor() {
+    let dir = tempfile::tempdir().unwrap();
+    let cands = dir.path().join("c.json");
+    let r = lpnn()
+        .args([
+            "-q",
+            "features",
+            "--resolution",
+            "6",
+            "--samples",
+            "32",
+            "--scene",
+        ])
+        .arg(scene("PCCMExample.glb"))
+        .arg("--out")
+        .arg(&cands)
+        .output()
+        .unwrap();
+    assert!(r.status.success());
+    let r = lpnn()
+        .args(["-q", "eval", "--eps", "32", "--json", "--scene"])
+        .arg(scene("PCCMExample.glb"))
+        .arg("--layout")
+        .arg(&cands)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(v["eps"], 32);
+    assert_eq!(v["ref_samples"], 128, "4x the layout's samples");
+    let l = &v["report"]["layout"];
+    let n = &v["report"]["noise_floor"];
+    for m in [
+        "vvp21_percent",
+        "vvp21_luminance_percent",
+        "vvp21_rgb_percent",
+        "relative_rmse",
+        "p95_percent",
+        "max_percent",
+    ] {
+        assert!(
+            l[m].as_f64().unwrap() >= 0.0 && n[m].as_f64().unwrap() >= 0.0,
+            "{m}"
+        );
+    }
+    // A point light in a closed box: the reference is well converged.
+    assert!(n["relative_rmse"].as_f64().unwrap() < 0.2, "{n}");
+
+    // A broken layout names the file and the part.
+    let mut j: serde_json::Value = serde_json::from_slice(&std::fs::read(&cands).unwrap()).unwrap();
+    let i = j["candidates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .position(|c| c["class"] == "free")
+        .unwrap();
+    j["candidates"][i]["sh"] = serde_json::json!([1, 2, 3]);
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, serde_json::to_vec(&j).unwrap()).unwrap();
+    let r = lpnn()
+        .args(["-q", "eval", "--scene"])
+        .arg(scene("PCCMExample.glb"))
+        .arg("--layout")
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("bad.json") && err.contains(&format!("candidates[{i}].sh")),
+        "{err}"
+    );
+}

@@ -14,6 +14,7 @@ pub mod stage {
     pub const RADIANCE: u64 = 2;
     pub const FEATURES: u64 = 3;
     pub const PREVIEW: u64 = 4;
+    pub const EVAL: u64 = 5;
 }
 
 fn splitmix64(mut z: u64) -> u64 {

@@ -88,7 +88,13 @@ impl Delaunay3 {
     fn init(&mut self, f: [u32; 4]) {
         let p = &self.points;
         let mut v = f;
-        if orient(&p[v[0] as usize], &p[v[1] as usize], &p[v[2] as usize], &p[v[3] as usize]) < 0 {
+        if orient(
+            &p[v[0] as usize],
+            &p[v[1] as usize],
+            &p[v[2] as usize],
+            &p[v[3] as usize],
+        ) < 0
+        {
             v.swap(2, 3);
         }
         // Cell 0 is finite; cell k+1 is the infinite cell across its face k. An infinite cell
@@ -119,12 +125,7 @@ impl Delaunay3 {
     fn conflict(&self, c: &Cell, p: &P3, pi: u32) -> bool {
         let pts = &self.points;
         match c.vertices.iter().position(|v| *v == INFINITE) {
-            None => in_sphere(
-                c.vertices.map(|v| &pts[v as usize]),
-                c.vertices,
-                p,
-                pi,
-            ),
+            None => in_sphere(c.vertices.map(|v| &pts[v as usize]), c.vertices, p, pi),
             Some(k) => {
                 let mut q = [p; 4];
                 for i in 0..4 {
@@ -136,9 +137,14 @@ impl Delaunay3 {
                     s if s > 0 => true,
                     s if s < 0 => false,
                     _ => {
-                        let f: Vec<u32> = (0..4).filter(|i| *i != k).map(|i| c.vertices[i]).collect();
+                        let f: Vec<u32> =
+                            (0..4).filter(|i| *i != k).map(|i| c.vertices[i]).collect();
                         in_circle_coplanar(
-                            [&pts[f[0] as usize], &pts[f[1] as usize], &pts[f[2] as usize]],
+                            [
+                                &pts[f[0] as usize],
+                                &pts[f[1] as usize],
+                                &pts[f[2] as usize],
+                            ],
                             [f[0], f[1], f[2]],
                             p,
                             pi,
@@ -177,12 +183,17 @@ impl Delaunay3 {
             }
             break;
         }
-        if self.cells[c as usize].vertices[0] != NONE && self.conflict(&self.cells[c as usize], p, pi) {
+        if self.cells[c as usize].vertices[0] != NONE
+            && self.conflict(&self.cells[c as usize], p, pi)
+        {
             return c;
         }
         // Fallback: any live cell in conflict (exists for every new, distinct point).
         (0..self.cells.len() as u32)
-            .find(|&i| self.cells[i as usize].vertices[0] != NONE && self.conflict(&self.cells[i as usize], p, pi))
+            .find(|&i| {
+                self.cells[i as usize].vertices[0] != NONE
+                    && self.conflict(&self.cells[i as usize], p, pi)
+            })
             .expect("a new point conflicts with some cell")
     }
 
@@ -230,18 +241,28 @@ impl Delaunay3 {
             nb[k as usize] = outside;
             let id = match s.free.pop() {
                 Some(id) => {
-                    self.cells[id as usize] = Cell { vertices: v, neighbors: nb };
+                    self.cells[id as usize] = Cell {
+                        vertices: v,
+                        neighbors: nb,
+                    };
                     id
                 }
                 None => {
-                    self.cells.push(Cell { vertices: v, neighbors: nb });
+                    self.cells.push(Cell {
+                        vertices: v,
+                        neighbors: nb,
+                    });
                     s.mark.push(0);
                     (self.cells.len() - 1) as u32
                 }
             };
             // The outside cell now points back at the new one.
             let out = &mut self.cells[outside as usize];
-            let back = out.neighbors.iter().position(|x| *x == c).expect("adjacency is symmetric");
+            let back = out
+                .neighbors
+                .iter()
+                .position(|x| *x == c)
+                .expect("adjacency is symmetric");
             out.neighbors[back] = id;
             s.new_cells.push((id, k));
         }
@@ -270,7 +291,10 @@ impl Delaunay3 {
         }
         // Each key occurs exactly twice: match the pairs through a small open-addressing table
         // (sorting them cost a third of the build time).
-        let bits = (2 * s.edges.len()).next_power_of_two().trailing_zeros().max(4);
+        let bits = (2 * s.edges.len())
+            .next_power_of_two()
+            .trailing_zeros()
+            .max(4);
         s.table.clear();
         s.table.resize(1 << bits, (u64::MAX, 0, 0));
         for &(e, a, ja) in &s.edges {
@@ -360,7 +384,8 @@ struct Scratch {
 /// Morton code of a point quantised to 21 bits per axis inside `[lo, hi]`.
 pub(crate) fn morton(p: &P3, lo: &P3, scale: &P3) -> u64 {
     let mut code = 0u64;
-    let q: [u64; 3] = std::array::from_fn(|a| (((p[a] - lo[a]) * scale[a]).clamp(0.0, 2_097_151.0)) as u64);
+    let q: [u64; 3] =
+        std::array::from_fn(|a| (((p[a] - lo[a]) * scale[a]).clamp(0.0, 2_097_151.0)) as u64);
     for bit in 0..21 {
         for (a, v) in q.iter().enumerate() {
             code |= ((v >> bit) & 1) << (3 * bit + a);
@@ -426,45 +451,66 @@ impl Delaunay3 {
             if !c.is_infinite() {
                 let p = c.vertices.map(|v| &pts[v as usize]);
                 if orient(p[0], p[1], p[2], p[3]) <= 0 {
-                    return Err(format!("cell {ci} {:?} is not positively oriented", c.vertices));
+                    return Err(format!(
+                        "cell {ci} {:?} is not positively oriented",
+                        c.vertices
+                    ));
                 }
             }
             for k in 0..4 {
                 let n = c.neighbors[k] as usize;
-                let other = self.cells.get(n).ok_or(format!("cell {ci} has no neighbour {k}"))?;
+                let other = self
+                    .cells
+                    .get(n)
+                    .ok_or(format!("cell {ci} has no neighbour {k}"))?;
                 let back = other.neighbors.iter().position(|x| *x as usize == ci);
                 let Some(back) = back else {
                     return Err(format!("cell {n} does not point back to cell {ci}"));
                 };
                 if face(c, k) != face(other, back) {
-                    return Err(format!("cells {ci} and {n} do not share face {:?}", face(c, k)));
+                    return Err(format!(
+                        "cells {ci} and {n} do not share face {:?}",
+                        face(c, k)
+                    ));
                 }
                 let opp = other.vertices[back];
                 if !c.is_infinite() && opp != INFINITE {
                     let t = c.vertices.map(|v| &pts[v as usize]);
                     if in_sphere(t, c.vertices, &pts[opp as usize], opp) {
-                        return Err(format!("cell {ci} is not Delaunay: vertex {opp} of neighbour {n}"));
+                        return Err(format!(
+                            "cell {ci} is not Delaunay: vertex {opp} of neighbour {n}"
+                        ));
                     }
                 }
             }
             if let Some(k) = c.vertices.iter().position(|v| *v == INFINITE) {
                 // Replacing the infinite vertex by any point must not give a positive cell.
                 for (pi, p) in pts.iter().enumerate() {
-                    let mut q = c.vertices.map(|v| if v == INFINITE { p } else { &pts[v as usize] });
+                    let mut q = c
+                        .vertices
+                        .map(|v| if v == INFINITE { p } else { &pts[v as usize] });
                     q[k] = p;
                     if orient(q[0], q[1], q[2], q[3]) > 0 {
                         return Err(format!("hull face of cell {ci} has point {pi} beyond it"));
                     }
                 }
-                let f = self.hull.iter().find(|(_, cell)| *cell as usize == ci).ok_or(format!("cell {ci} is missing from the hull list"))?;
+                let f = self
+                    .hull
+                    .iter()
+                    .find(|(_, cell)| *cell as usize == ci)
+                    .ok_or(format!("cell {ci} is missing from the hull list"))?;
                 let fp = f.0.map(|v| &pts[v as usize]);
                 if let Some(pi) = pts.iter().position(|p| orient(fp[0], fp[1], fp[2], p) > 0) {
-                    return Err(format!("hull triangle {:?} does not face outward (point {pi})", f.0));
+                    return Err(format!(
+                        "hull triangle {:?} does not face outward (point {pi})",
+                        f.0
+                    ));
                 }
             } else if global {
                 let t = c.vertices.map(|v| &pts[v as usize]);
                 for (pi, p) in pts.iter().enumerate() {
-                    if !c.vertices.contains(&(pi as u32)) && in_sphere(t, c.vertices, p, pi as u32) {
+                    if !c.vertices.contains(&(pi as u32)) && in_sphere(t, c.vertices, p, pi as u32)
+                    {
                         return Err(format!("cell {ci} has point {pi} inside its circumsphere"));
                     }
                 }
@@ -491,8 +537,12 @@ mod tests {
     }
 
     fn first_four(p: &[P3]) -> [u32; 4] {
-        let c = (2..p.len()).find(|&i| !super::super::predicates::collinear(&p[0], &p[1], &p[i])).unwrap();
-        let d = (c + 1..p.len()).find(|&i| orient(&p[0], &p[1], &p[c], &p[i]) != 0).unwrap();
+        let c = (2..p.len())
+            .find(|&i| !super::super::predicates::collinear(&p[0], &p[1], &p[i]))
+            .unwrap();
+        let d = (c + 1..p.len())
+            .find(|&i| orient(&p[0], &p[1], &p[c], &p[i]) != 0)
+            .unwrap();
         [0, 1, c as u32, d as u32]
     }
 
@@ -510,7 +560,10 @@ mod tests {
                     (q[1] - q[0]).dot((q[2] - q[0]).cross(q[3] - q[0])) / 6.0
                 })
                 .sum();
-            assert!((vol - ((n - 1) as f64).powi(3)).abs() < 1e-9, "n {n}: volume {vol}");
+            assert!(
+                (vol - ((n - 1) as f64).powi(3)).abs() < 1e-9,
+                "n {n}: volume {vol}"
+            );
         }
     }
 

@@ -59,7 +59,7 @@ impl Weights {
     /// Weights normalised to a partition of unity, negatives (rounding) clamped to 0.
     fn normalised(indices: [u32; 4], mut w: [f64; 4], outside: bool) -> Weights {
         for x in &mut w {
-            if !(*x > 0.0) {
+            if x.is_nan() || *x <= 0.0 {
                 *x = 0.0;
             }
         }
@@ -163,8 +163,13 @@ impl Tetrahedralization {
             }
         }
         duplicates.sort_unstable();
-        let unique_to_input: Vec<u32> = (0..points.len() as u32).filter(|i| keep[*i as usize]).collect();
-        let unique: Vec<DVec3> = unique_to_input.iter().map(|i| points[*i as usize]).collect();
+        let unique_to_input: Vec<u32> = (0..points.len() as u32)
+            .filter(|i| keep[*i as usize])
+            .collect();
+        let unique: Vec<DVec3> = unique_to_input
+            .iter()
+            .map(|i| points[*i as usize])
+            .collect();
         let kind = classify_and_build(&unique, seed)?;
         Ok(Tetrahedralization {
             unique,
@@ -241,7 +246,11 @@ fn classify_and_build(u: &[DVec3], seed: u64) -> Result<Kind, TetraError> {
     let c = (2..p.len()).find(|&i| !collinear(&p[a], &p[b], &p[i]));
     let Some(c) = c else {
         let far = (1..p.len())
-            .max_by(|i, j| (u[*i] - u[0]).length_squared().total_cmp(&(u[*j] - u[0]).length_squared()))
+            .max_by(|i, j| {
+                (u[*i] - u[0])
+                    .length_squared()
+                    .total_cmp(&(u[*j] - u[0]).length_squared())
+            })
             .unwrap_or(1);
         let origin = u[0];
         let direction = (u[far] - origin).normalize();
@@ -271,7 +280,8 @@ fn classify_and_build(u: &[DVec3], seed: u64) -> Result<Kind, TetraError> {
                 id: i as u32,
             })
             .collect();
-        let triangulation = DelaunayTriangulation::bulk_load_stable(verts).map_err(|e| TetraError::Plane(format!("{e:?}")))?;
+        let triangulation = DelaunayTriangulation::bulk_load_stable(verts)
+            .map_err(|e| TetraError::Plane(format!("{e:?}")))?;
         return Ok(Kind::Plane(Box::new(PlaneCase {
             origin,
             u: e1,
@@ -279,19 +289,31 @@ fn classify_and_build(u: &[DVec3], seed: u64) -> Result<Kind, TetraError> {
             triangulation,
         })));
     };
-    Ok(Kind::Volume(Delaunay3::build(p, [a as u32, b as u32, c as u32, d as u32], seed)))
+    Ok(Kind::Volume(Delaunay3::build(
+        p,
+        [a as u32, b as u32, c as u32, d as u32],
+        seed,
+    )))
 }
 
 fn line_weights(origin: DVec3, dir: DVec3, order: &[(f64, u32)], q: DVec3) -> Weights {
     let t = (q - origin).dot(dir);
     let (first, last) = (order[0], order[order.len() - 1]);
     if t <= first.0 {
-        return Weights { outside: t < first.0, ..Weights::single(first.1) };
+        return Weights {
+            outside: t < first.0,
+            ..Weights::single(first.1)
+        };
     }
     if t >= last.0 {
-        return Weights { outside: t > last.0, ..Weights::single(last.1) };
+        return Weights {
+            outside: t > last.0,
+            ..Weights::single(last.1)
+        };
     }
-    let k = order.partition_point(|x| x.0 <= t).clamp(1, order.len() - 1);
+    let k = order
+        .partition_point(|x| x.0 <= t)
+        .clamp(1, order.len() - 1);
     let (a, b) = (order[k - 1], order[k]);
     let s = ((t - a.0) / (b.0 - a.0)).clamp(0.0, 1.0);
     Weights::normalised([a.1, b.1, a.1, a.1], [1.0 - s, s, 0.0, 0.0], false)
@@ -301,7 +323,11 @@ fn line_weights(origin: DVec3, dir: DVec3, order: &[(f64, u32)], q: DVec3) -> We
 fn segment_closest(a: DVec3, b: DVec3, q: DVec3) -> (f64, f64, f64) {
     let ab = b - a;
     let l2 = ab.length_squared();
-    let t = if l2 > 0.0 { ((q - a).dot(ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    let t = if l2 > 0.0 {
+        ((q - a).dot(ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     (1.0 - t, t, (a + ab * t - q).length_squared())
 }
 
@@ -323,16 +349,24 @@ fn plane_weights(pc: &PlaneCase, q: DVec3) -> Weights {
             let face = tri.face(f);
             let vs = face.vertices().map(|v| v.fix());
             let w = face.barycentric_interpolation(p2);
-            Weights::normalised([id(vs[0]), id(vs[1]), id(vs[2]), id(vs[0])], [w[0], w[1], w[2], 0.0], false)
+            Weights::normalised(
+                [id(vs[0]), id(vs[1]), id(vs[2]), id(vs[0])],
+                [w[0], w[1], w[2], 0.0],
+                false,
+            )
         }
-        PositionInTriangulation::OutsideOfConvexHull(_) | PositionInTriangulation::NoTriangulation => {
+        PositionInTriangulation::OutsideOfConvexHull(_)
+        | PositionInTriangulation::NoTriangulation => {
             // Nearest point on the hull polygon.
             let mut best = (f64::INFINITY, Weights::single(0));
             for e in tri.convex_hull() {
                 let [a, b] = e.vertices().map(|v| v.fix());
                 let (wa, wb, d2) = segment_closest(to3(pos(a)), to3(pos(b)), to3(p2));
                 if d2 < best.0 {
-                    best = (d2, Weights::normalised([id(a), id(b), id(a), id(a)], [wa, wb, 0.0, 0.0], true));
+                    best = (
+                        d2,
+                        Weights::normalised([id(a), id(b), id(a), id(a)], [wa, wb, 0.0, 0.0], true),
+                    );
                 }
             }
             best.1
@@ -375,7 +409,10 @@ fn triangle_closest(a: DVec3, b: DVec3, c: DVec3, q: DVec3) -> ([f64; 3], f64) {
     }
     let denom = 1.0 / (va + vb + vc);
     let (v, w) = (vb * denom, vc * denom);
-    ([1.0 - v - w, v, w], (a + ab * v + ac * w - q).length_squared())
+    (
+        [1.0 - v - w, v, w],
+        (a + ab * v + ac * w - q).length_squared(),
+    )
 }
 
 fn volume_weights(d: &Delaunay3, q: DVec3, hint: &mut u32) -> Weights {
@@ -445,7 +482,12 @@ fn volume_weights(d: &Delaunay3, q: DVec3, hint: &mut u32) -> Weights {
         }
     }
     let Some((_, f, w, cell)) = best else {
-        return Weights::single(d.cells.iter().find(|c| !c.is_infinite()).map_or(0, |c| c.vertices[0]));
+        return Weights::single(
+            d.cells
+                .iter()
+                .find(|c| !c.is_infinite())
+                .map_or(0, |c| c.vertices[0]),
+        );
     };
     let c = &d.cells[cell as usize];
     *hint = c.neighbors[c.vertices.iter().position(|x| *x == INFINITE).unwrap_or(0)];

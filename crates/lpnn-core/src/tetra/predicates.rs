@@ -147,7 +147,10 @@ mod tests {
         // (1, 1, 1) is on the circumsphere of the unit corner tetrahedron: the tie is broken
         // one way for the highest index and consistently for every tetrahedron.
         let q = [1.0, 1.0, 1.0];
-        assert!(!in_sphere(t, [0, 1, 2, 3], &q, 4), "query most perturbed: outside");
+        assert!(
+            !in_sphere(t, [0, 1, 2, 3], &q, 4),
+            "query most perturbed: outside"
+        );
         // Query least perturbed: vertex D (index 4) dominates; q is on D's side of ABC.
         assert!(in_sphere(t, [1, 2, 3, 4], &q, 0));
     }

@@ -1,0 +1,135 @@
+//! Evaluation points: placed in free space, baked as references, and compared with a layout.
+//! The metrics themselves are `lpnn_core::eval`'s.
+
+use crate::backend::BakeBackend;
+use crate::bvh::SceneBvh;
+use crate::classify::{ClassifySettings, classify_point};
+use crate::pipeline::Progress;
+use crate::radiance::{RadianceSettings, Tracer};
+use glam::DVec3;
+use lpnn_core::candidates::CandidateClass;
+use lpnn_core::eval::{Report, best_candidate_eps, metrics};
+use lpnn_core::sh::Sh9Rgb;
+use lpnn_core::tetra::{TetraError, Tetrahedralization};
+
+/// Random streams of EPs start here, apart from the candidates' (indexed from 0).
+const EP_STREAMS: u64 = 1 << 40;
+/// The noise floor's re-bake uses these streams.
+const REBAKE_STREAMS: u64 = 2 << 40;
+
+/// How EPs are placed and baked.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EvalSettings {
+    /// Number of EPs.
+    pub eps: usize,
+    /// Best-candidate sampling's candidates per EP.
+    pub candidates: usize,
+    /// Directions of the reference bake (4x the probes' by convention).
+    pub ref_samples: u32,
+    pub bounces: u32,
+    pub seed: u64,
+    pub classify: ClassifySettings,
+}
+
+impl Default for EvalSettings {
+    fn default() -> Self {
+        EvalSettings {
+            eps: 256,
+            candidates: 32,
+            ref_samples: 1024,
+            bounces: 2,
+            seed: 0,
+            classify: ClassifySettings::default(),
+        }
+    }
+}
+
+/// EPs with their reference SH and an independent re-bake (for the noise floor).
+#[derive(Clone, Debug)]
+pub struct EvalPoints {
+    /// World positions, metres.
+    pub positions: Vec<DVec3>,
+    pub reference: Vec<Sh9Rgb>,
+    pub rebake: Vec<Sh9Rgb>,
+}
+
+/// Places EPs in the free space of the world box `[lo, hi]` and bakes them twice.
+pub fn bake_eval_points(
+    tracer: &Tracer,
+    backend: &dyn BakeBackend,
+    lo: DVec3,
+    hi: DVec3,
+    settings: &EvalSettings,
+    progress: &Progress,
+) -> EvalPoints {
+    let scene = tracer.scene;
+    let bvh: &SceneBvh = tracer.bvh;
+    let positions = best_candidate_eps(
+        lo,
+        hi,
+        settings.eps,
+        settings.candidates,
+        settings.seed,
+        |p, id| {
+            classify_point(bvh, scene.to_local(p), &settings.classify, EP_STREAMS + id)
+                == CandidateClass::Free
+        },
+    );
+    let local: Vec<_> = positions.iter().map(|p| scene.to_local(*p)).collect();
+    let rs = RadianceSettings {
+        samples: settings.ref_samples,
+        bounces: settings.bounces,
+        seed: settings.seed,
+    };
+    let ids: Vec<u64> = (0..local.len() as u64).map(|i| EP_STREAMS + i).collect();
+    let bar = progress.bar(local.len(), "reference");
+    let reference = backend.bake(tracer, &local, &ids, &rs, &bar);
+    bar.finish_and_clear();
+    let ids: Vec<u64> = (0..local.len() as u64)
+        .map(|i| REBAKE_STREAMS + i)
+        .collect();
+    let bar = progress.bar(local.len(), "noise");
+    let rebake = backend.bake(tracer, &local, &ids, &rs, &bar);
+    bar.finish_and_clear();
+    EvalPoints {
+        positions,
+        reference,
+        rebake,
+    }
+}
+
+/// The SH of a layout (probe world positions and SH) interpolated at `at`.
+pub fn interpolate(
+    positions: &[DVec3],
+    sh: &[Sh9Rgb],
+    at: &[DVec3],
+    seed: u64,
+) -> Result<Vec<Sh9Rgb>, TetraError> {
+    let t = Tetrahedralization::new(positions, seed)?;
+    Ok(t.weights_batch(at)
+        .iter()
+        .map(|w| {
+            let mut s = Sh9Rgb::ZERO;
+            for k in 0..4 {
+                if w.weights[k] > 0.0 {
+                    s.lerp_add(&sh[w.indices[k] as usize], w.weights[k] as f32);
+                }
+            }
+            s
+        })
+        .collect())
+}
+
+/// The layout's report at the EPs.
+pub fn evaluate(
+    positions: &[DVec3],
+    sh: &[Sh9Rgb],
+    eps: &EvalPoints,
+    seed: u64,
+) -> Result<Report, TetraError> {
+    let at = interpolate(positions, sh, &eps.positions, seed)?;
+    Ok(Report::new(
+        metrics(&at, &eps.reference),
+        metrics(&eps.rebake, &eps.reference),
+    ))
+}
