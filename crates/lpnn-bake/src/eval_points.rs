@@ -106,18 +106,7 @@ pub fn interpolate(
     seed: u64,
 ) -> Result<Vec<Sh9Rgb>, TetraError> {
     let t = Tetrahedralization::new(positions, seed)?;
-    Ok(t.weights_batch(at)
-        .iter()
-        .map(|w| {
-            let mut s = Sh9Rgb::ZERO;
-            for k in 0..4 {
-                if w.weights[k] > 0.0 {
-                    s.lerp_add(&sh[w.indices[k] as usize], w.weights[k] as f32);
-                }
-            }
-            s
-        })
-        .collect())
+    Ok(t.weights_batch(at).iter().map(|w| w.interpolate(sh)).collect())
 }
 
 /// The layout's report at the EPs.

@@ -48,6 +48,17 @@ pub struct Weights {
 }
 
 impl Weights {
+    /// The weighted sum of per-input-point SH (27 floats per probe): the interpolated field.
+    pub fn interpolate(&self, values: &[crate::sh::Sh9Rgb]) -> crate::sh::Sh9Rgb {
+        let mut s = crate::sh::Sh9Rgb::ZERO;
+        for k in 0..4 {
+            if self.weights[k] > 0.0 {
+                s.lerp_add(&values[self.indices[k] as usize], self.weights[k] as f32);
+            }
+        }
+        s
+    }
+
     fn single(i: u32) -> Weights {
         Weights {
             indices: [i; 4],
