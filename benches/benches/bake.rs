@@ -13,11 +13,7 @@ use lpnn_benches::shared_scene;
 fn bake(c: &mut Criterion) {
     let scene = shared_scene("cornell_box.glb");
     let bvh = SceneBvh::build(&scene);
-    let tracer = Tracer {
-        scene: &scene,
-        bvh: &bvh,
-        sky: &Sky::None,
-    };
+    let tracer = Tracer::new(&scene, &bvh, &Sky::None);
     // 10 x 10 x 10 candidates inside the box (its bounds shrunk by 10%).
     let (lo, hi) = (scene.bounds_min * 0.9, scene.bounds_max * 0.9);
     let step = (hi - lo) / 9.0;

@@ -26,11 +26,15 @@ fn load(g: &Gltf) -> Scene {
 
 fn bake_one(scene: &Scene, sky: &Sky, p: Vec3, settings: RadianceSettings) -> Sh9Rgb {
     let bvh = SceneBvh::build(scene);
-    let tracer = Tracer {
-        scene,
-        bvh: &bvh,
-        sky,
-    };
+    let tracer = Tracer::new(scene, &bvh, sky);
+    CpuBackend.bake(&tracer, &[p], &[0], &settings, &ProgressBar::hidden())[0]
+}
+
+/// The same, finding emitters only along the paths' own directions.
+fn bake_one_paths_only(scene: &Scene, p: Vec3, settings: RadianceSettings) -> Sh9Rgb {
+    let bvh = SceneBvh::build(scene);
+    let sky = Sky::None;
+    let tracer = Tracer::new(scene, &bvh, &sky).without_emitter_sampling();
     CpuBackend.bake(&tracer, &[p], &[0], &settings, &ProgressBar::hidden())[0]
 }
 
@@ -45,7 +49,7 @@ fn white_furnace_gives_the_geometric_series() {
             bounces,
             seed: 3,
         };
-        let sh = bake_one(&scene, &Sky::None, p, settings);
+        let sh = bake_one_paths_only(&scene, p, settings);
         let expect: f32 = (0..=bounces).map(|k| le * a.powi(k as i32)).sum();
         let c0 = sh.coeffs[0][0] / (4.0 * PI).sqrt();
         // Every path carries exactly the series (uniform emission and albedo): no noise.
@@ -63,10 +67,28 @@ fn white_furnace_gives_the_geometric_series() {
         let e = sh.irradiance(Vec3::new(0.3, 0.9, -0.3).normalize());
         assert!((e.x - PI * expect).abs() < 3e-2 * PI * expect);
     }
+    // With emitters sampled too (multiple importance sampling), unbiased: close on average.
+    for bounces in 0..=2u32 {
+        let sh = bake_one(
+            &scene,
+            &Sky::None,
+            p,
+            RadianceSettings {
+                samples: 4096,
+                bounces,
+                seed: 5,
+            },
+        );
+        let expect: f32 = (0..=bounces).map(|k| le * a.powi(k as i32)).sum();
+        let c0 = sh.coeffs[0][0] / (4.0 * PI).sqrt();
+        assert!(
+            (c0 - expect).abs() < 1e-2 * expect,
+            "MIS, bounces {bounces}: {c0} vs {expect}"
+        );
+    }
     // Past the second bounce Russian roulette starts: unbiased, so close on average.
-    let sh = bake_one(
+    let sh = bake_one_paths_only(
         &scene,
-        &Sky::None,
         p,
         RadianceSettings {
             samples: 8192,
@@ -357,4 +379,52 @@ fn shared_scenes_bake_to_finite_lighting() {
         );
         assert!(set.sh.iter().all(|s| s.is_finite()), "{name}");
     }
+}
+
+#[test]
+fn emitter_sampling_cuts_noise_without_bias() {
+    let scene = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let bvh = SceneBvh::build(&scene);
+    let sky = Sky::None;
+    let points: Vec<Vec3> = (0..24)
+        .map(|i| {
+            Vec3::new(
+                -1.5 + 0.13 * i as f32,
+                -0.5 + 0.04 * i as f32,
+                1.0 - 0.08 * i as f32,
+            )
+        })
+        .collect();
+    let ids: Vec<u64> = (0..points.len() as u64).collect();
+    let bake = |tracer: &Tracer, samples: u32, seed: u64| {
+        let s = RadianceSettings {
+            samples,
+            bounces: 2,
+            seed,
+        };
+        CpuBackend.bake(tracer, &points, &ids, &s, &ProgressBar::hidden())
+    };
+    let rel = |a: &[Sh9Rgb], b: &[Sh9Rgb]| {
+        let (mut num, mut den) = (0.0f64, 0.0f64);
+        for (x, y) in a.iter().zip(b) {
+            let (ex, ey) = (x.irradiance(Vec3::Y), y.irradiance(Vec3::Y));
+            num += (ex - ey).length_squared() as f64;
+            den += ey.length_squared() as f64;
+        }
+        (num / den).sqrt()
+    };
+    let mis = Tracer::new(&scene, &bvh, &sky);
+    let paths = Tracer::new(&scene, &bvh, &sky).without_emitter_sampling();
+    let noise_mis = rel(&bake(&mis, 256, 1), &bake(&mis, 256, 2));
+    let noise_paths = rel(&bake(&paths, 256, 1), &bake(&paths, 256, 2));
+    eprintln!("noise: MIS {noise_mis:.4}, paths only {noise_paths:.4}");
+    assert!(
+        noise_mis < 0.5 * noise_paths,
+        "MIS {noise_mis} vs paths only {noise_paths}"
+    );
+    // Both estimate the same field.
+    let mean = |v: &[Sh9Rgb]| v.iter().map(|s| s.coeffs[0][0] as f64).sum::<f64>();
+    let (a, b) = (mean(&bake(&mis, 2048, 3)), mean(&bake(&paths, 8192, 4)));
+    eprintln!("means: MIS {a:.4}, paths only {b:.4}");
+    assert!((a - b).abs() < 0.05 * b, "{a} vs {b}");
 }

@@ -62,11 +62,7 @@ fn error_is_zero_for_the_reference_and_grows_as_probes_go() {
         &Progress::quiet(),
     )
     .unwrap();
-    let tracer = Tracer {
-        scene: &scene,
-        bvh: &bvh,
-        sky: &sky,
-    };
+    let tracer = Tracer::new(&scene, &bvh, &sky);
     let eval = EvalSettings {
         eps: 96,
         ref_samples: 512,

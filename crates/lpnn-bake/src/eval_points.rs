@@ -106,7 +106,10 @@ pub fn interpolate(
     seed: u64,
 ) -> Result<Vec<Sh9Rgb>, TetraError> {
     let t = Tetrahedralization::new(positions, seed)?;
-    Ok(t.weights_batch(at).iter().map(|w| w.interpolate(sh)).collect())
+    Ok(t.weights_batch(at)
+        .iter()
+        .map(|w| w.interpolate(sh))
+        .collect())
 }
 
 /// The layout's report at the EPs.

@@ -8,6 +8,7 @@
 pub mod backend;
 pub mod bvh;
 pub mod classify;
+pub mod emitters;
 pub mod eval_points;
 pub mod gltf_import;
 pub mod output;

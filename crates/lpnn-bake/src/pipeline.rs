@@ -163,7 +163,7 @@ pub fn bake_candidates(
         .filter(|i| classes[*i] == CandidateClass::Free)
         .collect();
     let free_points: Vec<Vec3> = free.iter().map(|i| points[*i]).collect();
-    let tracer = Tracer { scene, bvh, sky };
+    let tracer = Tracer::new(scene, bvh, sky);
     let t = Instant::now();
     let bar = progress.bar(free.len(), "radiance");
     // Each probe's random stream is named by its lattice index.

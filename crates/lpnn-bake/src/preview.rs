@@ -75,7 +75,7 @@ pub fn render_linear(
                 let sx = (2.0 * (x as f32 + rng.random::<f32>()) / w as f32 - 1.0) * tan * aspect;
                 let sy = (1.0 - 2.0 * (y as f32 + rng.random::<f32>()) / h as f32) * tan;
                 let d = (cam.forward + right * sx + up * sy).normalize();
-                sum += tracer.path_radiance(cam.position, d, settings.bounces, &mut rng);
+                sum += tracer.path_radiance(cam.position, d, settings.bounces, None, &mut rng);
             }
             if x == 0 {
                 progress.inc(1);

@@ -222,11 +222,7 @@ fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
     let sky = load_sky(&a.scene)?;
     let scene = gltf_import::load(&a.scene.scene)?;
     let bvh = SceneBvh::build(&scene);
-    let tracer = Tracer {
-        scene: &scene,
-        bvh: &bvh,
-        sky: &sky,
-    };
+    let tracer = Tracer::new(&scene, &bvh, &sky);
     let settings = PreviewSettings {
         width: a.width.clamp(1, 8192),
         height: a.height.clamp(1, 8192),
@@ -248,11 +244,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     let layout = lpnn_bake::output::read_candidates(&a.layout)?;
     let scene = gltf_import::load(&a.scene.scene)?;
     let bvh = SceneBvh::build(&scene);
-    let tracer = Tracer {
-        scene: &scene,
-        bvh: &bvh,
-        sky: &sky,
-    };
+    let tracer = Tracer::new(&scene, &bvh, &sky);
     if a.eps == 0 {
         bail!("--eps must be at least 1");
     }
