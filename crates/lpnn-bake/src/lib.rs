@@ -6,6 +6,7 @@
 //! and features ([`pipeline`]).
 
 pub mod backend;
+pub mod bake_job;
 pub mod bvh;
 pub mod classify;
 pub mod emitters;

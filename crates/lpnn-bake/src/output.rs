@@ -323,3 +323,89 @@ pub fn read_candidates(path: &Path) -> Result<ProbeFile, ReadError> {
         bounds,
     })
 }
+
+/// The scene file at `scene` with `layout_json` added as `extras.lpnn` of its scene object
+/// (the default scene, else the first). GLB stays GLB with its binary chunk untouched; a
+/// `.gltf` stays JSON with the same (relative) URIs, so write it beside the original.
+pub fn gltf_with_layout(scene: &Path, layout_json: &[u8]) -> Result<Vec<u8>, ReadError> {
+    let fail = |part: &str, message: String| ReadError {
+        path: scene.to_path_buf(),
+        part: part.into(),
+        message,
+    };
+    let bytes = std::fs::read(scene).map_err(|e| fail("file", format!("cannot read: {e}")))?;
+    let layout: serde_json::Value =
+        serde_json::from_slice(layout_json).map_err(|e| fail("layout", e.to_string()))?;
+    let glb = bytes.starts_with(b"glTF");
+    let (json_bytes, bin): (&[u8], Option<&[u8]>) = if glb {
+        let u32_at = |o: usize| -> Result<usize, ReadError> {
+            bytes
+                .get(o..o + 4)
+                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+                .ok_or_else(|| fail("file", "truncated GLB".into()))
+        };
+        let jl = u32_at(12)?;
+        let json = bytes
+            .get(20..20 + jl)
+            .ok_or_else(|| fail("file", "truncated GLB JSON chunk".into()))?;
+        let rest = 20 + jl;
+        let bin = if bytes.len() >= rest + 8 {
+            let bl = u32_at(rest)?;
+            Some(
+                bytes
+                    .get(rest + 8..rest + 8 + bl)
+                    .ok_or_else(|| fail("file", "truncated GLB BIN chunk".into()))?,
+            )
+        } else {
+            None
+        };
+        (json, bin)
+    } else {
+        (&bytes, None)
+    };
+    let mut doc: serde_json::Value =
+        serde_json::from_slice(json_bytes).map_err(|e| fail("file", format!("JSON: {e}")))?;
+    let index = doc["scene"].as_u64().unwrap_or(0) as usize;
+    let scenes = doc
+        .get_mut("scenes")
+        .and_then(|s| s.as_array_mut())
+        .ok_or_else(|| fail("scenes", "missing".into()))?;
+    let target = scenes
+        .get_mut(index)
+        .ok_or_else(|| fail(&format!("scenes[{index}]"), "missing".into()))?;
+    if !target.is_object() {
+        return Err(fail(&format!("scenes[{index}]"), "not an object".into()));
+    }
+    let extras = target
+        .as_object_mut()
+        .expect("checked")
+        .entry("extras")
+        .or_insert_with(|| serde_json::json!({}));
+    if !extras.is_object() {
+        *extras = serde_json::json!({});
+    }
+    extras["lpnn"] = layout;
+    let mut js = serde_json::to_vec(&doc).expect("JSON serialises");
+    if !glb {
+        return Ok(js);
+    }
+    while !js.len().is_multiple_of(4) {
+        js.push(b' ');
+    }
+    let total = 12 + 8 + js.len() + bin.map_or(0, |b| 8 + b.len().next_multiple_of(4));
+    let mut out = Vec::with_capacity(total);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(js.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&js);
+    if let Some(b) = bin {
+        let padded = b.len().next_multiple_of(4);
+        out.extend_from_slice(&(padded as u32).to_le_bytes());
+        out.extend_from_slice(b"BIN\0");
+        out.extend_from_slice(b);
+        out.resize(out.len() + padded - b.len(), 0);
+    }
+    Ok(out)
+}

@@ -34,12 +34,65 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The main job: place probes and write a layout an engine can load.
+    Bake(BakeArgs),
     /// Bake every candidate's SH and LPNN features; write them as JSON and the features as .npy.
     Features(FeaturesArgs),
     /// Path-trace a small picture of the scene, to check what was imported.
     Preview(PreviewArgs),
     /// Error of a layout at evaluation points against a reference bake, with the noise floor.
     Eval(EvalArgs),
+}
+
+#[derive(Args)]
+struct LatticeArgs {
+    /// Candidate spacing, metres.
+    #[arg(long, conflicts_with = "resolution")]
+    spacing: Option<f32>,
+    /// Candidate cells along the longest axis of the bounds (default 16 when no spacing).
+    #[arg(long)]
+    resolution: Option<u32>,
+    /// Candidate box in world metres, "minx,miny,minz,maxx,maxy,maxz" (default: the scene's bounds).
+    #[arg(long)]
+    bounds: Option<String>,
+    /// Directions per candidate.
+    #[arg(long, default_value_t = 256)]
+    samples: u32,
+}
+
+#[derive(Args)]
+struct BakeArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    #[command(flatten)]
+    lattice: LatticeArgs,
+    /// Share of the free candidates to remove, in [0, 1): keeps round((1 - R_t) N).
+    #[arg(long, conflicts_with_all = ["budget", "max_error"])]
+    rt: Option<f64>,
+    /// Exact number of probes to keep.
+    #[arg(long, conflicts_with = "max_error")]
+    budget: Option<usize>,
+    /// Keep as few probes as hold the VVP21 cost at or below this percentage (greedy).
+    #[arg(long)]
+    max_error: Option<f64>,
+    /// Placement method: dense, uniform, random, geometric, greedy.
+    #[arg(long, default_value = "greedy")]
+    method: String,
+    /// The layout (JSON).
+    #[arg(long, default_value = "layout.json")]
+    out: PathBuf,
+    /// Also write the scene with the layout in `extras.lpnn` of its scene object.
+    #[arg(long)]
+    gltf_out: Option<PathBuf>,
+    /// Skip the error at evaluation points (greedy needs them anyway).
+    #[arg(long)]
+    no_eval: bool,
+    /// Evaluation points.
+    #[arg(long, default_value_t = 256)]
+    eps: usize,
+    /// Directions of the reference bake at the EPs (default: 4x --samples).
+    #[arg(long)]
+    ref_samples: Option<u32>,
 }
 
 #[derive(Args)]
@@ -159,6 +212,7 @@ fn main() -> Result<()> {
         enabled: !cli.quiet,
     };
     match cli.command {
+        Command::Bake(a) => bake(a, progress),
         Command::Features(a) => features(a, progress),
         Command::Preview(a) => preview(a, progress),
         Command::Eval(a) => eval(a, progress),
@@ -327,5 +381,114 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
         );
     }
     eprintln!("eval took {:.2}s", t0.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn chain_settings(l: &LatticeArgs, s: &SceneArgs) -> Result<ChainSettings> {
+    let mut settings = ChainSettings::default().with_seed(s.seed);
+    settings.radiance.samples = l.samples;
+    settings.radiance.bounces = s.bounces.unwrap_or(2);
+    settings.density = match (l.spacing, l.resolution) {
+        (Some(sp), _) => Density::Spacing(sp),
+        (None, Some(r)) => Density::Resolution(r),
+        (None, None) => Density::Resolution(16),
+    };
+    if let Some(b) = &l.bounds {
+        let v = floats(b, 6, "--bounds")?;
+        settings.bounds = Some((DVec3::new(v[0], v[1], v[2]), DVec3::new(v[3], v[4], v[5])));
+    }
+    Ok(settings)
+}
+
+fn bake(a: BakeArgs, progress: Progress) -> Result<()> {
+    use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
+    let t0 = Instant::now();
+    let sky = load_sky(&a.scene)?;
+    let scene = gltf_import::load(&a.scene.scene)?;
+    let import_s = t0.elapsed().as_secs_f64();
+    let bvh = SceneBvh::build(&scene);
+    let target = match (a.rt, a.budget, a.max_error) {
+        (Some(rt), _, _) => JobTarget::Rt(rt),
+        (_, Some(b), _) => JobTarget::Budget(b),
+        (_, _, Some(e)) if e.is_finite() && e > 0.0 => JobTarget::MaxError(e),
+        (_, _, Some(e)) => bail!("--max-error {e}: must be a positive percentage"),
+        (None, None, None) => JobTarget::Rt(0.5),
+    };
+    if a.eps == 0 {
+        bail!("--eps must be at least 1");
+    }
+    let chain = chain_settings(&a.lattice, &a.scene)?;
+    let job = BakeJob {
+        eval: lpnn_bake::eval_points::EvalSettings {
+            eps: a.eps,
+            ref_samples: a
+                .ref_samples
+                .unwrap_or(chain.radiance.samples.saturating_mul(4))
+                .max(1),
+            ..Default::default()
+        },
+        chain,
+        method: a.method.clone(),
+        target,
+        evaluate: !a.no_eval,
+        seed: a.scene.seed,
+    };
+    let mut out = bake_layout(&scene, &bvh, &sky, &CpuBackend, &job, &progress)?;
+    out.layout.provenance.timings.import_s = import_s;
+    out.layout.provenance.timings.total_s = t0.elapsed().as_secs_f64();
+    let json = out.layout.to_json();
+    if let Some(g) = &a.gltf_out {
+        let bytes = lpnn_bake::output::gltf_with_layout(&a.scene.scene, &json)?;
+        write_atomic(g, &bytes)?;
+    }
+    write_atomic(&a.out, &json)?;
+    let p = &out.layout.provenance;
+    let t = &p.timings;
+    eprintln!(
+        "{}: {} candidates, {} free; {} kept {} probes ({} tetrahedra, kind {})",
+        a.scene.scene.display(),
+        p.candidates,
+        p.free_candidates,
+        p.method,
+        out.layout.probes.len(),
+        out.layout.tetrahedra.len(),
+        out.layout.kind
+    );
+    eprintln!(
+        "import {:.2}s, classify {:.2}s, radiance {:.2}s, features {:.2}s, eval points {:.2}s, placement {:.3}s, tetrahedra {:.3}s, total {:.2}s",
+        t.import_s,
+        t.classify_s,
+        t.radiance_s,
+        t.features_s,
+        t.eval_points_s,
+        t.placement_s,
+        t.tetrahedralize_s,
+        t.total_s
+    );
+    if let Some(r) = &out.report {
+        eprintln!(
+            "error at {} EPs: VVP21 {:.3}% (noise floor {:.3}%), relative RMSE {:.4} (noise floor {:.4}), p95 {:.2}%, max {:.2}%{}",
+            r.layout.eps,
+            r.layout.vvp21_percent,
+            r.noise_floor.vvp21_percent,
+            r.layout.relative_rmse,
+            r.noise_floor.relative_rmse,
+            r.layout.p95_percent,
+            r.layout.max_percent,
+            if r.below_noise_floor {
+                " (below the noise floor)"
+            } else {
+                ""
+            }
+        );
+    }
+    eprintln!(
+        "wrote {}{}",
+        a.out.display(),
+        a.gltf_out
+            .as_ref()
+            .map(|g| format!(" and {}", g.display()))
+            .unwrap_or_default()
+    );
     Ok(())
 }

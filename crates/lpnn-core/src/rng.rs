@@ -15,6 +15,7 @@ pub mod stage {
     pub const FEATURES: u64 = 3;
     pub const PREVIEW: u64 = 4;
     pub const EVAL: u64 = 5;
+    pub const PLACEMENT: u64 = 6;
 }
 
 fn splitmix64(mut z: u64) -> u64 {

@@ -1,0 +1,221 @@
+//! The main job, as a library call: scene → candidates → placement → layout (→ error).
+//!
+//! ```no_run
+//! use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
+//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, gltf_import, pipeline::Progress, sky::Sky};
+//!
+//! let scene = gltf_import::load("level.glb".as_ref())?;
+//! let bvh = SceneBvh::build(&scene);
+//! let job = BakeJob { target: JobTarget::Rt(0.5), ..BakeJob::default() };
+//! let out = bake_layout(&scene, &bvh, &Sky::None, &CpuBackend, &job, &Progress::quiet())?;
+//! std::fs::write("layout.json", out.layout.to_json())?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use crate::backend::BakeBackend;
+use crate::bvh::SceneBvh;
+use crate::eval_points::{EvalSettings, bake_eval_points};
+use crate::pipeline::{ChainError, ChainSettings, Progress, bake_candidates};
+use crate::radiance::Tracer;
+use crate::scene::Scene;
+use crate::sky::Sky;
+use glam::DVec3;
+use lpnn_core::candidates::CandidateClass;
+use lpnn_core::eval::{CostMode, Report, metrics};
+use lpnn_core::layout::{Layout, Provenance, StageTimes};
+use lpnn_core::placement::{PlacementError, PlacementInput, Target, method};
+use lpnn_core::select::{SelectError, check_budget, keep_count};
+use lpnn_core::tetra::{TetraError, Tetrahedralization};
+use std::time::Instant;
+
+/// How many probes the job keeps.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum JobTarget {
+    /// The paper's R_t: keep `round((1 − R_t) · N)` of the N free candidates.
+    Rt(f64),
+    /// Exactly this many.
+    Budget(usize),
+    /// As few as keep the VVP21 cost at or below this percentage (greedy only).
+    MaxError(f64),
+}
+
+/// Everything `lpnn bake` takes besides the scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BakeJob {
+    pub chain: ChainSettings,
+    pub method: String,
+    pub target: JobTarget,
+    /// EPs and their reference; `evaluate: false` skips the error (not possible for greedy,
+    /// which is driven by it).
+    pub eval: EvalSettings,
+    pub evaluate: bool,
+    pub seed: u64,
+}
+
+impl Default for BakeJob {
+    fn default() -> Self {
+        BakeJob {
+            chain: ChainSettings::default(),
+            method: "greedy".into(),
+            target: JobTarget::Rt(0.5),
+            eval: EvalSettings::default(),
+            evaluate: true,
+            seed: 0,
+        }
+    }
+}
+
+/// A job that cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum JobError {
+    #[error(transparent)]
+    Chain(#[from] ChainError),
+    #[error("{0}")]
+    Select(#[from] SelectError),
+    #[error("placement: {0}")]
+    Placement(#[from] PlacementError),
+    #[error("tetrahedralization: {0}")]
+    Tetra(#[from] TetraError),
+    #[error("unknown method {0:?}; methods: {1}")]
+    Method(String, String),
+    #[error("--max-error works with the greedy method only")]
+    MaxErrorNeedsGreedy,
+    #[error("no evaluation point lies in free space inside the candidate bounds")]
+    NoEvalPoints,
+}
+
+/// The job's result.
+pub struct BakeOutput {
+    pub layout: Layout,
+    pub report: Option<Report>,
+}
+
+/// Runs the job.
+pub fn bake_layout(
+    scene: &Scene,
+    bvh: &SceneBvh,
+    sky: &Sky,
+    backend: &dyn BakeBackend,
+    job: &BakeJob,
+    progress: &Progress,
+) -> Result<BakeOutput, JobError> {
+    let t0 = Instant::now();
+    let m = method(&job.method).ok_or_else(|| {
+        JobError::Method(job.method.clone(), lpnn_core::placement::METHODS.join(", "))
+    })?;
+    if matches!(job.target, JobTarget::MaxError(_)) && job.method != "greedy" {
+        return Err(JobError::MaxErrorNeedsGreedy);
+    }
+    let chain = job.chain.with_seed(job.seed);
+    let set = bake_candidates(scene, bvh, sky, backend, &chain, progress)?;
+    let free: Vec<usize> = (0..set.classes.len())
+        .filter(|i| set.classes[*i] == CandidateClass::Free)
+        .collect();
+    let positions: Vec<DVec3> = free.iter().map(|i| set.world_position(*i)).collect();
+    let sh: Vec<_> = free.iter().map(|i| set.sh[*i]).collect();
+    let coords: Vec<_> = free.iter().map(|i| set.lattice.coords(*i)).collect();
+    let target = match job.target {
+        JobTarget::Rt(rt) => Target::Count(keep_count(rt, free.len())?),
+        JobTarget::Budget(b) => Target::Count(check_budget(b, free.len())?),
+        JobTarget::MaxError(p) => Target::MaxError { percent: p, min: 4 },
+    };
+
+    let needs_eps = job.evaluate || job.method == "greedy";
+    let t = Instant::now();
+    let eps = if needs_eps {
+        let tracer = Tracer::new(scene, bvh, sky);
+        let half = DVec3::splat(set.lattice.spacing as f64 * 0.5);
+        let lo = set.world_position(0) - half;
+        let hi = set.world_position(set.classes.len() - 1) + half;
+        let mut es = job.eval;
+        es.seed = job.seed;
+        es.bounces = chain.radiance.bounces;
+        let eps = bake_eval_points(&tracer, backend, lo, hi, &es, progress);
+        if eps.positions.is_empty() {
+            return Err(JobError::NoEvalPoints);
+        }
+        Some(eps)
+    } else {
+        None
+    };
+    let eval_points_s = t.elapsed().as_secs_f64();
+    let triangles: Vec<[DVec3; 3]> = if job.method == "geometric" {
+        scene
+            .positions
+            .iter()
+            .map(|t| t.map(|p| scene.to_world(p)))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let input = PlacementInput {
+        positions: &positions,
+        sh: &sh,
+        coords: &coords,
+        dims: set.lattice.dims,
+        spacing: set.lattice.spacing as f64,
+        origin: set.world_position(0),
+        triangles: &triangles,
+        eps: eps.as_ref().map_or(&[], |e| &e.positions),
+        reference: eps.as_ref().map_or(&[], |e| &e.reference),
+        cost: CostMode::Chrominance,
+        seed: job.seed,
+    };
+    let placement = m.place(&input, target)?;
+
+    let t = Instant::now();
+    let kept_pos: Vec<DVec3> = placement
+        .kept
+        .iter()
+        .map(|i| positions[*i as usize])
+        .collect();
+    let kept_sh: Vec<_> = placement.kept.iter().map(|i| sh[*i as usize]).collect();
+    let tetra = Tetrahedralization::new(&kept_pos, job.seed)?;
+    let tetrahedralize_s = t.elapsed().as_secs_f64();
+    let report = match (&eps, job.evaluate) {
+        (Some(e), true) => {
+            let at: Vec<_> = tetra
+                .weights_batch(&e.positions)
+                .iter()
+                .map(|w| w.interpolate(&kept_sh))
+                .collect();
+            Some(Report::new(
+                metrics(&at, &e.reference),
+                metrics(&e.rebake, &e.reference),
+            ))
+        }
+        _ => None,
+    };
+    let provenance = Provenance {
+        scene: scene.source.display().to_string(),
+        method: job.method.clone(),
+        rt: match job.target {
+            JobTarget::Rt(r) => Some(r),
+            _ => None,
+        },
+        budget: match job.target {
+            JobTarget::Budget(b) => Some(b),
+            _ => None,
+        },
+        seed: job.seed,
+        candidates: set.counts.total,
+        free_candidates: set.counts.free,
+        samples: chain.radiance.samples,
+        bounces: chain.radiance.bounces,
+        timings: StageTimes {
+            import_s: 0.0,
+            classify_s: set.timings.classify_s,
+            radiance_s: set.timings.radiance_s,
+            features_s: set.timings.features_s,
+            eval_points_s,
+            placement_s: placement.seconds,
+            tetrahedralize_s,
+            total_s: t0.elapsed().as_secs_f64(),
+        },
+        metrics: report
+            .as_ref()
+            .map(|r| serde_json::to_value(r).expect("report serialises")),
+    };
+    let layout = Layout::new(&kept_pos, &kept_sh, &placement.scores, &tetra, provenance);
+    Ok(BakeOutput { layout, report })
+}

@@ -1,0 +1,231 @@
+//! The probe layout an engine loads: versioned JSON, schema in `docs/layout.schema.json`.
+//!
+//! Everything an engine needs without guessing: the frame (glTF: right-handed, +Y up,
+//! metres), the SH convention, the probes (world position, 27 SH floats, score), and the
+//! tetrahedralization to interpolate with: tetrahedra as four probe indices, positively
+//! oriented (`det[v1−v0, v2−v0, v3−v0] > 0`), with four neighbours, neighbour k across the face
+//! opposite vertex k as in CGAL and −1 on the hull, and the hull triangles (counter-clockwise
+//! seen from outside). Degenerate probe sets (coplanar, collinear, one probe) have `kind` saying
+//! so and no tetrahedra.
+
+use crate::sh::Sh9Rgb;
+use crate::tetra::delaunay3::INFINITE;
+use crate::tetra::{Kind, Tetrahedralization};
+use serde::{Deserialize, Serialize};
+
+/// The format name and version this code writes.
+pub const FORMAT: &str = "lpnn-layout";
+pub const VERSION: u32 = 1;
+
+/// Conventions stated in every file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Conventions {
+    pub axes: String,
+    pub units: String,
+    pub sh_basis: String,
+    pub sh_layout: String,
+    pub sh_quantity: String,
+    pub tetrahedra: String,
+}
+
+impl Default for Conventions {
+    fn default() -> Self {
+        Conventions {
+            axes: "glTF: right-handed, +Y up, -Z forward".into(),
+            units: "metres; radiance in the scene's emissive units, punctual lights in candela and lux".into(),
+            sh_basis: "real orthonormal L2 spherical harmonics, index l(l+1)+m, no Condon-Shortley phase, world axes".into(),
+            sh_layout: "27 floats, coefficient-major, RGB innermost: c0.r c0.g c0.b c1.r ...".into(),
+            sh_quantity: "incoming radiance (not convolved); irradiance = band l times pi, 2pi/3, pi/4".into(),
+            tetrahedra: "det[v1-v0, v2-v0, v3-v0] > 0; neighbor k is across the face opposite vertex k, -1 on the hull".into(),
+        }
+    }
+}
+
+/// One probe.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Probe {
+    /// World position, metres.
+    pub position: [f64; 3],
+    /// 27 floats (see `conventions.sh_layout`).
+    pub sh: Vec<f32>,
+    /// The placement method's importance (higher matters more).
+    pub score: f32,
+}
+
+/// One tetrahedron.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Tetrahedron {
+    pub vertices: [u32; 4],
+    pub neighbors: [i64; 4],
+}
+
+/// Seconds per stage.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StageTimes {
+    pub import_s: f64,
+    pub classify_s: f64,
+    pub radiance_s: f64,
+    pub features_s: f64,
+    pub eval_points_s: f64,
+    pub placement_s: f64,
+    pub tetrahedralize_s: f64,
+    pub total_s: f64,
+}
+
+/// Where the layout came from.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    pub scene: String,
+    pub method: String,
+    pub rt: Option<f64>,
+    pub budget: Option<usize>,
+    pub seed: u64,
+    pub candidates: usize,
+    pub free_candidates: usize,
+    pub samples: u32,
+    pub bounces: u32,
+    pub timings: StageTimes,
+    /// The error report at the EPs, when evaluated (`lpnn_core::eval::Report` as JSON).
+    pub metrics: Option<serde_json::Value>,
+}
+
+/// The file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Layout {
+    pub format: String,
+    pub version: u32,
+    pub conventions: Conventions,
+    /// "volume", "plane", "line" or "point".
+    pub kind: String,
+    pub probes: Vec<Probe>,
+    pub tetrahedra: Vec<Tetrahedron>,
+    pub hull: Vec<[u32; 3]>,
+    pub provenance: Provenance,
+}
+
+/// A layout that cannot be read.
+#[derive(Debug, thiserror::Error)]
+pub enum LayoutError {
+    #[error("not a layout: {0}")]
+    Json(#[from] serde_json::Error),
+    #[error("format {0:?} version {1} is not lpnn-layout version 1")]
+    Version(String, u32),
+    #[error("probes[{0}]: {1}")]
+    Probe(usize, String),
+    #[error("tetrahedra[{0}]: {1}")]
+    Tetrahedron(usize, String),
+}
+
+impl Layout {
+    /// The layout of probes `positions` / `sh` / `scores`, triangulated by `t` (built over
+    /// those positions, which must be distinct).
+    pub fn new(
+        positions: &[glam::DVec3],
+        sh: &[Sh9Rgb],
+        scores: &[f32],
+        t: &Tetrahedralization,
+        provenance: Provenance,
+    ) -> Layout {
+        let probes = positions
+            .iter()
+            .zip(sh)
+            .zip(scores)
+            .map(|((p, s), score)| Probe {
+                position: p.to_array(),
+                sh: s.to_flat().to_vec(),
+                score: *score,
+            })
+            .collect();
+        let (kind, tetrahedra, hull) = match &t.kind {
+            Kind::Volume(d) => {
+                let mut renum = vec![-1i64; d.cells.len()];
+                let mut next = 0i64;
+                for (i, c) in d.cells.iter().enumerate() {
+                    if !c.is_infinite() {
+                        renum[i] = next;
+                        next += 1;
+                    }
+                }
+                let map = |v: u32| t.unique_to_input[v as usize];
+                let tets = d
+                    .finite_cells()
+                    .map(|(_, c)| Tetrahedron {
+                        vertices: c.vertices.map(map),
+                        neighbors: c.neighbors.map(|n| renum[n as usize]),
+                    })
+                    .collect();
+                let hull = d.hull.iter().map(|(f, _)| f.map(map)).collect();
+                ("volume", tets, hull)
+            }
+            Kind::Plane(_) => ("plane", Vec::new(), Vec::new()),
+            Kind::Line { .. } => ("line", Vec::new(), Vec::new()),
+            Kind::Point => ("point", Vec::new(), Vec::new()),
+        };
+        debug_assert!(!hull.iter().flatten().any(|v: &u32| *v == INFINITE));
+        Layout {
+            format: FORMAT.into(),
+            version: VERSION,
+            conventions: Conventions::default(),
+            kind: kind.into(),
+            probes,
+            tetrahedra,
+            hull,
+            provenance,
+        }
+    }
+
+    /// Reads and checks a layout.
+    pub fn from_json(bytes: &[u8]) -> Result<Layout, LayoutError> {
+        let l: Layout = serde_json::from_slice(bytes)?;
+        if l.format != FORMAT || l.version != VERSION {
+            return Err(LayoutError::Version(l.format, l.version));
+        }
+        let n = l.probes.len();
+        for (i, p) in l.probes.iter().enumerate() {
+            if p.sh.len() != 27 {
+                return Err(LayoutError::Probe(
+                    i,
+                    format!("sh has {} floats, expected 27", p.sh.len()),
+                ));
+            }
+            if !p.position.iter().all(|x| x.is_finite()) || !p.sh.iter().all(|x| x.is_finite()) {
+                return Err(LayoutError::Probe(i, "not finite".into()));
+            }
+        }
+        for (i, t) in l.tetrahedra.iter().enumerate() {
+            if t.vertices.iter().any(|v| *v as usize >= n) {
+                return Err(LayoutError::Tetrahedron(
+                    i,
+                    "vertex index out of range".into(),
+                ));
+            }
+            if t.neighbors
+                .iter()
+                .any(|x| *x < -1 || *x >= l.tetrahedra.len() as i64)
+            {
+                return Err(LayoutError::Tetrahedron(
+                    i,
+                    "neighbour index out of range".into(),
+                ));
+            }
+        }
+        Ok(l)
+    }
+
+    /// Pretty JSON bytes.
+    pub fn to_json(&self) -> Vec<u8> {
+        serde_json::to_vec_pretty(self).expect("a layout serialises")
+    }
+
+    /// The probes' SH.
+    pub fn sh(&self) -> Vec<Sh9Rgb> {
+        self.probes
+            .iter()
+            .map(|p| {
+                let mut f = [0.0f32; 27];
+                f.copy_from_slice(&p.sh);
+                Sh9Rgb::from_flat(&f)
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,250 @@
+//! VVP21 / LumiProbes illumination-driven decimation, made incremental.
+//!
+//! From the dense set, repeatedly remove the probe whose removal raises the EP cost least,
+//! until the budget, the maximum error, or 4 probes. LumiProbes re-tetrahedralizes everything
+//! for every trial removal (about O(N³ E)). Here:
+//! - Removing probe v changes only the EPs whose weights use v. The others keep their cell, or
+//!   their nearest hull face, which survives the removal and stays the nearest.
+//! - Their new weights come from the Delaunay tetrahedralization of v's *link* (the vertices of
+//!   the cells around v), built with the same index order as the global one, so the symbolic
+//!   perturbation agrees. For an interior v its cells inside the hole are exactly the global
+//!   re-triangulation. For a hull vertex, EPs left outside take the nearest point of the
+//!   link's hull: a local estimate, used for ranking only.
+//! - Estimates sit in a priority queue with lazy updates: after a removal only the link of
+//!   the removed probe is re-estimated, since nothing else changed. The removal itself is
+//!   committed by rebuilding the tetrahedralization, so every reported cost is exact.
+
+use super::{Placement, PlacementError, PlacementInput, PlacementMethod, Target, finish};
+use crate::eval::vvp21_cost;
+use crate::sh::Sh9Rgb;
+use crate::tetra::{Kind, Tetrahedralization};
+use glam::DVec3;
+use rayon::prelude::*;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::time::Instant;
+
+/// See the module doc.
+pub struct Greedy;
+
+struct State {
+    /// Active candidate ids, ascending (the tetrahedralization's input order).
+    ids: Vec<u32>,
+    /// Per EP: current cost (fraction).
+    ep_cost: Vec<f64>,
+    /// Per candidate: the EPs whose weights use it.
+    users: Vec<Vec<u32>>,
+    /// Per candidate: its link (neighbouring active candidates), ascending; empty when the
+    /// triangulation is degenerate (then estimates rebuild).
+    link: Vec<Vec<u32>>,
+    total: f64,
+}
+
+fn interpolate(w: &[(u32, f64); 4], sh: &[Sh9Rgb]) -> Sh9Rgb {
+    let mut s = Sh9Rgb::ZERO;
+    for (i, x) in w {
+        if *x > 0.0 {
+            s.lerp_add(&sh[*i as usize], *x as f32);
+        }
+    }
+    s
+}
+
+impl State {
+    fn build(input: &PlacementInput, active: &[bool]) -> Result<State, PlacementError> {
+        let ids: Vec<u32> = (0..active.len() as u32)
+            .filter(|i| active[*i as usize])
+            .collect();
+        let pts: Vec<DVec3> = ids.iter().map(|i| input.positions[*i as usize]).collect();
+        let t = Tetrahedralization::new(&pts, input.seed)?;
+        let ep_weights: Vec<[(u32, f64); 4]> = t
+            .weights_batch(input.eps)
+            .iter()
+            .map(|w| std::array::from_fn(|k| (ids[w.indices[k] as usize], w.weights[k])))
+            .collect();
+        let ep_cost: Vec<f64> = ep_weights
+            .par_iter()
+            .zip(input.reference.par_iter())
+            .map(|(w, r)| vvp21_cost(&interpolate(w, input.sh), r, input.cost))
+            .collect();
+        let n = active.len();
+        let mut users = vec![Vec::new(); n];
+        for (e, w) in ep_weights.iter().enumerate() {
+            for (i, x) in w {
+                if *x > 0.0 && users[*i as usize].last() != Some(&(e as u32)) {
+                    users[*i as usize].push(e as u32);
+                }
+            }
+        }
+        let mut link = vec![Vec::new(); n];
+        if let Kind::Volume(d) = &t.kind {
+            for (_, c) in d.finite_cells() {
+                for a in c.vertices {
+                    for b in c.vertices {
+                        if a != b {
+                            // Unique indices to input (= position in `ids`, no duplicates among
+                            // lattice candidates) to candidate ids.
+                            let (ca, cb) =
+                                (t.unique_to_input[a as usize], t.unique_to_input[b as usize]);
+                            link[ids[ca as usize] as usize].push(ids[cb as usize]);
+                        }
+                    }
+                }
+            }
+            for l in &mut link {
+                l.sort_unstable();
+                l.dedup();
+            }
+        }
+        let total = ep_cost.iter().sum::<f64>() / ep_cost.len().max(1) as f64;
+        Ok(State {
+            ids,
+            ep_cost,
+            users,
+            link,
+            total,
+        })
+    }
+
+    /// The change of the mean EP cost if candidate `v` were removed.
+    fn delta(&self, input: &PlacementInput, v: u32) -> f64 {
+        let users = &self.users[v as usize];
+        if users.is_empty() {
+            return 0.0;
+        }
+        let local: Vec<u32> = self.link[v as usize].clone();
+        let new_costs: Vec<f64> = if local.len() >= 4 {
+            let pts: Vec<DVec3> = local.iter().map(|i| input.positions[*i as usize]).collect();
+            match Tetrahedralization::new(&pts, input.seed) {
+                Ok(t) => {
+                    let mut hint = 0;
+                    users
+                        .iter()
+                        .map(|e| {
+                            let w = t.weights(input.eps[*e as usize], &mut hint);
+                            let w: [(u32, f64); 4] = std::array::from_fn(|k| {
+                                (local[w.indices[k] as usize], w.weights[k])
+                            });
+                            vvp21_cost(
+                                &interpolate(&w, input.sh),
+                                &input.reference[*e as usize],
+                                input.cost,
+                            )
+                        })
+                        .collect()
+                }
+                Err(_) => return f64::INFINITY,
+            }
+        } else {
+            // Degenerate or tiny: rebuild without v.
+            let ids: Vec<u32> = self.ids.iter().copied().filter(|i| *i != v).collect();
+            let pts: Vec<DVec3> = ids.iter().map(|i| input.positions[*i as usize]).collect();
+            let Ok(t) = Tetrahedralization::new(&pts, input.seed) else {
+                return f64::INFINITY;
+            };
+            let mut hint = 0;
+            users
+                .iter()
+                .map(|e| {
+                    let w = t.weights(input.eps[*e as usize], &mut hint);
+                    let w: [(u32, f64); 4] =
+                        std::array::from_fn(|k| (ids[w.indices[k] as usize], w.weights[k]));
+                    vvp21_cost(
+                        &interpolate(&w, input.sh),
+                        &input.reference[*e as usize],
+                        input.cost,
+                    )
+                })
+                .collect()
+        };
+        let change: f64 = users
+            .iter()
+            .zip(&new_costs)
+            .map(|(e, c)| c - self.ep_cost[*e as usize])
+            .sum();
+        change / self.ep_cost.len() as f64
+    }
+}
+
+/// A total order on f64 for the heap (NaN last).
+#[derive(Clone, Copy, PartialEq)]
+struct Key(f64);
+impl Eq for Key {}
+impl PartialOrd for Key {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Key {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&o.0)
+    }
+}
+
+impl PlacementMethod for Greedy {
+    fn name(&self) -> &'static str {
+        "greedy"
+    }
+
+    fn place(&self, input: &PlacementInput, target: Target) -> Result<Placement, PlacementError> {
+        let t0 = Instant::now();
+        let n = input.positions.len();
+        if n == 0 {
+            return Err(PlacementError::NoCandidates);
+        }
+        if input.eps.is_empty() {
+            return Err(PlacementError::NoEvalPoints);
+        }
+        let (min_keep, max_cost) = match target {
+            Target::Count(k) => (k.clamp(1, n), None),
+            Target::MaxError { percent, min } => (min.clamp(1, n), Some(percent / 100.0)),
+        };
+        let min_keep = min_keep.max(4.min(n));
+        let mut active = vec![true; n];
+        let mut state = State::build(input, &active)?;
+        let mut estimate: Vec<f64> = (0..n as u32)
+            .into_par_iter()
+            .map(|v| state.delta(input, v))
+            .collect();
+        let mut version = vec![0u32; n];
+        let mut heap: BinaryHeap<Reverse<(Key, u32, u32)>> = (0..n as u32)
+            .map(|v| Reverse((Key(estimate[v as usize]), v, 0)))
+            .collect();
+        let mut count = n;
+        while count > min_keep {
+            let Some(Reverse((_, v, ver))) = heap.pop() else {
+                break;
+            };
+            if !active[v as usize] || ver != version[v as usize] {
+                continue;
+            }
+            let link = state.link[v as usize].clone();
+            active[v as usize] = false;
+            let next = State::build(input, &active)?;
+            if let Some(m) = max_cost
+                && next.total > m
+            {
+                active[v as usize] = true;
+                break;
+            }
+            state = next;
+            count -= 1;
+            // Re-estimate the removed probe's link (when the triangulation is degenerate,
+            // every probe: their estimates rebuilt from scratch anyway).
+            let dirty: Vec<u32> = if link.is_empty() {
+                (0..n as u32).filter(|i| active[*i as usize]).collect()
+            } else {
+                link.into_iter().filter(|i| active[*i as usize]).collect()
+            };
+            let fresh: Vec<f64> = dirty.par_iter().map(|u| state.delta(input, *u)).collect();
+            for (u, d) in dirty.into_iter().zip(fresh) {
+                estimate[u as usize] = d;
+                version[u as usize] += 1;
+                heap.push(Reverse((Key(d), u, version[u as usize])));
+            }
+        }
+        let kept: Vec<u32> = (0..n as u32).filter(|i| active[*i as usize]).collect();
+        // Score: the cost (percent) its removal would add now; the most important score highest.
+        Ok(finish(kept, |i| (100.0 * estimate[i as usize]) as f32, t0))
+    }
+}

@@ -1,0 +1,209 @@
+//! Placement methods: from the free candidates, which probes to keep. All behind
+//! [`PlacementMethod`]; each reports its own time, apart from the bake.
+//!
+//! - [`Dense`]: every free candidate.
+//! - [`Uniform`]: the regular sub-lattice (a stride per axis) whose size is closest to the
+//!   budget, what a designer would lay by hand.
+//! - [`Random`]: a seeded random subset.
+//! - [`Geometric`]: Godot LightmapGI's rule (see [`geometric`]).
+//! - [`greedy::Greedy`]: VVP21's illumination-driven decimation, incremental.
+
+pub mod geometric;
+pub mod greedy;
+
+pub use geometric::Geometric;
+
+use crate::eval::CostMode;
+use crate::sh::Sh9Rgb;
+use glam::{DVec3, UVec3};
+use rand::seq::SliceRandom;
+use std::time::Instant;
+
+/// What a method may look at.
+pub struct PlacementInput<'a> {
+    /// Free candidates: world positions (metres) and baked SH.
+    pub positions: &'a [DVec3],
+    pub sh: &'a [Sh9Rgb],
+    /// Their lattice coordinates and the lattice's size.
+    pub coords: &'a [UVec3],
+    pub dims: UVec3,
+    /// Lattice spacing, metres, and the world position of lattice point (0, 0, 0).
+    pub spacing: f64,
+    pub origin: DVec3,
+    /// Scene triangles, world metres.
+    pub triangles: &'a [[DVec3; 3]],
+    /// Evaluation points and their reference SH (for methods driven by the error).
+    pub eps: &'a [DVec3],
+    pub reference: &'a [Sh9Rgb],
+    pub cost: CostMode,
+    pub seed: u64,
+}
+
+/// How many probes to keep.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Target {
+    /// Exactly this many (methods that cannot hit it exactly say how many they kept).
+    Count(usize),
+    /// Remove probes while the VVP21 cost stays at or below this (percent), but keep at least
+    /// `min` (error-driven methods only; others treat it as `Count(min)`).
+    MaxError { percent: f64, min: usize },
+}
+
+impl Target {
+    fn count(&self) -> usize {
+        match self {
+            Target::Count(n) => *n,
+            Target::MaxError { min, .. } => *min,
+        }
+    }
+}
+
+/// A method's result.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Placement {
+    /// Kept candidate indices (into the input's candidates), ascending.
+    pub kept: Vec<u32>,
+    /// A score per kept probe (higher is more important), for the layout file.
+    pub scores: Vec<f32>,
+    /// Seconds spent placing.
+    pub seconds: f64,
+}
+
+/// A placement that cannot be made.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum PlacementError {
+    #[error("no free candidates")]
+    NoCandidates,
+    #[error("the method needs evaluation points")]
+    NoEvalPoints,
+    #[error("tetrahedralization failed: {0}")]
+    Tetra(#[from] crate::tetra::TetraError),
+}
+
+/// A placement method.
+pub trait PlacementMethod: Sync {
+    fn name(&self) -> &'static str;
+    fn place(&self, input: &PlacementInput, target: Target) -> Result<Placement, PlacementError>;
+}
+
+fn finish(mut kept: Vec<u32>, scores_of: impl Fn(u32) -> f32, t0: Instant) -> Placement {
+    kept.sort_unstable();
+    kept.dedup();
+    Placement {
+        scores: kept.iter().map(|i| scores_of(*i)).collect(),
+        kept,
+        seconds: t0.elapsed().as_secs_f64(),
+    }
+}
+
+/// Every free candidate.
+pub struct Dense;
+
+impl PlacementMethod for Dense {
+    fn name(&self) -> &'static str {
+        "dense"
+    }
+    fn place(&self, input: &PlacementInput, _: Target) -> Result<Placement, PlacementError> {
+        let t0 = Instant::now();
+        if input.positions.is_empty() {
+            return Err(PlacementError::NoCandidates);
+        }
+        Ok(finish(
+            (0..input.positions.len() as u32).collect(),
+            |_| 1.0,
+            t0,
+        ))
+    }
+}
+
+/// A seeded random subset.
+pub struct Random;
+
+impl PlacementMethod for Random {
+    fn name(&self) -> &'static str {
+        "random"
+    }
+    fn place(&self, input: &PlacementInput, target: Target) -> Result<Placement, PlacementError> {
+        let t0 = Instant::now();
+        if input.positions.is_empty() {
+            return Err(PlacementError::NoCandidates);
+        }
+        let mut order: Vec<u32> = (0..input.positions.len() as u32).collect();
+        let mut rng = crate::rng::stream(input.seed, crate::rng::stage::PLACEMENT, 0);
+        order.shuffle(&mut rng);
+        order.truncate(target.count().clamp(1, order.len()));
+        Ok(finish(order, |_| 1.0, t0))
+    }
+}
+
+/// The regular sub-lattice closest to the budget.
+pub struct Uniform;
+
+impl PlacementMethod for Uniform {
+    fn name(&self) -> &'static str {
+        "uniform"
+    }
+    fn place(&self, input: &PlacementInput, target: Target) -> Result<Placement, PlacementError> {
+        let t0 = Instant::now();
+        let n = input.positions.len();
+        if n == 0 {
+            return Err(PlacementError::NoCandidates);
+        }
+        let want = target.count().clamp(1, n);
+        let d = input.dims;
+        // Strides per axis; each sub-lattice is centred (equal margins).
+        let mut best: Option<(usize, f64, Vec<u32>)> = None;
+        let max_s = d.max_element().max(1);
+        for s in 1..=max_s {
+            for (sx, sy, sz) in [
+                (s, s, s),
+                (s, s + 1, s),
+                (s + 1, s, s + 1),
+                (s, s, s + 1),
+                (s + 1, s, s),
+                (s, s + 1, s + 1),
+            ] {
+                let st = UVec3::new(sx.min(d.x.max(1)), sy.min(d.y.max(1)), sz.min(d.z.max(1)));
+                let off = ((d - UVec3::ONE) % st) / 2;
+                let kept: Vec<u32> = (0..n as u32)
+                    .filter(|i| {
+                        let c = input.coords[*i as usize];
+                        c.cmpge(off).all() && ((c - off) % st) == UVec3::ZERO
+                    })
+                    .collect();
+                if kept.is_empty() {
+                    continue;
+                }
+                let miss = (kept.len() as i64 - want as i64).unsigned_abs() as usize;
+                // Prefer the closest count, then the most even strides.
+                let aniso = (st.max_element() - st.min_element()) as f64;
+                if best
+                    .as_ref()
+                    .is_none_or(|(m, a, _)| miss < *m || (miss == *m && aniso < *a))
+                {
+                    best = Some((miss, aniso, kept));
+                }
+            }
+            if best.as_ref().is_some_and(|(_, _, k)| k.len() < want) {
+                break;
+            }
+        }
+        let kept = best.map(|b| b.2).unwrap_or_default();
+        Ok(finish(kept, |_| 1.0, t0))
+    }
+}
+
+/// The method of a name.
+pub fn method(name: &str) -> Option<Box<dyn PlacementMethod>> {
+    Some(match name {
+        "dense" => Box::new(Dense),
+        "uniform" => Box::new(Uniform),
+        "random" => Box::new(Random),
+        "geometric" => Box::new(Geometric),
+        "greedy" => Box::new(greedy::Greedy),
+        _ => return None,
+    })
+}
+
+/// Every method's name.
+pub const METHODS: [&str; 5] = ["dense", "uniform", "random", "geometric", "greedy"];
