@@ -28,6 +28,9 @@ use lpnn_core::select::{SelectError, check_budget, keep_count};
 use lpnn_core::tetra::{TetraError, Tetrahedralization};
 use std::time::Instant;
 
+/// Seed offset of the EPs that drive the greedy method (apart from those that measure it).
+const TRAINING_EPS: u64 = 0x7EA1_4E55;
+
 /// How many probes the job keeps.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum JobTarget {
@@ -49,6 +52,10 @@ pub struct BakeJob {
     /// which is driven by it).
     pub eval: EvalSettings,
     pub evaluate: bool,
+    /// The EP cost the greedy method minimises. RGB by default: VVP21's chrominance weights
+    /// put 90% on Co and Cg, which are rounding noise in grey scenes (on cornell_box.glb at 53
+    /// probes, greedy on chrominance left a relative RMSE of 1.0, on RGB 0.31).
+    pub cost: CostMode,
     pub seed: u64,
 }
 
@@ -60,6 +67,7 @@ impl Default for BakeJob {
             target: JobTarget::Rt(0.5),
             eval: EvalSettings::default(),
             evaluate: true,
+            cost: CostMode::Rgb,
             seed: 0,
         }
     }
@@ -120,21 +128,30 @@ pub fn bake_layout(
         JobTarget::MaxError(p) => Target::MaxError { percent: p, min: 4 },
     };
 
-    let needs_eps = job.evaluate || job.method == "greedy";
+    // Greedy is driven by EPs of its own; the error is measured at an independent set, so that
+    // a method is never scored on the points it optimised.
     let t = Instant::now();
-    let eps = if needs_eps {
-        let tracer = Tracer::new(scene, bvh, sky);
-        let half = DVec3::splat(set.lattice.spacing as f64 * 0.5);
-        let lo = set.world_position(0) - half;
-        let hi = set.world_position(set.classes.len() - 1) + half;
+    let tracer = Tracer::new(scene, bvh, sky);
+    let half = DVec3::splat(set.lattice.spacing as f64 * 0.5);
+    let lo = set.world_position(0) - half;
+    let hi = set.world_position(set.classes.len() - 1) + half;
+    let bake_eps = |seed: u64| -> Result<crate::eval_points::EvalPoints, JobError> {
         let mut es = job.eval;
-        es.seed = job.seed;
+        es.seed = seed;
         es.bounces = chain.radiance.bounces;
         let eps = bake_eval_points(&tracer, backend, lo, hi, &es, progress);
         if eps.positions.is_empty() {
             return Err(JobError::NoEvalPoints);
         }
-        Some(eps)
+        Ok(eps)
+    };
+    let eps = if job.evaluate {
+        Some(bake_eps(job.seed)?)
+    } else {
+        None
+    };
+    let train = if job.method == "greedy" {
+        Some(bake_eps(job.seed ^ TRAINING_EPS)?)
     } else {
         None
     };
@@ -156,9 +173,9 @@ pub fn bake_layout(
         spacing: set.lattice.spacing as f64,
         origin: set.world_position(0),
         triangles: &triangles,
-        eps: eps.as_ref().map_or(&[], |e| &e.positions),
-        reference: eps.as_ref().map_or(&[], |e| &e.reference),
-        cost: CostMode::Chrominance,
+        eps: train.as_ref().map_or(&[], |e| &e.positions),
+        reference: train.as_ref().map_or(&[], |e| &e.reference),
+        cost: job.cost,
         seed: job.seed,
     };
     let placement = m.place(&input, target)?;

@@ -78,6 +78,10 @@ struct BakeArgs {
     /// Placement method: dense, uniform, random, geometric, greedy.
     #[arg(long, default_value = "greedy")]
     method: String,
+    /// The EP cost greedy minimises: rgb, luminance or chrominance (VVP21's own default, weak
+    /// in grey scenes).
+    #[arg(long, default_value = "rgb")]
+    cost: lpnn_core::eval::CostMode,
     /// The layout (JSON).
     #[arg(long, default_value = "layout.json")]
     out: PathBuf,
@@ -431,6 +435,7 @@ fn bake(a: BakeArgs, progress: Progress) -> Result<()> {
         method: a.method.clone(),
         target,
         evaluate: !a.no_eval,
+        cost: a.cost,
         seed: a.scene.seed,
     };
     let mut out = bake_layout(&scene, &bvh, &sky, &CpuBackend, &job, &progress)?;

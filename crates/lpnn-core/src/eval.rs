@@ -49,12 +49,24 @@ pub fn ycocg(c: Vec3) -> Vec3 {
 }
 
 /// Channel weighting of the VVP21 cost.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CostMode {
     Chrominance,
     Luminance,
     Rgb,
+}
+
+impl std::str::FromStr for CostMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "chrominance" => Ok(CostMode::Chrominance),
+            "luminance" => Ok(CostMode::Luminance),
+            "rgb" => Ok(CostMode::Rgb),
+            _ => Err(format!("unknown cost {s:?}: chrominance, luminance or rgb")),
+        }
+    }
 }
 
 fn ratio(x: f32, y: f32) -> f64 {

@@ -11,8 +11,10 @@
 //!   re-triangulation. For a hull vertex, EPs left outside take the nearest point of the
 //!   link's hull: a local estimate, used for ranking only.
 //! - Estimates sit in a priority queue with lazy updates: after a removal only the link of
-//!   the removed probe is re-estimated, since nothing else changed. The removal itself is
-//!   committed by rebuilding the tetrahedralization, so every reported cost is exact.
+//!   the removed probe is re-estimated, since nothing else changed.
+//! - Removals are committed locally the same way, with an exact rebuild every 16 removals and
+//!   after every removal under an error target (whose stopping rule needs the exact cost).
+//!   The layout's reported error is always measured afresh on the final tetrahedralization.
 
 use super::{Placement, PlacementError, PlacementInput, PlacementMethod, Target, finish};
 use crate::eval::vvp21_cost;
@@ -27,9 +29,14 @@ use std::time::Instant;
 /// See the module doc.
 pub struct Greedy;
 
+/// Local removals between exact rebuilds (an error target rebuilds after every removal).
+const REBUILD_EVERY: usize = 16;
+
 struct State {
     /// Active candidate ids, ascending (the tetrahedralization's input order).
     ids: Vec<u32>,
+    /// Per EP: weights as (candidate id, weight).
+    ep_weights: Vec<[(u32, f64); 4]>,
     /// Per EP: current cost (fraction).
     ep_cost: Vec<f64>,
     /// Per candidate: the EPs whose weights use it.
@@ -99,11 +106,43 @@ impl State {
         let total = ep_cost.iter().sum::<f64>() / ep_cost.len().max(1) as f64;
         Ok(State {
             ids,
+            ep_weights,
             ep_cost,
             users,
             link,
             total,
         })
+    }
+
+    /// New weights of the EPs that use `v`, were `v` removed: from the Delaunay of `v`'s link
+    /// (ascending candidate ids, so the perturbation agrees with the global one), or from a
+    /// rebuild without `v` when the link is too small to span a volume.
+    fn reweigh(&self, input: &PlacementInput, v: u32) -> Option<Vec<[(u32, f64); 4]>> {
+        let users = &self.users[v as usize];
+        let local: Vec<u32> = if self.link[v as usize].len() >= 4 {
+            self.link[v as usize]
+                .iter()
+                .copied()
+                .filter(|u| *u != v)
+                .collect()
+        } else {
+            self.ids.iter().copied().filter(|i| *i != v).collect()
+        };
+        if local.is_empty() {
+            return None;
+        }
+        let pts: Vec<DVec3> = local.iter().map(|i| input.positions[*i as usize]).collect();
+        let t = Tetrahedralization::new(&pts, input.seed).ok()?;
+        let mut hint = 0;
+        Some(
+            users
+                .iter()
+                .map(|e| {
+                    let w = t.weights(input.eps[*e as usize], &mut hint);
+                    std::array::from_fn(|k| (local[w.indices[k] as usize], w.weights[k]))
+                })
+                .collect(),
+        )
     }
 
     /// The change of the mean EP cost if candidate `v` were removed.
@@ -112,57 +151,76 @@ impl State {
         if users.is_empty() {
             return 0.0;
         }
-        let local: Vec<u32> = self.link[v as usize].clone();
-        let new_costs: Vec<f64> = if local.len() >= 4 {
-            let pts: Vec<DVec3> = local.iter().map(|i| input.positions[*i as usize]).collect();
-            match Tetrahedralization::new(&pts, input.seed) {
-                Ok(t) => {
-                    let mut hint = 0;
-                    users
-                        .iter()
-                        .map(|e| {
-                            let w = t.weights(input.eps[*e as usize], &mut hint);
-                            let w: [(u32, f64); 4] = std::array::from_fn(|k| {
-                                (local[w.indices[k] as usize], w.weights[k])
-                            });
-                            vvp21_cost(
-                                &interpolate(&w, input.sh),
-                                &input.reference[*e as usize],
-                                input.cost,
-                            )
-                        })
-                        .collect()
-                }
-                Err(_) => return f64::INFINITY,
-            }
-        } else {
-            // Degenerate or tiny: rebuild without v.
-            let ids: Vec<u32> = self.ids.iter().copied().filter(|i| *i != v).collect();
-            let pts: Vec<DVec3> = ids.iter().map(|i| input.positions[*i as usize]).collect();
-            let Ok(t) = Tetrahedralization::new(&pts, input.seed) else {
-                return f64::INFINITY;
-            };
-            let mut hint = 0;
-            users
-                .iter()
-                .map(|e| {
-                    let w = t.weights(input.eps[*e as usize], &mut hint);
-                    let w: [(u32, f64); 4] =
-                        std::array::from_fn(|k| (ids[w.indices[k] as usize], w.weights[k]));
-                    vvp21_cost(
-                        &interpolate(&w, input.sh),
-                        &input.reference[*e as usize],
-                        input.cost,
-                    )
-                })
-                .collect()
+        let Some(weights) = self.reweigh(input, v) else {
+            return f64::INFINITY;
         };
         let change: f64 = users
             .iter()
-            .zip(&new_costs)
-            .map(|(e, c)| c - self.ep_cost[*e as usize])
+            .zip(&weights)
+            .map(|(e, w)| {
+                vvp21_cost(
+                    &interpolate(w, input.sh),
+                    &input.reference[*e as usize],
+                    input.cost,
+                ) - self.ep_cost[*e as usize]
+            })
             .sum();
         change / self.ep_cost.len() as f64
+    }
+
+    /// Removes `v` locally: its EPs take their new weights, and each of its neighbours takes
+    /// the others as neighbours too (a superset of the true link, which gives the same cells
+    /// inside each hole). Returns the candidates whose estimates changed.
+    fn remove_local(&mut self, input: &PlacementInput, v: u32) -> Vec<u32> {
+        let link = std::mem::take(&mut self.link[v as usize]);
+        let users = std::mem::take(&mut self.users[v as usize]);
+        self.ids.retain(|i| *i != v);
+        let mut dirty: Vec<u32> = link.clone();
+        if !users.is_empty() {
+            self.users[v as usize] = users.clone();
+            let weights = self.reweigh(input, v);
+            self.users[v as usize].clear();
+            let Some(weights) = weights else { return dirty };
+            for (e, w) in users.iter().zip(&weights) {
+                let e = *e;
+                self.ep_cost[e as usize] = vvp21_cost(
+                    &interpolate(w, input.sh),
+                    &input.reference[e as usize],
+                    input.cost,
+                );
+                self.ep_weights[e as usize] = *w;
+                for (u, x) in w {
+                    if *x > 0.0 && !self.users[*u as usize].contains(&e) {
+                        self.users[*u as usize].push(e);
+                        dirty.push(*u);
+                    }
+                }
+            }
+        }
+        for u in &link {
+            let l = &mut self.link[*u as usize];
+            l.retain(|x| *x != v);
+            for x in &link {
+                if x != u && !l.contains(x) {
+                    l.push(*x);
+                }
+            }
+            l.sort_unstable();
+        }
+        // EPs that no longer use a vertex: drop them from its users.
+        for u in &dirty {
+            let w = &self.ep_weights;
+            let keep: Vec<u32> = self.users[*u as usize]
+                .iter()
+                .copied()
+                .filter(|e| w[*e as usize].iter().any(|(i, x)| i == u && *x > 0.0))
+                .collect();
+            self.users[*u as usize] = keep;
+        }
+        self.total = self.ep_cost.iter().sum::<f64>() / self.ep_cost.len().max(1) as f64;
+        dirty.sort_unstable();
+        dirty.dedup();
+        dirty
     }
 }
 
@@ -211,6 +269,7 @@ impl PlacementMethod for Greedy {
             .map(|v| Reverse((Key(estimate[v as usize]), v, 0)))
             .collect();
         let mut count = n;
+        let mut since_rebuild = 0usize;
         while count > min_keep {
             let Some(Reverse((_, v, ver))) = heap.pop() else {
                 break;
@@ -218,24 +277,32 @@ impl PlacementMethod for Greedy {
             if !active[v as usize] || ver != version[v as usize] {
                 continue;
             }
-            let link = state.link[v as usize].clone();
             active[v as usize] = false;
-            let next = State::build(input, &active)?;
-            if let Some(m) = max_cost
-                && next.total > m
-            {
-                active[v as usize] = true;
-                break;
-            }
-            state = next;
             count -= 1;
-            // Re-estimate the removed probe's link (when the triangulation is degenerate,
-            // every probe: their estimates rebuilt from scratch anyway).
-            let dirty: Vec<u32> = if link.is_empty() {
-                (0..n as u32).filter(|i| active[*i as usize]).collect()
+            since_rebuild += 1;
+            let dirty: Vec<u32> = if max_cost.is_none()
+                && since_rebuild < REBUILD_EVERY
+                && !state.link[v as usize].is_empty()
+            {
+                state.remove_local(input, v)
             } else {
-                link.into_iter().filter(|i| active[*i as usize]).collect()
+                let link = state.link[v as usize].clone();
+                let next = State::build(input, &active)?;
+                if let Some(m) = max_cost
+                    && next.total > m
+                {
+                    active[v as usize] = true;
+                    break;
+                }
+                state = next;
+                since_rebuild = 0;
+                if link.is_empty() {
+                    (0..n as u32).filter(|i| active[*i as usize]).collect()
+                } else {
+                    link
+                }
             };
+            let dirty: Vec<u32> = dirty.into_iter().filter(|i| active[*i as usize]).collect();
             let fresh: Vec<f64> = dirty.par_iter().map(|u| state.delta(input, *u)).collect();
             for (u, d) in dirty.into_iter().zip(fresh) {
                 estimate[u as usize] = d;
