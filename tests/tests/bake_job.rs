@@ -1,0 +1,287 @@
+//! `lpnn bake` as a library: methods against each other, the layout file, the glTF output.
+
+mod common;
+
+use common::{shared_scene, write};
+use glam::{DVec3, Vec3};
+use lpnn_bake::backend::CpuBackend;
+use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
+use lpnn_bake::bvh::SceneBvh;
+use lpnn_bake::eval_points::EvalSettings;
+use lpnn_bake::gltf_import;
+use lpnn_bake::pipeline::{ChainSettings, Progress};
+use lpnn_bake::scene::Scene;
+use lpnn_bake::sky::Sky;
+use lpnn_core::candidates::Density;
+use lpnn_core::layout::Layout;
+use lpnn_tests::{Gltf, levels::MeshData};
+use serde_json::json;
+
+/// A room split by a wall, one light on one side: a sharp shadow.
+fn shadow_scene(dir: &std::path::Path) -> Scene {
+    let mut g = Gltf::new();
+    let white = g.material([0.6; 3], [0.0; 3], None, false);
+    let red = g.material([0.7, 0.1, 0.1], [0.0; 3], None, false);
+    let mut room = MeshData::default();
+    room.cuboid(
+        Vec3::new(-4.0, 0.0, -4.0),
+        Vec3::new(4.0, 4.0, 4.0),
+        true,
+        4,
+    );
+    room.add_to(&mut g, white);
+    let mut wall = MeshData::default();
+    wall.cuboid(
+        Vec3::new(0.4, 0.0, -4.0),
+        Vec3::new(0.6, 3.0, 2.0),
+        false,
+        4,
+    );
+    wall.add_to(&mut g, red);
+    g.light(
+        json!({"type": "point", "intensity": 300.0}),
+        json!({"translation": [-2.0, 2.0, 0.0]}),
+    );
+    gltf_import::load(&write(dir, "shadow.glb", &g)).unwrap()
+}
+
+fn job(method: &str, target: JobTarget) -> BakeJob {
+    let mut chain = ChainSettings {
+        density: Density::Spacing(1.0),
+        ..Default::default()
+    };
+    chain.radiance.samples = 128;
+    BakeJob {
+        chain,
+        method: method.into(),
+        target,
+        eval: EvalSettings {
+            eps: 128,
+            ref_samples: 512,
+            ..Default::default()
+        },
+        seed: 1,
+        ..Default::default()
+    }
+}
+
+fn rmse(scene: &Scene, bvh: &SceneBvh, j: &BakeJob) -> (usize, f64, Layout) {
+    let out = bake_layout(scene, bvh, &Sky::None, &CpuBackend, j, &Progress::quiet()).unwrap();
+    let r = out.report.unwrap();
+    (out.layout.probes.len(), r.layout.relative_rmse, out.layout)
+}
+
+#[test]
+fn greedy_beats_random_and_uniform_and_degrades_with_budget() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = shadow_scene(dir.path());
+    let bvh = SceneBvh::build(&scene);
+    let (n_u, e_uniform, _) = rmse(&scene, &bvh, &job("uniform", JobTarget::Rt(0.75)));
+    let (n_r, e_random, _) = rmse(&scene, &bvh, &job("random", JobTarget::Budget(n_u)));
+    let (n_g, e_greedy, _) = rmse(&scene, &bvh, &job("greedy", JobTarget::Budget(n_u)));
+    assert_eq!((n_r, n_g), (n_u, n_u), "equal budgets");
+    assert!(
+        e_greedy < e_random && e_greedy < e_uniform,
+        "greedy {e_greedy}, random {e_random}, uniform {e_uniform}"
+    );
+    let (_, e_small, _) = rmse(&scene, &bvh, &job("greedy", JobTarget::Budget(n_u / 3)));
+    let (_, e_dense, _) = rmse(&scene, &bvh, &job("dense", JobTarget::Rt(0.0)));
+    assert!(
+        e_small > e_greedy && e_greedy > e_dense,
+        "{e_small} > {e_greedy} > {e_dense}"
+    );
+}
+
+#[test]
+fn rt_zero_keeps_everything_and_tiny_budgets_degrade_gracefully() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = shadow_scene(dir.path());
+    let bvh = SceneBvh::build(&scene);
+    let out = bake_layout(
+        &scene,
+        &bvh,
+        &Sky::None,
+        &CpuBackend,
+        &job("greedy", JobTarget::Rt(0.0)),
+        &Progress::quiet(),
+    )
+    .unwrap();
+    assert_eq!(
+        out.layout.probes.len(),
+        out.layout.provenance.free_candidates
+    );
+    for (method, budget, kind) in [
+        ("random", 1, "point"),
+        ("random", 2, "line"),
+        ("random", 3, "plane"),
+        ("greedy", 4, "volume"),
+        ("uniform", 1, "point"),
+    ] {
+        let out = bake_layout(
+            &scene,
+            &bvh,
+            &Sky::None,
+            &CpuBackend,
+            &job(method, JobTarget::Budget(budget)),
+            &Progress::quiet(),
+        )
+        .unwrap();
+        assert!(
+            out.layout.probes.len() <= budget.max(4),
+            "{method} {budget}"
+        );
+        if method == "random" {
+            assert_eq!(out.layout.kind, kind, "{method} {budget}");
+        }
+        let r = out.report.unwrap();
+        assert!(r.layout.relative_rmse.is_finite());
+    }
+    // Bad targets are errors, not panics.
+    for t in [
+        JobTarget::Rt(1.0),
+        JobTarget::Rt(-0.2),
+        JobTarget::Budget(0),
+        JobTarget::Budget(1_000_000),
+    ] {
+        assert!(
+            bake_layout(
+                &scene,
+                &bvh,
+                &Sky::None,
+                &CpuBackend,
+                &job("random", t),
+                &Progress::quiet()
+            )
+            .is_err(),
+            "{t:?}"
+        );
+    }
+    assert!(
+        bake_layout(
+            &scene,
+            &bvh,
+            &Sky::None,
+            &CpuBackend,
+            &job("uniform", JobTarget::MaxError(5.0)),
+            &Progress::quiet()
+        )
+        .is_err()
+    );
+    assert!(
+        bake_layout(
+            &scene,
+            &bvh,
+            &Sky::None,
+            &CpuBackend,
+            &job("nope", JobTarget::Rt(0.5)),
+            &Progress::quiet()
+        )
+        .is_err()
+    );
+}
+
+#[test]
+fn max_error_stops_greedy_on_the_cost() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = shadow_scene(dir.path());
+    let bvh = SceneBvh::build(&scene);
+    let (loose, _, _) = rmse(&scene, &bvh, &job("greedy", JobTarget::MaxError(30.0)));
+    let (tight, _, _) = rmse(&scene, &bvh, &job("greedy", JobTarget::MaxError(3.0)));
+    assert!(
+        tight > loose,
+        "a tighter error keeps more probes: {tight} vs {loose}"
+    );
+}
+
+#[test]
+fn layout_round_trips_and_its_tetrahedra_are_consistent() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = shadow_scene(dir.path());
+    let bvh = SceneBvh::build(&scene);
+    let (_, _, layout) = rmse(&scene, &bvh, &job("geometric", JobTarget::Rt(0.6)));
+    let bytes = layout.to_json();
+    let back = Layout::from_json(&bytes).unwrap();
+    assert!(back == layout, "the layout round-trips exactly");
+    assert_eq!(layout.kind, "volume");
+    let p: Vec<DVec3> = layout
+        .probes
+        .iter()
+        .map(|p| DVec3::from_array(p.position))
+        .collect();
+    for (i, t) in layout.tetrahedra.iter().enumerate() {
+        let v = t.vertices.map(|k| p[k as usize]);
+        assert!(
+            (v[1] - v[0]).dot((v[2] - v[0]).cross(v[3] - v[0])) > 0.0,
+            "tetrahedron {i} is positive"
+        );
+        for (k, n) in t.neighbors.iter().enumerate() {
+            if *n < 0 {
+                continue;
+            }
+            let other = &layout.tetrahedra[*n as usize];
+            assert!(other.neighbors.contains(&(i as i64)), "symmetric");
+            let mut a: Vec<u32> = (0..4).filter(|j| *j != k).map(|j| t.vertices[j]).collect();
+            a.sort();
+            assert!(
+                a.iter().all(|x| other.vertices.contains(x)),
+                "neighbour {k} shares the face opposite vertex {k}"
+            );
+        }
+    }
+    // Every hull triangle faces away from every probe.
+    for f in &layout.hull {
+        let v = f.map(|k| p[k as usize]);
+        let n = (v[1] - v[0]).cross(v[2] - v[0]);
+        assert!(p.iter().all(|q| n.dot(*q - v[0]) <= 1e-9));
+    }
+    // Provenance is filled in.
+    assert_eq!(layout.provenance.method, "geometric");
+    assert!(layout.provenance.metrics.is_some());
+    // A broken file is an error naming the part.
+    let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+    v["probes"][2]["sh"] = json!([1.0]);
+    let e = Layout::from_json(&serde_json::to_vec(&v).unwrap()).unwrap_err();
+    assert!(e.to_string().contains("probes[2]"), "{e}");
+}
+
+#[test]
+fn gltf_output_still_loads_with_the_same_meshes() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = shared_scene("cornell_box.glb");
+    let scene = gltf_import::load(&src).unwrap();
+    let bvh = SceneBvh::build(&scene);
+    let mut j = job("uniform", JobTarget::Rt(0.9));
+    j.chain.density = Density::Resolution(6);
+    j.evaluate = false;
+    let out = bake_layout(
+        &scene,
+        &bvh,
+        &Sky::None,
+        &CpuBackend,
+        &j,
+        &Progress::quiet(),
+    )
+    .unwrap();
+    assert!(out.report.is_none());
+    let bytes = lpnn_bake::output::gltf_with_layout(&src, &out.layout.to_json()).unwrap();
+    let p = dir.path().join("with_layout.glb");
+    std::fs::write(&p, &bytes).unwrap();
+    let again = gltf_import::load(&p).unwrap();
+    assert_eq!(again.positions, scene.positions, "same meshes");
+    let g = gltf::Gltf::from_slice(&bytes).unwrap();
+    let extras = g
+        .document
+        .scenes()
+        .next()
+        .unwrap()
+        .extras()
+        .as_ref()
+        .unwrap()
+        .get()
+        .to_string();
+    let v: serde_json::Value = serde_json::from_str(&extras).unwrap();
+    assert!(
+        Layout::from_json(&serde_json::to_vec(&v["lpnn"]).unwrap()).unwrap() == out.layout,
+        "the layout is in extras.lpnn"
+    );
+}
