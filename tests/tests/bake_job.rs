@@ -285,3 +285,41 @@ fn gltf_output_still_loads_with_the_same_meshes() {
         "the layout is in extras.lpnn"
     );
 }
+
+#[test]
+fn layouts_validate_against_the_schema() {
+    let schema: serde_json::Value =
+        serde_json::from_str(include_str!("../../docs/layout.schema.json")).unwrap();
+    let validator = jsonschema::validator_for(&schema).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let scene = shadow_scene(dir.path());
+    let bvh = SceneBvh::build(&scene);
+    for (method, target) in [
+        ("greedy", JobTarget::Rt(0.7)),
+        ("random", JobTarget::Budget(3)),
+        ("uniform", JobTarget::Rt(0.5)),
+    ] {
+        let mut j = job(method, target);
+        j.evaluate = method != "uniform";
+        let out = bake_layout(
+            &scene,
+            &bvh,
+            &Sky::None,
+            &CpuBackend,
+            &j,
+            &Progress::quiet(),
+        )
+        .unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&out.layout.to_json()).unwrap();
+        let errors: Vec<String> = validator
+            .iter_errors(&v)
+            .map(|e| format!("{} at {}", e, e.instance_path))
+            .collect();
+        assert!(errors.is_empty(), "{method}: {errors:?}");
+        // The schema is not a formality: a broken layout fails it.
+        let mut bad = v.clone();
+        bad["tetrahedra"] = json!([{"vertices": [0, 1, 2], "neighbors": [-1, -1, -1, -1]}]);
+        bad["probes"][0]["sh"] = json!([0.0]);
+        assert!(!validator.is_valid(&bad));
+    }
+}
