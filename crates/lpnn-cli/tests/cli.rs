@@ -238,3 +238,78 @@ fn eval_reports_metrics_and_noise_floor() {
         "{err}"
     );
 }
+
+#[test]
+fn bake_writes_layout_and_gltf_atomically() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("layout.json");
+    let glb = dir.path().join("with.glb");
+    let r = lpnn()
+        .args([
+            "-q",
+            "bake",
+            "--rt",
+            "0.5",
+            "--resolution",
+            "5",
+            "--samples",
+            "32",
+            "--eps",
+            "32",
+            "--scene",
+        ])
+        .arg(scene("PCCMExample.glb"))
+        .arg("--out")
+        .arg(&out)
+        .arg("--gltf-out")
+        .arg(&glb)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("kept") && err.contains("error at 32 EPs") && err.contains("placement"),
+        "{err}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!(v["format"], "lpnn-layout");
+    assert_eq!(
+        v["probes"].as_array().unwrap().len(),
+        (v["provenance"]["free_candidates"].as_u64().unwrap() as f64 * 0.5).round() as usize
+    );
+    assert!(std::fs::read(&glb).unwrap().starts_with(b"glTF"));
+    // Bad options fail cleanly and leave the previous layout alone.
+    let before = std::fs::read(&out).unwrap();
+    for args in [
+        vec!["--rt", "1.5"],
+        vec!["--method", "magic"],
+        vec!["--budget", "0"],
+        vec!["--max-error", "-1"],
+        vec!["--method", "random", "--max-error", "3"],
+    ] {
+        let r = lpnn()
+            .args([
+                "-q",
+                "bake",
+                "--resolution",
+                "4",
+                "--samples",
+                "8",
+                "--eps",
+                "8",
+                "--scene",
+            ])
+            .arg(scene("PCCMExample.glb"))
+            .args(&args)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(!r.status.success(), "{args:?}");
+        assert!(
+            !String::from_utf8_lossy(&r.stderr).contains("panicked"),
+            "{args:?}"
+        );
+    }
+    assert_eq!(std::fs::read(&out).unwrap(), before);
+}
