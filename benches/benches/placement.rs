@@ -1,0 +1,102 @@
+//! Selection and the greedy decimation. Targets: selection of 250 candidates in 0.05 ms and of
+//! 100k in 10 ms; greedy from 264 to 53 probes with 128 EPs in 1 s, from 2,000 candidates in a
+//! minute. Baseline in the same run: random placement at the same budget (the cost of merely
+//! choosing), and selection at 250 for 100k.
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use glam::{DVec3, Vec3};
+use lpnn_bake::backend::CpuBackend;
+use lpnn_bake::bvh::SceneBvh;
+use lpnn_bake::eval_points::{EvalSettings, bake_eval_points};
+use lpnn_bake::pipeline::{ChainSettings, Progress, bake_candidates};
+use lpnn_bake::radiance::Tracer;
+use lpnn_bake::sky::Sky;
+use lpnn_core::candidates::{CandidateClass, Density};
+use lpnn_core::eval::CostMode;
+use lpnn_core::placement::{PlacementInput, PlacementMethod, Random, Target, greedy::Greedy};
+use lpnn_core::select::select_top;
+use lpnn_tests::{Gltf, levels::MeshData};
+use serde_json::json;
+
+fn selection(c: &mut Criterion) {
+    let mut g = c.benchmark_group("select");
+    for n in [250usize, 100_000] {
+        let scores: Vec<f32> = (0..n).map(|i| ((i * 7919) % 1000) as f32 / 1000.0).collect();
+        g.bench_function(BenchmarkId::new("top_half", n), |b| b.iter(|| select_top(&scores, n / 2)));
+    }
+    g.finish();
+}
+
+struct Setup {
+    positions: Vec<DVec3>,
+    sh: Vec<lpnn_core::sh::Sh9Rgb>,
+    coords: Vec<glam::UVec3>,
+    dims: glam::UVec3,
+    spacing: f64,
+    origin: DVec3,
+    eps: Vec<DVec3>,
+    reference: Vec<lpnn_core::sh::Sh9Rgb>,
+}
+
+/// The shadow room baked at `resolution` cells along its longest side, with `eps` EPs.
+fn setup(resolution: u32, eps: usize) -> Setup {
+    let mut g = Gltf::new();
+    let white = g.material([0.6; 3], [0.0; 3], None, false);
+    let mut room = MeshData::default();
+    room.cuboid(Vec3::new(-4.0, 0.0, -4.0), Vec3::new(4.0, 4.0, 4.0), true, 4);
+    room.add_to(&mut g, white);
+    let mut wall = MeshData::default();
+    wall.cuboid(Vec3::new(0.4, 0.0, -4.0), Vec3::new(0.6, 3.0, 2.0), false, 4);
+    wall.add_to(&mut g, white);
+    g.light(json!({"type": "point", "intensity": 300.0}), json!({"translation": [-2.0, 2.0, 0.0]}));
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("room.glb");
+    g.write(&p).unwrap();
+    let scene = lpnn_bake::gltf_import::load(&p).unwrap();
+    let bvh = SceneBvh::build(&scene);
+    let mut chain = ChainSettings { density: Density::Resolution(resolution), ..Default::default() };
+    chain.radiance.samples = 64;
+    let set = bake_candidates(&scene, &bvh, &Sky::None, &CpuBackend, &chain, &Progress::quiet()).unwrap();
+    let tracer = Tracer::new(&scene, &bvh, &Sky::None);
+    let es = EvalSettings { eps, ref_samples: 256, ..Default::default() };
+    let e = bake_eval_points(&tracer, &CpuBackend, scene.to_world(scene.bounds_min), scene.to_world(scene.bounds_max), &es, &Progress::quiet());
+    let free: Vec<usize> = (0..set.classes.len()).filter(|i| set.classes[*i] == CandidateClass::Free).collect();
+    Setup {
+        positions: free.iter().map(|i| set.world_position(*i)).collect(),
+        sh: free.iter().map(|i| set.sh[*i]).collect(),
+        coords: free.iter().map(|i| set.lattice.coords(*i)).collect(),
+        dims: set.lattice.dims,
+        spacing: set.lattice.spacing as f64,
+        origin: set.world_position(0),
+        eps: e.positions,
+        reference: e.reference,
+    }
+}
+
+fn greedy(c: &mut Criterion) {
+    let mut g = c.benchmark_group("greedy");
+    g.sample_size(10);
+    for (resolution, eps, keep) in [(8u32, 128usize, 53usize), (16, 256, 500)] {
+        let s = setup(resolution, eps);
+        let input = PlacementInput {
+            positions: &s.positions,
+            sh: &s.sh,
+            coords: &s.coords,
+            dims: s.dims,
+            spacing: s.spacing,
+            origin: s.origin,
+            triangles: &[],
+            eps: &s.eps,
+            reference: &s.reference,
+            cost: CostMode::Rgb,
+            seed: 0,
+        };
+        let label = format!("{}_to_{keep}", s.positions.len());
+        g.bench_function(BenchmarkId::new("greedy", &label), |b| b.iter(|| Greedy.place(&input, Target::Count(keep)).unwrap()));
+        g.bench_function(BenchmarkId::new("random_baseline", &label), |b| b.iter(|| Random.place(&input, Target::Count(keep)).unwrap()));
+    }
+    g.finish();
+}
+
+criterion_group!(benches, selection, greedy);
+criterion_main!(benches);
