@@ -7,9 +7,10 @@ cd "$(dirname "$0")/.."
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 
-# System packages: a C/C++ compiler for meshoptimizer, Vulkan (lavapipe) for the GPU backend.
+# System packages: a C/C++ compiler for meshoptimizer, Vulkan (lavapipe) for the GPU backend,
+# a font for the text of PNG plots.
 need=()
-for pkg in build-essential pkg-config mesa-vulkan-drivers libvulkan1 ca-certificates curl; do
+for pkg in build-essential pkg-config mesa-vulkan-drivers libvulkan1 ca-certificates curl fonts-dejavu-core; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
 done
 if [ ${#need[@]} -gt 0 ]; then

@@ -21,8 +21,12 @@ use serde_json::json;
 fn selection(c: &mut Criterion) {
     let mut g = c.benchmark_group("select");
     for n in [250usize, 100_000] {
-        let scores: Vec<f32> = (0..n).map(|i| ((i * 7919) % 1000) as f32 / 1000.0).collect();
-        g.bench_function(BenchmarkId::new("top_half", n), |b| b.iter(|| select_top(&scores, n / 2)));
+        let scores: Vec<f32> = (0..n)
+            .map(|i| ((i * 7919) % 1000) as f32 / 1000.0)
+            .collect();
+        g.bench_function(BenchmarkId::new("top_half", n), |b| {
+            b.iter(|| select_top(&scores, n / 2))
+        });
     }
     g.finish();
 }
@@ -43,24 +47,61 @@ fn setup(resolution: u32, eps: usize) -> Setup {
     let mut g = Gltf::new();
     let white = g.material([0.6; 3], [0.0; 3], None, false);
     let mut room = MeshData::default();
-    room.cuboid(Vec3::new(-4.0, 0.0, -4.0), Vec3::new(4.0, 4.0, 4.0), true, 4);
+    room.cuboid(
+        Vec3::new(-4.0, 0.0, -4.0),
+        Vec3::new(4.0, 4.0, 4.0),
+        true,
+        4,
+    );
     room.add_to(&mut g, white);
     let mut wall = MeshData::default();
-    wall.cuboid(Vec3::new(0.4, 0.0, -4.0), Vec3::new(0.6, 3.0, 2.0), false, 4);
+    wall.cuboid(
+        Vec3::new(0.4, 0.0, -4.0),
+        Vec3::new(0.6, 3.0, 2.0),
+        false,
+        4,
+    );
     wall.add_to(&mut g, white);
-    g.light(json!({"type": "point", "intensity": 300.0}), json!({"translation": [-2.0, 2.0, 0.0]}));
+    g.light(
+        json!({"type": "point", "intensity": 300.0}),
+        json!({"translation": [-2.0, 2.0, 0.0]}),
+    );
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("room.glb");
     g.write(&p).unwrap();
     let scene = lpnn_bake::gltf_import::load(&p).unwrap();
     let bvh = SceneBvh::build(&scene);
-    let mut chain = ChainSettings { density: Density::Resolution(resolution), ..Default::default() };
+    let mut chain = ChainSettings {
+        density: Density::Resolution(resolution),
+        ..Default::default()
+    };
     chain.radiance.samples = 64;
-    let set = bake_candidates(&scene, &bvh, &Sky::None, &CpuBackend, &chain, &Progress::quiet()).unwrap();
+    let set = bake_candidates(
+        &scene,
+        &bvh,
+        &Sky::None,
+        &CpuBackend,
+        &chain,
+        &Progress::quiet(),
+    )
+    .unwrap();
     let tracer = Tracer::new(&scene, &bvh, &Sky::None);
-    let es = EvalSettings { eps, ref_samples: 256, ..Default::default() };
-    let e = bake_eval_points(&tracer, &CpuBackend, scene.to_world(scene.bounds_min), scene.to_world(scene.bounds_max), &es, &Progress::quiet());
-    let free: Vec<usize> = (0..set.classes.len()).filter(|i| set.classes[*i] == CandidateClass::Free).collect();
+    let es = EvalSettings {
+        eps,
+        ref_samples: 256,
+        ..Default::default()
+    };
+    let e = bake_eval_points(
+        &tracer,
+        &CpuBackend,
+        scene.to_world(scene.bounds_min),
+        scene.to_world(scene.bounds_max),
+        &es,
+        &Progress::quiet(),
+    );
+    let free: Vec<usize> = (0..set.classes.len())
+        .filter(|i| set.classes[*i] == CandidateClass::Free)
+        .collect();
     Setup {
         positions: free.iter().map(|i| set.world_position(*i)).collect(),
         sh: free.iter().map(|i| set.sh[*i]).collect(),
@@ -92,8 +133,12 @@ fn greedy(c: &mut Criterion) {
             seed: 0,
         };
         let label = format!("{}_to_{keep}", s.positions.len());
-        g.bench_function(BenchmarkId::new("greedy", &label), |b| b.iter(|| Greedy.place(&input, Target::Count(keep)).unwrap()));
-        g.bench_function(BenchmarkId::new("random_baseline", &label), |b| b.iter(|| Random.place(&input, Target::Count(keep)).unwrap()));
+        g.bench_function(BenchmarkId::new("greedy", &label), |b| {
+            b.iter(|| Greedy.place(&input, Target::Count(keep)).unwrap())
+        });
+        g.bench_function(BenchmarkId::new("random_baseline", &label), |b| {
+            b.iter(|| Random.place(&input, Target::Count(keep)).unwrap())
+        });
     }
     g.finish();
 }

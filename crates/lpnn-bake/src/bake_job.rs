@@ -98,22 +98,34 @@ pub struct BakeOutput {
     pub report: Option<Report>,
 }
 
-/// Runs the job.
-pub fn bake_layout(
+/// Everything methods are placed from: the baked candidates and the EPs, made once.
+pub struct Prepared {
+    pub set: crate::pipeline::CandidateSet,
+    /// Free candidates: world positions, SH, lattice coordinates.
+    pub positions: Vec<DVec3>,
+    pub sh: Vec<lpnn_core::sh::Sh9Rgb>,
+    pub coords: Vec<glam::UVec3>,
+    /// EPs that measure every method.
+    pub eval: Option<crate::eval_points::EvalPoints>,
+    /// EPs that drive greedy (independent of `eval`).
+    pub train: Option<crate::eval_points::EvalPoints>,
+    /// Scene triangles in world metres (for the geometric method).
+    pub triangles: Vec<[DVec3; 3]>,
+    pub scene: String,
+    pub chain: ChainSettings,
+    pub eval_points_s: f64,
+}
+
+/// Bakes the candidates and, as needed, the EPs for `methods`.
+pub fn prepare(
     scene: &Scene,
     bvh: &SceneBvh,
     sky: &Sky,
     backend: &dyn BakeBackend,
     job: &BakeJob,
+    methods: &[&str],
     progress: &Progress,
-) -> Result<BakeOutput, JobError> {
-    let t0 = Instant::now();
-    let m = method(&job.method).ok_or_else(|| {
-        JobError::Method(job.method.clone(), lpnn_core::placement::METHODS.join(", "))
-    })?;
-    if matches!(job.target, JobTarget::MaxError(_)) && job.method != "greedy" {
-        return Err(JobError::MaxErrorNeedsGreedy);
-    }
+) -> Result<Prepared, JobError> {
     let chain = job.chain.with_seed(job.seed);
     let set = bake_candidates(scene, bvh, sky, backend, &chain, progress)?;
     let free: Vec<usize> = (0..set.classes.len())
@@ -122,12 +134,6 @@ pub fn bake_layout(
     let positions: Vec<DVec3> = free.iter().map(|i| set.world_position(*i)).collect();
     let sh: Vec<_> = free.iter().map(|i| set.sh[*i]).collect();
     let coords: Vec<_> = free.iter().map(|i| set.lattice.coords(*i)).collect();
-    let target = match job.target {
-        JobTarget::Rt(rt) => Target::Count(keep_count(rt, free.len())?),
-        JobTarget::Budget(b) => Target::Count(check_budget(b, free.len())?),
-        JobTarget::MaxError(p) => Target::MaxError { percent: p, min: 4 },
-    };
-
     // Greedy is driven by EPs of its own; the error is measured at an independent set, so that
     // a method is never scored on the points it optimised.
     let t = Instant::now();
@@ -145,18 +151,17 @@ pub fn bake_layout(
         }
         Ok(eps)
     };
-    let eps = if job.evaluate {
+    let eval = if job.evaluate {
         Some(bake_eps(job.seed)?)
     } else {
         None
     };
-    let train = if job.method == "greedy" {
+    let train = if methods.contains(&"greedy") {
         Some(bake_eps(job.seed ^ TRAINING_EPS)?)
     } else {
         None
     };
-    let eval_points_s = t.elapsed().as_secs_f64();
-    let triangles: Vec<[DVec3; 3]> = if job.method == "geometric" {
+    let triangles = if methods.contains(&"geometric") {
         scene
             .positions
             .iter()
@@ -165,69 +170,105 @@ pub fn bake_layout(
     } else {
         Vec::new()
     };
+    Ok(Prepared {
+        set,
+        positions,
+        sh,
+        coords,
+        eval,
+        train,
+        triangles,
+        scene: scene.source.display().to_string(),
+        chain,
+        eval_points_s: t.elapsed().as_secs_f64(),
+    })
+}
+
+/// Places one method at one target on prepared candidates and measures it.
+pub fn place(
+    p: &Prepared,
+    method_name: &str,
+    target: JobTarget,
+    cost: CostMode,
+    seed: u64,
+) -> Result<BakeOutput, JobError> {
+    let t0 = Instant::now();
+    let m = method(method_name).ok_or_else(|| {
+        JobError::Method(
+            method_name.to_string(),
+            lpnn_core::placement::METHODS.join(", "),
+        )
+    })?;
+    if matches!(target, JobTarget::MaxError(_)) && method_name != "greedy" {
+        return Err(JobError::MaxErrorNeedsGreedy);
+    }
+    let n = p.positions.len();
+    let t = match target {
+        JobTarget::Rt(rt) => Target::Count(keep_count(rt, n)?),
+        JobTarget::Budget(b) => Target::Count(check_budget(b, n)?),
+        JobTarget::MaxError(e) => Target::MaxError { percent: e, min: 4 },
+    };
+    let set = &p.set;
     let input = PlacementInput {
-        positions: &positions,
-        sh: &sh,
-        coords: &coords,
+        positions: &p.positions,
+        sh: &p.sh,
+        coords: &p.coords,
         dims: set.lattice.dims,
         spacing: set.lattice.spacing as f64,
         origin: set.world_position(0),
-        triangles: &triangles,
-        eps: train.as_ref().map_or(&[], |e| &e.positions),
-        reference: train.as_ref().map_or(&[], |e| &e.reference),
-        cost: job.cost,
-        seed: job.seed,
+        triangles: &p.triangles,
+        eps: p.train.as_ref().map_or(&[], |e| &e.positions),
+        reference: p.train.as_ref().map_or(&[], |e| &e.reference),
+        cost,
+        seed,
     };
-    let placement = m.place(&input, target)?;
-
-    let t = Instant::now();
+    let placement = m.place(&input, t)?;
+    let tt = Instant::now();
     let kept_pos: Vec<DVec3> = placement
         .kept
         .iter()
-        .map(|i| positions[*i as usize])
+        .map(|i| p.positions[*i as usize])
         .collect();
-    let kept_sh: Vec<_> = placement.kept.iter().map(|i| sh[*i as usize]).collect();
-    let tetra = Tetrahedralization::new(&kept_pos, job.seed)?;
-    let tetrahedralize_s = t.elapsed().as_secs_f64();
-    let report = match (&eps, job.evaluate) {
-        (Some(e), true) => {
-            let at: Vec<_> = tetra
-                .weights_batch(&e.positions)
-                .iter()
-                .map(|w| w.interpolate(&kept_sh))
-                .collect();
-            Some(Report::new(
-                metrics(&at, &e.reference),
-                metrics(&e.rebake, &e.reference),
-            ))
-        }
-        _ => None,
-    };
+    let kept_sh: Vec<_> = placement.kept.iter().map(|i| p.sh[*i as usize]).collect();
+    let tetra = Tetrahedralization::new(&kept_pos, seed)?;
+    let tetrahedralize_s = tt.elapsed().as_secs_f64();
+    let report = p.eval.as_ref().map(|e| {
+        let at: Vec<_> = tetra
+            .weights_batch(&e.positions)
+            .iter()
+            .map(|w| w.interpolate(&kept_sh))
+            .collect();
+        Report::new(metrics(&at, &e.reference), metrics(&e.rebake, &e.reference))
+    });
     let provenance = Provenance {
-        scene: scene.source.display().to_string(),
-        method: job.method.clone(),
-        rt: match job.target {
+        scene: p.scene.clone(),
+        method: method_name.to_string(),
+        rt: match target {
             JobTarget::Rt(r) => Some(r),
             _ => None,
         },
-        budget: match job.target {
+        budget: match target {
             JobTarget::Budget(b) => Some(b),
             _ => None,
         },
-        seed: job.seed,
+        seed,
         candidates: set.counts.total,
         free_candidates: set.counts.free,
-        samples: chain.radiance.samples,
-        bounces: chain.radiance.bounces,
+        samples: p.chain.radiance.samples,
+        bounces: p.chain.radiance.bounces,
         timings: StageTimes {
             import_s: 0.0,
             classify_s: set.timings.classify_s,
             radiance_s: set.timings.radiance_s,
             features_s: set.timings.features_s,
-            eval_points_s,
+            eval_points_s: p.eval_points_s,
             placement_s: placement.seconds,
             tetrahedralize_s,
-            total_s: t0.elapsed().as_secs_f64(),
+            total_s: set.timings.classify_s
+                + set.timings.radiance_s
+                + set.timings.features_s
+                + p.eval_points_s
+                + t0.elapsed().as_secs_f64(),
         },
         metrics: report
             .as_ref()
@@ -235,4 +276,40 @@ pub fn bake_layout(
     };
     let layout = Layout::new(&kept_pos, &kept_sh, &placement.scores, &tetra, provenance);
     Ok(BakeOutput { layout, report })
+}
+
+/// Runs the job.
+pub fn bake_layout(
+    scene: &Scene,
+    bvh: &SceneBvh,
+    sky: &Sky,
+    backend: &dyn BakeBackend,
+    job: &BakeJob,
+    progress: &Progress,
+) -> Result<BakeOutput, JobError> {
+    // Fail on a bad method or target before baking anything.
+    if method(&job.method).is_none() {
+        return Err(JobError::Method(
+            job.method.clone(),
+            lpnn_core::placement::METHODS.join(", "),
+        ));
+    }
+    if matches!(job.target, JobTarget::MaxError(_)) && job.method != "greedy" {
+        return Err(JobError::MaxErrorNeedsGreedy);
+    }
+    if let JobTarget::Rt(rt) = job.target
+        && !(0.0..1.0).contains(&rt)
+    {
+        return Err(SelectError::Rt(rt).into());
+    }
+    let p = prepare(
+        scene,
+        bvh,
+        sky,
+        backend,
+        job,
+        &[job.method.as_str()],
+        progress,
+    )?;
+    place(&p, &job.method, job.target, job.cost, job.seed)
 }

@@ -1,5 +1,7 @@
 //! `lpnn`: the command line. Thin: parse, call the crates, report.
 
+mod compare;
+
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use glam::{DVec3, Vec3};
@@ -36,6 +38,8 @@ struct Cli {
 enum Command {
     /// The main job: place probes and write a layout an engine can load.
     Bake(BakeArgs),
+    /// Every method at every R_t on the same candidates and EPs: error against run time.
+    Compare(CompareArgs),
     /// Bake every candidate's SH and LPNN features; write them as JSON and the features as .npy.
     Features(FeaturesArgs),
     /// Path-trace a small picture of the scene, to check what was imported.
@@ -97,6 +101,35 @@ struct BakeArgs {
     /// Directions of the reference bake at the EPs (default: 4x --samples).
     #[arg(long)]
     ref_samples: Option<u32>,
+}
+
+#[derive(Args)]
+struct CompareArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    #[command(flatten)]
+    lattice: LatticeArgs,
+    /// Methods, comma-separated.
+    #[arg(long, default_value = "dense,uniform,random,geometric,greedy")]
+    methods: String,
+    /// R_t values, comma-separated (dense is run once, at 0).
+    #[arg(long, default_value = "0.5,0.75,0.9")]
+    rt: String,
+    /// Also bake the dense field at these sample counts and plot its error against its time.
+    #[arg(long)]
+    samples_sweep: Option<String>,
+    /// Evaluation points (each method is measured at the same ones).
+    #[arg(long, default_value_t = 256)]
+    eps: usize,
+    /// Directions of the reference bake (default: 4x --samples).
+    #[arg(long)]
+    ref_samples: Option<u32>,
+    /// Greedy's objective: rgb, luminance or chrominance.
+    #[arg(long, default_value = "rgb")]
+    cost: lpnn_core::eval::CostMode,
+    /// Folder for compare.csv, compare.json, the plots and the layout pictures.
+    #[arg(long, default_value = "compare")]
+    out_dir: PathBuf,
 }
 
 #[derive(Args)]
@@ -217,6 +250,7 @@ fn main() -> Result<()> {
     };
     match cli.command {
         Command::Bake(a) => bake(a, progress),
+        Command::Compare(a) => compare_cmd(a, progress),
         Command::Features(a) => features(a, progress),
         Command::Preview(a) => preview(a, progress),
         Command::Eval(a) => eval(a, progress),
@@ -494,6 +528,168 @@ fn bake(a: BakeArgs, progress: Progress) -> Result<()> {
             .as_ref()
             .map(|g| format!(" and {}", g.display()))
             .unwrap_or_default()
+    );
+    Ok(())
+}
+
+fn compare_cmd(a: CompareArgs, progress: Progress) -> Result<()> {
+    use lpnn_bake::bake_job::{BakeJob, JobTarget, place, prepare};
+    let methods: Vec<String> = a
+        .methods
+        .split(',')
+        .map(|m| m.trim().to_string())
+        .filter(|m| !m.is_empty())
+        .collect();
+    for m in &methods {
+        if lpnn_core::placement::method(m).is_none() {
+            bail!(
+                "--methods: unknown method {m:?}; methods: {}",
+                lpnn_core::placement::METHODS.join(", ")
+            );
+        }
+    }
+    let rts = floats(&a.rt, a.rt.split(',').count(), "--rt")?;
+    if let Some(bad) = rts.iter().find(|r| !(0.0..1.0).contains(*r)) {
+        bail!("--rt {bad}: must be in [0, 1)");
+    }
+    let sweep: Vec<u32> = match &a.samples_sweep {
+        Some(s) => s
+            .split(',')
+            .map(|x| x.trim().parse::<u32>().ok().filter(|v| *v > 0))
+            .collect::<Option<_>>()
+            .with_context(|| format!("--samples-sweep {s:?}: expected positive integers"))?,
+        None => Vec::new(),
+    };
+    if a.eps == 0 {
+        bail!("--eps must be at least 1");
+    }
+    let sky = load_sky(&a.scene)?;
+    let scene = gltf_import::load(&a.scene.scene)?;
+    let bvh = SceneBvh::build(&scene);
+    let chain = chain_settings(&a.lattice, &a.scene)?;
+    let job = BakeJob {
+        eval: lpnn_bake::eval_points::EvalSettings {
+            eps: a.eps,
+            ref_samples: a
+                .ref_samples
+                .unwrap_or(chain.radiance.samples.saturating_mul(4))
+                .max(1),
+            ..Default::default()
+        },
+        chain,
+        evaluate: true,
+        cost: a.cost,
+        seed: a.scene.seed,
+        ..Default::default()
+    };
+    let names: Vec<&str> = methods.iter().map(String::as_str).collect();
+    let p = prepare(&scene, &bvh, &sky, &CpuBackend, &job, &names, &progress)?;
+    let bake_s = p.set.timings.classify_s
+        + p.set.timings.radiance_s
+        + p.set.timings.features_s
+        + p.eval_points_s;
+    let triangles: Vec<[DVec3; 3]> = scene
+        .positions
+        .iter()
+        .map(|t| t.map(|q| scene.to_world(q)))
+        .collect();
+    let pictures = a.out_dir.join("layouts");
+    std::fs::create_dir_all(&pictures)
+        .with_context(|| format!("{}: cannot create", pictures.display()))?;
+    let mut rows = Vec::new();
+    for m in &methods {
+        let these: Vec<f64> = if m == "dense" { vec![0.0] } else { rts.clone() };
+        for rt in these {
+            let out = place(&p, m, JobTarget::Rt(rt), a.cost, a.scene.seed)?;
+            let r = out.report.expect("compare always evaluates");
+            let t = &out.layout.provenance.timings;
+            rows.push(compare::Row {
+                method: m.clone(),
+                rt,
+                probes: out.layout.probes.len(),
+                placement_s: t.placement_s,
+                total_s: bake_s + t.placement_s + t.tetrahedralize_s,
+                vvp21_percent: r.layout.vvp21_percent,
+                relative_rmse: r.layout.relative_rmse,
+                p95_percent: r.layout.p95_percent,
+                max_percent: r.layout.max_percent,
+                noise_vvp21_percent: r.noise_floor.vvp21_percent,
+                noise_relative_rmse: r.noise_floor.relative_rmse,
+            });
+            compare::top_down(
+                &pictures.join(format!("{m}_rt{rt:.2}.png")),
+                &triangles,
+                &out.layout,
+            )?;
+        }
+    }
+    let mut sweep_rows = Vec::new();
+    if let Some(eps) = &p.eval {
+        for s in &sweep {
+            let mut c = p.chain;
+            c.radiance.samples = *s;
+            let t = Instant::now();
+            let set = lpnn_bake::pipeline::bake_candidates(
+                &scene,
+                &bvh,
+                &sky,
+                &CpuBackend,
+                &c,
+                &progress,
+            )?;
+            let bake = t.elapsed().as_secs_f64();
+            let free: Vec<usize> = (0..set.classes.len())
+                .filter(|i| set.classes[*i] == lpnn_core::candidates::CandidateClass::Free)
+                .collect();
+            let pos: Vec<DVec3> = free.iter().map(|i| set.world_position(*i)).collect();
+            let sh: Vec<_> = free.iter().map(|i| set.sh[*i]).collect();
+            let at = lpnn_bake::eval_points::interpolate(&pos, &sh, &eps.positions, a.scene.seed)?;
+            let m = lpnn_core::eval::metrics(&at, &eps.reference);
+            sweep_rows.push(compare::SweepRow {
+                samples: *s,
+                bake_s: bake,
+                relative_rmse: m.relative_rmse,
+                vvp21_percent: m.vvp21_percent,
+            });
+        }
+    }
+    compare::print_table(&rows);
+    for r in &sweep_rows {
+        println!(
+            "dense bake at {} samples: {:.2} s, relative RMSE {:.4}",
+            r.samples, r.bake_s, r.relative_rmse
+        );
+    }
+    compare::write(&a.out_dir, "compare.csv", compare::csv(&rows).as_bytes())?;
+    let json = serde_json::json!({
+        "scene": a.scene.scene.display().to_string(),
+        "candidates": p.set.counts,
+        "eps": a.eps,
+        "bake_s": bake_s,
+        "rows": rows,
+        "samples_sweep": sweep_rows,
+    });
+    compare::write(
+        &a.out_dir,
+        "compare.json",
+        &serde_json::to_vec_pretty(&json)?,
+    )?;
+    let png = compare::register_font();
+    if !png {
+        eprintln!(
+            "no DejaVu Sans font found: plots are written as SVG only (scripts/setup.sh installs fonts-dejavu-core)"
+        );
+    }
+    let mut written = compare::plots(&a.out_dir, &rows, png)?;
+    if !sweep_rows.is_empty() {
+        written.extend(compare::sweep_plot(&a.out_dir, &sweep_rows, png)?);
+    }
+    eprintln!(
+        "wrote {}/compare.csv, compare.json, {} plots and {} layout pictures in {}",
+        a.out_dir.display(),
+        written.len(),
+        rows.len(),
+        pictures.display()
     );
     Ok(())
 }

@@ -1,0 +1,337 @@
+//! `lpnn compare`: every method at every R_t on the same candidates, EPs and reference; the
+//! table (printed, CSV, JSON), plots (SVG and PNG) and a top-down picture of each layout.
+
+use anyhow::{Context, Result};
+use lpnn_core::layout::Layout;
+use plotters::prelude::*;
+use serde::Serialize;
+use std::path::Path;
+
+/// One method at one R_t.
+#[derive(Clone, Debug, Serialize)]
+pub struct Row {
+    pub method: String,
+    pub rt: f64,
+    pub probes: usize,
+    pub placement_s: f64,
+    /// Bake (classification, radiance, features, EPs) plus placement and tetrahedralization.
+    pub total_s: f64,
+    pub vvp21_percent: f64,
+    pub relative_rmse: f64,
+    pub p95_percent: f64,
+    pub max_percent: f64,
+    pub noise_vvp21_percent: f64,
+    pub noise_relative_rmse: f64,
+}
+
+/// One bake of the sample sweep.
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepRow {
+    pub samples: u32,
+    pub bake_s: f64,
+    pub relative_rmse: f64,
+    pub vvp21_percent: f64,
+}
+
+pub fn print_table(rows: &[Row]) {
+    println!(
+        "{:<10} {:>5} {:>7} {:>12} {:>9} {:>10} {:>10} {:>12}",
+        "method", "R_t", "probes", "placement s", "total s", "VVP21 %", "rel RMSE", "noise RMSE"
+    );
+    for r in rows {
+        println!(
+            "{:<10} {:>5.2} {:>7} {:>12.4} {:>9.2} {:>10.3} {:>10.4} {:>12.4}",
+            r.method,
+            r.rt,
+            r.probes,
+            r.placement_s,
+            r.total_s,
+            r.vvp21_percent,
+            r.relative_rmse,
+            r.noise_relative_rmse
+        );
+    }
+}
+
+pub fn csv(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "method,rt,probes,placement_s,total_s,vvp21_percent,relative_rmse,p95_percent,max_percent,noise_vvp21_percent,noise_relative_rmse\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{}\n",
+            r.method,
+            r.rt,
+            r.probes,
+            r.placement_s,
+            r.total_s,
+            r.vvp21_percent,
+            r.relative_rmse,
+            r.p95_percent,
+            r.max_percent,
+            r.noise_vvp21_percent,
+            r.noise_relative_rmse
+        ));
+    }
+    s
+}
+
+/// Registers DejaVu Sans for PNG text; false when no font is installed (PNG then skipped).
+pub fn register_font() -> bool {
+    for p in [
+        "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+        "/usr/share/fonts/TTF/DejaVuSans.ttf",
+        "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    ] {
+        if let Ok(bytes) = std::fs::read(p) {
+            let leaked: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+            if plotters::style::register_font("sans-serif", FontStyle::Normal, leaked).is_ok() {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+const COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// Error (relative RMSE) against x, one series per method, log x when asked.
+fn scatter<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    rows: &[Row],
+    x_of: fn(&Row) -> f64,
+    x_label: &str,
+    log_x: bool,
+    noise: f64,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let xs: Vec<f64> = rows.iter().map(x_of).collect();
+    let (x0, x1) = (
+        xs.iter().cloned().fold(f64::INFINITY, f64::min),
+        xs.iter().cloned().fold(0.0, f64::max),
+    );
+    let y1 = rows.iter().map(|r| r.relative_rmse).fold(noise, f64::max) * 1.1 + 1e-9;
+    let methods: Vec<String> = {
+        let mut m: Vec<String> = rows.iter().map(|r| r.method.clone()).collect();
+        m.dedup();
+        m
+    };
+    let err = |e| anyhow::anyhow!("plotting: {e:?}");
+    macro_rules! draw {
+        ($chart:expr) => {{
+            let mut chart = $chart;
+            chart
+                .configure_mesh()
+                .x_desc(x_label)
+                .y_desc("relative RMSE of irradiance")
+                .draw()
+                .map_err(err)?;
+            for (k, m) in methods.iter().enumerate() {
+                let c = COLOURS[k % COLOURS.len()];
+                let pts: Vec<(f64, f64)> = rows
+                    .iter()
+                    .filter(|r| &r.method == m)
+                    .map(|r| (x_of(r), r.relative_rmse))
+                    .collect();
+                chart
+                    .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+                    .map_err(err)?
+                    .label(m.clone())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2))
+                    });
+                chart
+                    .draw_series(pts.iter().map(|p| Circle::new(*p, 4, c.filled())))
+                    .map_err(err)?;
+            }
+            let span = if log_x {
+                (x0.max(1e-7) * 0.5, x1.max(1e-6) * 2.0)
+            } else {
+                (0.0, x1 * 1.05 + 1.0)
+            };
+            chart
+                .draw_series(LineSeries::new(
+                    vec![(span.0, noise), (span.1, noise)],
+                    BLACK.stroke_width(1),
+                ))
+                .map_err(err)?
+                .label("noise floor")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK));
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(err)?;
+        }};
+    }
+    let mut b = ChartBuilder::on(&root);
+    b.margin(12).x_label_area_size(40).y_label_area_size(60);
+    if log_x {
+        let r = (x0.max(1e-7) * 0.5)..(x1.max(1e-6) * 2.0);
+        draw!(b.build_cartesian_2d(r.log_scale(), 0.0..y1).map_err(err)?);
+    } else {
+        draw!(
+            b.build_cartesian_2d(0.0..(x1 * 1.05 + 1.0), 0.0..y1)
+                .map_err(err)?
+        );
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Writes `name.svg` and (with a font) `name.png` of the two error plots.
+pub fn plots(dir: &Path, rows: &[Row], png: bool) -> Result<Vec<String>> {
+    let noise = rows.first().map_or(0.0, |r| r.noise_relative_rmse);
+    let mut written = Vec::new();
+    for (name, x_of, label, log) in [
+        (
+            "error_vs_placement_time",
+            (|r: &Row| r.placement_s.max(1e-6)) as fn(&Row) -> f64,
+            "placement time, s (log)",
+            true,
+        ),
+        (
+            "error_vs_probes",
+            (|r: &Row| r.probes as f64) as fn(&Row) -> f64,
+            "probes",
+            false,
+        ),
+    ] {
+        let svg = dir.join(format!("{name}.svg"));
+        scatter(
+            SVGBackend::new(&svg, (800, 520)).into_drawing_area(),
+            rows,
+            x_of,
+            label,
+            log,
+            noise,
+        )?;
+        written.push(svg.display().to_string());
+        if png {
+            let p = dir.join(format!("{name}.png"));
+            scatter(
+                BitMapBackend::new(&p, (800, 520)).into_drawing_area(),
+                rows,
+                x_of,
+                label,
+                log,
+                noise,
+            )?;
+            written.push(p.display().to_string());
+        }
+    }
+    Ok(written)
+}
+
+/// The sample sweep's plot: the dense bake's error against its time.
+pub fn sweep_plot(dir: &Path, rows: &[SweepRow], png: bool) -> Result<Vec<String>> {
+    let as_rows: Vec<Row> = rows
+        .iter()
+        .map(|r| Row {
+            method: "dense bake".into(),
+            rt: 0.0,
+            probes: r.samples as usize,
+            placement_s: r.bake_s,
+            total_s: r.bake_s,
+            vvp21_percent: r.vvp21_percent,
+            relative_rmse: r.relative_rmse,
+            p95_percent: 0.0,
+            max_percent: 0.0,
+            noise_vvp21_percent: 0.0,
+            noise_relative_rmse: 0.0,
+        })
+        .collect();
+    let mut written = Vec::new();
+    let svg = dir.join("bake_error_vs_time.svg");
+    scatter(
+        SVGBackend::new(&svg, (800, 520)).into_drawing_area(),
+        &as_rows,
+        |r| r.placement_s.max(1e-6),
+        "bake time, s (log)",
+        true,
+        0.0,
+    )?;
+    written.push(svg.display().to_string());
+    if png {
+        let p = dir.join("bake_error_vs_time.png");
+        scatter(
+            BitMapBackend::new(&p, (800, 520)).into_drawing_area(),
+            &as_rows,
+            |r| r.placement_s.max(1e-6),
+            "bake time, s (log)",
+            true,
+            0.0,
+        )?;
+        written.push(p.display().to_string());
+    }
+    Ok(written)
+}
+
+/// A top-down (x right, -z up) PNG of a layout: scene triangles in grey, probes coloured by
+/// score (blue low, red high).
+pub fn top_down(path: &Path, triangles: &[[glam::DVec3; 3]], layout: &Layout) -> Result<()> {
+    let err = |e| anyhow::anyhow!("{e:?}");
+    let (w, h) = (640u32, 640u32);
+    let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let mut lo = glam::DVec2::splat(f64::INFINITY);
+    let mut hi = glam::DVec2::splat(f64::NEG_INFINITY);
+    for t in triangles {
+        for p in t {
+            lo = lo.min(glam::DVec2::new(p.x, p.z));
+            hi = hi.max(glam::DVec2::new(p.x, p.z));
+        }
+    }
+    let ext = (hi - lo).max_element().max(1e-9);
+    let to = |x: f64, z: f64| -> (i32, i32) {
+        (
+            ((x - lo.x) / ext * (w as f64 - 20.0) + 10.0) as i32,
+            ((z - lo.y) / ext * (h as f64 - 20.0) + 10.0) as i32,
+        )
+    };
+    let grey = RGBAColor(90, 90, 90, 0.08);
+    for t in triangles {
+        let pts: Vec<(i32, i32)> = t.iter().map(|p| to(p.x, p.z)).collect();
+        root.draw(&Polygon::new(pts, grey.filled())).map_err(err)?;
+    }
+    let (smin, smax) = layout
+        .probes
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.score), b.max(p.score))
+        });
+    for p in &layout.probes {
+        let t = if smax > smin {
+            ((p.score - smin) / (smax - smin)) as f64
+        } else {
+            1.0
+        };
+        let c = RGBColor((255.0 * t) as u8, 40, (255.0 * (1.0 - t)) as u8);
+        root.draw(&Circle::new(
+            to(p.position[0], p.position[2]),
+            3,
+            c.filled(),
+        ))
+        .map_err(err)?;
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Writes a file, creating its folder.
+pub fn write(dir: &Path, name: &str, bytes: &[u8]) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    lpnn_bake::output::write_atomic(&dir.join(name), bytes)?;
+    Ok(())
+}
