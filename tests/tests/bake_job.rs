@@ -323,3 +323,47 @@ fn layouts_validate_against_the_schema() {
         assert!(!validator.is_valid(&bad));
     }
 }
+
+#[test]
+fn greedy_beats_random_and_uniform_on_a_shared_scene() {
+    let scene = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let bvh = SceneBvh::build(&scene);
+    let mut j = job("uniform", JobTarget::Budget(53));
+    j.chain.density = Density::Resolution(8);
+    j.chain.radiance.samples = 64;
+    j.eval.eps = 256;
+    j.eval.ref_samples = 256;
+    let p = lpnn_bake::bake_job::prepare(
+        &scene,
+        &bvh,
+        &Sky::None,
+        &CpuBackend,
+        &j,
+        &["uniform", "random", "greedy"],
+        &Progress::quiet(),
+    )
+    .unwrap();
+    let err = |m: &str, budget: usize| {
+        let out = lpnn_bake::bake_job::place(
+            &p,
+            m,
+            JobTarget::Budget(budget),
+            lpnn_core::eval::CostMode::Rgb,
+            1,
+        )
+        .unwrap();
+        (
+            out.layout.probes.len(),
+            out.report.unwrap().layout.relative_rmse,
+        )
+    };
+    let (n_u, e_u) = err("uniform", 53);
+    let (_, e_r) = err("random", n_u);
+    let (_, e_g) = err("greedy", n_u);
+    assert!(
+        e_g < e_u && e_g < e_r,
+        "greedy {e_g}, uniform {e_u}, random {e_r} at {n_u} probes"
+    );
+    let (_, e_g_small) = err("greedy", 12);
+    assert!(e_g_small > e_g, "{e_g_small} > {e_g}");
+}

@@ -313,3 +313,61 @@ fn bake_writes_layout_and_gltf_atomically() {
     }
     assert_eq!(std::fs::read(&out).unwrap(), before);
 }
+
+#[test]
+fn compare_writes_table_plots_and_pictures() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cmp");
+    let r = lpnn()
+        .args([
+            "-q",
+            "compare",
+            "--resolution",
+            "5",
+            "--samples",
+            "32",
+            "--eps",
+            "32",
+            "--rt",
+            "0.5,0.8",
+            "--samples-sweep",
+            "16,64",
+            "--scene",
+        ])
+        .arg(scene("PCCMExample.glb"))
+        .arg("--out-dir")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let stdout = String::from_utf8_lossy(&r.stdout);
+    for m in ["dense", "uniform", "random", "geometric", "greedy"] {
+        assert!(stdout.contains(m), "{m} in the table");
+    }
+    let csv = std::fs::read_to_string(out.join("compare.csv")).unwrap();
+    assert_eq!(
+        csv.lines().count(),
+        1 + 1 + 4 * 2,
+        "header, dense once, four methods at two R_t"
+    );
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("compare.json")).unwrap()).unwrap();
+    assert_eq!(json["samples_sweep"].as_array().unwrap().len(), 2);
+    for f in [
+        "error_vs_placement_time.svg",
+        "error_vs_probes.svg",
+        "bake_error_vs_time.svg",
+    ] {
+        let svg = std::fs::read_to_string(out.join(f)).unwrap();
+        assert!(svg.contains("<svg") && svg.contains("relative RMSE"), "{f}");
+    }
+    assert_eq!(std::fs::read_dir(out.join("layouts")).unwrap().count(), 9);
+    let pic = image::open(out.join("layouts/greedy_rt0.50.png")).unwrap();
+    assert_eq!(pic.width(), 640);
+    let r = lpnn()
+        .args(["-q", "compare", "--methods", "dense,bogus", "--scene"])
+        .arg(scene("PCCMExample.glb"))
+        .output()
+        .unwrap();
+    assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("bogus"));
+}
