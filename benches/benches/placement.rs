@@ -4,7 +4,7 @@
 //! choosing), and selection at 250 for 100k.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use glam::{DVec3, Vec3};
+use glam::DVec3;
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::eval_points::{EvalSettings, bake_eval_points};
@@ -15,8 +15,6 @@ use lpnn_core::candidates::{CandidateClass, Density};
 use lpnn_core::eval::CostMode;
 use lpnn_core::placement::{PlacementInput, PlacementMethod, Random, Target, greedy::Greedy};
 use lpnn_core::select::select_top;
-use lpnn_tests::{Gltf, levels::MeshData};
-use serde_json::json;
 
 fn selection(c: &mut Criterion) {
     let mut g = c.benchmark_group("select");
@@ -44,28 +42,7 @@ struct Setup {
 
 /// The shadow room baked at `resolution` cells along its longest side, with `eps` EPs.
 fn setup(resolution: u32, eps: usize) -> Setup {
-    let mut g = Gltf::new();
-    let white = g.material([0.6; 3], [0.0; 3], None, false);
-    let mut room = MeshData::default();
-    room.cuboid(
-        Vec3::new(-4.0, 0.0, -4.0),
-        Vec3::new(4.0, 4.0, 4.0),
-        true,
-        4,
-    );
-    room.add_to(&mut g, white);
-    let mut wall = MeshData::default();
-    wall.cuboid(
-        Vec3::new(0.4, 0.0, -4.0),
-        Vec3::new(0.6, 3.0, 2.0),
-        false,
-        4,
-    );
-    wall.add_to(&mut g, white);
-    g.light(
-        json!({"type": "point", "intensity": 300.0}),
-        json!({"translation": [-2.0, 2.0, 0.0]}),
-    );
+    let g = lpnn_tests::levels::shadow_room();
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("room.glb");
     g.write(&p).unwrap();

@@ -248,3 +248,33 @@ pub fn corridors(rooms: u32, n: u32) -> Gltf {
     mesh.add_to(&mut g, wall);
     g
 }
+
+/// The sharp-shadow test room: a closed 8 x 4 x 8 m room (white, faces inward) split by a red
+/// 3 m high wall at x = 0.5 that leaves a 2 m gap at +z, lit by one 300 cd point light on the
+/// −x side. Half the room is in the wall's shadow, with a sharp boundary.
+pub fn shadow_room() -> Gltf {
+    let mut g = Gltf::new();
+    let white = g.material([0.6; 3], [0.0; 3], None, false);
+    let red = g.material([0.7, 0.1, 0.1], [0.0; 3], None, false);
+    let mut room = MeshData::default();
+    room.cuboid(
+        Vec3::new(-4.0, 0.0, -4.0),
+        Vec3::new(4.0, 4.0, 4.0),
+        true,
+        4,
+    );
+    room.add_to(&mut g, white);
+    let mut wall = MeshData::default();
+    wall.cuboid(
+        Vec3::new(0.4, 0.0, -4.0),
+        Vec3::new(0.6, 3.0, 2.0),
+        false,
+        4,
+    );
+    wall.add_to(&mut g, red);
+    g.light(
+        json!({"type": "point", "intensity": 300.0}),
+        json!({"translation": [-2.0, 2.0, 0.0]}),
+    );
+    g
+}

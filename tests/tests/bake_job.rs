@@ -3,7 +3,7 @@
 mod common;
 
 use common::{shared_scene, write};
-use glam::{DVec3, Vec3};
+use glam::DVec3;
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
 use lpnn_bake::bvh::SceneBvh;
@@ -14,35 +14,15 @@ use lpnn_bake::scene::Scene;
 use lpnn_bake::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::layout::Layout;
-use lpnn_tests::{Gltf, levels::MeshData};
 use serde_json::json;
 
-/// A room split by a wall, one light on one side: a sharp shadow.
 fn shadow_scene(dir: &std::path::Path) -> Scene {
-    let mut g = Gltf::new();
-    let white = g.material([0.6; 3], [0.0; 3], None, false);
-    let red = g.material([0.7, 0.1, 0.1], [0.0; 3], None, false);
-    let mut room = MeshData::default();
-    room.cuboid(
-        Vec3::new(-4.0, 0.0, -4.0),
-        Vec3::new(4.0, 4.0, 4.0),
-        true,
-        4,
-    );
-    room.add_to(&mut g, white);
-    let mut wall = MeshData::default();
-    wall.cuboid(
-        Vec3::new(0.4, 0.0, -4.0),
-        Vec3::new(0.6, 3.0, 2.0),
-        false,
-        4,
-    );
-    wall.add_to(&mut g, red);
-    g.light(
-        json!({"type": "point", "intensity": 300.0}),
-        json!({"translation": [-2.0, 2.0, 0.0]}),
-    );
-    gltf_import::load(&write(dir, "shadow.glb", &g)).unwrap()
+    gltf_import::load(&write(
+        dir,
+        "shadow.glb",
+        &lpnn_tests::levels::shadow_room(),
+    ))
+    .unwrap()
 }
 
 fn job(method: &str, target: JobTarget) -> BakeJob {

@@ -190,47 +190,66 @@ where
     Ok(())
 }
 
-/// Writes `name.svg` and (with a font) `name.png` of the two error plots.
-pub fn plots(dir: &Path, rows: &[Row], png: bool) -> Result<Vec<String>> {
-    let noise = rows.first().map_or(0.0, |r| r.noise_relative_rmse);
-    let mut written = Vec::new();
-    for (name, x_of, label, log) in [
-        (
-            "error_vs_placement_time",
-            (|r: &Row| r.placement_s.max(1e-6)) as fn(&Row) -> f64,
-            "placement time, s (log)",
-            true,
-        ),
-        (
-            "error_vs_probes",
-            (|r: &Row| r.probes as f64) as fn(&Row) -> f64,
-            "probes",
-            false,
-        ),
-    ] {
-        let svg = dir.join(format!("{name}.svg"));
+/// Writes `name.svg` and, with a font, `name.png` of one error plot.
+#[allow(clippy::too_many_arguments)]
+fn both(
+    dir: &Path,
+    name: &str,
+    rows: &[Row],
+    x_of: fn(&Row) -> f64,
+    label: &str,
+    log_x: bool,
+    noise: f64,
+    png: bool,
+) -> Result<Vec<String>> {
+    let svg = dir.join(format!("{name}.svg"));
+    scatter(
+        SVGBackend::new(&svg, (800, 520)).into_drawing_area(),
+        rows,
+        x_of,
+        label,
+        log_x,
+        noise,
+    )?;
+    let mut written = vec![svg.display().to_string()];
+    if png {
+        let p = dir.join(format!("{name}.png"));
         scatter(
-            SVGBackend::new(&svg, (800, 520)).into_drawing_area(),
+            BitMapBackend::new(&p, (800, 520)).into_drawing_area(),
             rows,
             x_of,
             label,
-            log,
+            log_x,
             noise,
         )?;
-        written.push(svg.display().to_string());
-        if png {
-            let p = dir.join(format!("{name}.png"));
-            scatter(
-                BitMapBackend::new(&p, (800, 520)).into_drawing_area(),
-                rows,
-                x_of,
-                label,
-                log,
-                noise,
-            )?;
-            written.push(p.display().to_string());
-        }
+        written.push(p.display().to_string());
     }
+    Ok(written)
+}
+
+/// The two error plots: against placement time (log) and against probe count.
+pub fn plots(dir: &Path, rows: &[Row], png: bool) -> Result<Vec<String>> {
+    let noise = rows.first().map_or(0.0, |r| r.noise_relative_rmse);
+    let mut written = both(
+        dir,
+        "error_vs_placement_time",
+        rows,
+        |r| r.placement_s.max(1e-6),
+        "placement time, s (log)",
+        true,
+        noise,
+        png,
+    )?;
+    written.extend(both(
+        dir,
+        "error_vs_probes",
+        rows,
+        |r| r.probes as f64,
+        "probes",
+        false,
+        noise,
+        png,
+    )?);
     Ok(written)
 }
 
@@ -252,30 +271,16 @@ pub fn sweep_plot(dir: &Path, rows: &[SweepRow], png: bool) -> Result<Vec<String
             noise_relative_rmse: 0.0,
         })
         .collect();
-    let mut written = Vec::new();
-    let svg = dir.join("bake_error_vs_time.svg");
-    scatter(
-        SVGBackend::new(&svg, (800, 520)).into_drawing_area(),
+    both(
+        dir,
+        "bake_error_vs_time",
         &as_rows,
         |r| r.placement_s.max(1e-6),
         "bake time, s (log)",
         true,
         0.0,
-    )?;
-    written.push(svg.display().to_string());
-    if png {
-        let p = dir.join("bake_error_vs_time.png");
-        scatter(
-            BitMapBackend::new(&p, (800, 520)).into_drawing_area(),
-            &as_rows,
-            |r| r.placement_s.max(1e-6),
-            "bake time, s (log)",
-            true,
-            0.0,
-        )?;
-        written.push(p.display().to_string());
-    }
-    Ok(written)
+        png,
+    )
 }
 
 /// A top-down (x right, -z up) PNG of a layout: scene triangles in grey, probes coloured by

@@ -174,18 +174,8 @@ struct SceneArgs {
 struct FeaturesArgs {
     #[command(flatten)]
     scene: SceneArgs,
-    /// Candidate spacing, metres.
-    #[arg(long, conflicts_with = "resolution")]
-    spacing: Option<f32>,
-    /// Candidate cells along the longest axis of the bounds (default 16 when no spacing).
-    #[arg(long)]
-    resolution: Option<u32>,
-    /// Candidate box in world metres, "minx,miny,minz,maxx,maxy,maxz" (default: the scene's bounds).
-    #[arg(long)]
-    bounds: Option<String>,
-    /// Directions per candidate.
-    #[arg(long, default_value_t = 256)]
-    samples: u32,
+    #[command(flatten)]
+    lattice: LatticeArgs,
     /// Output JSON; the feature matrix goes beside it with the extension .npy.
     #[arg(long)]
     out: PathBuf,
@@ -262,18 +252,7 @@ fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
     let sky = load_sky(&a.scene)?;
     let scene = gltf_import::load(&a.scene.scene)?;
     let bvh = SceneBvh::build(&scene);
-    let mut settings = ChainSettings::default().with_seed(a.scene.seed);
-    settings.radiance.samples = a.samples;
-    settings.radiance.bounces = a.scene.bounces.unwrap_or(2);
-    settings.density = match (a.spacing, a.resolution) {
-        (Some(s), _) => Density::Spacing(s),
-        (None, Some(r)) => Density::Resolution(r),
-        (None, None) => Density::Resolution(16),
-    };
-    if let Some(b) = &a.bounds {
-        let v = floats(b, 6, "--bounds")?;
-        settings.bounds = Some((DVec3::new(v[0], v[1], v[2]), DVec3::new(v[3], v[4], v[5])));
-    }
+    let settings = chain_settings(&a.lattice, &a.scene)?;
     let set = bake_candidates(&scene, &bvh, &sky, &CpuBackend, &settings, &progress)?;
     let npy_path = a.out.with_extension("npy");
     let npy_name = npy_path
