@@ -316,18 +316,10 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     let scene = gltf_import::load(&a.scene.scene)?;
     let bvh = SceneBvh::build(&scene);
     let tracer = Tracer::new(&scene, &bvh, &sky);
-    if a.eps == 0 {
-        bail!("--eps must be at least 1");
-    }
     let settings = lpnn_bake::eval_points::EvalSettings {
-        eps: a.eps,
-        ref_samples: a
-            .ref_samples
-            .unwrap_or(layout.samples.saturating_mul(4))
-            .max(1),
         bounces: a.scene.bounces.unwrap_or(layout.bounces),
         seed: a.scene.seed,
-        ..Default::default()
+        ..eval_settings(a.eps, a.ref_samples, layout.samples)?
     };
     let (lo, hi) = layout.bounds;
     let eps = lpnn_bake::eval_points::bake_eval_points(
@@ -401,6 +393,23 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     Ok(())
 }
 
+/// EP settings: `eps` points with references of `ref_samples` directions (default 4x the
+/// probes' `samples`).
+fn eval_settings(
+    eps: usize,
+    ref_samples: Option<u32>,
+    samples: u32,
+) -> Result<lpnn_bake::eval_points::EvalSettings> {
+    if eps == 0 {
+        bail!("--eps must be at least 1");
+    }
+    Ok(lpnn_bake::eval_points::EvalSettings {
+        eps,
+        ref_samples: ref_samples.unwrap_or(samples.saturating_mul(4)).max(1),
+        ..Default::default()
+    })
+}
+
 fn chain_settings(l: &LatticeArgs, s: &SceneArgs) -> Result<ChainSettings> {
     let mut settings = ChainSettings::default().with_seed(s.seed);
     settings.radiance.samples = l.samples;
@@ -431,19 +440,9 @@ fn bake(a: BakeArgs, progress: Progress) -> Result<()> {
         (_, _, Some(e)) => bail!("--max-error {e}: must be a positive percentage"),
         (None, None, None) => JobTarget::Rt(0.5),
     };
-    if a.eps == 0 {
-        bail!("--eps must be at least 1");
-    }
     let chain = chain_settings(&a.lattice, &a.scene)?;
     let job = BakeJob {
-        eval: lpnn_bake::eval_points::EvalSettings {
-            eps: a.eps,
-            ref_samples: a
-                .ref_samples
-                .unwrap_or(chain.radiance.samples.saturating_mul(4))
-                .max(1),
-            ..Default::default()
-        },
+        eval: eval_settings(a.eps, a.ref_samples, chain.radiance.samples)?,
         chain,
         method: a.method.clone(),
         target,
@@ -539,22 +538,12 @@ fn compare_cmd(a: CompareArgs, progress: Progress) -> Result<()> {
             .with_context(|| format!("--samples-sweep {s:?}: expected positive integers"))?,
         None => Vec::new(),
     };
-    if a.eps == 0 {
-        bail!("--eps must be at least 1");
-    }
     let sky = load_sky(&a.scene)?;
     let scene = gltf_import::load(&a.scene.scene)?;
     let bvh = SceneBvh::build(&scene);
     let chain = chain_settings(&a.lattice, &a.scene)?;
     let job = BakeJob {
-        eval: lpnn_bake::eval_points::EvalSettings {
-            eps: a.eps,
-            ref_samples: a
-                .ref_samples
-                .unwrap_or(chain.radiance.samples.saturating_mul(4))
-                .max(1),
-            ..Default::default()
-        },
+        eval: eval_settings(a.eps, a.ref_samples, chain.radiance.samples)?,
         chain,
         evaluate: true,
         cost: a.cost,
