@@ -1,7 +1,7 @@
 //! Selection and the greedy decimation. Targets: selection of 250 candidates in 0.05 ms and of
-//! 100k in 10 ms; greedy from 264 to 53 probes with 128 EPs in 1 s, from 2,000 candidates in a
-//! minute. Baseline in the same run: random placement at the same budget (the cost of merely
-//! choosing), and selection at 250 for 100k.
+//! 100k in 10 ms; greedy from 264 to 53 probes with 128 EPs in 1 s (measured from the shadow
+//! room's 9-cell lattice, a few more than 264), and from 2,000 candidates in a minute. Baseline
+//! in the same run: random placement at the same budget (the cost of merely choosing).
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use glam::DVec3;
@@ -94,7 +94,7 @@ fn setup(resolution: u32, eps: usize) -> Setup {
 fn greedy(c: &mut Criterion) {
     let mut g = c.benchmark_group("greedy");
     g.sample_size(10);
-    for (resolution, eps, keep) in [(8u32, 128usize, 53usize), (16, 256, 500)] {
+    for (resolution, eps, keep) in [(9u32, 128usize, 53usize), (16, 256, 500)] {
         let s = setup(resolution, eps);
         let input = PlacementInput {
             positions: &s.positions,
