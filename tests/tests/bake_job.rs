@@ -347,3 +347,34 @@ fn greedy_beats_random_and_uniform_on_a_shared_scene() {
     let (_, e_g_small) = err("greedy", 12);
     assert!(e_g_small > e_g, "{e_g_small} > {e_g}");
 }
+
+#[test]
+fn same_seed_same_layout_whatever_the_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = shadow_scene(dir.path());
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let bvh = SceneBvh::build(&scene);
+            let out = bake_layout(
+                &scene,
+                &bvh,
+                &Sky::None,
+                &CpuBackend,
+                &job("greedy", JobTarget::Rt(0.7)),
+                &Progress::quiet(),
+            )
+            .unwrap();
+            let mut l = out.layout;
+            l.provenance.timings = Default::default();
+            l
+        })
+    };
+    assert!(
+        run(1) == run(2),
+        "probes, SH, tetrahedra and metrics are bit-identical"
+    );
+}
