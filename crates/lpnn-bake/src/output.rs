@@ -242,6 +242,39 @@ pub struct ReadError {
     pub message: String,
 }
 
+/// Reads the probes of a layout (`lpnn bake`) or the free candidates of a candidates file
+/// (`lpnn features`). A layout has no lattice, so its bounds are `scene_bounds` (world).
+pub fn read_probes(
+    path: &Path,
+    scene_bounds: (glam::DVec3, glam::DVec3),
+) -> Result<ProbeFile, ReadError> {
+    let fail = |part: &str, message: String| ReadError {
+        path: path.to_path_buf(),
+        part: part.to_string(),
+        message,
+    };
+    let bytes = std::fs::read(path).map_err(|e| fail("file", format!("cannot read: {e}")))?;
+    let format = serde_json::from_slice::<serde_json::Value>(&bytes)
+        .map_err(|e| fail("file", format!("not JSON: {e}")))?["format"]
+        .clone();
+    if format != lpnn_core::layout::FORMAT {
+        return read_candidates(path);
+    }
+    let layout =
+        lpnn_core::layout::Layout::from_json(&bytes).map_err(|e| fail("layout", e.to_string()))?;
+    Ok(ProbeFile {
+        positions: layout
+            .probes
+            .iter()
+            .map(|p| glam::DVec3::from_array(p.position))
+            .collect(),
+        sh: layout.sh(),
+        samples: layout.provenance.samples,
+        bounces: layout.provenance.bounces,
+        bounds: scene_bounds,
+    })
+}
+
 /// Reads the free candidates of an `lpnn features` file as probes.
 pub fn read_candidates(path: &Path) -> Result<ProbeFile, ReadError> {
     let fail = |part: &str, message: String| ReadError {

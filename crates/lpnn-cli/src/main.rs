@@ -136,8 +136,8 @@ struct CompareArgs {
 struct EvalArgs {
     #[command(flatten)]
     scene: SceneArgs,
-    /// The layout: for now a candidates file from `lpnn features` (its free candidates are the
-    /// probes).
+    /// The layout from `lpnn bake`, or a candidates file from `lpnn features` (its free
+    /// candidates are the probes).
     #[arg(long)]
     layout: PathBuf,
     /// Evaluation points.
@@ -312,8 +312,12 @@ fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
 fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     let t0 = Instant::now();
     let sky = load_sky(&a.scene)?;
-    let layout = lpnn_bake::output::read_candidates(&a.layout)?;
     let scene = gltf_import::load(&a.scene.scene)?;
+    let scene_bounds = (
+        scene.to_world(scene.bounds_min),
+        scene.to_world(scene.bounds_max),
+    );
+    let layout = lpnn_bake::output::read_probes(&a.layout, scene_bounds)?;
     let bvh = SceneBvh::build(&scene);
     let tracer = Tracer::new(&scene, &bvh, &sky);
     let settings = lpnn_bake::eval_points::EvalSettings {

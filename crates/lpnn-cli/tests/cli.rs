@@ -371,3 +371,51 @@ fn compare_writes_table_plots_and_pictures() {
         .unwrap();
     assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("bogus"));
 }
+
+#[test]
+fn eval_reads_a_baked_layout() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("layout.json");
+    let r = lpnn()
+        .args([
+            "-q",
+            "bake",
+            "--method",
+            "uniform",
+            "--rt",
+            "0.5",
+            "--resolution",
+            "5",
+            "--samples",
+            "32",
+            "--no-eval",
+            "--scene",
+        ])
+        .arg(scene("PCCMExample.glb"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let r = lpnn()
+        .args(["-q", "eval", "--eps", "16", "--json", "--scene"])
+        .arg(scene("PCCMExample.glb"))
+        .arg("--layout")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let probes = serde_json::from_slice::<serde_json::Value>(&std::fs::read(&out).unwrap())
+        .unwrap()["probes"]
+        .as_array()
+        .unwrap()
+        .len();
+    assert_eq!(v["probes"], probes);
+    assert!(
+        v["report"]["layout"]["relative_rmse"]
+            .as_f64()
+            .unwrap()
+            .is_finite()
+    );
+}
