@@ -288,7 +288,10 @@ pub fn read_candidates(path: &Path) -> Result<ProbeFile, ReadError> {
     if v["format"] != "lpnn-candidates" {
         return Err(fail(
             "format",
-            format!("expected \"lpnn-candidates\", found {}", v["format"]),
+            format!(
+                "expected \"lpnn-layout\" or \"lpnn-candidates\", found {}",
+                v["format"]
+            ),
         ));
     }
     let num = |part: &str, x: &serde_json::Value| {
