@@ -12,7 +12,8 @@
 //!   link's hull: a local estimate, used for ranking only.
 //! - Estimates sit in a priority queue with lazy updates: after a removal only the link of
 //!   the removed probe is re-estimated, since nothing else changed.
-//! - Removals are committed locally the same way, with an exact rebuild every 16 removals and
+//! - Removals are committed locally the same way (the link vertices gain the edges of the
+//!   link's tetrahedralization), with an exact rebuild every 16 removals and
 //!   after every removal under an error target (whose stopping rule needs the exact cost).
 //!   The layout's reported error is always measured afresh on the final tetrahedralization.
 
@@ -168,54 +169,67 @@ impl State {
         change / self.ep_cost.len() as f64
     }
 
-    /// Removes `v` locally: its EPs take their new weights, and each of its neighbours takes
-    /// the others as neighbours too (a superset of the true link, which gives the same cells
-    /// inside each hole). Returns the candidates whose estimates changed.
+    /// Removes `v` locally: its EPs take their weights from the Delaunay tetrahedralization of
+    /// its link, and the link vertices gain that tetrahedralization's edges as neighbours (a
+    /// superset of their true links, which gives the same cells inside each hole). Returns the
+    /// candidates whose estimates changed.
     fn remove_local(&mut self, input: &PlacementInput, v: u32) -> Vec<u32> {
-        let link = std::mem::take(&mut self.link[v as usize]);
+        let link: Vec<u32> = std::mem::take(&mut self.link[v as usize])
+            .into_iter()
+            .filter(|u| *u != v)
+            .collect();
         let users = std::mem::take(&mut self.users[v as usize]);
         self.ids.retain(|i| *i != v);
         let mut dirty: Vec<u32> = link.clone();
-        if !users.is_empty() {
-            self.users[v as usize] = users.clone();
-            let weights = self.reweigh(input, v);
-            self.users[v as usize].clear();
-            let Some(weights) = weights else { return dirty };
-            for (e, w) in users.iter().zip(&weights) {
-                let e = *e;
-                self.ep_cost[e as usize] = vvp21_cost(
-                    &interpolate(w, input.sh),
-                    &input.reference[e as usize],
-                    input.cost,
-                );
-                self.ep_weights[e as usize] = *w;
-                for (u, x) in w {
-                    if *x > 0.0 && !self.users[*u as usize].contains(&e) {
-                        self.users[*u as usize].push(e);
-                        dirty.push(*u);
+        for u in &link {
+            self.link[*u as usize].retain(|x| *x != v);
+        }
+        let pts: Vec<DVec3> = link.iter().map(|i| input.positions[*i as usize]).collect();
+        let Ok(t) = Tetrahedralization::new(&pts, input.seed) else {
+            return dirty;
+        };
+        if let Kind::Volume(d) = &t.kind {
+            for (_, c) in d.finite_cells() {
+                for a in c.vertices {
+                    for b in c.vertices {
+                        if a != b {
+                            let (ca, cb) = (
+                                link[t.unique_to_input[a as usize] as usize],
+                                link[t.unique_to_input[b as usize] as usize],
+                            );
+                            let l = &mut self.link[ca as usize];
+                            if let Err(pos) = l.binary_search(&cb) {
+                                l.insert(pos, cb);
+                            }
+                        }
                     }
                 }
             }
         }
-        for u in &link {
-            let l = &mut self.link[*u as usize];
-            l.retain(|x| *x != v);
-            for x in &link {
-                if x != u && !l.contains(x) {
-                    l.push(*x);
+        let mut hint = 0;
+        for e in users {
+            let w = t.weights(input.eps[e as usize], &mut hint);
+            let w: [(u32, f64); 4] =
+                std::array::from_fn(|k| (link[w.indices[k] as usize], w.weights[k]));
+            self.ep_cost[e as usize] = vvp21_cost(
+                &interpolate(&w, input.sh),
+                &input.reference[e as usize],
+                input.cost,
+            );
+            // Drop the EP from its old vertices, add it to the new ones.
+            for (u, x) in self.ep_weights[e as usize] {
+                if u != v && x > 0.0 {
+                    self.users[u as usize].retain(|f| *f != e);
+                    dirty.push(u);
                 }
             }
-            l.sort_unstable();
-        }
-        // EPs that no longer use a vertex: drop them from its users.
-        for u in &dirty {
-            let w = &self.ep_weights;
-            let keep: Vec<u32> = self.users[*u as usize]
-                .iter()
-                .copied()
-                .filter(|e| w[*e as usize].iter().any(|(i, x)| i == u && *x > 0.0))
-                .collect();
-            self.users[*u as usize] = keep;
+            for (u, x) in w {
+                if x > 0.0 && !self.users[u as usize].contains(&e) {
+                    self.users[u as usize].push(e);
+                    dirty.push(u);
+                }
+            }
+            self.ep_weights[e as usize] = w;
         }
         self.total = self.ep_cost.iter().sum::<f64>() / self.ep_cost.len().max(1) as f64;
         dirty.sort_unstable();
