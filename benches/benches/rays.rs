@@ -19,15 +19,7 @@ const RAYS: usize = 200_000;
 
 fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene) {
     let bvh = SceneBvh::build(scene);
-    let tris: Vec<Triangle> = scene
-        .positions
-        .iter()
-        .map(|t| Triangle {
-            v0: t[0].into(),
-            v1: t[1].into(),
-            v2: t[2].into(),
-        })
-        .collect();
+    let tris = lpnn_bake::bvh::obvhs_triangles(scene);
     let ploc = obvhs::cwbvh::builder::build_cwbvh_from_tris(
         &tris,
         obvhs::BvhBuildParams::medium_build(),

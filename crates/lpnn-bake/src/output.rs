@@ -258,7 +258,7 @@ pub fn read_probes(
         .map_err(|e| fail("file", format!("not JSON: {e}")))?["format"]
         .clone();
     if format != lpnn_core::layout::FORMAT {
-        return read_candidates(path);
+        return parse_candidates(path, &bytes);
     }
     let layout =
         lpnn_core::layout::Layout::from_json(&bytes).map_err(|e| fail("layout", e.to_string()))?;
@@ -277,14 +277,23 @@ pub fn read_probes(
 
 /// Reads the free candidates of an `lpnn features` file as probes.
 pub fn read_candidates(path: &Path) -> Result<ProbeFile, ReadError> {
+    let bytes = std::fs::read(path).map_err(|e| ReadError {
+        path: path.to_path_buf(),
+        part: "file".into(),
+        message: format!("cannot read: {e}"),
+    })?;
+    parse_candidates(path, &bytes)
+}
+
+/// [`read_candidates`] on bytes already read from `path`.
+fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, ReadError> {
     let fail = |part: &str, message: String| ReadError {
         path: path.to_path_buf(),
         part: part.to_string(),
         message,
     };
-    let bytes = std::fs::read(path).map_err(|e| fail("file", format!("cannot read: {e}")))?;
     let v: serde_json::Value =
-        serde_json::from_slice(&bytes).map_err(|e| fail("file", format!("not JSON: {e}")))?;
+        serde_json::from_slice(bytes).map_err(|e| fail("file", format!("not JSON: {e}")))?;
     if v["format"] != "lpnn-candidates" {
         return Err(fail(
             "format",

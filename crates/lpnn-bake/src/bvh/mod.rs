@@ -23,18 +23,23 @@ pub struct SceneBvh {
     epsilon: f32,
 }
 
+/// The scene's triangles as obvhs primitives, in scene order (local frame).
+pub fn obvhs_triangles(scene: &Scene) -> Vec<Triangle> {
+    scene
+        .positions
+        .iter()
+        .map(|t| Triangle {
+            v0: t[0].into(),
+            v1: t[1].into(),
+            v2: t[2].into(),
+        })
+        .collect()
+}
+
 impl SceneBvh {
     /// Builds the BVH.
     pub fn build(scene: &Scene) -> SceneBvh {
-        let tris: Vec<Triangle> = scene
-            .positions
-            .iter()
-            .map(|t| Triangle {
-                v0: t[0].into(),
-                v1: t[1].into(),
-                v2: t[2].into(),
-            })
-            .collect();
+        let tris = obvhs_triangles(scene);
         let aabbs: Vec<_> = tris.iter().map(|t| t.aabb()).collect();
         let bvh2 = binned_sah::build(&aabbs);
         let bvh = obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(&bvh2, 3, true, false);

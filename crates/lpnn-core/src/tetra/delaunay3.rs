@@ -52,8 +52,18 @@ pub struct Delaunay3 {
     pub hull: Vec<([u32; 3], u32)>,
 }
 
+/// Where a visibility walk ended.
+pub(crate) enum Walk {
+    /// In this finite cell, which contains the point (possibly on its boundary).
+    Inside(u32),
+    /// In this infinite cell: the point is beyond its hull face.
+    Outside(u32),
+    /// Out of steps in this cell (never seen; callers fall back to a scan).
+    Lost(u32),
+}
+
 /// Whether `p` lies on the side of face `k` of cell `c` away from vertex `k`, exactly.
-fn beyond_face(pts: &[P3], c: &Cell, k: usize, p: &P3) -> bool {
+pub(crate) fn beyond_face(pts: &[P3], c: &Cell, k: usize, p: &P3) -> bool {
     let v = c.vertices;
     let mut q = [&pts[0]; 4];
     for (i, slot) in q.iter_mut().enumerate() {
@@ -155,6 +165,31 @@ impl Delaunay3 {
         }
     }
 
+    /// Visibility walk from the finite cell `start` toward `p`: steps across any face that `p`
+    /// lies strictly beyond (the faces tried in an order rotated by a generator seeded with
+    /// `salt`, so the walk cannot cycle). Stops in the finite cell containing `p`, in the
+    /// infinite cell of the hull face `p` is beyond, or, after more steps than cells, lost.
+    pub(crate) fn walk(&self, p: &P3, start: u32, salt: usize) -> Walk {
+        let mut c = start;
+        let mut rot = salt;
+        'walk: for _ in 0..4 * self.cells.len() + 64 {
+            let cell = &self.cells[c as usize];
+            if cell.is_infinite() {
+                return Walk::Outside(c);
+            }
+            rot = rot.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            for s in 0..4 {
+                let k = (s + (rot >> 16)) % 4;
+                if beyond_face(&self.points, cell, k, p) {
+                    c = cell.neighbors[k];
+                    continue 'walk;
+                }
+            }
+            return Walk::Inside(c);
+        }
+        Walk::Lost(c)
+    }
+
     /// A cell in conflict with point `pi`, found by a visibility walk from `start`.
     fn locate_conflict(&self, pi: u32, start: u32) -> u32 {
         let p = &self.points[pi as usize];
@@ -166,23 +201,9 @@ impl Delaunay3 {
                 .position(|v| *v == INFINITE)
                 .unwrap_or(0)];
         }
-        let cap = 4 * self.cells.len() + 64;
-        let mut rot = pi as usize;
-        'walk: for _ in 0..cap {
-            let cell = &self.cells[c as usize];
-            if cell.is_infinite() {
-                break;
-            }
-            rot = rot.wrapping_mul(1_103_515_245).wrapping_add(12_345);
-            for s in 0..4 {
-                let k = (s + (rot >> 16)) % 4;
-                if beyond_face(&self.points, cell, k, p) {
-                    c = cell.neighbors[k];
-                    continue 'walk;
-                }
-            }
-            break;
-        }
+        let c = match self.walk(p, c, pi as usize) {
+            Walk::Inside(c) | Walk::Outside(c) | Walk::Lost(c) => c,
+        };
         if self.cells[c as usize].vertices[0] != NONE
             && self.conflict(&self.cells[c as usize], p, pi)
         {

@@ -20,7 +20,7 @@
 pub mod delaunay3;
 pub mod predicates;
 
-use delaunay3::{Delaunay3, INFINITE};
+use delaunay3::{Delaunay3, INFINITE, Walk};
 use glam::DVec3;
 use predicates::{P3, collinear, orient};
 use rayon::prelude::*;
@@ -433,38 +433,15 @@ fn volume_weights(d: &Delaunay3, q: DVec3, hint: &mut u32) -> Weights {
     if d.cells[c].is_infinite() {
         c = d.finite_cells().next().map_or(0, |(i, _)| i as usize);
     }
-    let cap = 4 * d.cells.len() + 64;
-    let mut rot = 0x2545_F491usize;
-    let mut found = None;
-    'walk: for _ in 0..cap {
-        let cell = &d.cells[c];
-        if cell.is_infinite() {
-            break;
-        }
-        rot = rot.wrapping_mul(1_103_515_245).wrapping_add(12_345);
-        for s in 0..4 {
-            let k = (s + (rot >> 16)) % 4;
-            let mut r = cell.vertices.map(|v| &pts[v as usize]);
-            r[k] = &qp;
-            if orient(r[0], r[1], r[2], r[3]) < 0 {
-                c = cell.neighbors[k] as usize;
-                continue 'walk;
-            }
-        }
-        found = Some(c);
-        break;
-    }
-    if found.is_none() && !d.cells[c].is_infinite() {
+    let found = match d.walk(&qp, c as u32, 0x2545_F491) {
+        Walk::Inside(c) => Some(c as usize),
+        Walk::Outside(_) => None,
         // Step cap reached (never seen): scan for a containing cell, else treat as outside.
-        found = d.finite_cells().find_map(|(i, cell)| {
-            let inside = (0..4).all(|k| {
-                let mut r = cell.vertices.map(|v| &pts[v as usize]);
-                r[k] = &qp;
-                orient(r[0], r[1], r[2], r[3]) >= 0
-            });
+        Walk::Lost(_) => d.finite_cells().find_map(|(i, cell)| {
+            let inside = (0..4).all(|k| !delaunay3::beyond_face(pts, cell, k, &qp));
             inside.then_some(i as usize)
-        });
-    }
+        }),
+    };
     if let Some(c) = found {
         *hint = c as u32;
         let v = d.cells[c].vertices;
