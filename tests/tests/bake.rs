@@ -208,6 +208,27 @@ fn bvh_barycentrics_and_faces() {
     assert!(bvh.closest_hit(o, Vec3::Z, f32::INFINITY).is_none());
 }
 
+/// Axis-parallel rays, with both signs of zero in the other components, hit what they face.
+#[test]
+fn axis_parallel_rays_hit() {
+    let scene = load(&levels::furnace(Vec3::splat(1.0), 0.5, 1.0));
+    let bvh = SceneBvh::build(&scene);
+    let world = glam::DVec3::new(0.1, 0.2, 0.3);
+    let o = scene.to_local(world);
+    for axis in 0..3 {
+        for sign in [1.0f32, -1.0] {
+            for zero in [0.0f32, -0.0] {
+                let mut d = Vec3::splat(zero);
+                d[axis] = sign;
+                let h = bvh.closest_hit(o, d, f32::INFINITY);
+                let t = 1.0 - sign * world[axis] as f32;
+                assert!(h.is_some_and(|h| (h.t - t).abs() < 1e-4), "{d:?}: {h:?}");
+                assert!(bvh.occluded(o, d, 2.0), "{d:?}");
+            }
+        }
+    }
+}
+
 #[test]
 fn bvh_agrees_with_brute_force() {
     let scene = load(&levels::atrium(20_000));
@@ -246,6 +267,65 @@ fn bvh_agrees_with_brute_force() {
             ),
             None => assert!(best.is_infinite(), "missed a hit at {best}"),
         }
+    }
+}
+
+/// Every way of asking gives the same answers, bit for bit: ray by ray or batched (interleaved
+/// in a scene big enough, one at a time in a small one), AVX2 or portable kernel.
+#[test]
+fn traversal_kernels_and_batches_agree_exactly() {
+    use lpnn_bake::bvh::traverse::Kernel;
+    use lpnn_core::ray::Ray;
+    for (scene, interleaved) in [
+        (load(&levels::atrium(300_000)), true),
+        (
+            gltf_import::load(&shared_scene("cornell_box.glb")).unwrap(),
+            false,
+        ),
+    ] {
+        let auto = SceneBvh::build(&scene);
+        assert_eq!(auto.interleaves(), interleaved);
+        let portable = SceneBvh::build(&scene).with_kernel(Kernel::Portable);
+        let mut rng = lpnn_core::rng::stream(9, 0, 0);
+        let (lo, hi) = (scene.bounds_min, scene.bounds_max);
+        let rays: Vec<Ray> = (0..20_000)
+            .map(|i| {
+                use rand::Rng;
+                let o = lo + (hi - lo) * Vec3::new(rng.random(), rng.random(), rng.random());
+                let dir = lpnn_core::sphere::random_unit_vector(&mut rng);
+                // Unlimited, and limited to a few metres (culls part of the tree).
+                let t_max = if i % 2 == 0 { f32::INFINITY } else { 3.0 };
+                Ray {
+                    origin: o,
+                    dir,
+                    t_max,
+                }
+            })
+            .collect();
+        let mut hits = vec![None; rays.len()];
+        auto.closest_hits(&rays, &mut hits);
+        let mut hits_portable = vec![None; rays.len()];
+        portable.closest_hits(&rays, &mut hits_portable);
+        let mut blocked = vec![false; rays.len()];
+        auto.occluded_many(&rays, &mut blocked);
+        let mut blocked_portable = vec![false; rays.len()];
+        portable.occluded_many(&rays, &mut blocked_portable);
+        let mut n_hits = 0;
+        for (i, r) in rays.iter().enumerate() {
+            let one = auto.closest_hit(r.origin, r.dir, r.t_max);
+            assert_eq!(one, hits[i], "ray {i}: batched");
+            assert_eq!(one, hits_portable[i], "ray {i}: portable");
+            assert_eq!(portable.closest_hit(r.origin, r.dir, r.t_max), one);
+            let occ = auto.occluded(r.origin, r.dir, r.t_max);
+            assert_eq!(occ, blocked[i], "ray {i}: batched occlusion");
+            assert_eq!(occ, blocked_portable[i], "ray {i}: portable occlusion");
+            assert_eq!(portable.occluded(r.origin, r.dir, r.t_max), occ);
+            // Occlusion is the closest hit's existence, short of the limit.
+            assert_eq!(occ, one.is_some_and(|h| h.t < r.t_max), "ray {i}");
+            n_hits += one.is_some() as usize;
+        }
+        // Both kinds of ray occur.
+        assert!(n_hits > 1_000 && n_hits < rays.len(), "{n_hits}");
     }
 }
 

@@ -11,7 +11,7 @@ use crate::bvh::SceneBvh;
 use glam::Vec3;
 use indicatif::ProgressBar;
 use lpnn_core::candidates::CandidateClass;
-use lpnn_core::ray::RayQuery;
+use lpnn_core::ray::{Ray, RayQuery};
 use lpnn_core::rng::{stage, stream};
 use lpnn_core::sphere::{fibonacci_point, random_rotation};
 use rayon::prelude::*;
@@ -64,13 +64,16 @@ pub fn classify_point(
     let n = settings.rays.max(1) as usize;
     let mut rng = stream(settings.seed, stage::CLASSIFY, stream_id);
     let rot = random_rotation(&mut rng);
-    let back = (0..n)
-        .filter(|k| {
-            let d = (rot * fibonacci_point(*k, n)).normalize();
-            bvh.closest_hit(p, d, f32::INFINITY)
-                .is_some_and(|h| !h.front_face)
+    let rays: Vec<Ray> = (0..n)
+        .map(|k| Ray {
+            origin: p,
+            dir: (rot * fibonacci_point(k, n)).normalize(),
+            t_max: f32::INFINITY,
         })
-        .count();
+        .collect();
+    let mut hits = vec![None; n];
+    bvh.closest_hits(&rays, &mut hits);
+    let back = hits.iter().flatten().filter(|h| !h.front_face).count();
     if back as f32 > settings.back_face_fraction * n as f32 {
         CandidateClass::InsideGeometry
     } else {

@@ -3,7 +3,7 @@
 //! the bounds near the +Z side looking at the centre (closed levels are seen from within).
 //! Exposure is automatic (the 95th percentile of luminance maps to 0.9), then sRGB-encoded.
 
-use crate::radiance::Tracer;
+use crate::radiance::{PathStart, Tracer};
 use crate::scene::Camera;
 use glam::Vec3;
 use indicatif::ProgressBar;
@@ -75,7 +75,12 @@ pub fn render_linear(
                 let sx = (2.0 * (x as f32 + rng.random::<f32>()) / w as f32 - 1.0) * tan * aspect;
                 let sy = (1.0 - 2.0 * (y as f32 + rng.random::<f32>()) / h as f32) * tan;
                 let d = (cam.forward + right * sx + up * sy).normalize();
-                sum += tracer.path_radiance(cam.position, d, settings.bounces, None, &mut rng);
+                let start = PathStart {
+                    origin: cam.position,
+                    dir: d,
+                    dir_pdf: None,
+                };
+                sum += tracer.path_radiance(start, settings.bounces, &mut rng);
             }
             if x == 0 {
                 progress.inc(1);

@@ -18,11 +18,12 @@ use crate::emitters::{Emitters, power_heuristic};
 use crate::scene::Scene;
 use crate::sky::Sky;
 use glam::Vec3;
-use lpnn_core::ray::RayQuery;
+use lpnn_core::ray::{Ray, RayQuery};
 use lpnn_core::rng::{stage, stream};
 use lpnn_core::sh::Sh9Rgb;
 use lpnn_core::sphere::{cosine_hemisphere, fibonacci_point, random_rotation};
-use rand::Rng;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 use std::f32::consts::PI;
 
@@ -73,133 +74,214 @@ impl<'a> Tracer<'a> {
     }
 }
 
+/// Where a path starts: a ray from the probe or the camera.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PathStart {
+    pub origin: Vec3,
+    /// Unit direction.
+    pub dir: Vec3,
+    /// The solid-angle density `dir` was drawn with when emitters were also sampled at
+    /// `origin` (the probe), so that emission seen along `dir` is weighted against that; `None`
+    /// counts it fully (a camera ray).
+    pub dir_pdf: Option<f32>,
+}
+
+/// Shadow rays waiting for one batched occlusion query, each with what it adds to which path
+/// when nothing blocks it.
+#[derive(Default)]
+struct ShadowRays {
+    rays: Vec<Ray>,
+    adds: Vec<(usize, Vec3)>,
+}
+
+impl ShadowRays {
+    fn push(&mut self, path: usize, ray: Ray, add: Vec3) {
+        self.rays.push(ray);
+        self.adds.push((path, add));
+    }
+
+    /// Traces them and adds the unblocked ones' contributions into `l`.
+    fn resolve(&mut self, bvh: &SceneBvh, l: &mut [Vec3]) {
+        let mut blocked = vec![false; self.rays.len()];
+        bvh.occluded_many(&self.rays, &mut blocked);
+        for ((path, add), b) in self.adds.iter().zip(&blocked) {
+            if !b {
+                l[*path] += *add;
+            }
+        }
+        self.rays.clear();
+        self.adds.clear();
+    }
+}
+
+/// The ray toward a light `dist` away (infinitely for directional lights), stopping short of it.
+fn light_ray(p: Vec3, wi: Vec3, dist: f32) -> Ray {
+    let t_max = if dist.is_finite() {
+        dist * (1.0 - 1e-4)
+    } else {
+        f32::INFINITY
+    };
+    Ray {
+        origin: p,
+        dir: wi,
+        t_max,
+    }
+}
+
 impl Tracer<'_> {
-    /// Radiance arriving at `origin` from direction `dir` along one path. `dir_pdf` is the
-    /// solid-angle density `dir` was drawn with when emitters were also sampled at `origin`
-    /// (the probe), so that emission seen along `dir` is weighted against that; `None` counts
-    /// it fully (a camera ray).
-    pub fn path_radiance(
+    /// Radiance arriving at `start.origin` from `start.dir` along one path.
+    pub fn path_radiance(&self, start: PathStart, bounces: u32, rng: &mut impl Rng) -> Vec3 {
+        self.trace_paths(&[start], bounces, std::slice::from_mut(rng))[0]
+    }
+
+    /// Radiance along many paths, path `i` drawing from `rngs[i]`. The paths advance together,
+    /// a bounce at a time: each bounce's rays go to the BVH as one batch, then its shadow rays
+    /// as another, which in large scenes is much faster than one ray at a time (see
+    /// [`crate::bvh::traverse`]). Each path's numbers are drawn in the same order as if it were
+    /// traced alone, so the result does not depend on which paths share a batch.
+    pub fn trace_paths<R: Rng>(
         &self,
-        origin: Vec3,
-        dir: Vec3,
+        starts: &[PathStart],
         bounces: u32,
-        dir_pdf: Option<f32>,
-        rng: &mut impl Rng,
-    ) -> Vec3 {
+        rngs: &mut [R],
+    ) -> Vec<Vec3> {
+        assert_eq!(starts.len(), rngs.len(), "one random stream per path");
         let eps = self.bvh.epsilon();
-        let has_lights = !self.scene.lights.is_empty();
         let has_sky = !self.sky.is_black();
         let sample_emitters = !self.emitters.is_empty();
-        let mut l = Vec3::ZERO;
-        let mut beta = Vec3::ONE;
-        let (mut o, mut d) = (origin, dir);
-        let mut prev_pdf = dir_pdf;
+        let mut l = vec![Vec3::ZERO; starts.len()];
+        let mut beta = vec![Vec3::ONE; starts.len()];
+        let mut rays: Vec<Ray> = starts
+            .iter()
+            .map(|s| Ray {
+                origin: s.origin,
+                dir: s.dir,
+                t_max: f32::INFINITY,
+            })
+            .collect();
+        let mut prev_pdf: Vec<Option<f32>> = starts.iter().map(|s| s.dir_pdf).collect();
+        let mut alive: Vec<usize> = (0..starts.len()).collect();
+        let mut batch = Vec::with_capacity(starts.len());
+        let mut hits = Vec::with_capacity(starts.len());
+        let mut shadows = ShadowRays::default();
         for depth in 0..=bounces {
-            let Some(h) = self.bvh.closest_hit(o, d, f32::INFINITY) else {
-                if has_sky {
-                    l += beta * self.sky.radiance(d);
-                }
-                break;
-            };
-            let tri = h.triangle as usize;
-            let e = self.scene.emission(tri, h.u, h.v, h.front_face);
-            if e != Vec3::ZERO {
-                let w = match prev_pdf {
-                    Some(p) if sample_emitters => {
-                        let cos_y = h.normal.dot(d).abs().max(1e-8);
-                        power_heuristic(p, self.emitters.area_pdf(h.triangle) * h.t * h.t / cos_y)
+            batch.clear();
+            batch.extend(alive.iter().map(|i| rays[*i]));
+            hits.clear();
+            hits.resize(batch.len(), None);
+            self.bvh.closest_hits(&batch, &mut hits);
+            let mut still = 0;
+            for k in 0..alive.len() {
+                let i = alive[k];
+                let Ray {
+                    origin: o, dir: d, ..
+                } = rays[i];
+                let Some(h) = hits[k] else {
+                    if has_sky {
+                        l[i] += beta[i] * self.sky.radiance(d);
                     }
-                    _ => 1.0,
+                    continue;
                 };
-                l += beta * e * w;
-            }
-            if depth == bounces {
-                break;
-            }
-            let m = &self.scene.materials[self.scene.material[tri] as usize];
-            if !h.front_face && !m.double_sided {
-                break;
-            }
-            let n = if h.front_face { h.normal } else { -h.normal };
-            let albedo = self.scene.albedo(tri, h.u, h.v);
-            let p = o + d * h.t + n * eps;
-            if has_lights {
-                let e = self.direct_irradiance(p, Some(n));
-                l += beta * albedo / PI * e;
-            }
-            if sample_emitters {
-                l += beta * albedo / PI * self.emitter_sample(p, Some(n), rng).1;
-            }
-            beta *= albedo;
-            if depth >= 2 {
-                let q = beta.max_element().min(0.95);
-                if q <= 0.0 || rng.random::<f32>() > q {
-                    break;
+                let tri = h.triangle as usize;
+                let e = self.scene.emission(tri, h.u, h.v, h.front_face);
+                if e != Vec3::ZERO {
+                    let w = match prev_pdf[i] {
+                        Some(p) if sample_emitters => {
+                            let cos_y = h.normal.dot(d).abs().max(1e-8);
+                            let light_pdf = self.emitters.area_pdf(h.triangle) * h.t * h.t / cos_y;
+                            power_heuristic(p, light_pdf)
+                        }
+                        _ => 1.0,
+                    };
+                    l[i] += beta[i] * e * w;
                 }
-                beta /= q;
+                if depth == bounces {
+                    continue;
+                }
+                let m = &self.scene.materials[self.scene.material[tri] as usize];
+                if !h.front_face && !m.double_sided {
+                    continue;
+                }
+                let n = if h.front_face { h.normal } else { -h.normal };
+                let albedo = self.scene.albedo(tri, h.u, h.v);
+                let p = o + d * h.t + n * eps;
+                let reflect = beta[i] * albedo / PI;
+                for light in &self.scene.lights {
+                    if let Some((irr, wi, dist)) = light.incident(p) {
+                        let cos = n.dot(wi);
+                        if cos > 0.0 {
+                            shadows.push(i, light_ray(p, wi, dist), reflect * irr * cos);
+                        }
+                    }
+                }
+                let rng = &mut rngs[i];
+                if sample_emitters && let Some((ray, c)) = self.emitter_sample(p, Some(n), rng) {
+                    shadows.push(i, ray, reflect * c);
+                }
+                beta[i] *= albedo;
+                if depth >= 2 {
+                    let q = beta[i].max_element().min(0.95);
+                    if q <= 0.0 || rng.random::<f32>() > q {
+                        continue;
+                    }
+                    beta[i] /= q;
+                }
+                if beta[i] == Vec3::ZERO {
+                    continue;
+                }
+                let d = cosine_hemisphere(n, rng);
+                rays[i] = Ray {
+                    origin: p,
+                    dir: d,
+                    t_max: f32::INFINITY,
+                };
+                prev_pdf[i] = Some(n.dot(d).max(1e-8) / PI);
+                alive[still] = i;
+                still += 1;
             }
-            if beta == Vec3::ZERO {
+            alive.truncate(still);
+            shadows.resolve(self.bvh, &mut l);
+            if alive.is_empty() {
                 break;
             }
-            o = p;
-            d = cosine_hemisphere(n, rng);
-            prev_pdf = Some(n.dot(d).max(1e-8) / PI);
         }
         l
     }
 
-    /// One emitter sample seen from `p`: its direction and its MIS-weighted contribution to
-    /// `∫ L cos dω` on a surface of normal `n` (cosine-weighted BSDF sampling is the other
-    /// strategy), or, with no normal, to `∫ L dω` at a probe (uniform sphere sampling).
-    fn emitter_sample(&self, p: Vec3, n: Option<Vec3>, rng: &mut impl Rng) -> (Vec3, Vec3) {
+    /// One emitter sample seen from `p`: the shadow ray toward it and, if nothing blocks that,
+    /// its MIS-weighted contribution to `∫ L cos dω` on a surface of normal `n`
+    /// (cosine-weighted BSDF sampling is the other strategy), or, with no normal, to `∫ L dω`
+    /// at a probe (uniform sphere sampling). None when it cannot contribute.
+    fn emitter_sample(&self, p: Vec3, n: Option<Vec3>, rng: &mut impl Rng) -> Option<(Ray, Vec3)> {
         let s = self.emitters.sample(self.scene, rng);
         let to = s.position - p;
         let d2 = to.length_squared();
         if d2 <= 0.0 {
-            return (Vec3::Y, Vec3::ZERO);
+            return None;
         }
         let dist = d2.sqrt();
         let wi = to / dist;
         let cos_x = n.map_or(1.0, |n| n.dot(wi));
         let cos_y = s.normal.dot(wi).abs();
         if cos_x <= 0.0 || cos_y <= 1e-8 {
-            return (wi, Vec3::ZERO);
+            return None;
         }
         let front = s.normal.dot(wi) < 0.0;
         let le = self.scene.emission(s.triangle as usize, s.u, s.v, front);
-        if le == Vec3::ZERO || self.bvh.occluded(p, wi, dist * (1.0 - 1e-4)) {
-            return (wi, Vec3::ZERO);
+        if le == Vec3::ZERO {
+            return None;
         }
         let pdf_light = s.area_pdf * d2 / cos_y;
         let pdf_other = n.map_or(1.0 / (4.0 * PI), |_| cos_x / PI);
-        (
-            wi,
+        let ray = Ray {
+            origin: p,
+            dir: wi,
+            t_max: dist * (1.0 - 1e-4),
+        };
+        Some((
+            ray,
             le * cos_x * power_heuristic(pdf_light, pdf_other) / pdf_light,
-        )
-    }
-
-    /// Irradiance from the punctual lights at `p` on a surface of normal `n` (cosine-weighted),
-    /// or, without a normal, the sum of the unoccluded lights' deltas.
-    fn direct_irradiance(&self, p: Vec3, n: Option<Vec3>) -> Vec3 {
-        let mut e = Vec3::ZERO;
-        for light in &self.scene.lights {
-            let Some((irr, wi, dist)) = light.incident(p) else {
-                continue;
-            };
-            let cos = n.map_or(1.0, |n| n.dot(wi));
-            if cos <= 0.0 {
-                continue;
-            }
-            let t_max = if dist.is_finite() {
-                dist * (1.0 - 1e-4)
-            } else {
-                f32::INFINITY
-            };
-            if !self.bvh.occluded(p, wi, t_max) {
-                e += irr * cos;
-            }
-        }
-        e
+        ))
     }
 
     /// The SH of the radiance arriving at `p`; `index` names the probe's random stream.
@@ -207,29 +289,50 @@ impl Tracer<'_> {
         let mut rng = stream(settings.seed, stage::RADIANCE, index);
         let rot = random_rotation(&mut rng);
         let n = settings.samples.max(1) as usize;
-        let w = 4.0 * PI / n as f32;
-        let mut sh = Sh9Rgb::ZERO;
+        // A stream per direction, seeded from the probe's.
+        let mut rngs: Vec<Pcg64Mcg> = (0..n)
+            .map(|_| Pcg64Mcg::seed_from_u64(rng.random()))
+            .collect();
         let sphere_pdf = 1.0 / (4.0 * PI);
-        for i in 0..n {
-            let d = (rot * fibonacci_point(i, n)).normalize();
-            let l = self.path_radiance(p, d, settings.bounces, Some(sphere_pdf), &mut rng);
-            sh.add_radiance(d, l, w);
-            if !self.emitters.is_empty() {
-                // The estimate is L·w_mis / pdf per sample; averaged over the n samples.
-                let (wi, c) = self.emitter_sample(p, None, &mut rng);
-                sh.add_radiance(wi, c, 1.0 / n as f32);
+        let starts: Vec<PathStart> = (0..n)
+            .map(|i| PathStart {
+                origin: p,
+                dir: (rot * fibonacci_point(i, n)).normalize(),
+                dir_pdf: Some(sphere_pdf),
+            })
+            .collect();
+        // One emitter sample per direction at the probe itself, drawn before its path.
+        let mut probe_emitters = Vec::new();
+        if !self.emitters.is_empty() {
+            for rng in rngs.iter_mut() {
+                probe_emitters.extend(self.emitter_sample(p, None, rng));
             }
         }
-        for light in &self.scene.lights {
-            if let Some((irr, wi, dist)) = light.incident(p) {
-                let t_max = if dist.is_finite() {
-                    dist * (1.0 - 1e-4)
-                } else {
-                    f32::INFINITY
-                };
-                if !self.bvh.occluded(p, wi, t_max) {
-                    sh.add_radiance(wi, irr, 1.0);
-                }
+        let l = self.trace_paths(&starts, settings.bounces, &mut rngs);
+        let mut sh = Sh9Rgb::ZERO;
+        let w = 4.0 * PI / n as f32;
+        for (s, l) in starts.iter().zip(&l) {
+            sh.add_radiance(s.dir, *l, w);
+        }
+        // Exact deltas of the punctual lights, and the emitter samples (each estimates
+        // L·w_mis / pdf, averaged over the n of them).
+        let shadow: Vec<(Ray, Vec3, f32)> = probe_emitters
+            .iter()
+            .map(|(r, c)| (*r, *c, 1.0 / n as f32))
+            .chain(
+                self.scene
+                    .lights
+                    .iter()
+                    .filter_map(|light| light.incident(p))
+                    .map(|(irr, wi, dist)| (light_ray(p, wi, dist), irr, 1.0)),
+            )
+            .collect();
+        let rays: Vec<Ray> = shadow.iter().map(|(r, _, _)| *r).collect();
+        let mut blocked = vec![false; rays.len()];
+        self.bvh.occluded_many(&rays, &mut blocked);
+        for ((ray, c, w), b) in shadow.iter().zip(&blocked) {
+            if !b {
+                sh.add_radiance(ray.dir, *c, *w);
             }
         }
         sh

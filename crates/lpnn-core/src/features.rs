@@ -18,7 +18,7 @@
 //! and every random draw comes from the candidate's seeded stream.
 
 use crate::field::ShField;
-use crate::ray::RayQuery;
+use crate::ray::{Ray, RayQuery};
 use crate::rng::{stage, stream};
 use crate::sphere::random_unit_vector;
 use glam::Vec3;
@@ -151,25 +151,33 @@ pub fn features(
     }
 
     // Normal variance.
-    let mut normals = Vec::new();
-    for _ in 0..params.normal_rays {
-        let d = random_unit_vector(&mut rng);
-        if let Some(hit) =
-            rays.closest_hit(p + d * params.normal_radius, -d, params.normal_ray_length)
-        {
-            normals.push(hit.normal);
-        }
-    }
+    let normal_rays: Vec<Ray> = (0..params.normal_rays)
+        .map(|_| {
+            let d = random_unit_vector(&mut rng);
+            Ray {
+                origin: p + d * params.normal_radius,
+                dir: -d,
+                t_max: params.normal_ray_length,
+            }
+        })
+        .collect();
+    let mut found = vec![None; normal_rays.len()];
+    rays.closest_hits(&normal_rays, &mut found);
+    let normals: Vec<Vec3> = found.iter().flatten().map(|h| h.normal).collect();
     out[25] = normal_variance(&normals);
 
     // Occlusion.
     let rays_n = params.occlusion_rays.max(1);
-    let hits = (0..rays_n)
-        .filter(|_| {
-            let d = random_unit_vector(&mut rng);
-            rays.occluded(p, d, params.occlusion_ray_length)
+    let occlusion_rays: Vec<Ray> = (0..rays_n)
+        .map(|_| Ray {
+            origin: p,
+            dir: random_unit_vector(&mut rng),
+            t_max: params.occlusion_ray_length,
         })
-        .count();
+        .collect();
+    let mut blocked = vec![false; occlusion_rays.len()];
+    rays.occluded_many(&occlusion_rays, &mut blocked);
+    let hits = blocked.iter().filter(|b| **b).count();
     out[26] = hits as f32 / rays_n as f32;
     out
 }

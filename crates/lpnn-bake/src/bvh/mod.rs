@@ -1,25 +1,33 @@
 //! The scene's BVH: obvhs's compressed wide BVH (CWBVH, 8-wide) over the recentred triangles,
-//! traversed on the CPU. The binary tree it is converted from comes from our binned-SAH
-//! builder ([`binned_sah`], which says why) rather than obvhs's PLOC.
+//! traversed on the CPU by our own kernel ([`traverse`], which says why). The binary tree it is
+//! converted from comes from our binned-SAH builder ([`binned_sah`], which says why) rather than
+//! obvhs's PLOC.
 //!
-//! Triangles are stored in BVH leaf order so the traversal callback indexes them directly;
-//! `original` maps back to the scene's triangle index. Rays start at `t = 0`: callers offset
+//! Triangles are stored in BVH leaf order so leaves index them directly; `original` maps back
+//! to the scene's triangle index. Rays start at `t = 0`: callers offset
 //! their origins by [`SceneBvh::epsilon`] along the surface normal to avoid self-hits.
 
 use crate::scene::Scene;
-use glam::{Vec3, Vec3A};
-use lpnn_core::ray::{Hit, RayQuery};
+use glam::Vec3;
+use lpnn_core::ray::{Hit, Ray, RayQuery};
 use obvhs::cwbvh::CwBvh;
-use obvhs::ray::{Ray, RayHit};
 use obvhs::triangle::Triangle;
+use traverse::{Kernel, LANES, PreparedTriangle, TraversalRay, Tree, TriangleHit};
 
 pub mod binned_sah;
+pub mod traverse;
+
+/// Stacks up to this long live on the thread's stack; deeper trees allocate one per query.
+const INLINE_STACK: usize = 256;
 
 /// A built BVH over a scene's triangles.
 pub struct SceneBvh {
     bvh: CwBvh,
-    tris: Vec<Triangle>,
+    tris: Vec<PreparedTriangle>,
     original: Vec<u32>,
+    stack_len: usize,
+    kernel: Kernel,
+    interleave: bool,
     epsilon: f32,
 }
 
@@ -37,20 +45,74 @@ pub fn obvhs_triangles(scene: &Scene) -> Vec<Triangle> {
 }
 
 impl SceneBvh {
-    /// Builds the BVH.
+    /// Builds the BVH. The importer refuses scenes beyond [`traverse::MAX_TRIANGLES`].
     pub fn build(scene: &Scene) -> SceneBvh {
         let tris = obvhs_triangles(scene);
         let aabbs: Vec<_> = tris.iter().map(|t| t.aabb()).collect();
         let bvh2 = binned_sah::build(&aabbs);
         let bvh = obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(&bvh2, 3, true, false);
         let original = bvh.primitive_indices.clone();
-        let tris = original.iter().map(|i| tris[*i as usize]).collect();
+        let tris: Vec<_> = original
+            .iter()
+            .map(|i| {
+                let t = &tris[*i as usize];
+                PreparedTriangle::new(t.v0, t.v1, t.v2)
+            })
+            .collect();
         let extent = (scene.bounds_max - scene.bounds_min).max_element();
         SceneBvh {
+            stack_len: traverse::stack_len(&bvh),
+            interleave: traverse::interleaves(&bvh, tris.len()),
             bvh,
             tris,
             original,
+            kernel: Kernel::Auto,
             epsilon: 1e-5 * extent.max(1.0),
+        }
+    }
+
+    /// The same tree traversed by the given kernel (tests compare the portable one with AVX2).
+    pub fn with_kernel(mut self, kernel: Kernel) -> SceneBvh {
+        self.kernel = kernel;
+        self
+    }
+
+    /// Whether batched queries interleave their rays (trees well beyond the per-core cache).
+    pub fn interleaves(&self) -> bool {
+        self.interleave
+    }
+
+    fn tree(&self) -> Tree<'_> {
+        Tree {
+            bvh: &self.bvh,
+            triangles: &self.tris,
+            kernel: self.kernel,
+            interleave: self.interleave,
+        }
+    }
+
+    /// Runs `f` with a traversal stack `lanes` rays deep.
+    #[inline(always)]
+    fn with_stack<R>(&self, lanes: usize, f: impl FnOnce(&mut [(u32, f32)]) -> R) -> R {
+        let len = self.stack_len * lanes;
+        if len <= INLINE_STACK {
+            f(&mut [(0u32, 0.0f32); INLINE_STACK][..len])
+        } else {
+            f(&mut vec![(0u32, 0.0f32); len])
+        }
+    }
+
+    /// The hit in the scene's terms.
+    fn scene_hit(&self, hit: TriangleHit, dir: Vec3) -> Hit {
+        let tri = &self.tris[hit.triangle as usize];
+        let normal = tri.e1.cross(tri.e2).normalize_or_zero();
+        Hit {
+            t: hit.t,
+            triangle: self.original[hit.triangle as usize],
+            u: hit.u,
+            v: hit.v,
+            normal,
+            front_face: normal.dot(dir) < 0.0,
         }
     }
 
@@ -60,40 +122,51 @@ impl SceneBvh {
     }
 }
 
+/// Batches are cut into pieces of this many rays (a traversal stack per lane and the prepared
+/// rays stay in the first-level cache).
+const BATCH: usize = 256;
+
 impl RayQuery for SceneBvh {
     fn closest_hit(&self, origin: Vec3, dir: Vec3, t_max: f32) -> Option<Hit> {
-        let ray = Ray::new(origin.into(), dir.into(), 0.0, t_max);
-        let mut hit = RayHit::none();
-        if !self
-            .bvh
-            .ray_traverse(ray, &mut hit, |r, id| self.tris[id].intersect(r))
-        {
-            return None;
-        }
-        let tri = &self.tris[hit.primitive_id as usize];
-        let p = Vec3A::from(origin) + Vec3A::from(dir) * hit.t;
-        let (e1, e2) = (tri.v1 - tri.v0, tri.v2 - tri.v0);
-        let ng = e1.cross(e2);
-        let n2 = ng.length_squared();
-        let q = p - tri.v0;
-        // Barycentrics by sub-triangle areas against the full normal.
-        let u = q.cross(e2).dot(ng) / n2;
-        let v = e1.cross(q).dot(ng) / n2;
-        let normal = Vec3::from(ng / n2.sqrt());
-        Some(Hit {
-            t: hit.t,
-            triangle: self.original[hit.primitive_id as usize],
-            u: u.clamp(0.0, 1.0),
-            v: v.clamp(0.0, 1.0),
-            normal,
-            front_face: normal.dot(dir) < 0.0,
-        })
+        let ray = TraversalRay::new(origin.into(), dir.into());
+        let hit = self.with_stack(1, |s| self.tree().closest(&ray, t_max, s))?;
+        Some(self.scene_hit(hit, dir))
     }
 
     fn occluded(&self, origin: Vec3, dir: Vec3, t_max: f32) -> bool {
-        let ray = Ray::new(origin.into(), dir.into(), 0.0, t_max);
-        !self
-            .bvh
-            .ray_traverse_miss(ray, |r, id| self.tris[id].intersect(r))
+        let ray = TraversalRay::new(origin.into(), dir.into());
+        self.with_stack(1, |s| self.tree().any(&ray, t_max, s))
     }
+
+    fn closest_hits(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        assert_eq!(rays.len(), hits.len(), "one hit per ray");
+        let mut stack = vec![(0u32, 0.0f32); self.stack_len * LANES];
+        let mut found = [None; BATCH];
+        for (rays, hits) in rays.chunks(BATCH).zip(hits.chunks_mut(BATCH)) {
+            let (prepared, t_max) = prepare(rays);
+            let found = &mut found[..rays.len()];
+            self.tree()
+                .closest_batch(&prepared, &t_max, &mut stack, found);
+            for ((h, f), r) in hits.iter_mut().zip(found.iter()).zip(rays) {
+                *h = f.map(|f| self.scene_hit(f, r.dir));
+            }
+        }
+    }
+
+    fn occluded_many(&self, rays: &[Ray], blocked: &mut [bool]) {
+        assert_eq!(rays.len(), blocked.len(), "one answer per ray");
+        let mut stack = vec![(0u32, 0.0f32); self.stack_len * LANES];
+        for (rays, blocked) in rays.chunks(BATCH).zip(blocked.chunks_mut(BATCH)) {
+            let (prepared, t_max) = prepare(rays);
+            self.tree()
+                .any_batch(&prepared, &t_max, &mut stack, blocked);
+        }
+    }
+}
+
+/// Prepared rays and their limits.
+fn prepare(rays: &[Ray]) -> (Vec<TraversalRay>, Vec<f32>) {
+    rays.iter()
+        .map(|r| (TraversalRay::new(r.origin.into(), r.dir.into()), r.t_max))
+        .unzip()
 }

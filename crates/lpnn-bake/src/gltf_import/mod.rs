@@ -600,6 +600,14 @@ impl Builder<'_> {
         if self.world.is_empty() {
             return Err(self.ctx.err(Part::Scene, "has no triangles".into()));
         }
+        if self.world.len() > crate::bvh::traverse::MAX_TRIANGLES {
+            let message = format!(
+                "has {} triangles; the BVH indexes at most {}",
+                self.world.len(),
+                crate::bvh::traverse::MAX_TRIANGLES
+            );
+            return Err(self.ctx.err(Part::Scene, message));
+        }
         let mut lo = DVec3::splat(f64::INFINITY);
         let mut hi = DVec3::splat(f64::NEG_INFINITY);
         for t in &self.world {
