@@ -95,7 +95,10 @@ impl SceneBvh {
     #[inline(always)]
     fn with_stack<R>(&self, lanes: usize, f: impl FnOnce(&mut [(u32, f32)]) -> R) -> R {
         let len = self.stack_len * lanes;
-        if len <= INLINE_STACK {
+        // Zeroing the stack costs as much as a small scene's traversal: no more than needed.
+        if len <= 64 {
+            f(&mut [(0u32, 0.0f32); 64][..len])
+        } else if len <= INLINE_STACK {
             f(&mut [(0u32, 0.0f32); INLINE_STACK][..len])
         } else {
             f(&mut vec![(0u32, 0.0f32); len])

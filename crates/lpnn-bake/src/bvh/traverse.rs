@@ -13,8 +13,10 @@
 //! every hit child's memory is prefetched when it is pushed, and the batched queries traverse
 //! [`LANES`] rays in turn, one stack entry per ray per turn, so that an entry's memory arrives
 //! while the other rays work (in the spirit of asynchronous memory access chaining). Measured
-//! there, 2 cores: obvhs's traversal 2.0 M closest hits per second, this one 3.0 M ray by ray
-//! and 4.8 M batched.
+//! there (criterion, 2 cores, 200k rays): obvhs's traversal of the same tree 2.2 M closest hits
+//! per second, this one 3.4 M ray by ray and 4.7 M batched. Batching 8 rays, not 4 or 16, and
+//! prefetching every hit child rather than only the entry each lane visits next measured best;
+//! transparent huge pages for the 36 MB of triangles gained nothing.
 //!
 //! The node test uses plain multiplies, adds, minima and maxima (no fused multiply-add), so the
 //! AVX2 kernel and the portable one compute the same distances and visit the same nodes. Ties in
