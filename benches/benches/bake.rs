@@ -1,5 +1,6 @@
-//! The bake of 1,000 candidates at 256 directions and 2 bounces on cornell_box.glb, with the
-//! 64-direction bake as the baseline in the same run (cost should scale with directions).
+//! The bake of 1,000 candidates at 256 directions and 2 bounces on cornell_box.glb, and of 100
+//! candidates on the generated 1M-triangle atrium, each with the 64-direction bake as the
+//! baseline in the same run (cost should scale with directions).
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::Vec3;
@@ -7,23 +8,34 @@ use indicatif::ProgressBar;
 use lpnn_bake::backend::{BakeBackend, CpuBackend};
 use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::radiance::{RadianceSettings, Tracer};
+use lpnn_bake::scene::Scene;
 use lpnn_bake::sky::Sky;
-use lpnn_benches::shared_scene;
+use lpnn_benches::{atrium, shared_scene};
 
-fn bake(c: &mut Criterion) {
-    let scene = shared_scene("cornell_box.glb");
-    let bvh = SceneBvh::build(&scene);
-    let tracer = Tracer::new(&scene, &bvh, &Sky::None);
-    // 10 x 10 x 10 candidates inside the box (its bounds shrunk by 10%).
+/// `n` candidates on a regular grid inside the scene's bounds shrunk by 10%.
+fn grid_points(scene: &Scene, per_axis: u32) -> Vec<Vec3> {
     let (lo, hi) = (scene.bounds_min * 0.9, scene.bounds_max * 0.9);
-    let step = (hi - lo) / 9.0;
-    let points: Vec<Vec3> = (0..1000u32)
-        .map(|i| lo + step * Vec3::new((i % 10) as f32, ((i / 10) % 10) as f32, (i / 100) as f32))
-        .collect();
-    let ids: Vec<u64> = (0..1000).collect();
-    let mut g = c.benchmark_group("bake/cornell_box_1000");
+    let step = (hi - lo) / (per_axis - 1) as f32;
+    (0..per_axis.pow(3))
+        .map(|i| {
+            let (x, y, z) = (
+                i % per_axis,
+                (i / per_axis) % per_axis,
+                i / per_axis / per_axis,
+            );
+            lo + step * Vec3::new(x as f32, y as f32, z as f32)
+        })
+        .collect()
+}
+
+fn bake_scene(c: &mut Criterion, label: &str, scene: &Scene, per_axis: u32) {
+    let bvh = SceneBvh::build(scene);
+    let tracer = Tracer::new(scene, &bvh, &Sky::None);
+    let points = grid_points(scene, per_axis);
+    let ids: Vec<u64> = (0..points.len() as u64).collect();
+    let mut g = c.benchmark_group(format!("bake/{label}_{}", points.len()));
     g.sample_size(10);
-    g.throughput(Throughput::Elements(1000));
+    g.throughput(Throughput::Elements(points.len() as u64));
     for samples in [64u32, 256] {
         let s = RadianceSettings {
             samples,
@@ -35,6 +47,13 @@ fn bake(c: &mut Criterion) {
         });
     }
     g.finish();
+}
+
+fn bake(c: &mut Criterion) {
+    bake_scene(c, "cornell_box", &shared_scene("cornell_box.glb"), 10);
+    // Candidates across the hall: some fall inside pillars and crates, as in a real lattice
+    // before classification.
+    bake_scene(c, "atrium_1m", &atrium(1_000_000), 5);
 }
 
 criterion_group!(benches, bake);
