@@ -208,6 +208,42 @@ fn bvh_barycentrics_and_faces() {
     assert!(bvh.closest_hit(o, Vec3::Z, f32::INFINITY).is_none());
 }
 
+/// Paths traced together give, bit for bit, what each gives traced alone with the same stream
+/// (the batch's bookkeeping loses and mixes nothing).
+#[test]
+fn paths_traced_together_match_paths_traced_alone() {
+    use lpnn_bake::radiance::PathStart;
+    use rand::SeedableRng;
+    use rand_pcg::Pcg64Mcg;
+    let scene = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let bvh = SceneBvh::build(&scene);
+    let sky = Sky::Constant(Vec3::new(0.2, 0.3, 0.4));
+    let tracer = Tracer::new(&scene, &bvh, &sky);
+    let mut rng = lpnn_core::rng::stream(3, 0, 0);
+    let (lo, hi) = (scene.bounds_min, scene.bounds_max);
+    let starts: Vec<PathStart> = (0..200)
+        .map(|i| {
+            use rand::Rng;
+            let t = Vec3::new(rng.random(), rng.random(), rng.random());
+            PathStart {
+                origin: lo + (hi - lo) * (0.1 + 0.8 * t),
+                dir: lpnn_core::sphere::random_unit_vector(&mut rng),
+                dir_pdf: (i % 2 == 0).then_some(1.0 / (4.0 * PI)),
+            }
+        })
+        .collect();
+    let streams = |i: usize| Pcg64Mcg::seed_from_u64(i as u64);
+    let mut rngs: Vec<Pcg64Mcg> = (0..starts.len()).map(streams).collect();
+    let together = tracer.trace_paths(&starts, 4, &mut rngs);
+    let mut lit = 0;
+    for (i, s) in starts.iter().enumerate() {
+        let alone = tracer.path_radiance(*s, 4, &mut streams(i));
+        assert_eq!(alone, together[i], "path {i}");
+        lit += (alone != Vec3::ZERO) as usize;
+    }
+    assert!(lit > 100, "{lit}");
+}
+
 /// Axis-parallel rays, with both signs of zero in the other components, hit what they face.
 #[test]
 fn axis_parallel_rays_hit() {
