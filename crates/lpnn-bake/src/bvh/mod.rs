@@ -3,8 +3,8 @@
 //! converted from comes from our binned-SAH builder ([`binned_sah`], which says why) rather than
 //! obvhs's PLOC.
 //!
-//! Triangles are stored in BVH leaf order so leaves index them directly; `original` maps back
-//! to the scene's triangle index. Rays start at `t = 0`: callers offset
+//! Triangles are stored in BVH leaf order so leaves index them directly; each carries its index
+//! in the scene. Rays start at `t = 0`: callers offset
 //! their origins by [`SceneBvh::epsilon`] along the surface normal to avoid self-hits.
 
 use crate::scene::Scene;
@@ -24,7 +24,6 @@ const INLINE_STACK: usize = 256;
 pub struct SceneBvh {
     bvh: CwBvh,
     tris: Vec<PreparedTriangle>,
-    original: Vec<u32>,
     stack_len: usize,
     kernel: Kernel,
     interleave: bool,
@@ -51,12 +50,12 @@ impl SceneBvh {
         let aabbs: Vec<_> = tris.iter().map(|t| t.aabb()).collect();
         let bvh2 = binned_sah::build(&aabbs);
         let bvh = obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(&bvh2, 3, true, false);
-        let original = bvh.primitive_indices.clone();
-        let tris: Vec<_> = original
+        let tris: Vec<_> = bvh
+            .primitive_indices
             .iter()
             .map(|i| {
                 let t = &tris[*i as usize];
-                PreparedTriangle::new(t.v0, t.v1, t.v2)
+                PreparedTriangle::new(t.v0, t.v1, t.v2, *i)
             })
             .collect();
         let extent = (scene.bounds_max - scene.bounds_min).max_element();
@@ -65,7 +64,6 @@ impl SceneBvh {
             interleave: traverse::interleaves(&bvh, tris.len()),
             bvh,
             tris,
-            original,
             kernel: Kernel::Auto,
             epsilon: 1e-5 * extent.max(1.0),
         }
@@ -111,7 +109,7 @@ impl SceneBvh {
         let normal = tri.e1.cross(tri.e2).normalize_or_zero();
         Hit {
             t: hit.t,
-            triangle: self.original[hit.triangle as usize],
+            triangle: tri.original,
             u: hit.u,
             v: hit.v,
             normal,

@@ -16,7 +16,7 @@
 //! there (criterion, 2 cores, 200k rays): obvhs's traversal of the same tree 2.2 M closest hits
 //! per second, this one 3.4 M ray by ray and 4.7 M batched. Batching 8 rays, not 4 or 16, and
 //! prefetching every hit child rather than only the entry each lane visits next measured best;
-//! transparent huge pages for the 36 MB of triangles gained nothing.
+//! transparent huge pages for the 40 MB of triangles gained nothing.
 //!
 //! The node test uses plain multiplies, adds, minima and maxima (no fused multiply-add), so the
 //! AVX2 kernel and the portable one compute the same distances and visit the same nodes. Ties in
@@ -33,20 +33,24 @@ const LEAF: u32 = 1 << 31;
 pub const MAX_TRIANGLES: usize = 1 << 29;
 
 /// A triangle prepared for Möller-Trumbore: a vertex and the two edges leaving it.
-/// Unaligned `Vec3`s (36 bytes, not 48): at a million triangles the leaves' cache misses dominate.
+/// Unaligned `Vec3`s (40 bytes with the index, not 64): at a million triangles the leaves' cache
+/// misses dominate.
 #[derive(Clone, Copy, Debug)]
 pub struct PreparedTriangle {
     pub v0: Vec3,
     pub e1: Vec3,
     pub e2: Vec3,
+    /// The triangle's index in the scene, next to the data the hit has just loaded.
+    pub original: u32,
 }
 
 impl PreparedTriangle {
-    pub fn new(v0: Vec3A, v1: Vec3A, v2: Vec3A) -> PreparedTriangle {
+    pub fn new(v0: Vec3A, v1: Vec3A, v2: Vec3A, original: u32) -> PreparedTriangle {
         PreparedTriangle {
             v0: v0.into(),
             e1: (v1 - v0).into(),
             e2: (v2 - v0).into(),
+            original,
         }
     }
 
