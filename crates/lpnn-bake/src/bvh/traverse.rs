@@ -14,7 +14,7 @@
 //! [`LANES`] rays in turn, one stack entry per ray per turn, so that an entry's memory arrives
 //! while the other rays work (in the spirit of asynchronous memory access chaining). Measured
 //! there (criterion, 2 cores, 200k rays): obvhs's traversal of the same tree 2.2 M closest hits
-//! per second, this one 3.4 M ray by ray and 4.7 M batched. Batching 8 rays, not 4 or 16, and
+//! per second, this one 3.3 M ray by ray and 4.3 M batched. Batching 8 rays, not 4 or 16, and
 //! prefetching every hit child rather than only the entry each lane visits next measured best;
 //! transparent huge pages for the 40 MB of triangles gained nothing.
 //!
