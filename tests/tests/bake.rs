@@ -265,6 +265,100 @@ fn axis_parallel_rays_hit() {
     }
 }
 
+/// Möller-Trumbore over every triangle, in f64: the nearest `t`.
+fn brute_force(scene: &Scene, o: Vec3, d: Vec3) -> f64 {
+    let mut best = f64::INFINITY;
+    for t in &scene.positions {
+        let [a, b, c] = t.map(|p| p.as_dvec3());
+        let (e1, e2) = (b - a, c - a);
+        let pv = d.as_dvec3().cross(e2);
+        let det = e1.dot(pv);
+        if det.abs() < 1e-18 {
+            continue;
+        }
+        let s = o.as_dvec3() - a;
+        let u = s.dot(pv) / det;
+        let q = s.cross(e1);
+        let v = d.as_dvec3().dot(q) / det;
+        let tt = e2.dot(q) / det;
+        if u >= 0.0 && v >= 0.0 && u + v <= 1.0 && tt > 0.0 {
+            best = best.min(tt);
+        }
+    }
+    best
+}
+
+/// Degenerate geometry, far from the origin: 20k coplanar triangles (boxes of zero thickness),
+/// 50 copies of one triangle, 200 slivers 10 µm wide, all 100 km out. Every query agrees with
+/// brute force, batched or not, including rays that graze the plane.
+#[test]
+fn bvh_handles_degenerate_geometry() {
+    let far = Vec3::new(1.0e5, 0.0, -1.0e5);
+    let mut mesh = levels::MeshData::default();
+    mesh.quad(far, Vec3::X * 10.0, Vec3::NEG_Z * 10.0, 100, 100);
+    for _ in 0..50 {
+        let base = mesh.positions.len() as u32;
+        for p in [[2.0, 1.0, -2.0], [4.0, 1.0, -2.0], [2.0, 1.0, -4.0]] {
+            mesh.positions.push((far + Vec3::from_array(p)).to_array());
+        }
+        mesh.indices.extend_from_slice(&[base, base + 1, base + 2]);
+    }
+    for i in 0..200 {
+        let base = mesh.positions.len() as u32;
+        let x = 0.05 * i as f32;
+        for p in [[x, 2.0, -1.0], [x, 2.0, -9.0], [x + 1e-5, 2.0, -5.0]] {
+            mesh.positions.push((far + Vec3::from_array(p)).to_array());
+        }
+        mesh.indices.extend_from_slice(&[base, base + 1, base + 2]);
+    }
+    let mut g = Gltf::new();
+    let m = g.material([0.5; 3], [0.0; 3], None, true);
+    mesh.add_to(&mut g, m);
+    let scene = load(&g);
+    let bvh = SceneBvh::build(&scene);
+    let mut rng = lpnn_core::rng::stream(11, 0, 0);
+    let (lo, hi) = (scene.bounds_min, scene.bounds_max + Vec3::Y);
+    let rays: Vec<lpnn_core::ray::Ray> = (0..3_000)
+        .map(|i| {
+            use rand::Rng;
+            let o = lo + (hi - lo) * Vec3::new(rng.random(), rng.random(), rng.random());
+            let mut dir = lpnn_core::sphere::random_unit_vector(&mut rng);
+            if i % 3 == 0 {
+                // Grazing: just above the plane, nearly parallel to it.
+                let o = Vec3::new(o.x, lo.y + 1e-4, o.z);
+                dir = Vec3::new(dir.x, -1e-3, dir.z).normalize();
+                return lpnn_core::ray::Ray {
+                    origin: o,
+                    dir,
+                    t_max: f32::INFINITY,
+                };
+            }
+            lpnn_core::ray::Ray {
+                origin: o,
+                dir,
+                t_max: f32::INFINITY,
+            }
+        })
+        .collect();
+    let mut hits = vec![None; rays.len()];
+    bvh.closest_hits(&rays, &mut hits);
+    let mut n_hits = 0;
+    for (r, h) in rays.iter().zip(&hits) {
+        assert_eq!(*h, bvh.closest_hit(r.origin, r.dir, r.t_max));
+        let best = brute_force(&scene, r.origin, r.dir);
+        match h {
+            Some(h) => assert!(
+                (h.t as f64 - best).abs() < 1e-3 * best.max(1.0),
+                "{} vs {best} for {r:?}",
+                h.t
+            ),
+            None => assert!(best.is_infinite(), "missed a hit at {best} for {r:?}"),
+        }
+        n_hits += h.is_some() as usize;
+    }
+    assert!(n_hits > 1_000, "{n_hits}");
+}
+
 #[test]
 fn bvh_agrees_with_brute_force() {
     let scene = load(&levels::atrium(20_000));
@@ -275,25 +369,7 @@ fn bvh_agrees_with_brute_force() {
         use rand::Rng;
         let o = lo + (hi - lo) * Vec3::new(rng.random(), rng.random(), rng.random());
         let d = lpnn_core::sphere::random_unit_vector(&mut rng);
-        // Möller-Trumbore over every triangle, in f64.
-        let mut best = f64::INFINITY;
-        for t in &scene.positions {
-            let [a, b, c] = t.map(|p| p.as_dvec3());
-            let (e1, e2) = (b - a, c - a);
-            let pv = d.as_dvec3().cross(e2);
-            let det = e1.dot(pv);
-            if det.abs() < 1e-12 {
-                continue;
-            }
-            let s = o.as_dvec3() - a;
-            let u = s.dot(pv) / det;
-            let q = s.cross(e1);
-            let v = d.as_dvec3().dot(q) / det;
-            let tt = e2.dot(q) / det;
-            if u >= 0.0 && v >= 0.0 && u + v <= 1.0 && tt > 0.0 {
-                best = best.min(tt);
-            }
-        }
+        let best = brute_force(&scene, o, d);
         let hit = bvh.closest_hit(o, d, f32::INFINITY);
         match hit {
             Some(h) => assert!(
