@@ -258,6 +258,7 @@ pub fn place(
         bounces: p.chain.radiance.bounces,
         timings: StageTimes {
             import_s: 0.0,
+            bvh_s: 0.0,
             classify_s: set.timings.classify_s,
             radiance_s: set.timings.radiance_s,
             features_s: set.timings.features_s,

@@ -251,7 +251,9 @@ fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
     let t0 = Instant::now();
     let sky = load_sky(&a.scene)?;
     let scene = gltf_import::load(&a.scene.scene)?;
+    let import_s = t0.elapsed().as_secs_f64();
     let bvh = SceneBvh::build(&scene);
+    let bvh_s = t0.elapsed().as_secs_f64() - import_s;
     let settings = chain_settings(&a.lattice, &a.scene)?;
     let set = bake_candidates(&scene, &bvh, &sky, &CpuBackend, &settings, &progress)?;
     let npy_path = a.out.with_extension("npy");
@@ -278,7 +280,9 @@ fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
         );
     }
     eprintln!(
-        "classify {:.2}s, radiance {:.2}s, features {:.2}s, total {:.2}s; wrote {} and {}",
+        "import {:.2}s, bvh {:.2}s, classify {:.2}s, radiance {:.2}s, features {:.2}s, total {:.2}s; wrote {} and {}",
+        import_s,
+        bvh_s,
         set.timings.classify_s,
         set.timings.radiance_s,
         set.timings.features_s,
@@ -437,6 +441,7 @@ fn bake(a: BakeArgs, progress: Progress) -> Result<()> {
     let scene = gltf_import::load(&a.scene.scene)?;
     let import_s = t0.elapsed().as_secs_f64();
     let bvh = SceneBvh::build(&scene);
+    let bvh_s = t0.elapsed().as_secs_f64() - import_s;
     let target = match (a.rt, a.budget, a.max_error) {
         (Some(rt), _, _) => JobTarget::Rt(rt),
         (_, Some(b), _) => JobTarget::Budget(b),
@@ -456,6 +461,7 @@ fn bake(a: BakeArgs, progress: Progress) -> Result<()> {
     };
     let mut out = bake_layout(&scene, &bvh, &sky, &CpuBackend, &job, &progress)?;
     out.layout.provenance.timings.import_s = import_s;
+    out.layout.provenance.timings.bvh_s = bvh_s;
     out.layout.provenance.timings.total_s = t0.elapsed().as_secs_f64();
     let json = out.layout.to_json();
     if let Some(g) = &a.gltf_out {
@@ -476,8 +482,9 @@ fn bake(a: BakeArgs, progress: Progress) -> Result<()> {
         out.layout.kind
     );
     eprintln!(
-        "import {:.2}s, classify {:.2}s, radiance {:.2}s, features {:.2}s, eval points {:.2}s, placement {:.3}s, tetrahedra {:.3}s, total {:.2}s",
+        "import {:.2}s, bvh {:.2}s, classify {:.2}s, radiance {:.2}s, features {:.2}s, eval points {:.2}s, placement {:.3}s, tetrahedra {:.3}s, total {:.2}s",
         t.import_s,
+        t.bvh_s,
         t.classify_s,
         t.radiance_s,
         t.features_s,

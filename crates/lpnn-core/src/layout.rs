@@ -63,6 +63,9 @@ pub struct Tetrahedron {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StageTimes {
     pub import_s: f64,
+    /// Building the BVH (absent from layouts written before it was recorded).
+    #[serde(default)]
+    pub bvh_s: f64,
     pub classify_s: f64,
     pub radiance_s: f64,
     pub features_s: f64,
