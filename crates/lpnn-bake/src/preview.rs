@@ -9,7 +9,8 @@ use glam::Vec3;
 use indicatif::ProgressBar;
 use lpnn_core::features::luminance;
 use lpnn_core::rng::{stage, stream};
-use rand::Rng;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
 /// Picture parameters.
@@ -70,22 +71,28 @@ pub fn render_linear(
         .map(|i| {
             let (x, y) = (i % w, i / w);
             let mut rng = stream(settings.seed, stage::PREVIEW, i as u64);
-            let mut sum = Vec3::ZERO;
-            for _ in 0..settings.spp.max(1) {
+            let spp = settings.spp.max(1) as usize;
+            // The pixel's samples trace together, each path from its own stream.
+            let mut starts = Vec::with_capacity(spp);
+            let mut rngs = Vec::with_capacity(spp);
+            for _ in 0..spp {
                 let sx = (2.0 * (x as f32 + rng.random::<f32>()) / w as f32 - 1.0) * tan * aspect;
                 let sy = (1.0 - 2.0 * (y as f32 + rng.random::<f32>()) / h as f32) * tan;
-                let d = (cam.forward + right * sx + up * sy).normalize();
-                let start = PathStart {
+                starts.push(PathStart {
                     origin: cam.position,
-                    dir: d,
+                    dir: (cam.forward + right * sx + up * sy).normalize(),
                     dir_pdf: None,
-                };
-                sum += tracer.path_radiance(start, settings.bounces, &mut rng);
+                });
+                rngs.push(Pcg64Mcg::seed_from_u64(rng.random()));
             }
+            let sum: Vec3 = tracer
+                .trace_paths(&starts, settings.bounces, &mut rngs)
+                .into_iter()
+                .sum();
             if x == 0 {
                 progress.inc(1);
             }
-            sum / settings.spp.max(1) as f32
+            sum / spp as f32
         })
         .collect()
 }
