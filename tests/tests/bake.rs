@@ -322,19 +322,16 @@ fn bvh_handles_degenerate_geometry() {
         .map(|i| {
             use rand::Rng;
             let o = lo + (hi - lo) * Vec3::new(rng.random(), rng.random(), rng.random());
-            let mut dir = lpnn_core::sphere::random_unit_vector(&mut rng);
-            if i % 3 == 0 {
+            let dir = lpnn_core::sphere::random_unit_vector(&mut rng);
+            let (origin, dir) = if i % 3 == 0 {
                 // Grazing: just above the plane, nearly parallel to it.
                 let o = Vec3::new(o.x, lo.y + 1e-4, o.z);
-                dir = Vec3::new(dir.x, -1e-3, dir.z).normalize();
-                return lpnn_core::ray::Ray {
-                    origin: o,
-                    dir,
-                    t_max: f32::INFINITY,
-                };
-            }
+                (o, Vec3::new(dir.x, -1e-3, dir.z).normalize())
+            } else {
+                (o, dir)
+            };
             lpnn_core::ray::Ray {
-                origin: o,
+                origin,
                 dir,
                 t_max: f32::INFINITY,
             }
