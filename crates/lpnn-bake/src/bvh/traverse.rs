@@ -13,8 +13,8 @@
 //! every hit child's memory is prefetched when it is pushed, and the batched queries traverse
 //! [`LANES`] rays in turn, one stack entry per ray per turn, so that an entry's memory arrives
 //! while the other rays work (in the spirit of asynchronous memory access chaining). Measured
-//! there (criterion, 2 cores, 200k rays): obvhs's traversal of the same tree 2.2 M closest hits
-//! per second, this one 3.3 M ray by ray and 4.3 M batched. Batching 8 rays, not 4 or 16, and
+//! there (criterion, 2 cores, 200k rays): obvhs's traversal of the same tree 2.3 M closest hits
+//! per second, this one 3.5 M ray by ray and 4.4 M batched. Batching 8 rays, not 4 or 16, and
 //! prefetching every hit child rather than only the entry each lane visits next measured best;
 //! transparent huge pages for the 40 MB of triangles gained nothing.
 //!
@@ -234,9 +234,10 @@ fn prefetch(nodes: &[CwBvhNode], tris: &[PreparedTriangle], r: u32) {
         };
         // SAFETY: prefetching is a hint and never faults, whatever the address.
         unsafe {
+            // First and last line; a 3-triangle leaf (120 bytes) can span a third between.
             _mm_prefetch::<_MM_HINT_T0>(p);
             _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(bytes - 1));
-            if bytes > 128 {
+            if bytes > 64 {
                 _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64));
             }
         }
