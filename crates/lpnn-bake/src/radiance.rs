@@ -91,27 +91,33 @@ pub struct PathStart {
     pub dir_pdf: Option<f32>,
 }
 
-/// Shadow rays waiting for one batched occlusion query, each with what it adds to which path
-/// when nothing blocks it.
-#[derive(Default)]
-struct ShadowRays {
+/// Shadow rays waiting for one batched occlusion query, each with what it contributes when
+/// nothing blocks it.
+struct ShadowRays<T> {
     rays: Vec<Ray>,
-    adds: Vec<(usize, Vec3)>,
+    adds: Vec<T>,
 }
 
-impl ShadowRays {
-    fn push(&mut self, path: usize, ray: Ray, add: Vec3) {
-        self.rays.push(ray);
-        self.adds.push((path, add));
+impl<T> ShadowRays<T> {
+    fn new() -> Self {
+        ShadowRays {
+            rays: Vec::new(),
+            adds: Vec::new(),
+        }
     }
 
-    /// Traces them and adds the unblocked ones' contributions into `l`.
-    fn resolve(&mut self, bvh: &SceneBvh, l: &mut [Vec3]) {
+    fn push(&mut self, ray: Ray, add: T) {
+        self.rays.push(ray);
+        self.adds.push(add);
+    }
+
+    /// Traces them, hands each unblocked one to `apply`, and empties the list.
+    fn resolve(&mut self, bvh: &SceneBvh, mut apply: impl FnMut(&Ray, &T)) {
         let mut blocked = vec![false; self.rays.len()];
         bvh.occluded_many(&self.rays, &mut blocked);
-        for ((path, add), b) in self.adds.iter().zip(&blocked) {
+        for ((ray, add), b) in self.rays.iter().zip(&self.adds).zip(&blocked) {
             if !b {
-                l[*path] += *add;
+                apply(ray, add);
             }
         }
         self.rays.clear();
@@ -168,7 +174,7 @@ impl Tracer<'_> {
         let mut alive: Vec<usize> = (0..starts.len()).collect();
         let mut batch = Vec::with_capacity(starts.len());
         let mut hits = Vec::with_capacity(starts.len());
-        let mut shadows = ShadowRays::default();
+        let mut shadows = ShadowRays::new();
         for depth in 0..=bounces {
             batch.clear();
             batch.extend(alive.iter().map(|i| rays[*i]));
@@ -215,13 +221,13 @@ impl Tracer<'_> {
                     if let Some((irr, wi, dist)) = light.incident(p) {
                         let cos = n.dot(wi);
                         if cos > 0.0 {
-                            shadows.push(i, light_ray(p, wi, dist), reflect * irr * cos);
+                            shadows.push(light_ray(p, wi, dist), (i, reflect * irr * cos));
                         }
                     }
                 }
                 let rng = &mut rngs[i];
                 if sample_emitters && let Some((ray, c)) = self.emitter_sample(p, Some(n), rng) {
-                    shadows.push(i, ray, reflect * c);
+                    shadows.push(ray, (i, reflect * c));
                 }
                 beta[i] *= albedo;
                 if depth >= 2 {
@@ -245,7 +251,7 @@ impl Tracer<'_> {
                 still += 1;
             }
             alive.truncate(still);
-            shadows.resolve(self.bvh, &mut l);
+            shadows.resolve(self.bvh, |_, (i, add)| l[*i] += *add);
             if alive.is_empty() {
                 break;
             }
@@ -306,11 +312,14 @@ impl Tracer<'_> {
                 dir_pdf: Some(sphere_pdf),
             })
             .collect();
-        // One emitter sample per direction at the probe itself, drawn before its path.
-        let mut probe_emitters = Vec::new();
+        // One emitter sample per direction at the probe itself, drawn before its path; each
+        // estimates L·w_mis / pdf, averaged over the n of them.
+        let mut shadows = ShadowRays::new();
         if !self.emitters.is_empty() {
             for rng in rngs.iter_mut() {
-                probe_emitters.extend(self.emitter_sample(p, None, rng));
+                if let Some((ray, c)) = self.emitter_sample(p, None, rng) {
+                    shadows.push(ray, (c, 1.0 / n as f32));
+                }
             }
         }
         let l = self.trace_paths(&starts, settings.bounces, &mut rngs);
@@ -319,27 +328,11 @@ impl Tracer<'_> {
         for (s, l) in starts.iter().zip(&l) {
             sh.add_radiance(s.dir, *l, w);
         }
-        // Exact deltas of the punctual lights, and the emitter samples (each estimates
-        // L·w_mis / pdf, averaged over the n of them).
-        let shadow: Vec<(Ray, Vec3, f32)> = probe_emitters
-            .iter()
-            .map(|(r, c)| (*r, *c, 1.0 / n as f32))
-            .chain(
-                self.scene
-                    .lights
-                    .iter()
-                    .filter_map(|light| light.incident(p))
-                    .map(|(irr, wi, dist)| (light_ray(p, wi, dist), irr, 1.0)),
-            )
-            .collect();
-        let rays: Vec<Ray> = shadow.iter().map(|(r, _, _)| *r).collect();
-        let mut blocked = vec![false; rays.len()];
-        self.bvh.occluded_many(&rays, &mut blocked);
-        for ((ray, c, w), b) in shadow.iter().zip(&blocked) {
-            if !b {
-                sh.add_radiance(ray.dir, *c, *w);
-            }
+        // And the exact deltas of the punctual lights.
+        for (irr, wi, dist) in self.scene.lights.iter().filter_map(|l| l.incident(p)) {
+            shadows.push(light_ray(p, wi, dist), (irr, 1.0));
         }
+        shadows.resolve(self.bvh, |ray, (c, w)| sh.add_radiance(ray.dir, *c, *w));
         sh
     }
 }

@@ -209,6 +209,31 @@ fn floats(s: &str, n: usize, what: &str) -> Result<Vec<f64>> {
     Ok(v)
 }
 
+/// A scene ready to trace, and how long its import (with the sky) and its BVH took.
+struct Loaded {
+    sky: Sky,
+    scene: lpnn_bake::scene::Scene,
+    bvh: SceneBvh,
+    import_s: f64,
+    bvh_s: f64,
+}
+
+fn load_scene(a: &SceneArgs) -> Result<Loaded> {
+    let t0 = Instant::now();
+    let sky = load_sky(a)?;
+    let scene = gltf_import::load(&a.scene)?;
+    let import_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let bvh = SceneBvh::build(&scene);
+    Ok(Loaded {
+        sky,
+        scene,
+        bvh,
+        import_s,
+        bvh_s: t1.elapsed().as_secs_f64(),
+    })
+}
+
 fn load_sky(a: &SceneArgs) -> Result<Sky> {
     if let Some(s) = &a.sky {
         let v = floats(s, 3, "--sky")?;
@@ -249,11 +274,13 @@ fn main() -> Result<()> {
 
 fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
     let t0 = Instant::now();
-    let sky = load_sky(&a.scene)?;
-    let scene = gltf_import::load(&a.scene.scene)?;
-    let import_s = t0.elapsed().as_secs_f64();
-    let bvh = SceneBvh::build(&scene);
-    let bvh_s = t0.elapsed().as_secs_f64() - import_s;
+    let Loaded {
+        sky,
+        scene,
+        bvh,
+        import_s,
+        bvh_s,
+    } = load_scene(&a.scene)?;
     let settings = chain_settings(&a.lattice, &a.scene)?;
     let set = bake_candidates(&scene, &bvh, &sky, &CpuBackend, &settings, &progress)?;
     let npy_path = a.out.with_extension("npy");
@@ -294,9 +321,9 @@ fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
 }
 
 fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
-    let sky = load_sky(&a.scene)?;
-    let scene = gltf_import::load(&a.scene.scene)?;
-    let bvh = SceneBvh::build(&scene);
+    let Loaded {
+        sky, scene, bvh, ..
+    } = load_scene(&a.scene)?;
     let tracer = Tracer::new(&scene, &bvh, &sky);
     let settings = PreviewSettings {
         width: a.width.clamp(1, 8192),
@@ -437,11 +464,13 @@ fn chain_settings(l: &LatticeArgs, s: &SceneArgs) -> Result<ChainSettings> {
 fn bake(a: BakeArgs, progress: Progress) -> Result<()> {
     use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
     let t0 = Instant::now();
-    let sky = load_sky(&a.scene)?;
-    let scene = gltf_import::load(&a.scene.scene)?;
-    let import_s = t0.elapsed().as_secs_f64();
-    let bvh = SceneBvh::build(&scene);
-    let bvh_s = t0.elapsed().as_secs_f64() - import_s;
+    let Loaded {
+        sky,
+        scene,
+        bvh,
+        import_s,
+        bvh_s,
+    } = load_scene(&a.scene)?;
     let target = match (a.rt, a.budget, a.max_error) {
         (Some(rt), _, _) => JobTarget::Rt(rt),
         (_, Some(b), _) => JobTarget::Budget(b),
@@ -549,9 +578,9 @@ fn compare_cmd(a: CompareArgs, progress: Progress) -> Result<()> {
             .with_context(|| format!("--samples-sweep {s:?}: expected positive integers"))?,
         None => Vec::new(),
     };
-    let sky = load_sky(&a.scene)?;
-    let scene = gltf_import::load(&a.scene.scene)?;
-    let bvh = SceneBvh::build(&scene);
+    let Loaded {
+        sky, scene, bvh, ..
+    } = load_scene(&a.scene)?;
     let chain = chain_settings(&a.lattice, &a.scene)?;
     let job = BakeJob {
         eval: eval_settings(a.eps, a.ref_samples, chain.radiance.samples)?,
