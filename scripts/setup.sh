@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Everything a fresh Debian 12 machine needs to build and test lpnn. Idempotent: run it again at
 # any time. Needs root (or sudo) for apt.
+#
+#   bash scripts/setup.sh           build, test and run: toolchain, crates, onnxruntime's library
+#   bash scripts/setup.sh --train   also the Python environment of the trainer (models/train)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -10,7 +13,8 @@ if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 # System packages: a C/C++ compiler for meshoptimizer, Vulkan (lavapipe) for the GPU backend,
 # a font for the text of PNG plots.
 need=()
-for pkg in build-essential pkg-config mesa-vulkan-drivers libvulkan1 ca-certificates curl fonts-dejavu-core; do
+# python3-pip fetches onnxruntime's wheel (the scorer's shared library comes from it).
+for pkg in build-essential pkg-config mesa-vulkan-drivers libvulkan1 ca-certificates curl fonts-dejavu-core python3 python3-pip; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
 done
 if [ ${#need[@]} -gt 0 ]; then
@@ -40,4 +44,31 @@ command -v rustfmt >/dev/null 2>&1 || { command -v rustup >/dev/null && rustup c
 
 # Crates, so the build itself needs no network.
 cargo fetch --locked 2>/dev/null || cargo fetch
-echo "setup: ok ($(rustc -V))"
+
+# onnxruntime's shared library for the LPNN scorer (ort loads it at run time; its own download
+# reaches a host we cannot). Taken from the PyPI wheel into .tools/onnxruntime, where the
+# scorer looks by default; ORT_DYLIB_PATH overrides it.
+ORT_VERSION=1.31.1
+ORT_DIR=.tools/onnxruntime
+if [ ! -f "$ORT_DIR/libonnxruntime.so.$ORT_VERSION" ]; then
+  tmp=$(mktemp -d)
+  python3 -m pip download -q --no-deps --only-binary=:all: --dest "$tmp" \
+    --platform manylinux_2_27_x86_64 --platform manylinux_2_28_x86_64 --python-version 3.11 \
+    "onnxruntime==$ORT_VERSION"
+  mkdir -p "$ORT_DIR"
+  python3 - "$tmp"/onnxruntime-*.whl "$ORT_DIR" "$ORT_VERSION" <<'PY'
+import sys, zipfile, os
+wheel, out, version = sys.argv[1:4]
+name = f"onnxruntime/capi/libonnxruntime.so.{version}"
+with zipfile.ZipFile(wheel) as z, open(os.path.join(out, os.path.basename(name)), "wb") as f:
+    f.write(z.read(name))
+PY
+  ln -sf "libonnxruntime.so.$ORT_VERSION" "$ORT_DIR/libonnxruntime.so"
+  rm -rf "$tmp"
+fi
+
+# The trainer's Python environment, only when asked (the main job needs no Python).
+if [ "${1:-}" = "--train" ]; then
+  bash models/train/setup.sh
+fi
+echo "setup: ok ($(rustc -V), onnxruntime $ORT_VERSION in $ORT_DIR)"

@@ -12,7 +12,7 @@ use lpnn_bake::pipeline::{ChainSettings, Progress, bake_candidates};
 use lpnn_bake::radiance::Tracer;
 use lpnn_bake::sky::Sky;
 use lpnn_core::candidates::{CandidateClass, Density};
-use lpnn_core::eval::CostMode;
+use lpnn_core::eval::{CostMode, EpCost};
 use lpnn_core::placement::{PlacementInput, PlacementMethod, Random, Target, greedy::Greedy};
 use lpnn_core::select::select_top;
 
@@ -104,9 +104,10 @@ fn greedy(c: &mut Criterion) {
             spacing: s.spacing,
             origin: s.origin,
             triangles: &[],
+            features: &[],
             eps: &s.eps,
             reference: &s.reference,
-            cost: CostMode::Rgb,
+            cost: EpCost::new(CostMode::Display, &s.reference),
             seed: 0,
         };
         let label = format!("{}_to_{keep}", s.positions.len());

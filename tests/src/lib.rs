@@ -237,3 +237,4 @@ impl Gltf {
         std::fs::write(path, self.to_glb())
     }
 }
+pub mod procedural;

@@ -5,7 +5,7 @@ mod common;
 use common::{shared_scene, write};
 use glam::DVec3;
 use lpnn_bake::backend::CpuBackend;
-use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
+use lpnn_bake::bake_job::{BakeJob, BakeOutput, JobTarget, bake_layout};
 use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::eval_points::EvalSettings;
 use lpnn_bake::gltf_import;
@@ -14,6 +14,8 @@ use lpnn_bake::scene::Scene;
 use lpnn_bake::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::layout::Layout;
+use lpnn_core::select::SelectRule;
+use lpnn_score::MethodSpec;
 use serde_json::json;
 
 fn shadow_scene(dir: &std::path::Path) -> Scene {
@@ -25,28 +27,52 @@ fn shadow_scene(dir: &std::path::Path) -> Scene {
     .unwrap()
 }
 
-fn job(method: &str, target: JobTarget) -> BakeJob {
+/// A job and the name of its method.
+struct Job {
+    job: BakeJob,
+    method: String,
+}
+
+/// Runs `j` with its method (the scorer's default model and selection for `lpnn`).
+fn run(scene: &Scene, bvh: &SceneBvh, j: &Job) -> Result<BakeOutput, String> {
+    let spec = MethodSpec::parse(&j.method, None, SelectRule::Spread)?;
+    let method = spec.build(2).map_err(|e| e.to_string())?;
+    bake_layout(
+        scene,
+        bvh,
+        &Sky::None,
+        &CpuBackend,
+        &j.job,
+        method.as_ref(),
+        &Progress::quiet(),
+    )
+    .map_err(|e| e.to_string())
+}
+
+fn job(method: &str, target: JobTarget) -> Job {
     let mut chain = ChainSettings {
         density: Density::Spacing(1.0),
         ..Default::default()
     };
     chain.radiance.samples = 128;
-    BakeJob {
-        chain,
-        method: method.into(),
-        target,
-        eval: EvalSettings {
-            eps: 128,
-            ref_samples: 512,
+    Job {
+        job: BakeJob {
+            chain,
+            target,
+            eval: EvalSettings {
+                eps: 128,
+                ref_samples: 512,
+                ..Default::default()
+            },
+            seed: 1,
             ..Default::default()
         },
-        seed: 1,
-        ..Default::default()
+        method: method.into(),
     }
 }
 
-fn rmse(scene: &Scene, bvh: &SceneBvh, j: &BakeJob) -> (usize, f64, Layout) {
-    let out = bake_layout(scene, bvh, &Sky::None, &CpuBackend, j, &Progress::quiet()).unwrap();
+fn rmse(scene: &Scene, bvh: &SceneBvh, j: &Job) -> (usize, f64, Layout) {
+    let out = run(scene, bvh, j).unwrap();
     let r = out.report.unwrap();
     (out.layout.probes.len(), r.layout.relative_rmse, out.layout)
 }
@@ -77,15 +103,7 @@ fn rt_zero_keeps_everything_and_tiny_budgets_degrade_gracefully() {
     let dir = tempfile::tempdir().unwrap();
     let scene = shadow_scene(dir.path());
     let bvh = SceneBvh::build(&scene);
-    let out = bake_layout(
-        &scene,
-        &bvh,
-        &Sky::None,
-        &CpuBackend,
-        &job("greedy", JobTarget::Rt(0.0)),
-        &Progress::quiet(),
-    )
-    .unwrap();
+    let out = run(&scene, &bvh, &job("greedy", JobTarget::Rt(0.0))).unwrap();
     assert_eq!(
         out.layout.probes.len(),
         out.layout.provenance.free_candidates
@@ -97,15 +115,7 @@ fn rt_zero_keeps_everything_and_tiny_budgets_degrade_gracefully() {
         ("greedy", 4, "volume"),
         ("uniform", 1, "point"),
     ] {
-        let out = bake_layout(
-            &scene,
-            &bvh,
-            &Sky::None,
-            &CpuBackend,
-            &job(method, JobTarget::Budget(budget)),
-            &Progress::quiet(),
-        )
-        .unwrap();
+        let out = run(&scene, &bvh, &job(method, JobTarget::Budget(budget))).unwrap();
         assert!(
             out.layout.probes.len() <= budget.max(4),
             "{method} {budget}"
@@ -123,41 +133,10 @@ fn rt_zero_keeps_everything_and_tiny_budgets_degrade_gracefully() {
         JobTarget::Budget(0),
         JobTarget::Budget(1_000_000),
     ] {
-        assert!(
-            bake_layout(
-                &scene,
-                &bvh,
-                &Sky::None,
-                &CpuBackend,
-                &job("random", t),
-                &Progress::quiet()
-            )
-            .is_err(),
-            "{t:?}"
-        );
+        assert!(run(&scene, &bvh, &job("random", t)).is_err(), "{t:?}");
     }
-    assert!(
-        bake_layout(
-            &scene,
-            &bvh,
-            &Sky::None,
-            &CpuBackend,
-            &job("uniform", JobTarget::MaxError(5.0)),
-            &Progress::quiet()
-        )
-        .is_err()
-    );
-    assert!(
-        bake_layout(
-            &scene,
-            &bvh,
-            &Sky::None,
-            &CpuBackend,
-            &job("nope", JobTarget::Rt(0.5)),
-            &Progress::quiet()
-        )
-        .is_err()
-    );
+    assert!(run(&scene, &bvh, &job("uniform", JobTarget::MaxError(5.0))).is_err());
+    assert!(run(&scene, &bvh, &job("nope", JobTarget::Rt(0.5))).is_err());
 }
 
 #[test]
@@ -231,17 +210,9 @@ fn gltf_output_still_loads_with_the_same_meshes() {
     let scene = gltf_import::load(&src).unwrap();
     let bvh = SceneBvh::build(&scene);
     let mut j = job("uniform", JobTarget::Rt(0.9));
-    j.chain.density = Density::Resolution(6);
-    j.evaluate = false;
-    let out = bake_layout(
-        &scene,
-        &bvh,
-        &Sky::None,
-        &CpuBackend,
-        &j,
-        &Progress::quiet(),
-    )
-    .unwrap();
+    j.job.chain.density = Density::Resolution(6);
+    j.job.evaluate = false;
+    let out = run(&scene, &bvh, &j).unwrap();
     assert!(out.report.is_none());
     let bytes = lpnn_bake::output::gltf_with_layout(&src, &out.layout.to_json()).unwrap();
     let p = dir.path().join("with_layout.glb");
@@ -280,16 +251,8 @@ fn layouts_validate_against_the_schema() {
         ("uniform", JobTarget::Rt(0.5)),
     ] {
         let mut j = job(method, target);
-        j.evaluate = method != "uniform";
-        let out = bake_layout(
-            &scene,
-            &bvh,
-            &Sky::None,
-            &CpuBackend,
-            &j,
-            &Progress::quiet(),
-        )
-        .unwrap();
+        j.job.evaluate = method != "uniform";
+        let out = run(&scene, &bvh, &j).unwrap();
         let v: serde_json::Value = serde_json::from_slice(&out.layout.to_json()).unwrap();
         let errors: Vec<String> = validator
             .iter_errors(&v)
@@ -309,26 +272,34 @@ fn greedy_beats_random_and_uniform_on_a_shared_scene() {
     let scene = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
     let bvh = SceneBvh::build(&scene);
     let mut j = job("uniform", JobTarget::Budget(53));
-    j.chain.density = Density::Resolution(8);
-    j.chain.radiance.samples = 64;
-    j.eval.eps = 256;
-    j.eval.ref_samples = 256;
+    j.job.chain.density = Density::Resolution(8);
+    j.job.chain.radiance.samples = 64;
+    j.job.eval.eps = 256;
+    j.job.eval.ref_samples = 256;
+    let needs = lpnn_core::placement::Needs {
+        eval_points: true,
+        ..Default::default()
+    };
     let p = lpnn_bake::bake_job::prepare(
         &scene,
         &bvh,
         &Sky::None,
         &CpuBackend,
-        &j,
-        &["uniform", "random", "greedy"],
+        &j.job,
+        needs,
         &Progress::quiet(),
     )
     .unwrap();
     let err = |m: &str, budget: usize| {
+        let method = MethodSpec::parse(m, None, SelectRule::Spread)
+            .unwrap()
+            .build(1)
+            .unwrap();
         let out = lpnn_bake::bake_job::place(
             &p,
-            m,
+            method.as_ref(),
             JobTarget::Budget(budget),
-            lpnn_core::eval::CostMode::Rgb,
+            lpnn_core::eval::CostMode::Display,
             1,
         )
         .unwrap();
@@ -352,29 +323,38 @@ fn greedy_beats_random_and_uniform_on_a_shared_scene() {
 fn same_seed_same_layout_whatever_the_threads() {
     let dir = tempfile::tempdir().unwrap();
     let scene = shadow_scene(dir.path());
-    let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let bvh = SceneBvh::build(&scene);
-            let out = bake_layout(
-                &scene,
-                &bvh,
-                &Sky::None,
-                &CpuBackend,
-                &job("greedy", JobTarget::Rt(0.7)),
-                &Progress::quiet(),
-            )
-            .unwrap();
-            let mut l = out.layout;
-            l.provenance.timings = Default::default();
-            l
-        })
-    };
-    assert!(
-        run(1) == run(2),
-        "probes, SH, tetrahedra and metrics are bit-identical"
-    );
+    for method in ["greedy", "lpnn"] {
+        let layout_on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let bvh = SceneBvh::build(&scene);
+                let spec = MethodSpec::parse(method, None, SelectRule::Spread).unwrap();
+                let m = spec.build(threads).unwrap();
+                let j = job(method, JobTarget::Rt(0.7));
+                let out = bake_layout(
+                    &scene,
+                    &bvh,
+                    &Sky::None,
+                    &CpuBackend,
+                    &j.job,
+                    m.as_ref(),
+                    &Progress::quiet(),
+                )
+                .unwrap();
+                let mut l = out.layout;
+                l.provenance.timings = Default::default();
+                if let Some(d) = l.provenance.method_details.as_mut() {
+                    d["inference_s"] = json!(0.0);
+                }
+                l
+            })
+        };
+        assert!(
+            layout_on(1) == layout_on(2),
+            "{method}: probes, SH, tetrahedra and metrics are bit-identical"
+        );
+    }
 }

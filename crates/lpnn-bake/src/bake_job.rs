@@ -3,11 +3,12 @@
 //! ```no_run
 //! use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
 //! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, gltf_import, pipeline::Progress, sky::Sky};
+//! use lpnn_core::placement::greedy::Greedy;
 //!
 //! let scene = gltf_import::load("level.glb".as_ref())?;
 //! let bvh = SceneBvh::build(&scene);
 //! let job = BakeJob { target: JobTarget::Rt(0.5), ..BakeJob::default() };
-//! let out = bake_layout(&scene, &bvh, &Sky::None, &CpuBackend, &job, &Progress::quiet())?;
+//! let out = bake_layout(&scene, &bvh, &Sky::None, &CpuBackend, &job, &Greedy, &Progress::quiet())?;
 //! std::fs::write("layout.json", out.layout.to_json())?;
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
@@ -21,9 +22,12 @@ use crate::scene::Scene;
 use crate::sky::Sky;
 use glam::DVec3;
 use lpnn_core::candidates::CandidateClass;
-use lpnn_core::eval::{CostMode, Report, metrics};
+use lpnn_core::eval::{CostMode, EpCost, Report, metrics};
+use lpnn_core::features::FeatureVector;
 use lpnn_core::layout::{Layout, Provenance, StageTimes};
-use lpnn_core::placement::{PlacementError, PlacementInput, Target, method};
+use lpnn_core::placement::{
+    Needs, Placement, PlacementError, PlacementInput, PlacementMethod, Target,
+};
 use lpnn_core::select::{SelectError, check_budget, keep_count};
 use lpnn_core::tetra::{TetraError, Tetrahedralization};
 use std::time::Instant;
@@ -38,7 +42,8 @@ pub enum JobTarget {
     Rt(f64),
     /// Exactly this many.
     Budget(usize),
-    /// As few as keep the VVP21 cost at or below this percentage (greedy only).
+    /// As few as keep the job's cost (the display error by default) at or below this
+    /// percentage (methods that support it).
     MaxError(f64),
 }
 
@@ -46,15 +51,15 @@ pub enum JobTarget {
 #[derive(Clone, Debug, PartialEq)]
 pub struct BakeJob {
     pub chain: ChainSettings,
-    pub method: String,
     pub target: JobTarget,
     /// EPs and their reference; `evaluate: false` skips the error (not possible for greedy,
     /// which is driven by it).
     pub eval: EvalSettings,
     pub evaluate: bool,
-    /// The EP cost the greedy method minimises. RGB by default: VVP21's chrominance weights
-    /// put 90% on Co and Cg, which are rounding noise in grey scenes (on cornell_box.glb at 53
-    /// probes, greedy on chrominance left a relative RMSE of 1.0, on RGB 0.31).
+    /// The EP cost error-driven methods minimise and `MaxError` bounds. The display error by
+    /// default, the headline of the report (see `lpnn_core::eval`): greedy on VVP21's per-EP
+    /// ratios ignores bright regions (on PCCMExample.glb its relative RMSE was 0.92 against
+    /// uniform's 0.25), and VVP21's chrominance weights are rounding noise in grey scenes.
     pub cost: CostMode,
     pub seed: u64,
 }
@@ -63,11 +68,10 @@ impl Default for BakeJob {
     fn default() -> Self {
         BakeJob {
             chain: ChainSettings::default(),
-            method: "greedy".into(),
             target: JobTarget::Rt(0.5),
             eval: EvalSettings::default(),
             evaluate: true,
-            cost: CostMode::Rgb,
+            cost: CostMode::Display,
             seed: 0,
         }
     }
@@ -84,10 +88,8 @@ pub enum JobError {
     Placement(#[from] PlacementError),
     #[error("tetrahedralization: {0}")]
     Tetra(#[from] TetraError),
-    #[error("unknown method {0:?}; methods: {1}")]
-    Method(String, String),
-    #[error("--max-error works with the greedy method only")]
-    MaxErrorNeedsGreedy,
+    #[error("a maximum error works with greedy and lpnn only, not with {0}")]
+    MaxErrorUnsupported(String),
     #[error("no evaluation point lies in free space inside the candidate bounds")]
     NoEvalPoints,
 }
@@ -96,6 +98,8 @@ pub enum JobError {
 pub struct BakeOutput {
     pub layout: Layout,
     pub report: Option<Report>,
+    /// The method's own result (kept indices into the free candidates, scores, order).
+    pub placement: Placement,
 }
 
 /// Everything methods are placed from: the baked candidates and the EPs, made once.
@@ -105,9 +109,11 @@ pub struct Prepared {
     pub positions: Vec<DVec3>,
     pub sh: Vec<lpnn_core::sh::Sh9Rgb>,
     pub coords: Vec<glam::UVec3>,
+    /// Free candidates' features (empty unless a method needs them).
+    pub features: Vec<FeatureVector>,
     /// EPs that measure every method.
     pub eval: Option<crate::eval_points::EvalPoints>,
-    /// EPs that drive greedy (independent of `eval`).
+    /// EPs that drive error-driven methods (independent of `eval`).
     pub train: Option<crate::eval_points::EvalPoints>,
     /// Scene triangles in world metres (for the geometric method).
     pub triangles: Vec<[DVec3; 3]>,
@@ -116,14 +122,28 @@ pub struct Prepared {
     pub eval_points_s: f64,
 }
 
-/// Bakes the candidates and, as needed, the EPs for `methods`.
+/// What `methods` need at `target` together.
+pub fn needs_of(methods: &[&dyn PlacementMethod], target: JobTarget) -> Needs {
+    let mut n = Needs::default();
+    for m in methods {
+        let x = m.needs();
+        n.eval_points |= x.eval_points;
+        n.triangles |= x.triangles;
+        n.features |= x.features;
+    }
+    // A maximum error is searched for at the driving EPs.
+    n.eval_points |= matches!(target, JobTarget::MaxError(_));
+    n
+}
+
+/// Bakes the candidates and, as `needs` says, the EPs, features and triangles.
 pub fn prepare(
     scene: &Scene,
     bvh: &SceneBvh,
     sky: &Sky,
     backend: &dyn BakeBackend,
     job: &BakeJob,
-    methods: &[&str],
+    needs: Needs,
     progress: &Progress,
 ) -> Result<Prepared, JobError> {
     let chain = job.chain.with_seed(job.seed);
@@ -134,6 +154,13 @@ pub fn prepare(
     let positions: Vec<DVec3> = free.iter().map(|i| set.world_position(*i)).collect();
     let sh: Vec<_> = free.iter().map(|i| set.sh[*i]).collect();
     let coords: Vec<_> = free.iter().map(|i| set.lattice.coords(*i)).collect();
+    let features: Vec<FeatureVector> = if needs.features {
+        free.iter()
+            .map(|i| set.features[*i].expect("free candidates have features"))
+            .collect()
+    } else {
+        Vec::new()
+    };
     // Greedy is driven by EPs of its own; the error is measured at an independent set, so that
     // a method is never scored on the points it optimised.
     let t = Instant::now();
@@ -156,12 +183,12 @@ pub fn prepare(
     } else {
         None
     };
-    let train = if methods.contains(&"greedy") {
+    let train = if needs.eval_points {
         Some(bake_eps(job.seed ^ TRAINING_EPS)?)
     } else {
         None
     };
-    let triangles = if methods.contains(&"geometric") {
+    let triangles = if needs.triangles {
         scene
             .positions
             .iter()
@@ -175,6 +202,7 @@ pub fn prepare(
         positions,
         sh,
         coords,
+        features,
         eval,
         train,
         triangles,
@@ -187,21 +215,14 @@ pub fn prepare(
 /// Places one method at one target on prepared candidates and measures it.
 pub fn place(
     p: &Prepared,
-    method_name: &str,
+    m: &dyn PlacementMethod,
     target: JobTarget,
     cost: CostMode,
     seed: u64,
 ) -> Result<BakeOutput, JobError> {
     let t0 = Instant::now();
-    let m = method(method_name).ok_or_else(|| {
-        JobError::Method(
-            method_name.to_string(),
-            lpnn_core::placement::METHODS.join(", "),
-        )
-    })?;
-    if matches!(target, JobTarget::MaxError(_)) && method_name != "greedy" {
-        return Err(JobError::MaxErrorNeedsGreedy);
-    }
+    check_method(m, target)?;
+    let method_name = m.name();
     let n = p.positions.len();
     let t = match target {
         JobTarget::Rt(rt) => Target::Count(keep_count(rt, n)?),
@@ -217,9 +238,10 @@ pub fn place(
         spacing: set.lattice.spacing as f64,
         origin: set.world_position(0),
         triangles: &p.triangles,
+        features: &p.features,
         eps: p.train.as_ref().map_or(&[], |e| &e.positions),
         reference: p.train.as_ref().map_or(&[], |e| &e.reference),
-        cost,
+        cost: EpCost::new(cost, p.train.as_ref().map_or(&[], |e| &e.reference)),
         seed,
     };
     let placement = m.place(&input, t)?;
@@ -274,43 +296,49 @@ pub fn place(
         metrics: report
             .as_ref()
             .map(|r| serde_json::to_value(r).expect("report serialises")),
+        method_details: placement.details.clone(),
     };
     let layout = Layout::new(&kept_pos, &kept_sh, &placement.scores, &tetra, provenance);
-    Ok(BakeOutput { layout, report })
+    Ok(BakeOutput {
+        layout,
+        report,
+        placement,
+    })
 }
 
-/// Runs the job.
+/// Refuses a target the method cannot honour, before anything is baked.
+pub fn check_method(m: &dyn PlacementMethod, target: JobTarget) -> Result<(), JobError> {
+    if matches!(target, JobTarget::MaxError(_)) && !m.supports_max_error() {
+        return Err(JobError::MaxErrorUnsupported(m.name().to_string()));
+    }
+    if let JobTarget::Rt(rt) = target
+        && !(0.0..1.0).contains(&rt)
+    {
+        return Err(SelectError::Rt(rt).into());
+    }
+    Ok(())
+}
+
+/// Runs the job with `method`.
 pub fn bake_layout(
     scene: &Scene,
     bvh: &SceneBvh,
     sky: &Sky,
     backend: &dyn BakeBackend,
     job: &BakeJob,
+    method: &dyn PlacementMethod,
     progress: &Progress,
 ) -> Result<BakeOutput, JobError> {
-    // Fail on a bad method or target before baking anything.
-    if method(&job.method).is_none() {
-        return Err(JobError::Method(
-            job.method.clone(),
-            lpnn_core::placement::METHODS.join(", "),
-        ));
-    }
-    if matches!(job.target, JobTarget::MaxError(_)) && job.method != "greedy" {
-        return Err(JobError::MaxErrorNeedsGreedy);
-    }
-    if let JobTarget::Rt(rt) = job.target
-        && !(0.0..1.0).contains(&rt)
-    {
-        return Err(SelectError::Rt(rt).into());
-    }
+    // Fail on a bad target before baking anything.
+    check_method(method, job.target)?;
     let p = prepare(
         scene,
         bvh,
         sky,
         backend,
         job,
-        &[job.method.as_str()],
+        needs_of(&[method], job.target),
         progress,
     )?;
-    place(&p, &job.method, job.target, job.cost, job.seed)
+    place(&p, method, job.target, job.cost, job.seed)
 }

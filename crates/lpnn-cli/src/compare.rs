@@ -16,12 +16,48 @@ pub struct Row {
     pub placement_s: f64,
     /// Bake (classification, radiance, features, EPs) plus placement and tetrahedralization.
     pub total_s: f64,
+    /// The headline: display error, percent.
+    pub display_percent: f64,
+    /// VVP21 cost, chrominance weights (the published metric), percent.
     pub vvp21_percent: f64,
+    /// VVP21 cost, RGB weights, percent.
+    pub vvp21_rgb_percent: f64,
     pub relative_rmse: f64,
     pub p95_percent: f64,
     pub max_percent: f64,
+    pub noise_display_percent: f64,
     pub noise_vvp21_percent: f64,
     pub noise_relative_rmse: f64,
+}
+
+impl Row {
+    /// The row of one method's report.
+    pub fn new(
+        method: &str,
+        rt: f64,
+        probes: usize,
+        placement_s: f64,
+        total_s: f64,
+        r: &lpnn_core::eval::Report,
+    ) -> Row {
+        let (l, n) = (&r.layout, &r.noise_floor);
+        Row {
+            method: method.to_string(),
+            rt,
+            probes,
+            placement_s,
+            total_s,
+            display_percent: l.display_percent,
+            vvp21_percent: l.vvp21_percent,
+            vvp21_rgb_percent: l.vvp21_rgb_percent,
+            relative_rmse: l.relative_rmse,
+            p95_percent: l.p95_percent,
+            max_percent: l.max_percent,
+            noise_display_percent: n.display_percent,
+            noise_vvp21_percent: n.vvp21_percent,
+            noise_relative_rmse: n.relative_rmse,
+        }
+    }
 }
 
 /// One bake of the sample sweep.
@@ -29,46 +65,65 @@ pub struct Row {
 pub struct SweepRow {
     pub samples: u32,
     pub bake_s: f64,
+    pub display_percent: f64,
     pub relative_rmse: f64,
     pub vvp21_percent: f64,
 }
 
 pub fn print_table(rows: &[Row]) {
     println!(
-        "{:<10} {:>5} {:>7} {:>12} {:>9} {:>10} {:>10} {:>12}",
-        "method", "R_t", "probes", "placement s", "total s", "VVP21 %", "rel RMSE", "noise RMSE"
+        "{:<15} {:>5} {:>7} {:>12} {:>9} {:>10} {:>12} {:>10} {:>10}",
+        "method",
+        "R_t",
+        "probes",
+        "placement s",
+        "total s",
+        "display %",
+        "VVP21 chr %",
+        "VVP21 rgb %",
+        "rel RMSE"
     );
     for r in rows {
         println!(
-            "{:<10} {:>5.2} {:>7} {:>12.4} {:>9.2} {:>10.3} {:>10.4} {:>12.4}",
+            "{:<15} {:>5.2} {:>7} {:>12.4} {:>9.2} {:>10.3} {:>12.3} {:>10.3} {:>10.4}",
             r.method,
             r.rt,
             r.probes,
             r.placement_s,
             r.total_s,
+            r.display_percent,
             r.vvp21_percent,
+            r.vvp21_rgb_percent,
             r.relative_rmse,
-            r.noise_relative_rmse
+        );
+    }
+    if let Some(r) = rows.first() {
+        println!(
+            "noise floor: display {:.3}%, VVP21 chr {:.3}%, relative RMSE {:.4}",
+            r.noise_display_percent, r.noise_vvp21_percent, r.noise_relative_rmse
         );
     }
 }
 
 pub fn csv(rows: &[Row]) -> String {
     let mut s = String::from(
-        "method,rt,probes,placement_s,total_s,vvp21_percent,relative_rmse,p95_percent,max_percent,noise_vvp21_percent,noise_relative_rmse\n",
+        "method,rt,probes,placement_s,total_s,display_percent,vvp21_percent,vvp21_rgb_percent,relative_rmse,p95_percent,max_percent,noise_display_percent,noise_vvp21_percent,noise_relative_rmse\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.method,
             r.rt,
             r.probes,
             r.placement_s,
             r.total_s,
+            r.display_percent,
             r.vvp21_percent,
+            r.vvp21_rgb_percent,
             r.relative_rmse,
             r.p95_percent,
             r.max_percent,
+            r.noise_display_percent,
             r.noise_vvp21_percent,
             r.noise_relative_rmse
         ));
@@ -102,7 +157,7 @@ const COLOURS: [RGBColor; 6] = [
     RGBColor(140, 86, 75),
 ];
 
-/// Error (relative RMSE) against x, one series per method, log x when asked.
+/// Error (the headline display error) against x, one series per method, log x when asked.
 fn scatter<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     rows: &[Row],
@@ -120,7 +175,7 @@ where
         xs.iter().cloned().fold(f64::INFINITY, f64::min),
         xs.iter().cloned().fold(0.0, f64::max),
     );
-    let y1 = rows.iter().map(|r| r.relative_rmse).fold(noise, f64::max) * 1.1 + 1e-9;
+    let y1 = rows.iter().map(|r| r.display_percent).fold(noise, f64::max) * 1.1 + 1e-9;
     let methods: Vec<String> = {
         let mut m: Vec<String> = rows.iter().map(|r| r.method.clone()).collect();
         m.dedup();
@@ -133,7 +188,7 @@ where
             chart
                 .configure_mesh()
                 .x_desc(x_label)
-                .y_desc("relative RMSE of irradiance")
+                .y_desc("display error, %")
                 .draw()
                 .map_err(err)?;
             for (k, m) in methods.iter().enumerate() {
@@ -141,7 +196,7 @@ where
                 let pts: Vec<(f64, f64)> = rows
                     .iter()
                     .filter(|r| &r.method == m)
-                    .map(|r| (x_of(r), r.relative_rmse))
+                    .map(|r| (x_of(r), r.display_percent))
                     .collect();
                 chart
                     .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
@@ -229,7 +284,7 @@ fn both(
 
 /// The two error plots: against placement time (log) and against probe count.
 pub fn plots(dir: &Path, rows: &[Row], png: bool) -> Result<Vec<String>> {
-    let noise = rows.first().map_or(0.0, |r| r.noise_relative_rmse);
+    let noise = rows.first().map_or(0.0, |r| r.noise_display_percent);
     let mut written = both(
         dir,
         "error_vs_placement_time",
@@ -254,7 +309,7 @@ pub fn plots(dir: &Path, rows: &[Row], png: bool) -> Result<Vec<String>> {
 }
 
 /// The sample sweep's plot: the dense bake's error against its time.
-pub fn sweep_plot(dir: &Path, rows: &[SweepRow], png: bool) -> Result<Vec<String>> {
+pub fn sweep_plot(dir: &Path, rows: &[SweepRow], noise: f64, png: bool) -> Result<Vec<String>> {
     let as_rows: Vec<Row> = rows
         .iter()
         .map(|r| Row {
@@ -263,10 +318,13 @@ pub fn sweep_plot(dir: &Path, rows: &[SweepRow], png: bool) -> Result<Vec<String
             probes: r.samples as usize,
             placement_s: r.bake_s,
             total_s: r.bake_s,
+            display_percent: r.display_percent,
             vvp21_percent: r.vvp21_percent,
+            vvp21_rgb_percent: 0.0,
             relative_rmse: r.relative_rmse,
             p95_percent: 0.0,
             max_percent: 0.0,
+            noise_display_percent: noise,
             noise_vvp21_percent: 0.0,
             noise_relative_rmse: 0.0,
         })
@@ -278,7 +336,7 @@ pub fn sweep_plot(dir: &Path, rows: &[SweepRow], png: bool) -> Result<Vec<String
         |r| r.placement_s.max(1e-6),
         "bake time, s (log)",
         true,
-        0.0,
+        noise,
         png,
     )
 }

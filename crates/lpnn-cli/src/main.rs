@@ -14,6 +14,7 @@ use lpnn_bake::preview::{PreviewSettings, png, render_linear};
 use lpnn_bake::radiance::Tracer;
 use lpnn_bake::sky::Sky;
 use lpnn_core::candidates::Density;
+use lpnn_score::MethodSpec;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -76,15 +77,15 @@ struct BakeArgs {
     /// Exact number of probes to keep.
     #[arg(long, conflicts_with = "max_error")]
     budget: Option<usize>,
-    /// Keep as few probes as hold the VVP21 cost at or below this percentage (greedy).
+    /// Keep as few probes as hold the --cost error (display error by default) at or below this
+    /// percentage at the driving evaluation points (lpnn and greedy).
     #[arg(long)]
     max_error: Option<f64>,
-    /// Placement method: dense, uniform, random, geometric, greedy.
-    #[arg(long, default_value = "greedy")]
-    method: String,
-    /// The EP cost greedy minimises: rgb, luminance or chrominance (VVP21's own default, weak
-    /// in grey scenes).
-    #[arg(long, default_value = "rgb")]
+    #[command(flatten)]
+    method: MethodArgs,
+    /// The error greedy minimises and --max-error bounds: display (the headline), rgb,
+    /// luminance or chrominance (VVP21's own weights, weak in grey scenes).
+    #[arg(long, default_value = "display")]
     cost: lpnn_core::eval::CostMode,
     /// The layout (JSON).
     #[arg(long, default_value = "layout.json")]
@@ -104,14 +105,36 @@ struct BakeArgs {
 }
 
 #[derive(Args)]
+struct MethodArgs {
+    /// Placement method: lpnn (the paper's network), greedy, uniform, random, geometric, dense.
+    #[arg(long, default_value = "lpnn")]
+    method: String,
+    /// The scoring model of lpnn (ONNX; default: the shipped models/lpnn.onnx, built in). The
+    /// published prototype's model runs too, on its raw-feature convention.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// How lpnn keeps probes from its scores: spread (score order, neighbours suppressed, so
+    /// that every region keeps probes) or top (the paper's plain top-k).
+    #[arg(long, default_value = "spread")]
+    select: lpnn_core::select::SelectRule,
+}
+
+#[derive(Args)]
 struct CompareArgs {
     #[command(flatten)]
     scene: SceneArgs,
     #[command(flatten)]
     lattice: LatticeArgs,
     /// Methods, comma-separated.
-    #[arg(long, default_value = "dense,uniform,random,geometric,greedy")]
+    #[arg(long, default_value = "dense,uniform,random,geometric,greedy,lpnn")]
     methods: String,
+    /// Also place with this model as a second scorer (for example the published prototype's
+    /// lightprobe_model.onnx), in its own rows.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Selection rule of the lpnn rows: spread or top.
+    #[arg(long, default_value = "spread")]
+    select: lpnn_core::select::SelectRule,
     /// R_t values, comma-separated (dense is run once, at 0).
     #[arg(long, default_value = "0.5,0.75,0.9")]
     rt: String,
@@ -124,8 +147,8 @@ struct CompareArgs {
     /// Directions of the reference bake (default: 4x --samples).
     #[arg(long)]
     ref_samples: Option<u32>,
-    /// Greedy's objective: rgb, luminance or chrominance.
-    #[arg(long, default_value = "rgb")]
+    /// Greedy's objective: display (the headline), rgb, luminance or chrominance.
+    #[arg(long, default_value = "display")]
     cost: lpnn_core::eval::CostMode,
     /// Folder for compare.csv, compare.json, the plots and the layout pictures.
     #[arg(long, default_value = "compare")]
@@ -263,9 +286,10 @@ fn main() -> Result<()> {
     let progress = Progress {
         enabled: !cli.quiet,
     };
+    let threads = rayon::current_num_threads();
     match cli.command {
-        Command::Bake(a) => bake(a, progress),
-        Command::Compare(a) => compare_cmd(a, progress),
+        Command::Bake(a) => bake(a, progress, threads),
+        Command::Compare(a) => compare_cmd(a, progress, threads),
         Command::Features(a) => features(a, progress),
         Command::Preview(a) => preview(a, progress),
         Command::Eval(a) => eval(a, progress),
@@ -399,6 +423,11 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     println!("{:<28}{:>12}{:>14}", "metric", "layout", "noise floor");
     for (name, x, y) in [
         (
+            "display error % (headline)",
+            l.display_percent,
+            n.display_percent,
+        ),
+        (
             "VVP21 cost (chrominance) %",
             l.vvp21_percent,
             n.vvp21_percent,
@@ -461,16 +490,9 @@ fn chain_settings(l: &LatticeArgs, s: &SceneArgs) -> Result<ChainSettings> {
     Ok(settings)
 }
 
-fn bake(a: BakeArgs, progress: Progress) -> Result<()> {
-    use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
+fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
+    use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout, check_method};
     let t0 = Instant::now();
-    let Loaded {
-        sky,
-        scene,
-        bvh,
-        import_s,
-        bvh_s,
-    } = load_scene(&a.scene)?;
     let target = match (a.rt, a.budget, a.max_error) {
         (Some(rt), _, _) => JobTarget::Rt(rt),
         (_, Some(b), _) => JobTarget::Budget(b),
@@ -478,17 +500,36 @@ fn bake(a: BakeArgs, progress: Progress) -> Result<()> {
         (_, _, Some(e)) => bail!("--max-error {e}: must be a positive percentage"),
         (None, None, None) => JobTarget::Rt(0.5),
     };
+    // The method (and its model) before anything is baked: a bad model fails in a second.
+    let spec = MethodSpec::parse(&a.method.method, a.method.model.clone(), a.method.select)
+        .map_err(anyhow::Error::msg)?;
+    let method = spec.build(threads)?;
+    check_method(method.as_ref(), target)?;
+    let Loaded {
+        sky,
+        scene,
+        bvh,
+        import_s,
+        bvh_s,
+    } = load_scene(&a.scene)?;
     let chain = chain_settings(&a.lattice, &a.scene)?;
     let job = BakeJob {
         eval: eval_settings(a.eps, a.ref_samples, chain.radiance.samples)?,
         chain,
-        method: a.method.clone(),
         target,
         evaluate: !a.no_eval,
         cost: a.cost,
         seed: a.scene.seed,
     };
-    let mut out = bake_layout(&scene, &bvh, &sky, &CpuBackend, &job, &progress)?;
+    let mut out = bake_layout(
+        &scene,
+        &bvh,
+        &sky,
+        &CpuBackend,
+        &job,
+        method.as_ref(),
+        &progress,
+    )?;
     out.layout.provenance.timings.import_s = import_s;
     out.layout.provenance.timings.bvh_s = bvh_s;
     out.layout.provenance.timings.total_s = t0.elapsed().as_secs_f64();
@@ -501,8 +542,10 @@ fn bake(a: BakeArgs, progress: Progress) -> Result<()> {
     let p = &out.layout.provenance;
     let t = &p.timings;
     eprintln!(
-        "{}: {} candidates, {} free; {} kept {} probes ({} tetrahedra, kind {})",
+        "{}: {} triangles, {} lights; {} candidates, {} free; {} kept {} probes ({} tetrahedra, kind {})",
         a.scene.scene.display(),
+        scene.stats.triangles,
+        scene.stats.lights,
         p.candidates,
         p.free_candidates,
         p.method,
@@ -523,20 +566,23 @@ fn bake(a: BakeArgs, progress: Progress) -> Result<()> {
         t.total_s
     );
     if let Some(r) = &out.report {
+        let (l, n) = (&r.layout, &r.noise_floor);
         eprintln!(
-            "error at {} EPs: VVP21 {:.3}% (noise floor {:.3}%), relative RMSE {:.4} (noise floor {:.4}), p95 {:.2}%, max {:.2}%{}",
-            r.layout.eps,
-            r.layout.vvp21_percent,
-            r.noise_floor.vvp21_percent,
-            r.layout.relative_rmse,
-            r.noise_floor.relative_rmse,
-            r.layout.p95_percent,
-            r.layout.max_percent,
+            "error at {} EPs: display {:.3}% (noise floor {:.3}%){}; VVP21 chrominance {:.3}%, VVP21 RGB {:.3}%, relative RMSE {:.4} (noise floor {:.4}), per-EP VVP21 chrominance p95 {:.2}%, max {:.2}%",
+            l.eps,
+            l.display_percent,
+            n.display_percent,
             if r.below_noise_floor {
-                " (below the noise floor)"
+                ", below the noise floor"
             } else {
                 ""
-            }
+            },
+            l.vvp21_percent,
+            l.vvp21_rgb_percent,
+            l.relative_rmse,
+            n.relative_rmse,
+            l.p95_percent,
+            l.max_percent,
         );
     }
     eprintln!(
@@ -550,21 +596,32 @@ fn bake(a: BakeArgs, progress: Progress) -> Result<()> {
     Ok(())
 }
 
-fn compare_cmd(a: CompareArgs, progress: Progress) -> Result<()> {
-    use lpnn_bake::bake_job::{BakeJob, JobTarget, place, prepare};
-    let methods: Vec<String> = a
+fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()> {
+    use lpnn_bake::bake_job::{BakeJob, JobTarget, needs_of, place, prepare};
+    let mut methods: Vec<Box<dyn lpnn_core::placement::PlacementMethod>> = Vec::new();
+    for m in a
         .methods
         .split(',')
-        .map(|m| m.trim().to_string())
+        .map(str::trim)
         .filter(|m| !m.is_empty())
-        .collect();
-    for m in &methods {
-        if lpnn_core::placement::method(m).is_none() {
-            bail!(
-                "--methods: unknown method {m:?}; methods: {}",
-                lpnn_core::placement::METHODS.join(", ")
-            );
-        }
+    {
+        let spec =
+            MethodSpec::parse(m, None, a.select).map_err(|e| anyhow::anyhow!("--methods: {e}"))?;
+        methods.push(spec.build(threads)?);
+    }
+    if let Some(model) = &a.model {
+        let spec = MethodSpec::Lpnn {
+            model: Some(model.clone()),
+            rule: a.select,
+        };
+        methods.push(spec.build(threads)?);
+    }
+    if methods.is_empty() {
+        bail!(
+            "--methods {:?}: name at least one of {}",
+            a.methods,
+            lpnn_score::METHODS.join(", ")
+        );
     }
     let rts = floats(&a.rt, a.rt.split(',').count(), "--rt")?;
     if let Some(bad) = rts.iter().find(|r| !(0.0..1.0).contains(*r)) {
@@ -590,8 +647,10 @@ fn compare_cmd(a: CompareArgs, progress: Progress) -> Result<()> {
         seed: a.scene.seed,
         ..Default::default()
     };
-    let names: Vec<&str> = methods.iter().map(String::as_str).collect();
-    let p = prepare(&scene, &bvh, &sky, &CpuBackend, &job, &names, &progress)?;
+    let refs: Vec<&dyn lpnn_core::placement::PlacementMethod> =
+        methods.iter().map(|m| m.as_ref()).collect();
+    let needs = needs_of(&refs, JobTarget::Rt(0.5));
+    let p = prepare(&scene, &bvh, &sky, &CpuBackend, &job, needs, &progress)?;
     let bake_s = p.set.timings.classify_s
         + p.set.timings.radiance_s
         + p.set.timings.features_s
@@ -606,26 +665,26 @@ fn compare_cmd(a: CompareArgs, progress: Progress) -> Result<()> {
         .with_context(|| format!("{}: cannot create", pictures.display()))?;
     let mut rows = Vec::new();
     for m in &methods {
-        let these: Vec<f64> = if m == "dense" { vec![0.0] } else { rts.clone() };
+        let name = m.name().to_string();
+        let these: Vec<f64> = if name == "dense" {
+            vec![0.0]
+        } else {
+            rts.clone()
+        };
         for rt in these {
-            let out = place(&p, m, JobTarget::Rt(rt), a.cost, a.scene.seed)?;
+            let out = place(&p, m.as_ref(), JobTarget::Rt(rt), a.cost, a.scene.seed)?;
             let r = out.report.expect("compare always evaluates");
             let t = &out.layout.provenance.timings;
-            rows.push(compare::Row {
-                method: m.clone(),
+            rows.push(compare::Row::new(
+                &name,
                 rt,
-                probes: out.layout.probes.len(),
-                placement_s: t.placement_s,
-                total_s: bake_s + t.placement_s + t.tetrahedralize_s,
-                vvp21_percent: r.layout.vvp21_percent,
-                relative_rmse: r.layout.relative_rmse,
-                p95_percent: r.layout.p95_percent,
-                max_percent: r.layout.max_percent,
-                noise_vvp21_percent: r.noise_floor.vvp21_percent,
-                noise_relative_rmse: r.noise_floor.relative_rmse,
-            });
+                out.layout.probes.len(),
+                t.placement_s,
+                bake_s + t.placement_s + t.tetrahedralize_s,
+                &r,
+            ));
             compare::top_down(
-                &pictures.join(format!("{m}_rt{rt:.2}.png")),
+                &pictures.join(format!("{name}_rt{rt:.2}.png")),
                 &triangles,
                 &out.layout,
             )?;
@@ -656,6 +715,7 @@ fn compare_cmd(a: CompareArgs, progress: Progress) -> Result<()> {
             sweep_rows.push(compare::SweepRow {
                 samples: *s,
                 bake_s: bake,
+                display_percent: m.display_percent,
                 relative_rmse: m.relative_rmse,
                 vvp21_percent: m.vvp21_percent,
             });
@@ -690,7 +750,10 @@ fn compare_cmd(a: CompareArgs, progress: Progress) -> Result<()> {
     }
     let mut written = compare::plots(&a.out_dir, &rows, png)?;
     if !sweep_rows.is_empty() {
-        written.extend(compare::sweep_plot(&a.out_dir, &sweep_rows, png)?);
+        let noise = p.eval.as_ref().map_or(0.0, |e| {
+            lpnn_core::eval::metrics(&e.rebake, &e.reference).display_percent
+        });
+        written.extend(compare::sweep_plot(&a.out_dir, &sweep_rows, noise, png)?);
     }
     eprintln!(
         "wrote {}/compare.csv, compare.json, {} plots and {} layout pictures in {}",

@@ -341,14 +341,14 @@ fn compare_writes_table_plots_and_pictures() {
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let stdout = String::from_utf8_lossy(&r.stdout);
-    for m in ["dense", "uniform", "random", "geometric", "greedy"] {
+    for m in ["dense", "uniform", "random", "geometric", "greedy", "lpnn"] {
         assert!(stdout.contains(m), "{m} in the table");
     }
     let csv = std::fs::read_to_string(out.join("compare.csv")).unwrap();
     assert_eq!(
         csv.lines().count(),
-        1 + 1 + 4 * 2,
-        "header, dense once, four methods at two R_t"
+        1 + 1 + 5 * 2,
+        "header, dense once, five methods at two R_t"
     );
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("compare.json")).unwrap()).unwrap();

@@ -3,6 +3,15 @@
 //! Every method is judged the same way: the layout's SH is interpolated at each EP (over the
 //! tetrahedralization of [`crate::tetra`]) and compared with a reference SH baked at the EP
 //! itself. Metrics, all reported:
+//! - **Display error**, the headline ([`CostMode::Display`]): irradiance in the 26 directions,
+//!   exposed so that the scene's mean reference luminance maps to 1, tone mapped with Reinhard's
+//!   `x / (1 + |x|)` (odd, so SH ringing below zero counts too), then the RMSE over EPs,
+//!   directions and RGB, in percent of the display range. It is what a viewer sees after
+//!   auto-exposure: an error in a dark corner counts in proportion to the scene's exposure, not
+//!   to the corner's own tiny value (where VVP21's ratio calls it 100%), and an error on a
+//!   bright hot spot saturates instead of dominating (as it does the relative RMSE). It is
+//!   bounded on both sides (0 to 200%) and it is what greedy minimises by default: its per-EP
+//!   cost is the mean squared tone-mapped difference, which adds up over EPs.
 //! - **VVP21 cost** (Vardis, Vasilakis, Papaioannou 2021, as LumiProbes computes it):
 //!   irradiance in the 26 directions of [`directions_26`], averaged into one colour per EP,
 //!   converted to YCoCg; per channel `|x − y| / (|x| + |y|)` (0 when both are 0); channel
@@ -48,23 +57,114 @@ pub fn ycocg(c: Vec3) -> Vec3 {
     )
 }
 
-/// Channel weighting of the VVP21 cost.
+/// A per-EP cost: the display error's, or one of the VVP21 cost's channel weightings.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CostMode {
+    /// The tone-mapped squared error of the display error (the headline; see the module doc).
+    Display,
     Chrominance,
     Luminance,
     Rgb,
+}
+
+impl CostMode {
+    /// The name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            CostMode::Display => "display",
+            CostMode::Chrominance => "chrominance",
+            CostMode::Luminance => "luminance",
+            CostMode::Rgb => "rgb",
+        }
+    }
+}
+
+/// The mean luminance of the reference irradiance over EPs and the 26 directions: the exposure
+/// that maps the scene's average to 1 before tone mapping. Never below `f32::MIN_POSITIVE`, so a
+/// black scene divides by a finite number.
+pub fn exposure(reference: &[Sh9Rgb]) -> f32 {
+    let dirs = directions_26();
+    let sum: f64 = reference
+        .iter()
+        .flat_map(|s| dirs.iter().map(move |d| luminance(s.irradiance(*d)) as f64))
+        .sum();
+    let mean = sum / (reference.len() * dirs.len()).max(1) as f64;
+    (mean as f32).max(f32::MIN_POSITIVE)
+}
+
+fn luminance(c: Vec3) -> f32 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
+
+/// Reinhard's operator made odd: bounded in (-1, 1), identity near 0.
+fn tone_map(x: f32) -> f32 {
+    x / (1.0 + x.abs())
+}
+
+/// The display error's cost of one EP: the mean over the 26 directions and RGB of the squared
+/// difference of tone-mapped irradiance, both exposed by `exposure` (see [`exposure`]).
+pub fn display_cost(layout: &Sh9Rgb, reference: &Sh9Rgb, exposure: f32) -> f64 {
+    let dirs = directions_26();
+    let k = 1.0 / exposure;
+    let mut sum = 0.0f64;
+    for d in dirs {
+        let (a, b) = (layout.irradiance(d) * k, reference.irradiance(d) * k);
+        for c in 0..3 {
+            let e = tone_map(a[c]) - tone_map(b[c]);
+            sum += (e * e) as f64;
+        }
+    }
+    sum / (3 * dirs.len()) as f64
+}
+
+/// A per-EP cost with what it needs besides the two SH (the display error's exposure), so that
+/// an error-driven method can minimise the same figure the report shows.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpCost {
+    pub mode: CostMode,
+    /// See [`exposure`]; used by [`CostMode::Display`] only.
+    pub exposure: f32,
+}
+
+impl EpCost {
+    /// The cost `mode` at EPs whose reference SH is `reference`.
+    pub fn new(mode: CostMode, reference: &[Sh9Rgb]) -> EpCost {
+        EpCost {
+            mode,
+            exposure: exposure(reference),
+        }
+    }
+
+    /// The cost of one EP. Mean costs over EPs add up: [`EpCost::percent`] turns a mean into the
+    /// reported figure.
+    pub fn cost(&self, layout: &Sh9Rgb, reference: &Sh9Rgb) -> f64 {
+        match self.mode {
+            CostMode::Display => display_cost(layout, reference, self.exposure),
+            m => vvp21_cost(layout, reference, m),
+        }
+    }
+
+    /// The reported percentage of a mean per-EP cost (the display error is a root mean square).
+    pub fn percent(&self, mean_cost: f64) -> f64 {
+        match self.mode {
+            CostMode::Display => 100.0 * mean_cost.max(0.0).sqrt(),
+            _ => 100.0 * mean_cost,
+        }
+    }
 }
 
 impl std::str::FromStr for CostMode {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         match s {
+            "display" => Ok(CostMode::Display),
             "chrominance" => Ok(CostMode::Chrominance),
             "luminance" => Ok(CostMode::Luminance),
             "rgb" => Ok(CostMode::Rgb),
-            _ => Err(format!("unknown cost {s:?}: chrominance, luminance or rgb")),
+            _ => Err(format!(
+                "unknown cost {s:?}: display, chrominance, luminance or rgb"
+            )),
         }
     }
 }
@@ -78,7 +178,8 @@ fn ratio(x: f32, y: f32) -> f64 {
     }
 }
 
-/// The VVP21 cost of one EP, as a fraction (not percent).
+/// The VVP21 cost of one EP, as a fraction (not percent). [`CostMode::Display`] is not a VVP21
+/// weighting: it needs an exposure, so it goes through [`EpCost`]; here it means RGB.
 pub fn vvp21_cost(layout: &Sh9Rgb, reference: &Sh9Rgb, mode: CostMode) -> f64 {
     let dirs = directions_26();
     let mean = |s: &Sh9Rgb| dirs.iter().map(|d| s.irradiance(*d)).sum::<Vec3>() / 26.0;
@@ -89,7 +190,9 @@ pub fn vvp21_cost(layout: &Sh9Rgb, reference: &Sh9Rgb, mode: CostMode) -> f64 {
             0.1 * ratio(a.x, b.x) + 0.45 * ratio(a.y, b.y) + 0.45 * ratio(a.z, b.z)
         }
         CostMode::Luminance => ratio(ycocg(a).x, ycocg(b).x),
-        CostMode::Rgb => (ratio(a.x, b.x) + ratio(a.y, b.y) + ratio(a.z, b.z)) / 3.0,
+        CostMode::Rgb | CostMode::Display => {
+            (ratio(a.x, b.x) + ratio(a.y, b.y) + ratio(a.z, b.z)) / 3.0
+        }
     }
 }
 
@@ -97,13 +200,15 @@ pub fn vvp21_cost(layout: &Sh9Rgb, reference: &Sh9Rgb, mode: CostMode) -> f64 {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Metrics {
     pub eps: usize,
+    /// The headline: display error (exposed, tone-mapped RMSE), percent of the display range.
+    pub display_percent: f64,
     /// VVP21 cost, chrominance weights, percent.
     pub vvp21_percent: f64,
     pub vvp21_luminance_percent: f64,
     pub vvp21_rgb_percent: f64,
     /// Relative RMSE of irradiance over EPs x 26 directions x RGB.
     pub relative_rmse: f64,
-    /// 95th percentile and maximum of the per-EP VVP21 cost, percent.
+    /// 95th percentile and maximum of the per-EP VVP21 cost (chrominance), percent.
     pub p95_percent: f64,
     pub max_percent: f64,
 }
@@ -139,8 +244,16 @@ pub fn metrics(layout: &[Sh9Rgb], reference: &[Sh9Rgb]) -> Metrics {
             den += eb.length_squared() as f64;
         }
     }
+    let display = EpCost::new(CostMode::Display, reference);
+    let display_mean = layout
+        .iter()
+        .zip(reference)
+        .map(|(a, b)| display.cost(a, b))
+        .sum::<f64>()
+        / n as f64;
     Metrics {
         eps: n,
+        display_percent: display.percent(display_mean),
         vvp21_percent: mean(CostMode::Chrominance),
         vvp21_luminance_percent: mean(CostMode::Luminance),
         vvp21_rgb_percent: mean(CostMode::Rgb),
@@ -155,14 +268,14 @@ pub fn metrics(layout: &[Sh9Rgb], reference: &[Sh9Rgb]) -> Metrics {
 pub struct Report {
     pub layout: Metrics,
     pub noise_floor: Metrics,
-    /// The layout's VVP21 cost is below the noise floor's: the difference means nothing.
+    /// The layout's display error is below the noise floor's: the difference means nothing.
     pub below_noise_floor: bool,
 }
 
 impl Report {
     pub fn new(layout: Metrics, noise_floor: Metrics) -> Report {
         Report {
-            below_noise_floor: layout.vvp21_percent <= noise_floor.vvp21_percent,
+            below_noise_floor: layout.display_percent <= noise_floor.display_percent,
             layout,
             noise_floor,
         }
@@ -236,6 +349,46 @@ mod tests {
         s.add_radiance(Vec3::Y, c, 1.0);
         s.coeffs[0] = [c.x + 1.0, c.y + 1.0, c.z + 1.0];
         s
+    }
+
+    fn grey(v: f32) -> Sh9Rgb {
+        let mut s = Sh9Rgb::ZERO;
+        s.coeffs[0] = [v; 3];
+        s
+    }
+
+    #[test]
+    fn display_error_has_the_analytic_value_and_is_bounded() {
+        // Constant fields: the reference maps to x = 1 (T = 1/2), twice it to x = 2 (T = 2/3).
+        let reference = vec![grey(1.0); 4];
+        let m = metrics(&vec![grey(2.0); 4], &reference);
+        assert!(
+            (m.display_percent - 100.0 / 6.0).abs() < 1e-4,
+            "{}",
+            m.display_percent
+        );
+        // Any layout at all: at most 200% (tone-mapped values lie in (-1, 1)).
+        let m = metrics(&vec![grey(-1e30); 4], &reference);
+        assert!(m.display_percent <= 200.0 && m.display_percent > 100.0);
+        assert_eq!(metrics(&reference, &reference).display_percent, 0.0);
+        // A black scene: zero error, finite.
+        let m = metrics(&vec![grey(0.0); 4], &vec![grey(0.0); 4]);
+        assert_eq!(m.display_percent, 0.0);
+    }
+
+    #[test]
+    fn display_error_weighs_dark_points_by_the_exposure() {
+        // Two EPs: a bright one exact, a dark one (1% of the bright) off by 100%. VVP21 calls
+        // the dark point's error 33% of the mean; the display error sees a dim corner.
+        let reference = vec![grey(1.0), grey(0.01)];
+        let layout = vec![grey(1.0), grey(0.0)];
+        let m = metrics(&layout, &reference);
+        assert!(m.vvp21_rgb_percent > 49.0, "{}", m.vvp21_rgb_percent);
+        assert!(m.display_percent < 2.0, "{}", m.display_percent);
+        let cost = EpCost::new(CostMode::Display, &reference);
+        let mean =
+            (cost.cost(&layout[0], &reference[0]) + cost.cost(&layout[1], &reference[1])) / 2.0;
+        assert!((cost.percent(mean) - m.display_percent).abs() < 1e-9);
     }
 
     #[test]

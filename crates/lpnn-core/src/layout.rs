@@ -90,6 +90,10 @@ pub struct Provenance {
     pub timings: StageTimes,
     /// The error report at the EPs, when evaluated (`lpnn_core::eval::Report` as JSON).
     pub metrics: Option<serde_json::Value>,
+    /// What the method itself records (the scorer: its model's file, hash and feature layout,
+    /// the selection rule, inference time).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub method_details: Option<serde_json::Value>,
 }
 
 /// The file.

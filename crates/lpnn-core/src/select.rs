@@ -1,5 +1,9 @@
 //! The paper's selection rule: scores min-max remapped to [0, 1], the top
-//! `round((1 − R_t) · N)` kept.
+//! `round((1 − R_t) · N)` kept ([`select_top`]), and the rule lpnn uses by default,
+//! [`select_spread`]: the same count, in score order, but no kept probe within a radius of
+//! another, the radius the largest that still yields the count. Plain top-k clusters probes
+//! where the lighting changes and leaves smooth regions empty, so that hull weights and long
+//! tetrahedra fill them in; the suppression keeps coverage and lets the score choose within it.
 //!
 //! Unlike the published prototype (which looks positions up by score value and so duplicates
 //! probes with tied scores), ties are broken by candidate index, lowest first, so every kept
@@ -91,9 +95,178 @@ pub fn select_top(scores: &[f32], keep: usize) -> Selection {
     }
 }
 
+/// How scored candidates are turned into a layout.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SelectRule {
+    /// The paper's: the top-scored, wherever they are.
+    Top,
+    /// Score order with neighbour suppression ([`select_spread`]).
+    #[default]
+    Spread,
+}
+
+impl std::str::FromStr for SelectRule {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "top" => Ok(SelectRule::Top),
+            "spread" => Ok(SelectRule::Spread),
+            _ => Err(format!("unknown selection {s:?}: top or spread")),
+        }
+    }
+}
+
+/// Keeps `keep` of the candidates at `positions` by `scores` under `rule`; indices best first.
+pub fn select(
+    rule: SelectRule,
+    scores: &[f32],
+    positions: &[glam::DVec3],
+    keep: usize,
+) -> Vec<u32> {
+    match rule {
+        SelectRule::Top => select_top(scores, keep).kept,
+        SelectRule::Spread => select_spread(scores, positions, keep),
+    }
+}
+
+/// Accepts candidates in `order` unless one already accepted lies closer than `r`; stops at
+/// `limit` accepted. A uniform grid of cell `r` makes each test look at 27 cells.
+fn suppress(
+    order: &[u32],
+    positions: &[glam::DVec3],
+    origin: glam::DVec3,
+    r: f64,
+    limit: usize,
+) -> Vec<u32> {
+    use std::collections::HashMap;
+    let mut out = Vec::new();
+    if r <= 0.0 {
+        out.extend(order.iter().take(limit));
+        return out;
+    }
+    // Cells count from the bounds' corner; r is at least 2^-33 of the diagonal, so they fit.
+    let cell = |p: glam::DVec3| ((p - origin) / r).floor().as_i64vec3();
+    let mut grid: HashMap<glam::I64Vec3, Vec<u32>> = HashMap::new();
+    let r2 = r * r;
+    for &i in order {
+        let p = positions[i as usize];
+        let c = cell(p);
+        let mut near = false;
+        'scan: for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    if let Some(v) = grid.get(&(c + glam::I64Vec3::new(dx, dy, dz)))
+                        && v.iter()
+                            .any(|j| (positions[*j as usize] - p).length_squared() < r2)
+                    {
+                        near = true;
+                        break 'scan;
+                    }
+                }
+            }
+        }
+        if !near {
+            grid.entry(c).or_default().push(i);
+            out.push(i);
+            if out.len() >= limit {
+                break;
+            }
+        }
+    }
+    out
+}
+
+/// Keeps `keep` candidates in score order ([`select_top`]'s, ties by index) with no two closer
+/// than a radius `r`, `r` the largest found (by bisection, 32 steps between 0 and the bounds'
+/// diagonal) at which at least `keep` are accepted; the first `keep` accepted are kept. Indices
+/// best first. Deterministic: one sequential pass per step.
+pub fn select_spread(scores: &[f32], positions: &[glam::DVec3], keep: usize) -> Vec<u32> {
+    assert_eq!(scores.len(), positions.len(), "one position per score");
+    let n = scores.len();
+    let keep = keep.min(n);
+    let order = select_top(scores, n).kept;
+    if keep == 0 || keep == n {
+        return order.into_iter().take(keep).collect();
+    }
+    let (lo_b, hi_b) = positions.iter().fold(
+        (glam::DVec3::INFINITY, glam::DVec3::NEG_INFINITY),
+        |(a, b), p| (a.min(*p), b.max(*p)),
+    );
+    let diag = (hi_b - lo_b).length();
+    if !(diag > 0.0 && diag.is_finite()) {
+        return order.into_iter().take(keep).collect();
+    }
+    let (mut lo, mut hi) = (0.0f64, diag * 1.01);
+    // Invariant: at lo at least `keep` are accepted (r = 0 accepts all); at hi fewer.
+    for _ in 0..32 {
+        let mid = 0.5 * (lo + hi);
+        if suppress(&order, positions, lo_b, mid, keep).len() >= keep {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    suppress(&order, positions, lo_b, lo, keep)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn grid(n: usize) -> Vec<glam::DVec3> {
+        (0..n * n)
+            .map(|i| glam::DVec3::new((i % n) as f64, (i / n) as f64, 0.0))
+            .collect()
+    }
+
+    #[test]
+    fn spread_keeps_the_count_covers_and_follows_the_score() {
+        // A 10 x 10 grid whose scores peak in one corner: top-k keeps the corner only.
+        let pos = grid(10);
+        let scores: Vec<f32> = pos.iter().map(|p| -(p.x + p.y) as f32).collect();
+        let top = select_top(&scores, 10).kept;
+        let spread = select_spread(&scores, &pos, 10);
+        assert_eq!(spread.len(), 10);
+        let mut dedup = spread.clone();
+        dedup.sort_unstable();
+        dedup.dedup();
+        assert_eq!(dedup.len(), 10, "distinct");
+        let far = |k: &[u32]| {
+            k.iter()
+                .map(|i| pos[*i as usize].x + pos[*i as usize].y)
+                .fold(0.0, f64::max)
+        };
+        assert!(
+            far(&top) <= 4.0 && far(&spread) >= 9.0,
+            "{} {}",
+            far(&top),
+            far(&spread)
+        );
+        assert_eq!(spread[0], 0, "the best score is kept first");
+        // No two kept closer than the grid's spacing times 2 (10 of 100 on a 10 x 10 grid).
+        for (a, i) in spread.iter().enumerate() {
+            for j in &spread[a + 1..] {
+                assert!((pos[*i as usize] - pos[*j as usize]).length() >= 2.0);
+            }
+        }
+        assert_eq!(spread, select_spread(&scores, &pos, 10), "deterministic");
+    }
+
+    #[test]
+    fn spread_edge_cases() {
+        let pos = grid(4);
+        let s = vec![1.0f32; 16];
+        assert_eq!(select_spread(&s, &pos, 16).len(), 16);
+        assert!(select_spread(&s, &pos, 0).is_empty());
+        assert_eq!(select_spread(&s, &pos, 1), vec![0]);
+        // Every candidate at one point: the radius shrinks to 0 and the count still holds.
+        let same = vec![glam::DVec3::ONE; 5];
+        assert_eq!(
+            select_spread(&[0.1, 0.5, f32::NAN, 0.2, 0.3], &same, 3),
+            vec![1, 4, 3]
+        );
+    }
 
     #[test]
     fn rt_rule_and_validation() {

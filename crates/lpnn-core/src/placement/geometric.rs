@@ -14,7 +14,13 @@ use std::time::Instant;
 pub struct Geometric;
 
 impl PlacementMethod for Geometric {
-    fn name(&self) -> &'static str {
+    fn needs(&self) -> super::Needs {
+        super::Needs {
+            triangles: true,
+            ..Default::default()
+        }
+    }
+    fn name(&self) -> &str {
         "geometric"
     }
 

@@ -18,7 +18,6 @@
 //!   The layout's reported error is always measured afresh on the final tetrahedralization.
 
 use super::{Placement, PlacementError, PlacementInput, PlacementMethod, Target, finish};
-use crate::eval::vvp21_cost;
 use crate::sh::Sh9Rgb;
 use crate::tetra::{Kind, Tetrahedralization};
 use glam::DVec3;
@@ -73,7 +72,7 @@ impl State {
         let ep_cost: Vec<f64> = ep_weights
             .par_iter()
             .zip(input.reference.par_iter())
-            .map(|(w, r)| vvp21_cost(&interpolate(w, input.sh), r, input.cost))
+            .map(|(w, r)| input.cost.cost(&interpolate(w, input.sh), r))
             .collect();
         let n = active.len();
         let mut users = vec![Vec::new(); n];
@@ -159,11 +158,10 @@ impl State {
             .iter()
             .zip(&weights)
             .map(|(e, w)| {
-                vvp21_cost(
-                    &interpolate(w, input.sh),
-                    &input.reference[*e as usize],
-                    input.cost,
-                ) - self.ep_cost[*e as usize]
+                input
+                    .cost
+                    .cost(&interpolate(w, input.sh), &input.reference[*e as usize])
+                    - self.ep_cost[*e as usize]
             })
             .sum();
         change / self.ep_cost.len() as f64
@@ -211,11 +209,9 @@ impl State {
             let w = t.weights(input.eps[e as usize], &mut hint);
             let w: [(u32, f64); 4] =
                 std::array::from_fn(|k| (link[w.indices[k] as usize], w.weights[k]));
-            self.ep_cost[e as usize] = vvp21_cost(
-                &interpolate(&w, input.sh),
-                &input.reference[e as usize],
-                input.cost,
-            );
+            self.ep_cost[e as usize] = input
+                .cost
+                .cost(&interpolate(&w, input.sh), &input.reference[e as usize]);
             // Drop the EP from its old vertices, add it to the new ones.
             for (u, x) in self.ep_weights[e as usize] {
                 if u != v && x > 0.0 {
@@ -254,7 +250,17 @@ impl Ord for Key {
 }
 
 impl PlacementMethod for Greedy {
-    fn name(&self) -> &'static str {
+    fn needs(&self) -> super::Needs {
+        super::Needs {
+            eval_points: true,
+            ..Default::default()
+        }
+    }
+
+    fn supports_max_error(&self) -> bool {
+        true
+    }
+    fn name(&self) -> &str {
         "greedy"
     }
 
@@ -269,7 +275,7 @@ impl PlacementMethod for Greedy {
         }
         let (min_keep, max_cost) = match target {
             Target::Count(k) => (k.clamp(1, n), None),
-            Target::MaxError { percent, min } => (min.clamp(1, n), Some(percent / 100.0)),
+            Target::MaxError { percent, min } => (min.clamp(1, n), Some(percent)),
         };
         let min_keep = min_keep.max(4.min(n));
         let mut active = vec![true; n];
@@ -284,6 +290,7 @@ impl PlacementMethod for Greedy {
             .collect();
         let mut count = n;
         let mut since_rebuild = 0usize;
+        let mut removed: Vec<u32> = Vec::new();
         while count > min_keep {
             let Some(Reverse((_, v, ver))) = heap.pop() else {
                 break;
@@ -292,6 +299,7 @@ impl PlacementMethod for Greedy {
                 continue;
             }
             active[v as usize] = false;
+            removed.push(v);
             count -= 1;
             since_rebuild += 1;
             let dirty: Vec<u32> = if max_cost.is_none()
@@ -303,9 +311,10 @@ impl PlacementMethod for Greedy {
                 let link = state.link[v as usize].clone();
                 let next = State::build(input, &active)?;
                 if let Some(m) = max_cost
-                    && next.total > m
+                    && input.cost.percent(next.total) > m
                 {
                     active[v as usize] = true;
+                    removed.pop();
                     break;
                 }
                 state = next;
@@ -325,7 +334,17 @@ impl PlacementMethod for Greedy {
             }
         }
         let kept: Vec<u32> = (0..n as u32).filter(|i| active[*i as usize]).collect();
+        // The full order: removals first, then the survivors by what removing them would cost.
+        let mut survivors = kept.clone();
+        survivors.sort_by(|a, b| {
+            Key(estimate[*a as usize])
+                .cmp(&Key(estimate[*b as usize]))
+                .then(a.cmp(b))
+        });
+        removed.extend(survivors);
         // Score: the cost (percent) its removal would add now; the most important score highest.
-        Ok(finish(kept, |i| (100.0 * estimate[i as usize]) as f32, t0))
+        let mut out = finish(kept, |i| (100.0 * estimate[i as usize]) as f32, t0);
+        out.order = removed;
+        Ok(out)
     }
 }

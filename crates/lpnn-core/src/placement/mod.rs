@@ -13,7 +13,7 @@ pub mod greedy;
 
 pub use geometric::Geometric;
 
-use crate::eval::CostMode;
+use crate::eval::EpCost;
 use crate::sh::Sh9Rgb;
 use glam::{DVec3, UVec3};
 use rand::seq::SliceRandom;
@@ -30,12 +30,17 @@ pub struct PlacementInput<'a> {
     /// Lattice spacing, metres, and the world position of lattice point (0, 0, 0).
     pub spacing: f64,
     pub origin: DVec3,
-    /// Scene triangles, world metres.
+    /// Scene triangles, world metres (empty unless the method [`Needs::triangles`]).
     pub triangles: &'a [[DVec3; 3]],
-    /// Evaluation points and their reference SH (for methods driven by the error).
+    /// The free candidates' features, layout `lpnn-unity-30` v1 (empty unless the method
+    /// [`Needs::features`]).
+    pub features: &'a [crate::features::FeatureVector],
+    /// Evaluation points and their reference SH (empty unless the method
+    /// [`Needs::eval_points`]).
     pub eps: &'a [DVec3],
     pub reference: &'a [Sh9Rgb],
-    pub cost: CostMode,
+    /// The per-EP cost error-driven methods minimise (with its exposure, from `reference`).
+    pub cost: EpCost,
     pub seed: u64,
 }
 
@@ -44,7 +49,8 @@ pub struct PlacementInput<'a> {
 pub enum Target {
     /// Exactly this many (methods that cannot hit it exactly say how many they kept).
     Count(usize),
-    /// Remove probes while the VVP21 cost stays at or below this (percent), but keep at least
+    /// Remove probes while the cost (as [`EpCost::percent`] reports it) stays at or below this
+    /// percentage, but keep at least
     /// `min` (error-driven methods only; others treat it as `Count(min)`).
     MaxError { percent: f64, min: usize },
 }
@@ -67,6 +73,11 @@ pub struct Placement {
     pub scores: Vec<f32>,
     /// Seconds spent placing.
     pub seconds: f64,
+    /// Every candidate from least to most important, for methods that rank them all (greedy:
+    /// its removal order, then the survivors by the cost of removing them); empty otherwise.
+    pub order: Vec<u32>,
+    /// What the method records in the layout's provenance (`method_details`).
+    pub details: Option<serde_json::Value>,
 }
 
 /// A placement that cannot be made.
@@ -76,14 +87,39 @@ pub enum PlacementError {
     NoCandidates,
     #[error("the method needs evaluation points")]
     NoEvalPoints,
+    #[error("the method needs the candidates' features")]
+    NoFeatures,
+    #[error("scoring failed: {0}")]
+    Score(String),
     #[error("tetrahedralization failed: {0}")]
     Tetra(#[from] crate::tetra::TetraError),
 }
 
+/// What a method needs prepared besides the candidates' positions and SH, so that a job bakes
+/// and converts only that.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Needs {
+    /// Evaluation points with a reference bake (error-driven methods).
+    pub eval_points: bool,
+    /// The scene's triangles in world metres.
+    pub triangles: bool,
+    /// The candidates' feature vectors.
+    pub features: bool,
+}
+
 /// A placement method.
 pub trait PlacementMethod: Sync {
-    fn name(&self) -> &'static str;
+    /// The name in reports and layouts.
+    fn name(&self) -> &str;
     fn place(&self, input: &PlacementInput, target: Target) -> Result<Placement, PlacementError>;
+    /// What the job must prepare for it.
+    fn needs(&self) -> Needs {
+        Needs::default()
+    }
+    /// Whether it honours [`Target::MaxError`] (the others treat it as a count).
+    fn supports_max_error(&self) -> bool {
+        false
+    }
 }
 
 fn finish(mut kept: Vec<u32>, scores_of: impl Fn(u32) -> f32, t0: Instant) -> Placement {
@@ -93,6 +129,8 @@ fn finish(mut kept: Vec<u32>, scores_of: impl Fn(u32) -> f32, t0: Instant) -> Pl
         scores: kept.iter().map(|i| scores_of(*i)).collect(),
         kept,
         seconds: t0.elapsed().as_secs_f64(),
+        order: Vec::new(),
+        details: None,
     }
 }
 
@@ -100,7 +138,7 @@ fn finish(mut kept: Vec<u32>, scores_of: impl Fn(u32) -> f32, t0: Instant) -> Pl
 pub struct Dense;
 
 impl PlacementMethod for Dense {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "dense"
     }
     fn place(&self, input: &PlacementInput, _: Target) -> Result<Placement, PlacementError> {
@@ -120,7 +158,7 @@ impl PlacementMethod for Dense {
 pub struct Random;
 
 impl PlacementMethod for Random {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "random"
     }
     fn place(&self, input: &PlacementInput, target: Target) -> Result<Placement, PlacementError> {
@@ -140,7 +178,7 @@ impl PlacementMethod for Random {
 pub struct Uniform;
 
 impl PlacementMethod for Uniform {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "uniform"
     }
     fn place(&self, input: &PlacementInput, target: Target) -> Result<Placement, PlacementError> {
@@ -192,18 +230,3 @@ impl PlacementMethod for Uniform {
         Ok(finish(kept, |_| 1.0, t0))
     }
 }
-
-/// The method of a name.
-pub fn method(name: &str) -> Option<Box<dyn PlacementMethod>> {
-    Some(match name {
-        "dense" => Box::new(Dense),
-        "uniform" => Box::new(Uniform),
-        "random" => Box::new(Random),
-        "geometric" => Box::new(Geometric),
-        "greedy" => Box::new(greedy::Greedy),
-        _ => return None,
-    })
-}
-
-/// Every method's name.
-pub const METHODS: [&str; 5] = ["dense", "uniform", "random", "geometric", "greedy"];

@@ -1,0 +1,160 @@
+//! The LPNN method's placement time (inference through onnxruntime plus the selection) for
+//! about 105, 832 and 100,000 candidates, against greedy on the same candidates in the same run
+//! (105 and 832; greedy on 100k would take hours). Targets on 2 cores: 0.5 ms, 2.5 ms and 300 ms
+//! (ten times the paper's 5.3 and 25.2 ms of inference alone on a laptop GPU), and 0.5 ms at
+//! 832 and 100 ms at 100,000 for the narrow network.
+//!
+//! The 105 and 832 sets are the shadow room's real candidates (features, SH, EPs baked); the
+//! 100k set repeats the 832 features on a 47 x 47 x 46 lattice.
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use glam::DVec3;
+use lpnn_bake::backend::CpuBackend;
+use lpnn_bake::bake_job::{BakeJob, Prepared, prepare};
+use lpnn_bake::bvh::SceneBvh;
+use lpnn_bake::eval_points::EvalSettings;
+use lpnn_bake::pipeline::{ChainSettings, Progress};
+use lpnn_bake::sky::Sky;
+use lpnn_core::candidates::Density;
+use lpnn_core::eval::{CostMode, EpCost};
+use lpnn_core::placement::{Needs, PlacementInput, PlacementMethod, Target, greedy::Greedy};
+use lpnn_core::select::SelectRule;
+use lpnn_score::Lpnn;
+
+fn prepared(resolution: u32) -> Prepared {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("room.glb");
+    lpnn_tests::levels::shadow_room().write(&p).unwrap();
+    let scene = lpnn_bake::gltf_import::load(&p).unwrap();
+    let bvh = SceneBvh::build(&scene);
+    let mut chain = ChainSettings {
+        density: Density::Resolution(resolution),
+        ..Default::default()
+    };
+    chain.radiance.samples = 64;
+    let job = BakeJob {
+        chain,
+        eval: EvalSettings {
+            eps: 128,
+            ref_samples: 256,
+            ..Default::default()
+        },
+        evaluate: false,
+        ..Default::default()
+    };
+    let needs = Needs {
+        eval_points: true,
+        features: true,
+        triangles: false,
+    };
+    prepare(
+        &scene,
+        &bvh,
+        &Sky::None,
+        &CpuBackend,
+        &job,
+        needs,
+        &Progress::quiet(),
+    )
+    .unwrap()
+}
+
+fn input<'a>(p: &'a Prepared, cost: &'a EpCost) -> PlacementInput<'a> {
+    let train = p.train.as_ref().unwrap();
+    PlacementInput {
+        positions: &p.positions,
+        sh: &p.sh,
+        coords: &p.coords,
+        dims: p.set.lattice.dims,
+        spacing: p.set.lattice.spacing as f64,
+        origin: p.set.world_position(0),
+        triangles: &[],
+        features: &p.features,
+        eps: &train.positions,
+        reference: &train.reference,
+        cost: *cost,
+        seed: 0,
+    }
+}
+
+fn scorer(c: &mut Criterion) {
+    let threads = rayon::current_num_threads();
+    let spread = Lpnn::builtin(SelectRule::Spread, threads).unwrap();
+    let top = Lpnn::builtin(SelectRule::Top, threads).unwrap();
+    let mut g = c.benchmark_group("lpnn");
+    g.sample_size(20);
+    let mut sets = Vec::new();
+    for res in [6u32, 12] {
+        sets.push(prepared(res));
+    }
+    for p in &sets {
+        let cost = EpCost::new(CostMode::Display, &p.train.as_ref().unwrap().reference);
+        let inp = input(p, &cost);
+        let n = p.positions.len();
+        let keep = Target::Count(n / 2);
+        g.bench_function(BenchmarkId::new("spread", n), |b| {
+            b.iter(|| spread.place(&inp, keep).unwrap())
+        });
+        g.bench_function(BenchmarkId::new("top", n), |b| {
+            b.iter(|| top.place(&inp, keep).unwrap())
+        });
+        g.bench_function(BenchmarkId::new("greedy_baseline", n), |b| {
+            b.iter(|| Greedy.place(&inp, keep).unwrap())
+        });
+    }
+    // 100k: the larger set's features on a bigger lattice.
+    let base = &sets[1];
+    let (nx, ny, nz) = (47usize, 47usize, 46usize);
+    let n = nx * ny * nz;
+    let positions: Vec<DVec3> = (0..n)
+        .map(|i| {
+            DVec3::new(
+                (i % nx) as f64,
+                ((i / nx) % ny) as f64,
+                (i / nx / ny) as f64,
+            ) * 0.5
+        })
+        .collect();
+    let features: Vec<_> = (0..n)
+        .map(|i| base.features[i % base.features.len()])
+        .collect();
+    let sh: Vec<_> = (0..n).map(|i| base.sh[i % base.sh.len()]).collect();
+    let coords: Vec<_> = (0..n)
+        .map(|i| {
+            glam::UVec3::new(
+                (i % nx) as u32,
+                ((i / nx) % ny) as u32,
+                (i / nx / ny) as u32,
+            )
+        })
+        .collect();
+    let cost = EpCost::new(CostMode::Display, &[]);
+    let inp = PlacementInput {
+        positions: &positions,
+        sh: &sh,
+        coords: &coords,
+        dims: glam::UVec3::new(nx as u32, ny as u32, nz as u32),
+        spacing: 0.5,
+        origin: DVec3::ZERO,
+        triangles: &[],
+        features: &features,
+        eps: &[],
+        reference: &[],
+        cost,
+        seed: 0,
+    };
+    g.sample_size(10);
+    g.bench_function(BenchmarkId::new("spread", n), |b| {
+        b.iter(|| spread.place(&inp, Target::Count(n / 2)).unwrap())
+    });
+    g.bench_function(BenchmarkId::new("top", n), |b| {
+        b.iter(|| top.place(&inp, Target::Count(n / 2)).unwrap())
+    });
+    g.bench_function(BenchmarkId::new("inference_only", n), |b| {
+        b.iter(|| spread.model.score(&features).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, scorer);
+criterion_main!(benches);

@@ -1,0 +1,223 @@
+//! An ONNX scoring model: input `[1, N, 30]` raw features, output `[1, N, 1]` scores.
+//!
+//! lpnn's own models name their feature layout in the ONNX metadata ([`META_LAYOUT`],
+//! [`META_LAYOUT_VERSION`]) and normalize the raw features inside the graph, so the scorer
+//! feeds the chain's features as they are. The published prototype's model (input `pts`, output
+//! `conv1d_6`, no metadata) is recognised by its input name and runs on the same raw features,
+//! which is its own convention (it was trained on Unity's values, near 1, unnormalized).
+
+use crate::runtime::{RuntimeError, environment};
+use lpnn_core::features::{FEATURES, FeatureLayout, FeatureVector};
+use sha2::{Digest, Sha256};
+use std::path::Path;
+use std::sync::Mutex;
+
+/// Metadata key of the feature layout's name.
+pub const META_LAYOUT: &str = "lpnn.feature_layout";
+/// Metadata key of the feature layout's version.
+pub const META_LAYOUT_VERSION: &str = "lpnn.feature_layout_version";
+/// Metadata key of the SHA-256 of the training data's manifest.
+pub const META_DATASET: &str = "lpnn.dataset_manifest_sha256";
+/// Metadata key of the trainer's version.
+pub const META_TRAINER: &str = "lpnn.trainer_version";
+
+/// A model that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error(transparent)]
+    Runtime(#[from] RuntimeError),
+    #[error("{name}: cannot read: {source}")]
+    Read {
+        name: String,
+        source: std::io::Error,
+    },
+    #[error("{name}: not a loadable ONNX model: {detail}")]
+    NotOnnx { name: String, detail: String },
+    #[error(
+        "{name}: the model's feature layout is {found}, the chain computes {expected}; retrain it on this layout or pass a model made for it"
+    )]
+    Layout {
+        name: String,
+        found: String,
+        expected: String,
+    },
+    #[error(
+        "{name}: declares no feature layout (metadata {META_LAYOUT}) and is not the prototype's model (input `pts`); refused"
+    )]
+    NoLayout { name: String },
+    #[error(
+        "{name}: input {input} has shape {shape}, expected [1 or dynamic, dynamic N, {FEATURES}]"
+    )]
+    InputShape {
+        name: String,
+        input: String,
+        shape: String,
+    },
+    #[error("{name}: inference failed: {detail}")]
+    Run { name: String, detail: String },
+    #[error("{name}: returned {got} scores for {expected} candidates")]
+    OutputShape {
+        name: String,
+        got: usize,
+        expected: usize,
+    },
+}
+
+/// How a model reads its input.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Convention {
+    /// lpnn's: metadata names the layout; normalization inside the graph.
+    Lpnn,
+    /// The published prototype's: raw features, no metadata.
+    Prototype,
+}
+
+/// What a model is, for the layout's provenance.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ModelInfo {
+    /// The file name (or `lpnn.onnx (built in)`).
+    pub name: String,
+    /// SHA-256 of the model's bytes, hex.
+    pub sha256: String,
+    pub convention: Convention,
+    /// `name v<version>` of the feature layout it reads.
+    pub feature_layout: String,
+    /// Training data's manifest hash and trainer version, where the metadata has them.
+    pub dataset_manifest_sha256: Option<String>,
+    pub trainer_version: Option<String>,
+}
+
+/// A loaded model.
+pub struct Model {
+    session: Mutex<ort::session::Session>,
+    input: String,
+    pub info: ModelInfo,
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+impl Model {
+    /// Loads the model file at `path`, running on `threads` intra-op threads.
+    pub fn from_file(path: &Path, threads: usize) -> Result<Model, ModelError> {
+        let name = path.display().to_string();
+        let bytes = std::fs::read(path).map_err(|source| ModelError::Read {
+            name: name.clone(),
+            source,
+        })?;
+        Model::from_bytes(&bytes, &name, threads)
+    }
+
+    /// Loads a model from its bytes; `name` names it in messages and provenance.
+    pub fn from_bytes(bytes: &[u8], name: &str, threads: usize) -> Result<Model, ModelError> {
+        let env = environment()?;
+        let not_onnx = |detail: String| ModelError::NotOnnx {
+            name: name.to_string(),
+            detail,
+        };
+        let session = ort::session::Session::builder(env)
+            .map_err(|e| not_onnx(e.to_string()))?
+            .with_intra_threads(threads.max(1))
+            .map_err(|e| not_onnx(e.to_string()))?
+            .with_inter_threads(1)
+            .map_err(|e| not_onnx(e.to_string()))?
+            .commit_from_memory(bytes)
+            .map_err(|e| not_onnx(e.to_string()))?;
+        let meta = session.metadata().map_err(|e| not_onnx(e.to_string()))?;
+        let layout = meta.custom(META_LAYOUT);
+        let version = meta.custom(META_LAYOUT_VERSION);
+        let dataset = meta.custom(META_DATASET);
+        let trainer = meta.custom(META_TRAINER);
+        drop(meta);
+        let [input] = session.inputs() else {
+            return Err(not_onnx(format!(
+                "{} inputs, expected one",
+                session.inputs().len()
+            )));
+        };
+        let input_name = input.name().to_string();
+        let expected = FeatureLayout::LPNN_UNITY_30_V1;
+        let expected_s = format!("{} v{}", expected.name, expected.version);
+        let convention = match (&layout, input_name.as_str()) {
+            (Some(l), _) => {
+                let found = format!("{} v{}", l, version.as_deref().unwrap_or("?"));
+                if found != expected_s {
+                    return Err(ModelError::Layout {
+                        name: name.to_string(),
+                        found,
+                        expected: expected_s,
+                    });
+                }
+                Convention::Lpnn
+            }
+            (None, "pts") => Convention::Prototype,
+            (None, _) => {
+                return Err(ModelError::NoLayout {
+                    name: name.to_string(),
+                });
+            }
+        };
+        let shape = input
+            .dtype()
+            .tensor_shape()
+            .map(|s| s.iter().copied().collect::<Vec<i64>>());
+        let ok = matches!(&shape, Some(s) if s.len() == 3 && (s[0] == 1 || s[0] < 0) && s[1] < 0 && s[2] == FEATURES as i64);
+        if !ok {
+            return Err(ModelError::InputShape {
+                name: name.to_string(),
+                input: input_name,
+                shape: format!("{shape:?}"),
+            });
+        }
+        if session.outputs().len() != 1 {
+            return Err(not_onnx(format!(
+                "{} outputs, expected one",
+                session.outputs().len()
+            )));
+        }
+        Ok(Model {
+            session: Mutex::new(session),
+            input: input_name,
+            info: ModelInfo {
+                name: name.to_string(),
+                sha256: hex(&Sha256::digest(bytes)),
+                convention,
+                feature_layout: expected_s,
+                dataset_manifest_sha256: dataset,
+                trainer_version: trainer,
+            },
+        })
+    }
+
+    /// One score per candidate (higher: more important).
+    pub fn score(&self, features: &[FeatureVector]) -> Result<Vec<f32>, ModelError> {
+        let n = features.len();
+        let run_err = |detail: String| ModelError::Run {
+            name: self.info.name.clone(),
+            detail,
+        };
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        let data: Vec<f32> = features.iter().flatten().copied().collect();
+        let tensor = ort::value::Tensor::from_array(([1usize, n, FEATURES], data))
+            .map_err(|e| run_err(e.to_string()))?;
+        let mut session = self.session.lock().unwrap_or_else(|e| e.into_inner());
+        let outputs = session
+            .run(ort::inputs![self.input.as_str() => tensor])
+            .map_err(|e| run_err(e.to_string()))?;
+        let (_, scores) = outputs[0]
+            .try_extract_tensor::<f32>()
+            .map_err(|e| run_err(e.to_string()))?;
+        if scores.len() != n {
+            return Err(ModelError::OutputShape {
+                name: self.info.name.clone(),
+                got: scores.len(),
+                expected: n,
+            });
+        }
+        Ok(scores.to_vec())
+    }
+}

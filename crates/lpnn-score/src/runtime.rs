@@ -1,0 +1,85 @@
+//! Finding and loading onnxruntime's shared library, once per process.
+//!
+//! ort's own download feature reaches a host we cannot, so ort is built with `load-dynamic` and
+//! the library comes from onnxruntime's PyPI wheel, which `scripts/setup.sh` unpacks into
+//! `.tools/onnxruntime/` of the repository. Looked for, in order: `ORT_DYLIB_PATH` when set;
+//! `libonnxruntime.so` beside the executable, or in `../lib` from it (an installed layout);
+//! the repository's `.tools/onnxruntime/` as it was when this crate was built (so `cargo run`
+//! and the tests work from any folder without a setting).
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// The onnxruntime version the setup installs and ort's `api-31` feature expects.
+pub const ORT_VERSION: &str = "1.31.1";
+
+/// File name of the library on this platform.
+const LIB_NAME: &str = if cfg!(target_os = "windows") {
+    "onnxruntime.dll"
+} else if cfg!(target_os = "macos") {
+    "libonnxruntime.dylib"
+} else {
+    "libonnxruntime.so"
+};
+
+/// onnxruntime could not be loaded.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error(
+    "cannot load onnxruntime's library ({detail}); looked at {}. Run `bash scripts/setup.sh` \
+     (it unpacks onnxruntime {ORT_VERSION} into .tools/onnxruntime) or set ORT_DYLIB_PATH to a \
+     libonnxruntime.so of version 1.31 or newer. Methods that do not score (greedy, uniform, \
+     random, geometric, dense) work without it",
+    tried.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+)]
+pub struct RuntimeError {
+    pub tried: Vec<PathBuf>,
+    pub detail: String,
+}
+
+/// The places looked at, in order.
+pub fn candidates() -> Vec<PathBuf> {
+    if let Some(p) = std::env::var_os("ORT_DYLIB_PATH") {
+        return vec![PathBuf::from(p)];
+    }
+    let mut out = Vec::new();
+    if let Some(dir) = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(Path::to_path_buf))
+    {
+        out.push(dir.join(LIB_NAME));
+        out.push(dir.join("../lib").join(LIB_NAME));
+    }
+    out.push(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../.tools/onnxruntime")
+            .join(LIB_NAME),
+    );
+    out
+}
+
+static ENV: OnceLock<Result<ort::environment::Environment, RuntimeError>> = OnceLock::new();
+
+/// The process's onnxruntime environment, loading the library on first use.
+pub fn environment() -> Result<&'static ort::environment::Environment, RuntimeError> {
+    ENV.get_or_init(|| {
+        let tried = candidates();
+        let Some(path) = tried.iter().find(|p| p.is_file()) else {
+            return Err(RuntimeError {
+                tried,
+                detail: "no such file".into(),
+            });
+        };
+        let fail = |detail: String| RuntimeError {
+            tried: vec![path.clone()],
+            detail,
+        };
+        let builder = ort::init_from(path).map_err(|e| fail(e.to_string()))?;
+        builder
+            .with_name("lpnn")
+            .with_telemetry(false)
+            .build()
+            .map_err(|e| fail(e.to_string()))
+    })
+    .as_ref()
+    .map_err(Clone::clone)
+}

@@ -1,0 +1,350 @@
+"""Trains the LPNN scorer on a dataset of `lpnn-dataset generate` and exports it to ONNX.
+
+    models/train/.venv/bin/python models/train/train.py --data DIR --out models/lpnn.onnx
+
+JAX, Flax (linen) and optax on the CPU, seeded. The network is the prototype's PointNet
+segmentation head, narrowed (see models/README.md for why and what it costs):
+
+  raw features [N, 30]  -> per-scene normalization (inside the model):
+      colours (18 of the 24 shading values; alpha is always 1) / m, m the cloud's mean
+      luminance of them; log(1 + max(x, 0)); luminance and RGB variances / m^2, log(1 + x);
+      normal variance and occlusion as they are; then standardized by training-set constants
+  per point 24 -> 64 -> 128 -> 128 (ReLU)
+  global max and mean pooling over the cloud (256), projected once per cloud
+  head: 128 local + projected global -> 128 -> 64 -> 1 (ReLU between)
+
+Loss: the R_t levels' keep sets (0.5, 0.75, 0.9) as an ordinal model, logit_k = s - theta_k
+with binary cross-entropy per level, so that one score ranks for every R_t. Clouds of different
+sizes are padded to a bucket and masked in the pooling, the normalization and the loss.
+
+The ONNX graph is written with onnx's helper, op by op the same as `forward` (opset 17, dynamic
+N, input `features` [1, N, 30], output `score` [1, N, 1], metadata naming the feature layout),
+and checked against JAX with onnxruntime on the test levels (relative 1e-5).
+"""
+
+import argparse
+import csv
+import hashlib
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+TRAINER_VERSION = "lpnn-train-1"
+RT_LEVELS = [0.5, 0.75, 0.9]
+COLOUR = [d * 4 + c for d in range(6) for c in range(3)]  # R, G, B of the six directions
+VARIANCES = [24, 27, 28, 29]  # luminance variance, RGB variance
+PLAIN = [25, 26]  # normal variance, occlusion
+LUM = np.array([0.2126, 0.7152, 0.0722], np.float32)
+EPS = 1e-12
+WIDTHS = (64, 128, 128)
+HEAD = (128, 64)
+
+
+def load(data_dir):
+    with open(os.path.join(data_dir, "manifest.json"), "rb") as f:
+        raw = f.read()
+    manifest = json.loads(raw)
+    levels = []
+    for e in manifest["level_entries"]:
+        p = os.path.join(data_dir, e["prefix"])
+        levels.append(
+            {
+                "entry": e,
+                "x": np.load(p + "_features.npy").astype(np.float32),
+                "keep": np.load(p + "_keep.npy").astype(np.float32),
+                "rank": np.load(p + "_rank.npy").astype(np.float32)[:, 0],
+            }
+        )
+    return manifest, hashlib.sha256(raw).hexdigest(), levels
+
+
+def lum_matrix():
+    """[18, 6]: the luminance of each direction from the 18 colours."""
+    w = np.zeros((18, 6), np.float32)
+    for d in range(6):
+        w[d * 3 : d * 3 + 3, d] = LUM
+    return w
+
+
+def normalize_np(x, mask=None):
+    """The in-model normalization in numpy (for the standardization constants)."""
+    if mask is None:
+        mask = np.ones(x.shape[0], np.float32)
+    colour = x[:, COLOUR]
+    lum = colour @ lum_matrix()
+    m = max((lum * mask[:, None]).sum() / (6 * mask.sum()), EPS)
+    c = np.log1p(np.maximum(colour / m, 0))
+    v = np.log1p(np.maximum(x[:, VARIANCES] / (m * m), 0))
+    return np.concatenate([c, v, x[:, PLAIN]], axis=1)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--epochs", type=int, default=60)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--lr", type=float, default=2e-3)
+    ap.add_argument("--max-levels", type=int, default=0, help="use only this many levels (smoke runs)")
+    ap.add_argument("--curves", default=None, help="CSV of the training curves")
+    ap.add_argument("--parity-dir", default=None, help="write a stored input and its onnxruntime scores here")
+    a = ap.parse_args()
+
+    import jax
+    import jax.numpy as jnp
+    import flax.linen as nn
+    import optax
+
+    jax.config.update("jax_default_matmul_precision", "highest")
+    t_start = time.time()
+    manifest, manifest_sha, levels = load(a.data)
+    if a.max_levels:
+        # Keep the split: some of each.
+        levels = [l for l in levels if l["entry"]["split"] != "train"][: max(2, a.max_levels // 4)] + [
+            l for l in levels if l["entry"]["split"] == "train"
+        ][: a.max_levels]
+    train = [l for l in levels if l["entry"]["split"] == "train"]
+    val = [l for l in levels if l["entry"]["split"] == "validation"]
+    test = [l for l in levels if l["entry"]["split"] == "test"]
+    if not train or not (val or test):
+        sys.exit("train.py: the dataset needs train levels and validation or test levels")
+    if not val:
+        val = test
+    print(f"{len(train)} train, {len(val)} validation, {len(test)} test levels; "
+          f"{sum(len(l['x']) for l in train)} train candidates", flush=True)
+
+    allf = np.concatenate([normalize_np(l["x"]) for l in train])
+    mu = allf.mean(0).astype(np.float32)
+    sd = (allf.std(0) + 1e-6).astype(np.float32)
+    wl = jnp.asarray(lum_matrix())
+
+    class Net(nn.Module):
+        @nn.compact
+        def __call__(self, x, mask):
+            # x [B, P, 30], mask [B, P]
+            colour = x[..., jnp.asarray(COLOUR)]
+            lum = colour @ wl
+            msum = mask.sum(1)[:, None, None]
+            m = jnp.maximum((lum * mask[..., None]).sum((1, 2), keepdims=True) / (6 * msum), EPS)
+            c = jnp.log(jnp.maximum(colour / m, 0) + 1)
+            v = jnp.log(jnp.maximum(x[..., jnp.asarray(VARIANCES)] / (m * m), 0) + 1)
+            f = jnp.concatenate([c, v, x[..., jnp.asarray(PLAIN)]], -1)
+            h = (f - mu) * (1.0 / sd)
+            for i, w in enumerate(WIDTHS):
+                h = nn.relu(nn.Dense(w, name=f"local{i}")(h))
+            neg = jnp.where(mask[..., None] > 0, h, -jnp.inf)
+            gmax = neg.max(1, keepdims=True)
+            gmean = (h * mask[..., None]).sum(1, keepdims=True) / mask.sum(1)[:, None, None]
+            g = jnp.concatenate([gmax, gmean], -1)
+            gproj = nn.Dense(HEAD[0], use_bias=False, name="global")(g)
+            h = nn.relu(nn.Dense(HEAD[0], name="head0")(h) + gproj)
+            h = nn.relu(nn.Dense(HEAD[1], name="head1")(h))
+            return nn.Dense(1, name="out")(h)[..., 0]
+
+    net = Net()
+    key = jax.random.PRNGKey(a.seed)
+    params = {
+        "net": net.init(key, jnp.zeros((1, 8, 30)), jnp.ones((1, 8)))["params"],
+        "theta": jnp.asarray([-1.0, 0.0, 1.0]),
+    }
+
+    def bucket(n):
+        b = 128
+        while b < n:
+            b *= 2
+        return b
+
+    def pad(level):
+        n = len(level["x"])
+        b = bucket(n)
+        x = np.zeros((1, b, 30), np.float32)
+        x[0, :n] = level["x"]
+        keep = np.zeros((1, b, 3), np.float32)
+        keep[0, :n] = level["keep"]
+        mask = np.zeros((1, b), np.float32)
+        mask[0, :n] = 1
+        return jnp.asarray(x), jnp.asarray(mask), jnp.asarray(keep)
+
+    def loss_fn(p, x, mask, keep):
+        s = net.apply({"params": p["net"]}, x, mask)
+        theta = jnp.cumsum(jnp.concatenate([p["theta"][:1], jax.nn.softplus(p["theta"][1:])]))
+        logits = s[..., None] - theta
+        bce = optax.sigmoid_binary_cross_entropy(logits, keep).mean(-1)
+        return (bce * mask).sum() / mask.sum()
+
+    steps_per_epoch = len(train)
+    sched = optax.cosine_decay_schedule(a.lr, a.epochs * steps_per_epoch, alpha=0.05)
+    opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adamw(sched, weight_decay=1e-4))
+    state = opt.init(params)
+
+    @jax.jit
+    def step(p, st, x, mask, keep):
+        l, g = jax.value_and_grad(loss_fn)(p, x, mask, keep)
+        up, st = opt.update(g, st, p)
+        return optax.apply_updates(p, up), st, l
+
+    eval_loss = jax.jit(loss_fn)
+    padded_train = [pad(l) for l in train]
+    padded_val = [pad(l) for l in val]
+
+    def precision(p, levels_p, levels_raw):
+        # Share of the model's top (1 - R_t) that the teacher kept, averaged over R_t and levels.
+        out = []
+        for (x, mask, _), l in zip(levels_p, levels_raw):
+            n = len(l["x"])
+            s = np.asarray(net.apply({"params": p["net"]}, x, mask))[0, :n]
+            order = np.argsort(-s, kind="stable")
+            for r in range(3):
+                k = int(l["keep"][:, r].sum())
+                out.append(l["keep"][order[:k], r].mean())
+        return float(np.mean(out))
+
+    rng = np.random.default_rng(a.seed)
+    best = (np.inf, params, -1)
+    curves = []
+    for epoch in range(a.epochs):
+        t0 = time.time()
+        losses = []
+        for i in rng.permutation(len(padded_train)):
+            params, state, l = step(params, state, *padded_train[i])
+            losses.append(float(l))
+        vl = float(np.mean([float(eval_loss(params, *v)) for v in padded_val]))
+        vp = precision(params, padded_val, val)
+        curves.append((epoch, float(np.mean(losses)), vl, vp, time.time() - t0))
+        print(f"epoch {epoch:3d} train {np.mean(losses):.4f} validation {vl:.4f} "
+              f"precision {vp:.3f} ({time.time() - t0:.1f}s)", flush=True)
+        if vl < best[0]:
+            best = (vl, jax.tree_util.tree_map(lambda t: t, params), epoch)
+    params = best[1]
+    train_s = time.time() - t_start
+    print(f"best epoch {best[2]} (validation loss {best[0]:.4f}); trained in {train_s:.0f}s", flush=True)
+    if a.curves:
+        with open(a.curves, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["epoch", "train_loss", "validation_loss", "validation_precision", "seconds"])
+            w.writerows(curves)
+
+    # Export.
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    P = jax.tree_util.tree_map(np.asarray, params["net"])
+    inits = []
+
+    def const(name, arr):
+        inits.append(numpy_helper.from_array(np.asarray(arr), name))
+        return name
+
+    nodes = []
+
+    def node(op, ins, out, **kw):
+        nodes.append(helper.make_node(op, ins, [out], name=out, **kw))
+        return out
+
+    x = "features"
+    colour = node("Gather", [x, const("colour_idx", np.asarray(COLOUR, np.int64))], "colour", axis=2)
+    lum = node("MatMul", [colour, const("lum_w", lum_matrix())], "lum")
+    m0 = node("ReduceMean", [lum], "lum_mean", axes=[1, 2], keepdims=1)
+    m = node("Max", [m0, const("eps", np.asarray(EPS, np.float32))], "m")
+    one = const("one", np.asarray(1.0, np.float32))
+    zero = const("zero", np.asarray(0.0, np.float32))
+    c = node("Div", [colour, m], "colour_rel")
+    c = node("Max", [c, zero], "colour_pos")
+    c = node("Log", [node("Add", [c, one], "colour_1p")], "colour_log")
+    var = node("Gather", [x, const("var_idx", np.asarray(VARIANCES, np.int64))], "var", axis=2)
+    m2 = node("Mul", [m, m], "m2")
+    v = node("Max", [node("Div", [var, m2], "var_rel"), zero], "var_pos")
+    v = node("Log", [node("Add", [v, one], "var_1p")], "var_log")
+    plain = node("Gather", [x, const("plain_idx", np.asarray(PLAIN, np.int64))], "plain", axis=2)
+    f = node("Concat", [c, v, plain], "normalized", axis=2)
+    h = node("Mul", [node("Sub", [f, const("mu", mu)], "centred"), const("inv_sd", 1.0 / sd)], "standardized")
+
+    def dense(h, layer, name, relu=True, bias=True):
+        y = node("MatMul", [h, const(name + "_w", P[layer]["kernel"])], name + "_mm")
+        if bias:
+            y = node("Add", [y, const(name + "_b", P[layer]["bias"])], name + "_add")
+        return node("Relu", [y], name) if relu else y
+
+    for i in range(len(WIDTHS)):
+        h = dense(h, f"local{i}", f"local{i}")
+    gmax = node("ReduceMax", [h], "global_max", axes=[1], keepdims=1)
+    gmean = node("ReduceMean", [h], "global_mean", axes=[1], keepdims=1)
+    g = node("Concat", [gmax, gmean], "global", axis=2)
+    gproj = dense(g, "global", "global_proj", relu=False, bias=False)  # [1, 1, 128], once per cloud
+    h0 = dense(h, "head0", "head0_lin", relu=False)
+    h0 = node("Relu", [node("Add", [h0, gproj], "head0_sum")], "head0")
+    h1 = dense(h0, "head1", "head1")
+    node("Identity", [dense(h1, "out", "out", relu=False)], "score")
+    graph = helper.make_graph(
+        nodes,
+        "lpnn",
+        [helper.make_tensor_value_info("features", TensorProto.FLOAT, [1, "N", 30])],
+        [helper.make_tensor_value_info("score", TensorProto.FLOAT, [1, "N", 1])],
+        inits,
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name=TRAINER_VERSION)
+    model.ir_version = 8
+    for k, val_ in {
+        "lpnn.feature_layout": manifest["feature_layout"]["name"],
+        "lpnn.feature_layout_version": str(manifest["feature_layout"]["version"]),
+        "lpnn.dataset_manifest_sha256": manifest_sha,
+        "lpnn.trainer_version": TRAINER_VERSION,
+        "lpnn.training_seed": str(a.seed),
+        "lpnn.epochs": str(a.epochs),
+        "lpnn.best_epoch": str(best[2]),
+    }.items():
+        e = model.metadata_props.add()
+        e.key, e.value = k, val_
+    onnx.checker.check_model(model)
+    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
+    tmp = a.out + ".tmp"
+    with open(tmp, "wb") as fh:
+        fh.write(model.SerializeToString())
+    os.replace(tmp, a.out)
+
+    # Parity: onnxruntime against JAX on the test levels (unpadded, every point valid).
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = 1
+    sess = ort.InferenceSession(a.out, so, providers=["CPUExecutionProvider"])
+    worst = 0.0
+    for l in test or val:
+        xs = l["x"][None]
+        ref = np.asarray(net.apply({"params": params["net"]}, jnp.asarray(xs), jnp.ones(xs.shape[:2])))[0]
+        got = sess.run(None, {"features": xs})[0][0, :, 0]
+        worst = max(worst, float(np.max(np.abs(got - ref) / np.maximum(1.0, np.abs(ref)))))
+    print(f"onnxruntime against JAX on {len(test or val)} levels: worst relative difference {worst:.2e}")
+    if worst > 1e-5:
+        sys.exit(f"train.py: parity failed ({worst:.2e} > 1e-5)")
+    if a.parity_dir:
+        os.makedirs(a.parity_dir, exist_ok=True)
+        l = (test or val)[0]
+        xs = l["x"][None]
+        np.save(os.path.join(a.parity_dir, "input.npy"), l["x"])
+        np.save(os.path.join(a.parity_dir, "scores.npy"), sess.run(None, {"features": xs})[0][0])
+    summary = {
+        "trainer": TRAINER_VERSION,
+        "dataset_manifest_sha256": manifest_sha,
+        "levels": {"train": len(train), "validation": len(val), "test": len(test)},
+        "train_candidates": int(sum(len(l["x"]) for l in train)),
+        "epochs": a.epochs,
+        "best_epoch": best[2],
+        "validation_loss": best[0],
+        "validation_precision": curves[best[2]][3],
+        "train_seconds": train_s,
+        "parity_worst_relative": worst,
+        "macs_per_point": int(24 * WIDTHS[0] + WIDTHS[0] * WIDTHS[1] + WIDTHS[1] * WIDTHS[2]
+                              + WIDTHS[2] * HEAD[0] + HEAD[0] * HEAD[1] + HEAD[1]),
+        "parameters": int(sum(np.size(t) for t in jax.tree_util.tree_leaves(P))),
+    }
+    print(json.dumps(summary))
+    with open(os.path.splitext(a.out)[0] + ".train.json", "w") as fh:
+        json.dump(summary, fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()
