@@ -13,8 +13,10 @@ segmentation head, narrowed (see models/README.md for why and what it costs):
   global max and mean pooling over the cloud (256), projected once per cloud
   head: 128 local + projected global -> 128 -> 64 -> 1 (ReLU between)
 
-Loss: the R_t levels' keep sets (0.5, 0.75, 0.9) as an ordinal model, logit_k = s - theta_k
-with binary cross-entropy per level, so that one score ranks for every R_t. Clouds of different
+Loss: an ordinal (cumulative-link) model, logit_k = s - theta_k with binary cross-entropy per
+level k, so that one score ranks for every R_t: by default the teacher's removal rank cut at
+11 levels (R_t 0.1 to 0.95, a superset of the stored keep sets at 0.5, 0.75, 0.9), or with
+`--labels rt` those three keep sets alone. Clouds of different
 sizes are padded to a bucket and masked in the pooling, the normalization and the loss.
 
 The ONNX graph is written with onnx's helper, op by op the same as `forward` (opset 17, dynamic
@@ -40,6 +42,8 @@ PLAIN = [25, 26]  # normal variance, occlusion
 LUM = np.array([0.2126, 0.7152, 0.0722], np.float32)
 EPS = 1e-12
 WIDTHS = (64, 128, 128)
+# Rank cuts of the "rank" labels: kept at R_t = q means rank >= q (rank 1 = removed last).
+CUTS = np.asarray([0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.75, 0.8, 0.9, 0.95], np.float32)
 HEAD = (128, 64)
 
 
@@ -89,6 +93,8 @@ def main():
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--lr", type=float, default=2e-3)
     ap.add_argument("--max-levels", type=int, default=0, help="use only this many levels (smoke runs)")
+    ap.add_argument("--labels", choices=["rt", "rank"], default="rank",
+                    help="ordinal targets: the 3 R_t keep sets, or the teacher's rank cut at 10 levels")
     ap.add_argument("--curves", default=None, help="CSV of the training curves")
     ap.add_argument("--parity-dir", default=None, help="write a stored input and its onnxruntime scores here")
     a = ap.parse_args()
@@ -148,7 +154,7 @@ def main():
     key = jax.random.PRNGKey(a.seed)
     params = {
         "net": net.init(key, jnp.zeros((1, 8, 30)), jnp.ones((1, 8)))["params"],
-        "theta": jnp.asarray([-1.0, 0.0, 1.0]),
+        "theta": jnp.asarray(np.linspace(-1.0, 1.0, 3 if a.labels == "rt" else len(CUTS)), jnp.float32),
     }
 
     def bucket(n):
@@ -162,8 +168,12 @@ def main():
         b = bucket(n)
         x = np.zeros((1, b, 30), np.float32)
         x[0, :n] = level["x"]
-        keep = np.zeros((1, b, 3), np.float32)
-        keep[0, :n] = level["keep"]
+        if a.labels == "rt":
+            target = level["keep"]
+        else:
+            target = (level["rank"][:, None] >= CUTS[None, :]).astype(np.float32)
+        keep = np.zeros((1, b, target.shape[1]), np.float32)
+        keep[0, :n] = target
         mask = np.zeros((1, b), np.float32)
         mask[0, :n] = 1
         return jnp.asarray(x), jnp.asarray(mask), jnp.asarray(keep)
@@ -332,6 +342,7 @@ def main():
         "levels": {"train": len(train), "validation": len(val), "test": len(test)},
         "train_candidates": int(sum(len(l["x"]) for l in train)),
         "epochs": a.epochs,
+        "labels": a.labels,
         "best_epoch": best[2],
         "validation_loss": best[0],
         "validation_precision": curves[best[2]][3],

@@ -359,9 +359,21 @@ fn compare_writes_table_plots_and_pictures() {
         "bake_error_vs_time.svg",
     ] {
         let svg = std::fs::read_to_string(out.join(f)).unwrap();
-        assert!(svg.contains("<svg") && svg.contains("relative RMSE"), "{f}");
+        assert!(svg.contains("<svg") && svg.contains("display error"), "{f}");
     }
-    assert_eq!(std::fs::read_dir(out.join("layouts")).unwrap().count(), 9);
+    assert_eq!(std::fs::read_dir(out.join("layouts")).unwrap().count(), 11);
+    for (methods, want) in [("", "name at least one"), (",", "name at least one")] {
+        let r = lpnn()
+            .args(["-q", "compare", "--methods", methods, "--scene"])
+            .arg(scene("PCCMExample.glb"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(
+            !r.status.success() && err.contains(want),
+            "{methods:?}: {err}"
+        );
+    }
     let pic = image::open(out.join("layouts/greedy_rt0.50.png")).unwrap();
     assert_eq!(pic.width(), 640);
     let r = lpnn()
@@ -418,4 +430,101 @@ fn eval_reads_a_baked_layout() {
             .unwrap()
             .is_finite()
     );
+}
+
+#[test]
+fn bake_defaults_to_the_shipped_model_from_any_folder() {
+    // The README's main job with no other setting, run from an unrelated folder.
+    let dir = tempfile::tempdir().unwrap();
+    let r = lpnn()
+        .current_dir(dir.path())
+        .args(["-q", "bake", "--rt", "0.5", "--scene"])
+        .arg(scene("cornell_box.glb"))
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("layout.json")).unwrap()).unwrap();
+    let p = &v["provenance"];
+    assert_eq!(p["method"], "lpnn");
+    let d = &p["method_details"];
+    assert_eq!(d["model"]["name"], "lpnn.onnx (built in)");
+    assert_eq!(d["model"]["feature_layout"], "lpnn-unity-30 v1");
+    assert_eq!(d["model"]["sha256"].as_str().unwrap().len(), 64);
+    assert_eq!(d["select"], "spread");
+    assert!(p["metrics"]["layout"]["display_percent"].as_f64().unwrap() > 0.0);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("lpnn kept") && err.contains("display"),
+        "{err}"
+    );
+}
+
+#[test]
+fn scorer_errors_are_clear_and_touch_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("layout.json");
+    std::fs::write(&out, b"previous").unwrap();
+    let junk = dir.path().join("junk.onnx");
+    std::fs::write(&junk, b"not onnx").unwrap();
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../lpnn-score/tests/data");
+    let bake = |extra: &[&str], env: Option<&str>| {
+        let mut c = lpnn();
+        c.args([
+            "-q",
+            "bake",
+            "--resolution",
+            "4",
+            "--samples",
+            "8",
+            "--eps",
+            "8",
+        ])
+        .args(extra)
+        .arg("--scene")
+        .arg(scene("PCCMExample.glb"))
+        .arg("--out")
+        .arg(&out);
+        if let Some(e) = env {
+            c.env("ORT_DYLIB_PATH", e);
+        }
+        c.output().unwrap()
+    };
+    let junk_s = junk.display().to_string();
+    let wrong = data.join("wrong_width.onnx").display().to_string();
+    for (extra, env, want) in [
+        (
+            vec!["--model", junk_s.as_str()],
+            None,
+            "not a loadable ONNX model",
+        ),
+        (
+            vec!["--model", wrong.as_str()],
+            None,
+            "expected [1 or dynamic, dynamic N, 30]",
+        ),
+        (
+            vec![],
+            Some("/nonexistent/libonnxruntime.so"),
+            "scripts/setup.sh",
+        ),
+        (
+            vec!["--method", "greedy", "--model", junk_s.as_str()],
+            None,
+            "is for the lpnn method",
+        ),
+    ] {
+        let r = bake(&extra, env);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(!r.status.success(), "{extra:?}");
+        assert!(err.contains(want), "{extra:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert_eq!(std::fs::read(&out).unwrap(), b"previous", "{extra:?}");
+    }
+    // Methods that do not score need no runtime at all.
+    let r = bake(
+        &["--method", "uniform", "--no-eval"],
+        Some("/nonexistent/libonnxruntime.so"),
+    );
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
 }

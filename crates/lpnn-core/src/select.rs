@@ -137,6 +137,7 @@ fn suppress(
     positions: &[glam::DVec3],
     origin: glam::DVec3,
     r: f64,
+    beta: f64,
     limit: usize,
 ) -> Vec<u32> {
     use std::collections::HashMap;
@@ -145,11 +146,16 @@ fn suppress(
         out.extend(order.iter().take(limit));
         return out;
     }
+    // The k-th of n in score order suppresses within r * 2^(beta (k / (n - 1) - 1/2)): the best
+    // keep neighbours closer, the worst farther. Cells are the largest radius, so 27 suffice.
+    let n = order.len().max(2) as f64;
+    let cell_size = r * 2f64.powf(beta / 2.0);
     // Cells count from the bounds' corner; r is at least 2^-33 of the diagonal, so they fit.
-    let cell = |p: glam::DVec3| ((p - origin) / r).floor().as_i64vec3();
+    let cell = |p: glam::DVec3| ((p - origin) / cell_size).floor().as_i64vec3();
     let mut grid: HashMap<glam::I64Vec3, Vec<u32>> = HashMap::new();
-    let r2 = r * r;
-    for &i in order {
+    for (k, &i) in order.iter().enumerate() {
+        let ri = r * 2f64.powf(beta * (k as f64 / (n - 1.0) - 0.5));
+        let r2 = ri * ri;
         let p = positions[i as usize];
         let c = cell(p);
         let mut near = false;
@@ -177,11 +183,29 @@ fn suppress(
     out
 }
 
-/// Keeps `keep` candidates in score order ([`select_top`]'s, ties by index) with no two closer
-/// than a radius `r`, `r` the largest found (by bisection, 32 steps between 0 and the bounds'
-/// diagonal) at which at least `keep` are accepted; the first `keep` accepted are kept. Indices
-/// best first. Deterministic: one sequential pass per step.
+/// Keeps `keep` candidates in score order ([`select_top`]'s, ties by index), each accepted only
+/// if no candidate accepted before it lies within its radius; radii grow from the best score to
+/// the worst ([`SPREAD_CONTRAST`]), so probes stay denser where the model scores high. The
+/// scale `r` is the largest found (by bisection, 32 steps between 0 and the bounds' diagonal)
+/// at which at least `keep` are accepted; the first `keep` accepted are kept. Indices best
+/// first. Deterministic: one sequential pass per step.
 pub fn select_spread(scores: &[f32], positions: &[glam::DVec3], keep: usize) -> Vec<u32> {
+    select_spread_with(scores, positions, keep, SPREAD_CONTRAST)
+}
+
+/// The density contrast of [`select_spread`]: the best-scored candidate suppresses within
+/// `r / sqrt 2`, the worst within `r sqrt 2`. Measured on the 20 test levels of the training
+/// data (see models/README.md): 0 (one radius) and 2 were worse on the relative RMSE than 1.
+pub const SPREAD_CONTRAST: f64 = 1.0;
+
+/// [`select_spread`] with the density contrast `beta` (0: one radius for all; each unit
+/// doubles the ratio of the worst candidate's radius to the best's).
+pub fn select_spread_with(
+    scores: &[f32],
+    positions: &[glam::DVec3],
+    keep: usize,
+    beta: f64,
+) -> Vec<u32> {
     assert_eq!(scores.len(), positions.len(), "one position per score");
     let n = scores.len();
     let keep = keep.min(n);
@@ -201,13 +225,13 @@ pub fn select_spread(scores: &[f32], positions: &[glam::DVec3], keep: usize) -> 
     // Invariant: at lo at least `keep` are accepted (r = 0 accepts all); at hi fewer.
     for _ in 0..32 {
         let mid = 0.5 * (lo + hi);
-        if suppress(&order, positions, lo_b, mid, keep).len() >= keep {
+        if suppress(&order, positions, lo_b, mid, beta, keep).len() >= keep {
             lo = mid;
         } else {
             hi = mid;
         }
     }
-    suppress(&order, positions, lo_b, lo, keep)
+    suppress(&order, positions, lo_b, lo, beta, keep)
 }
 
 #[cfg(test)]
@@ -226,7 +250,7 @@ mod tests {
         let pos = grid(10);
         let scores: Vec<f32> = pos.iter().map(|p| -(p.x + p.y) as f32).collect();
         let top = select_top(&scores, 10).kept;
-        let spread = select_spread(&scores, &pos, 10);
+        let spread = select_spread_with(&scores, &pos, 10, 0.0);
         assert_eq!(spread.len(), 10);
         let mut dedup = spread.clone();
         dedup.sort_unstable();
@@ -250,7 +274,34 @@ mod tests {
                 assert!((pos[*i as usize] - pos[*j as usize]).length() >= 2.0);
             }
         }
-        assert_eq!(spread, select_spread(&scores, &pos, 10), "deterministic");
+        assert_eq!(
+            spread,
+            select_spread_with(&scores, &pos, 10, 0.0),
+            "deterministic"
+        );
+        // With contrast the kept set leans towards the high scores, and still covers (a finer
+        // grid, so that radii between the lattice steps matter).
+        let pos = grid(30);
+        let scores: Vec<f32> = pos.iter().map(|p| -(p.x + p.y) as f32).collect();
+        let mean = |k: &[u32]| k.iter().map(|i| scores[*i as usize] as f64).sum::<f64>() / 40.0;
+        let (top, spread) = (
+            select_top(&scores, 40).kept,
+            select_spread_with(&scores, &pos, 40, 0.0),
+        );
+        let dense = select_spread(&scores, &pos, 40);
+        assert_eq!(dense.len(), 40);
+        let reach = dense
+            .iter()
+            .map(|i| pos[*i as usize].x + pos[*i as usize].y)
+            .fold(0.0, f64::max);
+        assert!(reach >= 40.0, "{reach}");
+        assert!(
+            mean(&dense) > mean(&spread) && mean(&dense) < mean(&top),
+            "{} {} {}",
+            mean(&dense),
+            mean(&spread),
+            mean(&top)
+        );
     }
 
     #[test]

@@ -100,7 +100,8 @@ fn hex(bytes: &[u8]) -> String {
 }
 
 impl Model {
-    /// Loads the model file at `path`, running on `threads` intra-op threads.
+    /// Loads the model file at `path`. `threads` is the caller's thread budget; onnxruntime
+    /// runs the graph on one of them (see [`Model::from_bytes`]).
     pub fn from_file(path: &Path, threads: usize) -> Result<Model, ModelError> {
         let name = path.display().to_string();
         let bytes = std::fs::read(path).map_err(|source| ModelError::Read {
@@ -111,7 +112,14 @@ impl Model {
     }
 
     /// Loads a model from its bytes; `name` names it in messages and provenance.
+    ///
+    /// onnxruntime's intra-op pool splits its reductions (the pooled means) by thread, so two
+    /// threads gave scores that differ from one thread's in the last bits (measured on the
+    /// parity input), and a different score order can change the layout. lpnn promises the
+    /// same bits whatever `--threads` is, so the graph runs on one intra-op thread whatever
+    /// `threads` allows (the narrow network needs no more: see the scorer bench).
     pub fn from_bytes(bytes: &[u8], name: &str, threads: usize) -> Result<Model, ModelError> {
+        let _ = threads;
         let env = environment()?;
         let not_onnx = |detail: String| ModelError::NotOnnx {
             name: name.to_string(),
@@ -119,7 +127,7 @@ impl Model {
         };
         let session = ort::session::Session::builder(env)
             .map_err(|e| not_onnx(e.to_string()))?
-            .with_intra_threads(threads.max(1))
+            .with_intra_threads(1)
             .map_err(|e| not_onnx(e.to_string()))?
             .with_inter_threads(1)
             .map_err(|e| not_onnx(e.to_string()))?

@@ -13,6 +13,8 @@
 //! never by candidate: index % 10 == 0 is test, == 1 validation, the rest train. The same seed
 //! gives the same bytes (timings go to `timings.json`, outside that promise).
 
+mod quality;
+
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use glam::DVec3;
@@ -53,6 +55,8 @@ struct Cli {
 enum Command {
     /// Generate levels, bake them and label them with the greedy teacher.
     Generate(GenerateArgs),
+    /// The model card's quality table: every method on the test levels and the shared scenes.
+    Quality(quality::QualityArgs),
 }
 
 #[derive(clap::Args)]
@@ -342,5 +346,6 @@ pub fn read_manifest(dir: &Path) -> Result<serde_json::Value> {
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Generate(a) => generate(a),
+        Command::Quality(a) => quality::run(a),
     }
 }

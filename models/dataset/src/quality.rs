@@ -1,0 +1,310 @@
+//! `lpnn-dataset quality`: the model card's quality table. Every method at equal budget (the
+//! R_t count of the free candidates) on the dataset's held-out test levels (regenerated from
+//! their seeds) and on the shared scenes, measured at the same independent evaluation points
+//! with every metric of `lpnn_core::eval`. Greedy is driven by its own EPs, as in `lpnn bake`.
+
+use crate::{RT_LEVELS, bake_level, chain, read_manifest};
+use anyhow::{Context, Result};
+use lpnn_bake::backend::CpuBackend;
+use lpnn_bake::bake_job::{BakeJob, JobTarget, Prepared, place, prepare};
+use lpnn_bake::bvh::SceneBvh;
+use lpnn_bake::eval_points::EvalSettings;
+use lpnn_bake::output::write_atomic;
+use lpnn_bake::pipeline::Progress;
+use lpnn_bake::sky::Sky;
+use lpnn_core::candidates::Density;
+use lpnn_core::eval::CostMode;
+use lpnn_core::placement::{Needs, PlacementMethod};
+use lpnn_core::select::{SelectRule, keep_count};
+use lpnn_score::MethodSpec;
+use serde::Serialize;
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct QualityArgs {
+    /// The dataset (its manifest names the test levels).
+    #[arg(long)]
+    data: PathBuf,
+    /// The model to measure (default: the built-in one).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// The shared scenes' folder (each .glb and .gltf in it is measured).
+    #[arg(long)]
+    scenes: Option<PathBuf>,
+    /// Output: a Markdown table and a JSON file beside it.
+    #[arg(long)]
+    out: PathBuf,
+    /// Directions per candidate.
+    #[arg(long, default_value_t = 128)]
+    samples: u32,
+    /// Evaluation points (measuring) and as many driving greedy.
+    #[arg(long, default_value_t = 256)]
+    eps: usize,
+    /// Only the first N test levels.
+    #[arg(long)]
+    max_levels: Option<usize>,
+}
+
+#[derive(Clone, Serialize)]
+struct Cell {
+    level: String,
+    group: &'static str,
+    method: String,
+    rt: f64,
+    probes: usize,
+    display: f64,
+    vvp21: f64,
+    vvp21_rgb: f64,
+    rmse: f64,
+    noise_display: f64,
+}
+
+const METRICS: [(&str, fn(&Cell) -> f64); 4] = [
+    ("display %", |c| c.display),
+    ("VVP21 chr %", |c| c.vvp21),
+    ("VVP21 RGB %", |c| c.vvp21_rgb),
+    ("rel RMSE", |c| c.rmse),
+];
+
+fn measure(
+    name: &str,
+    group: &'static str,
+    p: &Prepared,
+    methods: &[(&str, Box<dyn PlacementMethod>)],
+    seed: u64,
+    out: &mut Vec<Cell>,
+) -> Result<()> {
+    let n = p.positions.len();
+    for rt in RT_LEVELS {
+        let budget = keep_count(rt, n)?;
+        for (label, m) in methods {
+            let o = place(
+                p,
+                m.as_ref(),
+                JobTarget::Budget(budget.max(4)),
+                CostMode::Display,
+                seed,
+            )
+            .with_context(|| format!("{name}: {label} at R_t {rt}"))?;
+            let r = o.report.expect("evaluated");
+            out.push(Cell {
+                level: name.to_string(),
+                group,
+                method: label.to_string(),
+                rt,
+                probes: o.layout.probes.len(),
+                display: r.layout.display_percent,
+                vvp21: r.layout.vvp21_percent,
+                vvp21_rgb: r.layout.vvp21_rgb_percent,
+                rmse: r.layout.relative_rmse,
+                noise_display: r.noise_floor.display_percent,
+            });
+        }
+    }
+    Ok(())
+}
+
+fn job(chain: lpnn_bake::pipeline::ChainSettings, eps: usize, samples: u32, seed: u64) -> BakeJob {
+    BakeJob {
+        chain,
+        target: JobTarget::Rt(0.5),
+        eval: EvalSettings {
+            eps,
+            ref_samples: samples * 4,
+            ..EvalSettings::default()
+        },
+        evaluate: true,
+        cost: CostMode::Display,
+        seed,
+    }
+}
+
+const NEEDS: Needs = Needs {
+    eval_points: true,
+    features: true,
+    triangles: false,
+};
+
+pub fn run(a: QualityArgs) -> Result<()> {
+    let manifest = read_manifest(&a.data)?;
+    let threads = rayon::current_num_threads();
+    let names = ["uniform", "random", "greedy", "lpnn", "lpnn top-k"];
+    let mut methods: Vec<(&str, Box<dyn PlacementMethod>)> = Vec::new();
+    for (label, spec) in names.into_iter().zip([
+        MethodSpec::Uniform,
+        MethodSpec::Random,
+        MethodSpec::Greedy,
+        MethodSpec::Lpnn {
+            model: a.model.clone(),
+            rule: SelectRule::Spread,
+        },
+        MethodSpec::Lpnn {
+            model: a.model.clone(),
+            rule: SelectRule::Top,
+        },
+    ]) {
+        methods.push((label, spec.build(threads)?));
+    }
+    let mut cells = Vec::new();
+    let tests: Vec<&serde_json::Value> = manifest["level_entries"]
+        .as_array()
+        .context("manifest: no level_entries")?
+        .iter()
+        .filter(|e| e["split"] == "test")
+        .take(a.max_levels.unwrap_or(usize::MAX))
+        .collect();
+    for e in &tests {
+        let seed = e["seed"].as_u64().context("manifest: level seed")?;
+        let b = bake_level(seed)?;
+        let j = job(chain(b.spacing, a.samples, seed), a.eps, a.samples, seed);
+        let p = prepare(
+            &b.scene,
+            &b.bvh,
+            &b.sky,
+            &CpuBackend,
+            &j,
+            NEEDS,
+            &Progress::quiet(),
+        )?;
+        let name = format!("level {} ({})", e["index"], b.level.kind.name());
+        measure(&name, "test levels", &p, &methods, seed, &mut cells)?;
+        eprintln!("{name}: {} free candidates", p.positions.len());
+    }
+    if let Some(dir) = &a.scenes {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+            .with_context(|| format!("{}: cannot list", dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .flat_map(|p| {
+                if p.is_dir() {
+                    std::fs::read_dir(&p)
+                        .into_iter()
+                        .flatten()
+                        .filter_map(|e| e.ok().map(|e| e.path()))
+                        .collect::<Vec<_>>()
+                } else {
+                    vec![p]
+                }
+            })
+            .filter(|p| p.extension().is_some_and(|x| x == "glb" || x == "gltf"))
+            .collect();
+        files.sort();
+        for f in files {
+            let scene = lpnn_bake::gltf_import::load(&f)?;
+            let bvh = SceneBvh::build(&scene);
+            let mut c = chain(1.0, a.samples, 0);
+            c.density = Density::Resolution(12);
+            let j = job(c, a.eps, a.samples, 0);
+            let p = prepare(
+                &scene,
+                &bvh,
+                &Sky::None,
+                &CpuBackend,
+                &j,
+                NEEDS,
+                &Progress::quiet(),
+            )?;
+            let name = f.file_name().unwrap().to_string_lossy().into_owned();
+            measure(&name, "shared scenes", &p, &methods, 0, &mut cells)?;
+            eprintln!("{name}: {} free candidates", p.positions.len());
+        }
+    }
+    let md = table(&cells, &names);
+    print!("{md}");
+    write_atomic(&a.out, md.as_bytes())?;
+    write_atomic(
+        &a.out.with_extension("json"),
+        &serde_json::to_vec_pretty(&serde_json::json!({
+            "model": a.model.as_ref().map_or("built in".to_string(), |m| m.display().to_string()),
+            "samples": a.samples,
+            "eps": a.eps,
+            "cells": cells,
+        }))?,
+    )?;
+    Ok(())
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> f64 {
+    let v: Vec<f64> = v.collect();
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+/// Markdown: per group and R_t, each method's mean of every metric over the levels, the ratios
+/// the issue sets bars on, then every level's row.
+fn table(cells: &[Cell], names: &[&str]) -> String {
+    let mut s = String::new();
+    for group in ["test levels", "shared scenes"] {
+        let g: Vec<&Cell> = cells.iter().filter(|c| c.group == group).collect();
+        if g.is_empty() {
+            continue;
+        }
+        let levels = {
+            let mut l: Vec<&str> = g.iter().map(|c| c.level.as_str()).collect();
+            l.dedup();
+            l.len()
+        };
+        s.push_str(&format!(
+            "\n### {group} ({levels}), mean over levels at equal budget\n\n| R_t | method | probes | {} |\n|---|---|---|{}\n",
+            METRICS.map(|m| m.0).join(" | "),
+            "---|".repeat(METRICS.len())
+        ));
+        for rt in RT_LEVELS {
+            let at = |m: &str| -> Vec<&Cell> {
+                g.iter()
+                    .filter(|c| c.rt == rt && c.method == m)
+                    .copied()
+                    .collect()
+            };
+            for m in names {
+                let c = at(m);
+                s.push_str(&format!(
+                    "| {rt} | {m} | {:.0} | {} |\n",
+                    mean(c.iter().map(|c| c.probes as f64)),
+                    METRICS
+                        .map(|(_, f)| format!("{:.4}", mean(c.iter().map(|c| f(c)))))
+                        .join(" | ")
+                ));
+            }
+            let ratio = |a: &str, b: &dyn Fn(&dyn Fn(&Cell) -> f64) -> f64| {
+                METRICS
+                    .map(|(_, f)| {
+                        let num = mean(at(a).iter().map(|c| f(c)));
+                        format!("{:.2}", num / b(&|c: &Cell| f(c)))
+                    })
+                    .join(" | ")
+            };
+            let greedy = |f: &dyn Fn(&Cell) -> f64| mean(at("greedy").iter().map(|c| f(c)));
+            let best_base = |f: &dyn Fn(&Cell) -> f64| {
+                mean(at("uniform").iter().map(|c| f(c)))
+                    .min(mean(at("random").iter().map(|c| f(c))))
+            };
+            s.push_str(&format!(
+                "| {rt} | lpnn / greedy (bar 1.15) | | {} |\n",
+                ratio("lpnn", &greedy)
+            ));
+            s.push_str(&format!(
+                "| {rt} | lpnn / better of uniform, random (bar 0.90) | | {} |\n",
+                ratio("lpnn", &best_base)
+            ));
+            s.push_str(&format!(
+                "| {rt} | greedy / better of uniform, random | | {} |\n",
+                ratio("greedy", &best_base)
+            ));
+        }
+    }
+    s.push_str("\n### every level\n\n| level | R_t | method | probes | display % | VVP21 chr % | VVP21 RGB % | rel RMSE | noise display % |\n|---|---|---|---|---|---|---|---|---|\n");
+    for c in cells {
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.4} | {:.3} |\n",
+            c.level,
+            c.rt,
+            c.method,
+            c.probes,
+            c.display,
+            c.vvp21,
+            c.vvp21_rgb,
+            c.rmse,
+            c.noise_display
+        ));
+    }
+    s
+}
