@@ -1,6 +1,9 @@
 //! The bake of 1,000 candidates at 256 directions and 2 bounces on cornell_box.glb, and of 100
 //! candidates on the generated 1M-triangle atrium, each with the 64-direction bake as the
-//! baseline in the same run (cost should scale with directions).
+//! baseline in the same run (cost should scale with directions). And the whole job of
+//! `lpnn bake --method lpnn --no-eval` on a generated 100k-triangle atrium with about 10k
+//! candidates at 256 directions (target: 10 s on 2 cores), beside the same job with uniform
+//! placement (the bake alone) as its baseline.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::Vec3;
@@ -56,5 +59,50 @@ fn bake(c: &mut Criterion) {
     bake_scene(c, "atrium_1m", &atrium(1_000_000), 5);
 }
 
-criterion_group!(benches, bake);
+fn job(c: &mut Criterion) {
+    use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
+    use lpnn_bake::pipeline::{ChainSettings, Progress};
+    use lpnn_core::candidates::Density;
+    let scene = atrium(100_000);
+    let bvh = SceneBvh::build(&scene);
+    // 40 x 12 x 30 m at 0.75 m: 53 x 16 x 40 = 33,920 cells; 1.1 m gives 37 x 11 x 28 = 11,396.
+    let mut chain = ChainSettings {
+        density: Density::Spacing(1.1),
+        ..Default::default()
+    };
+    chain.radiance.samples = 256;
+    let j = BakeJob {
+        chain,
+        target: JobTarget::Rt(0.5),
+        evaluate: false,
+        ..Default::default()
+    };
+    let lpnn = lpnn_score::Lpnn::builtin(lpnn_core::select::SelectRule::Spread, 2).unwrap();
+    let mut g = c.benchmark_group("job/atrium_100k");
+    g.sample_size(10);
+    for (name, m) in [
+        ("lpnn", &lpnn as &dyn lpnn_core::placement::PlacementMethod),
+        ("uniform_baseline", &lpnn_core::placement::Uniform),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let out = bake_layout(
+                    &scene,
+                    &bvh,
+                    &Sky::None,
+                    &CpuBackend,
+                    &j,
+                    m,
+                    &Progress::quiet(),
+                )
+                .unwrap();
+                assert!(out.layout.provenance.free_candidates > 9_000);
+                out
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bake, job);
 criterion_main!(benches);

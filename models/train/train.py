@@ -93,11 +93,16 @@ def main():
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--lr", type=float, default=2e-3)
     ap.add_argument("--max-levels", type=int, default=0, help="use only this many levels (smoke runs)")
+    ap.add_argument("--widths", default="32,64,64", help="per-point layer widths")
+    ap.add_argument("--head", default="64,32", help="head layer widths")
     ap.add_argument("--labels", choices=["rt", "rank"], default="rank",
                     help="ordinal targets: the 3 R_t keep sets, or the teacher's rank cut at 10 levels")
     ap.add_argument("--curves", default=None, help="CSV of the training curves")
     ap.add_argument("--parity-dir", default=None, help="write a stored input and its onnxruntime scores here")
     a = ap.parse_args()
+    global WIDTHS, HEAD
+    WIDTHS = tuple(int(w) for w in a.widths.split(","))
+    HEAD = tuple(int(w) for w in a.head.split(","))
 
     import jax
     import jax.numpy as jnp
@@ -348,6 +353,8 @@ def main():
         "validation_precision": curves[best[2]][3],
         "train_seconds": train_s,
         "parity_worst_relative": worst,
+        "widths": list(WIDTHS),
+        "head": list(HEAD),
         "macs_per_point": int(24 * WIDTHS[0] + WIDTHS[0] * WIDTHS[1] + WIDTHS[1] * WIDTHS[2]
                               + WIDTHS[2] * HEAD[0] + HEAD[0] * HEAD[1] + HEAD[1]),
         "parameters": int(sum(np.size(t) for t in jax.tree_util.tree_leaves(P))),

@@ -285,6 +285,19 @@ impl Builder {
     }
 }
 
+/// Candidates a level's lattice aims at, at most (the teacher runs to 4 probes on each).
+pub const MAX_CELLS: f64 = 2400.0;
+
+/// The lattice spacing (metres) the dataset uses for a level of bounding-box extent `ext` and
+/// seed `seed`: 10 to 20 cells along the longest axis and at least 3 across the shortest,
+/// coarser where that would exceed [`MAX_CELLS`].
+pub fn lattice_spacing(ext: glam::DVec3, seed: u64) -> f32 {
+    let res = 10.0 + (seed % 11) as f64;
+    (ext.max_element() / res)
+        .min(ext.min_element() / 3.0)
+        .max((ext.x * ext.y * ext.z / MAX_CELLS).cbrt()) as f32
+}
+
 /// The level of `seed`.
 pub fn level(seed: u64) -> Level {
     let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x5EED_1E7E_1000_0001);

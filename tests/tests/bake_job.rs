@@ -358,3 +358,39 @@ fn same_seed_same_layout_whatever_the_threads() {
         );
     }
 }
+
+#[test]
+fn corrupted_tetrahedra_are_refused_with_their_index() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = shadow_scene(dir.path());
+    let bvh = SceneBvh::build(&scene);
+    let (_, _, layout) = rmse(&scene, &bvh, &job("random", JobTarget::Rt(0.6)));
+    layout.check_tetrahedra().expect("a baked layout is consistent");
+    let mut flipped = layout.clone();
+    flipped.tetrahedra[3].vertices.swap(0, 1);
+    let mut missing = layout.clone();
+    missing.tetrahedra.pop();
+    let mut neighbour = layout.clone();
+    neighbour.tetrahedra[2].neighbors[0] = -1;
+    neighbour.tetrahedra[2].neighbors[1] = -1;
+    let mut hull = layout.clone();
+    hull.hull[0].swap(0, 1);
+    let mut degenerate = layout.clone();
+    let v = degenerate.tetrahedra[1].vertices;
+    degenerate.tetrahedra[1].vertices = [v[0], v[1], v[2], v[2]];
+    for (name, bad, want) in [
+        ("flipped", flipped, "tetrahedra[3]"),
+        ("missing", missing, "tetrahedra, but"),
+        ("neighbour", neighbour, "tetrahedra[2]"),
+        ("hull", hull, "hull[0]"),
+        ("degenerate", degenerate, "tetrahedra[1]"),
+    ] {
+        let e = bad.check_tetrahedra().expect_err(name).to_string();
+        assert!(e.contains(want), "{name}: {e}");
+        // And through the reader eval uses.
+        let p = dir.path().join(format!("{name}.json"));
+        std::fs::write(&p, bad.to_json()).unwrap();
+        let bounds = (DVec3::splat(-10.0), DVec3::splat(10.0));
+        assert!(lpnn_bake::output::read_probes(&p, bounds).is_err(), "{name}");
+    }
+}

@@ -230,6 +230,8 @@ pub struct ProbeFile {
     pub bounces: u32,
     /// World box of the candidate lattice (cell faces), metres.
     pub bounds: (glam::DVec3, glam::DVec3),
+    /// The scene the file says it was baked from (its provenance), if it says.
+    pub scene: Option<String>,
 }
 
 /// A probe file that cannot be read.
@@ -262,6 +264,11 @@ pub fn read_probes(
     }
     let layout =
         lpnn_core::layout::Layout::from_json(&bytes).map_err(|e| fail("layout", e.to_string()))?;
+    // Measure what the engine will load: the file's own tetrahedra, checked to be exactly the
+    // ones the probes define.
+    layout
+        .check_tetrahedra()
+        .map_err(|e| fail("layout", e.to_string()))?;
     Ok(ProbeFile {
         positions: layout
             .probes
@@ -272,6 +279,7 @@ pub fn read_probes(
         samples: layout.provenance.samples,
         bounces: layout.provenance.bounces,
         bounds: scene_bounds,
+        scene: Some(layout.provenance.scene.clone()),
     })
 }
 
@@ -366,6 +374,7 @@ fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, ReadError> {
         samples,
         bounces,
         bounds,
+        scene: v["scene"].as_str().map(str::to_string),
     })
 }
 

@@ -105,6 +105,37 @@ pub fn print_table(rows: &[Row]) {
     }
 }
 
+/// The table as Markdown (what `scripts/readme-tables.sh` puts in the README): methods grouped,
+/// R_t values and their figures joined by " / ", the noise floor below.
+pub fn markdown(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "| method | R_t | probes | placement s | display % | VVP21 chr % | VVP21 RGB % | relative RMSE |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    let mut methods: Vec<&str> = rows.iter().map(|r| r.method.as_str()).collect();
+    methods.dedup();
+    for m in methods {
+        let g: Vec<&Row> = rows.iter().filter(|r| r.method == m).collect();
+        let join = |f: &dyn Fn(&Row) -> String| g.iter().map(|r| f(r)).collect::<Vec<_>>().join(" / ");
+        s.push_str(&format!(
+            "| {m} | {} | {} | {} | {} | {} | {} | {} |\n",
+            join(&|r| format!("{}", r.rt)),
+            join(&|r| r.probes.to_string()),
+            join(&|r| format!("{:.4}", r.placement_s)),
+            join(&|r| format!("{:.2}", r.display_percent)),
+            join(&|r| format!("{:.2}", r.vvp21_percent)),
+            join(&|r| format!("{:.2}", r.vvp21_rgb_percent)),
+            join(&|r| format!("{:.3}", r.relative_rmse)),
+        ));
+    }
+    if let Some(r) = rows.first() {
+        s.push_str(&format!(
+            "\nNoise floor (reference against an independent re-bake): display {:.2}%, VVP21 chrominance {:.2}%, relative RMSE {:.3}.\n",
+            r.noise_display_percent, r.noise_vvp21_percent, r.noise_relative_rmse
+        ));
+    }
+    s
+}
+
 pub fn csv(rows: &[Row]) -> String {
     let mut s = String::from(
         "method,rt,probes,placement_s,total_s,display_percent,vvp21_percent,vvp21_rgb_percent,relative_rmse,p95_percent,max_percent,noise_display_percent,noise_vvp21_percent,noise_relative_rmse\n",

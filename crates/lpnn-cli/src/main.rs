@@ -373,6 +373,31 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
         scene.to_world(scene.bounds_max),
     );
     let layout = lpnn_bake::output::read_probes(&a.layout, scene_bounds)?;
+    // A layout baked for another scene still evaluates, but its error means little: say so.
+    let name = |p: &std::path::Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
+    if let Some(baked) = &layout.scene
+        && name(std::path::Path::new(baked)) != name(&a.scene.scene)
+    {
+        eprintln!(
+            "warning: {} was baked for {baked}, not {}",
+            a.layout.display(),
+            a.scene.scene.display()
+        );
+    }
+    let margin = (scene_bounds.1 - scene_bounds.0) * 0.01;
+    let outside = layout
+        .positions
+        .iter()
+        .filter(|p| p.cmplt(scene_bounds.0 - margin).any() || p.cmpgt(scene_bounds.1 + margin).any())
+        .count();
+    if outside > 0 {
+        eprintln!(
+            "warning: {outside} of {} probes of {} lie outside the bounds of {}: is it this scene's layout?",
+            layout.positions.len(),
+            a.layout.display(),
+            a.scene.scene.display()
+        );
+    }
     let bvh = SceneBvh::build(&scene);
     let tracer = Tracer::new(&scene, &bvh, &sky);
     let settings = lpnn_bake::eval_points::EvalSettings {
@@ -729,6 +754,7 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
         );
     }
     compare::write(&a.out_dir, "compare.csv", compare::csv(&rows).as_bytes())?;
+    compare::write(&a.out_dir, "compare.md", compare::markdown(&rows).as_bytes())?;
     let json = serde_json::json!({
         "scene": a.scene.scene.display().to_string(),
         "candidates": p.set.counts,

@@ -430,6 +430,22 @@ fn eval_reads_a_baked_layout() {
             .unwrap()
             .is_finite()
     );
+    assert!(!String::from_utf8_lossy(&r.stderr).contains("warning"));
+    // The same layout against another scene: evaluated, with a warning that names both.
+    let r = lpnn()
+        .args(["-q", "eval", "--eps", "16", "--scene"])
+        .arg(scene("cornell_box.glb"))
+        .arg("--layout")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(r.status.success(), "{err}");
+    assert!(
+        err.contains("warning") && err.contains("PCCMExample.glb") && err.contains("cornell_box.glb"),
+        "{err}"
+    );
+    assert!(err.contains("lie outside the bounds"), "{err}");
 }
 
 #[test]

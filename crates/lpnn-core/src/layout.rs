@@ -121,6 +121,8 @@ pub enum LayoutError {
     Probe(usize, String),
     #[error("tetrahedra[{0}]: {1}")]
     Tetrahedron(usize, String),
+    #[error("{0}")]
+    Structure(String),
 }
 
 impl Layout {
@@ -217,6 +219,67 @@ impl Layout {
             }
         }
         Ok(l)
+    }
+
+    /// Checks that the file's tetrahedra, neighbours and hull are exactly the Delaunay
+    /// tetrahedralization of its probes (rebuilt with the provenance's seed, which breaks ties):
+    /// what an engine loads is then what `lpnn eval` measures. A flat or flipped tetrahedron,
+    /// a missing or extra one, a wrong neighbour or hull face is named with its index.
+    pub fn check_tetrahedra(&self) -> Result<(), LayoutError> {
+        let p: Vec<glam::DVec3> = self
+            .probes
+            .iter()
+            .map(|p| glam::DVec3::from_array(p.position))
+            .collect();
+        for (i, t) in self.tetrahedra.iter().enumerate() {
+            let v = t.vertices.map(|k| p[k as usize]);
+            if (v[1] - v[0]).dot((v[2] - v[0]).cross(v[3] - v[0])) <= 0.0 {
+                return Err(LayoutError::Tetrahedron(
+                    i,
+                    "flat or negatively oriented (v0..v3 must have det[v1-v0, v2-v0, v3-v0] > 0)"
+                        .into(),
+                ));
+            }
+        }
+        let t = Tetrahedralization::new(&p, self.provenance.seed)
+            .map_err(|e| LayoutError::Structure(format!("probes: {e}")))?;
+        let sh = self.sh();
+        let scores: Vec<f32> = self.probes.iter().map(|p| p.score).collect();
+        let fresh = Layout::new(&p, &sh, &scores, &t, Provenance::default());
+        if fresh.kind != self.kind {
+            return Err(LayoutError::Structure(format!(
+                "kind is {:?}, but the probes span a {}",
+                self.kind, fresh.kind
+            )));
+        }
+        if fresh.tetrahedra.len() != self.tetrahedra.len() {
+            return Err(LayoutError::Structure(format!(
+                "{} tetrahedra, but the Delaunay tetrahedralization of the probes has {}",
+                self.tetrahedra.len(),
+                fresh.tetrahedra.len()
+            )));
+        }
+        for (i, (a, b)) in self.tetrahedra.iter().zip(&fresh.tetrahedra).enumerate() {
+            if a != b {
+                return Err(LayoutError::Tetrahedron(
+                    i,
+                    format!(
+                        "{:?} / neighbours {:?}, expected {:?} / {:?} (the Delaunay tetrahedralization of the probes)",
+                        a.vertices, a.neighbors, b.vertices, b.neighbors
+                    ),
+                ));
+            }
+        }
+        if let Some(i) = (0..self.hull.len().max(fresh.hull.len()))
+            .find(|i| self.hull.get(*i) != fresh.hull.get(*i))
+        {
+            return Err(LayoutError::Structure(format!(
+                "hull[{i}] is {:?}, expected {:?}",
+                self.hull.get(i),
+                fresh.hull.get(i)
+            )));
+        }
+        Ok(())
     }
 
     /// Pretty JSON bytes.

@@ -130,50 +130,63 @@ pub fn select(
     }
 }
 
-/// Accepts candidates in `order` unless one already accepted lies closer than `r`; stops at
-/// `limit` accepted. A uniform grid of cell `r` makes each test look at 27 cells.
+/// Accepts candidates in `order` unless one accepted before lies within its radius; stops at
+/// `limit` accepted. A dense grid over the bounds `[origin, origin + extent]` (cells of at least
+/// the largest radius, so that the 27 around a point hold every neighbour in range; coarser when
+/// there would be more cells than 4 per candidate) holds the accepted in linked lists.
 fn suppress(
     order: &[u32],
     positions: &[glam::DVec3],
-    origin: glam::DVec3,
+    (origin, extent): (glam::DVec3, glam::DVec3),
     r: f64,
     beta: f64,
     limit: usize,
 ) -> Vec<u32> {
-    use std::collections::HashMap;
     let mut out = Vec::new();
     if r <= 0.0 {
         out.extend(order.iter().take(limit));
         return out;
     }
     // The k-th of n in score order suppresses within r * 2^(beta (k / (n - 1) - 1/2)): the best
-    // keep neighbours closer, the worst farther. Cells are the largest radius, so 27 suffice.
+    // keep neighbours closer, the worst farther.
     let n = order.len().max(2) as f64;
-    let cell_size = r * 2f64.powf(beta / 2.0);
-    // Cells count from the bounds' corner; r is at least 2^-33 of the diagonal, so they fit.
-    let cell = |p: glam::DVec3| ((p - origin) / cell_size).floor().as_i64vec3();
-    let mut grid: HashMap<glam::I64Vec3, Vec<u32>> = HashMap::new();
+    let mut cell = r * 2f64.powf(beta / 2.0);
+    let max_cells = 4.0 * n + 64.0;
+    let dims = |c: f64| (extent / c).floor() + glam::DVec3::ONE;
+    while dims(cell).element_product() > max_cells {
+        cell *= (dims(cell).element_product() / max_cells).cbrt().max(1.01);
+    }
+    let d = dims(cell).as_i64vec3();
+    let at = |p: glam::DVec3| ((p - origin) / cell).floor().as_i64vec3().clamp(glam::I64Vec3::ZERO, d - 1);
+    let index = |c: glam::I64Vec3| (c.x + d.x * (c.y + d.y * c.z)) as usize;
+    const NONE: u32 = u32::MAX;
+    let mut head = vec![NONE; d.element_product() as usize];
+    let mut next = vec![NONE; positions.len()];
     for (k, &i) in order.iter().enumerate() {
         let ri = r * 2f64.powf(beta * (k as f64 / (n - 1.0) - 0.5));
         let r2 = ri * ri;
         let p = positions[i as usize];
-        let c = cell(p);
+        let c = at(p);
+        let (lo, hi) = ((c - 1).max(glam::I64Vec3::ZERO), (c + 1).min(d - 1));
         let mut near = false;
-        'scan: for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    if let Some(v) = grid.get(&(c + glam::I64Vec3::new(dx, dy, dz)))
-                        && v.iter()
-                            .any(|j| (positions[*j as usize] - p).length_squared() < r2)
-                    {
-                        near = true;
-                        break 'scan;
+        'scan: for z in lo.z..=hi.z {
+            for y in lo.y..=hi.y {
+                for x in lo.x..=hi.x {
+                    let mut j = head[index(glam::I64Vec3::new(x, y, z))];
+                    while j != NONE {
+                        if (positions[j as usize] - p).length_squared() < r2 {
+                            near = true;
+                            break 'scan;
+                        }
+                        j = next[j as usize];
                     }
                 }
             }
         }
         if !near {
-            grid.entry(c).or_default().push(i);
+            let h = &mut head[index(c)];
+            next[i as usize] = *h;
+            *h = i;
             out.push(i);
             if out.len() >= limit {
                 break;
@@ -186,9 +199,10 @@ fn suppress(
 /// Keeps `keep` candidates in score order ([`select_top`]'s, ties by index), each accepted only
 /// if no candidate accepted before it lies within its radius; radii grow from the best score to
 /// the worst ([`SPREAD_CONTRAST`]), so probes stay denser where the model scores high. The
-/// scale `r` is the largest found (by bisection, 32 steps between 0 and the bounds' diagonal)
-/// at which at least `keep` are accepted; the first `keep` accepted are kept. Indices best
-/// first. Deterministic: one sequential pass per step.
+/// scale `r` is found by bisection between 0 and the bounds' diagonal: it stops at a radius that
+/// accepts exactly `keep`, or after 40 steps at the largest that accepts at least `keep`, of
+/// which the first `keep` are kept. Indices best first. Deterministic: one sequential pass per
+/// step.
 pub fn select_spread(scores: &[f32], positions: &[glam::DVec3], keep: usize) -> Vec<u32> {
     select_spread_with(scores, positions, keep, SPREAD_CONTRAST)
 }
@@ -221,17 +235,19 @@ pub fn select_spread_with(
     if !(diag > 0.0 && diag.is_finite()) {
         return order.into_iter().take(keep).collect();
     }
+    let bounds = (lo_b, hi_b - lo_b);
     let (mut lo, mut hi) = (0.0f64, diag * 1.01);
     // Invariant: at lo at least `keep` are accepted (r = 0 accepts all); at hi fewer.
-    for _ in 0..32 {
+    for _ in 0..40 {
         let mid = 0.5 * (lo + hi);
-        if suppress(&order, positions, lo_b, mid, beta, keep).len() >= keep {
-            lo = mid;
-        } else {
-            hi = mid;
+        let got = suppress(&order, positions, bounds, mid, beta, keep + 1);
+        match got.len() {
+            k if k == keep => return got,
+            k if k > keep => lo = mid,
+            _ => hi = mid,
         }
     }
-    suppress(&order, positions, lo_b, lo, beta, keep)
+    suppress(&order, positions, bounds, lo, beta, keep)
 }
 
 #[cfg(test)]

@@ -38,9 +38,6 @@ use std::time::Instant;
 /// The R_t levels whose keep sets are stored.
 pub const RT_LEVELS: [f64; 3] = [0.5, 0.75, 0.9];
 
-/// Candidates a level aims at, at most (greedy runs to 4 probes on each).
-const MAX_CELLS: f64 = 2400.0;
-
 #[derive(Parser)]
 #[command(
     name = "lpnn-dataset",
@@ -147,19 +144,14 @@ pub fn bake_level(seed: u64) -> Result<Baked> {
     } else {
         Sky::Constant(glam::Vec3::from_array(level.sky))
     };
-    // 10 to 20 cells along the longest axis and at least 3 across the shortest, coarser where
-    // that would exceed MAX_CELLS.
     let ext = (scene.bounds_max - scene.bounds_min).as_dvec3();
-    let res = 10.0 + (seed % 11) as f64;
-    let spacing = (ext.max_element() / res)
-        .min(ext.min_element() / 3.0)
-        .max((ext.x * ext.y * ext.z / MAX_CELLS).cbrt());
+    let spacing = lpnn_tests::procedural::lattice_spacing(ext, seed);
     Ok(Baked {
         level,
         scene,
         bvh,
         sky,
-        spacing: spacing as f32,
+        spacing,
     })
 }
 
@@ -308,7 +300,7 @@ fn generate(a: GenerateArgs) -> Result<()> {
             "teacher_cost": CostMode::Display.name(),
             "teacher_eps": a.eps,
             "teacher_ref_samples": a.samples * 4,
-            "max_cells": MAX_CELLS,
+            "max_cells": lpnn_tests::procedural::MAX_CELLS,
         },
         "rt_levels": RT_LEVELS,
         "files": ["features (N x 30)", "rank (N x 1, 1 = most important)", "keep (N x 3, 1 = kept at R_t 0.5, 0.75, 0.9)", "positions (N x 3, world metres)"],

@@ -1,0 +1,84 @@
+//! The shipped model on generated levels it was not trained on: at equal budget it must beat
+//! random placement on both the display error and the relative RMSE (fixed seeds; the dataset
+//! seeds its levels from 1, these from 7001).
+
+use lpnn_bake::backend::CpuBackend;
+use lpnn_bake::bake_job::{BakeJob, JobTarget, place, prepare};
+use lpnn_bake::bvh::SceneBvh;
+use lpnn_bake::eval_points::EvalSettings;
+use lpnn_bake::pipeline::{ChainSettings, Progress};
+use lpnn_bake::sky::Sky;
+use lpnn_core::candidates::Density;
+use lpnn_core::eval::CostMode;
+use lpnn_core::placement::{Needs, PlacementMethod, Random};
+use lpnn_core::select::SelectRule;
+use lpnn_score::Lpnn;
+
+#[test]
+fn the_shipped_model_beats_random_on_unseen_levels() {
+    let lpnn = Lpnn::builtin(SelectRule::Spread, 2).unwrap();
+    let (mut sum_lpnn, mut sum_random) = ([0.0f64; 2], [0.0f64; 2]);
+    for seed in 7001u64..7009 {
+        let level = lpnn_tests::procedural::level(seed);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("level.glb");
+        level.gltf.write(&path).unwrap();
+        let scene = lpnn_bake::gltf_import::load(&path).unwrap();
+        let bvh = SceneBvh::build(&scene);
+        let sky = if level.sky == [0.0; 3] {
+            Sky::None
+        } else {
+            Sky::Constant(glam::Vec3::from_array(level.sky))
+        };
+        // The dataset's lattice rule and sample count: the conditions the model card reports.
+        let mut chain = ChainSettings::default().with_seed(seed);
+        let ext = (scene.bounds_max - scene.bounds_min).as_dvec3();
+        chain.density = Density::Spacing(lpnn_tests::procedural::lattice_spacing(ext, seed));
+        chain.radiance.samples = 128;
+        let job = BakeJob {
+            chain,
+            eval: EvalSettings {
+                eps: 256,
+                ref_samples: 512,
+                ..Default::default()
+            },
+            seed,
+            ..Default::default()
+        };
+        let needs = Needs {
+            features: true,
+            ..Default::default()
+        };
+        let p = prepare(
+            &scene,
+            &bvh,
+            &sky,
+            &CpuBackend,
+            &job,
+            needs,
+            &Progress::quiet(),
+        )
+        .unwrap();
+        let budget = JobTarget::Rt(0.75);
+        let err = |m: &dyn PlacementMethod| {
+            let r = place(&p, m, budget, CostMode::Display, seed)
+                .unwrap()
+                .report
+                .unwrap();
+            [r.layout.display_percent, r.layout.relative_rmse]
+        };
+        let (a, b) = (err(&lpnn), err(&Random));
+        for k in 0..2 {
+            sum_lpnn[k] += a[k];
+            sum_random[k] += b[k];
+        }
+        eprintln!(
+            "level {seed} ({}): lpnn {a:?}, random {b:?}",
+            level.kind.name()
+        );
+    }
+    assert!(
+        sum_lpnn[0] < sum_random[0] && sum_lpnn[1] < sum_random[1],
+        "mean over 8 levels: lpnn {sum_lpnn:?}, random {sum_random:?}"
+    );
+}
