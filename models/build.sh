@@ -19,3 +19,6 @@ models/train/.venv/bin/python models/train/train.py --data "$data" --out models/
 # The binaries embed the model: rebuild them before measuring.
 cargo build --release -p lpnn-dataset
 ./target/release/lpnn-dataset quality --data "$data" --scenes ../shared/scenes --out models/quality.md
+# The summary goes into the model card and the README, the only places it is shown.
+python3 scripts/splice.py quality models/quality_summary.md models/README.md
+python3 scripts/splice.py quality models/quality_summary.md README.md

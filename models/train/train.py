@@ -93,8 +93,8 @@ def main():
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--lr", type=float, default=2e-3)
     ap.add_argument("--max-levels", type=int, default=0, help="use only this many levels (smoke runs)")
-    ap.add_argument("--widths", default="32,64,64", help="per-point layer widths")
-    ap.add_argument("--head", default="64,32", help="head layer widths")
+    ap.add_argument("--widths", default="64,128,128", help="per-point layer widths")
+    ap.add_argument("--head", default="128,64", help="head layer widths")
     ap.add_argument("--labels", choices=["rt", "rank"], default="rank",
                     help="ordinal targets: the 3 R_t keep sets, or the teacher's rank cut at 10 levels")
     ap.add_argument("--curves", default=None, help="CSV of the training curves")

@@ -365,7 +365,9 @@ fn corrupted_tetrahedra_are_refused_with_their_index() {
     let scene = shadow_scene(dir.path());
     let bvh = SceneBvh::build(&scene);
     let (_, _, layout) = rmse(&scene, &bvh, &job("random", JobTarget::Rt(0.6)));
-    layout.check_tetrahedra().expect("a baked layout is consistent");
+    layout
+        .check_tetrahedra()
+        .expect("a baked layout is consistent");
     let mut flipped = layout.clone();
     flipped.tetrahedra[3].vertices.swap(0, 1);
     let mut missing = layout.clone();
@@ -391,6 +393,9 @@ fn corrupted_tetrahedra_are_refused_with_their_index() {
         let p = dir.path().join(format!("{name}.json"));
         std::fs::write(&p, bad.to_json()).unwrap();
         let bounds = (DVec3::splat(-10.0), DVec3::splat(10.0));
-        assert!(lpnn_bake::output::read_probes(&p, bounds).is_err(), "{name}");
+        assert!(
+            lpnn_bake::output::read_probes(&p, bounds).is_err(),
+            "{name}"
+        );
     }
 }

@@ -115,7 +115,8 @@ pub fn markdown(rows: &[Row]) -> String {
     methods.dedup();
     for m in methods {
         let g: Vec<&Row> = rows.iter().filter(|r| r.method == m).collect();
-        let join = |f: &dyn Fn(&Row) -> String| g.iter().map(|r| f(r)).collect::<Vec<_>>().join(" / ");
+        let join =
+            |f: &dyn Fn(&Row) -> String| g.iter().map(|r| f(r)).collect::<Vec<_>>().join(" / ");
         s.push_str(&format!(
             "| {m} | {} | {} | {} | {} | {} | {} | {} |\n",
             join(&|r| format!("{}", r.rt)),

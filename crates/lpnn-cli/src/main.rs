@@ -25,9 +25,9 @@ use std::time::Instant;
     about = "Automatic light-probe placement for glTF levels"
 )]
 struct Cli {
-    /// Worker threads (default: all cores). Results do not depend on it.
-    #[arg(long, global = true)]
-    threads: Option<usize>,
+    /// Worker threads, 1 to 1024 (default: all cores). Results do not depend on it.
+    #[arg(long, global = true, value_parser = clap::value_parser!(u16).range(1..=1024))]
+    threads: Option<u16>,
     /// No progress bars.
     #[arg(long, short, global = true)]
     quiet: bool,
@@ -60,8 +60,8 @@ struct LatticeArgs {
     /// Candidate box in world metres, "minx,miny,minz,maxx,maxy,maxz" (default: the scene's bounds).
     #[arg(long)]
     bounds: Option<String>,
-    /// Directions per candidate.
-    #[arg(long, default_value_t = 256)]
+    /// Directions per candidate (at least 1).
+    #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u32).range(1..))]
     samples: u32,
 }
 
@@ -71,8 +71,8 @@ struct BakeArgs {
     scene: SceneArgs,
     #[command(flatten)]
     lattice: LatticeArgs,
-    /// Share of the free candidates to remove, in [0, 1): keeps round((1 - R_t) N).
-    #[arg(long, conflicts_with_all = ["budget", "max_error"])]
+    /// Share of the free candidates to remove, in [0, 1): keeps round((1 - R_t) N) [default: 0.5].
+    #[arg(long, conflicts_with_all = ["budget", "max_error"], allow_negative_numbers = true)]
     rt: Option<f64>,
     /// Exact number of probes to keep.
     #[arg(long, conflicts_with = "max_error")]
@@ -100,7 +100,7 @@ struct BakeArgs {
     #[arg(long, default_value_t = 256)]
     eps: usize,
     /// Directions of the reference bake at the EPs (default: 4x --samples).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     ref_samples: Option<u32>,
 }
 
@@ -145,7 +145,7 @@ struct CompareArgs {
     #[arg(long, default_value_t = 256)]
     eps: usize,
     /// Directions of the reference bake (default: 4x --samples).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     ref_samples: Option<u32>,
     /// Greedy's objective: display (the headline), rgb, luminance or chrominance.
     #[arg(long, default_value = "display")]
@@ -167,7 +167,7 @@ struct EvalArgs {
     #[arg(long, default_value_t = 256)]
     eps: usize,
     /// Directions of the reference bake (default: 4x the layout's).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     ref_samples: Option<u32>,
     /// Print the report as JSON.
     #[arg(long)]
@@ -279,7 +279,7 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     if let Some(n) = cli.threads {
         rayon::ThreadPoolBuilder::new()
-            .num_threads(n.max(1))
+            .num_threads(n as usize)
             .build_global()
             .context("cannot set up the thread pool")?;
     }
@@ -388,7 +388,9 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     let outside = layout
         .positions
         .iter()
-        .filter(|p| p.cmplt(scene_bounds.0 - margin).any() || p.cmpgt(scene_bounds.1 + margin).any())
+        .filter(|p| {
+            p.cmplt(scene_bounds.0 - margin).any() || p.cmpgt(scene_bounds.1 + margin).any()
+        })
         .count();
     if outside > 0 {
         eprintln!(
@@ -610,6 +612,35 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
             l.max_percent,
         );
     }
+    if let (JobTarget::MaxError(target), Some(r)) = (target, &out.report) {
+        let measured = r.layout.percent(a.cost);
+        let details = p.method_details.as_ref();
+        let search = details.and_then(|d| d.get("max_error_search").filter(|v| !v.is_null()));
+        let driving = search
+            .or(details)
+            .and_then(|d| d["driving_error_percent"].as_f64());
+        if measured > target {
+            eprintln!(
+                "--max-error {target}%: not met at the evaluation points ({} {measured:.2}%){}",
+                a.cost.name(),
+                match driving {
+                    Some(d) if d <= target => format!(
+                        "; it was met at the {} points that drive the placement ({d:.2}%): the method fits the points it is driven by, so more --eps narrow the gap",
+                        job.eval.eps
+                    ),
+                    Some(d) => format!(
+                        "; not at the driving points either ({d:.2}%): even the densest layout this method reaches stays above it"
+                    ),
+                    None => String::new(),
+                }
+            );
+        } else {
+            eprintln!(
+                "--max-error {target}%: met ({} {measured:.2}% at the evaluation points)",
+                a.cost.name()
+            );
+        }
+    }
     eprintln!(
         "wrote {}{}",
         a.out.display(),
@@ -754,7 +785,11 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
         );
     }
     compare::write(&a.out_dir, "compare.csv", compare::csv(&rows).as_bytes())?;
-    compare::write(&a.out_dir, "compare.md", compare::markdown(&rows).as_bytes())?;
+    compare::write(
+        &a.out_dir,
+        "compare.md",
+        compare::markdown(&rows).as_bytes(),
+    )?;
     let json = serde_json::json!({
         "scene": a.scene.scene.display().to_string(),
         "candidates": p.set.counts,

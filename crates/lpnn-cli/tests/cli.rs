@@ -286,6 +286,9 @@ fn bake_writes_layout_and_gltf_atomically() {
         vec!["--budget", "0"],
         vec!["--max-error", "-1"],
         vec!["--method", "random", "--max-error", "3"],
+        vec!["--rt", "-0.1"],
+        vec!["--ref-samples", "0"],
+        vec!["--threads", "100000"],
     ] {
         let r = lpnn()
             .args([
@@ -442,7 +445,9 @@ fn eval_reads_a_baked_layout() {
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(r.status.success(), "{err}");
     assert!(
-        err.contains("warning") && err.contains("PCCMExample.glb") && err.contains("cornell_box.glb"),
+        err.contains("warning")
+            && err.contains("PCCMExample.glb")
+            && err.contains("cornell_box.glb"),
         "{err}"
     );
     assert!(err.contains("lie outside the bounds"), "{err}");
@@ -543,4 +548,48 @@ fn scorer_errors_are_clear_and_touch_no_output() {
         Some("/nonexistent/libonnxruntime.so"),
     );
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+}
+
+#[test]
+fn max_error_says_whether_the_target_was_met() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("layout.json");
+    let run = |method: &str, target: &str| {
+        let r = lpnn()
+            .args([
+                "-q",
+                "bake",
+                "--resolution",
+                "5",
+                "--samples",
+                "32",
+                "--eps",
+                "32",
+            ])
+            .args(["--method", method, "--max-error", target, "--scene"])
+            .arg(scene("PCCMExample.glb"))
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        String::from_utf8_lossy(&r.stderr).into_owned()
+    };
+    for method in ["lpnn", "greedy"] {
+        let err = run(method, "0.0001");
+        assert!(
+            err.contains("--max-error 0.0001%: not met"),
+            "{method}: {err}"
+        );
+        let err = run(method, "150");
+        assert!(err.contains("--max-error 150%: met"), "{method}: {err}");
+        let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+        let d = &v["provenance"]["method_details"];
+        let met = if method == "lpnn" {
+            &d["max_error_search"]["met_at_driving_eps"]
+        } else {
+            &d["met_at_driving_eps"]
+        };
+        assert_eq!(met, true, "{method}: {d}");
+    }
 }

@@ -213,6 +213,18 @@ pub struct Metrics {
     pub max_percent: f64,
 }
 
+impl Metrics {
+    /// The figure of `mode` (percent).
+    pub fn percent(&self, mode: CostMode) -> f64 {
+        match mode {
+            CostMode::Display => self.display_percent,
+            CostMode::Chrominance => self.vvp21_percent,
+            CostMode::Luminance => self.vvp21_luminance_percent,
+            CostMode::Rgb => self.vvp21_rgb_percent,
+        }
+    }
+}
+
 /// Compares SH at the EPs (`layout[i]` against `reference[i]`).
 pub fn metrics(layout: &[Sh9Rgb], reference: &[Sh9Rgb]) -> Metrics {
     assert_eq!(layout.len(), reference.len(), "one reference per EP");

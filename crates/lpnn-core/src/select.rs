@@ -139,7 +139,7 @@ fn suppress(
     positions: &[glam::DVec3],
     (origin, extent): (glam::DVec3, glam::DVec3),
     r: f64,
-    beta: f64,
+    factors: &[f64],
     limit: usize,
 ) -> Vec<u32> {
     let mut out = Vec::new();
@@ -147,23 +147,27 @@ fn suppress(
         out.extend(order.iter().take(limit));
         return out;
     }
-    // The k-th of n in score order suppresses within r * 2^(beta (k / (n - 1) - 1/2)): the best
-    // keep neighbours closer, the worst farther.
+    // The k-th in score order suppresses within r * factors[k].
     let n = order.len().max(2) as f64;
-    let mut cell = r * 2f64.powf(beta / 2.0);
+    let mut cell = r * factors.iter().copied().fold(1.0, f64::max);
     let max_cells = 4.0 * n + 64.0;
     let dims = |c: f64| (extent / c).floor() + glam::DVec3::ONE;
     while dims(cell).element_product() > max_cells {
         cell *= (dims(cell).element_product() / max_cells).cbrt().max(1.01);
     }
     let d = dims(cell).as_i64vec3();
-    let at = |p: glam::DVec3| ((p - origin) / cell).floor().as_i64vec3().clamp(glam::I64Vec3::ZERO, d - 1);
+    let at = |p: glam::DVec3| {
+        ((p - origin) / cell)
+            .floor()
+            .as_i64vec3()
+            .clamp(glam::I64Vec3::ZERO, d - 1)
+    };
     let index = |c: glam::I64Vec3| (c.x + d.x * (c.y + d.y * c.z)) as usize;
     const NONE: u32 = u32::MAX;
     let mut head = vec![NONE; d.element_product() as usize];
     let mut next = vec![NONE; positions.len()];
     for (k, &i) in order.iter().enumerate() {
-        let ri = r * 2f64.powf(beta * (k as f64 / (n - 1.0) - 0.5));
+        let ri = r * factors[k];
         let r2 = ri * ri;
         let p = positions[i as usize];
         let c = at(p);
@@ -199,9 +203,9 @@ fn suppress(
 /// Keeps `keep` candidates in score order ([`select_top`]'s, ties by index), each accepted only
 /// if no candidate accepted before it lies within its radius; radii grow from the best score to
 /// the worst ([`SPREAD_CONTRAST`]), so probes stay denser where the model scores high. The
-/// scale `r` is found by bisection between 0 and the bounds' diagonal: it stops at a radius that
-/// accepts exactly `keep`, or after 40 steps at the largest that accepts at least `keep`, of
-/// which the first `keep` are kept. Indices best first. Deterministic: one sequential pass per
+/// scale `r` is bracketed from the spacing `keep` points would have in the bounds, then
+/// bisected: it stops at a radius that accepts exactly `keep`, or at the largest found (to 1e-4)
+/// that accepts at least `keep`, of which the first `keep` are kept. Indices best first. Deterministic: one sequential pass per
 /// step.
 pub fn select_spread(scores: &[f32], positions: &[glam::DVec3], keep: usize) -> Vec<u32> {
     select_spread_with(scores, positions, keep, SPREAD_CONTRAST)
@@ -236,18 +240,53 @@ pub fn select_spread_with(
         return order.into_iter().take(keep).collect();
     }
     let bounds = (lo_b, hi_b - lo_b);
+    // The k-th of n in score order suppresses within r * 2^(beta (k / (n - 1) - 1/2)): the best
+    // keep neighbours closer, the worst farther.
+    let factors: Vec<f64> = (0..n)
+        .map(|k| 2f64.powf(beta * (k as f64 / (n.max(2) - 1) as f64 - 0.5)))
+        .collect();
+    let count = |r: f64| suppress(&order, positions, bounds, r, &factors, keep + 1);
+    // Bracket from the spacing `keep` points would have filling the box (its flat axes count
+    // as one spacing), doubling or halving; then bisect. Invariant: at lo at least `keep` are
+    // accepted (r = 0 accepts all), at hi fewer.
+    let ext = (hi_b - lo_b).max(glam::DVec3::splat(diag * 1e-3));
+    let mut r = (ext.element_product() / keep as f64).cbrt().min(diag);
     let (mut lo, mut hi) = (0.0f64, diag * 1.01);
-    // Invariant: at lo at least `keep` are accepted (r = 0 accepts all); at hi fewer.
     for _ in 0..40 {
+        let got = count(r);
+        if got.len() == keep {
+            return got;
+        }
+        if got.len() > keep {
+            lo = r;
+            r *= 2.0;
+            if r >= hi {
+                break;
+            }
+        } else {
+            hi = r;
+            r *= 0.5;
+            if r <= lo {
+                break;
+            }
+        }
+        if lo > 0.0 && hi < diag * 1.01 {
+            break;
+        }
+    }
+    for _ in 0..40 {
+        if hi - lo <= hi * 1e-4 {
+            break;
+        }
         let mid = 0.5 * (lo + hi);
-        let got = suppress(&order, positions, bounds, mid, beta, keep + 1);
+        let got = count(mid);
         match got.len() {
             k if k == keep => return got,
             k if k > keep => lo = mid,
             _ => hi = mid,
         }
     }
-    suppress(&order, positions, bounds, lo, beta, keep)
+    suppress(&order, positions, bounds, lo, &factors, keep)
 }
 
 #[cfg(test)]

@@ -74,15 +74,15 @@ impl Lpnn {
     }
 
     /// The smallest count, in the model's order, whose cost at the driving EPs is at most
-    /// `percent` (bisection over counts: the error falls as probes are added), and whether it
-    /// was met at all (else every candidate is kept).
+    /// `percent` (bisection over counts: the error falls as probes are added), with its cost
+    /// (when even every candidate misses it, every candidate and that cost).
     fn search(
         &self,
         input: &PlacementInput,
         scores: &[f32],
         percent: f64,
         min: usize,
-    ) -> Result<usize, PlacementError> {
+    ) -> Result<(usize, f64), PlacementError> {
         if input.eps.is_empty() {
             return Err(PlacementError::NoEvalPoints);
         }
@@ -103,19 +103,22 @@ impl Lpnn {
             Ok(cost.percent(mean))
         };
         let (mut lo, mut hi) = (min.clamp(1, n), n);
-        if cost_at(lo)? <= percent {
-            return Ok(lo);
+        let at_lo = cost_at(lo)?;
+        if at_lo <= percent {
+            return Ok((lo, at_lo));
         }
+        let mut at_hi = cost_at(hi)?;
         // Invariant: cost(lo) > percent; hi is the answer if nothing smaller is.
         while hi - lo > 1 {
             let mid = lo + (hi - lo) / 2;
-            if cost_at(mid)? <= percent {
-                hi = mid;
+            let c = cost_at(mid)?;
+            if c <= percent {
+                (hi, at_hi) = (mid, c);
             } else {
                 lo = mid;
             }
         }
-        Ok(hi)
+        Ok((hi, at_hi))
     }
 }
 
@@ -149,9 +152,19 @@ impl PlacementMethod for Lpnn {
             .score(input.features)
             .map_err(|e| PlacementError::Score(e.to_string()))?;
         let inference_s = t0.elapsed().as_secs_f64();
-        let count = match target {
-            Target::Count(k) => k.clamp(1, n),
-            Target::MaxError { percent, min } => self.search(input, &scores, percent, min)?,
+        let (count, search) = match target {
+            Target::Count(k) => (k.clamp(1, n), None),
+            Target::MaxError { percent, min } => {
+                let (k, driving) = self.search(input, &scores, percent, min)?;
+                (
+                    k,
+                    Some(serde_json::json!({
+                        "max_error_percent": percent,
+                        "driving_error_percent": driving,
+                        "met_at_driving_eps": driving <= percent,
+                    })),
+                )
+            }
         };
         let mut kept = self.kept(&scores, input.positions, count);
         kept.sort_unstable();
@@ -163,7 +176,7 @@ impl PlacementMethod for Lpnn {
             details: Some(serde_json::json!({
                 "model": self.model.info,
                 "select": self.rule,
-                "max_error_search": matches!(target, Target::MaxError { .. }),
+                "max_error_search": search,
                 "inference_s": inference_s,
             })),
         })

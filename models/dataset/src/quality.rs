@@ -59,7 +59,12 @@ struct Cell {
     noise_display: f64,
 }
 
-const METRICS: [(&str, fn(&Cell) -> f64); 4] = [
+/// A metric of a cell.
+type Metric = fn(&Cell) -> f64;
+/// A mean of a metric over some cells.
+type MeanOf<'a> = &'a dyn Fn(&dyn Fn(&Cell) -> f64) -> f64;
+
+const METRICS: [(&str, Metric); 4] = [
     ("display %", |c| c.display),
     ("VVP21 chr %", |c| c.vvp21),
     ("VVP21 RGB %", |c| c.vvp21_rgb),
@@ -208,9 +213,17 @@ pub fn run(a: QualityArgs) -> Result<()> {
             eprintln!("{name}: {} free candidates", p.positions.len());
         }
     }
-    let md = table(&cells, &names);
-    print!("{md}");
-    write_atomic(&a.out, md.as_bytes())?;
+    let (summary, levels) = table(&cells, &names);
+    print!("{summary}");
+    write_atomic(&a.out, format!("{summary}{levels}").as_bytes())?;
+    let name = a
+        .out
+        .file_stem()
+        .map_or("quality".into(), |s| s.to_string_lossy().into_owned());
+    write_atomic(
+        &a.out.with_file_name(format!("{name}_summary.md")),
+        summary.as_bytes(),
+    )?;
     write_atomic(
         &a.out.with_extension("json"),
         &serde_json::to_vec_pretty(&serde_json::json!({
@@ -228,9 +241,9 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
     v.iter().sum::<f64>() / v.len().max(1) as f64
 }
 
-/// Markdown: per group and R_t, each method's mean of every metric over the levels, the ratios
-/// the issue sets bars on, then every level's row.
-fn table(cells: &[Cell], names: &[&str]) -> String {
+/// Markdown: per group and R_t, each method's mean of every metric over the levels and the
+/// ratios the bars are set on (the summary), then every level's row.
+fn table(cells: &[Cell], names: &[&str]) -> (String, String) {
     let mut s = String::new();
     for group in ["test levels", "shared scenes"] {
         let g: Vec<&Cell> = cells.iter().filter(|c| c.group == group).collect();
@@ -243,7 +256,7 @@ fn table(cells: &[Cell], names: &[&str]) -> String {
             l.len()
         };
         s.push_str(&format!(
-            "\n### {group} ({levels}), mean over levels at equal budget\n\n| R_t | method | probes | {} |\n|---|---|---|{}\n",
+            "\n**{group} ({levels})**, mean over the levels at equal budget:\n\n| R_t | method | probes | {} |\n|---|---|---|{}\n",
             METRICS.map(|m| m.0).join(" | "),
             "---|".repeat(METRICS.len())
         ));
@@ -264,7 +277,7 @@ fn table(cells: &[Cell], names: &[&str]) -> String {
                         .join(" | ")
                 ));
             }
-            let ratio = |a: &str, b: &dyn Fn(&dyn Fn(&Cell) -> f64) -> f64| {
+            let ratio = |a: &str, b: MeanOf| {
                 METRICS
                     .map(|(_, f)| {
                         let num = mean(at(a).iter().map(|c| f(c)));
@@ -291,6 +304,7 @@ fn table(cells: &[Cell], names: &[&str]) -> String {
             ));
         }
     }
+    let summary = std::mem::take(&mut s);
     s.push_str("\n### every level\n\n| level | R_t | method | probes | display % | VVP21 chr % | VVP21 RGB % | rel RMSE | noise display % |\n|---|---|---|---|---|---|---|---|---|\n");
     for c in cells {
         s.push_str(&format!(
@@ -306,5 +320,5 @@ fn table(cells: &[Cell], names: &[&str]) -> String {
             c.noise_display
         ));
     }
-    s
+    (summary, s)
 }

@@ -345,6 +345,16 @@ impl PlacementMethod for Greedy {
         // Score: the cost (percent) its removal would add now; the most important score highest.
         let mut out = finish(kept, |i| (100.0 * estimate[i as usize]) as f32, t0);
         out.order = removed;
+        if let Some(target) = max_cost {
+            // The error at the driving EPs, exactly (local removals estimate it).
+            let driving = input.cost.percent(State::build(input, &active)?.total);
+            out.details = Some(serde_json::json!({
+                "max_error_percent": target,
+                "driving_error_percent": driving,
+                "met_at_driving_eps": driving <= target,
+                "stopped_at_min_probes": count <= min_keep,
+            }));
+        }
         Ok(out)
     }
 }
