@@ -67,12 +67,37 @@ struct GenerateArgs {
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
-    /// Directions per candidate.
+    #[command(flatten)]
+    baking: Baking,
+}
+
+/// How levels are baked and measured, the same for the teacher's labels and the quality table.
+#[derive(clap::Args)]
+pub struct Baking {
+    /// Directions per candidate (references at the evaluation points take 4x).
     #[arg(long, default_value_t = 128)]
-    samples: u32,
-    /// Evaluation points driving the teacher.
+    pub samples: u32,
+    /// Evaluation points (driving greedy; as many again measure every method).
     #[arg(long, default_value_t = 256)]
-    eps: usize,
+    pub eps: usize,
+}
+
+impl Baking {
+    /// The job on lattice `chain` with these EPs, the display error as the cost.
+    pub fn job(&self, chain: ChainSettings, seed: u64, evaluate: bool) -> BakeJob {
+        BakeJob {
+            chain,
+            target: JobTarget::Rt(0.5),
+            eval: EvalSettings {
+                eps: self.eps,
+                ref_samples: self.samples * 4,
+                ..EvalSettings::default()
+            },
+            evaluate,
+            cost: CostMode::Display,
+            seed,
+        }
+    }
 }
 
 /// One level's entry in the manifest.
@@ -173,18 +198,9 @@ fn generate(a: GenerateArgs) -> Result<()> {
         let t0 = Instant::now();
         let seed = level_seed(a.seed, i);
         let b = bake_level(seed)?;
-        let job = BakeJob {
-            chain: chain(b.spacing, a.samples, seed),
-            target: JobTarget::Budget(4),
-            eval: EvalSettings {
-                eps: a.eps,
-                ref_samples: a.samples * 4,
-                ..EvalSettings::default()
-            },
-            evaluate: false,
-            cost: CostMode::Display,
-            seed,
-        };
+        let job = a
+            .baking
+            .job(chain(b.spacing, a.baking.samples, seed), seed, false);
         let needs = Needs {
             eval_points: true,
             features: true,
@@ -294,12 +310,12 @@ fn generate(a: GenerateArgs) -> Result<()> {
             "len": FeatureLayout::LPNN_UNITY_30_V1.len,
         },
         "settings": {
-            "samples": a.samples,
+            "samples": a.baking.samples,
             "bounces": 2,
             "teacher": "greedy",
             "teacher_cost": CostMode::Display.name(),
-            "teacher_eps": a.eps,
-            "teacher_ref_samples": a.samples * 4,
+            "teacher_eps": a.baking.eps,
+            "teacher_ref_samples": a.baking.samples * 4,
             "max_cells": lpnn_tests::procedural::MAX_CELLS,
         },
         "rt_levels": RT_LEVELS,

@@ -6,9 +6,8 @@
 use crate::{RT_LEVELS, bake_level, chain, read_manifest};
 use anyhow::{Context, Result};
 use lpnn_bake::backend::CpuBackend;
-use lpnn_bake::bake_job::{BakeJob, JobTarget, Prepared, place, prepare};
+use lpnn_bake::bake_job::{JobTarget, Prepared, place, prepare};
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::eval_points::EvalSettings;
 use lpnn_bake::output::write_atomic;
 use lpnn_bake::pipeline::Progress;
 use lpnn_bake::sky::Sky;
@@ -34,12 +33,8 @@ pub struct QualityArgs {
     /// Output: a Markdown table and a JSON file beside it.
     #[arg(long)]
     out: PathBuf,
-    /// Directions per candidate.
-    #[arg(long, default_value_t = 128)]
-    samples: u32,
-    /// Evaluation points (measuring) and as many driving greedy.
-    #[arg(long, default_value_t = 256)]
-    eps: usize,
+    #[command(flatten)]
+    baking: crate::Baking,
     /// Only the first N test levels.
     #[arg(long)]
     max_levels: Option<usize>,
@@ -109,21 +104,6 @@ fn measure(
     Ok(())
 }
 
-fn job(chain: lpnn_bake::pipeline::ChainSettings, eps: usize, samples: u32, seed: u64) -> BakeJob {
-    BakeJob {
-        chain,
-        target: JobTarget::Rt(0.5),
-        eval: EvalSettings {
-            eps,
-            ref_samples: samples * 4,
-            ..EvalSettings::default()
-        },
-        evaluate: true,
-        cost: CostMode::Display,
-        seed,
-    }
-}
-
 const NEEDS: Needs = Needs {
     eval_points: true,
     features: true,
@@ -161,7 +141,9 @@ pub fn run(a: QualityArgs) -> Result<()> {
     for e in &tests {
         let seed = e["seed"].as_u64().context("manifest: level seed")?;
         let b = bake_level(seed)?;
-        let j = job(chain(b.spacing, a.samples, seed), a.eps, a.samples, seed);
+        let j = a
+            .baking
+            .job(chain(b.spacing, a.baking.samples, seed), seed, true);
         let p = prepare(
             &b.scene,
             &b.bvh,
@@ -196,9 +178,9 @@ pub fn run(a: QualityArgs) -> Result<()> {
         for f in files {
             let scene = lpnn_bake::gltf_import::load(&f)?;
             let bvh = SceneBvh::build(&scene);
-            let mut c = chain(1.0, a.samples, 0);
+            let mut c = chain(1.0, a.baking.samples, 0);
             c.density = Density::Resolution(12);
-            let j = job(c, a.eps, a.samples, 0);
+            let j = a.baking.job(c, 0, true);
             let p = prepare(
                 &scene,
                 &bvh,
@@ -228,8 +210,8 @@ pub fn run(a: QualityArgs) -> Result<()> {
         &a.out.with_extension("json"),
         &serde_json::to_vec_pretty(&serde_json::json!({
             "model": a.model.as_ref().map_or("built in".to_string(), |m| m.display().to_string()),
-            "samples": a.samples,
-            "eps": a.eps,
+            "samples": a.baking.samples,
+            "eps": a.baking.eps,
             "cells": cells,
         }))?,
     )?;
