@@ -617,3 +617,45 @@ fn emitter_sampling_cuts_noise_without_bias() {
     eprintln!("means: MIS {a:.4}, paths only {b:.4}");
     assert!((a - b).abs() < 0.05 * b, "{a} vs {b}");
 }
+
+#[test]
+fn unlit_pockets_in_double_sided_meshes_are_enclosed_not_free() {
+    // cornell_box.glb's logo cube is closed and double-sided: its inside passes the back-face
+    // test, and six candidates there used to be free with all-zero SH.
+    let scene = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let bvh = SceneBvh::build(&scene);
+    let set = bake_candidates(
+        &scene,
+        &bvh,
+        &Sky::None,
+        &CpuBackend,
+        &ChainSettings::default(),
+        &Progress::quiet(),
+    )
+    .unwrap();
+    assert_eq!(set.counts.enclosed, 6, "{:?}", set.counts);
+    assert_eq!(
+        set.counts.free + set.counts.inside_geometry + set.counts.enclosed,
+        set.counts.total
+    );
+    for i in 0..set.classes.len() {
+        if set.classes[i] == CandidateClass::Free {
+            assert!(set.sh[i] != Sh9Rgb::ZERO, "free candidate {i} is unlit");
+        }
+    }
+    // A closed room with no light at all: nothing is lit, so nothing is called enclosed (the
+    // black scene is its own problem), and its candidates stay free.
+    let dark = load(&levels::furnace(Vec3::splat(1.0), 0.5, 0.0));
+    let bvh = SceneBvh::build(&dark);
+    let mut c = ChainSettings {
+        density: Density::Resolution(4),
+        ..Default::default()
+    };
+    c.radiance.samples = 16;
+    let set =
+        bake_candidates(&dark, &bvh, &Sky::None, &CpuBackend, &c, &Progress::quiet()).unwrap();
+    assert_eq!(
+        (set.counts.enclosed, set.counts.free),
+        (0, set.counts.total)
+    );
+}

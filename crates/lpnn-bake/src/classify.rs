@@ -6,6 +6,12 @@
 //! candidate is inside geometry. The default 0.25 is DDGI's: a point in the open sees at most a
 //! few back faces (the underside of a floor seen from below counts, so candidates under a
 //! terrain are inside too), a point inside a closed mesh sees nothing else.
+//!
+//! A double-sided closed mesh has no back faces: every face is front-facing from inside too. So
+//! a point whose every ray hits within `enclosed_radius` is classed *enclosed* here, a
+//! suspicion only: the chain (three lattice spacings) bakes it and leaves it out only if no
+//! light reaches it at all (its SH is zero while other candidates' are not); a lit closet stays
+//! free. The inside of `cornell_box.glb`'s logo cube is such a pocket.
 
 use crate::bvh::SceneBvh;
 use glam::Vec3;
@@ -23,6 +29,10 @@ pub struct ClassifySettings {
     pub rays: u32,
     /// A candidate is inside when more than this share of its rays hit back faces.
     pub back_face_fraction: f32,
+    /// A point whose every ray hits within this distance (metres) is suspected enclosed; 0
+    /// turns the test off.
+    #[serde(default)]
+    pub enclosed_radius: f32,
     pub seed: u64,
 }
 
@@ -31,6 +41,7 @@ impl Default for ClassifySettings {
         ClassifySettings {
             rays: 64,
             back_face_fraction: 0.25,
+            enclosed_radius: 0.0,
             seed: 0,
         }
     }
@@ -76,6 +87,12 @@ pub fn classify_point(
     let back = hits.iter().flatten().filter(|h| !h.front_face).count();
     if back as f32 > settings.back_face_fraction * n as f32 {
         CandidateClass::InsideGeometry
+    } else if settings.enclosed_radius > 0.0
+        && hits
+            .iter()
+            .all(|h| h.is_some_and(|h| h.t < settings.enclosed_radius))
+    {
+        CandidateClass::Enclosed
     } else {
         CandidateClass::Free
     }

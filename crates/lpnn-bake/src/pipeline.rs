@@ -155,23 +155,48 @@ pub fn bake_candidates(
 
     let t = Instant::now();
     let bar = progress.bar(points.len(), "classify");
-    let classes = classify(bvh, &points, &settings.classify, &bar);
+    // Pockets within three cells are suspected enclosed (the logo cube of cornell_box.glb needs
+    // 2.6), unless the caller set its own radius; a dark room wider than that keeps its probes.
+    let mut cs = settings.classify;
+    if cs.enclosed_radius == 0.0 {
+        cs.enclosed_radius = 3.0 * lattice.spacing;
+    }
+    let mut classes = classify(bvh, &points, &cs, &bar);
     bar.finish_and_clear();
     let classify_s = t.elapsed().as_secs_f64();
 
-    let free: Vec<usize> = (0..points.len())
-        .filter(|i| classes[*i] == CandidateClass::Free)
+    // Suspected pockets are baked with the free candidates and decided after.
+    let baked_ids: Vec<usize> = (0..points.len())
+        .filter(|i| classes[*i] != CandidateClass::InsideGeometry)
         .collect();
-    let free_points: Vec<Vec3> = free.iter().map(|i| points[*i]).collect();
+    let free_points: Vec<Vec3> = baked_ids.iter().map(|i| points[*i]).collect();
     let tracer = Tracer::new(scene, bvh, sky);
     let t = Instant::now();
-    let bar = progress.bar(free.len(), "radiance");
+    let bar = progress.bar(baked_ids.len(), "radiance");
     // Each probe's random stream is named by its lattice index.
-    let ids: Vec<u64> = free.iter().map(|i| *i as u64).collect();
+    let ids: Vec<u64> = baked_ids.iter().map(|i| *i as u64).collect();
     let baked = backend.bake(&tracer, &free_points, &ids, &settings.radiance, &bar);
     let mut sh = vec![Sh9Rgb::ZERO; points.len()];
-    for (i, s) in free.iter().zip(baked) {
+    for (i, s) in baked_ids.iter().zip(baked) {
         sh[*i] = s;
+    }
+    // A suspected pocket that no light reaches is enclosed; a lit one is free. In a scene where
+    // nothing is lit at all, every candidate stays free (that scene has its own problem).
+    let lit = |i: usize| sh[i].coeffs.iter().flatten().any(|c| *c != 0.0);
+    let any_lit = baked_ids.iter().any(|i| lit(*i));
+    for &i in &baked_ids {
+        if classes[i] == CandidateClass::Enclosed && (lit(i) || !any_lit) {
+            classes[i] = CandidateClass::Free;
+        }
+    }
+    let free: Vec<usize> = baked_ids
+        .into_iter()
+        .filter(|i| classes[*i] == CandidateClass::Free)
+        .collect();
+    for i in 0..points.len() {
+        if classes[i] != CandidateClass::Free {
+            sh[i] = Sh9Rgb::ZERO;
+        }
     }
     bar.finish_and_clear();
     let radiance_s = t.elapsed().as_secs_f64();

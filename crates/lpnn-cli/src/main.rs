@@ -316,13 +316,14 @@ fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
     write_atomic(&a.out, &json)?;
     let s = &scene.stats;
     eprintln!(
-        "{}: {} triangles, {} lights; {} candidates: {} free, {} inside geometry (left out)",
+        "{}: {} triangles, {} lights; {} candidates: {} free, {} inside geometry and {} enclosed (left out)",
         a.scene.scene.display(),
         s.triangles,
         s.lights,
         set.counts.total,
         set.counts.free,
-        set.counts.inside_geometry
+        set.counts.inside_geometry,
+        set.counts.enclosed
     );
     if s.skipped_point_line_primitives + s.skipped_degenerate_triangles > 0 {
         eprintln!(

@@ -131,6 +131,10 @@ pub enum CandidateClass {
     Free,
     /// Inside geometry (too many rays hit back faces): left out.
     InsideGeometry,
+    /// Shut in a small pocket that no light reaches, such as the inside of a closed
+    /// double-sided mesh, whose faces all look front-facing (see `lpnn_bake::classify`): left
+    /// out.
+    Enclosed,
 }
 
 /// How many candidates fell in each class.
@@ -139,18 +143,19 @@ pub struct ClassCounts {
     pub total: usize,
     pub free: usize,
     pub inside_geometry: usize,
+    /// Absent from files written before the class existed.
+    #[serde(default)]
+    pub enclosed: usize,
 }
 
 impl ClassCounts {
     pub fn from_classes(classes: &[CandidateClass]) -> Self {
-        let free = classes
-            .iter()
-            .filter(|c| **c == CandidateClass::Free)
-            .count();
+        let count = |k: CandidateClass| classes.iter().filter(|c| **c == k).count();
         ClassCounts {
             total: classes.len(),
-            free,
-            inside_geometry: classes.len() - free,
+            free: count(CandidateClass::Free),
+            inside_geometry: count(CandidateClass::InsideGeometry),
+            enclosed: count(CandidateClass::Enclosed),
         }
     }
 }
