@@ -249,6 +249,8 @@ fn layouts_validate_against_the_schema() {
         ("greedy", JobTarget::Rt(0.7)),
         ("random", JobTarget::Budget(3)),
         ("uniform", JobTarget::Rt(0.5)),
+        ("lpnn", JobTarget::Rt(0.5)),
+        ("lpnn", JobTarget::MaxError(20.0)),
     ] {
         let mut j = job(method, target);
         j.job.evaluate = method != "uniform";
