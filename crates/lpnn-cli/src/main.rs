@@ -191,6 +191,10 @@ struct SceneArgs {
     /// Surface bounces of light followed (default 2; `eval` defaults to the layout's).
     #[arg(long)]
     bounces: Option<u32>,
+    /// Bake even a scene with no light at all (no lights, no emissive surface, no sky), whose
+    /// probes are all zero and whose every error reads 0%.
+    #[arg(long)]
+    allow_unlit: bool,
 }
 
 #[derive(Args)]
@@ -245,6 +249,7 @@ fn load_scene(a: &SceneArgs) -> Result<Loaded> {
     let t0 = Instant::now();
     let sky = load_sky(a)?;
     let scene = gltf_import::load(&a.scene)?;
+    check_scene(a, &scene, &sky)?;
     let import_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let bvh = SceneBvh::build(&scene);
@@ -257,11 +262,98 @@ fn load_scene(a: &SceneArgs) -> Result<Loaded> {
     })
 }
 
+/// Refuses a scene with no light at all (unless asked), and warns of a scale that is not a
+/// level's in metres.
+fn check_scene(a: &SceneArgs, scene: &lpnn_bake::scene::Scene, sky: &Sky) -> Result<()> {
+    let black_sky = match sky {
+        Sky::None => true,
+        Sky::Constant(c) => *c == Vec3::ZERO,
+        _ => false,
+    };
+    if scene.lights.is_empty() && !scene.has_emission() && black_sky && !a.allow_unlit {
+        bail!(
+            "{}: no lights, no emissive surfaces and a black sky: every probe would bake to zero \
+             and every error would read 0%. Light the scene, or give it a sky with --sky R,G,B or \
+             --env sky.exr (--allow-unlit bakes it anyway)",
+            a.scene.display()
+        );
+    }
+    let size = (scene.bounds_max - scene.bounds_min).max_element();
+    if size > 2000.0 {
+        eprintln!(
+            "warning: {} is {size:.0} m across. glTF is in metres: a level authored in millimetres \
+             or centimetres reads 1000 or 100 times too large. Rescale it at export; --spacing \
+             and --bounds are read in the scene's units, as metres",
+            a.scene.display()
+        );
+    } else if size < 0.05 {
+        eprintln!(
+            "warning: {} is {:.1} mm across: is it a level in metres? --spacing and --bounds are \
+             read in the scene's units, as metres",
+            a.scene.display(),
+            size * 1000.0
+        );
+    }
+    Ok(())
+}
+
+/// Refuses before any work an output that is an input or another output, or whose folder is
+/// missing or not writable, so that a long bake is never lost at the end.
+fn check_outputs(inputs: &[&std::path::Path], outputs: &[&std::path::Path]) -> Result<()> {
+    let resolve = |p: &std::path::Path| -> PathBuf {
+        let dir = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        std::fs::canonicalize(&dir)
+            .unwrap_or(dir)
+            .join(p.file_name().unwrap_or_default())
+    };
+    let ins: Vec<PathBuf> = inputs.iter().map(|p| resolve(p)).collect();
+    for (k, o) in outputs.iter().enumerate() {
+        let r = resolve(o);
+        if let Some(i) = ins.iter().position(|i| *i == r) {
+            bail!(
+                "{}: the output is the input {}; refusing to overwrite it",
+                o.display(),
+                inputs[i].display()
+            );
+        }
+        if let Some(j) = outputs[..k].iter().position(|p| resolve(p) == r) {
+            bail!(
+                "{}: named for two outputs ({} and {})",
+                o.display(),
+                outputs[j].display(),
+                o.display()
+            );
+        }
+        let dir = r.parent().map(PathBuf::from).unwrap_or_default();
+        if !dir.is_dir() {
+            bail!(
+                "{}: the folder {} does not exist",
+                o.display(),
+                dir.display()
+            );
+        }
+        let probe = dir.join(format!(".lpnn-write-check.{}.tmp", std::process::id()));
+        std::fs::write(&probe, b"")
+            .with_context(|| format!("{}: cannot write in {}", o.display(), dir.display()))?;
+        let _ = std::fs::remove_file(&probe);
+    }
+    Ok(())
+}
+
 fn load_sky(a: &SceneArgs) -> Result<Sky> {
     if let Some(s) = &a.sky {
         let v = floats(s, 3, "--sky")?;
         if v.iter().any(|x| *x < 0.0) {
             bail!("--sky {s:?}: radiance cannot be negative");
+        }
+        // Radiance is summed and squared in f32: beyond 1e15 that overflows to infinity.
+        if v.iter().any(|x| *x > 1e15) {
+            bail!(
+                "--sky {s:?}: radiance above 1e15 overflows the bake's f32 sums; scale the scene's light units down"
+            );
         }
         return Ok(Sky::Constant(Vec3::new(
             v[0] as f32,
@@ -298,6 +390,11 @@ fn main() -> Result<()> {
 
 fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
     let t0 = Instant::now();
+    let npy = a.out.with_extension("npy");
+    check_outputs(
+        &[a.scene.scene.as_path()],
+        &[a.out.as_path(), npy.as_path()],
+    )?;
     let Loaded {
         sky,
         scene,
@@ -346,6 +443,17 @@ fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
 }
 
 fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
+    if !a
+        .out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"))
+    {
+        bail!(
+            "{}: preview writes PNG; name the file .png",
+            a.out.display()
+        );
+    }
+    check_outputs(&[a.scene.scene.as_path()], &[a.out.as_path()])?;
     let Loaded {
         sky, scene, bvh, ..
     } = load_scene(&a.scene)?;
@@ -369,6 +477,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     let t0 = Instant::now();
     let sky = load_sky(&a.scene)?;
     let scene = gltf_import::load(&a.scene.scene)?;
+    check_scene(&a.scene, &scene, &sky)?;
     let scene_bounds = (
         scene.to_world(scene.bounds_min),
         scene.to_world(scene.bounds_max),
@@ -513,6 +622,14 @@ fn chain_settings(l: &LatticeArgs, s: &SceneArgs) -> Result<ChainSettings> {
     };
     if let Some(b) = &l.bounds {
         let v = floats(b, 6, "--bounds")?;
+        if let Some(k) = (0..3).find(|k| v[*k] > v[k + 3]) {
+            bail!(
+                "--bounds {b:?}: the minimum {} is above the maximum {} on the {} axis (give minx,miny,minz,maxx,maxy,maxz)",
+                v[k],
+                v[k + 3],
+                ["x", "y", "z"][k]
+            );
+        }
         settings.bounds = Some((DVec3::new(v[0], v[1], v[2]), DVec3::new(v[3], v[4], v[5])));
     }
     Ok(settings)
@@ -533,6 +650,9 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
         .map_err(anyhow::Error::msg)?;
     let method = spec.build(threads)?;
     check_method(method.as_ref(), target)?;
+    let mut outputs = vec![a.out.as_path()];
+    outputs.extend(a.gltf_out.as_deref());
+    check_outputs(&[a.scene.scene.as_path()], &outputs)?;
     let Loaded {
         sky,
         scene,

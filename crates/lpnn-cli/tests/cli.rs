@@ -593,3 +593,113 @@ fn max_error_says_whether_the_target_was_met() {
         assert_eq!(met, true, "{method}: {d}");
     }
 }
+
+#[test]
+fn unlit_scenes_and_bad_outputs_are_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    // A closed room with no light, no emission and no sky.
+    let dark = dir.path().join("dark.glb");
+    lpnn_tests::levels::furnace(glam::Vec3::splat(2.0), 0.5, 0.0)
+        .write(&dark)
+        .unwrap();
+    let out = dir.path().join("layout.json");
+    let run = |args: &[&str]| {
+        let r = lpnn().arg("-q").args(args).output().unwrap();
+        (
+            r.status.success(),
+            String::from_utf8_lossy(&r.stderr).into_owned(),
+        )
+    };
+    let d = dark.display().to_string();
+    let o = out.display().to_string();
+    let (ok, err) = run(&[
+        "bake",
+        "--resolution",
+        "4",
+        "--samples",
+        "8",
+        "--scene",
+        &d,
+        "--out",
+        &o,
+    ]);
+    assert!(
+        !ok && err.contains("--sky") && err.contains("--env") && err.contains("no lights"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    // Asked for, or with a sky, it bakes.
+    for extra in [["--allow-unlit", "--no-eval"], ["--sky", "1,1,1"]] {
+        let mut args = vec![
+            "bake",
+            "--resolution",
+            "4",
+            "--samples",
+            "8",
+            "--eps",
+            "8",
+            "--scene",
+            &d,
+            "--out",
+            &o,
+        ];
+        args.extend(extra);
+        let (ok, err) = run(&args);
+        assert!(ok, "{extra:?}: {err}");
+    }
+    let pccm = scene("PCCMExample.glb").display().to_string();
+    let missing = dir
+        .path()
+        .join("no/such/folder/layout.json")
+        .display()
+        .to_string();
+    let npy = dir.path().join("x.npy").display().to_string();
+    let jpg = dir.path().join("x.jpg").display().to_string();
+    for (args, want) in [
+        (
+            vec!["bake", "--scene", &pccm, "--out", &pccm],
+            "refusing to overwrite",
+        ),
+        (
+            vec!["bake", "--scene", &pccm, "--out", &o, "--gltf-out", &o],
+            "named for two outputs",
+        ),
+        (
+            vec!["bake", "--scene", &pccm, "--out", &missing],
+            "does not exist",
+        ),
+        (
+            vec!["features", "--scene", &pccm, "--out", &npy],
+            "named for two outputs",
+        ),
+        (
+            vec!["preview", "--scene", &pccm, "--out", &jpg],
+            "name the file .png",
+        ),
+        (
+            vec!["bake", "--scene", &pccm, "--sky", "1e39,1,1", "--out", &o],
+            "overflows",
+        ),
+        (
+            vec![
+                "bake",
+                "--scene",
+                &pccm,
+                "--bounds",
+                "1,0,0,0,1,1",
+                "--out",
+                &o,
+            ],
+            "above the maximum",
+        ),
+    ] {
+        let (ok, err) = run(&args);
+        assert!(!ok && err.contains(want), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    assert!(
+        std::fs::read(scene("PCCMExample.glb"))
+            .unwrap()
+            .starts_with(b"glTF")
+    );
+}
