@@ -244,6 +244,20 @@ fn bad_inputs_are_errors_naming_file_and_part() {
     let mut g = triangle();
     g.json["accessors"][0]["count"] = json!(1000);
     expect_error(&g, "range.glb", |p| *p == Part::Accessor(0), "do not fit");
+    // Counts that cannot be allocated are errors before any allocation, with or without a view.
+    for (name, view) in [("huge.glb", true), ("huge_noview.glb", false)] {
+        let mut g = triangle();
+        g.json["accessors"][0]["count"] = json!(1u64 << 62);
+        if !view {
+            g.json["accessors"][0]
+                .as_object_mut()
+                .unwrap()
+                .remove("bufferView");
+        }
+        // Without a view the validator already refuses a POSITION accessor.
+        let words = if view { "count" } else { "" };
+        expect_error(&g, name, |p| !view || *p == Part::Accessor(0), words);
+    }
 
     let mut g = triangle();
     g.json["accessors"][1]["bufferView"] = json!(99);
@@ -360,4 +374,57 @@ fn generated_levels_reach_their_size() {
     let g = lpnn_tests::levels::corridors(4, 4);
     let s = gltf_import::load(&write(dir.path(), "corridors.glb", &g)).unwrap();
     assert_eq!(s.lights.len(), 4);
+}
+
+#[test]
+fn extreme_transforms_are_errors_not_panics() {
+    // One triangle at the origin and one placed by `node` (JSON of the node, mesh added).
+    let with_node = |node: serde_json::Value| {
+        let mut g = triangle();
+        let mesh = g.mesh(
+            &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            Some(&[0, 1, 2]),
+            None,
+            4,
+        );
+        let mut n = node;
+        n["mesh"] = serde_json::json!(mesh);
+        let i = g.node(n);
+        g.root(i);
+        g
+    };
+    let cases = [
+        (
+            "scale_1e20.glb",
+            serde_json::json!({"scale": [1e20, 1e20, 1e20]}),
+            "beyond",
+        ),
+        (
+            "translation_1e30.glb",
+            serde_json::json!({"translation": [1e30, 0.0, 0.0]}),
+            "beyond",
+        ),
+        (
+            "matrix_1e30.glb",
+            serde_json::json!({"matrix": [1e30, 0, 0, 0, 0, 1e30, 0, 0, 0, 0, 1e30, 0, 0, 0, 0, 1]}),
+            "beyond",
+        ),
+        (
+            "far_1e8.glb",
+            serde_json::json!({"translation": [1e8, 0.0, 0.0]}),
+            "spans",
+        ),
+    ];
+    for (name, node, words) in cases {
+        expect_error(&with_node(node), name, |_| true, words);
+    }
+    // Far but sane: a level 1,000 km out still imports.
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(
+        dir.path(),
+        "far_ok.glb",
+        &with_node(serde_json::json!({"translation": [1e6, 0.0, 2.0]})),
+    );
+    let scene = gltf_import::load(&p).expect("1,000 km apart is within the limit");
+    assert!((scene.bounds_max - scene.bounds_min).max_element() > 0.9e6);
 }

@@ -87,6 +87,22 @@ fn checked_view<'a>(
     }
 }
 
+/// Elements an accessor may hold: 2^28 (a 268M-vertex level is no level; a count of 2^62 used
+/// to abort on the allocation).
+pub(super) const MAX_ELEMENTS: usize = 1 << 28;
+
+fn checked_count(ctx: &Ctx, part: &Part, count: usize) -> Result<usize, ImportError> {
+    if count > MAX_ELEMENTS {
+        return Err(ctx.err(
+            part.clone(),
+            format!(
+                "count {count} is more than the {MAX_ELEMENTS} elements an accessor may hold here"
+            ),
+        ));
+    }
+    Ok(count)
+}
+
 /// The accessor's values as f32, flat, with its component count (one of `allowed`).
 pub(super) fn read_f32(
     ctx: &Ctx,
@@ -109,11 +125,22 @@ pub(super) fn read_f32(
     }
     let t = accessor.data_type();
     let csize = component_size(t);
-    let count = accessor.count();
+    let count = checked_count(ctx, &part, accessor.count())?;
     let normalized = accessor.normalized();
+    // The view is checked before anything is allocated for it.
+    let viewed = match accessor.view() {
+        Some(view) => Some(checked_view(
+            ctx,
+            &part,
+            &view,
+            accessor.offset(),
+            count,
+            n * csize,
+        )?),
+        None => None,
+    };
     let mut out = vec![0.0f32; count * n];
-    if let Some(view) = accessor.view() {
-        let (bytes, stride) = checked_view(ctx, &part, &view, accessor.offset(), count, n * csize)?;
+    if let Some((bytes, stride)) = viewed {
         for (i, dst) in out.chunks_exact_mut(n).enumerate() {
             let at = accessor.offset() + i * stride;
             for (c, d) in dst.iter_mut().enumerate() {
@@ -169,7 +196,7 @@ pub(super) fn read_indices(ctx: &Ctx, accessor: &gltf::Accessor) -> Result<Vec<u
             format!("indices must be unsigned integers, got {t:?}"),
         ));
     }
-    let count = accessor.count();
+    let count = checked_count(ctx, &part, accessor.count())?;
     let Some(view) = accessor.view() else {
         return Ok(vec![0; count]);
     };

@@ -83,6 +83,14 @@ impl Ctx {
     }
 }
 
+/// The farthest a transformed vertex may lie from the origin, metres (10 million km): past it
+/// f64 cannot hold a level's millimetres and the transforms are surely wrong.
+pub const MAX_COORDINATE: f64 = 1e10;
+
+/// The largest extent of a scene, metres: its recentred f32 frame and the BVH's quantized
+/// nodes lose the geometry beyond (a node scale of 1e20 used to panic in the BVH build).
+pub const MAX_EXTENT: f64 = 1e7;
+
 /// Import the glTF file at `path`.
 pub fn load(path: &Path) -> Result<Scene, ImportError> {
     let file = path.to_path_buf();
@@ -576,14 +584,25 @@ impl Builder<'_> {
                     pos[3 * i + 2] as f64,
                 ))
             });
-            if (p[1] - p[0]).cross(p[2] - p[0]).length_squared() <= 0.0 {
-                self.stats.skipped_degenerate_triangles += 1;
-                continue;
-            }
             if !p.iter().all(|v| v.is_finite()) {
                 return Err(self
                     .ctx
                     .err(part, "transformed position is not finite".into()));
+            }
+            // f64 keeps millimetres to 1e12 m, the recentred f32 frame to about 1e4 m of
+            // extent at millimetres; beyond MAX_COORDINATE the transforms are broken.
+            if let Some(v) = p.iter().find(|v| v.abs().max_element() > MAX_COORDINATE) {
+                return Err(self.ctx.err(
+                    part,
+                    format!(
+                        "a transformed position lies {:.3e} m from the origin, beyond {MAX_COORDINATE:e} m: check the node transforms (scale, translation, matrix)",
+                        v.abs().max_element()
+                    ),
+                ));
+            }
+            if (p[1] - p[0]).cross(p[2] - p[0]).length_squared() <= 0.0 {
+                self.stats.skipped_degenerate_triangles += 1;
+                continue;
             }
             let uv = [0, 1].map(|s| match &uvs[s] {
                 Some(v) => t.map(|i| Vec2::new(v[2 * i as usize], v[2 * i as usize + 1])),
@@ -615,6 +634,13 @@ impl Builder<'_> {
                 lo = lo.min(*p);
                 hi = hi.max(*p);
             }
+        }
+        if (hi - lo).max_element() > MAX_EXTENT {
+            let message = format!(
+                "spans {:.3e} m, beyond {MAX_EXTENT:e} m: check the node transforms and the units (glTF is in metres)",
+                (hi - lo).max_element()
+            );
+            return Err(self.ctx.err(Part::Scene, message));
         }
         let origin = (lo + hi) * 0.5;
         let positions: Vec<[Vec3; 3]> = self
