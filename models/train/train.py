@@ -262,7 +262,23 @@ def main():
     x = "features"
     colour = node("Gather", [x, const("colour_idx", np.asarray(COLOUR, np.int64))], "colour", axis=2)
     lum = node("MatMul", [colour, const("lum_w", lum_matrix())], "lum")
-    m0 = node("ReduceMean", [lum], "lum_mean", axes=[1, 2], keepdims=1)
+    # Means over the cloud as matrix products with a column of ones: onnxruntime's ReduceMean
+    # over the points axis of [1, N, 128] was the slowest node (100k points: 464 ms in all with
+    # it, 290 ms with this, one thread).
+    n_dim = node("Slice", [node("Shape", [x], "x_shape"), const("i1", np.asarray([1], np.int64)),
+                           const("i2", np.asarray([2], np.int64))], "n_dim")
+    ones = node("ConstantOfShape", [node("Concat", [n_dim, const("one_dim", np.asarray([1], np.int64))],
+                                         "ones_shape", axis=0)], "ones",
+                value=numpy_helper.from_array(np.asarray([1.0], np.float32)))
+    n_f = node("Cast", [n_dim], "n_float", to=TensorProto.FLOAT)
+
+    def cloud_mean(t, name):
+        # t [1, N, C] -> [1, 1, C]
+        summed = node("MatMul", [node("Transpose", [t], name + "_t", perm=[0, 2, 1]), ones], name + "_sum")
+        return node("Div", [node("Transpose", [summed], name + "_tt", perm=[0, 2, 1]), n_f], name)
+
+    lum_point = node("ReduceSum", [lum, const("axis2", np.asarray([2], np.int64))], "lum_point", keepdims=1)
+    m0 = node("Div", [cloud_mean(lum_point, "lum_cloud"), const("six", np.asarray(6.0, np.float32))], "lum_mean")
     m = node("Max", [m0, const("eps", np.asarray(EPS, np.float32))], "m")
     one = const("one", np.asarray(1.0, np.float32))
     zero = const("zero", np.asarray(0.0, np.float32))
@@ -286,7 +302,7 @@ def main():
     for i in range(len(WIDTHS)):
         h = dense(h, f"local{i}", f"local{i}")
     gmax = node("ReduceMax", [h], "global_max", axes=[1], keepdims=1)
-    gmean = node("ReduceMean", [h], "global_mean", axes=[1], keepdims=1)
+    gmean = cloud_mean(h, "global_mean")
     g = node("Concat", [gmax, gmean], "global", axis=2)
     gproj = dense(g, "global", "global_proj", relu=False, bias=False)  # [1, 1, 128], once per cloud
     h0 = dense(h, "head0", "head0_lin", relu=False)
