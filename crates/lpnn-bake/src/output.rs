@@ -50,6 +50,41 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
     result.map_err(fail)
 }
 
+/// The shape and data of a little-endian f32 `.npy` in C order (what [`npy_f32`] and numpy
+/// write), or what is wrong with it.
+pub fn read_npy_f32(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String> {
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        return Err("not an .npy file".into());
+    }
+    let len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    let header = bytes
+        .get(10..10 + len)
+        .and_then(|h| std::str::from_utf8(h).ok())
+        .ok_or("truncated or non-UTF-8 header")?;
+    if !header.contains("'<f4'") || !header.contains("'fortran_order': False") {
+        return Err(format!("not little-endian f32 in C order: {header}"));
+    }
+    let shape: Vec<usize> = header
+        .split("'shape': (")
+        .nth(1)
+        .and_then(|r| r.split(')').next())
+        .ok_or("no shape")?
+        .split(',')
+        .filter(|x| !x.trim().is_empty())
+        .map(|x| x.trim().parse().map_err(|_| format!("bad shape {x:?}")))
+        .collect::<Result<_, _>>()?;
+    let body = &bytes[10 + len..];
+    let n: usize = shape.iter().product();
+    if body.len() != 4 * n {
+        return Err(format!("{} data bytes for shape {shape:?}", body.len()));
+    }
+    let data = body
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    Ok((shape, data))
+}
+
 /// The `.npy` (format 1.0) bytes of a row-major little-endian f32 matrix.
 pub fn npy_f32(rows: usize, cols: usize, data: &[f32]) -> Vec<u8> {
     assert_eq!(rows * cols, data.len());
@@ -205,6 +240,14 @@ mod tests {
             f32::from_le_bytes(b[10 + hlen..14 + hlen].try_into().unwrap()),
             1.0
         );
+        assert_eq!(
+            read_npy_f32(&b),
+            Ok((vec![2, 3], vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]))
+        );
+        let data = [1.0, -2.5, f32::MIN_POSITIVE, 4.0, 5.0, 6.0];
+        assert_eq!(read_npy_f32(&npy_f32(3, 2, &data)).unwrap().1, data);
+        assert!(read_npy_f32(&b[..b.len() - 1]).is_err());
+        assert!(read_npy_f32(b"junk").is_err());
     }
 
     #[test]

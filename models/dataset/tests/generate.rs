@@ -23,27 +23,9 @@ fn generate(out: &Path) {
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
 }
 
-/// The data of a little-endian f32 `.npy` and its shape.
+/// The shape and data of a little-endian f32 `.npy`.
 fn npy(path: &Path) -> (Vec<usize>, Vec<f32>) {
-    let b = std::fs::read(path).unwrap();
-    let len = u16::from_le_bytes([b[8], b[9]]) as usize;
-    let header = std::str::from_utf8(&b[10..10 + len]).unwrap();
-    let shape = header
-        .split("'shape': (")
-        .nth(1)
-        .unwrap()
-        .split(')')
-        .next()
-        .unwrap();
-    let shape: Vec<usize> = shape
-        .split(',')
-        .filter_map(|x| x.trim().parse().ok())
-        .collect();
-    let data = b[10 + len..]
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect();
-    (shape, data)
+    lpnn_bake::output::read_npy_f32(&std::fs::read(path).unwrap()).unwrap()
 }
 
 #[test]
