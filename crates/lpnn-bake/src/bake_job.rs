@@ -90,6 +90,14 @@ pub enum JobError {
     Tetra(#[from] TetraError),
     #[error("a maximum error works with greedy and lpnn only, not with {0}")]
     MaxErrorUnsupported(String),
+    #[error("{0} keeps every candidate: --rt above 0, --budget and --max-error do not apply")]
+    KeepsAll(String),
+    #[error("{method} keeps at least {min} probes; a budget of {budget} is below that")]
+    BelowMinimum {
+        method: String,
+        min: usize,
+        budget: usize,
+    },
     #[error("no evaluation point lies in free space inside the candidate bounds")]
     NoEvalPoints,
 }
@@ -310,6 +318,18 @@ pub fn place(
 pub fn check_method(m: &dyn PlacementMethod, target: JobTarget) -> Result<(), JobError> {
     if matches!(target, JobTarget::MaxError(_)) && !m.supports_max_error() {
         return Err(JobError::MaxErrorUnsupported(m.name().to_string()));
+    }
+    if m.keeps_all() && target != JobTarget::Rt(0.0) {
+        return Err(JobError::KeepsAll(m.name().to_string()));
+    }
+    if let JobTarget::Budget(b) = target
+        && b < m.min_probes()
+    {
+        return Err(JobError::BelowMinimum {
+            method: m.name().to_string(),
+            min: m.min_probes(),
+            budget: b,
+        });
     }
     if let JobTarget::Rt(rt) = target
         && !(0.0..1.0).contains(&rt)

@@ -638,17 +638,18 @@ fn chain_settings(l: &LatticeArgs, s: &SceneArgs) -> Result<ChainSettings> {
 fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
     use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout, check_method};
     let t0 = Instant::now();
+    // The method (and its model) before anything is baked: a bad model fails in a second.
+    let spec = MethodSpec::parse(&a.method.method, a.method.model.clone(), a.method.select)
+        .map_err(anyhow::Error::msg)?;
+    let method = spec.build(threads)?;
     let target = match (a.rt, a.budget, a.max_error) {
         (Some(rt), _, _) => JobTarget::Rt(rt),
         (_, Some(b), _) => JobTarget::Budget(b),
         (_, _, Some(e)) if e.is_finite() && e > 0.0 => JobTarget::MaxError(e),
         (_, _, Some(e)) => bail!("--max-error {e}: must be a positive percentage"),
+        (None, None, None) if method.keeps_all() => JobTarget::Rt(0.0),
         (None, None, None) => JobTarget::Rt(0.5),
     };
-    // The method (and its model) before anything is baked: a bad model fails in a second.
-    let spec = MethodSpec::parse(&a.method.method, a.method.model.clone(), a.method.select)
-        .map_err(anyhow::Error::msg)?;
-    let method = spec.build(threads)?;
     check_method(method.as_ref(), target)?;
     let mut outputs = vec![a.out.as_path()];
     outputs.extend(a.gltf_out.as_deref());
@@ -843,7 +844,7 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
     let mut rows = Vec::new();
     for m in &methods {
         let name = m.name().to_string();
-        let these: Vec<f64> = if name == "dense" {
+        let these: Vec<f64> = if m.keeps_all() {
             vec![0.0]
         } else {
             rts.clone()

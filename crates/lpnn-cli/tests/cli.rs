@@ -289,6 +289,8 @@ fn bake_writes_layout_and_gltf_atomically() {
         vec!["--rt", "-0.1"],
         vec!["--ref-samples", "0"],
         vec!["--threads", "100000"],
+        vec!["--method", "dense", "--budget", "10"],
+        vec!["--method", "greedy", "--budget", "2"],
     ] {
         let r = lpnn()
             .args([

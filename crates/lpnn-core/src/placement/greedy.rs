@@ -260,6 +260,11 @@ impl PlacementMethod for Greedy {
     fn supports_max_error(&self) -> bool {
         true
     }
+
+    /// Its local re-tetrahedralizations need a volume.
+    fn min_probes(&self) -> usize {
+        4
+    }
     fn name(&self) -> &str {
         "greedy"
     }

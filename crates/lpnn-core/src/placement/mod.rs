@@ -120,6 +120,14 @@ pub trait PlacementMethod: Sync {
     fn supports_max_error(&self) -> bool {
         false
     }
+    /// The fewest probes it can keep.
+    fn min_probes(&self) -> usize {
+        1
+    }
+    /// Whether it keeps every candidate whatever the target (so a target is refused).
+    fn keeps_all(&self) -> bool {
+        false
+    }
 }
 
 fn finish(mut kept: Vec<u32>, scores_of: impl Fn(u32) -> f32, t0: Instant) -> Placement {
@@ -140,6 +148,9 @@ pub struct Dense;
 impl PlacementMethod for Dense {
     fn name(&self) -> &str {
         "dense"
+    }
+    fn keeps_all(&self) -> bool {
+        true
     }
     fn place(&self, input: &PlacementInput, _: Target) -> Result<Placement, PlacementError> {
         let t0 = Instant::now();
