@@ -7,6 +7,10 @@
 //! - [`Random`]: a seeded random subset.
 //! - [`Geometric`]: Godot LightmapGI's rule (see [`geometric`]).
 //! - [`greedy::Greedy`]: VVP21's illumination-driven decimation, incremental.
+//!
+//! The learned method, `lpnn_score::Lpnn`, implements the same trait in its own crate (it loads
+//! onnxruntime, which this crate must not depend on). Each method declares what the job must
+//! prepare for it ([`Needs`]) and which targets it honours.
 
 pub mod geometric;
 pub mod greedy;
