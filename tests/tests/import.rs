@@ -428,3 +428,33 @@ fn extreme_transforms_are_errors_not_panics() {
     let scene = gltf_import::load(&p).expect("1,000 km apart is within the limit");
     assert!((scene.bounds_max - scene.bounds_min).max_element() > 0.9e6);
 }
+
+#[test]
+fn negative_emission_and_inverted_spot_cones_are_errors() {
+    for (name, factor, strength) in [
+        ("neg_factor.glb", -1.0f32, 1.0f32),
+        ("neg_strength.glb", 1.0, -5.0),
+    ] {
+        let mut g = triangle();
+        let m = g.material([0.5; 3], [factor, 0.0, 0.0], Some(strength), false);
+        g.json["meshes"][0]["primitives"][0]["material"] = serde_json::json!(m);
+        let dir = tempfile::tempdir().unwrap();
+        let p = write(dir.path(), name, &g);
+        let e = gltf_import::load(&p).expect_err(name).to_string();
+        assert!(
+            e.contains(name) && e.contains("materials[0]"),
+            "{name}: {e}"
+        );
+    }
+    let mut g = triangle();
+    g.light(
+        serde_json::json!({"type": "spot", "intensity": 10.0, "spot": {"innerConeAngle": 0.7, "outerConeAngle": 0.5}}),
+        serde_json::json!({"translation": [0.0, 1.0, 0.0]}),
+    );
+    expect_error(
+        &g,
+        "spot.glb",
+        |p| matches!(p, Part::Node(_)),
+        "innerConeAngle",
+    );
+}

@@ -427,6 +427,15 @@ impl Builder<'_> {
                 .transpose()?;
             let emissive =
                 Vec3::from_array(m.emissive_factor()) * m.emissive_strength().unwrap_or(1.0);
+            if !emissive.is_finite() || emissive.min_element() < 0.0 {
+                // Negative radiance would subtract light and pass every check downstream.
+                return Err(self.ctx.err(
+                    Part::Json(format!("materials[{}]", out.len())),
+                    format!(
+                        "emissive factor x KHR_materials_emissive_strength is {emissive}: emission must be finite and non-negative"
+                    ),
+                ));
+            }
             let emissive_texture = match emissive == Vec3::ZERO {
                 true => None,
                 false => m.emissive_texture().map(|i| self.texture(i)).transpose()?,
@@ -489,6 +498,24 @@ impl Builder<'_> {
                 return Err(self.ctx.err(
                     part,
                     format!("light intensity {intensity} is not finite and non-negative"),
+                ));
+            }
+            if let gltf::khr_lights_punctual::Kind::Spot {
+                inner_cone_angle,
+                outer_cone_angle,
+            } = light.kind()
+                && !(0.0 <= inner_cone_angle
+                    && inner_cone_angle < outer_cone_angle
+                    && outer_cone_angle <= std::f32::consts::FRAC_PI_2)
+            {
+                // KHR_lights_punctual: 0 <= inner < outer <= pi/2; otherwise the falloff divides
+                // by a non-positive width.
+                return Err(self.ctx.err(
+                    part,
+                    format!(
+                        "spot light {}: innerConeAngle {inner_cone_angle} and outerConeAngle {outer_cone_angle} must satisfy 0 <= inner < outer <= pi/2",
+                        light.index()
+                    ),
                 ));
             }
             self.lights
