@@ -458,3 +458,17 @@ fn negative_emission_and_inverted_spot_cones_are_errors() {
         "innerConeAngle",
     );
 }
+
+#[test]
+fn quantized_positions_need_their_extension() {
+    let mut g = triangle();
+    g.json["accessors"][0]["componentType"] = serde_json::json!(5123);
+    expect_error(&g, "quantized.glb", |_| true, "KHR_mesh_quantization");
+    // Declared, the same file is read (its u16 positions, whatever they make).
+    g.uses("KHR_mesh_quantization", true);
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "quantized_ok.glb", &g);
+    if let Err(e) = gltf_import::load(&p) {
+        assert!(!e.to_string().contains("KHR_mesh_quantization"), "{e}");
+    }
+}

@@ -562,6 +562,21 @@ impl Builder<'_> {
             self.ctx
                 .err(part.clone(), "has no POSITION attribute".into())
         })?;
+        // Core glTF positions are floats; integers need KHR_mesh_quantization declared.
+        if pos_acc.data_type() != gltf::accessor::DataType::F32
+            && !self
+                .doc
+                .extensions_used()
+                .any(|e| e == "KHR_mesh_quantization")
+        {
+            return Err(self.ctx.err(
+                Part::Accessor(pos_acc.index()),
+                format!(
+                    "POSITION is {:?}, but only float positions are core glTF: quantized positions need KHR_mesh_quantization in extensionsUsed",
+                    pos_acc.data_type()
+                ),
+            ));
+        }
         let (pos, _) = accessor::read_f32(self.ctx, &pos_acc, &[3])?;
         let vcount = pos.len() / 3;
         let mut uvs: [Option<Vec<f32>>; 2] = [None, None];
