@@ -193,11 +193,6 @@ pub fn bake_candidates(
         .into_iter()
         .filter(|i| classes[*i] == CandidateClass::Free)
         .collect();
-    for i in 0..points.len() {
-        if classes[i] != CandidateClass::Free {
-            sh[i] = Sh9Rgb::ZERO;
-        }
-    }
     bar.finish_and_clear();
     let radiance_s = t.elapsed().as_secs_f64();
 

@@ -351,8 +351,9 @@ impl PlacementMethod for Greedy {
         let mut out = finish(kept, |i| (100.0 * estimate[i as usize]) as f32, t0);
         out.order = removed;
         if let Some(target) = max_cost {
-            // The error at the driving EPs, exactly (local removals estimate it).
-            let driving = input.cost.percent(State::build(input, &active)?.total);
+            // Exact: under an error target every removal rebuilt the state, and a refused one
+            // left the state of the kept set.
+            let driving = input.cost.percent(state.total);
             out.details = Some(serde_json::json!({
                 "max_error_percent": target,
                 "driving_error_percent": driving,
