@@ -7,7 +7,6 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::Vec3;
-use indicatif::ProgressBar;
 use lpnn_bake::backend::{BakeBackend, CpuBackend};
 use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::radiance::{RadianceSettings, Tracer};
@@ -46,7 +45,11 @@ fn bake_scene(c: &mut Criterion, label: &str, scene: &Scene, per_axis: u32) {
             seed: 0,
         };
         g.bench_function(BenchmarkId::new("samples", samples), |b| {
-            b.iter(|| CpuBackend.bake(&tracer, &points, &ids, &s, &ProgressBar::hidden()))
+            b.iter(|| {
+                CpuBackend
+                    .bake(&tracer, &points, &ids, &s, &|_| {})
+                    .unwrap()
+            })
         });
     }
     g.finish();

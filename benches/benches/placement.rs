@@ -75,7 +75,8 @@ fn setup(resolution: u32, eps: usize) -> Setup {
         scene.to_world(scene.bounds_max),
         &es,
         &Progress::quiet(),
-    );
+    )
+    .unwrap();
     let free: Vec<usize> = (0..set.classes.len())
         .filter(|i| set.classes[*i] == CandidateClass::Free)
         .collect();

@@ -4,7 +4,6 @@ mod common;
 
 use common::{shared_scene, write};
 use glam::{UVec3, Vec3};
-use indicatif::ProgressBar;
 use lpnn_bake::backend::{BakeBackend, CpuBackend};
 use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::gltf_import;
@@ -27,7 +26,9 @@ fn load(g: &Gltf) -> Scene {
 fn bake_one(scene: &Scene, sky: &Sky, p: Vec3, settings: RadianceSettings) -> Sh9Rgb {
     let bvh = SceneBvh::build(scene);
     let tracer = Tracer::new(scene, &bvh, sky);
-    CpuBackend.bake(&tracer, &[p], &[0], &settings, &ProgressBar::hidden())[0]
+    CpuBackend
+        .bake(&tracer, &[p], &[0], &settings, &|_| {})
+        .unwrap()[0]
 }
 
 /// The same, finding emitters only along the paths' own directions.
@@ -35,7 +36,9 @@ fn bake_one_paths_only(scene: &Scene, p: Vec3, settings: RadianceSettings) -> Sh
     let bvh = SceneBvh::build(scene);
     let sky = Sky::None;
     let tracer = Tracer::new(scene, &bvh, &sky).without_emitter_sampling();
-    CpuBackend.bake(&tracer, &[p], &[0], &settings, &ProgressBar::hidden())[0]
+    CpuBackend
+        .bake(&tracer, &[p], &[0], &settings, &|_| {})
+        .unwrap()[0]
 }
 
 #[test]
@@ -591,7 +594,7 @@ fn emitter_sampling_cuts_noise_without_bias() {
             bounces: 2,
             seed,
         };
-        CpuBackend.bake(tracer, &points, &ids, &s, &ProgressBar::hidden())
+        CpuBackend.bake(tracer, &points, &ids, &s, &|_| {}).unwrap()
     };
     let rel = |a: &[Sh9Rgb], b: &[Sh9Rgb]| {
         let (mut num, mut den) = (0.0f64, 0.0f64);

@@ -71,7 +71,7 @@ fn error_is_zero_for_the_reference_and_grows_as_probes_go() {
     };
     let lo = scene.to_world(scene.bounds_min);
     let hi = scene.to_world(scene.bounds_max);
-    let eps = bake_eval_points(&tracer, &CpuBackend, lo, hi, &eval, &Progress::quiet());
+    let eps = bake_eval_points(&tracer, &CpuBackend, lo, hi, &eval, &Progress::quiet()).unwrap();
     assert_eq!(eps.positions.len(), 96);
 
     // The reference itself as a layout: interpolation at the EPs returns it exactly.

@@ -1,28 +1,50 @@
 //! Baking backends: where the probes' SH is computed. The CPU backend runs the integrator of
-//! [`crate::radiance`] on rayon's pool; a GPU backend implements the same trait and is tested
-//! against it.
+//! [`crate::radiance`] on rayon's pool; the GPU backend ([`crate::gpu`]) implements the same
+//! trait, is tested against it, and falls back to it ([`Fallback`]).
 
+use crate::gpu::GpuError;
 use crate::radiance::{RadianceSettings, Tracer};
 use glam::Vec3;
-use indicatif::ProgressBar;
+use lpnn_core::ray::{Hit, Ray, RayQuery};
 use lpnn_core::sh::Sh9Rgb;
 use rayon::prelude::*;
+use std::sync::Mutex;
 
-/// Computes the SH of incoming radiance at many points.
+/// Progress: called with how many more points are done (from any thread).
+pub type Tick<'a> = &'a (dyn Fn(u64) + Sync);
+
+/// Why a backend could not bake.
+#[derive(Debug, thiserror::Error)]
+pub enum BakeError {
+    #[error("GPU backend: {0}")]
+    Gpu(#[from] GpuError),
+}
+
+/// Computes the SH of incoming radiance at many points, and traces batches of rays.
 pub trait BakeBackend: Sync {
-    /// Short name for reports ("cpu").
-    fn name(&self) -> &'static str;
+    /// What it runs on, for reports and provenance ("cpu", "gpu: NVIDIA H100 (Vulkan, discrete)").
+    fn name(&self) -> String;
+
     /// SH at each point. `stream_ids[i]` names point i's random stream (its candidate index), so
-    /// a point gets the same numbers whichever batch or thread bakes it. Ticks `progress` once
-    /// per point.
+    /// a point gets the same numbers whichever batch or thread bakes it. Calls `tick` as points
+    /// are done.
     fn bake(
         &self,
         tracer: &Tracer,
         points: &[Vec3],
         stream_ids: &[u64],
         settings: &RadianceSettings,
-        progress: &ProgressBar,
-    ) -> Vec<Sh9Rgb>;
+        tick: Tick,
+    ) -> Result<Vec<Sh9Rgb>, BakeError>;
+
+    /// The closest hit of every ray (the classification rays).
+    fn closest_hits(&self, tracer: &Tracer, rays: &[Ray]) -> Result<Vec<Option<Hit>>, BakeError> {
+        let mut hits = vec![None; rays.len()];
+        rays.par_chunks(256)
+            .zip(hits.par_chunks_mut(256))
+            .for_each(|(r, h)| tracer.bvh.closest_hits(r, h));
+        Ok(hits)
+    }
 }
 
 /// The multithreaded CPU backend.
@@ -30,8 +52,8 @@ pub trait BakeBackend: Sync {
 pub struct CpuBackend;
 
 impl BakeBackend for CpuBackend {
-    fn name(&self) -> &'static str {
-        "cpu"
+    fn name(&self) -> String {
+        "cpu".into()
     }
 
     fn bake(
@@ -40,17 +62,94 @@ impl BakeBackend for CpuBackend {
         points: &[Vec3],
         stream_ids: &[u64],
         settings: &RadianceSettings,
-        progress: &ProgressBar,
-    ) -> Vec<Sh9Rgb> {
+        tick: Tick,
+    ) -> Result<Vec<Sh9Rgb>, BakeError> {
         assert_eq!(points.len(), stream_ids.len(), "one stream id per point");
-        points
+        Ok(points
             .par_iter()
             .zip(stream_ids.par_iter())
             .map(|(p, id)| {
                 let sh = tracer.probe_sh(*p, *id, settings);
-                progress.inc(1);
+                tick(1);
                 sh
             })
-            .collect()
+            .collect())
+    }
+}
+
+/// A backend that hands any call its primary fails to the CPU, and from then on everything:
+/// `--backend auto` on a GPU that runs out of memory, is lost or times out. The first failure
+/// is kept for the caller to report once ([`Fallback::fell_back`]).
+pub struct Fallback<B> {
+    primary: B,
+    failure: Mutex<Option<String>>,
+}
+
+impl<B: BakeBackend> Fallback<B> {
+    pub fn new(primary: B) -> Self {
+        Fallback {
+            primary,
+            failure: Mutex::new(None),
+        }
+    }
+
+    /// Why it fell back to the CPU, if it did.
+    pub fn fell_back(&self) -> Option<String> {
+        self.failure
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
+    }
+
+    fn failed(&self) -> bool {
+        self.fell_back().is_some()
+    }
+
+    fn record(&self, e: BakeError) {
+        self.failure
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .get_or_insert_with(|| e.to_string());
+    }
+}
+
+impl<B: BakeBackend> BakeBackend for Fallback<B> {
+    fn name(&self) -> String {
+        if self.failed() {
+            format!("cpu (after {} failed)", self.primary.name())
+        } else {
+            self.primary.name()
+        }
+    }
+
+    fn bake(
+        &self,
+        tracer: &Tracer,
+        points: &[Vec3],
+        stream_ids: &[u64],
+        settings: &RadianceSettings,
+        tick: Tick,
+    ) -> Result<Vec<Sh9Rgb>, BakeError> {
+        if !self.failed() {
+            // Progress restarts on the CPU: count what the GPU finished apart.
+            match self
+                .primary
+                .bake(tracer, points, stream_ids, settings, tick)
+            {
+                Ok(sh) => return Ok(sh),
+                Err(e) => self.record(e),
+            }
+        }
+        CpuBackend.bake(tracer, points, stream_ids, settings, tick)
+    }
+
+    fn closest_hits(&self, tracer: &Tracer, rays: &[Ray]) -> Result<Vec<Option<Hit>>, BakeError> {
+        if !self.failed() {
+            match self.primary.closest_hits(tracer, rays) {
+                Ok(h) => return Ok(h),
+                Err(e) => self.record(e),
+            }
+        }
+        CpuBackend.closest_hits(tracer, rays)
     }
 }

@@ -180,7 +180,8 @@ pub fn prepare(
         let mut es = job.eval;
         es.seed = seed;
         es.bounces = chain.radiance.bounces;
-        let eps = bake_eval_points(&tracer, backend, lo, hi, &es, progress);
+        let eps =
+            bake_eval_points(&tracer, backend, lo, hi, &es, progress).map_err(ChainError::from)?;
         if eps.positions.is_empty() {
             return Err(JobError::NoEvalPoints);
         }

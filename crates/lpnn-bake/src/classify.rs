@@ -13,11 +13,12 @@
 //! light reaches it at all (its SH is zero while other candidates' are not); a lit closet stays
 //! free. The inside of `cornell_box.glb`'s logo cube is such a pocket.
 
+use crate::backend::{BakeBackend, BakeError, Tick};
 use crate::bvh::SceneBvh;
+use crate::radiance::Tracer;
 use glam::Vec3;
-use indicatif::ProgressBar;
 use lpnn_core::candidates::CandidateClass;
-use lpnn_core::ray::{Ray, RayQuery};
+use lpnn_core::ray::{Hit, Ray, RayQuery};
 use lpnn_core::rng::{stage, stream};
 use lpnn_core::sphere::{fibonacci_point, random_rotation};
 use rayon::prelude::*;
@@ -47,43 +48,64 @@ impl Default for ClassifySettings {
     }
 }
 
-/// The class of every point (point i uses random stream i).
+/// Points classified per batch of rays handed to the backend.
+const BLOCK: usize = 4096;
+
+/// The class of every point (point i uses random stream i), its rays traced by `backend` in
+/// batches. Calls `tick` as points are done.
 pub fn classify(
-    bvh: &SceneBvh,
+    tracer: &Tracer,
+    backend: &dyn BakeBackend,
     points: &[Vec3],
     settings: &ClassifySettings,
-    progress: &ProgressBar,
-) -> Vec<CandidateClass> {
-    points
-        .par_iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let c = classify_point(bvh, *p, settings, i as u64);
-            progress.inc(1);
-            c
-        })
-        .collect()
+    tick: Tick,
+) -> Result<Vec<CandidateClass>, BakeError> {
+    let n = settings.rays.max(1) as usize;
+    let mut out = Vec::with_capacity(points.len());
+    for (b, chunk) in points.chunks(BLOCK).enumerate() {
+        let rays: Vec<Ray> = chunk
+            .par_iter()
+            .enumerate()
+            .flat_map_iter(|(k, p)| rays_of(*p, settings, (b * BLOCK + k) as u64))
+            .collect();
+        let hits = backend.closest_hits(tracer, &rays)?;
+        out.extend(hits.chunks(n).map(|h| decide(h, settings)));
+        tick(chunk.len() as u64);
+    }
+    Ok(out)
 }
 
-/// The class of one point, drawing from random stream `stream_id`.
+/// The class of one point, drawing from random stream `stream_id`, traced on the CPU.
 pub fn classify_point(
     bvh: &SceneBvh,
     p: Vec3,
     settings: &ClassifySettings,
     stream_id: u64,
 ) -> CandidateClass {
+    let rays = rays_of(p, settings, stream_id);
+    let mut hits = vec![None; rays.len()];
+    bvh.closest_hits(&rays, &mut hits);
+    decide(&hits, settings)
+}
+
+/// A point's classification rays: `rays` spherical-Fibonacci directions under the rotation
+/// drawn from its stream.
+fn rays_of(p: Vec3, settings: &ClassifySettings, stream_id: u64) -> Vec<Ray> {
     let n = settings.rays.max(1) as usize;
     let mut rng = stream(settings.seed, stage::CLASSIFY, stream_id);
     let rot = random_rotation(&mut rng);
-    let rays: Vec<Ray> = (0..n)
+    (0..n)
         .map(|k| Ray {
             origin: p,
             dir: (rot * fibonacci_point(k, n)).normalize(),
             t_max: f32::INFINITY,
         })
-        .collect();
-    let mut hits = vec![None; n];
-    bvh.closest_hits(&rays, &mut hits);
+        .collect()
+}
+
+/// The class that a point's hits say.
+fn decide(hits: &[Option<Hit>], settings: &ClassifySettings) -> CandidateClass {
+    let n = hits.len();
     let back = hits.iter().flatten().filter(|h| !h.front_face).count();
     if back as f32 > settings.back_face_fraction * n as f32 {
         CandidateClass::InsideGeometry

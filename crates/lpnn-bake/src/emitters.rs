@@ -86,6 +86,12 @@ impl Emitters {
         self.area_pdf.get(t as usize).copied().unwrap_or(0.0)
     }
 
+    /// The sampling table: emissive triangles, their cumulative selection probabilities and,
+    /// per scene triangle, the area density (for the GPU backend, which samples the same way).
+    pub fn table(&self) -> (&[u32], &[f64], &[f32]) {
+        (&self.triangles, &self.cdf, &self.area_pdf)
+    }
+
     /// A point on an emitter.
     pub fn sample(&self, scene: &Scene, rng: &mut impl Rng) -> EmitterSample {
         let x: f64 = rng.random();

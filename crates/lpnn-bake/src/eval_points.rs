@@ -1,7 +1,7 @@
 //! Evaluation points: placed in free space, baked as references, and compared with a layout.
 //! The metrics themselves are `lpnn_core::eval`'s.
 
-use crate::backend::BakeBackend;
+use crate::backend::{BakeBackend, BakeError};
 use crate::bvh::SceneBvh;
 use crate::classify::{ClassifySettings, classify_point};
 use crate::pipeline::Progress;
@@ -61,7 +61,7 @@ pub fn bake_eval_points(
     hi: DVec3,
     settings: &EvalSettings,
     progress: &Progress,
-) -> EvalPoints {
+) -> Result<EvalPoints, BakeError> {
     let scene = tracer.scene;
     let bvh: &SceneBvh = tracer.bvh;
     let positions = best_candidate_eps(
@@ -83,19 +83,19 @@ pub fn bake_eval_points(
     };
     let ids: Vec<u64> = (0..local.len() as u64).map(|i| EP_STREAMS + i).collect();
     let bar = progress.bar(local.len(), "reference");
-    let reference = backend.bake(tracer, &local, &ids, &rs, &bar);
+    let reference = backend.bake(tracer, &local, &ids, &rs, &|n| bar.inc(n))?;
     bar.finish_and_clear();
     let ids: Vec<u64> = (0..local.len() as u64)
         .map(|i| REBAKE_STREAMS + i)
         .collect();
     let bar = progress.bar(local.len(), "noise");
-    let rebake = backend.bake(tracer, &local, &ids, &rs, &bar);
+    let rebake = backend.bake(tracer, &local, &ids, &rs, &|n| bar.inc(n))?;
     bar.finish_and_clear();
-    EvalPoints {
+    Ok(EvalPoints {
         positions,
         reference,
         rebake,
-    }
+    })
 }
 
 /// The SH of a layout (probe world positions and SH) interpolated at `at`.

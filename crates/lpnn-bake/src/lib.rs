@@ -34,6 +34,7 @@ pub mod classify;
 pub mod emitters;
 pub mod eval_points;
 pub mod gltf_import;
+pub mod gpu;
 pub mod output;
 pub mod pipeline;
 pub mod preview;

@@ -70,6 +70,8 @@ pub enum ChainError {
     Field(#[from] FieldError),
     #[error("bounds {0:?}..{1:?} do not overlap the scene")]
     BoundsOutsideScene(DVec3, DVec3),
+    #[error(transparent)]
+    Backend(#[from] crate::backend::BakeError),
 }
 
 /// Progress display: one bar per stage, or none.
@@ -161,7 +163,8 @@ pub fn bake_candidates(
     if cs.enclosed_radius == 0.0 {
         cs.enclosed_radius = 3.0 * lattice.spacing;
     }
-    let mut classes = classify(bvh, &points, &cs, &bar);
+    let tracer = Tracer::new(scene, bvh, sky);
+    let mut classes = classify(&tracer, backend, &points, &cs, &|n| bar.inc(n))?;
     bar.finish_and_clear();
     let classify_s = t.elapsed().as_secs_f64();
 
@@ -170,12 +173,13 @@ pub fn bake_candidates(
         .filter(|i| classes[*i] != CandidateClass::InsideGeometry)
         .collect();
     let free_points: Vec<Vec3> = baked_ids.iter().map(|i| points[*i]).collect();
-    let tracer = Tracer::new(scene, bvh, sky);
     let t = Instant::now();
     let bar = progress.bar(baked_ids.len(), "radiance");
     // Each probe's random stream is named by its lattice index.
     let ids: Vec<u64> = baked_ids.iter().map(|i| *i as u64).collect();
-    let baked = backend.bake(&tracer, &free_points, &ids, &settings.radiance, &bar);
+    let baked = backend.bake(&tracer, &free_points, &ids, &settings.radiance, &|n| {
+        bar.inc(n)
+    })?;
     let mut sh = vec![Sh9Rgb::ZERO; points.len()];
     for (i, s) in baked_ids.iter().zip(baked) {
         sh[*i] = s;

@@ -71,6 +71,11 @@ impl<'a> Tracer<'a> {
         }
     }
 
+    /// The emitters it samples (empty when it does not).
+    pub fn emitters(&self) -> &Emitters {
+        &self.emitters
+    }
+
     /// The same tracer finding emitters only by the paths' own directions (for tests that
     /// need every path to carry the same value, as in the white furnace).
     pub fn without_emitter_sampling(mut self) -> Self {

@@ -525,7 +525,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
         hi,
         &settings,
         &progress,
-    );
+    )?;
     if eps.positions.is_empty() {
         bail!(
             "{}: no evaluation point found in free space inside the layout's bounds",

@@ -1,0 +1,659 @@
+//! The GPU backend: the bake as wgpu compute shaders on Vulkan.
+//!
+//! ```no_run
+//! use lpnn_bake::backend::BakeBackend;
+//! use lpnn_bake::gpu::{AdapterChoice, GpuBackend, GpuDevice};
+//! use lpnn_bake::radiance::{RadianceSettings, Tracer};
+//! use lpnn_bake::{bvh::SceneBvh, gltf_import, sky::Sky};
+//!
+//! let scene = gltf_import::load("level.glb".as_ref())?;
+//! let bvh = SceneBvh::build(&scene);
+//! let tracer = Tracer::new(&scene, &bvh, &Sky::None);
+//! let device = GpuDevice::open(AdapterChoice::Any)?; // lavapipe counts
+//! let gpu = GpuBackend::new(device, &tracer)?; // uploads the scene once
+//! let sh = gpu.bake(&tracer, &[glam::Vec3::ZERO], &[0], &RadianceSettings::default(), &|_| {})?;
+//! println!("{:?} on {}", sh[0].coeffs[0], gpu.name());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! Kernels, one WGSL file each under `shaders/`, with `common.wgsl` (traversal, triangle test,
+//! random numbers) prepended: `radiance.wgsl` (the integrator of [`crate::radiance`], one
+//! workgroup per probe) and `closest_hit.wgsl` (batches of rays: the classification rays and the
+//! traversal parity test). The feature rays stay on the CPU: they are 1 to 3% of a bake.
+//!
+//! What the GPU computes is what the CPU computes, with two differences, both statistical:
+//! the paths draw from a 32-bit counter-based generator (PCG's hash, keyed by seed, probe and
+//! direction; WGSL has no 64-bit integers for the CPU's PCG-64), and emitter sampling reads
+//! its table in f32. The probes' stratified direction sets are the CPU's exactly (rotation and
+//! spherical-Fibonacci points computed on the host), so with no bounces the two agree sample by
+//! sample, and elsewhere within the Monte Carlo noise (both tested on lavapipe).
+//!
+//! Large bakes are split into dispatches of at most [`PATHS_PER_DISPATCH`] paths, each waited
+//! for with a timeout, which keeps every submission under a desktop driver's watchdog.
+
+mod upload;
+
+use crate::backend::{BakeBackend, BakeError, Tick};
+use crate::radiance::{RadianceSettings, Tracer};
+use bytemuck::Pod;
+use glam::Vec3;
+use lpnn_core::ray::{Hit, Ray};
+use lpnn_core::rng::{stage, stream};
+use lpnn_core::sh::Sh9Rgb;
+use lpnn_core::sphere::{fibonacci_point, random_rotation};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use upload::{GpuProbe, RadianceParams, SceneArrays};
+use wgpu::util::DeviceExt;
+
+pub use upload::MAX_DEPTH;
+
+/// The kernels' WGSL sources, `common.wgsl` first.
+pub mod shaders {
+    pub const COMMON: &str = include_str!("shaders/common.wgsl");
+    pub const RADIANCE: &str = include_str!("shaders/radiance.wgsl");
+    pub const CLOSEST_HIT: &str = include_str!("shaders/closest_hit.wgsl");
+
+    /// A kernel's full source.
+    pub fn source(kernel: &str) -> String {
+        format!("{COMMON}\n{kernel}")
+    }
+}
+
+/// Paths per dispatch (probes × directions): a few hundred milliseconds on a data-centre GPU.
+pub const PATHS_PER_DISPATCH: u64 = 1 << 21;
+/// Rays per closest-hit dispatch.
+const RAYS_PER_DISPATCH: usize = 1 << 20;
+/// How long one dispatch may take before the bake gives up on the device.
+const DISPATCH_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// Why the GPU cannot bake (each is a reason to fall back to the CPU under `--backend auto`).
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    #[error("no Vulkan adapter{}", if *.software_only { " other than a software one (use --backend gpu to run on it)" } else { "" })]
+    NoAdapter { software_only: bool },
+    #[error("the adapter refused a device: {0}")]
+    RequestDevice(String),
+    #[error("the adapter allows {have} {what}, the kernels need {need}")]
+    Limit {
+        what: &'static str,
+        need: u64,
+        have: u64,
+    },
+    #[error("the scene's {what} take {bytes} bytes, more than the device's {limit}")]
+    TooLarge {
+        what: &'static str,
+        bytes: u64,
+        limit: u64,
+    },
+    #[error("the BVH is {depth} levels deep, more than the GPU traversal's {MAX_DEPTH}")]
+    TreeTooDeep { depth: usize },
+    #[error("the device ran out of memory: {0}")]
+    OutOfMemory(String),
+    #[error("the device was lost: {0}")]
+    DeviceLost(String),
+    #[error("a dispatch took longer than {}s", DISPATCH_TIMEOUT.as_secs())]
+    Timeout,
+    #[error("GPU error: {0}")]
+    Device(String),
+    #[error("this backend was prepared for another scene ({0})")]
+    SceneMismatch(&'static str),
+}
+
+/// Which adapters count.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AdapterChoice {
+    /// Hardware only (discrete, integrated or virtual GPUs): `--backend auto`. A software
+    /// rasterizer such as lavapipe is slower than the CPU backend.
+    Hardware,
+    /// Any Vulkan adapter, software included: `--backend gpu`.
+    Any,
+}
+
+/// An open device with the kernels compiled.
+pub struct GpuDevice {
+    info: wgpu::AdapterInfo,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    limits: wgpu::Limits,
+    radiance: wgpu::ComputePipeline,
+    closest_hit: wgpu::ComputePipeline,
+    /// The first error the device reported since it was last checked.
+    error: Arc<Mutex<Option<GpuError>>>,
+}
+
+fn rank(t: wgpu::DeviceType) -> u32 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Other => 3,
+        wgpu::DeviceType::Cpu => 4,
+    }
+}
+
+impl GpuDevice {
+    /// Opens the best Vulkan adapter that `choice` allows and compiles the kernels.
+    pub fn open(choice: AdapterChoice) -> Result<GpuDevice, GpuError> {
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+        desc.backends = wgpu::Backends::VULKAN;
+        desc.flags = wgpu::InstanceFlags::empty();
+        let instance = wgpu::Instance::new(desc);
+        let mut adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::VULKAN));
+        let any = !adapters.is_empty();
+        adapters.retain(|a| {
+            choice == AdapterChoice::Any || a.get_info().device_type != wgpu::DeviceType::Cpu
+        });
+        adapters.sort_by_key(|a| rank(a.get_info().device_type));
+        let Some(adapter) = adapters.into_iter().next() else {
+            return Err(GpuError::NoAdapter { software_only: any });
+        };
+        let have = adapter.limits();
+        let need_buffers = 13;
+        if have.max_storage_buffers_per_shader_stage < need_buffers {
+            return Err(GpuError::Limit {
+                what: "storage buffers per shader stage",
+                need: need_buffers as u64,
+                have: have.max_storage_buffers_per_shader_stage as u64,
+            });
+        }
+        let limits = wgpu::Limits {
+            max_storage_buffers_per_shader_stage: need_buffers,
+            max_storage_buffer_binding_size: have.max_storage_buffer_binding_size,
+            max_buffer_size: have.max_buffer_size,
+            ..wgpu::Limits::downlevel_defaults()
+        };
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("lpnn"),
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .map_err(|e| GpuError::RequestDevice(e.to_string()))?;
+        let error: Arc<Mutex<Option<GpuError>>> = Arc::default();
+        let slot = error.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            let e = match e {
+                wgpu::Error::OutOfMemory { .. } => GpuError::OutOfMemory(e.to_string()),
+                e => GpuError::Device(e.to_string()),
+            };
+            slot.lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .get_or_insert(e);
+        }));
+        let slot = error.clone();
+        device.set_device_lost_callback(move |_, message| {
+            slot.lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .get_or_insert(GpuError::DeviceLost(message));
+        });
+        let pipeline = |name: &str, src: &str| {
+            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(name),
+                source: wgpu::ShaderSource::Wgsl(shaders::source(src).into()),
+            });
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(name),
+                layout: None,
+                module: &module,
+                entry_point: Some("main"),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        let radiance = pipeline("radiance", shaders::RADIANCE);
+        let closest_hit = pipeline("closest_hit", shaders::CLOSEST_HIT);
+        let dev = GpuDevice {
+            info: adapter.get_info(),
+            device,
+            queue,
+            limits,
+            radiance,
+            closest_hit,
+            error,
+        };
+        dev.check()?;
+        Ok(dev)
+    }
+
+    /// The adapter, as the layout's provenance names it: "NVIDIA H100 (Vulkan, discrete)".
+    pub fn adapter(&self) -> String {
+        let kind = match self.info.device_type {
+            wgpu::DeviceType::DiscreteGpu => "discrete",
+            wgpu::DeviceType::IntegratedGpu => "integrated",
+            wgpu::DeviceType::VirtualGpu => "virtual",
+            wgpu::DeviceType::Cpu => "software",
+            wgpu::DeviceType::Other => "other",
+        };
+        format!("{} (Vulkan, {kind})", self.info.name)
+    }
+
+    /// Whether the adapter is a software one (lavapipe).
+    pub fn is_software(&self) -> bool {
+        self.info.device_type == wgpu::DeviceType::Cpu
+    }
+
+    /// The first error reported since the last check.
+    fn check(&self) -> Result<(), GpuError> {
+        match self.error.lock().unwrap_or_else(|p| p.into_inner()).take() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    fn storage<T: Pod>(&self, what: &'static str, data: &[T]) -> Result<wgpu::Buffer, GpuError> {
+        let bytes: &[u8] = bytemuck::cast_slice(data);
+        let limit = self.limits.max_storage_buffer_binding_size;
+        if bytes.len() as u64 > limit {
+            return Err(GpuError::TooLarge {
+                what,
+                bytes: bytes.len() as u64,
+                limit,
+            });
+        }
+        // Bindings may not be empty: an unused array holds one zeroed element.
+        let padded;
+        let contents = if bytes.is_empty() {
+            padded = vec![0u8; size_of::<T>().max(16)];
+            &padded[..]
+        } else {
+            bytes
+        };
+        Ok(self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(what),
+                contents,
+                usage: wgpu::BufferUsages::STORAGE,
+            }))
+    }
+
+    /// Runs `groups` workgroups of `pipeline` over `buffers` (binding i = buffers[i]) and reads
+    /// back `output` (bytes) from the last one.
+    fn run(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        buffers: &[&wgpu::Buffer],
+        groups: u32,
+        output: &wgpu::Buffer,
+    ) -> Result<Vec<u8>, GpuError> {
+        let layout = pipeline.get_bind_group_layout(0);
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &layout,
+            entries: &entries,
+        });
+        let size = output.size();
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor::default());
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor::default());
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &group, &[]);
+            // Two dimensions past the per-dimension limit; kernels skip the overhang.
+            let x = groups.min(65_535);
+            pass.dispatch_workgroups(x, groups.div_ceil(x.max(1)), 1);
+        }
+        enc.copy_buffer_to_buffer(output, 0, &staging, 0, size);
+        let submission = self.queue.submit([enc.finish()]);
+        // A refused submission reports its reason here, before the wait would.
+        self.check()?;
+        let mapped: Arc<Mutex<Option<Result<(), wgpu::BufferAsyncError>>>> = Arc::default();
+        let done = mapped.clone();
+        staging.map_async(wgpu::MapMode::Read, .., move |r| {
+            *done.lock().unwrap_or_else(|p| p.into_inner()) = Some(r);
+        });
+        match self.device.poll(wgpu::PollType::Wait {
+            submission_index: Some(submission),
+            timeout: Some(DISPATCH_TIMEOUT),
+        }) {
+            Ok(_) => {}
+            Err(wgpu::PollError::Timeout) => return Err(GpuError::Timeout),
+            Err(e) => return Err(GpuError::Device(e.to_string())),
+        }
+        self.check()?;
+        match mapped.lock().unwrap_or_else(|p| p.into_inner()).take() {
+            Some(Ok(())) => {}
+            Some(Err(e)) => return Err(GpuError::Device(e.to_string())),
+            None => return Err(GpuError::Device("the readback was never mapped".into())),
+        }
+        let data = staging
+            .slice(..)
+            .get_mapped_range()
+            .map_err(|e| GpuError::Device(e.to_string()))?
+            .to_vec();
+        staging.unmap();
+        Ok(data)
+    }
+}
+
+/// The scene's buffers on the device.
+struct Uploaded {
+    nodes: wgpu::Buffer,
+    tris: wgpu::Buffer,
+    tri_uv: wgpu::Buffer,
+    tri_material: wgpu::Buffer,
+    materials: wgpu::Buffer,
+    textures: wgpu::Buffer,
+    lights: wgpu::Buffer,
+    emitters: wgpu::Buffer,
+    area_pdf: wgpu::Buffer,
+    sky: wgpu::Buffer,
+    base: RadianceParams,
+    /// What the scene was, to refuse another one.
+    triangles: usize,
+    light_count: usize,
+}
+
+/// The GPU backend for one scene: its geometry, BVH, materials, textures, lights, emitters and
+/// sky uploaded once ([`GpuBackend::new`], the fallible prepare step), then baked as often as
+/// the job needs (candidates, evaluation points, their rebake).
+pub struct GpuBackend {
+    device: GpuDevice,
+    scene: Uploaded,
+}
+
+impl GpuBackend {
+    /// Uploads `tracer`'s scene to `device`.
+    pub fn new(device: GpuDevice, tracer: &Tracer) -> Result<GpuBackend, GpuError> {
+        let a = SceneArrays::new(tracer)?;
+        let d = &device;
+        let scene = Uploaded {
+            nodes: d.storage("BVH nodes", &a.nodes)?,
+            tris: d.storage("triangles", &a.tris)?,
+            tri_uv: d.storage("texture coordinates", &a.tri_uv)?,
+            tri_material: d.storage("triangle materials", &a.tri_material)?,
+            materials: d.storage("materials", &a.materials)?,
+            textures: d.storage("textures", &a.textures)?,
+            lights: d.storage("lights", &a.lights)?,
+            emitters: d.storage("emitters", &a.emitters)?,
+            area_pdf: d.storage("emitter densities", &a.area_pdf)?,
+            sky: d.storage("sky", &a.sky)?,
+            base: RadianceParams {
+                lights: a.lights.len() as u32,
+                emitters: a.emitters.len() as u32,
+                sky_kind: a.sky_kind,
+                sky_constant: a.sky_constant,
+                eps: a.eps,
+                sky_size: a.sky_size,
+                textures: (a.textures.len() > 256) as u32,
+                ..RadianceParams::default()
+            },
+            triangles: a.tris.len(),
+            light_count: a.lights.len(),
+        };
+        device.check()?;
+        Ok(GpuBackend { device, scene })
+    }
+
+    /// The adapter this backend runs on.
+    pub fn adapter(&self) -> String {
+        self.device.adapter()
+    }
+
+    /// Whether it runs on a software adapter.
+    pub fn is_software(&self) -> bool {
+        self.device.is_software()
+    }
+
+    fn same_scene(&self, tracer: &Tracer) -> Result<(), GpuError> {
+        if tracer.scene.triangle_count() != self.scene.triangles {
+            return Err(GpuError::SceneMismatch("triangle count"));
+        }
+        if tracer.scene.lights.len() != self.scene.light_count {
+            return Err(GpuError::SceneMismatch("light count"));
+        }
+        Ok(())
+    }
+
+    /// The closest hit of every ray, as [`lpnn_core::ray::RayQuery::closest_hits`] on the CPU.
+    pub fn trace_closest(
+        &self,
+        tracer: &Tracer,
+        rays: &[Ray],
+    ) -> Result<Vec<Option<Hit>>, GpuError> {
+        self.same_scene(tracer)?;
+        let mut out = Vec::with_capacity(rays.len());
+        for chunk in rays.chunks(RAYS_PER_DISPATCH) {
+            let data: Vec<[f32; 4]> = chunk
+                .iter()
+                .flat_map(|r| {
+                    [
+                        [r.origin.x, r.origin.y, r.origin.z, r.t_max.min(f32::MAX)],
+                        [r.dir.x, r.dir.y, r.dir.z, 0.0],
+                    ]
+                })
+                .collect();
+            let d = &self.device;
+            let params = d
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("hit params"),
+                    contents: bytemuck::cast_slice(&[chunk.len() as u32, 0, 0, 0]),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                });
+            let ray_buf = d.storage("rays", &data)?;
+            let hits = d.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("hits"),
+                size: (chunk.len() * 16) as u64,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            let bytes = d.run(
+                &d.closest_hit,
+                &[
+                    &params,
+                    &self.scene.nodes,
+                    &self.scene.tris,
+                    &ray_buf,
+                    &hits,
+                ],
+                chunk.len().div_ceil(64) as u32,
+                &hits,
+            )?;
+            let words: &[[u32; 4]] = bytemuck::cast_slice(&bytes);
+            for (w, r) in words.iter().zip(chunk) {
+                if w[3] == u32::MAX {
+                    out.push(None);
+                    continue;
+                }
+                let triangle = w[3] & 0x7fff_ffff;
+                let p = tracer.scene.positions[triangle as usize];
+                let normal = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+                out.push(Some(Hit {
+                    t: f32::from_bits(w[0]),
+                    triangle,
+                    u: f32::from_bits(w[1]),
+                    v: f32::from_bits(w[2]),
+                    normal,
+                    // By winding, as the CPU decides it (the kernel's flag is the same test).
+                    front_face: normal.dot(r.dir) < 0.0,
+                }));
+            }
+        }
+        Ok(out)
+    }
+
+    fn bake_sh(
+        &self,
+        tracer: &Tracer,
+        points: &[Vec3],
+        stream_ids: &[u64],
+        settings: &RadianceSettings,
+        tick: Tick,
+    ) -> Result<Vec<Sh9Rgb>, GpuError> {
+        self.same_scene(tracer)?;
+        let n = settings.samples.max(1) as usize;
+        let fib: Vec<[f32; 4]> = (0..n)
+            .map(|i| {
+                let f = fibonacci_point(i, n);
+                [f.x, f.y, f.z, 0.0]
+            })
+            .collect();
+        let d = &self.device;
+        let fib = d.storage("directions", &fib)?;
+        let per_dispatch = ((PATHS_PER_DISPATCH / n as u64).max(1) as usize).min(1 << 16);
+        let mut out = Vec::with_capacity(points.len());
+        for (points, ids) in points
+            .chunks(per_dispatch)
+            .zip(stream_ids.chunks(per_dispatch))
+        {
+            let probes: Vec<GpuProbe> = points
+                .iter()
+                .zip(ids)
+                .map(|(p, id)| {
+                    // The CPU's rotation from the probe's own stream: the same direction set.
+                    let mut rng = stream(settings.seed, stage::RADIANCE, *id);
+                    let m = glam::Mat3::from_quat(random_rotation(&mut rng)).transpose();
+                    GpuProbe {
+                        position: (*p).into(),
+                        stream_lo: *id as u32,
+                        row0: [
+                            m.x_axis.x,
+                            m.x_axis.y,
+                            m.x_axis.z,
+                            f32::from_bits((*id >> 32) as u32),
+                        ],
+                        row1: m.y_axis.extend(0.0).into(),
+                        row2: m.z_axis.extend(0.0).into(),
+                    }
+                })
+                .collect();
+            let params = RadianceParams {
+                probes: points.len() as u32,
+                samples: n as u32,
+                bounces: settings.bounces,
+                seed: [settings.seed as u32, (settings.seed >> 32) as u32],
+                ..self.scene.base
+            };
+            let params = d
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("radiance params"),
+                    contents: bytemuck::bytes_of(&params),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                });
+            let probe_buf = d.storage("probes", &probes)?;
+            let sh = d.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("sh"),
+                size: (points.len() * 27 * 4) as u64,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            let s = &self.scene;
+            let bytes = d.run(
+                &d.radiance,
+                &[
+                    &params,
+                    &s.nodes,
+                    &s.tris,
+                    &s.tri_uv,
+                    &s.tri_material,
+                    &s.materials,
+                    &s.textures,
+                    &s.lights,
+                    &s.emitters,
+                    &s.area_pdf,
+                    &s.sky,
+                    &probe_buf,
+                    &fib,
+                    &sh,
+                ],
+                points.len() as u32,
+                &sh,
+            )?;
+            let floats: &[f32] = bytemuck::cast_slice(&bytes);
+            for c in floats.chunks_exact(27) {
+                let mut sh = Sh9Rgb::ZERO;
+                for (k, coeff) in sh.coeffs.iter_mut().enumerate() {
+                    *coeff = [c[3 * k], c[3 * k + 1], c[3 * k + 2]];
+                }
+                out.push(sh);
+            }
+            tick(points.len() as u64);
+        }
+        Ok(out)
+    }
+}
+
+impl BakeBackend for GpuBackend {
+    fn name(&self) -> String {
+        format!("gpu: {}", self.adapter())
+    }
+
+    fn bake(
+        &self,
+        tracer: &Tracer,
+        points: &[Vec3],
+        stream_ids: &[u64],
+        settings: &RadianceSettings,
+        tick: Tick,
+    ) -> Result<Vec<Sh9Rgb>, BakeError> {
+        assert_eq!(points.len(), stream_ids.len(), "one stream id per point");
+        Ok(self.bake_sh(tracer, points, stream_ids, settings, tick)?)
+    }
+
+    fn closest_hits(&self, tracer: &Tracer, rays: &[Ray]) -> Result<Vec<Option<Hit>>, BakeError> {
+        Ok(self.trace_closest(tracer, rays)?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every kernel parses and validates with naga, with no device needed.
+    #[test]
+    fn shaders_validate() {
+        for (name, src) in [
+            ("radiance", shaders::RADIANCE),
+            ("closest_hit", shaders::CLOSEST_HIT),
+        ] {
+            let full = shaders::source(src);
+            let module = naga::front::wgsl::parse_str(&full)
+                .unwrap_or_else(|e| panic!("{name}.wgsl: {}", e.emit_to_string(&full)));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::empty(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{name}.wgsl does not validate: {e:?}"));
+        }
+    }
+
+    /// The host structs have the WGSL structs' sizes, as naga lays them out.
+    #[test]
+    fn host_structs_match_wgsl_layout() {
+        let module = naga::front::wgsl::parse_str(&shaders::source(shaders::RADIANCE)).unwrap();
+        let mut layouter = naga::proc::Layouter::default();
+        layouter.update(module.to_ctx()).unwrap();
+        let size = |name: &str| {
+            let (h, _) = module
+                .types
+                .iter()
+                .find(|(_, t)| t.name.as_deref() == Some(name))
+                .unwrap_or_else(|| panic!("no struct {name}"));
+            layouter[h].size as usize
+        };
+        assert_eq!(size("Node"), size_of::<upload::GpuNode>());
+        assert_eq!(size("Tri"), size_of::<upload::GpuTri>());
+        assert_eq!(size("Material"), size_of::<upload::GpuMaterial>());
+        assert_eq!(size("Light"), size_of::<upload::GpuLight>());
+        assert_eq!(size("Probe"), size_of::<GpuProbe>());
+        assert_eq!(size("Params"), size_of::<RadianceParams>());
+    }
+}

@@ -1,0 +1,416 @@
+//! The GPU backend against the CPU and against analytic answers, on whatever Vulkan adapter
+//! there is (lavapipe on the CI machine). Without one every test says it skipped; with
+//! `LPNN_REQUIRE_GPU=1` (set by `.ci/run`, where lavapipe is installed) a missing adapter fails.
+
+mod common;
+
+use common::{shared_scene, write};
+use glam::Vec3;
+use lpnn_bake::backend::{BakeBackend, CpuBackend};
+use lpnn_bake::bvh::SceneBvh;
+use lpnn_bake::gltf_import;
+use lpnn_bake::gpu::{AdapterChoice, GpuBackend, GpuDevice};
+use lpnn_bake::pipeline::{ChainSettings, Progress, bake_candidates};
+use lpnn_bake::radiance::{RadianceSettings, Tracer};
+use lpnn_bake::scene::Scene;
+use lpnn_bake::sky::Sky;
+use lpnn_core::candidates::Density;
+use lpnn_core::ray::{Ray, RayQuery};
+use lpnn_core::sh::Sh9Rgb;
+use lpnn_tests::{Gltf, levels, procedural};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+use std::f32::consts::PI;
+
+/// A device, or None after saying why the test is skipped.
+fn device(test: &str) -> Option<GpuDevice> {
+    match GpuDevice::open(AdapterChoice::Any) {
+        Ok(d) => {
+            eprintln!("{test}: on {}", d.adapter());
+            Some(d)
+        }
+        Err(e) if std::env::var_os("LPNN_REQUIRE_GPU").is_some() => {
+            panic!("{test}: LPNN_REQUIRE_GPU is set but {e}")
+        }
+        Err(e) => {
+            eprintln!("{test}: SKIPPED, {e}");
+            None
+        }
+    }
+}
+
+fn load(g: &Gltf) -> Scene {
+    let dir = tempfile::tempdir().unwrap();
+    gltf_import::load(&write(dir.path(), "scene.glb", g)).unwrap()
+}
+
+fn level(seed: u64) -> (Scene, Sky) {
+    let l = procedural::level(seed);
+    let sky = if l.sky == [0.0; 3] {
+        Sky::None
+    } else {
+        Sky::Constant(Vec3::from(l.sky))
+    };
+    (load(&l.gltf), sky)
+}
+
+/// Free points of a scene: the chain's candidates at a coarse resolution.
+fn free_points(scene: &Scene, bvh: &SceneBvh, sky: &Sky, res: u32) -> Vec<Vec3> {
+    let mut cs = ChainSettings {
+        density: Density::Resolution(res),
+        ..ChainSettings::default()
+    };
+    cs.radiance.samples = 1;
+    let set = bake_candidates(scene, bvh, sky, &CpuBackend, &cs, &Progress::quiet()).unwrap();
+    (0..set.classes.len())
+        .filter(|i| set.classes[*i] == lpnn_core::candidates::CandidateClass::Free)
+        .map(|i| set.lattice.position(i))
+        .collect()
+}
+
+#[test]
+fn closest_hits_match_the_cpu_on_100k_rays() {
+    let Some(dev) = device("closest_hits_match_the_cpu_on_100k_rays") else {
+        return;
+    };
+    let (scene, sky) = level(11);
+    let bvh = SceneBvh::build(&scene);
+    let tracer = Tracer::new(&scene, &bvh, &sky);
+    let gpu = GpuBackend::new(dev, &tracer).unwrap();
+    let (lo, hi) = (scene.bounds_min, scene.bounds_max);
+    let ext = (hi - lo).max_element();
+    let mut rng = Pcg64Mcg::seed_from_u64(5);
+    let mut inside = || lo + (hi - lo) * Vec3::new(rng.random(), rng.random(), rng.random());
+    let mut rng2 = Pcg64Mcg::seed_from_u64(6);
+    let mut unit = || {
+        let z: f32 = 1.0 - 2.0 * rng2.random::<f32>();
+        let phi = 2.0 * PI * rng2.random::<f32>();
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        Vec3::new(r * phi.cos(), r * phi.sin(), z)
+    };
+    let axes = [
+        Vec3::X,
+        Vec3::NEG_X,
+        Vec3::Y,
+        Vec3::NEG_Y,
+        Vec3::Z,
+        Vec3::NEG_Z,
+    ];
+    let mut rays = Vec::new();
+    for i in 0..100_000usize {
+        let (origin, dir) = match i % 5 {
+            // Incoherent rays from anywhere in the box.
+            0 | 1 => (inside(), unit()),
+            // Axis-parallel.
+            2 => (inside(), axes[i % 6]),
+            // Grazing the floors and walls: nearly in an axis plane.
+            3 => {
+                let d = unit();
+                let k = i % 3;
+                let mut d = d.to_array();
+                d[k] *= 1e-4;
+                (inside(), Vec3::from(d).normalize())
+            }
+            // From a thousand scene sizes away, aimed into the box.
+            _ => {
+                let target = inside();
+                let origin = target + unit() * 1000.0 * ext;
+                (origin, (target - origin).normalize())
+            }
+        };
+        rays.push(Ray {
+            origin,
+            dir,
+            t_max: f32::INFINITY,
+        });
+    }
+    let got = gpu.trace_closest(&tracer, &rays).unwrap();
+    let mut want = vec![None; rays.len()];
+    bvh.closest_hits(&rays, &mut want);
+    let (mut hits, mut ties, mut bad) = (0, 0, Vec::new());
+    for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+        match (g, w) {
+            (None, None) => {}
+            (Some(g), Some(w)) => {
+                hits += 1;
+                let close = (g.t - w.t).abs() <= 1e-5 * w.t.max(1e-3);
+                if g.triangle == w.triangle && close {
+                    assert!(
+                        (g.u - w.u).abs() < 1e-4 && (g.v - w.v).abs() < 1e-4,
+                        "ray {i}"
+                    );
+                    assert_eq!(g.front_face, w.front_face, "ray {i}");
+                } else if close {
+                    // Two triangles at the same distance: a shared edge.
+                    ties += 1;
+                } else {
+                    bad.push((i, *g, *w));
+                }
+            }
+            _ => bad.push((i, g.unwrap_or_default_hit(), w.unwrap_or_default_hit())),
+        }
+    }
+    eprintln!("{hits} hits, {ties} edge ties, {} disagreements", bad.len());
+    assert!(hits > 50_000, "the rays must mostly hit: {hits}");
+    // Rays through a shared edge or vertex may miss both triangles on one side by an ulp.
+    assert!(
+        bad.len() <= 10,
+        "{} disagreements: {:?}",
+        bad.len(),
+        &bad[..bad.len().min(5)]
+    );
+    // Coplanar, abutting faces (walls built of slabs) and shared edges: both answers are at the
+    // same distance, so both are the closest hit.
+    assert!(ties <= hits / 50, "{ties} ties");
+}
+
+trait OrDefault {
+    fn unwrap_or_default_hit(&self) -> lpnn_core::ray::Hit;
+}
+
+impl OrDefault for Option<lpnn_core::ray::Hit> {
+    fn unwrap_or_default_hit(&self) -> lpnn_core::ray::Hit {
+        self.unwrap_or(lpnn_core::ray::Hit {
+            t: f32::NAN,
+            triangle: u32::MAX,
+            u: 0.0,
+            v: 0.0,
+            normal: Vec3::ZERO,
+            front_face: false,
+        })
+    }
+}
+
+#[test]
+fn gpu_white_furnace_point_light_and_sky_are_analytic() {
+    let Some(dev) = device("gpu_white_furnace_point_light_and_sky_are_analytic") else {
+        return;
+    };
+    // Albedo 0.5, emission 2 inside a closed box: every path carries the series exactly.
+    let (le, a) = (2.0f32, 0.5f32);
+    let scene = load(&levels::furnace(Vec3::new(1.0, 1.5, 2.0), a, le));
+    let bvh = SceneBvh::build(&scene);
+    let sky = Sky::None;
+    let tracer = Tracer::new(&scene, &bvh, &sky).without_emitter_sampling();
+    let gpu = GpuBackend::new(dev, &tracer).unwrap();
+    let p = Vec3::new(0.2, -0.3, 0.4);
+    for bounces in 0..=4u32 {
+        let s = RadianceSettings {
+            samples: 2048,
+            bounces,
+            seed: 3,
+        };
+        let sh = gpu.bake(&tracer, &[p], &[0], &s, &|_| {}).unwrap()[0];
+        let expect: f32 = (0..=bounces).map(|k| le * a.powi(k as i32)).sum();
+        let c0 = sh.coeffs[0][0] / (4.0 * PI).sqrt();
+        // Exact up to two bounces; Russian roulette from the third on is unbiased but noisy.
+        let tol = if bounces <= 2 { 1e-4 } else { 1e-2 };
+        assert!(
+            (c0 - expect).abs() < tol * expect,
+            "bounces {bounces}: {c0} vs {expect}"
+        );
+    }
+    drop(gpu);
+
+    // A point light of 100 cd at 2 m, with the L2 truncation's factor facing it.
+    let dev = device("point light").unwrap();
+    let mut g = Gltf::new();
+    let black = g.material([0.0; 3], [0.0; 3], None, false);
+    let far = g.mesh(
+        &[
+            [500.0, 500.0, 500.0],
+            [500.1, 500.0, 500.0],
+            [500.0, 500.1, 500.0],
+        ],
+        None,
+        Some(black),
+        4,
+    );
+    g.instance(far);
+    g.light(
+        serde_json::json!({"type": "point", "intensity": 100.0, "color": [1.0, 0.5, 0.25]}),
+        serde_json::json!({"translation": [2.0, 0.0, 0.0]}),
+    );
+    let scene = load(&g);
+    let bvh = SceneBvh::build(&scene);
+    let sky = Sky::Constant(Vec3::splat(0.5));
+    let tracer = Tracer::new(&scene, &bvh, &sky);
+    let gpu = GpuBackend::new(dev, &tracer).unwrap();
+    let p = scene.to_local(glam::DVec3::ZERO);
+    let sh = gpu
+        .bake(&tracer, &[p], &[0], &RadianceSettings::default(), &|_| {})
+        .unwrap()[0];
+    let exact = 100.0 / 4.0;
+    // Facing the light: 1.0625 × the delta's irradiance, plus the sky's π × 0.5.
+    let e = sh.irradiance(Vec3::X);
+    let want = 1.0625 * exact + 0.5 * PI;
+    assert!((e.x - want).abs() < 1e-2 * want, "{e} vs {want}");
+    let e = sh.irradiance(Vec3::NEG_X);
+    let want = 0.0625 * exact + 0.5 * PI;
+    assert!((e.x - want).abs() < 2e-2 * want, "{e} vs {want}");
+    assert!((sh.irradiance(Vec3::X).y - (0.5 * 1.0625 * exact + 0.5 * PI)).abs() < 0.3);
+}
+
+/// Relative RMSE of irradiance over six normals.
+fn rel(a: &[Sh9Rgb], b: &[Sh9Rgb]) -> f64 {
+    let normals = [
+        Vec3::X,
+        Vec3::NEG_X,
+        Vec3::Y,
+        Vec3::NEG_Y,
+        Vec3::Z,
+        Vec3::NEG_Z,
+    ];
+    let (mut num, mut den) = (0.0f64, 0.0f64);
+    for (x, y) in a.iter().zip(b) {
+        for n in normals {
+            let (ex, ey) = (x.irradiance(n), y.irradiance(n));
+            num += (ex - ey).length_squared() as f64;
+            den += ey.length_squared() as f64;
+        }
+    }
+    (num / den.max(1e-30)).sqrt()
+}
+
+#[test]
+fn zero_bounces_match_the_cpu_sample_by_sample() {
+    let Some(dev) = device("zero_bounces_match_the_cpu_sample_by_sample") else {
+        return;
+    };
+    // No emitter sampling and no bounce: each direction sees the sky or an emitter, with no
+    // random number drawn but the probe's rotation, which both take from the same stream.
+    let (scene, sky) = level(4);
+    let bvh = SceneBvh::build(&scene);
+    let tracer = Tracer::new(&scene, &bvh, &sky).without_emitter_sampling();
+    let points = free_points(&scene, &bvh, &sky, 8);
+    let ids: Vec<u64> = (0..points.len() as u64).collect();
+    let gpu = GpuBackend::new(dev, &tracer).unwrap();
+    let s = RadianceSettings {
+        samples: 128,
+        bounces: 0,
+        seed: 9,
+    };
+    let g = gpu.bake(&tracer, &points, &ids, &s, &|_| {}).unwrap();
+    let c = CpuBackend
+        .bake(&tracer, &points, &ids, &s, &|_| {})
+        .unwrap();
+    let r = rel(&g, &c);
+    eprintln!("{} probes, relative difference {r:.2e}", points.len());
+    assert!(r < 1e-3, "{r}");
+}
+
+/// GPU against CPU on one scene: their difference must be the Monte Carlo noise, measured
+/// between two CPU bakes of different seeds (so the test can fail on a bias).
+fn within_noise(name: &str, scene: &Scene, sky: &Sky, res: u32, dev: GpuDevice) {
+    let bvh = SceneBvh::build(scene);
+    let tracer = Tracer::new(scene, &bvh, sky);
+    let points = free_points(scene, &bvh, sky, res);
+    let ids: Vec<u64> = (0..points.len() as u64).collect();
+    let gpu = GpuBackend::new(dev, &tracer).unwrap();
+    let s = |seed| RadianceSettings {
+        samples: 256,
+        bounces: 2,
+        seed,
+    };
+    let c1 = CpuBackend
+        .bake(&tracer, &points, &ids, &s(1), &|_| {})
+        .unwrap();
+    let c2 = CpuBackend
+        .bake(&tracer, &points, &ids, &s(2), &|_| {})
+        .unwrap();
+    let g = gpu.bake(&tracer, &points, &ids, &s(3), &|_| {}).unwrap();
+    let noise = rel(&c2, &c1);
+    let diff = rel(&g, &c1);
+    // The fields' means: a bias shows here even where noise hides it per probe.
+    let mean = |v: &[Sh9Rgb]| {
+        v.iter()
+            .map(|s| s.coeffs[0].iter().sum::<f32>() as f64)
+            .sum::<f64>()
+    };
+    let (mg, mc) = (mean(&g), 0.5 * (mean(&c1) + mean(&c2)));
+    eprintln!(
+        "{name}: {} probes, GPU-CPU {diff:.4}, CPU-CPU {noise:.4}, means {mg:.4} vs {mc:.4}",
+        points.len()
+    );
+    assert!(
+        diff.is_finite()
+            && g.iter()
+                .all(|s| s.coeffs.iter().flatten().all(|c| c.is_finite()))
+    );
+    assert!(
+        diff < 1.35 * noise + 1e-6,
+        "{name}: GPU differs by {diff}, noise is {noise}"
+    );
+    assert!(
+        (mg - mc).abs() <= 0.03 * mc.abs() + 1e-9,
+        "{name}: means {mg} vs {mc}"
+    );
+}
+
+#[test]
+fn gpu_bake_matches_cpu_within_noise_on_generated_levels() {
+    for seed in [2u64, 7] {
+        let Some(dev) = device("gpu_bake_matches_cpu_within_noise_on_generated_levels") else {
+            return;
+        };
+        let (scene, sky) = level(seed);
+        within_noise(&format!("level {seed}"), &scene, &sky, 8, dev);
+    }
+}
+
+#[test]
+fn gpu_bake_matches_cpu_within_noise_on_shared_scenes() {
+    for name in [
+        "cornell_box.glb",
+        "CornellBox.glb",
+        "PCCMExample.glb",
+        "MixedLightingExample/MixedLightingExample.gltf",
+    ] {
+        let Some(dev) = device("gpu_bake_matches_cpu_within_noise_on_shared_scenes") else {
+            return;
+        };
+        let scene = gltf_import::load(&shared_scene(name)).unwrap();
+        within_noise(name, &scene, &Sky::None, 6, dev);
+    }
+}
+
+#[test]
+fn gpu_chain_classifies_as_the_cpu_and_repeats_its_bits() {
+    let Some(dev) = device("gpu_chain_classifies_as_the_cpu_and_repeats_its_bits") else {
+        return;
+    };
+    let (scene, sky) = level(3);
+    let bvh = SceneBvh::build(&scene);
+    let tracer = Tracer::new(&scene, &bvh, &sky);
+    let gpu = GpuBackend::new(dev, &tracer).unwrap();
+    let mut cs = ChainSettings {
+        density: Density::Resolution(10),
+        ..ChainSettings::default()
+    };
+    cs.radiance.samples = 64;
+    let cpu = bake_candidates(&scene, &bvh, &sky, &CpuBackend, &cs, &Progress::quiet()).unwrap();
+    let a = bake_candidates(&scene, &bvh, &sky, &gpu, &cs, &Progress::quiet()).unwrap();
+    let b = bake_candidates(&scene, &bvh, &sky, &gpu, &cs, &Progress::quiet()).unwrap();
+    let differ = cpu
+        .classes
+        .iter()
+        .zip(&a.classes)
+        .filter(|(x, y)| x != y)
+        .count();
+    eprintln!(
+        "{} candidates, {differ} classed differently",
+        cpu.classes.len()
+    );
+    assert!(
+        differ <= cpu.classes.len() / 1000,
+        "{differ} of {}",
+        cpu.classes.len()
+    );
+    assert_eq!(a.classes, b.classes);
+    let bits = |s: &[Sh9Rgb]| -> Vec<u32> {
+        s.iter()
+            .flat_map(|s| s.coeffs.iter().flatten().map(|c| c.to_bits()))
+            .collect()
+    };
+    assert_eq!(bits(&a.sh), bits(&b.sh), "the GPU repeats its bits");
+}
