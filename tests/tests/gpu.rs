@@ -1,6 +1,7 @@
 //! The GPU backend against the CPU and against analytic answers, on whatever Vulkan adapter
-//! there is (lavapipe on the CI machine). Without one every test says it skipped; with
-//! `LPNN_REQUIRE_GPU=1` (set by `.ci/run`, where lavapipe is installed) a missing adapter fails.
+//! there is (lavapipe on the CI machine). Without one every test says it skipped, unless an
+//! adapter is expected: where lavapipe's driver is installed (the setup script installs
+//! `mesa-vulkan-drivers`) or `LPNN_REQUIRE_GPU` is set, a device that does not open fails.
 
 mod common;
 
@@ -22,6 +23,15 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use std::f32::consts::PI;
 
+/// Whether this machine should have an adapter.
+fn expected() -> bool {
+    std::env::var_os("LPNN_REQUIRE_GPU").is_some()
+        || std::fs::read_dir("/usr/share/vulkan/icd.d").is_ok_and(|d| {
+            d.flatten()
+                .any(|e| e.file_name().to_string_lossy().starts_with("lvp_icd"))
+        })
+}
+
 /// A device, or None after saying why the test is skipped.
 fn device(test: &str) -> Option<GpuDevice> {
     match GpuDevice::open(AdapterChoice::Any) {
@@ -29,8 +39,10 @@ fn device(test: &str) -> Option<GpuDevice> {
             eprintln!("{test}: on {}", d.adapter());
             Some(d)
         }
-        Err(e) if std::env::var_os("LPNN_REQUIRE_GPU").is_some() => {
-            panic!("{test}: LPNN_REQUIRE_GPU is set but {e}")
+        Err(e) if expected() => {
+            panic!(
+                "{test}: a Vulkan adapter is expected here (lavapipe is installed or LPNN_REQUIRE_GPU is set), but {e}"
+            )
         }
         Err(e) => {
             eprintln!("{test}: SKIPPED, {e}");
@@ -413,4 +425,55 @@ fn gpu_chain_classifies_as_the_cpu_and_repeats_its_bits() {
             .collect()
     };
     assert_eq!(bits(&a.sh), bits(&b.sh), "the GPU repeats its bits");
+}
+
+/// A device that fails every call, as a lost GPU does.
+struct Lost;
+
+impl BakeBackend for Lost {
+    fn name(&self) -> String {
+        "gpu: lost".into()
+    }
+    fn bake(
+        &self,
+        _: &Tracer,
+        _: &[Vec3],
+        _: &[u64],
+        _: &RadianceSettings,
+        _: lpnn_bake::backend::Tick,
+    ) -> Result<Vec<Sh9Rgb>, lpnn_bake::backend::BakeError> {
+        Err(lpnn_bake::gpu::GpuError::DeviceLost("unplugged".into()).into())
+    }
+    fn closest_hits(
+        &self,
+        _: &Tracer,
+        _: &[Ray],
+    ) -> Result<Vec<Option<lpnn_core::ray::Hit>>, lpnn_bake::backend::BakeError> {
+        Err(lpnn_bake::gpu::GpuError::Timeout.into())
+    }
+}
+
+#[test]
+fn a_failing_gpu_falls_back_to_the_cpu_with_the_same_result() {
+    let (scene, sky) = level(5);
+    let bvh = SceneBvh::build(&scene);
+    let cs = ChainSettings {
+        density: Density::Resolution(6),
+        ..ChainSettings::default()
+    };
+    let fb = lpnn_bake::backend::Fallback::new(Lost);
+    let a = bake_candidates(&scene, &bvh, &sky, &fb, &cs, &Progress::quiet()).unwrap();
+    let b = bake_candidates(&scene, &bvh, &sky, &CpuBackend, &cs, &Progress::quiet()).unwrap();
+    assert_eq!(a.classes, b.classes);
+    assert_eq!(a.sh, b.sh);
+    let why = fb.fell_back().expect("it fell back");
+    assert!(why.contains("took longer"), "{why}");
+    assert!(
+        fb.name().starts_with("cpu (after gpu: lost failed)"),
+        "{}",
+        fb.name()
+    );
+    // Without a fallback the failure is the caller's error.
+    let e = bake_candidates(&scene, &bvh, &sky, &Lost, &cs, &Progress::quiet()).unwrap_err();
+    assert!(e.to_string().contains("GPU backend"), "{e}");
 }

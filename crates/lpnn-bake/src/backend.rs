@@ -131,7 +131,7 @@ impl<B: BakeBackend> BakeBackend for Fallback<B> {
         tick: Tick,
     ) -> Result<Vec<Sh9Rgb>, BakeError> {
         if !self.failed() {
-            // Progress restarts on the CPU: count what the GPU finished apart.
+            // Points of dispatches that finished before the failure are ticked again by the CPU.
             match self
                 .primary
                 .bake(tracer, points, stream_ids, settings, tick)

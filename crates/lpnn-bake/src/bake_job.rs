@@ -128,6 +128,8 @@ pub struct Prepared {
     pub scene: String,
     pub chain: ChainSettings,
     pub eval_points_s: f64,
+    /// The backend that baked it ([`BakeBackend::name`]).
+    pub backend: String,
 }
 
 /// What `methods` need at `target` together.
@@ -218,6 +220,7 @@ pub fn prepare(
         scene: scene.source.display().to_string(),
         chain,
         eval_points_s: t.elapsed().as_secs_f64(),
+        backend: backend.name(),
     })
 }
 
@@ -306,6 +309,7 @@ pub fn place(
             .as_ref()
             .map(|r| serde_json::to_value(r).expect("report serialises")),
         method_details: placement.details.clone(),
+        backend: Some(p.backend.clone()),
     };
     let layout = Layout::new(&kept_pos, &kept_sh, &placement.scores, &tetra, provenance);
     Ok(BakeOutput {

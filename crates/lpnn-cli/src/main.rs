@@ -5,9 +5,10 @@ mod compare;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use glam::{DVec3, Vec3};
-use lpnn_bake::backend::CpuBackend;
+use lpnn_bake::backend::{BakeBackend, CpuBackend, Fallback};
 use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::gltf_import;
+use lpnn_bake::gpu::{AdapterChoice, GpuBackend, GpuDevice, GpuError};
 use lpnn_bake::output::{candidates_files, write_atomic};
 use lpnn_bake::pipeline::{ChainSettings, Progress, bake_candidates};
 use lpnn_bake::preview::{PreviewSettings, png, render_linear};
@@ -70,6 +71,8 @@ struct BakeArgs {
     #[command(flatten)]
     scene: SceneArgs,
     #[command(flatten)]
+    backend: BackendArgs,
+    #[command(flatten)]
     lattice: LatticeArgs,
     /// Share of the free candidates to remove, in [0, 1): keeps round((1 - R_t) N) [default: 0.5].
     #[arg(long, conflicts_with_all = ["budget", "max_error"], allow_negative_numbers = true)]
@@ -124,6 +127,8 @@ struct CompareArgs {
     #[command(flatten)]
     scene: SceneArgs,
     #[command(flatten)]
+    backend: BackendArgs,
+    #[command(flatten)]
     lattice: LatticeArgs,
     /// Methods, comma-separated.
     #[arg(long, default_value = "dense,uniform,random,geometric,greedy,lpnn")]
@@ -159,6 +164,8 @@ struct CompareArgs {
 struct EvalArgs {
     #[command(flatten)]
     scene: SceneArgs,
+    #[command(flatten)]
+    backend: BackendArgs,
     /// The layout from `lpnn bake`, or a candidates file from `lpnn features` (its free
     /// candidates are the probes).
     #[arg(long)]
@@ -197,10 +204,30 @@ struct SceneArgs {
     allow_unlit: bool,
 }
 
+/// Where the bake runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum BackendChoice {
+    /// A hardware GPU when there is one (Vulkan), the CPU otherwise or when the GPU fails.
+    Auto,
+    Cpu,
+    /// Any Vulkan adapter, software ones (lavapipe) included; its failures are errors.
+    Gpu,
+}
+
+#[derive(Args)]
+struct BackendArgs {
+    /// Baking backend. `auto` leaves out software adapters such as lavapipe, which are slower
+    /// than the CPU backend; `gpu` takes them.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    backend: BackendChoice,
+}
+
 #[derive(Args)]
 struct FeaturesArgs {
     #[command(flatten)]
     scene: SceneArgs,
+    #[command(flatten)]
+    backend: BackendArgs,
     #[command(flatten)]
     lattice: LatticeArgs,
     /// Output JSON; the feature matrix goes beside it with the extension .npy.
@@ -234,6 +261,62 @@ fn floats(s: &str, n: usize, what: &str) -> Result<Vec<f64>> {
         bail!("{what} {s:?}: expected {n} finite comma-separated numbers");
     }
     Ok(v)
+}
+
+/// The backend a command bakes on.
+enum Backend {
+    Cpu(CpuBackend),
+    Auto(Fallback<GpuBackend>),
+    Gpu(GpuBackend),
+}
+
+impl Backend {
+    /// Opens what `choice` asks for and uploads the scene; no device is opened for `cpu`.
+    fn open(choice: BackendChoice, tracer: &Tracer) -> Result<Backend> {
+        Ok(match choice {
+            BackendChoice::Cpu => Backend::Cpu(CpuBackend),
+            BackendChoice::Gpu => {
+                let dev = GpuDevice::open(AdapterChoice::Any).context("--backend gpu")?;
+                Backend::Gpu(
+                    GpuBackend::new(dev, tracer).context("--backend gpu: uploading the scene")?,
+                )
+            }
+            BackendChoice::Auto => match GpuDevice::open(AdapterChoice::Hardware) {
+                // No hardware GPU: the CPU, as asked.
+                Err(GpuError::NoAdapter { .. }) => Backend::Cpu(CpuBackend),
+                Err(e) => {
+                    eprintln!("warning: GPU unavailable ({e}); baking on the CPU");
+                    Backend::Cpu(CpuBackend)
+                }
+                Ok(dev) => match GpuBackend::new(dev, tracer) {
+                    Ok(g) => Backend::Auto(Fallback::new(g)),
+                    Err(e) => {
+                        eprintln!(
+                            "warning: the GPU cannot take this scene ({e}); baking on the CPU"
+                        );
+                        Backend::Cpu(CpuBackend)
+                    }
+                },
+            },
+        })
+    }
+
+    fn get(&self) -> &dyn BakeBackend {
+        match self {
+            Backend::Cpu(b) => b,
+            Backend::Auto(b) => b,
+            Backend::Gpu(b) => b,
+        }
+    }
+
+    /// Says once that the GPU failed and the CPU finished the bake.
+    fn report(&self) {
+        if let Backend::Auto(b) = self
+            && let Some(why) = b.fell_back()
+        {
+            eprintln!("warning: the GPU failed ({why}); the CPU finished the bake");
+        }
+    }
 }
 
 /// A scene ready to trace, and how long its import (with the sky) and its BVH took.
@@ -403,7 +486,9 @@ fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
         bvh_s,
     } = load_scene(&a.scene)?;
     let settings = chain_settings(&a.lattice, &a.scene)?;
-    let set = bake_candidates(&scene, &bvh, &sky, &CpuBackend, &settings, &progress)?;
+    let backend = Backend::open(a.backend.backend, &Tracer::new(&scene, &bvh, &sky))?;
+    let set = bake_candidates(&scene, &bvh, &sky, backend.get(), &settings, &progress)?;
+    backend.report();
     let npy_path = a.out.with_extension("npy");
     let npy_name = npy_path
         .file_name()
@@ -518,14 +603,16 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
         ..eval_settings(a.eps, a.ref_samples, layout.samples)?
     };
     let (lo, hi) = layout.bounds;
+    let backend = Backend::open(a.backend.backend, &tracer)?;
     let eps = lpnn_bake::eval_points::bake_eval_points(
         &tracer,
-        &CpuBackend,
+        backend.get(),
         lo,
         hi,
         &settings,
         &progress,
     )?;
+    backend.report();
     if eps.positions.is_empty() {
         bail!(
             "{}: no evaluation point found in free space inside the layout's bounds",
@@ -670,15 +757,17 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
         cost: a.cost,
         seed: a.scene.seed,
     };
+    let backend = Backend::open(a.backend.backend, &Tracer::new(&scene, &bvh, &sky))?;
     let mut out = bake_layout(
         &scene,
         &bvh,
         &sky,
-        &CpuBackend,
+        backend.get(),
         &job,
         method.as_ref(),
         &progress,
     )?;
+    backend.report();
     out.layout.provenance.timings.import_s = import_s;
     out.layout.provenance.timings.bvh_s = bvh_s;
     out.layout.provenance.timings.total_s = t0.elapsed().as_secs_f64();
@@ -828,7 +917,9 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
     let refs: Vec<&dyn lpnn_core::placement::PlacementMethod> =
         methods.iter().map(|m| m.as_ref()).collect();
     let needs = needs_of(&refs, JobTarget::Rt(0.5));
-    let p = prepare(&scene, &bvh, &sky, &CpuBackend, &job, needs, &progress)?;
+    let backend = Backend::open(a.backend.backend, &Tracer::new(&scene, &bvh, &sky))?;
+    let p = prepare(&scene, &bvh, &sky, backend.get(), &job, needs, &progress)?;
+    backend.report();
     let bake_s = p.set.timings.classify_s
         + p.set.timings.radiance_s
         + p.set.timings.features_s
@@ -878,7 +969,7 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
                 &scene,
                 &bvh,
                 &sky,
-                &CpuBackend,
+                backend.get(),
                 &c,
                 &progress,
             )?;

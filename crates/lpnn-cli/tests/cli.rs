@@ -705,3 +705,63 @@ fn unlit_scenes_and_bad_outputs_are_refused_before_any_work() {
             .starts_with(b"glTF")
     );
 }
+
+#[test]
+fn backend_is_chosen_and_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |backend: &str| {
+        let out = dir.path().join(format!("{backend}.json"));
+        let r = lpnn()
+            .args([
+                "-q",
+                "bake",
+                "--method",
+                "uniform",
+                "--resolution",
+                "5",
+                "--samples",
+                "32",
+                "--eps",
+                "32",
+                "--backend",
+                backend,
+                "--scene",
+            ])
+            .arg(scene("cornell_box.glb"))
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&r.stderr).into_owned();
+        let json = std::fs::read(&out)
+            .ok()
+            .map(|b| serde_json::from_slice::<serde_json::Value>(&b).unwrap());
+        (r.status.success(), stderr, json)
+    };
+    let (ok, err, json) = run("cpu");
+    assert!(ok, "{err}");
+    assert_eq!(json.unwrap()["provenance"]["backend"], "cpu");
+    // The CI machine has no hardware GPU: auto is the CPU there, and says nothing about it.
+    let (ok, err, json) = run("auto");
+    assert!(ok, "{err}");
+    let b = json.unwrap()["provenance"]["backend"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert!(b == "cpu" || b.starts_with("gpu: "), "{b}");
+    // `gpu` takes lavapipe where it is installed, and is an error naming the flag without one.
+    let (ok, err, json) = run("gpu");
+    if ok {
+        let b = json.unwrap()["provenance"]["backend"]
+            .as_str()
+            .unwrap()
+            .to_string();
+        assert!(b.starts_with("gpu: ") && b.contains("Vulkan"), "{b}");
+    } else {
+        assert!(
+            err.contains("--backend gpu") && err.contains("adapter"),
+            "{err}"
+        );
+        assert!(json.is_none());
+    }
+}

@@ -94,6 +94,10 @@ pub struct Provenance {
     /// the selection rule, inference time).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub method_details: Option<serde_json::Value>,
+    /// Where the probes were baked: "cpu", or "gpu: <adapter> (Vulkan, <kind>)", or "cpu
+    /// (after <gpu> failed)" when `--backend auto` fell back.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub backend: Option<String>,
 }
 
 /// The file.

@@ -19,7 +19,7 @@
 //! Kernels, one WGSL file each under `shaders/`, with `common.wgsl` (traversal, triangle test,
 //! random numbers) prepended: `radiance.wgsl` (the integrator of [`crate::radiance`], one
 //! workgroup per probe) and `closest_hit.wgsl` (batches of rays: the classification rays and the
-//! traversal parity test). The feature rays stay on the CPU: they are 1 to 3% of a bake.
+//! traversal parity test). The feature rays stay on the CPU: under 5% of a CPU bake.
 //!
 //! What the GPU computes is what the CPU computes, with two differences, both statistical:
 //! the paths draw from a 32-bit counter-based generator (PCG's hash, keyed by seed, probe and
