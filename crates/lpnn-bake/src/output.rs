@@ -1,6 +1,6 @@
 //! Files the chain writes: the candidates as JSON, the feature matrix as `.npy`. Every file is
-//! written to a temporary sibling and renamed into place, so a failed run never leaves a
-//! half-written file or destroys the previous one.
+//! written through [`write_atomic`]: to a temporary sibling renamed into place, so a failed or
+//! interrupted run never leaves a half-written file or destroys the previous one.
 
 use crate::pipeline::{CandidateSet, ChainSettings};
 use lpnn_core::candidates::CandidateClass;
@@ -17,36 +17,117 @@ pub struct WriteError {
     pub source: std::io::Error,
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
+/// Temporary files being written now, so that an interrupted run can remove them
+/// ([`remove_temporaries`], called from the binary's SIGINT/SIGTERM handler).
+static PENDING: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// Removes the temporary files of writes still in progress (on an interrupt).
+pub fn remove_temporaries() {
+    let pending = PENDING.lock().unwrap_or_else(|p| p.into_inner());
+    for p in pending.iter() {
+        let _ = std::fs::remove_file(p);
+    }
+}
+
+/// The temporary sibling of `name` written by process `pid`: `.NAME.lpnn-PID.tmp`.
+fn temporary_name(name: &str, pid: u32) -> String {
+    format!(".{name}.lpnn-{pid}.tmp")
+}
+
+/// Removes temporaries of `name` left in `dir` by runs that no longer exist (killed hard).
+fn remove_stale(dir: &Path, name: &str) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    let prefix = format!(".{name}.lpnn-");
+    for e in entries.flatten() {
+        let f = e.file_name();
+        let f = f.to_string_lossy();
+        let Some(pid) = f
+            .strip_prefix(&prefix)
+            .and_then(|r| r.strip_suffix(".tmp"))
+            .and_then(|p| p.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        // Linux: a live process has /proc/PID; elsewhere leave them be.
+        if Path::new("/proc/self").exists() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
+/// Writes `bytes` to `path` without ever leaving it half-written:
+/// - a regular file (or a new one) is written to a temporary sibling and renamed into place,
+///   keeping the old file's permissions; a read-only one is refused;
+/// - a symbolic link is followed: its target is replaced so, and the link kept;
+/// - anything else (`/dev/null`, a pipe, a terminal) is written to directly, as a shell would.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
     let fail = |source| WriteError {
         path: path.to_path_buf(),
         source,
     };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
+    let mut target = path.to_path_buf();
+    if let Ok(m) = std::fs::symlink_metadata(path)
+        && m.file_type().is_symlink()
+    {
+        target = std::fs::canonicalize(path).map_err(fail)?;
+    }
+    let old = std::fs::metadata(&target).ok();
+    if let Some(m) = &old {
+        if m.is_dir() {
+            return Err(fail(std::io::Error::new(
+                std::io::ErrorKind::IsADirectory,
+                "is a folder",
+            )));
+        }
+        if !m.is_file() {
+            let mut f = std::fs::OpenOptions::new()
+                .write(true)
+                .open(&target)
+                .map_err(fail)?;
+            return f.write_all(bytes).map_err(fail);
+        }
+        if m.permissions().readonly() {
+            return Err(fail(std::io::Error::new(
+                std::io::ErrorKind::PermissionDenied,
+                "the file is read-only (left as it is)",
+            )));
+        }
+    }
+    let dir = match target.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
     };
-    let name = path.file_name().ok_or_else(|| {
+    let name = target.file_name().ok_or_else(|| {
         fail(std::io::Error::new(
             std::io::ErrorKind::InvalidInput,
             "not a file name",
         ))
     })?;
-    let tmp = dir.join(format!(
-        ".{}.{}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
+    let name = name.to_string_lossy();
+    remove_stale(&dir, &name);
+    let tmp = dir.join(temporary_name(&name, std::process::id()));
+    PENDING
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .push(tmp.clone());
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
+        if let Some(m) = &old {
+            f.set_permissions(m.permissions())?;
+        }
         f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        std::fs::rename(&tmp, &target)
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
+    PENDING
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .retain(|p| p != &tmp);
     result.map_err(fail)
 }
 
@@ -224,6 +305,61 @@ pub fn candidates_files(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[cfg(unix)]
+    #[test]
+    fn writes_never_destroy_what_the_path_names() {
+        use std::os::unix::fs::{PermissionsExt, symlink};
+        let dir = tempfile::tempdir().unwrap();
+        // A symlink is followed: its target gets the bytes, the link stays a link.
+        let real = dir.path().join("real.json");
+        std::fs::write(&real, b"old").unwrap();
+        let link = dir.path().join("link.json");
+        symlink(&real, &link).unwrap();
+        write_atomic(&link, b"new").unwrap();
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(std::fs::read(&real).unwrap(), b"new");
+        // The mode is kept.
+        std::fs::set_permissions(&real, std::fs::Permissions::from_mode(0o640)).unwrap();
+        write_atomic(&real, b"newer").unwrap();
+        let mode = std::fs::metadata(&real).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o640);
+        // A read-only file is refused and left as it is.
+        std::fs::set_permissions(&real, std::fs::Permissions::from_mode(0o444)).unwrap();
+        let e = write_atomic(&real, b"x").unwrap_err();
+        assert!(e.to_string().contains("read-only"), "{e}");
+        assert_eq!(std::fs::read(&real).unwrap(), b"newer");
+        // A device is written through, not replaced by a regular file.
+        write_atomic(Path::new("/dev/null"), b"gone").unwrap();
+        let m = std::fs::metadata("/dev/null").unwrap();
+        assert!(!m.is_file(), "/dev/null is still a device");
+        // A folder is an error.
+        assert!(write_atomic(dir.path(), b"x").is_err());
+        // Temporaries of a run that died are removed by the next write; a live one's stay.
+        let out = dir.path().join("out.json");
+        let dead = dir.path().join(temporary_name("out.json", u32::MAX - 1));
+        let live = dir
+            .path()
+            .join(temporary_name("out.json", std::process::id()));
+        std::fs::write(&dead, b"stale").unwrap();
+        write_atomic(&out, b"ok").unwrap();
+        assert!(!dead.exists(), "the dead run's temporary is gone");
+        assert!(
+            !live.exists(),
+            "this run's own temporary was renamed into place"
+        );
+        assert_eq!(std::fs::read(&out).unwrap(), b"ok");
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert!(names.iter().all(|n| !n.ends_with(".tmp")), "{names:?}");
+    }
 
     #[test]
     fn npy_header_is_aligned() {

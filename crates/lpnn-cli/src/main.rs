@@ -451,6 +451,13 @@ fn load_sky(a: &SceneArgs) -> Result<Sky> {
 }
 
 fn main() -> Result<()> {
+    // An interrupted run removes the temporaries of the writes it had under way; what the
+    // outputs held before stays.
+    let _ = ctrlc::set_handler(|| {
+        lpnn_bake::output::remove_temporaries();
+        eprintln!("interrupted: outputs not yet written keep what they held");
+        std::process::exit(130);
+    });
     let cli = Cli::parse();
     if let Some(n) = cli.threads {
         rayon::ThreadPoolBuilder::new()

@@ -765,3 +765,43 @@ fn backend_is_chosen_and_recorded() {
         assert!(json.is_none());
     }
 }
+
+#[cfg(unix)]
+#[test]
+fn an_interrupted_bake_keeps_the_old_output_and_leaves_no_temporary() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("layout.json");
+    std::fs::write(&out, b"previous").unwrap();
+    let mut child = lpnn()
+        .args([
+            "-q",
+            "bake",
+            "--method",
+            "greedy",
+            "--resolution",
+            "24",
+            "--samples",
+            "512",
+            "--scene",
+        ])
+        .arg(scene("cornell_box.glb"))
+        .arg("--out")
+        .arg(&out)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{status:?}");
+    assert_eq!(std::fs::read(&out).unwrap(), b"previous");
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["layout.json"]);
+}
