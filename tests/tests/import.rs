@@ -355,13 +355,73 @@ fn bad_inputs_are_errors_naming_file_and_part() {
     assert_eq!(gltf_import::load(&p).unwrap_err().part, Part::File);
     let full = triangle().to_glb();
     std::fs::write(&p, &full[..full.len() / 2]).unwrap();
-    assert!(gltf_import::load(&p).is_err());
+    let e = gltf_import::load(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("truncated GLB")
+            && e.contains(&format!("declares {} bytes", full.len()))
+            && e.contains(&format!("the file has {}", full.len() / 2)),
+        "{e}"
+    );
+    // Cut inside the binary chunk but with the header's length patched to match: the chunk says it.
+    let mut cut = full[..full.len() - 8].to_vec();
+    let n = cut.len() as u32;
+    cut[8..12].copy_from_slice(&n.to_le_bytes());
+    std::fs::write(&p, &cut).unwrap();
+    let e = gltf_import::load(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("chunk 1 (BIN)") && e.contains("past the file's end"),
+        "{e}"
+    );
     assert_eq!(
         gltf_import::load(&dir.path().join("absent.glb"))
             .unwrap_err()
             .part,
         Part::File
     );
+}
+
+#[test]
+fn uris_stay_in_the_scene_folder_and_never_read_forever() {
+    let root = tempfile::tempdir().unwrap();
+    let dir = root.path().join("level");
+    std::fs::create_dir(&dir).unwrap();
+    let g = triangle();
+    std::fs::write(root.path().join("outside.bin"), &g.bin).unwrap();
+    let with_uri = |uri: &str| {
+        let mut doc = g.json.clone();
+        doc["buffers"] = json!([{"byteLength": g.bin.len(), "uri": uri}]);
+        let p = dir.join("scene.gltf");
+        std::fs::write(&p, serde_json::to_vec(&doc).unwrap()).unwrap();
+        p
+    };
+    // A path leaving the folder is refused, and read when allowed.
+    let p = with_uri("../outside.bin");
+    let e = gltf_import::load(&p).unwrap_err();
+    assert_eq!(e.part, Part::Buffer(0));
+    assert!(e.to_string().contains("outside the scene's folder"), "{e}");
+    let allow = gltf_import::ImportOptions {
+        allow_outside_folder: true,
+    };
+    assert!(gltf_import::load_with(&p, allow).is_ok());
+    // An absolute path too.
+    let abs = root.path().join("outside.bin");
+    let e = gltf_import::load(&with_uri(abs.to_str().unwrap())).unwrap_err();
+    assert!(e.to_string().contains("outside the scene's folder"), "{e}");
+    // A device is not a buffer, even when allowed: it would be read forever.
+    let e = gltf_import::load_with(&with_uri("/dev/urandom"), allow).unwrap_err();
+    assert!(e.to_string().contains("not a regular file"), "{e}");
+    // Nor through a link inside the folder.
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::symlink("/dev/urandom", dir.join("random.bin")).unwrap();
+        let e = gltf_import::load(&with_uri("random.bin")).unwrap_err();
+        assert!(e.to_string().contains("outside the scene's folder"), "{e}");
+    }
+    // A file longer than byteLength is read up to it only.
+    let mut long = g.bin.clone();
+    long.extend(vec![0u8; 4096]);
+    std::fs::write(dir.join("long.bin"), &long).unwrap();
+    assert!(gltf_import::load(&with_uri("long.bin")).is_ok());
 }
 
 #[test]

@@ -202,6 +202,9 @@ struct SceneArgs {
     /// probes are all zero and whose every error reads 0%.
     #[arg(long)]
     allow_unlit: bool,
+    /// Read buffer and image URIs that leave the scene's folder (refused by default).
+    #[arg(long)]
+    allow_outside_uris: bool,
 }
 
 /// Where the bake runs.
@@ -328,10 +331,17 @@ struct Loaded {
     bvh_s: f64,
 }
 
+fn import(a: &SceneArgs) -> Result<lpnn_bake::scene::Scene> {
+    let options = gltf_import::ImportOptions {
+        allow_outside_folder: a.allow_outside_uris,
+    };
+    Ok(gltf_import::load_with(&a.scene, options)?)
+}
+
 fn load_scene(a: &SceneArgs) -> Result<Loaded> {
     let t0 = Instant::now();
     let sky = load_sky(a)?;
-    let scene = gltf_import::load(&a.scene)?;
+    let scene = import(a)?;
     check_scene(a, &scene, &sky)?;
     let import_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
@@ -568,7 +578,7 @@ fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
 fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     let t0 = Instant::now();
     let sky = load_sky(&a.scene)?;
-    let scene = gltf_import::load(&a.scene.scene)?;
+    let scene = import(&a.scene)?;
     check_scene(&a.scene, &scene, &sky)?;
     let scene_bounds = (
         scene.to_world(scene.bounds_min),

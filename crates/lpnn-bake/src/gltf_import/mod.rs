@@ -61,6 +61,7 @@ enum ViewData {
 
 pub(crate) struct Ctx {
     file: PathBuf,
+    options: ImportOptions,
     buffers: Vec<Vec<u8>>,
     views: Vec<ViewData>,
 }
@@ -91,8 +92,73 @@ pub const MAX_COORDINATE: f64 = 1e10;
 /// nodes lose the geometry beyond (a node scale of 1e20 used to panic in the BVH build).
 pub const MAX_EXTENT: f64 = 1e7;
 
-/// Import the glTF file at `path`.
+/// Images read from files larger than this are refused (a texture of 16k × 16k RGBA is 1 GiB
+/// only uncompressed; a compressed file beyond it is not a texture).
+pub const MAX_IMAGE_FILE: u64 = 1 << 30;
+
+/// What the importer may read besides the file itself.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ImportOptions {
+    /// Read buffer and image URIs that leave the scene's folder (`../../etc/passwd`, absolute
+    /// paths). Off by default: a scene from elsewhere cannot make lpnn read other files.
+    pub allow_outside_folder: bool,
+}
+
+/// Import the glTF file at `path`, reading its URIs inside its folder only.
 pub fn load(path: &Path) -> Result<Scene, ImportError> {
+    load_with(path, ImportOptions::default())
+}
+
+/// A GLB's header and chunk lengths against the file's: a truncated file says so.
+fn check_glb(bytes: &[u8]) -> Result<(), String> {
+    if !bytes.starts_with(b"glTF") {
+        return Ok(());
+    }
+    let word = |at: usize| {
+        bytes
+            .get(at..at + 4)
+            .map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]) as usize)
+    };
+    let Some(declared) = word(8) else {
+        return Err(format!(
+            "truncated GLB: {} bytes, shorter than its 12-byte header",
+            bytes.len()
+        ));
+    };
+    if declared > bytes.len() {
+        return Err(format!(
+            "truncated GLB: the header declares {declared} bytes, the file has {}",
+            bytes.len()
+        ));
+    }
+    let mut at = 12;
+    let mut i = 0;
+    while at < declared {
+        let (Some(len), Some(kind)) = (word(at), word(at + 4)) else {
+            return Err(format!(
+                "truncated GLB: chunk {i} has no complete header at byte {at}"
+            ));
+        };
+        let kind = match kind {
+            0x4E4F_534A => "JSON",
+            0x004E_4942 => "BIN",
+            _ => "unknown",
+        };
+        let end = at + 8 + len;
+        if end > declared {
+            return Err(format!(
+                "truncated GLB: chunk {i} ({kind}) declares {len} bytes, {} past the file's end",
+                end - declared
+            ));
+        }
+        at = end;
+        i += 1;
+    }
+    Ok(())
+}
+
+/// Import the glTF file at `path` as `options` allow.
+pub fn load_with(path: &Path, options: ImportOptions) -> Result<Scene, ImportError> {
     let file = path.to_path_buf();
     let fail = |part: Part, message: String| ImportError {
         file: file.clone(),
@@ -100,6 +166,7 @@ pub fn load(path: &Path) -> Result<Scene, ImportError> {
         message,
     };
     let bytes = std::fs::read(path).map_err(|e| fail(Part::File, format!("cannot read: {e}")))?;
+    check_glb(&bytes).map_err(|m| fail(Part::File, m))?;
     let gltf = gltf::Gltf::from_slice_without_validation(&bytes)
         .map_err(|e| fail(Part::File, format!("not a glTF file: {e}")))?;
     let blob = gltf.blob;
@@ -122,6 +189,7 @@ pub fn load(path: &Path) -> Result<Scene, ImportError> {
     let base = path.parent().unwrap_or(Path::new("."));
     let mut ctx = Ctx {
         file: file.clone(),
+        options,
         buffers: Vec::new(),
         views: Vec::new(),
     };
@@ -172,7 +240,24 @@ fn validate(root: &gltf::json::Root) -> Result<(), (String, String)> {
     first.map_or(Ok(()), Err)
 }
 
-fn read_uri(ctx: &Ctx, base: &Path, uri: &str, part: Part) -> Result<Vec<u8>, ImportError> {
+/// How much of a URI's file is read.
+#[derive(Clone, Copy)]
+enum Limit {
+    /// At most this many bytes (a buffer's byteLength; the rest of a longer file is unused).
+    Prefix(u64),
+    /// The whole file, refused beyond this size (an image).
+    Whole(u64),
+}
+
+/// The bytes a URI names: a data URI, or a regular file inside the scene's folder (unless the
+/// options allow others), read within `limit` (so nothing reads forever).
+fn read_uri(
+    ctx: &Ctx,
+    base: &Path,
+    uri: &str,
+    part: Part,
+    limit: Limit,
+) -> Result<Vec<u8>, ImportError> {
     if let Some(rest) = uri.strip_prefix("data:") {
         let (_, data) = rest
             .split_once(";base64,")
@@ -183,7 +268,54 @@ fn read_uri(ctx: &Ctx, base: &Path, uri: &str, part: Part) -> Result<Vec<u8>, Im
     }
     let decoded = percent_decode(uri);
     let p = base.join(&decoded);
-    std::fs::read(&p).map_err(|e| ctx.err(part, format!("cannot read {}: {e}", p.display())))
+    let cannot =
+        |e: std::io::Error| ctx.err(part.clone(), format!("cannot read {}: {e}", p.display()));
+    let real = std::fs::canonicalize(&p).map_err(cannot)?;
+    if !ctx.options.allow_outside_folder {
+        let folder = std::fs::canonicalize(base).map_err(cannot)?;
+        if !real.starts_with(&folder) {
+            return Err(ctx.err(
+                part,
+                format!(
+                    "URI {uri:?} names {}, outside the scene's folder {}: refused (--allow-outside-uris reads it)",
+                    real.display(),
+                    folder.display()
+                ),
+            ));
+        }
+    }
+    let meta = std::fs::metadata(&real).map_err(cannot)?;
+    if !meta.is_file() {
+        return Err(ctx.err(
+            part,
+            format!(
+                "URI {uri:?} names {}, which is not a regular file",
+                real.display()
+            ),
+        ));
+    }
+    let take = match limit {
+        Limit::Prefix(n) => n,
+        Limit::Whole(n) => n,
+    };
+    if let Limit::Whole(limit) = limit
+        && meta.len() > limit
+    {
+        return Err(ctx.err(
+            part,
+            format!(
+                "{} has {} bytes, more than the {limit} it may have",
+                p.display(),
+                meta.len()
+            ),
+        ));
+    }
+    use std::io::Read;
+    let mut out = Vec::new();
+    std::fs::File::open(&real)
+        .and_then(|f| f.take(take).read_to_end(&mut out))
+        .map_err(cannot)?;
+    Ok(out)
 }
 
 fn percent_decode(s: &str) -> String {
@@ -227,7 +359,13 @@ fn load_buffers(
     for buffer in doc.buffers() {
         let part = Part::Buffer(buffer.index());
         let data = match buffer.source() {
-            gltf::buffer::Source::Uri(uri) => read_uri(ctx, base, uri, part.clone())?,
+            gltf::buffer::Source::Uri(uri) => read_uri(
+                ctx,
+                base,
+                uri,
+                part.clone(),
+                Limit::Prefix(buffer.length() as u64),
+            )?,
             gltf::buffer::Source::Bin => match blob.take() {
                 Some(b) if buffer.index() == 0 => b,
                 _ if meshopt_fallback(&buffer) => vec![0; buffer.length()],
@@ -396,9 +534,13 @@ impl Builder<'_> {
         let part = Part::Image(image.index());
         let bytes = match image.source() {
             gltf::image::Source::View { view, .. } => self.ctx.view_bytes(view.index())?.to_vec(),
-            gltf::image::Source::Uri { uri, .. } => {
-                read_uri(self.ctx, self.base, uri, part.clone())?
-            }
+            gltf::image::Source::Uri { uri, .. } => read_uri(
+                self.ctx,
+                self.base,
+                uri,
+                part.clone(),
+                Limit::Whole(MAX_IMAGE_FILE),
+            )?,
         };
         let img = image::load_from_memory(&bytes)
             .map_err(|e| self.ctx.err(part, format!("cannot decode: {e}")))?
