@@ -214,7 +214,35 @@ fn gltf_output_still_loads_with_the_same_meshes() {
     j.job.evaluate = false;
     let out = run(&scene, &bvh, &j).unwrap();
     assert!(out.report.is_none());
-    let bytes = lpnn_bake::output::gltf_with_layout(&src, &out.layout.to_json()).unwrap();
+    use lpnn_bake::output::{GltfFormat, gltf_with_layout};
+    let opts = gltf_import::ImportOptions::default();
+    let json = out.layout.to_json();
+    // JSON glTF, self-contained: loads from another folder with the same meshes.
+    let text = gltf_with_layout(&src, &json, GltfFormat::Json, opts).unwrap();
+    assert!(text.starts_with(b"{"), "a .gltf is JSON");
+    let p = dir.path().join("with_layout.gltf");
+    std::fs::write(&p, &text).unwrap();
+    assert_eq!(gltf_import::load(&p).unwrap().positions, scene.positions);
+    // And from it, binary again (the data URI stays a data URI).
+    let p2 = dir.path().join("again.glb");
+    std::fs::write(
+        &p2,
+        gltf_with_layout(&p, &json, GltfFormat::Glb, opts).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(gltf_import::load(&p2).unwrap().positions, scene.positions);
+    // A .gltf with an external buffer, written elsewhere, embeds the buffer.
+    let mixed = common::shared_scene("MixedLightingExample/MixedLightingExample.gltf");
+    let m = gltf_with_layout(&mixed, &json, GltfFormat::Glb, opts).unwrap();
+    let p3 = dir.path().join("mixed.glb");
+    std::fs::write(&p3, &m).unwrap();
+    let (a, b) = (
+        gltf_import::load(&p3).unwrap(),
+        gltf_import::load(&mixed).unwrap(),
+    );
+    assert_eq!(a.positions, b.positions);
+    assert_eq!(a.textures, b.textures);
+    let bytes = gltf_with_layout(&src, &json, GltfFormat::Glb, opts).unwrap();
     let p = dir.path().join("with_layout.glb");
     std::fs::write(&p, &bytes).unwrap();
     let again = gltf_import::load(&p).unwrap();

@@ -557,10 +557,36 @@ fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, ReadError> {
     })
 }
 
-/// The scene file at `scene` with `layout_json` added as `extras.lpnn` of its scene object
-/// (the default scene, else the first). GLB stays GLB with its binary chunk untouched; a
-/// `.gltf` stays JSON with the same (relative) URIs, so write it beside the original.
-pub fn gltf_with_layout(scene: &Path, layout_json: &[u8]) -> Result<Vec<u8>, ReadError> {
+/// How the scene with its layout is written.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GltfFormat {
+    /// Binary glTF (`.glb`): the JSON chunk rewritten, the binary chunk kept.
+    Glb,
+    /// JSON glTF (`.gltf`), self-contained: the binary chunk becomes a base64 data URI.
+    Json,
+}
+
+impl GltfFormat {
+    /// The format an output path's extension names (`.glb` or `.gltf`), or None.
+    pub fn from_path(path: &Path) -> Option<GltfFormat> {
+        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+            "glb" => Some(GltfFormat::Glb),
+            "gltf" => Some(GltfFormat::Json),
+            _ => None,
+        }
+    }
+}
+
+/// The scene file at `scene` with `layout_json` in `extras.lpnn` of its default scene object,
+/// written as `format`. Files the scene names by relative URI are embedded as data URIs (read
+/// under the importer's rules), so the result loads from any folder.
+pub fn gltf_with_layout(
+    scene: &Path,
+    layout_json: &[u8],
+    format: GltfFormat,
+    options: crate::gltf_import::ImportOptions,
+) -> Result<Vec<u8>, ReadError> {
+    use base64::Engine;
     let fail = |part: &str, message: String| ReadError {
         path: scene.to_path_buf(),
         part: part.into(),
@@ -569,35 +595,14 @@ pub fn gltf_with_layout(scene: &Path, layout_json: &[u8]) -> Result<Vec<u8>, Rea
     let bytes = std::fs::read(scene).map_err(|e| fail("file", format!("cannot read: {e}")))?;
     let layout: serde_json::Value =
         serde_json::from_slice(layout_json).map_err(|e| fail("layout", e.to_string()))?;
-    let glb = bytes.starts_with(b"glTF");
-    let (json_bytes, bin): (&[u8], Option<&[u8]>) = if glb {
-        let u32_at = |o: usize| -> Result<usize, ReadError> {
-            bytes
-                .get(o..o + 4)
-                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
-                .ok_or_else(|| fail("file", "truncated GLB".into()))
-        };
-        let jl = u32_at(12)?;
-        let json = bytes
-            .get(20..20 + jl)
-            .ok_or_else(|| fail("file", "truncated GLB JSON chunk".into()))?;
-        let rest = 20 + jl;
-        let bin = if bytes.len() >= rest + 8 {
-            let bl = u32_at(rest)?;
-            Some(
-                bytes
-                    .get(rest + 8..rest + 8 + bl)
-                    .ok_or_else(|| fail("file", "truncated GLB BIN chunk".into()))?,
-            )
-        } else {
-            None
-        };
-        (json, bin)
+    let (json_bytes, bin) = if bytes.starts_with(b"glTF") {
+        let glb = gltf::Glb::from_slice(&bytes).map_err(|e| fail("file", format!("GLB: {e}")))?;
+        (glb.json.into_owned(), glb.bin.map(|b| b.into_owned()))
     } else {
-        (&bytes, None)
+        (bytes, None)
     };
     let mut doc: serde_json::Value =
-        serde_json::from_slice(json_bytes).map_err(|e| fail("file", format!("JSON: {e}")))?;
+        serde_json::from_slice(&json_bytes).map_err(|e| fail("file", format!("JSON: {e}")))?;
     let index = doc["scene"].as_u64().unwrap_or(0) as usize;
     let scenes = doc
         .get_mut("scenes")
@@ -606,39 +611,77 @@ pub fn gltf_with_layout(scene: &Path, layout_json: &[u8]) -> Result<Vec<u8>, Rea
     let target = scenes
         .get_mut(index)
         .ok_or_else(|| fail(&format!("scenes[{index}]"), "missing".into()))?;
-    if !target.is_object() {
+    let Some(target) = target.as_object_mut() else {
         return Err(fail(&format!("scenes[{index}]"), "not an object".into()));
-    }
+    };
     let extras = target
-        .as_object_mut()
-        .expect("checked")
         .entry("extras")
         .or_insert_with(|| serde_json::json!({}));
     if !extras.is_object() {
         *extras = serde_json::json!({});
     }
     extras["lpnn"] = layout;
-    let mut js = serde_json::to_vec(&doc).expect("JSON serialises");
-    if !glb {
-        return Ok(js);
+    // External files become data URIs; the binary chunk too, for JSON output.
+    let b64 = base64::engine::general_purpose::STANDARD;
+    for (kind, mime, part) in [
+        ("buffers", "application/octet-stream", "buffers"),
+        ("images", "application/octet-stream", "images"),
+    ] {
+        let Some(items) = doc.get_mut(kind).and_then(|v| v.as_array_mut()) else {
+            continue;
+        };
+        for (i, item) in items.iter_mut().enumerate() {
+            let uri = item.get("uri").and_then(|u| u.as_str()).map(str::to_owned);
+            let data = match uri {
+                Some(u) if u.starts_with("data:") => continue,
+                Some(u) => {
+                    let p = if kind == "buffers" {
+                        crate::gltf_import::error::Part::Buffer(i)
+                    } else {
+                        crate::gltf_import::error::Part::Image(i)
+                    };
+                    crate::gltf_import::read_scene_uri(scene, &u, p, 1 << 31, options)
+                        .map_err(|e| fail(&format!("{part}[{i}]"), e.message))?
+                }
+                None if kind == "buffers" && i == 0 && format == GltfFormat::Json => match &bin {
+                    Some(b) => b.clone(),
+                    None => continue,
+                },
+                None => continue,
+            };
+            let mime = item
+                .get("mimeType")
+                .and_then(|m| m.as_str())
+                .unwrap_or(mime)
+                .to_owned();
+            item["uri"] =
+                serde_json::Value::String(format!("data:{mime};base64,{}", b64.encode(&data)));
+        }
     }
-    while !js.len().is_multiple_of(4) {
-        js.push(b' ');
+    let js = serde_json::to_vec(&doc).expect("JSON serialises");
+    match format {
+        GltfFormat::Json => Ok(js),
+        GltfFormat::Glb => {
+            let mut js = js;
+            while !js.len().is_multiple_of(4) {
+                js.push(b' ');
+            }
+            let bin = bin.map(|mut b| {
+                b.resize(b.len().next_multiple_of(4), 0);
+                b
+            });
+            let length = 12 + 8 + js.len() + bin.as_ref().map_or(0, |b| 8 + b.len());
+            let glb = gltf::Glb {
+                header: gltf::binary::Header {
+                    magic: *b"glTF",
+                    version: 2,
+                    length: u32::try_from(length)
+                        .map_err(|_| fail("file", format!("{length} bytes: too large for GLB")))?,
+                },
+                json: std::borrow::Cow::Owned(js),
+                bin: bin.map(std::borrow::Cow::Owned),
+            };
+            glb.to_vec().map_err(|e| fail("file", format!("GLB: {e}")))
+        }
     }
-    let total = 12 + 8 + js.len() + bin.map_or(0, |b| 8 + b.len().next_multiple_of(4));
-    let mut out = Vec::with_capacity(total);
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(js.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&js);
-    if let Some(b) = bin {
-        let padded = b.len().next_multiple_of(4);
-        out.extend_from_slice(&(padded as u32).to_le_bytes());
-        out.extend_from_slice(b"BIN\0");
-        out.extend_from_slice(b);
-        out.resize(out.len() + padded - b.len(), 0);
-    }
-    Ok(out)
 }

@@ -9,6 +9,7 @@ use lpnn_bake::backend::{BakeBackend, CpuBackend, Fallback};
 use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::gltf_import;
 use lpnn_bake::gpu::{AdapterChoice, GpuBackend, GpuDevice, GpuError};
+use lpnn_bake::output::GltfFormat;
 use lpnn_bake::output::{candidates_files, write_atomic};
 use lpnn_bake::pipeline::{ChainSettings, Progress, bake_candidates};
 use lpnn_bake::preview::{PreviewSettings, png, render_linear};
@@ -758,6 +759,15 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
     let mut outputs = vec![a.out.as_path()];
     outputs.extend(a.gltf_out.as_deref());
     check_outputs(&[a.scene.scene.as_path()], &outputs)?;
+    let gltf_format = match &a.gltf_out {
+        Some(g) => Some(GltfFormat::from_path(g).with_context(|| {
+            format!(
+                "--gltf-out {}: name a .glb (binary glTF) or a .gltf (JSON glTF) file",
+                g.display()
+            )
+        })?),
+        None => None,
+    };
     let Loaded {
         sky,
         scene,
@@ -789,8 +799,11 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
     out.layout.provenance.timings.bvh_s = bvh_s;
     out.layout.provenance.timings.total_s = t0.elapsed().as_secs_f64();
     let json = out.layout.to_json();
-    if let Some(g) = &a.gltf_out {
-        let bytes = lpnn_bake::output::gltf_with_layout(&a.scene.scene, &json)?;
+    if let (Some(g), Some(format)) = (&a.gltf_out, gltf_format) {
+        let options = gltf_import::ImportOptions {
+            allow_outside_folder: a.scene.allow_outside_uris,
+        };
+        let bytes = lpnn_bake::output::gltf_with_layout(&a.scene.scene, &json, format, options)?;
         write_atomic(g, &bytes)?;
     }
     write_atomic(&a.out, &json)?;

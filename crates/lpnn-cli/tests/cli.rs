@@ -805,3 +805,56 @@ fn an_interrupted_bake_keeps_the_old_output_and_leaves_no_temporary() {
         .collect();
     assert_eq!(names, ["layout.json"]);
 }
+
+#[test]
+fn gltf_out_writes_what_its_extension_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let bake = |gltf_out: &str| {
+        lpnn()
+            .args([
+                "-q",
+                "bake",
+                "--method",
+                "uniform",
+                "--resolution",
+                "4",
+                "--samples",
+                "16",
+            ])
+            .args(["--no-eval", "--scene"])
+            .arg(scene("cornell_box.glb"))
+            .arg("--out")
+            .arg(dir.path().join("l.json"))
+            .arg("--gltf-out")
+            .arg(dir.path().join(gltf_out))
+            .output()
+            .unwrap()
+    };
+    let r = bake("level.gltf");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let text = std::fs::read(dir.path().join("level.gltf")).unwrap();
+    let doc: serde_json::Value = serde_json::from_slice(&text).expect("a .gltf is JSON glTF");
+    assert!(doc["scenes"][0]["extras"]["lpnn"]["probes"].is_array());
+    assert!(
+        doc["buffers"][0]["uri"]
+            .as_str()
+            .unwrap()
+            .starts_with("data:")
+    );
+    let r = bake("level.glb");
+    assert!(r.status.success());
+    assert!(
+        std::fs::read(dir.path().join("level.glb"))
+            .unwrap()
+            .starts_with(b"glTF")
+    );
+    std::fs::remove_file(dir.path().join("l.json")).unwrap();
+    let r = bake("level.obj");
+    assert!(!r.status.success());
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(e.contains("--gltf-out") && e.contains(".gltf"), "{e}");
+    assert!(
+        !dir.path().join("l.json").exists(),
+        "refused before any work"
+    );
+}

@@ -109,6 +109,25 @@ pub fn load(path: &Path) -> Result<Scene, ImportError> {
     load_with(path, ImportOptions::default())
 }
 
+/// The bytes a URI of the scene at `scene` names, under the importer's rules (inside the
+/// scene's folder unless `options` allow others, regular files only, at most `limit` bytes).
+pub fn read_scene_uri(
+    scene: &Path,
+    uri: &str,
+    part: Part,
+    limit: u64,
+    options: ImportOptions,
+) -> Result<Vec<u8>, ImportError> {
+    let ctx = Ctx {
+        file: scene.to_path_buf(),
+        options,
+        buffers: Vec::new(),
+        views: Vec::new(),
+    };
+    let base = scene.parent().unwrap_or(Path::new("."));
+    read_uri(&ctx, base, uri, part, Limit::Whole(limit))
+}
+
 /// A GLB's header and chunk lengths against the file's: a truncated file says so.
 fn check_glb(bytes: &[u8]) -> Result<(), String> {
     if !bytes.starts_with(b"glTF") {
