@@ -68,7 +68,7 @@ pub enum ChainError {
     Lattice(#[from] LatticeError),
     #[error("SH field: {0}")]
     Field(#[from] FieldError),
-    #[error("bounds {0:?}..{1:?} do not overlap the scene")]
+    #[error("bounds ({}, {}, {})..({}, {}, {}) m do not overlap the scene", .0.x, .0.y, .0.z, .1.x, .1.y, .1.z)]
     BoundsOutsideScene(DVec3, DVec3),
     #[error(transparent)]
     Backend(#[from] crate::backend::BakeError),

@@ -243,12 +243,14 @@ struct FeaturesArgs {
 struct PreviewArgs {
     #[command(flatten)]
     scene: SceneArgs,
-    #[arg(long, default_value_t = 320)]
+    /// Image width in pixels (1 to 8192).
+    #[arg(long, default_value_t = 320, value_parser = clap::value_parser!(u32).range(1..=8192))]
     width: u32,
-    #[arg(long, default_value_t = 240)]
+    /// Image height in pixels (1 to 8192).
+    #[arg(long, default_value_t = 240, value_parser = clap::value_parser!(u32).range(1..=8192))]
     height: u32,
-    /// Paths per pixel.
-    #[arg(long, default_value_t = 16)]
+    /// Paths per pixel (1 to 65536; width × height × spp at most 2^30 paths).
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=65536))]
     spp: u32,
     /// Output PNG.
     #[arg(long)]
@@ -556,14 +558,23 @@ fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
             a.out.display()
         );
     }
+    let paths = a.width as u64 * a.height as u64 * a.spp as u64;
+    if paths > 1 << 30 {
+        bail!(
+            "preview {}x{} at {} paths per pixel is {paths} paths, more than 2^30 (hours on a CPU): lower --spp or the size",
+            a.width,
+            a.height,
+            a.spp
+        );
+    }
     check_outputs(&[a.scene.scene.as_path()], &[a.out.as_path()])?;
     let Loaded {
         sky, scene, bvh, ..
     } = load_scene(&a.scene)?;
     let tracer = Tracer::new(&scene, &bvh, &sky);
     let settings = PreviewSettings {
-        width: a.width.clamp(1, 8192),
-        height: a.height.clamp(1, 8192),
+        width: a.width,
+        height: a.height,
         spp: a.spp,
         bounces: a.scene.bounces.unwrap_or(2),
         seed: a.scene.seed,

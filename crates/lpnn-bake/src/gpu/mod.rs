@@ -41,6 +41,7 @@ use lpnn_core::ray::{Hit, Ray};
 use lpnn_core::rng::{stage, stream};
 use lpnn_core::sh::Sh9Rgb;
 use lpnn_core::sphere::{fibonacci_point, random_rotation};
+use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use upload::{GpuProbe, RadianceParams, SceneArrays};
@@ -133,8 +134,30 @@ fn rank(t: wgpu::DeviceType) -> u32 {
 }
 
 impl GpuDevice {
+    /// Whether this machine may have a hardware GPU: Linux exposes one as a DRM render node
+    /// (`/dev/dri/renderD*`), NVIDIA's driver as `/dev/nvidia*`, WSL as `/dev/dxg`. Where none
+    /// exists `--backend auto` goes to the CPU without loading Vulkan at all. Elsewhere
+    /// (not Linux) it is always true and the adapter list decides.
+    pub fn hardware_present() -> bool {
+        if !cfg!(target_os = "linux") {
+            return true;
+        }
+        let any = |dir: &str, prefix: &str| {
+            std::fs::read_dir(dir).is_ok_and(|d| {
+                d.flatten()
+                    .any(|e| e.file_name().to_string_lossy().starts_with(prefix))
+            })
+        };
+        any("/dev/dri", "renderD") || any("/dev", "nvidia") || Path::new("/dev/dxg").exists()
+    }
+
     /// Opens the best Vulkan adapter that `choice` allows and compiles the kernels.
     pub fn open(choice: AdapterChoice) -> Result<GpuDevice, GpuError> {
+        if choice == AdapterChoice::Hardware && !Self::hardware_present() {
+            return Err(GpuError::NoAdapter {
+                software_only: false,
+            });
+        }
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
         desc.backends = wgpu::Backends::VULKAN;
         desc.flags = wgpu::InstanceFlags::empty();
