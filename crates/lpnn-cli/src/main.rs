@@ -431,6 +431,12 @@ fn check_outputs(inputs: &[&std::path::Path], outputs: &[&std::path::Path]) -> R
                 dir.display()
             );
         }
+        if std::fs::metadata(o).is_ok_and(|m| m.is_file() && m.permissions().readonly()) {
+            bail!(
+                "{}: the file is read-only; refusing to replace it",
+                o.display()
+            );
+        }
         let probe = dir.join(format!(".lpnn-write-check.{}.tmp", std::process::id()));
         std::fs::write(&probe, b"")
             .with_context(|| format!("{}: cannot write in {}", o.display(), dir.display()))?;
@@ -463,7 +469,63 @@ fn load_sky(a: &SceneArgs) -> Result<Sky> {
     Ok(Sky::None)
 }
 
-fn main() -> Result<()> {
+/// Prints the error and those of its causes that add something: library errors already
+/// include their cause in their message, and anyhow would print it again under "Caused by".
+fn report(e: &anyhow::Error) {
+    eprint!("{}", render(e));
+}
+
+fn render(e: &anyhow::Error) -> String {
+    let mut shown = e.to_string();
+    let mut out = format!("Error: {shown}\n");
+    let mut first = true;
+    for cause in e.chain().skip(1) {
+        let text = cause.to_string();
+        if shown.contains(&text) {
+            continue;
+        }
+        if first {
+            out.push_str("\nCaused by:\n");
+            first = false;
+        }
+        out.push_str(&format!("    {text}\n"));
+        shown.push_str(&text);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn causes_already_in_the_message_are_not_repeated() {
+        let io = std::io::Error::new(std::io::ErrorKind::PermissionDenied, "no write access");
+        let e = anyhow::Error::new(lpnn_bake::output::WriteError {
+            path: "out.json".into(),
+            source: io,
+        });
+        let text = render(&e);
+        assert_eq!(text.matches("no write access").count(), 1, "{text}");
+        assert!(!text.contains("Caused by"), "{text}");
+        // A context that does not repeat its cause keeps it.
+        let e = anyhow::anyhow!("adapter lost").context("--backend gpu");
+        let text = render(&e);
+        assert!(text.contains("Caused by:\n    adapter lost"), "{text}");
+    }
+}
+
+fn main() -> std::process::ExitCode {
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            report(&e);
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> Result<()> {
     // An interrupted run removes the temporaries of the writes it had under way; what the
     // outputs held before stays.
     let _ = ctrlc::set_handler(|| {

@@ -858,3 +858,34 @@ fn gltf_out_writes_what_its_extension_names() {
         "refused before any work"
     );
 }
+
+#[cfg(unix)]
+#[test]
+fn a_read_only_output_is_refused_before_any_work() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("c.json");
+    std::fs::write(&out, b"keep").unwrap();
+    std::fs::set_permissions(&out, std::fs::Permissions::from_mode(0o444)).unwrap();
+    let r = lpnn()
+        .args([
+            "-q",
+            "features",
+            "--resolution",
+            "3",
+            "--samples",
+            "8",
+            "--scene",
+        ])
+        .arg(scene("cornell_box.glb"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(e.contains("read-only"), "{e}");
+    assert_eq!(e.matches("read-only").count(), 1, "{e}");
+    assert!(!e.contains("Caused by"), "{e}");
+    assert_eq!(std::fs::read(&out).unwrap(), b"keep");
+}
