@@ -494,27 +494,6 @@ fn render(e: &anyhow::Error) -> String {
     out
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn causes_already_in_the_message_are_not_repeated() {
-        let io = std::io::Error::new(std::io::ErrorKind::PermissionDenied, "no write access");
-        let e = anyhow::Error::new(lpnn_bake::output::WriteError {
-            path: "out.json".into(),
-            source: io,
-        });
-        let text = render(&e);
-        assert_eq!(text.matches("no write access").count(), 1, "{text}");
-        assert!(!text.contains("Caused by"), "{text}");
-        // A context that does not repeat its cause keeps it.
-        let e = anyhow::anyhow!("adapter lost").context("--backend gpu");
-        let text = render(&e);
-        assert!(text.contains("Caused by:\n    adapter lost"), "{text}");
-    }
-}
-
 fn main() -> std::process::ExitCode {
     match run() {
         Ok(()) => std::process::ExitCode::SUCCESS,
@@ -1140,4 +1119,25 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
         pictures.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn causes_already_in_the_message_are_not_repeated() {
+        let io = std::io::Error::new(std::io::ErrorKind::PermissionDenied, "no write access");
+        let e = anyhow::Error::new(lpnn_bake::output::WriteError {
+            path: "out.json".into(),
+            source: io,
+        });
+        let text = render(&e);
+        assert_eq!(text.matches("no write access").count(), 1, "{text}");
+        assert!(!text.contains("Caused by"), "{text}");
+        // A context that does not repeat its cause keeps it.
+        let e = anyhow::anyhow!("adapter lost").context("--backend gpu");
+        let text = render(&e);
+        assert!(text.contains("Caused by:\n    adapter lost"), "{text}");
+    }
 }
