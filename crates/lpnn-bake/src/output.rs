@@ -454,7 +454,7 @@ pub fn read_probes(
             .iter()
             .map(|p| glam::DVec3::from_array(p.position))
             .collect(),
-        sh: layout.sh(),
+        sh: layout.sh().map_err(|e| fail("layout", e.to_string()))?,
         samples: layout.provenance.samples,
         bounces: layout.provenance.bounces,
         bounds: scene_bounds,

@@ -247,7 +247,7 @@ impl Layout {
         }
         let t = Tetrahedralization::new(&p, self.provenance.seed)
             .map_err(|e| LayoutError::Structure(format!("probes: {e}")))?;
-        let sh = self.sh();
+        let sh = self.sh()?;
         let scores: Vec<f32> = self.probes.iter().map(|p| p.score).collect();
         let fresh = Layout::new(&p, &sh, &scores, &t, Provenance::default());
         if fresh.kind != self.kind {
@@ -291,14 +291,17 @@ impl Layout {
         serde_json::to_vec_pretty(self).expect("a layout serialises")
     }
 
-    /// The probes' SH.
-    pub fn sh(&self) -> Vec<Sh9Rgb> {
+    /// The probes' SH; a probe without exactly 27 coefficients (a layout built by hand, not
+    /// read by [`Layout::from_json`], which refuses it) is an error naming it.
+    pub fn sh(&self) -> Result<Vec<Sh9Rgb>, LayoutError> {
         self.probes
             .iter()
-            .map(|p| {
-                let mut f = [0.0f32; 27];
-                f.copy_from_slice(&p.sh);
-                Sh9Rgb::from_flat(&f)
+            .enumerate()
+            .map(|(i, p)| {
+                let f: &[f32; 27] = p.sh.as_slice().try_into().map_err(|_| {
+                    LayoutError::Probe(i, format!("has {} SH coefficients, not 27", p.sh.len()))
+                })?;
+                Ok(Sh9Rgb::from_flat(f))
             })
             .collect()
     }

@@ -144,6 +144,11 @@ fn check_glb(bytes: &[u8]) -> Result<(), String> {
             bytes.len()
         ));
     };
+    if declared < 20 {
+        return Err(format!(
+            "not a GLB: the header declares {declared} bytes, less than a header and one chunk (20)"
+        ));
+    }
     if declared > bytes.len() {
         return Err(format!(
             "truncated GLB: the header declares {declared} bytes, the file has {}",
@@ -185,8 +190,20 @@ pub fn load_with(path: &Path, options: ImportOptions) -> Result<Scene, ImportErr
         message,
     };
     let bytes = std::fs::read(path).map_err(|e| fail(Part::File, format!("cannot read: {e}")))?;
-    check_glb(&bytes).map_err(|m| fail(Part::File, m))?;
-    let gltf = gltf::Gltf::from_slice_without_validation(&bytes)
+    load_slice(&bytes, path, options)
+}
+
+/// Import a glTF file already in memory; `path` names it in errors and its folder is where
+/// relative URIs are read. (The fuzz target `fuzz/fuzz_targets/import_gltf.rs` enters here.)
+pub fn load_slice(bytes: &[u8], path: &Path, options: ImportOptions) -> Result<Scene, ImportError> {
+    let file = path.to_path_buf();
+    let fail = |part: Part, message: String| ImportError {
+        file: file.clone(),
+        part,
+        message,
+    };
+    check_glb(bytes).map_err(|m| fail(Part::File, m))?;
+    let gltf = gltf::Gltf::from_slice_without_validation(bytes)
         .map_err(|e| fail(Part::File, format!("not a glTF file: {e}")))?;
     let blob = gltf.blob;
     let mut root = gltf.document.into_json();
@@ -250,13 +267,49 @@ pub fn load_with(path: &Path, options: ImportOptions) -> Result<Scene, ImportErr
 
 fn validate(root: &gltf::json::Root) -> Result<(), (String, String)> {
     use gltf::json::validation::Validate;
-    let mut first: Option<(String, String)> = None;
-    root.validate(root, gltf::json::Path::new, &mut |path, e| {
-        if first.is_none() {
-            first = Some((path().to_string(), format!("{e}")));
+    // gltf-json 1.4's primitive hook indexes `accessors` with the POSITION index before that
+    // index is checked (a panic, found by fuzzing): check the primitives' accessors first.
+    let accessors = root.accessors.len();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            let named = prim
+                .attributes
+                .iter()
+                .map(|(k, v)| (format!("attributes.{}", semantic_name(k)), v.value()))
+                .chain(prim.indices.map(|i| ("indices".to_string(), i.value())));
+            for (what, i) in named {
+                if i >= accessors {
+                    return Err((
+                        format!("meshes[{m}].primitives[{p}].{what}"),
+                        format!("accessor {i} does not exist ({accessors} accessors)"),
+                    ));
+                }
+            }
         }
-    });
+    }
+    let mut first: Option<(String, String)> = None;
+    // Any other panic of the validator is this file's error, not lpnn's crash.
+    let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        root.validate(root, gltf::json::Path::new, &mut |path, e| {
+            if first.is_none() {
+                first = Some((path().to_string(), format!("{e}")));
+            }
+        })
+    }));
+    if ran.is_err() {
+        return Err((
+            "file".into(),
+            "the glTF validator failed on this file".into(),
+        ));
+    }
     first.map_or(Ok(()), Err)
+}
+
+fn semantic_name(s: &gltf::json::validation::Checked<gltf::json::mesh::Semantic>) -> String {
+    match s {
+        gltf::json::validation::Checked::Valid(s) => s.to_string(),
+        gltf::json::validation::Checked::Invalid => "(unknown)".into(),
+    }
 }
 
 /// How much of a URI's file is read.
