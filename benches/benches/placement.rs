@@ -110,6 +110,7 @@ fn greedy(c: &mut Criterion) {
             reference: &s.reference,
             cost: EpCost::new(CostMode::Display, &s.reference),
             seed: 0,
+            progress: None,
         };
         let label = format!("{}_to_{keep}", s.positions.len());
         g.bench_function(BenchmarkId::new("greedy", &label), |b| {

@@ -74,6 +74,7 @@ fn input<'a>(p: &'a Prepared, cost: &'a EpCost) -> PlacementInput<'a> {
         reference: &train.reference,
         cost: *cost,
         seed: 0,
+        progress: None,
     }
 }
 
@@ -142,6 +143,7 @@ fn scorer(c: &mut Criterion) {
         reference: &[],
         cost,
         seed: 0,
+        progress: None,
     };
     g.sample_size(10);
     g.bench_function(BenchmarkId::new("spread", n), |b| {

@@ -429,3 +429,37 @@ fn corrupted_tetrahedra_are_refused_with_their_index() {
         );
     }
 }
+
+#[test]
+fn stages_a_run_does_not_need_are_skipped_and_said() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = shadow_scene(dir.path());
+    let bvh = SceneBvh::build(&scene);
+    // Uniform without evaluation: no features, no EPs; the room has a point light only.
+    let mut j = job("uniform", JobTarget::Rt(0.5));
+    j.job.evaluate = false;
+    let out = run(&scene, &bvh, &j).unwrap();
+    let s = &out.layout.provenance.skipped;
+    for stage in [
+        "features",
+        "evaluation points",
+        "emitter sampling",
+        "sky lookups",
+        "texture decoding",
+    ] {
+        assert!(
+            s.iter().any(|x| x.starts_with(stage)),
+            "{stage} not in {s:?}"
+        );
+    }
+    assert!(out.report.is_none());
+    // lpnn needs the features: they are baked and not listed.
+    let j = job("lpnn", JobTarget::Rt(0.5));
+    let out = run(&scene, &bvh, &j).unwrap();
+    let s = &out.layout.provenance.skipped;
+    assert!(
+        !s.iter()
+            .any(|x| x.starts_with("features") || x.starts_with("evaluation")),
+        "{s:?}"
+    );
+}

@@ -128,6 +128,10 @@ pub struct Prepared {
     pub scene: String,
     pub chain: ChainSettings,
     pub eval_points_s: f64,
+    /// How placement reports its progress (as the bake did).
+    pub progress: Progress,
+    /// Stages left out, with their reasons (the layout's `provenance.skipped`).
+    pub skipped: Vec<String>,
     /// The backend that baked it ([`BakeBackend::name`]).
     pub backend: String,
 }
@@ -156,8 +160,26 @@ pub fn prepare(
     needs: Needs,
     progress: &Progress,
 ) -> Result<Prepared, JobError> {
-    let chain = job.chain.with_seed(job.seed);
+    let mut chain = job.chain.with_seed(job.seed);
+    chain.skip_features |= !needs.features;
     let set = bake_candidates(scene, bvh, sky, backend, &chain, progress)?;
+    // What the scene or the methods do not need, said in the provenance.
+    let mut skipped = Vec::new();
+    if !needs.features {
+        skipped.push("features: no method of this run scores candidates".to_string());
+    }
+    if !job.evaluate && !needs.eval_points {
+        skipped.push("evaluation points: --no-eval, and the method needs none".to_string());
+    }
+    if !scene.has_emission() {
+        skipped.push("emitter sampling: no surface emits".to_string());
+    }
+    if sky.is_black() {
+        skipped.push("sky lookups: the sky is black".to_string());
+    }
+    if scene.textures.is_empty() {
+        skipped.push("texture decoding: no material is textured".to_string());
+    }
     let free: Vec<usize> = (0..set.classes.len())
         .filter(|i| set.classes[*i] == CandidateClass::Free)
         .collect();
@@ -221,6 +243,8 @@ pub fn prepare(
         chain,
         eval_points_s: t.elapsed().as_secs_f64(),
         backend: backend.name(),
+        progress: *progress,
+        skipped,
     })
 }
 
@@ -255,8 +279,23 @@ pub fn place(
         reference: p.train.as_ref().map_or(&[], |e| &e.reference),
         cost: EpCost::new(cost, p.train.as_ref().map_or(&[], |e| &e.reference)),
         seed,
+        progress: None,
+    };
+    // Slow methods report their steps on a bar of their own.
+    let bar = std::sync::OnceLock::new();
+    let tick = |done: u64, all: u64| {
+        let b = bar.get_or_init(|| p.progress.bar(all as usize, m.name()));
+        b.set_length(all);
+        b.set_position(done);
+    };
+    let input = PlacementInput {
+        progress: Some(&tick),
+        ..input
     };
     let placement = m.place(&input, t)?;
+    if let Some(b) = bar.get() {
+        b.finish_and_clear();
+    }
     let tt = Instant::now();
     let kept_pos: Vec<DVec3> = placement
         .kept
@@ -310,6 +349,7 @@ pub fn place(
             .map(|r| serde_json::to_value(r).expect("report serialises")),
         method_details: placement.details.clone(),
         backend: Some(p.backend.clone()),
+        skipped: p.skipped.clone(),
     };
     let layout = Layout::new(&kept_pos, &kept_sh, &placement.scores, &tetra, provenance);
     Ok(BakeOutput {

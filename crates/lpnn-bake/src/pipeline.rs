@@ -36,6 +36,9 @@ pub struct ChainSettings {
     pub radiance: RadianceSettings,
     pub classify: ClassifySettings,
     pub features: FeatureParams,
+    /// Leave the features out (methods that do not score candidates need none): every
+    /// candidate's features are then `None`.
+    pub skip_features: bool,
 }
 
 impl Default for ChainSettings {
@@ -47,6 +50,7 @@ impl Default for ChainSettings {
             radiance: RadianceSettings::default(),
             classify: ClassifySettings::default(),
             features: FeatureParams::default(),
+            skip_features: false,
         }
     }
 }
@@ -202,8 +206,16 @@ pub fn bake_candidates(
 
     let t = Instant::now();
     let field = ShField::new(lattice, &classes, sh.clone())?;
-    let bar = progress.bar(free.len(), "features");
-    let feats: Vec<FeatureVector> = free
+    let bar = progress.bar(
+        if settings.skip_features {
+            0
+        } else {
+            free.len()
+        },
+        "features",
+    );
+    let todo: &[usize] = if settings.skip_features { &[] } else { &free };
+    let feats: Vec<FeatureVector> = todo
         .par_iter()
         .map(|i| {
             let f = features(*i, points[*i], &field, bvh, &settings.features);
@@ -213,7 +225,7 @@ pub fn bake_candidates(
         .collect();
     bar.finish_and_clear();
     let mut features_out = vec![None; points.len()];
-    for (i, f) in free.iter().zip(feats) {
+    for (i, f) in todo.iter().zip(feats) {
         features_out[*i] = Some(f);
     }
     Ok(CandidateSet {

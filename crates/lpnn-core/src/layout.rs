@@ -98,6 +98,10 @@ pub struct Provenance {
     /// (after <gpu> failed)" when `--backend auto` fell back.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub backend: Option<String>,
+    /// Stages this run left out because the scene or the method does not need them, each with
+    /// the reason ("features: uniform does not use them").
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub skipped: Vec<String>,
 }
 
 /// The file.

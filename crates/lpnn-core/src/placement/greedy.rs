@@ -306,6 +306,9 @@ impl PlacementMethod for Greedy {
             active[v as usize] = false;
             removed.push(v);
             count -= 1;
+            if let Some(tick) = input.progress {
+                tick((n - count) as u64, (n - min_keep) as u64);
+            }
             since_rebuild += 1;
             let dirty: Vec<u32> = if max_cost.is_none()
                 && since_rebuild < REBUILD_EVERY

@@ -46,6 +46,8 @@ pub struct PlacementInput<'a> {
     /// The per-EP cost error-driven methods minimise (with its exposure, from `reference`).
     pub cost: EpCost,
     pub seed: u64,
+    /// Called by slow methods (greedy) with (steps done, steps in all) as they go.
+    pub progress: Option<&'a (dyn Fn(u64, u64) + Sync)>,
 }
 
 /// How many probes to keep.
