@@ -41,7 +41,8 @@ struct Cli {
 enum Command {
     /// The main job: place probes and write a layout an engine can load.
     Bake(BakeArgs),
-    /// Every method at every R_t on the same candidates and EPs: error against run time.
+    /// Every method at every R_t on the same candidates and evaluation points (EPs): error
+    /// against run time.
     Compare(CompareArgs),
     /// Bake every candidate's SH and LPNN features; write them as JSON and the features as .npy.
     Features(FeaturesArgs),
@@ -94,7 +95,8 @@ struct BakeArgs {
     /// The layout (JSON).
     #[arg(long, default_value = "layout.json")]
     out: PathBuf,
-    /// Also write the scene with the layout in `extras.lpnn` of its scene object.
+    /// Also write the scene with the layout in `extras.lpnn` of its scene object: binary glTF
+    /// for .glb, self-contained JSON glTF for .gltf.
     #[arg(long)]
     gltf_out: Option<PathBuf>,
     /// Skip the error at evaluation points (greedy needs them anyway).
@@ -103,7 +105,7 @@ struct BakeArgs {
     /// Evaluation points.
     #[arg(long, default_value_t = 256)]
     eps: usize,
-    /// Directions of the reference bake at the EPs (default: 4x --samples).
+    /// Directions of the reference bake at the evaluation points (EPs) (default: 4x --samples).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     ref_samples: Option<u32>,
 }

@@ -1,7 +1,8 @@
 //! Godot LightmapGI's rule: an octree over the candidate lattice subdivides the cells that touch
 //! geometry down to one lattice cell. Probes go at the corners of its leaves (dense next to
 //! geometry, sparse in open space) and at the bounds' corners, and are then thinned to the
-//! budget by farthest-point sampling (starting from the bounds' corners). A triangle touches a
+//! budget by farthest-point sampling (starting from the bounds' corners), or topped up to it the
+//! same way from the other free candidates when there are fewer. A triangle touches a
 //! cell when its bounding box overlaps the cell (conservative, as Godot's voxelisation is). A
 //! corner inside geometry is left out.
 
@@ -121,12 +122,16 @@ impl PlacementMethod for Geometric {
         let mut pool: Vec<u32> = score.keys().copied().collect();
         pool.sort_unstable();
         let want = target.count().clamp(1, n);
-        let kept = if pool.len() <= want {
-            pool
+        let kept = if pool.len() < want {
+            // Fewer corners than the budget (a level with little geometry): the rest of the
+            // budget goes to the free candidates farthest from them, so that every method is
+            // compared at the same count. Their score is 0.25.
+            let all: Vec<u32> = (0..n as u32).collect();
+            farthest_point(input.positions, &all, &pool, want)
         } else {
             farthest_point(input.positions, &pool, &corners, want)
         };
-        Ok(finish(kept, |i| score.get(&i).copied().unwrap_or(0.5), t0))
+        Ok(finish(kept, |i| score.get(&i).copied().unwrap_or(0.25), t0))
     }
 }
 
@@ -205,5 +210,49 @@ impl SummedVolume {
             + at(a.x, b.y, a.z)
             + at(b.x, a.y, a.z)
             - at(a.x, a.y, a.z)) as u32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::{CostMode, EpCost};
+
+    #[test]
+    fn reaches_the_budget_in_a_level_with_little_geometry() {
+        // A 6 x 6 x 6 lattice at 1 m with one small triangle in a corner: few octree corners.
+        let dims = UVec3::splat(6);
+        let coords: Vec<UVec3> = (0..216u32)
+            .map(|i| UVec3::new(i % 6, (i / 6) % 6, i / 36))
+            .collect();
+        let positions: Vec<DVec3> = coords.iter().map(|c| c.as_dvec3()).collect();
+        let sh = vec![crate::sh::Sh9Rgb::ZERO; positions.len()];
+        let triangles = [[
+            DVec3::new(0.2, 0.2, 0.2),
+            DVec3::new(0.6, 0.2, 0.2),
+            DVec3::new(0.2, 0.6, 0.2),
+        ]];
+        let input = PlacementInput {
+            positions: &positions,
+            sh: &sh,
+            coords: &coords,
+            dims,
+            spacing: 1.0,
+            origin: DVec3::ZERO,
+            triangles: &triangles,
+            features: &[],
+            eps: &[],
+            reference: &[],
+            cost: EpCost::new(CostMode::Display, &[]),
+            seed: 0,
+            progress: None,
+        };
+        for want in [4usize, 30, 100, 216] {
+            let p = Geometric.place(&input, Target::Count(want)).unwrap();
+            let mut k = p.kept.clone();
+            k.sort_unstable();
+            k.dedup();
+            assert_eq!(k.len(), want, "budget {want}");
+        }
     }
 }
