@@ -197,6 +197,7 @@ fn scatter<DB: DrawingBackend>(
     x_label: &str,
     log_x: bool,
     noise: f64,
+    title: &str,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -207,7 +208,8 @@ where
         xs.iter().cloned().fold(f64::INFINITY, f64::min),
         xs.iter().cloned().fold(0.0, f64::max),
     );
-    let y1 = rows.iter().map(|r| r.display_percent).fold(noise, f64::max) * 1.1 + 1e-9;
+    // Headroom above the data for the legend, so that it hides no point.
+    let y1 = rows.iter().map(|r| r.display_percent).fold(noise, f64::max) * 1.45 + 1e-9;
     let methods: Vec<String> = {
         let mut m: Vec<String> = rows.iter().map(|r| r.method.clone()).collect();
         m.dedup();
@@ -256,6 +258,7 @@ where
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK));
             chart
                 .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK)
                 .draw()
@@ -263,7 +266,10 @@ where
         }};
     }
     let mut b = ChartBuilder::on(&root);
-    b.margin(12).x_label_area_size(40).y_label_area_size(60);
+    b.margin(12)
+        .caption(title, ("sans-serif", 18))
+        .x_label_area_size(40)
+        .y_label_area_size(60);
     if log_x {
         let r = (x0.max(1e-7) * 0.5)..(x1.max(1e-6) * 2.0);
         draw!(b.build_cartesian_2d(r.log_scale(), 0.0..y1).map_err(err)?);
@@ -288,6 +294,7 @@ fn both(
     log_x: bool,
     noise: f64,
     png: bool,
+    title: &str,
 ) -> Result<Vec<String>> {
     let svg = dir.join(format!("{name}.svg"));
     scatter(
@@ -297,6 +304,7 @@ fn both(
         label,
         log_x,
         noise,
+        title,
     )?;
     let mut written = vec![svg.display().to_string()];
     if png {
@@ -308,15 +316,29 @@ fn both(
             label,
             log_x,
             noise,
+            title,
         )?;
         written.push(p.display().to_string());
     }
     Ok(written)
 }
 
-/// The two error plots: against placement time (log) and against probe count.
-pub fn plots(dir: &Path, rows: &[Row], png: bool) -> Result<Vec<String>> {
+/// The R_t values of the rows, as a title shows them.
+fn rts(rows: &[Row]) -> String {
+    let mut v: Vec<f64> = rows.iter().map(|r| r.rt).filter(|r| *r > 0.0).collect();
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v.iter()
+        .map(|r| format!("{r}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The two error plots: against placement time (log) and against probe count, titled with
+/// the scene and the R_t values.
+pub fn plots(dir: &Path, rows: &[Row], png: bool, scene: &str) -> Result<Vec<String>> {
     let noise = rows.first().map_or(0.0, |r| r.noise_display_percent);
+    let r = rts(rows);
     let mut written = both(
         dir,
         "error_vs_placement_time",
@@ -326,6 +348,7 @@ pub fn plots(dir: &Path, rows: &[Row], png: bool) -> Result<Vec<String>> {
         true,
         noise,
         png,
+        &format!("{scene}: display error against placement time (R_t {r})"),
     )?;
     written.extend(both(
         dir,
@@ -336,12 +359,19 @@ pub fn plots(dir: &Path, rows: &[Row], png: bool) -> Result<Vec<String>> {
         false,
         noise,
         png,
+        &format!("{scene}: display error against probes kept (R_t {r})"),
     )?);
     Ok(written)
 }
 
 /// The sample sweep's plot: the dense bake's error against its time.
-pub fn sweep_plot(dir: &Path, rows: &[SweepRow], noise: f64, png: bool) -> Result<Vec<String>> {
+pub fn sweep_plot(
+    dir: &Path,
+    rows: &[SweepRow],
+    noise: f64,
+    png: bool,
+    scene: &str,
+) -> Result<Vec<String>> {
     let as_rows: Vec<Row> = rows
         .iter()
         .map(|r| Row {
@@ -370,12 +400,19 @@ pub fn sweep_plot(dir: &Path, rows: &[SweepRow], noise: f64, png: bool) -> Resul
         true,
         noise,
         png,
+        &format!("{scene}: the dense bake's display error against its time (samples sweep)"),
     )
 }
 
-/// A top-down (x right, -z up) PNG of a layout: scene triangles in grey, probes coloured by
-/// score (blue low, red high).
-pub fn top_down(path: &Path, triangles: &[[glam::DVec3; 3]], layout: &Layout) -> Result<()> {
+/// A top-down (x right, z down) PNG of a layout: scene triangles in grey, probes coloured by
+/// score (blue low, red high), the scene's footprint scaled to fill the picture with its aspect
+/// kept, and, when a font is registered, a caption and a colour key.
+pub fn top_down(
+    path: &Path,
+    triangles: &[[glam::DVec3; 3]],
+    layout: &Layout,
+    caption: Option<&str>,
+) -> Result<()> {
     let err = |e| anyhow::anyhow!("{e:?}");
     let (w, h) = (640u32, 640u32);
     let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
@@ -388,11 +425,23 @@ pub fn top_down(path: &Path, triangles: &[[glam::DVec3; 3]], layout: &Layout) ->
             hi = hi.max(glam::DVec2::new(p.x, p.z));
         }
     }
-    let ext = (hi - lo).max_element().max(1e-9);
+    for p in &layout.probes {
+        lo = lo.min(glam::DVec2::new(p.position[0], p.position[2]));
+        hi = hi.max(glam::DVec2::new(p.position[0], p.position[2]));
+    }
+    // Room for the caption above and the key below.
+    let (top, bottom, side) = (34.0, 34.0, 10.0);
+    let (aw, ah) = (w as f64 - 2.0 * side, h as f64 - top - bottom);
+    let size = (hi - lo).max(glam::DVec2::splat(1e-9));
+    let scale = (aw / size.x).min(ah / size.y);
+    let off = glam::DVec2::new(
+        side + (aw - size.x * scale) / 2.0,
+        top + (ah - size.y * scale) / 2.0,
+    );
     let to = |x: f64, z: f64| -> (i32, i32) {
         (
-            ((x - lo.x) / ext * (w as f64 - 20.0) + 10.0) as i32,
-            ((z - lo.y) / ext * (h as f64 - 20.0) + 10.0) as i32,
+            ((x - lo.x) * scale + off.x) as i32,
+            ((z - lo.y) * scale + off.y) as i32,
         )
     };
     let grey = RGBAColor(90, 90, 90, 0.08);
@@ -406,19 +455,42 @@ pub fn top_down(path: &Path, triangles: &[[glam::DVec3; 3]], layout: &Layout) ->
         .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), p| {
             (a.min(p.score), b.max(p.score))
         });
+    let colour = |t: f64| RGBColor((255.0 * t) as u8, 40, (255.0 * (1.0 - t)) as u8);
     for p in &layout.probes {
         let t = if smax > smin {
             ((p.score - smin) / (smax - smin)) as f64
         } else {
             1.0
         };
-        let c = RGBColor((255.0 * t) as u8, 40, (255.0 * (1.0 - t)) as u8);
         root.draw(&Circle::new(
             to(p.position[0], p.position[2]),
             3,
-            c.filled(),
+            colour(t).filled(),
         ))
         .map_err(err)?;
+    }
+    if let Some(c) = caption {
+        let font = ("sans-serif", 16).into_font();
+        root.draw(&Text::new(c.to_string(), (10, 8), font.clone()))
+            .map_err(err)?;
+        // The key: a ramp from the lowest to the highest score.
+        let y = h as i32 - 24;
+        for k in 0..100 {
+            let x = 160 + 2 * k;
+            root.draw(&Rectangle::new(
+                [(x, y), (x + 2, y + 12)],
+                colour(k as f64 / 99.0).filled(),
+            ))
+            .map_err(err)?;
+        }
+        root.draw(&Text::new(
+            format!("score {smin:.3}"),
+            (70, y),
+            font.clone(),
+        ))
+        .map_err(err)?;
+        root.draw(&Text::new(format!("{smax:.3}"), (366, y), font))
+            .map_err(err)?;
     }
     root.present().map_err(err)?;
     Ok(())

@@ -1013,6 +1013,12 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
         .iter()
         .map(|t| t.map(|q| scene.to_world(q)))
         .collect();
+    let scene_name = a.scene.scene.file_name().map_or_else(
+        || a.scene.scene.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    // Text in PNG pictures needs a font (SVG does not).
+    let font = compare::register_font();
     let pictures = a.out_dir.join("layouts");
     std::fs::create_dir_all(&pictures)
         .with_context(|| format!("{}: cannot create", pictures.display()))?;
@@ -1036,10 +1042,16 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
                 bake_s + t.placement_s + t.tetrahedralize_s,
                 &r,
             ));
+            let caption = format!(
+                "{scene_name}: {name}, R_t {rt}, {} probes; display error {:.2}%",
+                out.layout.probes.len(),
+                r.layout.display_percent
+            );
             compare::top_down(
                 &pictures.join(format!("{name}_rt{rt:.2}.png")),
                 &triangles,
                 &out.layout,
+                font.then_some(caption.as_str()),
             )?;
         }
     }
@@ -1100,18 +1112,24 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
         "compare.json",
         &serde_json::to_vec_pretty(&json)?,
     )?;
-    let png = compare::register_font();
+    let png = font;
     if !png {
         eprintln!(
             "no DejaVu Sans font found: plots are written as SVG only (scripts/setup.sh installs fonts-dejavu-core)"
         );
     }
-    let mut written = compare::plots(&a.out_dir, &rows, png)?;
+    let mut written = compare::plots(&a.out_dir, &rows, png, &scene_name)?;
     if !sweep_rows.is_empty() {
         let noise = p.eval.as_ref().map_or(0.0, |e| {
             lpnn_core::eval::metrics(&e.rebake, &e.reference).display_percent
         });
-        written.extend(compare::sweep_plot(&a.out_dir, &sweep_rows, noise, png)?);
+        written.extend(compare::sweep_plot(
+            &a.out_dir,
+            &sweep_rows,
+            noise,
+            png,
+            &scene_name,
+        )?);
     }
     eprintln!(
         "wrote {}/compare.csv, compare.json, {} plots and {} layout pictures in {}",
