@@ -216,6 +216,14 @@ where
         m
     };
     let err = |e| anyhow::anyhow!("plotting: {e:?}");
+    // A log axis over less than a decade shows no tick labels: linear there.
+    let log_x = log_x && x1 > 10.0 * x0.max(1e-7);
+    let x_label = if log_x {
+        x_label.to_string()
+    } else {
+        x_label.replace(" (log)", "")
+    };
+    let x_label = x_label.as_str();
     macro_rules! draw {
         ($chart:expr) => {{
             let mut chart = $chart;
@@ -246,7 +254,7 @@ where
             let span = if log_x {
                 (x0.max(1e-7) * 0.5, x1.max(1e-6) * 2.0)
             } else {
-                (0.0, x1 * 1.05 + 1.0)
+                (0.0, (x1 * 1.1).max(1e-6))
             };
             chart
                 .draw_series(LineSeries::new(
@@ -275,7 +283,7 @@ where
         draw!(b.build_cartesian_2d(r.log_scale(), 0.0..y1).map_err(err)?);
     } else {
         draw!(
-            b.build_cartesian_2d(0.0..(x1 * 1.05 + 1.0), 0.0..y1)
+            b.build_cartesian_2d(0.0..((x1 * 1.1).max(1e-6)), 0.0..y1)
                 .map_err(err)?
         );
     }
