@@ -102,7 +102,10 @@ impl<B: BakeBackend> Fallback<B> {
     }
 
     fn failed(&self) -> bool {
-        self.fell_back().is_some()
+        self.failure
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .is_some()
     }
 
     fn record(&self, e: BakeError) {

@@ -266,6 +266,13 @@ pub fn place(
         JobTarget::MaxError(e) => Target::MaxError { percent: e, min: 4 },
     };
     let set = &p.set;
+    // Slow methods report their steps on a bar of their own.
+    let bar = std::sync::OnceLock::new();
+    let tick = |done: u64, all: u64| {
+        let b = bar.get_or_init(|| p.progress.bar(all as usize, m.name()));
+        b.set_length(all);
+        b.set_position(done);
+    };
     let input = PlacementInput {
         positions: &p.positions,
         sh: &p.sh,
@@ -279,18 +286,7 @@ pub fn place(
         reference: p.train.as_ref().map_or(&[], |e| &e.reference),
         cost: EpCost::new(cost, p.train.as_ref().map_or(&[], |e| &e.reference)),
         seed,
-        progress: None,
-    };
-    // Slow methods report their steps on a bar of their own.
-    let bar = std::sync::OnceLock::new();
-    let tick = |done: u64, all: u64| {
-        let b = bar.get_or_init(|| p.progress.bar(all as usize, m.name()));
-        b.set_length(all);
-        b.set_position(done);
-    };
-    let input = PlacementInput {
         progress: Some(&tick),
-        ..input
     };
     let placement = m.place(&input, t)?;
     if let Some(b) = bar.get() {

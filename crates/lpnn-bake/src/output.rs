@@ -623,10 +623,12 @@ pub fn gltf_with_layout(
     extras["lpnn"] = layout;
     // External files become data URIs; the binary chunk too, for JSON output.
     let b64 = base64::engine::general_purpose::STANDARD;
-    for (kind, mime, part) in [
-        ("buffers", "application/octet-stream", "buffers"),
-        ("images", "application/octet-stream", "images"),
-    ] {
+    use crate::gltf_import::error::Part;
+    let parts = [
+        ("buffers", Part::Buffer as fn(usize) -> Part),
+        ("images", Part::Image),
+    ];
+    for (kind, part) in parts {
         let Some(items) = doc.get_mut(kind).and_then(|v| v.as_array_mut()) else {
             continue;
         };
@@ -634,15 +636,8 @@ pub fn gltf_with_layout(
             let uri = item.get("uri").and_then(|u| u.as_str()).map(str::to_owned);
             let data = match uri {
                 Some(u) if u.starts_with("data:") => continue,
-                Some(u) => {
-                    let p = if kind == "buffers" {
-                        crate::gltf_import::error::Part::Buffer(i)
-                    } else {
-                        crate::gltf_import::error::Part::Image(i)
-                    };
-                    crate::gltf_import::read_scene_uri(scene, &u, p, 1 << 31, options)
-                        .map_err(|e| fail(&format!("{part}[{i}]"), e.message))?
-                }
+                Some(u) => crate::gltf_import::read_scene_uri(scene, &u, part(i), 1 << 31, options)
+                    .map_err(|e| fail(&format!("{kind}[{i}]"), e.message))?,
                 None if kind == "buffers" && i == 0 && format == GltfFormat::Json => match &bin {
                     Some(b) => b.clone(),
                     None => continue,
@@ -652,7 +647,7 @@ pub fn gltf_with_layout(
             let mime = item
                 .get("mimeType")
                 .and_then(|m| m.as_str())
-                .unwrap_or(mime)
+                .unwrap_or("application/octet-stream")
                 .to_owned();
             item["uri"] =
                 serde_json::Value::String(format!("data:{mime};base64,{}", b64.encode(&data)));

@@ -84,6 +84,14 @@ impl<'a> Tracer<'a> {
     }
 }
 
+/// The random rotation of probe `index`'s direction set, and its stream after drawing it (the
+/// per-direction seeds come next). The GPU backend takes the same rotation, so both backends
+/// trace the same directions.
+pub fn probe_rotation(seed: u64, index: u64) -> (glam::Quat, Pcg64Mcg) {
+    let mut rng = stream(seed, stage::RADIANCE, index);
+    (random_rotation(&mut rng), rng)
+}
+
 /// Where a path starts: a ray from the probe or the camera.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PathStart {
@@ -302,8 +310,7 @@ impl Tracer<'_> {
 
     /// The SH of the radiance arriving at `p`; `index` names the probe's random stream.
     pub fn probe_sh(&self, p: Vec3, index: u64, settings: &RadianceSettings) -> Sh9Rgb {
-        let mut rng = stream(settings.seed, stage::RADIANCE, index);
-        let rot = random_rotation(&mut rng);
+        let (rot, mut rng) = probe_rotation(settings.seed, index);
         let n = settings.samples.max(1) as usize;
         // A stream per direction, seeded from the probe's.
         let mut rngs: Vec<Pcg64Mcg> = (0..n)

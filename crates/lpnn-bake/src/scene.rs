@@ -100,7 +100,9 @@ pub struct Texture {
     pub wrap: [Wrap; 2],
 }
 
-fn srgb_lut() -> &'static [f32; 256] {
+/// sRGB 8-bit values decoded to linear, the table every texture lookup uses (the GPU backend
+/// uploads the same one).
+pub(crate) fn srgb_lut() -> &'static [f32; 256] {
     static LUT: std::sync::OnceLock<[f32; 256]> = std::sync::OnceLock::new();
     LUT.get_or_init(|| {
         let mut t = [0.0; 256];

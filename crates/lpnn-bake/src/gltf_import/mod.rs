@@ -366,10 +366,7 @@ fn read_uri(
             ),
         ));
     }
-    let take = match limit {
-        Limit::Prefix(n) => n,
-        Limit::Whole(n) => n,
-    };
+    let (Limit::Prefix(take) | Limit::Whole(take)) = limit;
     if let Limit::Whole(limit) = limit
         && meta.len() > limit
     {

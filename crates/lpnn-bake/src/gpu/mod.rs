@@ -34,13 +34,12 @@
 mod upload;
 
 use crate::backend::{BakeBackend, BakeError, Tick};
-use crate::radiance::{RadianceSettings, Tracer};
+use crate::radiance::{RadianceSettings, Tracer, probe_rotation};
 use bytemuck::Pod;
 use glam::Vec3;
 use lpnn_core::ray::{Hit, Ray};
-use lpnn_core::rng::{stage, stream};
 use lpnn_core::sh::Sh9Rgb;
-use lpnn_core::sphere::{fibonacci_point, random_rotation};
+use lpnn_core::sphere::fibonacci_point;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -540,8 +539,8 @@ impl GpuBackend {
                 .zip(ids)
                 .map(|(p, id)| {
                     // The CPU's rotation from the probe's own stream: the same direction set.
-                    let mut rng = stream(settings.seed, stage::RADIANCE, *id);
-                    let m = glam::Mat3::from_quat(random_rotation(&mut rng)).transpose();
+                    let (rot, _) = probe_rotation(settings.seed, *id);
+                    let m = glam::Mat3::from_quat(rot).transpose();
                     GpuProbe {
                         position: (*p).into(),
                         stream_lo: *id as u32,

@@ -125,15 +125,6 @@ pub struct SceneArrays {
     pub eps: f32,
 }
 
-fn srgb_to_linear(i: u32) -> f32 {
-    let c = i as f32 / 255.0;
-    if c <= 0.04045 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
-    }
-}
-
 fn wrap_code(w: Wrap) -> u32 {
     match w {
         Wrap::Repeat => 0,
@@ -235,7 +226,10 @@ impl SceneArrays {
                 }
             })
             .collect();
-        let mut textures: Vec<u32> = (0..256).map(|i| srgb_to_linear(i).to_bits()).collect();
+        let mut textures: Vec<u32> = crate::scene::srgb_lut()
+            .iter()
+            .map(|v| v.to_bits())
+            .collect();
         let mut offset = 256 + 4 * scene.textures.len();
         for t in &scene.textures {
             textures.extend([
