@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{shared_scene, write};
+use common::{load, point_light_scene, shared_scene};
 use glam::{UVec3, Vec3};
 use lpnn_bake::backend::{BakeBackend, CpuBackend};
 use lpnn_bake::bvh::SceneBvh;
@@ -17,11 +17,6 @@ use lpnn_core::sh::Sh9Rgb;
 use lpnn_tests::{Gltf, levels};
 use serde_json::json;
 use std::f32::consts::PI;
-
-fn load(g: &Gltf) -> Scene {
-    let dir = tempfile::tempdir().unwrap();
-    gltf_import::load(&write(dir.path(), "scene.glb", g)).unwrap()
-}
 
 fn bake_one(scene: &Scene, sky: &Sky, p: Vec3, settings: RadianceSettings) -> Sh9Rgb {
     let bvh = SceneBvh::build(scene);
@@ -102,37 +97,6 @@ fn white_furnace_gives_the_geometric_series() {
     let expect: f32 = (0..=4).map(|k| le * a.powi(k)).sum();
     let c0 = sh.coeffs[0][0] / (4.0 * PI).sqrt();
     assert!((c0 - expect).abs() < 1e-2 * expect, "{c0} vs {expect}");
-}
-
-/// Open space: one point light and a black speck of geometry far away.
-fn point_light_scene(intensity: f32, occluder: bool) -> Scene {
-    let mut g = Gltf::new();
-    let black = g.material([0.0; 3], [0.0; 3], None, false);
-    let far = g.mesh(
-        &[
-            [500.0, 500.0, 500.0],
-            [500.1, 500.0, 500.0],
-            [500.0, 500.1, 500.0],
-        ],
-        None,
-        Some(black),
-        4,
-    );
-    g.instance(far);
-    if occluder {
-        let wall = g.mesh(
-            &[[1.0, -5.0, -5.0], [1.0, 5.0, -5.0], [1.0, 0.0, 5.0]],
-            None,
-            Some(black),
-            4,
-        );
-        g.instance(wall);
-    }
-    g.light(
-        json!({"type": "point", "intensity": intensity, "color": [1.0, 0.5, 0.25]}),
-        json!({"translation": [2.0, 0.0, 0.0]}),
-    );
-    load(&g)
 }
 
 #[test]

@@ -16,3 +16,55 @@ pub fn write(dir: &Path, name: &str, g: &lpnn_tests::Gltf) -> PathBuf {
     g.write(&p).expect("write scene");
     p
 }
+
+/// Loads a generated scene (through a GLB file, as a user's would be).
+pub fn load(g: &lpnn_tests::Gltf) -> lpnn_bake::scene::Scene {
+    let dir = tempfile::tempdir().unwrap();
+    lpnn_bake::gltf_import::load(&write(dir.path(), "scene.glb", g)).unwrap()
+}
+
+/// Open space: one point light of `intensity` cd at (2, 0, 0) with colour (1, 0.5, 0.25), a black
+/// speck of geometry far away and, with `occluder`, a black wall between the light and the
+/// origin.
+pub fn point_light_scene(intensity: f32, occluder: bool) -> lpnn_bake::scene::Scene {
+    use serde_json::json;
+    let mut g = lpnn_tests::Gltf::new();
+    let black = g.material([0.0; 3], [0.0; 3], None, false);
+    let far = g.mesh(
+        &[
+            [500.0, 500.0, 500.0],
+            [500.1, 500.0, 500.0],
+            [500.0, 500.1, 500.0],
+        ],
+        None,
+        Some(black),
+        4,
+    );
+    g.instance(far);
+    if occluder {
+        let wall = g.mesh(
+            &[[1.0, -5.0, -5.0], [1.0, 5.0, -5.0], [1.0, 0.0, 5.0]],
+            None,
+            Some(black),
+            4,
+        );
+        g.instance(wall);
+    }
+    g.light(
+        json!({"type": "point", "intensity": intensity, "color": [1.0, 0.5, 0.25]}),
+        json!({"translation": [2.0, 0.0, 0.0]}),
+    );
+    load(&g)
+}
+
+/// A generated level's scene and its sky (black for closed levels).
+pub fn level_scene(
+    level: &lpnn_tests::procedural::Level,
+) -> (lpnn_bake::scene::Scene, lpnn_bake::sky::Sky) {
+    let sky = if level.sky == [0.0; 3] {
+        lpnn_bake::sky::Sky::None
+    } else {
+        lpnn_bake::sky::Sky::Constant(glam::Vec3::from_array(level.sky))
+    };
+    (load(&level.gltf), sky)
+}

@@ -20,12 +20,11 @@
 
 mod common;
 
-use common::write;
+use common::{load, point_light_scene};
 use glam::{DVec3, Vec3};
 use lpnn_bake::backend::{BakeBackend, CpuBackend};
 use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::gltf_import;
 use lpnn_bake::pipeline::{ChainSettings, Progress};
 use lpnn_bake::radiance::{RadianceSettings, Tracer};
 use lpnn_bake::scene::Scene;
@@ -39,11 +38,6 @@ use lpnn_core::tetra::Tetrahedralization;
 use lpnn_tests::{Gltf, levels};
 use serde_json::json;
 use std::f32::consts::PI;
-
-fn load(g: &Gltf) -> Scene {
-    let dir = tempfile::tempdir().unwrap();
-    gltf_import::load(&write(dir.path(), "scene.glb", g)).unwrap()
-}
 
 /// The same scene under one more root node moved by `t` metres.
 fn moved(mut g: Gltf, t: [f64; 3]) -> Gltf {
@@ -236,20 +230,8 @@ fn albedo_one_furnace_at_many_bounces() {
 
 #[test]
 fn hdr_sky_of_1e5() {
-    let mut g = Gltf::new();
-    let black = g.material([0.0; 3], [0.0; 3], None, false);
-    let speck = g.mesh(
-        &[
-            [500.0, 500.0, 500.0],
-            [500.1, 500.0, 500.0],
-            [500.0, 500.1, 500.0],
-        ],
-        None,
-        Some(black),
-        4,
-    );
-    g.instance(speck);
-    let scene = load(&g);
+    // Open space with a light of 0 cd: only the sky lights the probe.
+    let scene = point_light_scene(0.0, false);
     let p = scene.to_local(DVec3::ZERO);
     let sky = Sky::Constant(Vec3::splat(1e5));
     let sh = bake_at(&scene, &sky, p, RadianceSettings::default(), false);

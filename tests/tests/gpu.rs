@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{shared_scene, write};
+use common::{level_scene, load, point_light_scene, shared_scene};
 use glam::Vec3;
 use lpnn_bake::backend::{BakeBackend, CpuBackend};
 use lpnn_bake::bvh::SceneBvh;
@@ -18,7 +18,7 @@ use lpnn_bake::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::ray::{Ray, RayQuery};
 use lpnn_core::sh::Sh9Rgb;
-use lpnn_tests::{Gltf, levels, procedural};
+use lpnn_tests::{levels, procedural};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use std::f32::consts::PI;
@@ -51,19 +51,8 @@ fn device(test: &str) -> Option<GpuDevice> {
     }
 }
 
-fn load(g: &Gltf) -> Scene {
-    let dir = tempfile::tempdir().unwrap();
-    gltf_import::load(&write(dir.path(), "scene.glb", g)).unwrap()
-}
-
 fn level(seed: u64) -> (Scene, Sky) {
-    let l = procedural::level(seed);
-    let sky = if l.sky == [0.0; 3] {
-        Sky::None
-    } else {
-        Sky::Constant(Vec3::from(l.sky))
-    };
-    (load(&l.gltf), sky)
+    level_scene(&procedural::level(seed))
 }
 
 /// Free points of a scene: the chain's candidates at a coarse resolution.
@@ -226,24 +215,7 @@ fn gpu_white_furnace_point_light_and_sky_are_analytic() {
 
     // A point light of 100 cd at 2 m, with the L2 truncation's factor facing it.
     let dev = device("point light").unwrap();
-    let mut g = Gltf::new();
-    let black = g.material([0.0; 3], [0.0; 3], None, false);
-    let far = g.mesh(
-        &[
-            [500.0, 500.0, 500.0],
-            [500.1, 500.0, 500.0],
-            [500.0, 500.1, 500.0],
-        ],
-        None,
-        Some(black),
-        4,
-    );
-    g.instance(far);
-    g.light(
-        serde_json::json!({"type": "point", "intensity": 100.0, "color": [1.0, 0.5, 0.25]}),
-        serde_json::json!({"translation": [2.0, 0.0, 0.0]}),
-    );
-    let scene = load(&g);
+    let scene = point_light_scene(100.0, false);
     let bvh = SceneBvh::build(&scene);
     let sky = Sky::Constant(Vec3::splat(0.5));
     let tracer = Tracer::new(&scene, &bvh, &sky);

@@ -2,12 +2,13 @@
 //! random placement on both the display error and the relative RMSE (fixed seeds; the dataset
 //! seeds its levels from 1, these from 7001).
 
+mod common;
+
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::bake_job::{BakeJob, JobTarget, place, prepare};
 use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::eval_points::EvalSettings;
 use lpnn_bake::pipeline::{ChainSettings, Progress};
-use lpnn_bake::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::eval::CostMode;
 use lpnn_core::placement::{Needs, PlacementMethod, Random};
@@ -20,16 +21,8 @@ fn the_shipped_model_beats_random_on_unseen_levels() {
     let (mut sum_lpnn, mut sum_random) = ([0.0f64; 2], [0.0f64; 2]);
     for seed in 7001u64..7009 {
         let level = lpnn_tests::procedural::level(seed);
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("level.glb");
-        level.gltf.write(&path).unwrap();
-        let scene = lpnn_bake::gltf_import::load(&path).unwrap();
+        let (scene, sky) = common::level_scene(&level);
         let bvh = SceneBvh::build(&scene);
-        let sky = if level.sky == [0.0; 3] {
-            Sky::None
-        } else {
-            Sky::Constant(glam::Vec3::from_array(level.sky))
-        };
         // The dataset's lattice rule and sample count: the conditions the model card reports.
         let mut chain = ChainSettings::default().with_seed(seed);
         let ext = (scene.bounds_max - scene.bounds_min).as_dvec3();
