@@ -90,9 +90,7 @@ fn job(c: &mut Criterion) {
         g.bench_function(name, |b| {
             b.iter(|| {
                 let out = bake_layout(
-                    &scene,
-                    &bvh,
-                    &Sky::None,
+                    &Tracer::new(&scene, &bvh, &Sky::None),
                     &CpuBackend,
                     &j,
                     m,

@@ -54,9 +54,7 @@ fn setup(resolution: u32, eps: usize) -> Setup {
     };
     chain.radiance.samples = 64;
     let set = bake_candidates(
-        &scene,
-        &bvh,
-        &Sky::None,
+        &Tracer::new(&scene, &bvh, &Sky::None),
         &CpuBackend,
         &chain,
         &Progress::quiet(),

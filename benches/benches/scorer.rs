@@ -14,6 +14,7 @@ use lpnn_bake::bake_job::{BakeJob, Prepared, prepare};
 use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::eval_points::EvalSettings;
 use lpnn_bake::pipeline::{ChainSettings, Progress};
+use lpnn_bake::radiance::Tracer;
 use lpnn_bake::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::eval::{CostMode, EpCost};
@@ -48,9 +49,7 @@ fn prepared(resolution: u32) -> Prepared {
         triangles: false,
     };
     prepare(
-        &scene,
-        &bvh,
-        &Sky::None,
+        &Tracer::new(&scene, &bvh, &Sky::None),
         &CpuBackend,
         &job,
         needs,

@@ -432,9 +432,7 @@ fn candidates_inside_solid_blocks_are_left_out() {
     };
     settings.radiance.samples = 32;
     let set = bake_candidates(
-        &scene,
-        &bvh,
-        &Sky::None,
+        &Tracer::new(&scene, &bvh, &Sky::None),
         &CpuBackend,
         &settings,
         &Progress::quiet(),
@@ -473,9 +471,7 @@ fn chain(threads: usize, seed: u64) -> (Vec<Sh9Rgb>, Vec<Option<[f32; 30]>>) {
         settings.density = Density::Resolution(8);
         settings.radiance.samples = 64;
         let set = bake_candidates(
-            &scene,
-            &bvh,
-            &Sky::None,
+            &Tracer::new(&scene, &bvh, &Sky::None),
             &CpuBackend,
             &settings,
             &Progress::quiet(),
@@ -518,10 +514,9 @@ fn shared_scenes_bake_to_finite_lighting() {
             ..Default::default()
         };
         settings.radiance.samples = 64;
+        let sky = Sky::Constant(Vec3::splat(0.1));
         let set = bake_candidates(
-            &scene,
-            &bvh,
-            &Sky::Constant(Vec3::splat(0.1)),
+            &Tracer::new(&scene, &bvh, &sky),
             &CpuBackend,
             &settings,
             &Progress::quiet(),
@@ -592,9 +587,7 @@ fn unlit_pockets_in_double_sided_meshes_are_enclosed_not_free() {
     let scene = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
     let bvh = SceneBvh::build(&scene);
     let set = bake_candidates(
-        &scene,
-        &bvh,
-        &Sky::None,
+        &Tracer::new(&scene, &bvh, &Sky::None),
         &CpuBackend,
         &ChainSettings::default(),
         &Progress::quiet(),
@@ -619,8 +612,13 @@ fn unlit_pockets_in_double_sided_meshes_are_enclosed_not_free() {
         ..Default::default()
     };
     c.radiance.samples = 16;
-    let set =
-        bake_candidates(&dark, &bvh, &Sky::None, &CpuBackend, &c, &Progress::quiet()).unwrap();
+    let set = bake_candidates(
+        &Tracer::new(&dark, &bvh, &Sky::None),
+        &CpuBackend,
+        &c,
+        &Progress::quiet(),
+    )
+    .unwrap();
     assert_eq!(
         (set.counts.enclosed, set.counts.free),
         (0, set.counts.total)

@@ -10,6 +10,7 @@ use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::eval_points::EvalSettings;
 use lpnn_bake::gltf_import;
 use lpnn_bake::pipeline::{ChainSettings, Progress};
+use lpnn_bake::radiance::Tracer;
 use lpnn_bake::scene::Scene;
 use lpnn_bake::sky::Sky;
 use lpnn_core::candidates::Density;
@@ -38,9 +39,7 @@ fn run(scene: &Scene, bvh: &SceneBvh, j: &Job) -> Result<BakeOutput, String> {
     let spec = MethodSpec::parse(&j.method, None, SelectRule::Spread)?;
     let method = spec.build(2).map_err(|e| e.to_string())?;
     bake_layout(
-        scene,
-        bvh,
-        &Sky::None,
+        &Tracer::new(scene, bvh, &Sky::None),
         &CpuBackend,
         &j.job,
         method.as_ref(),
@@ -311,9 +310,7 @@ fn greedy_beats_random_and_uniform_on_a_shared_scene() {
         ..Default::default()
     };
     let p = lpnn_bake::bake_job::prepare(
-        &scene,
-        &bvh,
-        &Sky::None,
+        &Tracer::new(&scene, &bvh, &Sky::None),
         &CpuBackend,
         &j.job,
         needs,
@@ -365,9 +362,7 @@ fn same_seed_same_layout_whatever_the_threads() {
                 let m = spec.build(threads).unwrap();
                 let j = job(method, JobTarget::Rt(0.7));
                 let out = bake_layout(
-                    &scene,
-                    &bvh,
-                    &Sky::None,
+                    &Tracer::new(&scene, &bvh, &Sky::None),
                     &CpuBackend,
                     &j.job,
                     m.as_ref(),
@@ -462,4 +457,100 @@ fn stages_a_run_does_not_need_are_skipped_and_said() {
             .any(|x| x.starts_with("features") || x.starts_with("evaluation")),
         "{s:?}"
     );
+}
+
+/// `lpnn eval`'s library call measures a layout exactly as its bake did, given the bake's
+/// bounds and EP settings: the same EPs, the same tetrahedra, the same report.
+#[test]
+fn evaluating_a_layout_reproduces_its_bakes_report() {
+    use lpnn_bake::bake_job::{ProbeEvaluation, evaluate_probes, needs_of, place, prepare};
+    use lpnn_core::placement::Uniform;
+    let dir = tempfile::tempdir().unwrap();
+    let scene = shadow_scene(dir.path());
+    let bvh = SceneBvh::build(&scene);
+    let tracer = Tracer::new(&scene, &bvh, &Sky::None);
+    let j = job("uniform", JobTarget::Rt(0.7)).job;
+    let p = prepare(
+        &tracer,
+        &CpuBackend,
+        &j,
+        needs_of(&[&Uniform], j.target),
+        &Progress::quiet(),
+    )
+    .unwrap();
+    let out = place(&p, &Uniform, j.target, j.cost, j.seed).unwrap();
+    let half = DVec3::splat(p.set.lattice.spacing as f64 * 0.5);
+    let probes = lpnn_bake::output::ProbeFile {
+        positions: out
+            .layout
+            .probes
+            .iter()
+            .map(|q| DVec3::from_array(q.position))
+            .collect(),
+        sh: out.layout.sh().unwrap(),
+        samples: out.layout.provenance.samples,
+        bounces: out.layout.provenance.bounces,
+        bounds: (
+            p.set.world_position(0) - half,
+            p.set.world_position(p.set.classes.len() - 1) + half,
+        ),
+        scene: Some("shadow.glb".into()),
+    };
+    let settings = EvalSettings {
+        seed: j.seed,
+        bounces: p.chain.radiance.bounces,
+        ..j.eval
+    };
+    let ProbeEvaluation { eps, report } =
+        evaluate_probes(&tracer, &CpuBackend, &probes, &settings, &Progress::quiet()).unwrap();
+    assert_eq!(eps.positions, p.eval.as_ref().unwrap().positions);
+    assert!(
+        report == out.report.unwrap(),
+        "the same report, bit for bit"
+    );
+    // The scene check: the right file says nothing, another file and far probes are named.
+    let bounds = probes.bounds;
+    assert!(
+        probes
+            .mismatches("x/shadow.glb".as_ref(), bounds)
+            .is_empty()
+    );
+    let mut far = probes.clone();
+    far.positions[0] += DVec3::splat(1e3);
+    let why = far.mismatches("other.glb".as_ref(), bounds);
+    assert_eq!(why.len(), 2, "{why:?}");
+    assert!(why[0].contains("baked for shadow.glb") && why[1].starts_with("1 of its"));
+}
+
+/// The sample sweep's dense layouts get better with more directions, staying above the noise
+/// floor of the EPs.
+#[test]
+fn the_sample_sweep_falls_with_more_samples() {
+    use lpnn_bake::bake_job::{Prepared, prepare, sample_sweep};
+    let dir = tempfile::tempdir().unwrap();
+    let scene = shadow_scene(dir.path());
+    let bvh = SceneBvh::build(&scene);
+    let tracer = Tracer::new(&scene, &bvh, &Sky::None);
+    let j = job("uniform", JobTarget::Rt(0.0)).job;
+    let p: Prepared = prepare(
+        &tracer,
+        &CpuBackend,
+        &j,
+        Default::default(),
+        &Progress::quiet(),
+    )
+    .unwrap();
+    let sweep = sample_sweep(&tracer, &CpuBackend, &p, &[4, 256], j.seed).unwrap();
+    assert_eq!(
+        sweep.iter().map(|s| s.samples).collect::<Vec<_>>(),
+        [4, 256]
+    );
+    // At 4 directions noise dominates the per-point VVP21 cost; at 256 interpolation does.
+    assert!(
+        sweep[1].display_percent < sweep[0].display_percent
+            && sweep[1].vvp21_percent < 0.5 * sweep[0].vvp21_percent,
+        "{sweep:?}"
+    );
+    let floor = p.eval.as_ref().unwrap().noise_floor().display_percent;
+    assert!(floor < sweep[1].display_percent, "{floor} {sweep:?}");
 }

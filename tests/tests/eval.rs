@@ -54,9 +54,7 @@ fn error_is_zero_for_the_reference_and_grows_as_probes_go() {
     };
     settings.radiance.samples = 128;
     let set = bake_candidates(
-        &scene,
-        &bvh,
-        &sky,
+        &Tracer::new(&scene, &bvh, &sky),
         &CpuBackend,
         &settings,
         &Progress::quiet(),

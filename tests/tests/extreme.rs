@@ -83,9 +83,7 @@ fn job(scene: &Scene, sky: &Sky, res: u32) -> Layout {
     j.eval.eps = 32;
     j.eval.ref_samples = 32;
     let out = bake_layout(
-        scene,
-        &bvh,
-        sky,
+        &Tracer::new(scene, &bvh, sky),
         &CpuBackend,
         &j,
         &Uniform,
@@ -295,9 +293,7 @@ fn probes_exactly_on_walls() {
         ..ChainSettings::default()
     };
     let set = lpnn_bake::pipeline::bake_candidates(
-        &scene,
-        &bvh,
-        &Sky::None,
+        &Tracer::new(&scene, &bvh, &Sky::None),
         &CpuBackend,
         &cs,
         &Progress::quiet(),

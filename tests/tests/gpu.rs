@@ -62,7 +62,13 @@ fn free_points(scene: &Scene, bvh: &SceneBvh, sky: &Sky, res: u32) -> Vec<Vec3> 
         ..ChainSettings::default()
     };
     cs.radiance.samples = 1;
-    let set = bake_candidates(scene, bvh, sky, &CpuBackend, &cs, &Progress::quiet()).unwrap();
+    let set = bake_candidates(
+        &Tracer::new(scene, bvh, sky),
+        &CpuBackend,
+        &cs,
+        &Progress::quiet(),
+    )
+    .unwrap();
     (0..set.classes.len())
         .filter(|i| set.classes[*i] == lpnn_core::candidates::CandidateClass::Free)
         .map(|i| set.lattice.position(i))
@@ -372,9 +378,27 @@ fn gpu_chain_classifies_as_the_cpu_and_repeats_its_bits() {
         ..ChainSettings::default()
     };
     cs.radiance.samples = 64;
-    let cpu = bake_candidates(&scene, &bvh, &sky, &CpuBackend, &cs, &Progress::quiet()).unwrap();
-    let a = bake_candidates(&scene, &bvh, &sky, &gpu, &cs, &Progress::quiet()).unwrap();
-    let b = bake_candidates(&scene, &bvh, &sky, &gpu, &cs, &Progress::quiet()).unwrap();
+    let cpu = bake_candidates(
+        &Tracer::new(&scene, &bvh, &sky),
+        &CpuBackend,
+        &cs,
+        &Progress::quiet(),
+    )
+    .unwrap();
+    let a = bake_candidates(
+        &Tracer::new(&scene, &bvh, &sky),
+        &gpu,
+        &cs,
+        &Progress::quiet(),
+    )
+    .unwrap();
+    let b = bake_candidates(
+        &Tracer::new(&scene, &bvh, &sky),
+        &gpu,
+        &cs,
+        &Progress::quiet(),
+    )
+    .unwrap();
     let differ = cpu
         .classes
         .iter()
@@ -434,8 +458,20 @@ fn a_failing_gpu_falls_back_to_the_cpu_with_the_same_result() {
         ..ChainSettings::default()
     };
     let fb = lpnn_bake::backend::Fallback::new(Lost);
-    let a = bake_candidates(&scene, &bvh, &sky, &fb, &cs, &Progress::quiet()).unwrap();
-    let b = bake_candidates(&scene, &bvh, &sky, &CpuBackend, &cs, &Progress::quiet()).unwrap();
+    let a = bake_candidates(
+        &Tracer::new(&scene, &bvh, &sky),
+        &fb,
+        &cs,
+        &Progress::quiet(),
+    )
+    .unwrap();
+    let b = bake_candidates(
+        &Tracer::new(&scene, &bvh, &sky),
+        &CpuBackend,
+        &cs,
+        &Progress::quiet(),
+    )
+    .unwrap();
     assert_eq!(a.classes, b.classes);
     assert_eq!(a.sh, b.sh);
     let why = fb.fell_back().expect("it fell back");
@@ -446,6 +482,33 @@ fn a_failing_gpu_falls_back_to_the_cpu_with_the_same_result() {
         fb.name()
     );
     // Without a fallback the failure is the caller's error.
-    let e = bake_candidates(&scene, &bvh, &sky, &Lost, &cs, &Progress::quiet()).unwrap_err();
+    let e = bake_candidates(
+        &Tracer::new(&scene, &bvh, &sky),
+        &Lost,
+        &cs,
+        &Progress::quiet(),
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("GPU backend"), "{e}");
+}
+
+/// The upload takes the binary tree the CPU kept instead of building it again, and the arrays
+/// are the same either way (no device needed).
+#[test]
+fn the_upload_reuses_the_cpus_binary_tree() {
+    use lpnn_bake::gpu::upload::SceneArrays;
+    let (scene, sky) = level(3);
+    let plain = SceneBvh::build(&scene);
+    let kept = SceneBvh::build_keeping_binary(&scene);
+    assert!(plain.binary().is_none());
+    let binary = kept.binary().expect("kept");
+    assert_eq!(
+        binary.primitive_indices.len(),
+        scene.positions.len(),
+        "one triangle per leaf"
+    );
+    let a = SceneArrays::new(&Tracer::new(&scene, &plain, &sky)).unwrap();
+    let b = SceneArrays::new(&Tracer::new(&scene, &kept, &sky)).unwrap();
+    assert!(a.nodes == b.nodes && a.tris == b.tris && a.tri_uv == b.tri_uv);
+    assert_eq!(a.nodes.len(), binary.nodes.len());
 }

@@ -9,6 +9,7 @@ use lpnn_bake::bake_job::{BakeJob, JobTarget, place, prepare};
 use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::eval_points::EvalSettings;
 use lpnn_bake::pipeline::{ChainSettings, Progress};
+use lpnn_bake::radiance::Tracer;
 use lpnn_core::candidates::Density;
 use lpnn_core::eval::CostMode;
 use lpnn_core::placement::{Needs, PlacementMethod, Random};
@@ -43,9 +44,7 @@ fn the_shipped_model_beats_random_on_unseen_levels() {
             ..Default::default()
         };
         let p = prepare(
-            &scene,
-            &bvh,
-            &sky,
+            &Tracer::new(&scene, &bvh, &sky),
             &CpuBackend,
             &job,
             needs,

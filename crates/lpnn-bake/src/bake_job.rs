@@ -2,24 +2,23 @@
 //!
 //! ```no_run
 //! use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
-//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, gltf_import, pipeline::Progress, sky::Sky};
+//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, gltf_import, pipeline::Progress};
+//! use lpnn_bake::{radiance::Tracer, sky::Sky};
 //! use lpnn_core::placement::greedy::Greedy;
 //!
 //! let scene = gltf_import::load("level.glb".as_ref())?;
 //! let bvh = SceneBvh::build(&scene);
+//! let tracer = Tracer::new(&scene, &bvh, &Sky::None);
 //! let job = BakeJob { target: JobTarget::Rt(0.5), ..BakeJob::default() };
-//! let out = bake_layout(&scene, &bvh, &Sky::None, &CpuBackend, &job, &Greedy, &Progress::quiet())?;
+//! let out = bake_layout(&tracer, &CpuBackend, &job, &Greedy, &Progress::quiet())?;
 //! std::fs::write("layout.json", out.layout.to_json())?;
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
 use crate::backend::BakeBackend;
-use crate::bvh::SceneBvh;
 use crate::eval_points::{EvalSettings, bake_eval_points};
 use crate::pipeline::{ChainError, ChainSettings, Progress, bake_candidates};
 use crate::radiance::Tracer;
-use crate::scene::Scene;
-use crate::sky::Sky;
 use glam::DVec3;
 use lpnn_core::candidates::CandidateClass;
 use lpnn_core::eval::{CostMode, EpCost, Report, metrics};
@@ -98,7 +97,9 @@ pub enum JobError {
         min: usize,
         budget: usize,
     },
-    #[error("no evaluation point lies in free space inside the candidate bounds")]
+    #[error(
+        "no evaluation point lies in free space inside the bounds (the candidate lattice, or the evaluated layout's scene)"
+    )]
     NoEvalPoints,
 }
 
@@ -152,17 +153,16 @@ pub fn needs_of(methods: &[&dyn PlacementMethod], target: JobTarget) -> Needs {
 
 /// Bakes the candidates and, as `needs` says, the EPs, features and triangles.
 pub fn prepare(
-    scene: &Scene,
-    bvh: &SceneBvh,
-    sky: &Sky,
+    tracer: &Tracer,
     backend: &dyn BakeBackend,
     job: &BakeJob,
     needs: Needs,
     progress: &Progress,
 ) -> Result<Prepared, JobError> {
+    let (scene, sky) = (tracer.scene, tracer.sky);
     let mut chain = job.chain.with_seed(job.seed);
     chain.skip_features |= !needs.features;
-    let set = bake_candidates(scene, bvh, sky, backend, &chain, progress)?;
+    let set = bake_candidates(tracer, backend, &chain, progress)?;
     // What the scene or the methods do not need, said in the provenance.
     let mut skipped = Vec::new();
     if !needs.features {
@@ -196,7 +196,6 @@ pub fn prepare(
     // Greedy is driven by EPs of its own; the error is measured at an independent set, so that
     // a method is never scored on the points it optimised.
     let t = Instant::now();
-    let tracer = Tracer::new(scene, bvh, sky);
     let half = DVec3::splat(set.lattice.spacing as f64 * 0.5);
     let lo = set.world_position(0) - half;
     let hi = set.world_position(set.classes.len() - 1) + half;
@@ -205,7 +204,7 @@ pub fn prepare(
         es.seed = seed;
         es.bounces = chain.radiance.bounces;
         let eps =
-            bake_eval_points(&tracer, backend, lo, hi, &es, progress).map_err(ChainError::from)?;
+            bake_eval_points(tracer, backend, lo, hi, &es, progress).map_err(ChainError::from)?;
         if eps.positions.is_empty() {
             return Err(JobError::NoEvalPoints);
         }
@@ -307,7 +306,7 @@ pub fn place(
             .iter()
             .map(|w| w.interpolate(&kept_sh))
             .collect();
-        Report::new(metrics(&at, &e.reference), metrics(&e.rebake, &e.reference))
+        Report::new(metrics(&at, &e.reference), e.noise_floor())
     });
     let provenance = Provenance {
         scene: p.scene.clone(),
@@ -382,9 +381,7 @@ pub fn check_method(m: &dyn PlacementMethod, target: JobTarget) -> Result<(), Jo
 
 /// Runs the job with `method`.
 pub fn bake_layout(
-    scene: &Scene,
-    bvh: &SceneBvh,
-    sky: &Sky,
+    tracer: &Tracer,
     backend: &dyn BakeBackend,
     job: &BakeJob,
     method: &dyn PlacementMethod,
@@ -393,13 +390,87 @@ pub fn bake_layout(
     // Fail on a bad target before baking anything.
     check_method(method, job.target)?;
     let p = prepare(
-        scene,
-        bvh,
-        sky,
+        tracer,
         backend,
         job,
         needs_of(&[method], job.target),
         progress,
     )?;
     place(&p, method, job.target, job.cost, job.seed)
+}
+
+/// A layout measured by [`evaluate_probes`]: its EPs and its report at them.
+pub struct ProbeEvaluation {
+    pub eps: crate::eval_points::EvalPoints,
+    pub report: Report,
+}
+
+/// What `lpnn eval` does: EPs in free space inside `probes.bounds`, baked with `settings` (seed
+/// included), and the error of the probes' tetrahedral interpolation at them.
+pub fn evaluate_probes(
+    tracer: &Tracer,
+    backend: &dyn BakeBackend,
+    probes: &crate::output::ProbeFile,
+    settings: &EvalSettings,
+    progress: &Progress,
+) -> Result<ProbeEvaluation, JobError> {
+    let (lo, hi) = probes.bounds;
+    let eps =
+        bake_eval_points(tracer, backend, lo, hi, settings, progress).map_err(ChainError::from)?;
+    if eps.positions.is_empty() {
+        return Err(JobError::NoEvalPoints);
+    }
+    let report = crate::eval_points::evaluate(&probes.positions, &probes.sh, &eps, settings.seed)?;
+    Ok(ProbeEvaluation { eps, report })
+}
+
+/// One dense bake of [`sample_sweep`]: every free candidate kept, baked at `samples`
+/// directions, measured at the prepared EPs.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SweepPoint {
+    pub samples: u32,
+    /// Seconds of the candidates' bake (classification, radiance, features as prepared).
+    pub bake_s: f64,
+    pub display_percent: f64,
+    pub relative_rmse: f64,
+    /// VVP21 cost, chrominance mode.
+    pub vvp21_percent: f64,
+}
+
+/// How the error of the dense layout (every free candidate a probe) falls as its bake gets more
+/// directions: `lpnn compare --samples-sweep`. Needs the prepared EPs (`p.eval`); an empty
+/// sweep without them.
+pub fn sample_sweep(
+    tracer: &Tracer,
+    backend: &dyn BakeBackend,
+    p: &Prepared,
+    samples: &[u32],
+    seed: u64,
+) -> Result<Vec<SweepPoint>, JobError> {
+    let Some(eps) = &p.eval else {
+        return Ok(Vec::new());
+    };
+    let mut out = Vec::with_capacity(samples.len());
+    for &s in samples {
+        let mut chain = p.chain;
+        chain.radiance.samples = s;
+        let t = Instant::now();
+        let set = bake_candidates(tracer, backend, &chain, &p.progress)?;
+        let bake_s = t.elapsed().as_secs_f64();
+        let free: Vec<usize> = (0..set.classes.len())
+            .filter(|i| set.classes[*i] == CandidateClass::Free)
+            .collect();
+        let pos: Vec<DVec3> = free.iter().map(|i| set.world_position(*i)).collect();
+        let sh: Vec<_> = free.iter().map(|i| set.sh[*i]).collect();
+        let at = crate::eval_points::interpolate(&pos, &sh, &eps.positions, seed)?;
+        let m = metrics(&at, &eps.reference);
+        out.push(SweepPoint {
+            samples: s,
+            bake_s,
+            display_percent: m.display_percent,
+            relative_rmse: m.relative_rmse,
+            vvp21_percent: m.vvp21_percent,
+        });
+    }
+    Ok(out)
 }

@@ -53,6 +53,13 @@ pub struct EvalPoints {
     pub rebake: Vec<Sh9Rgb>,
 }
 
+impl EvalPoints {
+    /// The error of the second bake against the reference: what Monte Carlo noise alone costs.
+    pub fn noise_floor(&self) -> lpnn_core::eval::Metrics {
+        metrics(&self.rebake, &self.reference)
+    }
+}
+
 /// Places EPs in the free space of the world box `[lo, hi]` and bakes them twice.
 pub fn bake_eval_points(
     tracer: &Tracer,
@@ -120,8 +127,5 @@ pub fn evaluate(
     seed: u64,
 ) -> Result<Report, TetraError> {
     let at = interpolate(positions, sh, &eps.positions, seed)?;
-    Ok(Report::new(
-        metrics(&at, &eps.reference),
-        metrics(&eps.rebake, &eps.reference),
-    ))
+    Ok(Report::new(metrics(&at, &eps.reference), eps.noise_floor()))
 }

@@ -8,18 +8,21 @@
 //!
 //! ```
 //! use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
-//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, gltf_import, pipeline::Progress, sky::Sky};
+//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, gltf_import, pipeline::Progress};
+//! use lpnn_bake::{radiance::Tracer, sky::Sky};
 //! use lpnn_core::candidates::Density;
 //! use lpnn_core::placement::greedy::Greedy;
 //!
 //! let scene = gltf_import::load("../../../shared/scenes/PCCMExample.glb".as_ref())?;
 //! let bvh = SceneBvh::build(&scene);
+//! // The traced scene (BVH, sky, emitter table), made once and shared by every stage.
+//! let tracer = Tracer::new(&scene, &bvh, &Sky::None);
 //! let mut job = BakeJob { target: JobTarget::Rt(0.75), ..BakeJob::default() };
 //! job.chain.density = Density::Resolution(5);
 //! job.chain.radiance.samples = 32;
 //! job.eval.eps = 32;
 //! // Any placement method; the learned one is `lpnn_score::Lpnn`.
-//! let out = bake_layout(&scene, &bvh, &Sky::None, &CpuBackend, &job, &Greedy, &Progress::quiet())?;
+//! let out = bake_layout(&tracer, &CpuBackend, &job, &Greedy, &Progress::quiet())?;
 //! assert_eq!(out.layout.probes.len(), 31); // round(0.25 x 125 free candidates)
 //! let json = out.layout.to_json(); // docs/layout.schema.json
 //! # assert!(!json.is_empty());

@@ -413,6 +413,40 @@ pub struct ProbeFile {
     pub scene: Option<String>,
 }
 
+impl ProbeFile {
+    /// Why these probes may not belong to the scene at `scene` (world bounds `scene_bounds`,
+    /// metres): the provenance names another file, or probes lie outside the bounds by more
+    /// than 1% of their size. Such a file still evaluates, but its error means little.
+    pub fn mismatches(
+        &self,
+        scene: &Path,
+        scene_bounds: (glam::DVec3, glam::DVec3),
+    ) -> Vec<String> {
+        let mut out = Vec::new();
+        let name = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
+        if let Some(baked) = &self.scene
+            && name(Path::new(baked)) != name(scene)
+        {
+            out.push(format!("it was baked for {baked}, not {}", scene.display()));
+        }
+        let (lo, hi) = scene_bounds;
+        let margin = (hi - lo) * 0.01;
+        let outside = self
+            .positions
+            .iter()
+            .filter(|p| p.cmplt(lo - margin).any() || p.cmpgt(hi + margin).any())
+            .count();
+        if outside > 0 {
+            out.push(format!(
+                "{outside} of its {} probes lie outside the bounds of {}",
+                self.positions.len(),
+                scene.display()
+            ));
+        }
+        out
+    }
+}
+
 /// A probe file that cannot be read.
 #[derive(Debug, thiserror::Error)]
 #[error("{}: {part}: {message}", path.display())]

@@ -2,21 +2,19 @@
 //!
 //! ```no_run
 //! use lpnn_bake::pipeline::{bake_candidates, ChainSettings, Progress};
-//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, gltf_import, sky::Sky};
+//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, gltf_import, radiance::Tracer, sky::Sky};
 //!
 //! let scene = gltf_import::load("level.glb".as_ref())?;
 //! let bvh = SceneBvh::build(&scene);
-//! let set = bake_candidates(&scene, &bvh, &Sky::None, &CpuBackend, &ChainSettings::default(), &Progress::quiet())?;
+//! let tracer = Tracer::new(&scene, &bvh, &Sky::None); // the emitter table, built once
+//! let set = bake_candidates(&tracer, &CpuBackend, &ChainSettings::default(), &Progress::quiet())?;
 //! println!("{} free of {} candidates", set.counts.free, set.counts.total);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
 use crate::backend::BakeBackend;
-use crate::bvh::SceneBvh;
 use crate::classify::{ClassifySettings, classify};
 use crate::radiance::{RadianceSettings, Tracer};
-use crate::scene::Scene;
-use crate::sky::Sky;
 use glam::{DVec3, Vec3};
 use indicatif::{ProgressBar, ProgressStyle};
 use lpnn_core::candidates::{CandidateClass, ClassCounts, Density, Lattice, LatticeError};
@@ -138,13 +136,12 @@ impl CandidateSet {
 
 /// Runs the chain on `scene`.
 pub fn bake_candidates(
-    scene: &Scene,
-    bvh: &SceneBvh,
-    sky: &Sky,
+    tracer: &Tracer,
     backend: &dyn BakeBackend,
     settings: &ChainSettings,
     progress: &Progress,
 ) -> Result<CandidateSet, ChainError> {
+    let scene = tracer.scene;
     let (lo, hi) = match settings.bounds {
         Some((a, b)) => {
             let (lo, hi) = (scene.to_local(a.min(b)), scene.to_local(a.max(b)));
@@ -167,8 +164,7 @@ pub fn bake_candidates(
     if cs.enclosed_radius == 0.0 {
         cs.enclosed_radius = 3.0 * lattice.spacing;
     }
-    let tracer = Tracer::new(scene, bvh, sky);
-    let mut classes = classify(&tracer, backend, &points, &cs, &|n| bar.inc(n))?;
+    let mut classes = classify(tracer, backend, &points, &cs, &|n| bar.inc(n))?;
     bar.finish_and_clear();
     let classify_s = t.elapsed().as_secs_f64();
 
@@ -181,7 +177,7 @@ pub fn bake_candidates(
     let bar = progress.bar(baked_ids.len(), "radiance");
     // Each probe's random stream is named by its lattice index.
     let ids: Vec<u64> = baked_ids.iter().map(|i| *i as u64).collect();
-    let baked = backend.bake(&tracer, &free_points, &ids, &settings.radiance, &|n| {
+    let baked = backend.bake(tracer, &free_points, &ids, &settings.radiance, &|n| {
         bar.inc(n)
     })?;
     let mut sh = vec![Sh9Rgb::ZERO; points.len()];
@@ -218,7 +214,7 @@ pub fn bake_candidates(
     let feats: Vec<FeatureVector> = todo
         .par_iter()
         .map(|i| {
-            let f = features(*i, points[*i], &field, bvh, &settings.features);
+            let f = features(*i, points[*i], &field, tracer.bvh, &settings.features);
             bar.inc(1);
             f
         })

@@ -60,15 +60,7 @@ impl Row {
     }
 }
 
-/// One bake of the sample sweep.
-#[derive(Clone, Debug, Serialize)]
-pub struct SweepRow {
-    pub samples: u32,
-    pub bake_s: f64,
-    pub display_percent: f64,
-    pub relative_rmse: f64,
-    pub vvp21_percent: f64,
-}
+pub use lpnn_bake::bake_job::SweepPoint as SweepRow;
 
 pub fn print_table(rows: &[Row]) {
     println!(

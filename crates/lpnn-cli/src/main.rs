@@ -343,14 +343,22 @@ fn import(a: &SceneArgs) -> Result<lpnn_bake::scene::Scene> {
     Ok(gltf_import::load_with(&a.scene, options)?)
 }
 
-fn load_scene(a: &SceneArgs) -> Result<Loaded> {
+/// Imports the scene and builds its BVH; `backend` says whether a GPU may upload it (then the
+/// binary tree is kept for the upload rather than built twice).
+fn load_scene(a: &SceneArgs, backend: Option<BackendChoice>) -> Result<Loaded> {
     let t0 = Instant::now();
     let sky = load_sky(a)?;
     let scene = import(a)?;
     check_scene(a, &scene, &sky)?;
     let import_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let bvh = SceneBvh::build(&scene);
+    let bvh = match backend {
+        Some(BackendChoice::Gpu) => SceneBvh::build_keeping_binary(&scene),
+        Some(BackendChoice::Auto) if GpuDevice::hardware_present() => {
+            SceneBvh::build_keeping_binary(&scene)
+        }
+        _ => SceneBvh::build(&scene),
+    };
     Ok(Loaded {
         sky,
         scene,
@@ -547,10 +555,11 @@ fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
         bvh,
         import_s,
         bvh_s,
-    } = load_scene(&a.scene)?;
+    } = load_scene(&a.scene, Some(a.backend.backend))?;
     let settings = chain_settings(&a.lattice, &a.scene)?;
-    let backend = Backend::open(a.backend.backend, &Tracer::new(&scene, &bvh, &sky))?;
-    let set = bake_candidates(&scene, &bvh, &sky, backend.get(), &settings, &progress)?;
+    let tracer = Tracer::new(&scene, &bvh, &sky);
+    let backend = Backend::open(a.backend.backend, &tracer)?;
+    let set = bake_candidates(&tracer, backend.get(), &settings, &progress)?;
     backend.report();
     let npy_path = a.out.with_extension("npy");
     let npy_name = npy_path
@@ -613,7 +622,7 @@ fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
     check_outputs(&[a.scene.scene.as_path()], &[a.out.as_path()])?;
     let Loaded {
         sky, scene, bvh, ..
-    } = load_scene(&a.scene)?;
+    } = load_scene(&a.scene, None)?;
     let tracer = Tracer::new(&scene, &bvh, &sky);
     let settings = PreviewSettings {
         width: a.width,
@@ -631,69 +640,33 @@ fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
 }
 
 fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
+    use lpnn_bake::bake_job::{ProbeEvaluation, evaluate_probes};
     let t0 = Instant::now();
-    let sky = load_sky(&a.scene)?;
-    let scene = import(&a.scene)?;
-    check_scene(&a.scene, &scene, &sky)?;
+    let Loaded {
+        sky, scene, bvh, ..
+    } = load_scene(&a.scene, Some(a.backend.backend))?;
     let scene_bounds = (
         scene.to_world(scene.bounds_min),
         scene.to_world(scene.bounds_max),
     );
     let layout = lpnn_bake::output::read_probes(&a.layout, scene_bounds)?;
-    // A layout baked for another scene still evaluates, but its error means little: say so.
-    let name = |p: &std::path::Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
-    if let Some(baked) = &layout.scene
-        && name(std::path::Path::new(baked)) != name(&a.scene.scene)
-    {
+    for why in layout.mismatches(&a.scene.scene, scene_bounds) {
         eprintln!(
-            "warning: {} was baked for {baked}, not {}",
-            a.layout.display(),
-            a.scene.scene.display()
+            "warning: {}: {why}; is it this scene's layout?",
+            a.layout.display()
         );
     }
-    let margin = (scene_bounds.1 - scene_bounds.0) * 0.01;
-    let outside = layout
-        .positions
-        .iter()
-        .filter(|p| {
-            p.cmplt(scene_bounds.0 - margin).any() || p.cmpgt(scene_bounds.1 + margin).any()
-        })
-        .count();
-    if outside > 0 {
-        eprintln!(
-            "warning: {outside} of {} probes of {} lie outside the bounds of {}: is it this scene's layout?",
-            layout.positions.len(),
-            a.layout.display(),
-            a.scene.scene.display()
-        );
-    }
-    let bvh = SceneBvh::build(&scene);
-    let tracer = Tracer::new(&scene, &bvh, &sky);
     let settings = lpnn_bake::eval_points::EvalSettings {
         bounces: a.scene.bounces.unwrap_or(layout.bounces),
         seed: a.scene.seed,
         ..eval_settings(a.eps, a.ref_samples, layout.samples)?
     };
-    let (lo, hi) = layout.bounds;
+    let tracer = Tracer::new(&scene, &bvh, &sky);
     let backend = Backend::open(a.backend.backend, &tracer)?;
-    let eps = lpnn_bake::eval_points::bake_eval_points(
-        &tracer,
-        backend.get(),
-        lo,
-        hi,
-        &settings,
-        &progress,
-    )?;
+    let ProbeEvaluation { eps, report } =
+        evaluate_probes(&tracer, backend.get(), &layout, &settings, &progress)
+            .with_context(|| format!("{} in {}", a.layout.display(), a.scene.scene.display()))?;
     backend.report();
-    if eps.positions.is_empty() {
-        bail!(
-            "{}: no evaluation point found in free space inside the layout's bounds",
-            a.scene.scene.display()
-        );
-    }
-    let report =
-        lpnn_bake::eval_points::evaluate(&layout.positions, &layout.sh, &eps, a.scene.seed)
-            .with_context(|| format!("{}: cannot tetrahedralize the probes", a.layout.display()))?;
     if a.json {
         println!(
             "{}",
@@ -828,7 +801,7 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
         bvh,
         import_s,
         bvh_s,
-    } = load_scene(&a.scene)?;
+    } = load_scene(&a.scene, Some(a.backend.backend))?;
     let chain = chain_settings(&a.lattice, &a.scene)?;
     let job = BakeJob {
         eval: eval_settings(a.eps, a.ref_samples, chain.radiance.samples)?,
@@ -838,16 +811,9 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
         cost: a.cost,
         seed: a.scene.seed,
     };
-    let backend = Backend::open(a.backend.backend, &Tracer::new(&scene, &bvh, &sky))?;
-    let mut out = bake_layout(
-        &scene,
-        &bvh,
-        &sky,
-        backend.get(),
-        &job,
-        method.as_ref(),
-        &progress,
-    )?;
+    let tracer = Tracer::new(&scene, &bvh, &sky);
+    let backend = Backend::open(a.backend.backend, &tracer)?;
+    let mut out = bake_layout(&tracer, backend.get(), &job, method.as_ref(), &progress)?;
     backend.report();
     out.layout.provenance.timings.import_s = import_s;
     out.layout.provenance.timings.bvh_s = bvh_s;
@@ -948,7 +914,7 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
 }
 
 fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()> {
-    use lpnn_bake::bake_job::{BakeJob, JobTarget, needs_of, place, prepare};
+    use lpnn_bake::bake_job::{BakeJob, JobTarget, needs_of, place, prepare, sample_sweep};
     let mut methods: Vec<Box<dyn lpnn_core::placement::PlacementMethod>> = Vec::new();
     for m in a
         .methods
@@ -988,7 +954,7 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
     };
     let Loaded {
         sky, scene, bvh, ..
-    } = load_scene(&a.scene)?;
+    } = load_scene(&a.scene, Some(a.backend.backend))?;
     let chain = chain_settings(&a.lattice, &a.scene)?;
     let job = BakeJob {
         eval: eval_settings(a.eps, a.ref_samples, chain.radiance.samples)?,
@@ -1001,8 +967,9 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
     let refs: Vec<&dyn lpnn_core::placement::PlacementMethod> =
         methods.iter().map(|m| m.as_ref()).collect();
     let needs = needs_of(&refs, JobTarget::Rt(0.5));
-    let backend = Backend::open(a.backend.backend, &Tracer::new(&scene, &bvh, &sky))?;
-    let p = prepare(&scene, &bvh, &sky, backend.get(), &job, needs, &progress)?;
+    let tracer = Tracer::new(&scene, &bvh, &sky);
+    let backend = Backend::open(a.backend.backend, &tracer)?;
+    let p = prepare(&tracer, backend.get(), &job, needs, &progress)?;
     backend.report();
     let bake_s = p.set.timings.classify_s
         + p.set.timings.radiance_s
@@ -1055,37 +1022,7 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
             )?;
         }
     }
-    let mut sweep_rows = Vec::new();
-    if let Some(eps) = &p.eval {
-        for s in &sweep {
-            let mut c = p.chain;
-            c.radiance.samples = *s;
-            let t = Instant::now();
-            let set = lpnn_bake::pipeline::bake_candidates(
-                &scene,
-                &bvh,
-                &sky,
-                backend.get(),
-                &c,
-                &progress,
-            )?;
-            let bake = t.elapsed().as_secs_f64();
-            let free: Vec<usize> = (0..set.classes.len())
-                .filter(|i| set.classes[*i] == lpnn_core::candidates::CandidateClass::Free)
-                .collect();
-            let pos: Vec<DVec3> = free.iter().map(|i| set.world_position(*i)).collect();
-            let sh: Vec<_> = free.iter().map(|i| set.sh[*i]).collect();
-            let at = lpnn_bake::eval_points::interpolate(&pos, &sh, &eps.positions, a.scene.seed)?;
-            let m = lpnn_core::eval::metrics(&at, &eps.reference);
-            sweep_rows.push(compare::SweepRow {
-                samples: *s,
-                bake_s: bake,
-                display_percent: m.display_percent,
-                relative_rmse: m.relative_rmse,
-                vvp21_percent: m.vvp21_percent,
-            });
-        }
-    }
+    let sweep_rows = sample_sweep(&tracer, backend.get(), &p, &sweep, a.scene.seed)?;
     compare::print_table(&rows);
     for r in &sweep_rows {
         println!(
@@ -1120,9 +1057,10 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
     }
     let mut written = compare::plots(&a.out_dir, &rows, png, &scene_name)?;
     if !sweep_rows.is_empty() {
-        let noise = p.eval.as_ref().map_or(0.0, |e| {
-            lpnn_core::eval::metrics(&e.rebake, &e.reference).display_percent
-        });
+        let noise = p
+            .eval
+            .as_ref()
+            .map_or(0.0, |e| e.noise_floor().display_percent);
         written.extend(compare::sweep_plot(
             &a.out_dir,
             &sweep_rows,

@@ -24,6 +24,7 @@ use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::eval_points::EvalSettings;
 use lpnn_bake::output::{npy_f32, write_atomic};
 use lpnn_bake::pipeline::{ChainSettings, Progress};
+use lpnn_bake::radiance::Tracer;
 use lpnn_bake::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::eval::CostMode;
@@ -207,9 +208,7 @@ fn generate(a: GenerateArgs) -> Result<()> {
             triangles: false,
         };
         let p = prepare(
-            &b.scene,
-            &b.bvh,
-            &b.sky,
+            &Tracer::new(&b.scene, &b.bvh, &b.sky),
             &CpuBackend,
             &job,
             needs,

@@ -10,6 +10,7 @@ use lpnn_bake::bake_job::{JobTarget, Prepared, place, prepare};
 use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::output::write_atomic;
 use lpnn_bake::pipeline::Progress;
+use lpnn_bake::radiance::Tracer;
 use lpnn_bake::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::eval::CostMode;
@@ -145,9 +146,7 @@ pub fn run(a: QualityArgs) -> Result<()> {
             .baking
             .job(chain(b.spacing, a.baking.samples, seed), seed, true);
         let p = prepare(
-            &b.scene,
-            &b.bvh,
-            &b.sky,
+            &Tracer::new(&b.scene, &b.bvh, &b.sky),
             &CpuBackend,
             &j,
             NEEDS,
@@ -182,9 +181,7 @@ pub fn run(a: QualityArgs) -> Result<()> {
             c.density = Density::Resolution(12);
             let j = a.baking.job(c, 0, true);
             let p = prepare(
-                &scene,
-                &bvh,
-                &Sky::None,
+                &Tracer::new(&scene, &bvh, &Sky::None),
                 &CpuBackend,
                 &j,
                 NEEDS,

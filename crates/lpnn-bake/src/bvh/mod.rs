@@ -28,6 +28,8 @@ pub struct SceneBvh {
     kernel: Kernel,
     interleave: bool,
     epsilon: f32,
+    /// The binary tree the wide one came from, kept only when a GPU will upload it.
+    binary: Option<obvhs::bvh2::Bvh2>,
 }
 
 /// The scene's triangles as obvhs primitives, in scene order (local frame).
@@ -46,6 +48,17 @@ pub fn obvhs_triangles(scene: &Scene) -> Vec<Triangle> {
 impl SceneBvh {
     /// Builds the BVH. The importer refuses scenes beyond [`traverse::MAX_TRIANGLES`].
     pub fn build(scene: &Scene) -> SceneBvh {
+        Self::build_with(scene, false)
+    }
+
+    /// Builds the BVH and keeps the binary tree it is converted from (32 bytes a node, about
+    /// two nodes a triangle), which [`crate::gpu::GpuBackend::new`] then uploads instead of
+    /// building it again. Runs that stay on the CPU use [`SceneBvh::build`].
+    pub fn build_keeping_binary(scene: &Scene) -> SceneBvh {
+        Self::build_with(scene, true)
+    }
+
+    fn build_with(scene: &Scene, keep_binary: bool) -> SceneBvh {
         let tris = obvhs_triangles(scene);
         let aabbs: Vec<_> = tris.iter().map(|t| t.aabb()).collect();
         let bvh2 = binned_sah::build(&aabbs);
@@ -66,7 +79,14 @@ impl SceneBvh {
             tris,
             kernel: Kernel::Auto,
             epsilon: 1e-5 * extent.max(1.0),
+            binary: keep_binary.then_some(bvh2),
         }
+    }
+
+    /// The binary tree, when built with [`SceneBvh::build_keeping_binary`] (one triangle per
+    /// leaf, primitive indices into the scene's triangles).
+    pub fn binary(&self) -> Option<&obvhs::bvh2::Bvh2> {
+        self.binary.as_ref()
     }
 
     /// The same tree traversed by the given kernel (tests compare the portable one with AVX2).

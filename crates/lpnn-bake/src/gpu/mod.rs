@@ -31,7 +31,7 @@
 //! Large bakes are split into dispatches of at most [`PATHS_PER_DISPATCH`] paths, each waited
 //! for with a timeout, which keeps every submission under a desktop driver's watchdog.
 
-mod upload;
+pub mod upload;
 
 use crate::backend::{BakeBackend, BakeError, Tick};
 use crate::radiance::{RadianceSettings, Tracer, probe_rotation};

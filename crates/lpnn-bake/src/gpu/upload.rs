@@ -2,7 +2,8 @@
 //! (`shaders/*.wgsl`, checked by size in a test), built once per scene.
 //!
 //! The BVH is a BVH2 of 32-byte nodes (obvhs's node layout) from the same binned-SAH builder
-//! the CPU's wide tree starts from ([`crate::bvh::binned_sah`]), one triangle per leaf, the
+//! the CPU's wide tree starts from ([`crate::bvh::binned_sah`]; taken from the CPU's build when
+//! it kept it, [`crate::bvh::SceneBvh::build_keeping_binary`]), one triangle per leaf, the
 //! triangles stored in leaf order. A binary tree is what a WGSL loop with a short stack
 //! traverses simply; the CPU's 8-wide compressed nodes need byte unpacking per child that WGSL
 //! (no 8-bit types) does with shifts. Measuring both on a real GPU is left to
@@ -20,7 +21,7 @@ use glam::Vec3;
 pub const MAX_DEPTH: usize = 64;
 
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct GpuNode {
     pub lo: [f32; 3],
     /// 1 for a leaf (its triangle is slot `first`), 0 for an inner node.
@@ -31,7 +32,7 @@ pub struct GpuNode {
 }
 
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct GpuTri {
     pub v0: [f32; 3],
     pub original: u32,
@@ -42,7 +43,7 @@ pub struct GpuTri {
 }
 
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct GpuMaterial {
     pub base: [f32; 4],
     pub emissive: [f32; 3],
@@ -59,7 +60,7 @@ pub struct GpuMaterial {
 }
 
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct GpuLight {
     pub position: [f32; 3],
     /// 0 point, 1 spot, 2 directional.
@@ -75,7 +76,7 @@ pub struct GpuLight {
 
 /// One probe of a dispatch: position, stream id and the rows of its random rotation.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct GpuProbe {
     pub position: [f32; 3],
     pub stream_lo: u32,
@@ -87,7 +88,7 @@ pub struct GpuProbe {
 
 /// The radiance kernel's uniforms.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct RadianceParams {
     pub probes: u32,
     pub samples: u32,
@@ -138,8 +139,16 @@ impl SceneArrays {
     pub fn new(tracer: &Tracer) -> Result<SceneArrays, GpuError> {
         let scene = tracer.scene;
         let tris = crate::bvh::obvhs_triangles(scene);
-        let aabbs: Vec<_> = tris.iter().map(|t| t.aabb()).collect();
-        let bvh2 = binned_sah::build(&aabbs);
+        // The CPU's own binary tree when it kept it, else the same build again.
+        let built;
+        let bvh2 = match tracer.bvh.binary() {
+            Some(b) => b,
+            None => {
+                let aabbs: Vec<_> = tris.iter().map(|t| t.aabb()).collect();
+                built = binned_sah::build(&aabbs);
+                &built
+            }
+        };
         let mut nodes = Vec::with_capacity(bvh2.nodes.len());
         let mut depth = 0usize;
         // Depth of every node, from the root down (children follow their parent).
