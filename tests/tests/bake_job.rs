@@ -554,3 +554,49 @@ fn the_sample_sweep_falls_with_more_samples() {
     let floor = p.eval.as_ref().unwrap().noise_floor().display_percent;
     assert!(floor < sweep[1].display_percent, "{floor} {sweep:?}");
 }
+
+/// `--gltf-out` embeds an external buffer up to its byteLength, as the importer reads it, not
+/// whatever else its file holds.
+#[test]
+fn gltf_output_embeds_buffers_up_to_their_byte_length() {
+    use lpnn_bake::output::{GltfFormat, gltf_with_layout};
+    let dir = tempfile::tempdir().unwrap();
+    let from = shared_scene("MixedLightingExample");
+    for e in std::fs::read_dir(&from).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), dir.path().join(e.file_name())).unwrap();
+    }
+    let src = dir.path().join("MixedLightingExample.gltf");
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&src).unwrap()).unwrap();
+    let buffer = &doc["buffers"][0];
+    let declared = buffer["byteLength"].as_u64().unwrap() as usize;
+    let bin = dir.path().join(buffer["uri"].as_str().unwrap());
+    // 1 MB of something else after the buffer's bytes.
+    let mut bytes = std::fs::read(&bin).unwrap();
+    bytes.extend(std::iter::repeat_n(0xA5u8, 1 << 20));
+    // The copy keeps the mode of a read-only ../shared: a new file, not a write into it.
+    std::fs::remove_file(&bin).unwrap();
+    std::fs::write(&bin, &bytes).unwrap();
+    let layout = br#"{"format":"lpnn-layout"}"#;
+    let out = gltf_with_layout(
+        &src,
+        layout,
+        GltfFormat::Json,
+        gltf_import::ImportOptions::default(),
+    )
+    .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
+    let uri = v["buffers"][0]["uri"].as_str().unwrap();
+    let b64 = uri.split_once(";base64,").unwrap().1;
+    assert_eq!(
+        b64.len(),
+        declared.div_ceil(3) * 4,
+        "byteLength bytes, base64"
+    );
+    let p = dir.path().join("out.gltf");
+    std::fs::write(&p, &out).unwrap();
+    assert_eq!(
+        gltf_import::load(&p).unwrap().positions,
+        gltf_import::load(&src).unwrap().positions
+    );
+}

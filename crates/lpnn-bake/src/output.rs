@@ -657,7 +657,7 @@ pub fn gltf_with_layout(
     extras["lpnn"] = layout;
     // External files become data URIs; the binary chunk too, for JSON output.
     let b64 = base64::engine::general_purpose::STANDARD;
-    use crate::gltf_import::error::Part;
+    use crate::gltf_import::{Limit, error::Part};
     let parts = [
         ("buffers", Part::Buffer as fn(usize) -> Part),
         ("images", Part::Image),
@@ -668,9 +668,15 @@ pub fn gltf_with_layout(
         };
         for (i, item) in items.iter_mut().enumerate() {
             let uri = item.get("uri").and_then(|u| u.as_str()).map(str::to_owned);
+            // A buffer's file is embedded up to its byteLength (the importer reads no more);
+            // an image whole, within the importer's size limit.
+            let limit = match kind {
+                "buffers" => Limit::Prefix(item["byteLength"].as_u64().unwrap_or(0)),
+                _ => Limit::Whole(crate::gltf_import::MAX_IMAGE_FILE),
+            };
             let data = match uri {
                 Some(u) if u.starts_with("data:") => continue,
-                Some(u) => crate::gltf_import::read_scene_uri(scene, &u, part(i), 1 << 31, options)
+                Some(u) => crate::gltf_import::read_scene_uri(scene, &u, part(i), limit, options)
                     .map_err(|e| fail(&format!("{kind}[{i}]"), e.message))?,
                 None if kind == "buffers" && i == 0 && format == GltfFormat::Json => match &bin {
                     Some(b) => b.clone(),

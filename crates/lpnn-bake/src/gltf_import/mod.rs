@@ -110,12 +110,12 @@ pub fn load(path: &Path) -> Result<Scene, ImportError> {
 }
 
 /// The bytes a URI of the scene at `scene` names, under the importer's rules (inside the
-/// scene's folder unless `options` allow others, regular files only, at most `limit` bytes).
+/// scene's folder unless `options` allow others, regular files only, within `limit`).
 pub fn read_scene_uri(
     scene: &Path,
     uri: &str,
     part: Part,
-    limit: u64,
+    limit: Limit,
     options: ImportOptions,
 ) -> Result<Vec<u8>, ImportError> {
     let ctx = Ctx {
@@ -125,7 +125,7 @@ pub fn read_scene_uri(
         views: Vec::new(),
     };
     let base = scene.parent().unwrap_or(Path::new("."));
-    read_uri(&ctx, base, uri, part, Limit::Whole(limit))
+    read_uri(&ctx, base, uri, part, limit)
 }
 
 /// A GLB's header and chunk lengths against the file's: a truncated file says so.
@@ -313,8 +313,8 @@ fn semantic_name(s: &gltf::json::validation::Checked<gltf::json::mesh::Semantic>
 }
 
 /// How much of a URI's file is read.
-#[derive(Clone, Copy)]
-enum Limit {
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Limit {
     /// At most this many bytes (a buffer's byteLength; the rest of a longer file is unused).
     Prefix(u64),
     /// The whole file, refused beyond this size (an image).
