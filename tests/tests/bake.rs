@@ -624,3 +624,32 @@ fn unlit_pockets_in_double_sided_meshes_are_enclosed_not_free() {
         (0, set.counts.total)
     );
 }
+
+/// A user box is checked once, in the library: inverted or non-finite bounds are refused with
+/// the axis, never swapped; a box beside the scene is refused too.
+#[test]
+fn user_bounds_are_checked_never_swapped() {
+    use glam::DVec3;
+    use lpnn_bake::pipeline::ChainError;
+    let scene = gltf_import::load(&shared_scene("PCCMExample.glb")).unwrap();
+    let bvh = SceneBvh::build(&scene);
+    let tracer = Tracer::new(&scene, &bvh, &Sky::None);
+    let bake = |lo: DVec3, hi: DVec3| {
+        let s = ChainSettings {
+            bounds: Some((lo, hi)),
+            density: Density::Resolution(3),
+            ..Default::default()
+        };
+        bake_candidates(&tracer, &CpuBackend, &s, &Progress::quiet())
+    };
+    let e = bake(DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.0, 1.0, 1.0)).unwrap_err();
+    assert!(matches!(e, ChainError::Bounds(_)), "{e}");
+    assert!(e.to_string().contains("on the x axis"), "{e}");
+    let e = bake(DVec3::splat(f64::NAN), DVec3::ONE).unwrap_err();
+    assert!(e.to_string().contains("not finite"), "{e}");
+    let e = bake(DVec3::splat(1e6), DVec3::splat(1e6 + 1.0)).unwrap_err();
+    assert!(matches!(e, ChainError::BoundsOutsideScene(..)), "{e}");
+    let lo = scene.to_world(scene.bounds_min);
+    let hi = scene.to_world(scene.bounds_max);
+    assert!(bake(lo, (lo + hi) * 0.5).unwrap().counts.total > 0);
+}

@@ -87,6 +87,8 @@ pub enum JobError {
     Placement(#[from] PlacementError),
     #[error("tetrahedralization: {0}")]
     Tetra(#[from] TetraError),
+    #[error("a maximum error of {0}% cannot be met: give a positive percentage")]
+    MaxErrorNotPositive(f64),
     #[error("a maximum error works with greedy and lpnn only, not with {0}")]
     MaxErrorUnsupported(String),
     #[error("{0} keeps every candidate: --rt above 0, --budget and --max-error do not apply")]
@@ -371,10 +373,14 @@ pub fn check_method(m: &dyn PlacementMethod, target: JobTarget) -> Result<(), Jo
             budget: b,
         });
     }
-    if let JobTarget::Rt(rt) = target
-        && !(0.0..1.0).contains(&rt)
-    {
-        return Err(SelectError::Rt(rt).into());
+    match target {
+        JobTarget::Rt(rt) => {
+            lpnn_core::select::check_rt(rt)?;
+        }
+        JobTarget::MaxError(e) if !(e.is_finite() && e > 0.0) => {
+            return Err(JobError::MaxErrorNotPositive(e));
+        }
+        _ => {}
     }
     Ok(())
 }

@@ -54,6 +54,29 @@ impl Default for ChainSettings {
 }
 
 impl ChainSettings {
+    /// Refuses settings no scene can bake: a user box that is not finite or whose minimum is
+    /// above its maximum on an axis (it is never swapped silently). [`bake_candidates`] checks
+    /// it; callers can check first to fail before importing.
+    pub fn check(&self) -> Result<(), ChainError> {
+        if let Some((lo, hi)) = self.bounds {
+            if !(lo.is_finite() && hi.is_finite()) {
+                return Err(ChainError::Bounds(format!(
+                    "({}, {}, {})..({}, {}, {}) m is not finite",
+                    lo.x, lo.y, lo.z, hi.x, hi.y, hi.z
+                )));
+            }
+            if let Some(k) = (0..3).find(|k| lo[*k] > hi[*k]) {
+                return Err(ChainError::Bounds(format!(
+                    "the minimum {} m is above the maximum {} m on the {} axis",
+                    lo[k],
+                    hi[k],
+                    ["x", "y", "z"][k]
+                )));
+            }
+        }
+        Ok(())
+    }
+
     /// The same settings with every stage's seed set to `seed`.
     pub fn with_seed(mut self, seed: u64) -> Self {
         self.radiance.seed = seed;
@@ -70,6 +93,8 @@ pub enum ChainError {
     Lattice(#[from] LatticeError),
     #[error("SH field: {0}")]
     Field(#[from] FieldError),
+    #[error("bounds: {0}")]
+    Bounds(String),
     #[error("bounds ({}, {}, {})..({}, {}, {}) m do not overlap the scene", .0.x, .0.y, .0.z, .1.x, .1.y, .1.z)]
     BoundsOutsideScene(DVec3, DVec3),
     #[error(transparent)]
@@ -141,10 +166,11 @@ pub fn bake_candidates(
     settings: &ChainSettings,
     progress: &Progress,
 ) -> Result<CandidateSet, ChainError> {
+    settings.check()?;
     let scene = tracer.scene;
     let (lo, hi) = match settings.bounds {
         Some((a, b)) => {
-            let (lo, hi) = (scene.to_local(a.min(b)), scene.to_local(a.max(b)));
+            let (lo, hi) = (scene.to_local(a), scene.to_local(b));
             let (lo, hi) = (lo.max(scene.bounds_min), hi.min(scene.bounds_max));
             if hi.cmplt(lo).any() {
                 return Err(ChainError::BoundsOutsideScene(a, b));

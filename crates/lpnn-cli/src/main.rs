@@ -754,15 +754,10 @@ fn chain_settings(l: &LatticeArgs, s: &SceneArgs) -> Result<ChainSettings> {
     };
     if let Some(b) = &l.bounds {
         let v = floats(b, 6, "--bounds")?;
-        if let Some(k) = (0..3).find(|k| v[*k] > v[k + 3]) {
-            bail!(
-                "--bounds {b:?}: the minimum {} is above the maximum {} on the {} axis (give minx,miny,minz,maxx,maxy,maxz)",
-                v[k],
-                v[k + 3],
-                ["x", "y", "z"][k]
-            );
-        }
         settings.bounds = Some((DVec3::new(v[0], v[1], v[2]), DVec3::new(v[3], v[4], v[5])));
+        settings
+            .check()
+            .with_context(|| format!("--bounds {b:?} (give minx,miny,minz,maxx,maxy,maxz)"))?;
     }
     Ok(settings)
 }
@@ -777,8 +772,7 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
     let target = match (a.rt, a.budget, a.max_error) {
         (Some(rt), _, _) => JobTarget::Rt(rt),
         (_, Some(b), _) => JobTarget::Budget(b),
-        (_, _, Some(e)) if e.is_finite() && e > 0.0 => JobTarget::MaxError(e),
-        (_, _, Some(e)) => bail!("--max-error {e}: must be a positive percentage"),
+        (_, _, Some(e)) => JobTarget::MaxError(e),
         (None, None, None) if method.keeps_all() => JobTarget::Rt(0.0),
         (None, None, None) => JobTarget::Rt(0.5),
     };
@@ -941,8 +935,8 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
         );
     }
     let rts = floats(&a.rt, a.rt.split(',').count(), "--rt")?;
-    if let Some(bad) = rts.iter().find(|r| !(0.0..1.0).contains(*r)) {
-        bail!("--rt {bad}: must be in [0, 1)");
+    for rt in &rts {
+        lpnn_core::select::check_rt(*rt).with_context(|| format!("--rt {rt}"))?;
     }
     let sweep: Vec<u32> = match &a.samples_sweep {
         Some(s) => s

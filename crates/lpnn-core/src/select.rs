@@ -25,11 +25,19 @@ pub enum SelectError {
     NoCandidates,
 }
 
+/// `rt` if it is a removal rate, in [0, 1): the one check of R_t, which the job and the CLI
+/// call before baking.
+pub fn check_rt(rt: f64) -> Result<f64, SelectError> {
+    if (0.0..1.0).contains(&rt) {
+        Ok(rt)
+    } else {
+        Err(SelectError::Rt(rt))
+    }
+}
+
 /// How many of `n` candidates R_t keeps: `round((1 − R_t) · n)`, at least 1.
 pub fn keep_count(rt: f64, n: usize) -> Result<usize, SelectError> {
-    if !(0.0..1.0).contains(&rt) {
-        return Err(SelectError::Rt(rt));
-    }
+    check_rt(rt)?;
     if n == 0 {
         return Err(SelectError::NoCandidates);
     }
@@ -384,6 +392,9 @@ mod tests {
                 && keep_count(-0.1, 10).is_err()
                 && keep_count(f64::NAN, 10).is_err()
         );
+        assert_eq!(check_rt(0.0), Ok(0.0));
+        assert_eq!(check_rt(1.0), Err(SelectError::Rt(1.0)));
+        assert!(check_rt(f64::NAN).is_err() && check_rt(f64::INFINITY).is_err());
         assert!(check_budget(11, 10).is_err() && check_budget(0, 10).is_err());
         assert_eq!(check_budget(10, 10), Ok(10));
     }
