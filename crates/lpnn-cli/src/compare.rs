@@ -13,6 +13,10 @@ pub struct Row {
     pub method: String,
     pub rt: f64,
     pub probes: usize,
+    /// The count R_t asks for; `probes` differs from it only with a `count_reason`.
+    pub target: usize,
+    /// Why the method kept another count than the target (uniform's sub-lattices come in steps).
+    pub count_reason: Option<String>,
     pub placement_s: f64,
     /// Bake (classification, radiance, features, EPs) plus placement and tetrahedralization.
     pub total_s: f64,
@@ -35,16 +39,27 @@ impl Row {
     pub fn new(
         method: &str,
         rt: f64,
-        probes: usize,
+        (probes, target): (usize, usize),
+        details: Option<&serde_json::Value>,
         placement_s: f64,
         total_s: f64,
         r: &lpnn_core::eval::Report,
     ) -> Row {
+        let count_reason = (probes != target).then(|| {
+            details
+                .and_then(|d| d["count_reason"].as_str())
+                .map_or_else(
+                    || format!("the method kept {probes} of the {target} asked"),
+                    str::to_owned,
+                )
+        });
         let (l, n) = (&r.layout, &r.noise_floor);
         Row {
             method: method.to_string(),
             rt,
             probes,
+            target,
+            count_reason,
             placement_s,
             total_s,
             display_percent: l.display_percent,
@@ -89,6 +104,9 @@ pub fn print_table(rows: &[Row]) {
             r.relative_rmse,
         );
     }
+    for n in count_notes(rows) {
+        println!("{n}");
+    }
     if let Some(r) = rows.first() {
         println!(
             "noise floor: display {:.3}%, VVP21 chr {:.3}%, relative RMSE {:.4}",
@@ -120,6 +138,13 @@ pub fn markdown(rows: &[Row]) -> String {
             join(&|r| format!("{:.3}", r.relative_rmse)),
         ));
     }
+    let notes = count_notes(rows);
+    if !notes.is_empty() {
+        s.push('\n');
+        for n in notes {
+            s.push_str(&format!("- {n}\n"));
+        }
+    }
     if let Some(r) = rows.first() {
         s.push_str(&format!(
             "\nNoise floor (reference against an independent re-bake): display {:.2}%, VVP21 chrominance {:.2}%, relative RMSE {:.3}.\n",
@@ -129,16 +154,30 @@ pub fn markdown(rows: &[Row]) -> String {
     s
 }
 
+/// One line per row whose probe count is not its R_t's, with the reason.
+fn count_notes(rows: &[Row]) -> Vec<String> {
+    rows.iter()
+        .filter_map(|r| {
+            let why = r.count_reason.as_ref()?;
+            Some(format!(
+                "{} at R_t {} keeps {} probes, not {}: {why}",
+                r.method, r.rt, r.probes, r.target
+            ))
+        })
+        .collect()
+}
+
 pub fn csv(rows: &[Row]) -> String {
     let mut s = String::from(
-        "method,rt,probes,placement_s,total_s,display_percent,vvp21_percent,vvp21_rgb_percent,relative_rmse,p95_percent,max_percent,noise_display_percent,noise_vvp21_percent,noise_relative_rmse\n",
+        "method,rt,probes,target,placement_s,total_s,display_percent,vvp21_percent,vvp21_rgb_percent,relative_rmse,p95_percent,max_percent,noise_display_percent,noise_vvp21_percent,noise_relative_rmse\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.method,
             r.rt,
             r.probes,
+            r.target,
             r.placement_s,
             r.total_s,
             r.display_percent,
@@ -378,6 +417,8 @@ pub fn sweep_plot(
             method: "dense bake".into(),
             rt: 0.0,
             probes: r.samples as usize,
+            target: r.samples as usize,
+            count_reason: None,
             placement_s: r.bake_s,
             total_s: r.bake_s,
             display_percent: r.display_percent,

@@ -995,10 +995,12 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
             let out = place(&p, m.as_ref(), JobTarget::Rt(rt), a.cost, a.scene.seed)?;
             let r = out.report.expect("compare always evaluates");
             let t = &out.layout.provenance.timings;
+            let target = lpnn_core::select::keep_count(rt, p.positions.len())?;
             rows.push(compare::Row::new(
                 &name,
                 rt,
-                out.layout.probes.len(),
+                (out.layout.probes.len(), target),
+                out.placement.details.as_ref(),
                 t.placement_s,
                 bake_s + t.placement_s + t.tetrahedralize_s,
                 &r,

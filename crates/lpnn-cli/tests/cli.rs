@@ -358,6 +358,16 @@ fn compare_writes_table_plots_and_pictures() {
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("compare.json")).unwrap()).unwrap();
     assert_eq!(json["samples_sweep"].as_array().unwrap().len(), 2);
+    // Every method keeps the count its R_t asks for, or its row says why (uniform's 5^3 lattice
+    // has no regular sub-lattice of 25 at R_t 0.8); the table says it below.
+    let mut reasons = 0;
+    for row in json["rows"].as_array().unwrap() {
+        let same = row["probes"] == row["target"];
+        assert_eq!(same, row["count_reason"].is_null(), "{row}");
+        reasons += !same as usize;
+    }
+    let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+    assert_eq!(md.matches(", not ").count(), reasons, "{md}");
     for f in [
         "error_vs_placement_time.svg",
         "error_vs_probes.svg",

@@ -207,7 +207,7 @@ impl PlacementMethod for Uniform {
         let want = target.count().clamp(1, n);
         let d = input.dims;
         // Strides per axis; each sub-lattice is centred (equal margins).
-        let mut best: Option<(usize, f64, Vec<u32>)> = None;
+        let mut best: Option<(usize, f64, Vec<u32>, UVec3)> = None;
         let max_s = d.max_element().max(1);
         for s in 1..=max_s {
             for (sx, sy, sz) in [
@@ -234,16 +234,73 @@ impl PlacementMethod for Uniform {
                 let aniso = (st.max_element() - st.min_element()) as f64;
                 if best
                     .as_ref()
-                    .is_none_or(|(m, a, _)| miss < *m || (miss == *m && aniso < *a))
+                    .is_none_or(|(m, a, _, _)| miss < *m || (miss == *m && aniso < *a))
                 {
-                    best = Some((miss, aniso, kept));
+                    best = Some((miss, aniso, kept, st));
                 }
             }
-            if best.as_ref().is_some_and(|(_, _, k)| k.len() < want) {
+            if best.as_ref().is_some_and(|(_, _, k, _)| k.len() < want) {
                 break;
             }
         }
-        let kept = best.map(|b| b.2).unwrap_or_default();
-        Ok(finish(kept, |_| 1.0, t0))
+        let Some((_, _, kept, st)) = best else {
+            return Err(PlacementError::NoCandidates);
+        };
+        let count = kept.len();
+        let mut p = finish(kept, |_| 1.0, t0);
+        // Sub-lattices come in steps: say why the count is not the one asked.
+        let mut details = serde_json::json!({ "strides": [st.x, st.y, st.z] });
+        if count != want {
+            details["count_reason"] = format!(
+                "the regular sub-lattice closest to {want} probes (strides {}, {}, {} cells) has {count}",
+                st.x, st.y, st.z
+            )
+            .into();
+        }
+        p.details = Some(details);
+        Ok(p)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::CostMode;
+
+    /// Uniform hits a count its lattice has exactly and says why when it cannot.
+    #[test]
+    fn uniform_says_why_its_count_differs() {
+        let dims = UVec3::splat(5);
+        let coords: Vec<UVec3> = (0..125u32)
+            .map(|i| UVec3::new(i % 5, (i / 5) % 5, i / 25))
+            .collect();
+        let positions: Vec<DVec3> = coords.iter().map(|c| c.as_dvec3()).collect();
+        let sh = vec![Sh9Rgb::ZERO; positions.len()];
+        let input = PlacementInput {
+            positions: &positions,
+            sh: &sh,
+            coords: &coords,
+            dims,
+            spacing: 1.0,
+            origin: DVec3::ZERO,
+            triangles: &[],
+            features: &[],
+            eps: &[],
+            reference: &[],
+            cost: EpCost::new(CostMode::Display, &[]),
+            seed: 0,
+            progress: None,
+        };
+        // Strides 2, 2, 2 from (0, 0, 0): 27 probes exactly.
+        let p = Uniform.place(&input, Target::Count(27)).unwrap();
+        assert_eq!(p.kept.len(), 27);
+        assert!(p.details.as_ref().unwrap()["count_reason"].is_null());
+        // No regular sub-lattice of 5^3 has 25 points.
+        let p = Uniform.place(&input, Target::Count(25)).unwrap();
+        assert_ne!(p.kept.len(), 25);
+        let why = p.details.as_ref().unwrap()["count_reason"]
+            .as_str()
+            .unwrap();
+        assert!(why.contains("closest to 25") && why.contains(&format!("has {}", p.kept.len())));
     }
 }
