@@ -34,7 +34,7 @@ import time
 
 import numpy as np
 
-TRAINER_VERSION = "lpnn-train-1"
+TRAINER_VERSION = "lpnn-train-2"  # 2: the exact-arithmetic log in the export
 RT_LEVELS = [0.5, 0.75, 0.9]
 COLOUR = [d * 4 + c for d in range(6) for c in range(3)]  # R, G, B of the six directions
 VARIANCES = [24, 27, 28, 29]  # luminance variance, RGB variance
@@ -284,11 +284,40 @@ def main():
     zero = const("zero", np.asarray(0.0, np.float32))
     c = node("Div", [colour, m], "colour_rel")
     c = node("Max", [c, zero], "colour_pos")
-    c = node("Log", [node("Add", [c, one], "colour_1p")], "colour_log")
+    def exact_log(y, p):
+        # log(y) for y >= 1 from IEEE-exact operations only (compare, select, multiply by powers
+        # of two, +, -, *, /). onnxruntime's Log runs a vectorized body and a scalar tail that
+        # differ in the last bit, and where the tail falls depends on how the intra-op pool
+        # splits the tensor: with Log, 2 threads changed one score of 100k by an ulp. These ops
+        # give the same bits on any partition, so the scorer can use every thread. Error: a
+        # few ulp against log (8e-7 at most on the scores of 100k points).
+        e = None
+        for k in [64, 32, 16, 8, 4, 2, 1]:  # y = m 2^e, m in [1, 2), by exact halvings
+            big = node("GreaterOrEqual", [y, const(f"{p}_t{k}", np.asarray(2.0**k, np.float32))], f"{p}_ge{k}")
+            scaled = node("Mul", [y, const(f"{p}_s{k}", np.asarray(2.0**-k, np.float32))], f"{p}_ys{k}")
+            y = node("Where", [big, scaled, y], f"{p}_y{k}")
+            step = node("Where", [big, const(f"{p}_k{k}", np.asarray(float(k), np.float32)), zero], f"{p}_e{k}")
+            e = step if e is None else node("Add", [e, step], f"{p}_esum{k}")
+        big = node("GreaterOrEqual", [y, const(f"{p}_sqrt2", np.asarray(np.sqrt(2.0), np.float32))], f"{p}_gesq")
+        y = node("Where", [big, node("Mul", [y, const(f"{p}_half", np.asarray(0.5, np.float32))], f"{p}_yh"), y],
+                 f"{p}_m")  # m in [sqrt(1/2), sqrt(2))
+        e = node("Add", [e, node("Where", [big, one, zero], f"{p}_e_half")], f"{p}_e")
+        z = node("Div", [node("Sub", [y, one], f"{p}_num"), node("Add", [y, one], f"{p}_den")], f"{p}_z")
+        z2 = node("Mul", [z, z], f"{p}_zz")
+        # log m = 2 atanh z = 2 (z + z^3/3 + ... + z^11/11), |z| < 0.172: the rest is below 1e-10
+        acc = const(f"{p}_c11", np.asarray(1.0 / 11.0, np.float32))
+        for k in [9, 7, 5, 3, 1]:
+            acc = node("Add", [node("Mul", [acc, z2], f"{p}_h{k}"), const(f"{p}_c{k}", np.asarray(1.0 / k, np.float32))],
+                       f"{p}_a{k}")
+        log_m = node("Mul", [node("Mul", [acc, z], f"{p}_az"), const(f"{p}_two", np.asarray(2.0, np.float32))], f"{p}_lm")
+        e_ln2 = node("Mul", [e, const(f"{p}_ln2", np.asarray(np.log(2.0), np.float32))], f"{p}_eln2")
+        return node("Add", [e_ln2, log_m], p)
+
+    c = exact_log(node("Add", [c, one], "colour_1p"), "colour_log")
     var = node("Gather", [x, const("var_idx", np.asarray(VARIANCES, np.int64))], "var", axis=2)
     m2 = node("Mul", [m, m], "m2")
     v = node("Max", [node("Div", [var, m2], "var_rel"), zero], "var_pos")
-    v = node("Log", [node("Add", [v, one], "var_1p")], "var_log")
+    v = exact_log(node("Add", [v, one], "var_1p"), "var_log")
     plain = node("Gather", [x, const("plain_idx", np.asarray(PLAIN, np.int64))], "plain", axis=2)
     f = node("Concat", [c, v, plain], "normalized", axis=2)
     h = node("Mul", [node("Sub", [f, const("mu", mu)], "centred"), const("inv_sd", 1.0 / sd)], "standardized")

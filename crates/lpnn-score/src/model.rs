@@ -99,9 +99,13 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// Trainer versions (`lpnn.trainer_version`) whose graphs give the same bits on any number of
+/// intra-op threads; `lpnn-train-1` used onnxruntime's `Log`.
+pub const EXACT_EXPORTS: &[&str] = &["lpnn-train-2"];
+
 impl Model {
-    /// Loads the model file at `path`. `threads` is the caller's thread budget; onnxruntime
-    /// runs the graph on one of them (see [`Model::from_bytes`]).
+    /// Loads the model file at `path`, to run on `threads` intra-op threads (see
+    /// [`Model::from_bytes`]).
     pub fn from_file(path: &Path, threads: usize) -> Result<Model, ModelError> {
         let name = path.display().to_string();
         let bytes = std::fs::read(path).map_err(|source| ModelError::Read {
@@ -113,32 +117,46 @@ impl Model {
 
     /// Loads a model from its bytes; `name` names it in messages and provenance.
     ///
-    /// onnxruntime's intra-op pool splits its reductions (the pooled means) by thread, so two
-    /// threads gave scores that differ from one thread's in the last bits (measured on the
-    /// parity input), and a different score order can change the layout. lpnn promises the
-    /// same bits whatever `--threads` is, so the graph runs on one intra-op thread whatever
-    /// `threads` allows (the narrow network needs no more: see the scorer bench).
+    /// onnxruntime runs the graph on `threads` intra-op threads (one inter-op). lpnn promises
+    /// the same bits whatever `--threads` is, and onnxruntime keeps it for the shipped model:
+    /// its matrix products split outputs, not sums, its maximum is exact, and its logarithm is
+    /// built from exact operations (onnxruntime's `Log` has a vector body and a scalar tail
+    /// that differ in the last bit, and where the tail falls depends on the split; see
+    /// `models/train/train.py`; measured: no score of 100k differs). A test checks 1 thread
+    /// against 2. Models from other exporters ([`EXACT_EXPORTS`] names ours) run on one
+    /// thread: a transcendental operator may differ by an ulp between thread counts.
     pub fn from_bytes(bytes: &[u8], name: &str, threads: usize) -> Result<Model, ModelError> {
-        let _ = threads;
         let env = environment()?;
         let not_onnx = |detail: String| ModelError::NotOnnx {
             name: name.to_string(),
             detail,
         };
-        let session = ort::session::Session::builder(env)
-            .map_err(|e| not_onnx(e.to_string()))?
-            .with_intra_threads(1)
-            .map_err(|e| not_onnx(e.to_string()))?
-            .with_inter_threads(1)
-            .map_err(|e| not_onnx(e.to_string()))?
-            .commit_from_memory(bytes)
-            .map_err(|e| not_onnx(e.to_string()))?;
+        let open = |threads: usize| {
+            ort::session::Session::builder(env)
+                .map_err(|e| not_onnx(e.to_string()))?
+                .with_intra_threads(threads)
+                .map_err(|e| not_onnx(e.to_string()))?
+                .with_inter_threads(1)
+                .map_err(|e| not_onnx(e.to_string()))?
+                .commit_from_memory(bytes)
+                .map_err(|e| not_onnx(e.to_string()))
+        };
+        let mut session = open(threads.max(1))?;
         let meta = session.metadata().map_err(|e| not_onnx(e.to_string()))?;
         let layout = meta.custom(META_LAYOUT);
         let version = meta.custom(META_LAYOUT_VERSION);
         let dataset = meta.custom(META_DATASET);
         let trainer = meta.custom(META_TRAINER);
         drop(meta);
+        // Only our exporter's graphs are known to keep their bits on any split: any other model
+        // (the prototype's sigmoid, a user's graph) runs on one thread.
+        if threads > 1
+            && !trainer
+                .as_deref()
+                .is_some_and(|t| EXACT_EXPORTS.contains(&t))
+        {
+            session = open(1)?;
+        }
         let [input] = session.inputs() else {
             return Err(not_onnx(format!(
                 "{} inputs, expected one",

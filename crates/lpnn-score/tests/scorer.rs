@@ -55,6 +55,22 @@ fn scores_are_the_same_bits_on_one_and_two_threads_and_in_any_cloud_size() {
     let a = one.score(&features).unwrap();
     let b = two.score(&features).unwrap();
     assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+    // 50k distinct points: onnxruntime's Log gave one of them another last bit on 2 threads.
+    let many: Vec<FeatureVector> = (0..50_000)
+        .map(|i| {
+            let mut f = features[i % features.len()];
+            f[0] *= 1.0 + i as f32 * 1e-6;
+            f[26] = (i % 97) as f32 / 96.0;
+            f
+        })
+        .collect();
+    let (a2, b2) = (one.score(&many).unwrap(), two.score(&many).unwrap());
+    let differ = a2
+        .iter()
+        .zip(&b2)
+        .filter(|(x, y)| x.to_bits() != y.to_bits())
+        .count();
+    assert_eq!(differ, 0, "scores that differ between 1 and 2 threads");
     // A 4x larger cloud of the same points: the pooled context is the same, so are the scores
     // up to rounding of the mean.
     let big: Vec<FeatureVector> = (0..4).flat_map(|_| features.iter().copied()).collect();
