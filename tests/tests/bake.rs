@@ -653,3 +653,33 @@ fn user_bounds_are_checked_never_swapped() {
     let hi = scene.to_world(scene.bounds_max);
     assert!(bake(lo, (lo + hi) * 0.5).unwrap().counts.total > 0);
 }
+
+/// The chain's batched feature rays give the bits of the per-candidate function.
+#[test]
+fn batched_feature_rays_give_the_per_candidate_features() {
+    use lpnn_core::features::features;
+    use lpnn_core::field::ShField;
+    let scene = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let bvh = SceneBvh::build(&scene);
+    let tracer = Tracer::new(&scene, &bvh, &Sky::None);
+    let mut cs = ChainSettings {
+        density: Density::Resolution(10),
+        ..Default::default()
+    };
+    cs.radiance.samples = 16;
+    let set = bake_candidates(&tracer, &CpuBackend, &cs, &Progress::quiet()).unwrap();
+    let field = ShField::new(set.lattice, &set.classes, set.sh.clone()).unwrap();
+    let points = set.lattice.positions();
+    let mut n = 0;
+    for (i, f) in set.features.iter().enumerate() {
+        if let Some(f) = f {
+            let one = features(i, points[i], &field, &bvh, &cs.features);
+            assert!(
+                f.iter().zip(&one).all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{i}"
+            );
+            n += 1;
+        }
+    }
+    assert!(n > 500, "{n}");
+}

@@ -512,3 +512,59 @@ fn the_upload_reuses_the_cpus_binary_tree() {
     assert!(a.nodes == b.nodes && a.tris == b.tris && a.tri_uv == b.tri_uv);
     assert_eq!(a.nodes.len(), binary.nodes.len());
 }
+
+/// The feature rays on the GPU: on the same field (the CPU's bake), the field's floats are the
+/// same bits and the two ray features (normal variance, occlusion) agree but for a stated few
+/// candidates, where a ray grazes an edge and the traversals pick different sides.
+#[test]
+fn feature_rays_on_the_gpu_give_the_cpus_features() {
+    use lpnn_bake::pipeline::candidate_features;
+    use lpnn_core::candidates::CandidateClass;
+    use lpnn_core::field::ShField;
+    let test = "feature_rays_on_the_gpu_give_the_cpus_features";
+    if device(test).is_none() {
+        return;
+    }
+    let mut compared = 0;
+    let mut differ = 0;
+    let cornell = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    for (scene, sky) in [level(2), level(5), (cornell, Sky::None)] {
+        let bvh = SceneBvh::build_keeping_binary(&scene);
+        let tracer = Tracer::new(&scene, &bvh, &sky);
+        let mut cs = ChainSettings {
+            density: Density::Resolution(12),
+            ..ChainSettings::default()
+        };
+        cs.radiance.samples = 16;
+        let set = bake_candidates(&tracer, &CpuBackend, &cs, &Progress::quiet()).unwrap();
+        let field = ShField::new(set.lattice, &set.classes, set.sh.clone()).unwrap();
+        let points = set.lattice.positions();
+        let free: Vec<usize> = (0..points.len())
+            .filter(|i| set.classes[*i] == CandidateClass::Free)
+            .collect();
+        let cpu: Vec<_> = free.iter().map(|i| set.features[*i].unwrap()).collect();
+        let gpu = GpuBackend::new(device(test).unwrap(), &tracer).unwrap();
+        let on_gpu =
+            candidate_features(&tracer, &gpu, &field, &points, &free, &cs.features, &|_| {})
+                .unwrap();
+        for (a, b) in cpu.iter().zip(&on_gpu) {
+            for k in (0..25).chain(27..30) {
+                assert_eq!(
+                    a[k].to_bits(),
+                    b[k].to_bits(),
+                    "float {k} reads the field only"
+                );
+            }
+            // Occlusion is a share of 50 rays: a grazing ray or two may flip. Normal variance is
+            // over 10 hit normals, where one hit on the other side of an edge moves it by ~0.1.
+            assert!((a[26] - b[26]).abs() <= 2.0 / 50.0 + 1e-6, "{a:?} {b:?}");
+            differ += (a[25] != b[25] || a[26] != b[26]) as usize;
+        }
+        compared += free.len();
+    }
+    eprintln!("{differ} of {compared} candidates differ in a ray feature");
+    assert!(
+        compared > 1000 && differ * 200 <= compared,
+        "{differ} of {compared}"
+    );
+}

@@ -5,6 +5,7 @@
 use crate::gpu::GpuError;
 use crate::radiance::{RadianceSettings, Tracer};
 use glam::Vec3;
+use lpnn_core::features::FeatureRays;
 use lpnn_core::ray::{Hit, Ray, RayQuery};
 use lpnn_core::sh::Sh9Rgb;
 use rayon::prelude::*;
@@ -37,7 +38,8 @@ pub trait BakeBackend: Sync {
         tick: Tick,
     ) -> Result<Vec<Sh9Rgb>, BakeError>;
 
-    /// The closest hit of every ray (the classification rays).
+    /// The closest hit of every ray within its `t_max` (classification and normal-variance
+    /// rays).
     fn closest_hits(&self, tracer: &Tracer, rays: &[Ray]) -> Result<Vec<Option<Hit>>, BakeError> {
         let mut hits = vec![None; rays.len()];
         rays.par_chunks(256)
@@ -45,6 +47,35 @@ pub trait BakeBackend: Sync {
             .for_each(|(r, h)| tracer.bvh.closest_hits(r, h));
         Ok(hits)
     }
+
+    /// What candidates' feature rays find: per candidate, the closest hit of each normal ray
+    /// and whether each occlusion ray hits within its length. The CPU traces one candidate's
+    /// rays at a time (they start close together, so the tree stays in cache) and stops an
+    /// occlusion ray at its first hit; the GPU traces them all as one batch of closest hits,
+    /// which agrees.
+    fn feature_hits(
+        &self,
+        tracer: &Tracer,
+        rays: &[FeatureRays],
+    ) -> Result<Vec<FeatureHits>, BakeError> {
+        Ok(rays
+            .par_iter()
+            .map(|r| {
+                let mut normal = vec![None; r.normal.len()];
+                tracer.bvh.closest_hits(&r.normal, &mut normal);
+                let mut occluded = vec![false; r.occlusion.len()];
+                tracer.bvh.occluded_many(&r.occlusion, &mut occluded);
+                FeatureHits { normal, occluded }
+            })
+            .collect())
+    }
+}
+
+/// What one candidate's feature rays found ([`BakeBackend::feature_hits`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FeatureHits {
+    pub normal: Vec<Option<Hit>>,
+    pub occluded: Vec<bool>,
 }
 
 /// The multithreaded CPU backend.
@@ -154,5 +185,19 @@ impl<B: BakeBackend> BakeBackend for Fallback<B> {
             }
         }
         CpuBackend.closest_hits(tracer, rays)
+    }
+
+    fn feature_hits(
+        &self,
+        tracer: &Tracer,
+        rays: &[FeatureRays],
+    ) -> Result<Vec<FeatureHits>, BakeError> {
+        if !self.failed() {
+            match self.primary.feature_hits(tracer, rays) {
+                Ok(h) => return Ok(h),
+                Err(e) => self.record(e),
+            }
+        }
+        CpuBackend.feature_hits(tracer, rays)
     }
 }

@@ -18,7 +18,7 @@ use crate::radiance::{RadianceSettings, Tracer};
 use glam::{DVec3, Vec3};
 use indicatif::{ProgressBar, ProgressStyle};
 use lpnn_core::candidates::{CandidateClass, ClassCounts, Density, Lattice, LatticeError};
-use lpnn_core::features::{FeatureParams, FeatureVector, features};
+use lpnn_core::features::{FeatureParams, FeatureRays, FeatureVector};
 use lpnn_core::field::{FieldError, ShField};
 use lpnn_core::sh::Sh9Rgb;
 use rayon::prelude::*;
@@ -159,6 +159,38 @@ impl CandidateSet {
     }
 }
 
+/// Candidates whose feature rays go to the backend in one batch.
+const FEATURE_BLOCK: usize = 4096;
+
+/// The features of candidates `ids` (at `points[id]`, random stream `id`) from `field`, their
+/// normal-variance and occlusion rays traced by `backend` in batches; the same vectors as
+/// [`lpnn_core::features::features`] on the CPU. Calls `tick` as candidates are done.
+pub fn candidate_features(
+    tracer: &Tracer,
+    backend: &dyn BakeBackend,
+    field: &ShField,
+    points: &[Vec3],
+    ids: &[usize],
+    params: &FeatureParams,
+    tick: crate::backend::Tick,
+) -> Result<Vec<FeatureVector>, crate::backend::BakeError> {
+    let mut out = Vec::with_capacity(ids.len());
+    for chunk in ids.chunks(FEATURE_BLOCK) {
+        let rays: Vec<FeatureRays> = chunk
+            .par_iter()
+            .map(|i| FeatureRays::new(*i, points[*i], params))
+            .collect();
+        let hits = backend.feature_hits(tracer, &rays)?;
+        out.par_extend(
+            rays.par_iter()
+                .zip(&hits)
+                .map(|(r, h)| r.finish(field, params, &h.normal, &h.occluded)),
+        );
+        tick(chunk.len() as u64);
+    }
+    Ok(out)
+}
+
 /// Runs the chain on `scene`.
 pub fn bake_candidates(
     tracer: &Tracer,
@@ -237,14 +269,15 @@ pub fn bake_candidates(
         "features",
     );
     let todo: &[usize] = if settings.skip_features { &[] } else { &free };
-    let feats: Vec<FeatureVector> = todo
-        .par_iter()
-        .map(|i| {
-            let f = features(*i, points[*i], &field, tracer.bvh, &settings.features);
-            bar.inc(1);
-            f
-        })
-        .collect();
+    let feats = candidate_features(
+        tracer,
+        backend,
+        &field,
+        &points,
+        todo,
+        &settings.features,
+        &|n| bar.inc(n),
+    )?;
     bar.finish_and_clear();
     let mut features_out = vec![None; points.len()];
     for (i, f) in todo.iter().zip(feats) {

@@ -117,7 +117,94 @@ pub fn unity_axes(flip: UnityAxisFlip) -> [Vec3; 6] {
     ]
 }
 
-/// The feature vector of the candidate with index `index` at position `p`.
+/// The rays of one candidate's features, drawn from its stream: what a ray backend traces
+/// before [`FeatureRays::finish`] makes the vector.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FeatureRays {
+    /// The candidate's position.
+    pub p: Vec3,
+    /// Where and in which direction the variance reads the field.
+    reads: Vec<(Vec3, Vec3)>,
+    /// The normal-variance rays (closest hits).
+    pub normal: Vec<Ray>,
+    /// The occlusion rays (any hit within their length).
+    pub occlusion: Vec<Ray>,
+}
+
+impl FeatureRays {
+    /// Draws the rays of candidate `index` at `p`, in the order of the vector's floats.
+    pub fn new(index: usize, p: Vec3, params: &FeatureParams) -> FeatureRays {
+        let mut rng = stream(params.seed, stage::FEATURES, index as u64);
+        let n = params.variance_samples.max(1) as usize;
+        let reads = (0..n)
+            .map(|_| {
+                let q = p + random_unit_vector(&mut rng) * params.variance_radius;
+                (q, random_unit_vector(&mut rng))
+            })
+            .collect();
+        let normal = (0..params.normal_rays)
+            .map(|_| {
+                let d = random_unit_vector(&mut rng);
+                Ray {
+                    origin: p + d * params.normal_radius,
+                    dir: -d,
+                    t_max: params.normal_ray_length,
+                }
+            })
+            .collect();
+        let occlusion = (0..params.occlusion_rays.max(1))
+            .map(|_| Ray {
+                origin: p,
+                dir: random_unit_vector(&mut rng),
+                t_max: params.occlusion_ray_length,
+            })
+            .collect();
+        FeatureRays {
+            p,
+            reads,
+            normal,
+            occlusion,
+        }
+    }
+
+    /// The vector, from the field and what the rays found: `normal_hits[i]` of `normal[i]`,
+    /// `occluded[i]` of `occlusion[i]`.
+    pub fn finish(
+        &self,
+        field: &ShField,
+        params: &FeatureParams,
+        normal_hits: &[Option<crate::ray::Hit>],
+        occluded: &[bool],
+    ) -> FeatureVector {
+        assert!(normal_hits.len() == self.normal.len() && occluded.len() == self.occlusion.len());
+        let mut out = [0.0f32; FEATURES];
+        let here = field.sample(self.p);
+        for (k, axis) in unity_axes(params.axis_flip).iter().enumerate() {
+            let c = here.diffuse_shading(*axis);
+            out[4 * k..4 * k + 4].copy_from_slice(&[c.x, c.y, c.z, 1.0]);
+        }
+        // Luminance and RGB variance over the same reads.
+        let reads: Vec<Vec3> = self
+            .reads
+            .iter()
+            .map(|(q, d)| field.sample(*q).diffuse_shading(*d))
+            .collect();
+        let lum: Vec<f32> = reads.iter().map(|c| luminance(*c)).collect();
+        out[24] = population_variance(&lum);
+        for ch in 0..3 {
+            let v: Vec<f32> = reads.iter().map(|c| c[ch]).collect();
+            out[27 + ch] = population_variance(&v);
+        }
+        let normals: Vec<Vec3> = normal_hits.iter().flatten().map(|h| h.normal).collect();
+        out[25] = normal_variance(&normals);
+        let hits = occluded.iter().filter(|b| **b).count();
+        out[26] = hits as f32 / occluded.len() as f32;
+        out
+    }
+}
+
+/// The feature vector of the candidate with index `index` at position `p`, its rays traced by
+/// `rays` ([`FeatureRays`] for batches traced elsewhere).
 pub fn features(
     index: usize,
     p: Vec3,
@@ -125,61 +212,12 @@ pub fn features(
     rays: &impl RayQuery,
     params: &FeatureParams,
 ) -> FeatureVector {
-    let mut out = [0.0f32; FEATURES];
-    let mut rng = stream(params.seed, stage::FEATURES, index as u64);
-
-    let here = field.sample(p);
-    for (k, axis) in unity_axes(params.axis_flip).iter().enumerate() {
-        let c = here.diffuse_shading(*axis);
-        out[4 * k..4 * k + 4].copy_from_slice(&[c.x, c.y, c.z, 1.0]);
-    }
-
-    // Luminance and RGB variance over the same reads.
-    let n = params.variance_samples.max(1) as usize;
-    let reads: Vec<Vec3> = (0..n)
-        .map(|_| {
-            let q = p + random_unit_vector(&mut rng) * params.variance_radius;
-            let d = random_unit_vector(&mut rng);
-            field.sample(q).diffuse_shading(d)
-        })
-        .collect();
-    let lum: Vec<f32> = reads.iter().map(|c| luminance(*c)).collect();
-    out[24] = population_variance(&lum);
-    for ch in 0..3 {
-        let v: Vec<f32> = reads.iter().map(|c| c[ch]).collect();
-        out[27 + ch] = population_variance(&v);
-    }
-
-    // Normal variance.
-    let normal_rays: Vec<Ray> = (0..params.normal_rays)
-        .map(|_| {
-            let d = random_unit_vector(&mut rng);
-            Ray {
-                origin: p + d * params.normal_radius,
-                dir: -d,
-                t_max: params.normal_ray_length,
-            }
-        })
-        .collect();
-    let mut found = vec![None; normal_rays.len()];
-    rays.closest_hits(&normal_rays, &mut found);
-    let normals: Vec<Vec3> = found.iter().flatten().map(|h| h.normal).collect();
-    out[25] = normal_variance(&normals);
-
-    // Occlusion.
-    let rays_n = params.occlusion_rays.max(1);
-    let occlusion_rays: Vec<Ray> = (0..rays_n)
-        .map(|_| Ray {
-            origin: p,
-            dir: random_unit_vector(&mut rng),
-            t_max: params.occlusion_ray_length,
-        })
-        .collect();
-    let mut blocked = vec![false; occlusion_rays.len()];
-    rays.occluded_many(&occlusion_rays, &mut blocked);
-    let hits = blocked.iter().filter(|b| **b).count();
-    out[26] = hits as f32 / rays_n as f32;
-    out
+    let r = FeatureRays::new(index, p, params);
+    let mut found = vec![None; r.normal.len()];
+    rays.closest_hits(&r.normal, &mut found);
+    let mut blocked = vec![false; r.occlusion.len()];
+    rays.occluded_many(&r.occlusion, &mut blocked);
+    r.finish(field, params, &found, &blocked)
 }
 
 /// Population variance (divide by n), 0 for fewer than one value.

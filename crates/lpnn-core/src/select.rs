@@ -290,8 +290,8 @@ pub fn select_spread_with(
     let mut lo: Option<(f64, f64)> = None;
     let mut hi: Option<(f64, f64)> = None;
     let mut last = 0i8;
-    // The radius, as passed, at which lo was measured (0 accepts all).
-    let mut lo_r = 0.0f32;
+    // What lo accepted (more than `keep`; none yet).
+    let mut lo_got: Vec<u32> = Vec::new();
     let r_max = diag * 1.01;
     for _ in 0..80 {
         let got = count(r);
@@ -303,7 +303,8 @@ pub fn select_spread_with(
         // that the next step does not creep towards the root from one side only.
         if got.len() > keep {
             lo = Some(end);
-            lo_r = r as f32;
+            // A pass stopped at `limit` is the prefix of the full one: lo's first `keep`.
+            lo_got = got;
             if last == 1
                 && let Some(h) = hi.as_mut()
             {
@@ -335,7 +336,12 @@ pub fn select_spread_with(
             (None, None) => unreachable!("every pass sets one end"),
         };
     }
-    ranked(sup.pass(lo_r, keep))
+    if lo_got.is_empty() {
+        // Never bracketed from below: r = 0 accepts every candidate, in order.
+        lo_got = sup.pass(0.0, keep);
+    }
+    lo_got.truncate(keep);
+    ranked(lo_got)
 }
 
 #[cfg(test)]

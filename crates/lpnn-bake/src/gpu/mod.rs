@@ -18,8 +18,9 @@
 //!
 //! Kernels, one WGSL file each under `shaders/`, with `common.wgsl` (traversal, triangle test,
 //! random numbers) prepended: `radiance.wgsl` (the integrator of [`crate::radiance`], one
-//! workgroup per probe) and `closest_hit.wgsl` (batches of rays: the classification rays and the
-//! traversal parity test). The feature rays stay on the CPU: under 5% of a CPU bake.
+//! workgroup per probe) and `closest_hit.wgsl` (batches of rays: the classification rays, the
+//! feature rays, whose occlusion is a closest hit within the ray's length, and the traversal
+//! parity test).
 //!
 //! What the GPU computes is what the CPU computes, with two differences, both statistical:
 //! the paths draw from a 32-bit counter-based generator (PCG's hash, keyed by seed, probe and
@@ -631,6 +632,34 @@ impl BakeBackend for GpuBackend {
 
     fn closest_hits(&self, tracer: &Tracer, rays: &[Ray]) -> Result<Vec<Option<Hit>>, BakeError> {
         Ok(self.trace_closest(tracer, rays)?)
+    }
+
+    /// Every candidate's rays in one batch of closest hits (the kernel has no any-hit exit: a
+    /// hit within the ray's length occludes).
+    fn feature_hits(
+        &self,
+        tracer: &Tracer,
+        rays: &[lpnn_core::features::FeatureRays],
+    ) -> Result<Vec<crate::backend::FeatureHits>, BakeError> {
+        let all: Vec<Ray> = rays
+            .iter()
+            .flat_map(|r| r.normal.iter().chain(&r.occlusion).copied())
+            .collect();
+        let hits = self.trace_closest(tracer, &all)?;
+        let mut at = 0;
+        Ok(rays
+            .iter()
+            .map(|r| {
+                let (n, o) = (r.normal.len(), r.occlusion.len());
+                let normal = hits[at..at + n].to_vec();
+                let occluded = hits[at + n..at + n + o]
+                    .iter()
+                    .map(Option::is_some)
+                    .collect();
+                at += n + o;
+                crate::backend::FeatureHits { normal, occluded }
+            })
+            .collect())
     }
 }
 
