@@ -224,11 +224,12 @@ impl Suppression {
 /// if no candidate accepted before it lies within its radius; radii grow from the best score to
 /// the worst ([`SPREAD_CONTRAST`]), so probes stay denser where the model scores high. The
 /// scale `r` starts at the spacing `keep` points would have in the bounds and is found by
-/// regula falsi on log count against log r (the count falls about as r^-3): it stops at a
-/// radius that accepts exactly `keep`, or at the largest found (to 1e-4 in log r) that accepts
-/// more, of which the first `keep` are kept. About 8 passes for 100k candidates, where
-/// bisection took 16. Indices best first. Deterministic: each pass is one sequential loop, in
-/// f32 relative to the bounds' minimum.
+/// secant steps on log count against log r (the count falls about as r^-3), then regula falsi
+/// once bracketed: it stops at a radius that accepts `keep` to at most 0.2% more (the first
+/// `keep` kept), or at the largest found (to 1e-4 in log r) that accepts more, of which the
+/// first `keep` are kept. About 5 passes for 100k candidates, where bisection to the exact
+/// count took 16. Indices best first. Deterministic: each pass is one sequential loop, in f32
+/// relative to the bounds' minimum.
 pub fn select_spread(scores: &[f32], positions: &[glam::DVec3], keep: usize) -> Vec<u32> {
     select_spread_with(scores, positions, keep, SPREAD_CONTRAST)
 }
@@ -290,12 +291,18 @@ pub fn select_spread_with(
     let mut lo: Option<(f64, f64)> = None;
     let mut hi: Option<(f64, f64)> = None;
     let mut last = 0i8;
+    let mut prev: Option<(f64, f64)> = None;
     // What lo accepted (more than `keep`; none yet).
     let mut lo_got: Vec<u32> = Vec::new();
     let r_max = diag * 1.01;
     for _ in 0..80 {
         let got = count(r);
-        if got.len() == keep {
+        // Exactly `keep`, or at most 0.2% more (of which the lowest-scored are dropped: a
+        // few probes fewer than the radius allows, where the last passes to the exact count
+        // would cost a third of the selection).
+        if (keep..=keep + keep / 500).contains(&got.len()) {
+            let mut got = got;
+            got.truncate(keep);
             return ranked(got);
         }
         let end = (r.ln(), f(got.len()));
@@ -320,10 +327,22 @@ pub fn select_spread_with(
             }
             last = -1;
         }
+        // Not bracketed yet: aim at the root along the slope of the last two passes (the r^-3
+        // law before there are two), 5% past it so that the next pass likely brackets it.
+        let slope = prev
+            .map_or(-3.0, |(x0, f0): (f64, f64)| {
+                if (end.0 - x0).abs() > 1e-12 {
+                    (end.1 - f0) / (end.0 - x0)
+                } else {
+                    -3.0
+                }
+            })
+            .clamp(-6.0, -1.0);
+        prev = Some(end);
+        let aim = |r: f64| (end.0 - 1.05 * end.1 / slope).exp().clamp(r / 8.0, r * 8.0);
         r = match (lo, hi) {
-            // Not bracketed yet: step by the r^-3 law, at least 10% and at most 8x.
-            (Some(_), None) => (r * (end.1 / 3.0).exp().clamp(1.1, 8.0)).min(r_max),
-            (None, Some(_)) => r * (end.1 / 3.0).exp().clamp(0.125, 0.9),
+            (Some(_), None) => aim(r).max(r * 1.001).min(r_max),
+            (None, Some(_)) => aim(r).min(r * 0.999),
             (Some((xl, fl)), Some((xh, fh))) => {
                 if xh - xl <= 1e-4 {
                     break;
