@@ -289,8 +289,9 @@ fn zero_bounces_match_the_cpu_sample_by_sample() {
     assert!(r < 1e-3, "{r}");
 }
 
-/// GPU against CPU on one scene: their difference must be the Monte Carlo noise, measured
-/// between two CPU bakes of different seeds (so the test can fail on a bias).
+/// GPU against CPU on one scene: at another seed their difference must be the Monte Carlo
+/// noise, measured between two CPU bakes of different seeds; at the same seed it must be
+/// rounding (the shared path streams).
 fn within_noise(name: &str, scene: &Scene, sky: &Sky, res: u32, dev: GpuDevice) {
     let bvh = SceneBvh::build(scene);
     let tracer = Tracer::new(scene, &bvh, sky);
@@ -317,9 +318,9 @@ fn within_noise(name: &str, scene: &Scene, sky: &Sky, res: u32, dev: GpuDevice) 
             .map(|s| s.coeffs[0].iter().sum::<f32>() as f64)
             .sum::<f64>()
     };
-    let (mg, mc) = (mean(&g), 0.5 * (mean(&c1) + mean(&c2)));
+    let (m1, m2, mg) = (mean(&c1), mean(&c2), mean(&g));
     eprintln!(
-        "{name}: {} probes, GPU-CPU {diff:.4}, CPU-CPU {noise:.4}, means {mg:.4} vs {mc:.4}",
+        "{name}: {} probes, GPU-CPU {diff:.4}, CPU-CPU {noise:.4}, means {mg:.4} vs {m1:.4} and {m2:.4}",
         points.len()
     );
     assert!(
@@ -331,9 +332,20 @@ fn within_noise(name: &str, scene: &Scene, sky: &Sky, res: u32, dev: GpuDevice) 
         diff < 1.35 * noise + 1e-6,
         "{name}: GPU differs by {diff}, noise is {noise}"
     );
+    // With the same seed the CPU draws the GPU's numbers: the same field, probe by probe, and
+    // the same mean (a bias shows there even where noise hides it per probe). Against other
+    // seeds the mean moves with the noise (4% in level 7, whose 24 probes have a few bright
+    // ones), so it is printed, not bounded.
+    let c3 = CpuBackend
+        .bake(&tracer, &points, &ids, &s(3), &|_| {})
+        .unwrap();
+    let same = rel(&g, &c3);
+    let m3 = mean(&c3);
+    eprintln!("{name}: GPU against CPU at its seed {same:.2e}, means {mg:.4} vs {m3:.4}");
+    assert!(same < 1e-4, "{name}: {same}");
     assert!(
-        (mg - mc).abs() <= 0.03 * mc.abs() + 1e-9,
-        "{name}: means {mg} vs {mc}"
+        (mg - m3).abs() <= 1e-4 * m3.abs() + 1e-9,
+        "{name}: means {mg} vs {m3}"
     );
 }
 
@@ -567,4 +579,49 @@ fn feature_rays_on_the_gpu_give_the_cpus_features() {
         compared > 1000 && differ * 200 <= compared,
         "{differ} of {compared}"
     );
+}
+
+/// With bounces, emitter sampling and Russian roulette: both backends draw every path's numbers
+/// from the same 32-bit stream (`lpnn_core::rng::PathRng`), so they agree sample by sample up
+/// to float rounding and the rare path that a grazing ray sends elsewhere: their difference is
+/// rounding, far below the noise between two CPU seeds.
+#[test]
+fn bounced_paths_match_the_cpu_sample_by_sample() {
+    let test = "bounced_paths_match_the_cpu_sample_by_sample";
+    if device(test).is_none() {
+        return;
+    }
+    let cornell = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    for (name, scene, sky) in [
+        ("level 4", level(4).0, level(4).1),
+        ("cornell_box.glb", cornell, Sky::None),
+    ] {
+        let bvh = SceneBvh::build(&scene);
+        let tracer = Tracer::new(&scene, &bvh, &sky);
+        let points = free_points(&scene, &bvh, &sky, 8);
+        let ids: Vec<u64> = (0..points.len() as u64).collect();
+        let gpu = GpuBackend::new(device(test).unwrap(), &tracer).unwrap();
+        let s = |seed| RadianceSettings {
+            samples: 128,
+            bounces: 4,
+            seed,
+        };
+        let g = gpu.bake(&tracer, &points, &ids, &s(3), &|_| {}).unwrap();
+        let c = CpuBackend
+            .bake(&tracer, &points, &ids, &s(3), &|_| {})
+            .unwrap();
+        let c2 = CpuBackend
+            .bake(&tracer, &points, &ids, &s(4), &|_| {})
+            .unwrap();
+        let (same, noise) = (rel(&g, &c), rel(&c2, &c));
+        eprintln!(
+            "{name}: {} probes, GPU against CPU {same:.2e}, CPU against CPU (another seed) {noise:.2e}",
+            points.len()
+        );
+        // Measured on lavapipe: 1.8e-7 and 3.7e-7 against noises of 0.075 and 0.14.
+        assert!(
+            same < 1e-4 && same < 0.01 * noise,
+            "{name}: {same} against a noise of {noise}"
+        );
+    }
 }

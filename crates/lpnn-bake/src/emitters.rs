@@ -94,10 +94,12 @@ impl Emitters {
 
     /// A point on an emitter.
     pub fn sample(&self, scene: &Scene, rng: &mut impl Rng) -> EmitterSample {
-        let x: f64 = rng.random();
+        // An f32 draw against the table in f32, as the GPU kernel does (WGSL has no f64): the
+        // same emitter for the same number on both backends.
+        let x: f32 = rng.random();
         let k = self
             .cdf
-            .partition_point(|c| *c < x)
+            .partition_point(|c| (*c as f32) < x)
             .min(self.triangles.len() - 1);
         let t = self.triangles[k];
         let (mut u, mut v): (f32, f32) = (rng.random(), rng.random());

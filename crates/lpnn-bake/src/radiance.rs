@@ -24,11 +24,10 @@ use crate::scene::Scene;
 use crate::sky::Sky;
 use glam::Vec3;
 use lpnn_core::ray::{Ray, RayQuery};
-use lpnn_core::rng::{stage, stream};
+use lpnn_core::rng::{PathRng, stage, stream};
 use lpnn_core::sh::Sh9Rgb;
 use lpnn_core::sphere::{cosine_hemisphere, fibonacci_point, random_rotation};
-use rand::{Rng, SeedableRng};
-use rand_pcg::Pcg64Mcg;
+use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::f32::consts::PI;
 
@@ -84,12 +83,10 @@ impl<'a> Tracer<'a> {
     }
 }
 
-/// The random rotation of probe `index`'s direction set, and its stream after drawing it (the
-/// per-direction seeds come next). The GPU backend takes the same rotation, so both backends
-/// trace the same directions.
-pub fn probe_rotation(seed: u64, index: u64) -> (glam::Quat, Pcg64Mcg) {
-    let mut rng = stream(seed, stage::RADIANCE, index);
-    (random_rotation(&mut rng), rng)
+/// The random rotation of probe `index`'s direction set. The GPU backend takes the same
+/// rotation, so both backends trace the same directions.
+pub fn probe_rotation(seed: u64, index: u64) -> glam::Quat {
+    random_rotation(&mut stream(seed, stage::RADIANCE, index))
 }
 
 /// Where a path starts: a ray from the probe or the camera.
@@ -310,11 +307,12 @@ impl Tracer<'_> {
 
     /// The SH of the radiance arriving at `p`; `index` names the probe's random stream.
     pub fn probe_sh(&self, p: Vec3, index: u64, settings: &RadianceSettings) -> Sh9Rgb {
-        let (rot, mut rng) = probe_rotation(settings.seed, index);
+        let rot = probe_rotation(settings.seed, index);
         let n = settings.samples.max(1) as usize;
-        // A stream per direction, seeded from the probe's.
-        let mut rngs: Vec<Pcg64Mcg> = (0..n)
-            .map(|_| Pcg64Mcg::seed_from_u64(rng.random()))
+        // Direction i's path draws from path stream 2i, its emitter sample from 2i + 1: the
+        // GPU's streams, so the backends agree sample by sample.
+        let mut rngs: Vec<PathRng> = (0..n)
+            .map(|i| PathRng::new(settings.seed, index, 2 * i as u32))
             .collect();
         let sphere_pdf = 1.0 / (4.0 * PI);
         let starts: Vec<PathStart> = (0..n)
@@ -328,8 +326,9 @@ impl Tracer<'_> {
         // estimates L·w_mis / pdf, averaged over the n of them.
         let mut shadows = ShadowRays::new();
         if !self.emitters.is_empty() {
-            for rng in rngs.iter_mut() {
-                if let Some((ray, c)) = self.emitter_sample(p, None, rng) {
+            for i in 0..n {
+                let mut rng = PathRng::new(settings.seed, index, 2 * i as u32 + 1);
+                if let Some((ray, c)) = self.emitter_sample(p, None, &mut rng) {
                     shadows.push(ray, (c, 1.0 / n as f32));
                 }
             }

@@ -22,12 +22,13 @@
 //! feature rays, whose occlusion is a closest hit within the ray's length, and the traversal
 //! parity test).
 //!
-//! What the GPU computes is what the CPU computes, with two differences, both statistical:
-//! the paths draw from a 32-bit counter-based generator (PCG's hash, keyed by seed, probe and
-//! direction; WGSL has no 64-bit integers for the CPU's PCG-64), and emitter sampling reads
-//! its table in f32. The probes' stratified direction sets are the CPU's exactly (rotation and
-//! spherical-Fibonacci points computed on the host), so with no bounces the two agree sample by
-//! sample, and elsewhere within the Monte Carlo noise (both tested on lavapipe).
+//! What the GPU computes is what the CPU computes, from the same random numbers: every path
+//! draws from the 32-bit counter-based stream both backends share ([`lpnn_core::rng::PathRng`]:
+//! PCG's hash keyed by seed, probe and path; WGSL has no 64-bit integers), emitters are picked
+//! with an f32 draw against the table in f32 on both, and the probes' stratified direction
+//! sets are the CPU's (rotation and spherical-Fibonacci points computed on the host). So the
+//! two agree sample by sample, bounces, emitter sampling and Russian roulette included, up to
+//! float rounding (relative differences of 2e-7 to 9e-7 on lavapipe; tested).
 //!
 //! Large bakes are split into dispatches of at most [`PATHS_PER_DISPATCH`] paths, each waited
 //! for with a timeout, which keeps every submission under a desktop driver's watchdog.
@@ -540,7 +541,7 @@ impl GpuBackend {
                 .zip(ids)
                 .map(|(p, id)| {
                     // The CPU's rotation from the probe's own stream: the same direction set.
-                    let (rot, _) = probe_rotation(settings.seed, *id);
+                    let rot = probe_rotation(settings.seed, *id);
                     let m = glam::Mat3::from_quat(rot).transpose();
                     GpuProbe {
                         position: (*p).into(),
