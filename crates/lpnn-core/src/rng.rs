@@ -89,8 +89,9 @@ mod tests {
     /// `rng_key` and `rand`), and its floats in [0, 1) with 24 bits.
     #[test]
     fn path_rng_is_the_kernels_generator() {
-        let key = pcg_hash(5 ^ pcg_hash(9 ^ pcg_hash(0 ^ pcg_hash(0 ^ pcg_hash(7)))));
-        let mut r = PathRng::new(7, 9, 5);
+        // seed = (lo 7, hi 3), stream = (lo 9, hi 11), path 5.
+        let key = pcg_hash(5 ^ pcg_hash(9 ^ pcg_hash(11 ^ pcg_hash(3 ^ pcg_hash(7)))));
+        let mut r = PathRng::new(7 | 3 << 32, 9 | 11 << 32, 5);
         let mut state = key;
         for _ in 0..4 {
             state = state.wrapping_mul(747_796_405).wrapping_add(2_891_336_453);
