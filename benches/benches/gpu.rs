@@ -1,5 +1,6 @@
 //! The GPU backend beside the CPU in the same run: closest hits of 1M incoherent rays on the
-//! generated 1M-triangle atrium (rays per second), and the bake of 1,000 candidates at 256
+//! generated 1M-triangle atrium (rays per second; the BVH2 kernel the backend uses and the
+//! CPU's 8-wide tree traversed by `closest_hit_cwbvh.wgsl`), and the bake of 1,000 candidates at 256
 //! directions and 2 bounces on cornell_box.glb. Without a Vulkan adapter it says so and
 //! measures the CPU only. On lavapipe (a software adapter) the GPU is slower than the CPU
 //! path; the ratio is recorded as it is (README, "Speed").
@@ -52,6 +53,13 @@ fn rays(c: &mut Criterion) {
         })
     });
     if let Some(dev) = device() {
+        // The CPU's wide tree on the same device: the layout the issue asks to measure.
+        {
+            let wide = lpnn_bake::gpu::cwbvh::CwbvhTracer::new(&dev, &bvh).expect("upload");
+            g.bench_function("gpu_cwbvh", |b| {
+                b.iter(|| wide.trace_closest(&rays).expect("trace"))
+            });
+        }
         let gpu = GpuBackend::new(dev, &tracer).expect("upload");
         g.bench_function("gpu", |b| {
             b.iter(|| gpu.trace_closest(&tracer, &rays).expect("trace"))

@@ -84,6 +84,50 @@ fn closest_hits_match_the_cpu_on_100k_rays() {
     let bvh = SceneBvh::build(&scene);
     let tracer = Tracer::new(&scene, &bvh, &sky);
     let gpu = GpuBackend::new(dev, &tracer).unwrap();
+    let rays = parity_rays(&scene);
+    let got = gpu.trace_closest(&tracer, &rays).unwrap();
+    let mut want = vec![None; rays.len()];
+    bvh.closest_hits(&rays, &mut want);
+    let (mut hits, mut ties, mut bad) = (0, 0, Vec::new());
+    for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+        match (g, w) {
+            (None, None) => {}
+            (Some(g), Some(w)) => {
+                hits += 1;
+                let close = (g.t - w.t).abs() <= 1e-5 * w.t.max(1e-3);
+                if g.triangle == w.triangle && close {
+                    assert!(
+                        (g.u - w.u).abs() < 1e-4 && (g.v - w.v).abs() < 1e-4,
+                        "ray {i}"
+                    );
+                    assert_eq!(g.front_face, w.front_face, "ray {i}");
+                } else if close {
+                    // Two triangles at the same distance: a shared edge.
+                    ties += 1;
+                } else {
+                    bad.push((i, *g, *w));
+                }
+            }
+            _ => bad.push((i, g.unwrap_or_default_hit(), w.unwrap_or_default_hit())),
+        }
+    }
+    eprintln!("{hits} hits, {ties} edge ties, {} disagreements", bad.len());
+    assert!(hits > 50_000, "the rays must mostly hit: {hits}");
+    // Rays through a shared edge or vertex may miss both triangles on one side by an ulp.
+    assert!(
+        bad.len() <= 10,
+        "{} disagreements: {:?}",
+        bad.len(),
+        &bad[..bad.len().min(5)]
+    );
+    // Coplanar, abutting faces (walls built of slabs) and shared edges: both answers are at the
+    // same distance, so both are the closest hit.
+    assert!(ties <= hits / 50, "{ties} ties");
+}
+
+/// 100k rays for traversal parity: incoherent, axis-parallel, grazing and from a thousand
+/// scene sizes away.
+fn parity_rays(scene: &Scene) -> Vec<Ray> {
     let (lo, hi) = (scene.bounds_min, scene.bounds_max);
     let ext = (hi - lo).max_element();
     let mut rng = Pcg64Mcg::seed_from_u64(5);
@@ -131,44 +175,7 @@ fn closest_hits_match_the_cpu_on_100k_rays() {
             t_max: f32::INFINITY,
         });
     }
-    let got = gpu.trace_closest(&tracer, &rays).unwrap();
-    let mut want = vec![None; rays.len()];
-    bvh.closest_hits(&rays, &mut want);
-    let (mut hits, mut ties, mut bad) = (0, 0, Vec::new());
-    for (i, (g, w)) in got.iter().zip(&want).enumerate() {
-        match (g, w) {
-            (None, None) => {}
-            (Some(g), Some(w)) => {
-                hits += 1;
-                let close = (g.t - w.t).abs() <= 1e-5 * w.t.max(1e-3);
-                if g.triangle == w.triangle && close {
-                    assert!(
-                        (g.u - w.u).abs() < 1e-4 && (g.v - w.v).abs() < 1e-4,
-                        "ray {i}"
-                    );
-                    assert_eq!(g.front_face, w.front_face, "ray {i}");
-                } else if close {
-                    // Two triangles at the same distance: a shared edge.
-                    ties += 1;
-                } else {
-                    bad.push((i, *g, *w));
-                }
-            }
-            _ => bad.push((i, g.unwrap_or_default_hit(), w.unwrap_or_default_hit())),
-        }
-    }
-    eprintln!("{hits} hits, {ties} edge ties, {} disagreements", bad.len());
-    assert!(hits > 50_000, "the rays must mostly hit: {hits}");
-    // Rays through a shared edge or vertex may miss both triangles on one side by an ulp.
-    assert!(
-        bad.len() <= 10,
-        "{} disagreements: {:?}",
-        bad.len(),
-        &bad[..bad.len().min(5)]
-    );
-    // Coplanar, abutting faces (walls built of slabs) and shared edges: both answers are at the
-    // same distance, so both are the closest hit.
-    assert!(ties <= hits / 50, "{ties} ties");
+    rays
 }
 
 trait OrDefault {
@@ -624,4 +631,42 @@ fn bounced_paths_match_the_cpu_sample_by_sample() {
             "{name}: {same} against a noise of {noise}"
         );
     }
+}
+
+/// The wide-tree kernel (measured against the BVH2 one in the `gpu` bench) finds the CPU's
+/// closest hits: it traverses the CPU's own tree with the same node test.
+#[test]
+fn wide_tree_kernel_matches_the_cpu_on_100k_rays() {
+    use lpnn_bake::gpu::cwbvh::CwbvhTracer;
+    let Some(dev) = device("wide_tree_kernel_matches_the_cpu_on_100k_rays") else {
+        return;
+    };
+    let (scene, _) = level(11);
+    let bvh = SceneBvh::build(&scene);
+    let wide = CwbvhTracer::new(&dev, &bvh).unwrap();
+    let rays = parity_rays(&scene);
+    let got = wide.trace_closest(&rays).unwrap();
+    let mut want = vec![None; rays.len()];
+    bvh.closest_hits(&rays, &mut want);
+    let (mut hits, mut ties, mut bad) = (0, 0, 0);
+    for (g, w) in got.iter().zip(&want) {
+        match (g, w) {
+            (None, None) => {}
+            (Some(g), Some(w)) => {
+                hits += 1;
+                let close = (g.t - w.t).abs() <= 1e-5 * w.t.max(1e-3);
+                match (g.triangle == w.triangle, close) {
+                    (true, true) => {}
+                    (false, true) => ties += 1,
+                    _ => bad += 1,
+                }
+            }
+            _ => bad += 1,
+        }
+    }
+    eprintln!("wide tree: {hits} hits, {ties} ties, {bad} disagreements");
+    assert!(
+        hits > 50_000 && bad <= 10 && ties <= hits / 50,
+        "{hits} {ties} {bad}"
+    );
 }

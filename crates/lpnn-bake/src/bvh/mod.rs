@@ -137,6 +137,11 @@ impl SceneBvh {
         }
     }
 
+    /// The wide tree and its triangles in leaf order (for the GPU's wide-tree measurement).
+    pub(crate) fn wide_tree(&self) -> (&CwBvh, &[PreparedTriangle]) {
+        (&self.bvh, &self.tris)
+    }
+
     /// Offset for ray origins leaving a surface, metres (scaled with the scene's size).
     pub fn epsilon(&self) -> f32 {
         self.epsilon

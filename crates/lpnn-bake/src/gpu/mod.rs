@@ -33,6 +33,7 @@
 //! Large bakes are split into dispatches of at most [`PATHS_PER_DISPATCH`] paths, each waited
 //! for with a timeout, which keeps every submission under a desktop driver's watchdog.
 
+pub mod cwbvh;
 pub mod upload;
 
 use crate::backend::{BakeBackend, BakeError, Tick};
@@ -55,6 +56,8 @@ pub mod shaders {
     pub const COMMON: &str = include_str!("shaders/common.wgsl");
     pub const RADIANCE: &str = include_str!("shaders/radiance.wgsl");
     pub const CLOSEST_HIT: &str = include_str!("shaders/closest_hit.wgsl");
+    /// The wide-tree traversal, measured against the BVH2 one (see [`super::cwbvh`]).
+    pub const CLOSEST_HIT_CWBVH: &str = include_str!("shaders/closest_hit_cwbvh.wgsl");
 
     /// A kernel's full source.
     pub fn source(kernel: &str) -> String {
@@ -122,6 +125,21 @@ pub struct GpuDevice {
     closest_hit: wgpu::ComputePipeline,
     /// The first error the device reported since it was last checked.
     error: Arc<Mutex<Option<GpuError>>>,
+}
+
+fn compile(device: &wgpu::Device, name: &str, src: &str) -> wgpu::ComputePipeline {
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(name),
+        source: wgpu::ShaderSource::Wgsl(shaders::source(src).into()),
+    });
+    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(name),
+        layout: None,
+        module: &module,
+        entry_point: Some("main"),
+        compilation_options: Default::default(),
+        cache: None,
+    })
 }
 
 fn rank(t: wgpu::DeviceType) -> u32 {
@@ -210,22 +228,8 @@ impl GpuDevice {
                 .unwrap_or_else(|p| p.into_inner())
                 .get_or_insert(GpuError::DeviceLost(message));
         });
-        let pipeline = |name: &str, src: &str| {
-            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(name),
-                source: wgpu::ShaderSource::Wgsl(shaders::source(src).into()),
-            });
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(name),
-                layout: None,
-                module: &module,
-                entry_point: Some("main"),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        };
-        let radiance = pipeline("radiance", shaders::RADIANCE);
-        let closest_hit = pipeline("closest_hit", shaders::CLOSEST_HIT);
+        let radiance = compile(&device, "radiance", shaders::RADIANCE);
+        let closest_hit = compile(&device, "closest_hit", shaders::CLOSEST_HIT);
         let dev = GpuDevice {
             info: adapter.get_info(),
             device,
@@ -254,6 +258,11 @@ impl GpuDevice {
     /// Whether the adapter is a software one (lavapipe).
     pub fn is_software(&self) -> bool {
         self.info.device_type == wgpu::DeviceType::Cpu
+    }
+
+    /// A kernel compiled on demand (`common.wgsl` prepended).
+    fn pipeline(&self, name: &str, src: &str) -> wgpu::ComputePipeline {
+        compile(&self.device, name, src)
     }
 
     /// The first error reported since the last check.
@@ -674,6 +683,7 @@ mod tests {
         for (name, src) in [
             ("radiance", shaders::RADIANCE),
             ("closest_hit", shaders::CLOSEST_HIT),
+            ("closest_hit_cwbvh", shaders::CLOSEST_HIT_CWBVH),
         ] {
             let full = shaders::source(src);
             let module = naga::front::wgsl::parse_str(&full)

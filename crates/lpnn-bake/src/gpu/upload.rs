@@ -6,8 +6,8 @@
 //! it kept it, [`crate::bvh::SceneBvh::build_keeping_binary`]), one triangle per leaf, the
 //! triangles stored in leaf order. A binary tree is what a WGSL loop with a short stack
 //! traverses simply; the CPU's 8-wide compressed nodes need byte unpacking per child that WGSL
-//! (no 8-bit types) does with shifts. Measuring both on a real GPU is left to
-//! `scripts/gpu-check.sh`'s successor: the kernel here is the binary one.
+//! (no 8-bit types) does with shifts. Both are measured: [`super::cwbvh`] traverses the CPU's
+//! wide tree on the device (bench `gpu`, README "Speed"); the kernel here is the binary one.
 
 use super::GpuError;
 use crate::bvh::binned_sah;

@@ -1,0 +1,157 @@
+//! The CPU's 8-wide compressed tree (obvhs's CWBVH nodes, as [`crate::bvh::SceneBvh`] builds
+//! them) traversed on the GPU by `shaders/closest_hit_cwbvh.wgsl`, to measure it against the
+//! BVH2 kernel that the backend uses. Not part of the bake: the bench `gpu` and a parity test
+//! run it. WGSL has no 8-bit types, so each child's quantized planes are unpacked from words
+//! with shifts; the binary tree needs none of that, but takes more, larger steps (a node per
+//! pair of children, 32 bytes each, against one 80-byte node per eight). On the CPU's tree
+//! with the CPU's node test it finds the CPU's hits exactly (a test, 100k rays).
+
+use super::upload::GpuTri;
+use super::{GpuDevice, GpuError};
+use crate::bvh::SceneBvh;
+use bytemuck::{Pod, Zeroable};
+use lpnn_core::ray::Ray;
+use wgpu::util::DeviceExt;
+
+/// `CW_STACK` in the kernel: pending children it holds (7 per level).
+pub const CW_STACK: usize = 128;
+
+/// obvhs's `CwBvhNode` as the kernel reads it (80 bytes, see the kernel's `CwNode`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuCwNode {
+    pub p: [f32; 3],
+    /// Exponents x, y, z and the inner-child mask, one byte each.
+    pub e_imask: u32,
+    pub child_base: u32,
+    pub prim_base: u32,
+    /// Eight bytes each, as two little-endian words: child metadata, then the quantized planes
+    /// min x, max x, min y, max y, min z, max z.
+    pub bytes: [[u32; 2]; 7],
+}
+
+/// A closest hit of the wide-tree kernel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CwHit {
+    pub t: f32,
+    /// The scene's triangle index.
+    pub triangle: u32,
+}
+
+/// The wide tree uploaded to a device.
+pub struct CwbvhTracer<'a> {
+    device: &'a GpuDevice,
+    pipeline: wgpu::ComputePipeline,
+    nodes: wgpu::Buffer,
+    tris: wgpu::Buffer,
+}
+
+impl<'a> CwbvhTracer<'a> {
+    /// Uploads `bvh`'s wide tree and its triangles (leaf order). Fails on a tree whose pending
+    /// children would overflow the kernel's stack.
+    pub fn new(device: &'a GpuDevice, bvh: &SceneBvh) -> Result<CwbvhTracer<'a>, GpuError> {
+        let (tree, prepared) = bvh.wide_tree();
+        let need = crate::bvh::traverse::stack_len(tree);
+        if need > CW_STACK {
+            return Err(GpuError::TreeTooDeep { depth: need / 7 });
+        }
+        let words = |b: &[u8; 8]| {
+            [
+                u32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+                u32::from_le_bytes([b[4], b[5], b[6], b[7]]),
+            ]
+        };
+        let nodes: Vec<GpuCwNode> = tree
+            .nodes
+            .iter()
+            .map(|n| GpuCwNode {
+                p: n.p.into(),
+                e_imask: u32::from_le_bytes([n.e[0], n.e[1], n.e[2], n.imask]),
+                child_base: n.child_base_idx,
+                prim_base: n.primitive_base_idx,
+                bytes: [
+                    words(&n.child_meta),
+                    words(&n.child_min_x),
+                    words(&n.child_max_x),
+                    words(&n.child_min_y),
+                    words(&n.child_max_y),
+                    words(&n.child_min_z),
+                    words(&n.child_max_z),
+                ],
+            })
+            .collect();
+        let tris: Vec<GpuTri> = prepared
+            .iter()
+            .map(|t| GpuTri {
+                v0: t.v0.into(),
+                original: t.original,
+                e1: t.e1.into(),
+                e2: t.e2.into(),
+                ..GpuTri::default()
+            })
+            .collect();
+        let tracer = CwbvhTracer {
+            pipeline: device.pipeline("closest_hit_cwbvh", super::shaders::CLOSEST_HIT_CWBVH),
+            nodes: device.storage("wide BVH nodes", &nodes)?,
+            tris: device.storage("triangles (wide order)", &tris)?,
+            device,
+        };
+        device.check()?;
+        Ok(tracer)
+    }
+
+    /// The closest hit of every ray within its `t_max`.
+    pub fn trace_closest(&self, rays: &[Ray]) -> Result<Vec<Option<CwHit>>, GpuError> {
+        let d = self.device;
+        let mut out = Vec::with_capacity(rays.len());
+        for chunk in rays.chunks(super::RAYS_PER_DISPATCH) {
+            let data: Vec<[f32; 4]> = chunk
+                .iter()
+                .flat_map(|r| {
+                    [
+                        [r.origin.x, r.origin.y, r.origin.z, r.t_max.min(f32::MAX)],
+                        [r.dir.x, r.dir.y, r.dir.z, 0.0],
+                    ]
+                })
+                .collect();
+            let params = d
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("wide hit params"),
+                    contents: bytemuck::cast_slice(&[chunk.len() as u32, 0, 0, 0]),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                });
+            let ray_buf = d.storage("rays", &data)?;
+            let hits = d.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("hits"),
+                size: (chunk.len() * 16) as u64,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            let bytes = d.run(
+                &self.pipeline,
+                &[&params, &self.nodes, &self.tris, &ray_buf, &hits],
+                chunk.len().div_ceil(64) as u32,
+                &hits,
+            )?;
+            let words: &[[u32; 4]] = bytemuck::cast_slice(&bytes);
+            out.extend(words.iter().map(|w| {
+                (w[3] != u32::MAX).then(|| CwHit {
+                    t: f32::from_bits(w[0]),
+                    triangle: w[3],
+                })
+            }));
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn node_layout_matches_wgsl() {
+        assert_eq!(size_of::<GpuCwNode>(), 80);
+    }
+}
