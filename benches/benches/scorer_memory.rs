@@ -1,0 +1,80 @@
+//! The LPNN method's memory against the number of candidates (issue: "memory linear in the
+//! candidates"): for each cloud size, the peak resident memory that scoring and the spread
+//! selection add to the process, measured by resetting Linux's peak counter
+//! (`/proc/self/clear_refs`) before each run and reading `VmHWM` after it. Prints a table and
+//! bytes per candidate; not a timing (criterion measures the time in `scorer`).
+
+use glam::{DVec3, UVec3};
+use lpnn_core::eval::{CostMode, EpCost};
+use lpnn_core::placement::{PlacementInput, PlacementMethod, Target};
+use lpnn_core::select::SelectRule;
+use lpnn_score::Lpnn;
+
+fn status_kb(field: &str) -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with(field))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+fn main() {
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
+    let lpnn = Lpnn::builtin(SelectRule::Spread, rayon::current_num_threads()).unwrap();
+    // Warm the runtime up once, so its own allocations are not counted against the first size.
+    let mut rows = Vec::new();
+    for n in [1_000usize, 10_000, 50_000, 100_000, 200_000, 400_000] {
+        let side = (n as f64).cbrt().ceil() as u32;
+        let coords: Vec<UVec3> = (0..n as u32)
+            .map(|i| UVec3::new(i % side, (i / side) % side, i / side / side))
+            .collect();
+        let positions: Vec<DVec3> = coords.iter().map(|c| c.as_dvec3() * 0.5).collect();
+        // Lit-room-like features: six shadings, variances, occlusion, varying smoothly.
+        let features: Vec<[f32; 30]> = (0..n)
+            .map(|i| {
+                let x = (i as f32 * 0.001).sin().abs() + 0.1;
+                std::array::from_fn(|k| match k {
+                    3 | 7 | 11 | 15 | 19 | 23 => 1.0,
+                    24..=30 => x * 0.01,
+                    _ => x * (1.0 + k as f32 * 0.05),
+                })
+            })
+            .collect();
+        let sh = vec![lpnn_core::sh::Sh9Rgb::ZERO; n];
+        let input = PlacementInput {
+            positions: &positions,
+            sh: &sh,
+            coords: &coords,
+            dims: UVec3::splat(side),
+            spacing: 0.5,
+            origin: DVec3::ZERO,
+            triangles: &[],
+            features: &features,
+            eps: &[],
+            reference: &[],
+            cost: EpCost::new(CostMode::Display, &[]),
+            seed: 0,
+            progress: None,
+        };
+        if n == 1_000 {
+            lpnn.place(&input, Target::Count(n / 2)).unwrap();
+        }
+        let reset = std::fs::write("/proc/self/clear_refs", "5").is_ok();
+        let before = status_kb("VmRSS:").unwrap_or(0);
+        let kept = lpnn.place(&input, Target::Count(n / 2)).unwrap().kept.len();
+        let peak = status_kb("VmHWM:").unwrap_or(0);
+        if !reset {
+            eprintln!("cannot reset the peak counter: sizes below the largest so far read high");
+        }
+        rows.push((n, kept, peak.saturating_sub(before)));
+    }
+    println!("| candidates | kept | peak memory added | per candidate |");
+    println!("|---|---|---|---|");
+    for (n, kept, kb) in &rows {
+        println!(
+            "| {n} | {kept} | {:.1} MB | {:.0} bytes |",
+            *kb as f64 / 1024.0,
+            *kb as f64 * 1024.0 / *n as f64
+        );
+    }
+}
