@@ -280,10 +280,11 @@ pub fn select_spread_with(
     let cap = 2 * keep + 1;
     let count = |r: f64| sup.pass(r as f32, cap);
     // The count falls about as r^-3 in a filled box (r^-2 on a plane): the root of
-    // f(x) = ln count(e^x) - ln keep is found by regula falsi with the Illinois step on the
-    // bracket [lo, hi] (at lo at least `keep` are accepted, at hi fewer; r = 0 accepts all),
-    // which takes a few passes where bisection took about 16. It stops at a radius that
-    // accepts exactly `keep`, or when the bracket is within 1e-4, at lo's first `keep`.
+    // f(x) = ln count(e^x) - ln keep is approached by secant steps, then by regula falsi with
+    // the Illinois step on the bracket [lo, hi] (at lo more than `keep` are accepted, at hi
+    // fewer; r = 0 accepts all), a few passes where bisection took about 16. It stops at a
+    // radius that accepts `keep` to 0.2% more, or when the bracket is within 1e-4, at lo's
+    // first `keep`.
     let f = |got: usize| (got.max(1) as f64 / keep as f64).ln();
     let ext = (hi_b - lo_b).max(glam::DVec3::splat(diag * 1e-3));
     let mut r = (ext.element_product() / keep as f64).cbrt().min(diag);
