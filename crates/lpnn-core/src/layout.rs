@@ -94,8 +94,8 @@ pub struct Provenance {
     /// the selection rule, inference time).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub method_details: Option<serde_json::Value>,
-    /// Where the probes were baked: "cpu", or "gpu: <adapter> (Vulkan, <kind>)", or "cpu
-    /// (after <gpu> failed)" when `--backend auto` fell back.
+    /// Where the probes were baked: `"cpu"`, or `"gpu: ADAPTER (Vulkan, KIND)"`, or
+    /// `"cpu (after GPU failed)"` when `--backend auto` fell back.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub backend: Option<String>,
     /// Stages this run left out because the scene or the method does not need them, each with
