@@ -145,6 +145,20 @@ impl<B: BakeBackend> Fallback<B> {
             .unwrap_or_else(|p| p.into_inner())
             .get_or_insert_with(|| e.to_string());
     }
+
+    /// `call` on the primary until it first fails, on the CPU from that call on.
+    fn either<T>(
+        &self,
+        call: impl Fn(&dyn BakeBackend) -> Result<T, BakeError>,
+    ) -> Result<T, BakeError> {
+        if !self.failed() {
+            match call(&self.primary) {
+                Ok(x) => return Ok(x),
+                Err(e) => self.record(e),
+            }
+        }
+        call(&CpuBackend)
+    }
 }
 
 impl<B: BakeBackend> BakeBackend for Fallback<B> {
@@ -164,27 +178,12 @@ impl<B: BakeBackend> BakeBackend for Fallback<B> {
         settings: &RadianceSettings,
         tick: Tick,
     ) -> Result<Vec<Sh9Rgb>, BakeError> {
-        if !self.failed() {
-            // Points of dispatches that finished before the failure are ticked again by the CPU.
-            match self
-                .primary
-                .bake(tracer, points, stream_ids, settings, tick)
-            {
-                Ok(sh) => return Ok(sh),
-                Err(e) => self.record(e),
-            }
-        }
-        CpuBackend.bake(tracer, points, stream_ids, settings, tick)
+        // Points of dispatches that finished before the failure are ticked again by the CPU.
+        self.either(|b| b.bake(tracer, points, stream_ids, settings, tick))
     }
 
     fn closest_hits(&self, tracer: &Tracer, rays: &[Ray]) -> Result<Vec<Option<Hit>>, BakeError> {
-        if !self.failed() {
-            match self.primary.closest_hits(tracer, rays) {
-                Ok(h) => return Ok(h),
-                Err(e) => self.record(e),
-            }
-        }
-        CpuBackend.closest_hits(tracer, rays)
+        self.either(|b| b.closest_hits(tracer, rays))
     }
 
     fn feature_hits(
@@ -192,12 +191,6 @@ impl<B: BakeBackend> BakeBackend for Fallback<B> {
         tracer: &Tracer,
         rays: &[FeatureRays],
     ) -> Result<Vec<FeatureHits>, BakeError> {
-        if !self.failed() {
-            match self.primary.feature_hits(tracer, rays) {
-                Ok(h) => return Ok(h),
-                Err(e) => self.record(e),
-            }
-        }
-        CpuBackend.feature_hits(tracer, rays)
+        self.either(|b| b.feature_hits(tracer, rays))
     }
 }

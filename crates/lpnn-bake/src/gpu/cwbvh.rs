@@ -11,7 +11,6 @@ use super::{GpuDevice, GpuError};
 use crate::bvh::SceneBvh;
 use bytemuck::{Pod, Zeroable};
 use lpnn_core::ray::Ray;
-use wgpu::util::DeviceExt;
 
 /// `CW_STACK` in the kernel: pending children it holds (7 per level).
 pub const CW_STACK: usize = 128;
@@ -102,47 +101,18 @@ impl<'a> CwbvhTracer<'a> {
 
     /// The closest hit of every ray within its `t_max`.
     pub fn trace_closest(&self, rays: &[Ray]) -> Result<Vec<Option<CwHit>>, GpuError> {
-        let d = self.device;
-        let mut out = Vec::with_capacity(rays.len());
-        for chunk in rays.chunks(super::RAYS_PER_DISPATCH) {
-            let data: Vec<[f32; 4]> = chunk
-                .iter()
-                .flat_map(|r| {
-                    [
-                        [r.origin.x, r.origin.y, r.origin.z, r.t_max.min(f32::MAX)],
-                        [r.dir.x, r.dir.y, r.dir.z, 0.0],
-                    ]
-                })
-                .collect();
-            let params = d
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("wide hit params"),
-                    contents: bytemuck::cast_slice(&[chunk.len() as u32, 0, 0, 0]),
-                    usage: wgpu::BufferUsages::UNIFORM,
-                });
-            let ray_buf = d.storage("rays", &data)?;
-            let hits = d.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("hits"),
-                size: (chunk.len() * 16) as u64,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            });
-            let bytes = d.run(
-                &self.pipeline,
-                &[&params, &self.nodes, &self.tris, &ray_buf, &hits],
-                chunk.len().div_ceil(64) as u32,
-                &hits,
-            )?;
-            let words: &[[u32; 4]] = bytemuck::cast_slice(&bytes);
-            out.extend(words.iter().map(|w| {
+        let words = self
+            .device
+            .trace_rays(&self.pipeline, &self.nodes, &self.tris, rays)?;
+        Ok(words
+            .iter()
+            .map(|w| {
                 (w[3] != u32::MAX).then(|| CwHit {
                     t: f32::from_bits(w[0]),
                     triangle: w[3],
                 })
-            }));
-        }
-        Ok(out)
+            })
+            .collect())
     }
 }
 

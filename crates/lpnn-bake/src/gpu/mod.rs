@@ -265,6 +265,52 @@ impl GpuDevice {
         compile(&self.device, name, src)
     }
 
+    /// Traces `rays` with a closest-hit kernel whose bindings are (params, nodes, triangles,
+    /// rays, hits), in dispatches of at most [`RAYS_PER_DISPATCH`]: per ray the kernel's four
+    /// words (t, u, v as bits, then the triangle or `u32::MAX` for a miss).
+    fn trace_rays(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        nodes: &wgpu::Buffer,
+        tris: &wgpu::Buffer,
+        rays: &[Ray],
+    ) -> Result<Vec<[u32; 4]>, GpuError> {
+        let mut out = Vec::with_capacity(rays.len());
+        for chunk in rays.chunks(RAYS_PER_DISPATCH) {
+            let data: Vec<[f32; 4]> = chunk
+                .iter()
+                .flat_map(|r| {
+                    [
+                        [r.origin.x, r.origin.y, r.origin.z, r.t_max.min(f32::MAX)],
+                        [r.dir.x, r.dir.y, r.dir.z, 0.0],
+                    ]
+                })
+                .collect();
+            let params = self
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("hit params"),
+                    contents: bytemuck::cast_slice(&[chunk.len() as u32, 0, 0, 0]),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                });
+            let ray_buf = self.storage("rays", &data)?;
+            let hits = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("hits"),
+                size: (chunk.len() * 16) as u64,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            let bytes = self.run(
+                pipeline,
+                &[&params, nodes, tris, &ray_buf, &hits],
+                chunk.len().div_ceil(64) as u32,
+                &hits,
+            )?;
+            out.extend_from_slice(bytemuck::cast_slice::<u8, [u32; 4]>(&bytes));
+        }
+        Ok(out)
+    }
+
     /// The first error reported since the last check.
     fn check(&self) -> Result<(), GpuError> {
         match self.error.lock().unwrap_or_else(|p| p.into_inner()).take() {
@@ -460,63 +506,30 @@ impl GpuBackend {
         rays: &[Ray],
     ) -> Result<Vec<Option<Hit>>, GpuError> {
         self.same_scene(tracer)?;
+        let words = self.device.trace_rays(
+            &self.device.closest_hit,
+            &self.scene.nodes,
+            &self.scene.tris,
+            rays,
+        )?;
         let mut out = Vec::with_capacity(rays.len());
-        for chunk in rays.chunks(RAYS_PER_DISPATCH) {
-            let data: Vec<[f32; 4]> = chunk
-                .iter()
-                .flat_map(|r| {
-                    [
-                        [r.origin.x, r.origin.y, r.origin.z, r.t_max.min(f32::MAX)],
-                        [r.dir.x, r.dir.y, r.dir.z, 0.0],
-                    ]
-                })
-                .collect();
-            let d = &self.device;
-            let params = d
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("hit params"),
-                    contents: bytemuck::cast_slice(&[chunk.len() as u32, 0, 0, 0]),
-                    usage: wgpu::BufferUsages::UNIFORM,
-                });
-            let ray_buf = d.storage("rays", &data)?;
-            let hits = d.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("hits"),
-                size: (chunk.len() * 16) as u64,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            });
-            let bytes = d.run(
-                &d.closest_hit,
-                &[
-                    &params,
-                    &self.scene.nodes,
-                    &self.scene.tris,
-                    &ray_buf,
-                    &hits,
-                ],
-                chunk.len().div_ceil(64) as u32,
-                &hits,
-            )?;
-            let words: &[[u32; 4]] = bytemuck::cast_slice(&bytes);
-            for (w, r) in words.iter().zip(chunk) {
-                if w[3] == u32::MAX {
-                    out.push(None);
-                    continue;
-                }
-                let triangle = w[3] & 0x7fff_ffff;
-                let p = tracer.scene.positions[triangle as usize];
-                let normal = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
-                out.push(Some(Hit {
-                    t: f32::from_bits(w[0]),
-                    triangle,
-                    u: f32::from_bits(w[1]),
-                    v: f32::from_bits(w[2]),
-                    normal,
-                    // By winding, as the CPU decides it (the kernel's flag is the same test).
-                    front_face: normal.dot(r.dir) < 0.0,
-                }));
+        for (w, r) in words.iter().zip(rays) {
+            if w[3] == u32::MAX {
+                out.push(None);
+                continue;
             }
+            let triangle = w[3] & 0x7fff_ffff;
+            let p = tracer.scene.positions[triangle as usize];
+            let normal = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+            out.push(Some(Hit {
+                t: f32::from_bits(w[0]),
+                triangle,
+                u: f32::from_bits(w[1]),
+                v: f32::from_bits(w[2]),
+                normal,
+                // By winding, as the CPU decides it (the kernel's flag is the same test).
+                front_face: normal.dot(r.dir) < 0.0,
+            }));
         }
         Ok(out)
     }
