@@ -53,14 +53,8 @@ fn setup(resolution: u32, eps: usize) -> Setup {
         ..Default::default()
     };
     chain.radiance.samples = 64;
-    let set = bake_candidates(
-        &Tracer::new(&scene, &bvh, &Sky::None),
-        &CpuBackend,
-        &chain,
-        &Progress::quiet(),
-    )
-    .unwrap();
     let tracer = Tracer::new(&scene, &bvh, &Sky::None);
+    let set = bake_candidates(&tracer, &CpuBackend, &chain, &Progress::quiet()).unwrap();
     let es = EvalSettings {
         eps,
         ref_samples: 256,

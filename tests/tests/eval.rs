@@ -53,14 +53,8 @@ fn error_is_zero_for_the_reference_and_grows_as_probes_go() {
         ..Default::default()
     };
     settings.radiance.samples = 128;
-    let set = bake_candidates(
-        &Tracer::new(&scene, &bvh, &sky),
-        &CpuBackend,
-        &settings,
-        &Progress::quiet(),
-    )
-    .unwrap();
     let tracer = Tracer::new(&scene, &bvh, &sky);
+    let set = bake_candidates(&tracer, &CpuBackend, &settings, &Progress::quiet()).unwrap();
     let eval = EvalSettings {
         eps: 96,
         ref_samples: 512,

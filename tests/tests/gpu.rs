@@ -397,27 +397,9 @@ fn gpu_chain_classifies_as_the_cpu_and_repeats_its_bits() {
         ..ChainSettings::default()
     };
     cs.radiance.samples = 64;
-    let cpu = bake_candidates(
-        &Tracer::new(&scene, &bvh, &sky),
-        &CpuBackend,
-        &cs,
-        &Progress::quiet(),
-    )
-    .unwrap();
-    let a = bake_candidates(
-        &Tracer::new(&scene, &bvh, &sky),
-        &gpu,
-        &cs,
-        &Progress::quiet(),
-    )
-    .unwrap();
-    let b = bake_candidates(
-        &Tracer::new(&scene, &bvh, &sky),
-        &gpu,
-        &cs,
-        &Progress::quiet(),
-    )
-    .unwrap();
+    let cpu = bake_candidates(&tracer, &CpuBackend, &cs, &Progress::quiet()).unwrap();
+    let a = bake_candidates(&tracer, &gpu, &cs, &Progress::quiet()).unwrap();
+    let b = bake_candidates(&tracer, &gpu, &cs, &Progress::quiet()).unwrap();
     let differ = cpu
         .classes
         .iter()
@@ -472,25 +454,14 @@ impl BakeBackend for Lost {
 fn a_failing_gpu_falls_back_to_the_cpu_with_the_same_result() {
     let (scene, sky) = level(5);
     let bvh = SceneBvh::build(&scene);
+    let tracer = Tracer::new(&scene, &bvh, &sky);
     let cs = ChainSettings {
         density: Density::Resolution(6),
         ..ChainSettings::default()
     };
     let fb = lpnn_bake::backend::Fallback::new(Lost);
-    let a = bake_candidates(
-        &Tracer::new(&scene, &bvh, &sky),
-        &fb,
-        &cs,
-        &Progress::quiet(),
-    )
-    .unwrap();
-    let b = bake_candidates(
-        &Tracer::new(&scene, &bvh, &sky),
-        &CpuBackend,
-        &cs,
-        &Progress::quiet(),
-    )
-    .unwrap();
+    let a = bake_candidates(&tracer, &fb, &cs, &Progress::quiet()).unwrap();
+    let b = bake_candidates(&tracer, &CpuBackend, &cs, &Progress::quiet()).unwrap();
     assert_eq!(a.classes, b.classes);
     assert_eq!(a.sh, b.sh);
     let why = fb.fell_back().expect("it fell back");
@@ -501,13 +472,7 @@ fn a_failing_gpu_falls_back_to_the_cpu_with_the_same_result() {
         fb.name()
     );
     // Without a fallback the failure is the caller's error.
-    let e = bake_candidates(
-        &Tracer::new(&scene, &bvh, &sky),
-        &Lost,
-        &cs,
-        &Progress::quiet(),
-    )
-    .unwrap_err();
+    let e = bake_candidates(&tracer, &Lost, &cs, &Progress::quiet()).unwrap_err();
     assert!(e.to_string().contains("GPU backend"), "{e}");
 }
 

@@ -216,37 +216,17 @@ impl SummedVolume {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::{CostMode, EpCost};
 
     #[test]
     fn reaches_the_budget_in_a_level_with_little_geometry() {
         // A 6 x 6 x 6 lattice at 1 m with one small triangle in a corner: few octree corners.
-        let dims = UVec3::splat(6);
-        let coords: Vec<UVec3> = (0..216u32)
-            .map(|i| UVec3::new(i % 6, (i / 6) % 6, i / 36))
-            .collect();
-        let positions: Vec<DVec3> = coords.iter().map(|c| c.as_dvec3()).collect();
-        let sh = vec![crate::sh::Sh9Rgb::ZERO; positions.len()];
+        let cube = crate::placement::fixture::Cube::new(6);
         let triangles = [[
             DVec3::new(0.2, 0.2, 0.2),
             DVec3::new(0.6, 0.2, 0.2),
             DVec3::new(0.2, 0.6, 0.2),
         ]];
-        let input = PlacementInput {
-            positions: &positions,
-            sh: &sh,
-            coords: &coords,
-            dims,
-            spacing: 1.0,
-            origin: DVec3::ZERO,
-            triangles: &triangles,
-            features: &[],
-            eps: &[],
-            reference: &[],
-            cost: EpCost::new(CostMode::Display, &[]),
-            seed: 0,
-            progress: None,
-        };
+        let input = cube.input(&triangles);
         for want in [4usize, 30, 100, 216] {
             let p = Geometric.place(&input, Target::Count(want)).unwrap();
             let mut k = p.kept.clone();

@@ -262,35 +262,64 @@ impl PlacementMethod for Uniform {
     }
 }
 
+/// What the methods' unit tests place on.
+#[cfg(test)]
+pub(crate) mod fixture {
+    use super::*;
+    use crate::eval::CostMode;
+
+    /// A cube lattice of `n` cells a side, 1 m apart from the origin, with zero SH.
+    pub struct Cube {
+        dims: UVec3,
+        coords: Vec<UVec3>,
+        positions: Vec<DVec3>,
+        sh: Vec<Sh9Rgb>,
+    }
+
+    impl Cube {
+        pub fn new(n: u32) -> Cube {
+            let coords: Vec<UVec3> = (0..n * n * n)
+                .map(|i| UVec3::new(i % n, (i / n) % n, i / (n * n)))
+                .collect();
+            let positions: Vec<DVec3> = coords.iter().map(|c| c.as_dvec3()).collect();
+            Cube {
+                dims: UVec3::splat(n),
+                sh: vec![Sh9Rgb::ZERO; positions.len()],
+                coords,
+                positions,
+            }
+        }
+
+        /// The lattice as a placement input, with `triangles` for geometry.
+        pub fn input<'a>(&'a self, triangles: &'a [[DVec3; 3]]) -> PlacementInput<'a> {
+            PlacementInput {
+                positions: &self.positions,
+                sh: &self.sh,
+                coords: &self.coords,
+                dims: self.dims,
+                spacing: 1.0,
+                origin: DVec3::ZERO,
+                triangles,
+                features: &[],
+                eps: &[],
+                reference: &[],
+                cost: EpCost::new(CostMode::Display, &[]),
+                seed: 0,
+                progress: None,
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::CostMode;
 
     /// Uniform hits a count its lattice has exactly and says why when it cannot.
     #[test]
     fn uniform_says_why_its_count_differs() {
-        let dims = UVec3::splat(5);
-        let coords: Vec<UVec3> = (0..125u32)
-            .map(|i| UVec3::new(i % 5, (i / 5) % 5, i / 25))
-            .collect();
-        let positions: Vec<DVec3> = coords.iter().map(|c| c.as_dvec3()).collect();
-        let sh = vec![Sh9Rgb::ZERO; positions.len()];
-        let input = PlacementInput {
-            positions: &positions,
-            sh: &sh,
-            coords: &coords,
-            dims,
-            spacing: 1.0,
-            origin: DVec3::ZERO,
-            triangles: &[],
-            features: &[],
-            eps: &[],
-            reference: &[],
-            cost: EpCost::new(CostMode::Display, &[]),
-            seed: 0,
-            progress: None,
-        };
+        let cube = fixture::Cube::new(5);
+        let input = cube.input(&[]);
         // Strides 2, 2, 2 from (0, 0, 0): 27 probes exactly.
         let p = Uniform.place(&input, Target::Count(27)).unwrap();
         assert_eq!(p.kept.len(), 27);
