@@ -12,7 +12,7 @@ use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::gpu::{AdapterChoice, GpuBackend, GpuDevice};
 use lpnn_bake::radiance::{RadianceSettings, Tracer};
 use lpnn_bake::sky::Sky;
-use lpnn_benches::{atrium, incoherent_rays, shared_scene};
+use lpnn_benches::{atrium, incoherent_queries, shared_scene};
 use lpnn_core::ray::{Ray, RayQuery};
 
 fn device() -> Option<GpuDevice> {
@@ -30,16 +30,9 @@ fn device() -> Option<GpuDevice> {
 
 fn rays(c: &mut Criterion) {
     let scene = atrium(1_000_000);
-    let bvh = SceneBvh::build(&scene);
+    let bvh = SceneBvh::build_keeping_binary(&scene);
     let tracer = Tracer::new(&scene, &bvh, &Sky::None);
-    let rays: Vec<Ray> = incoherent_rays(&scene, 1 << 20, 1)
-        .into_iter()
-        .map(|(origin, dir)| Ray {
-            origin,
-            dir,
-            t_max: f32::INFINITY,
-        })
-        .collect();
+    let rays: Vec<Ray> = incoherent_queries(&scene, 1 << 20, 1);
     let mut g = c.benchmark_group("gpu/closest_hits_atrium_1m");
     g.sample_size(10);
     g.throughput(Throughput::Elements(rays.len() as u64));
@@ -70,7 +63,7 @@ fn rays(c: &mut Criterion) {
 
 fn bake(c: &mut Criterion) {
     let scene = shared_scene("cornell_box.glb");
-    let bvh = SceneBvh::build(&scene);
+    let bvh = SceneBvh::build_keeping_binary(&scene);
     let tracer = Tracer::new(&scene, &bvh, &Sky::None);
     let (lo, hi) = (scene.bounds_min * 0.9, scene.bounds_max * 0.9);
     let points: Vec<Vec3> = (0..1000u32)
@@ -113,7 +106,7 @@ fn bake_large(c: &mut Criterion) {
         return;
     }
     let scene = atrium(100_000);
-    let bvh = SceneBvh::build(&scene);
+    let bvh = SceneBvh::build_keeping_binary(&scene);
     let tracer = Tracer::new(&scene, &bvh, &Sky::None);
     let (lo, hi) = (scene.bounds_min * 0.95, scene.bounds_max * 0.95);
     let points: Vec<Vec3> = (0..10_000u32)

@@ -8,7 +8,7 @@
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use lpnn_bake::bvh::{SceneBvh, binned_sah};
 use lpnn_bake::scene::Scene;
-use lpnn_benches::{atrium, incoherent_rays, shared_scene};
+use lpnn_benches::{atrium, incoherent_queries, shared_scene};
 use lpnn_core::ray::{Ray, RayQuery};
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::RayHit;
@@ -51,14 +51,7 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene) {
         &mut Duration::default(),
     );
     let ploc_tris = leaf_ordered(&ploc, &tris);
-    let closest: Vec<Ray> = incoherent_rays(scene, RAYS, 1)
-        .into_iter()
-        .map(|(origin, dir)| Ray {
-            origin,
-            dir,
-            t_max: f32::INFINITY,
-        })
-        .collect();
+    let closest: Vec<Ray> = incoherent_queries(scene, RAYS, 1);
     let shadow: Vec<Ray> = closest.iter().map(|r| Ray { t_max: 5.0, ..*r }).collect();
 
     let mut g = c.benchmark_group(format!("rays/{label}"));

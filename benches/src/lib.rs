@@ -37,3 +37,15 @@ pub fn incoherent_rays(scene: &Scene, n: usize, seed: u64) -> Vec<(Vec3, Vec3)> 
         })
         .collect()
 }
+
+/// [`incoherent_rays`] as closest-hit queries of unlimited length.
+pub fn incoherent_queries(scene: &Scene, n: usize, seed: u64) -> Vec<lpnn_core::ray::Ray> {
+    incoherent_rays(scene, n, seed)
+        .into_iter()
+        .map(|(origin, dir)| lpnn_core::ray::Ray {
+            origin,
+            dir,
+            t_max: f32::INFINITY,
+        })
+        .collect()
+}

@@ -81,7 +81,7 @@ fn closest_hits_match_the_cpu_on_100k_rays() {
         return;
     };
     let (scene, sky) = level(11);
-    let bvh = SceneBvh::build(&scene);
+    let bvh = SceneBvh::build_keeping_binary(&scene);
     let tracer = Tracer::new(&scene, &bvh, &sky);
     let gpu = GpuBackend::new(dev, &tracer).unwrap();
     let rays = parity_rays(&scene);
@@ -203,7 +203,7 @@ fn gpu_white_furnace_point_light_and_sky_are_analytic() {
     // Albedo 0.5, emission 2 inside a closed box: every path carries the series exactly.
     let (le, a) = (2.0f32, 0.5f32);
     let scene = load(&levels::furnace(Vec3::new(1.0, 1.5, 2.0), a, le));
-    let bvh = SceneBvh::build(&scene);
+    let bvh = SceneBvh::build_keeping_binary(&scene);
     let sky = Sky::None;
     let tracer = Tracer::new(&scene, &bvh, &sky).without_emitter_sampling();
     let gpu = GpuBackend::new(dev, &tracer).unwrap();
@@ -229,7 +229,7 @@ fn gpu_white_furnace_point_light_and_sky_are_analytic() {
     // A point light of 100 cd at 2 m, with the L2 truncation's factor facing it.
     let dev = device("point light").unwrap();
     let scene = point_light_scene(100.0, false);
-    let bvh = SceneBvh::build(&scene);
+    let bvh = SceneBvh::build_keeping_binary(&scene);
     let sky = Sky::Constant(Vec3::splat(0.5));
     let tracer = Tracer::new(&scene, &bvh, &sky);
     let gpu = GpuBackend::new(dev, &tracer).unwrap();
@@ -277,7 +277,7 @@ fn zero_bounces_match_the_cpu_sample_by_sample() {
     // No emitter sampling and no bounce: each direction sees the sky or an emitter, with no
     // random number drawn but the probe's rotation, which both take from the same stream.
     let (scene, sky) = level(4);
-    let bvh = SceneBvh::build(&scene);
+    let bvh = SceneBvh::build_keeping_binary(&scene);
     let tracer = Tracer::new(&scene, &bvh, &sky).without_emitter_sampling();
     let points = free_points(&scene, &bvh, &sky, 8);
     let ids: Vec<u64> = (0..points.len() as u64).collect();
@@ -300,7 +300,7 @@ fn zero_bounces_match_the_cpu_sample_by_sample() {
 /// noise, measured between two CPU bakes of different seeds; at the same seed it must be
 /// rounding (the shared path streams).
 fn within_noise(name: &str, scene: &Scene, sky: &Sky, res: u32, dev: GpuDevice) {
-    let bvh = SceneBvh::build(scene);
+    let bvh = SceneBvh::build_keeping_binary(scene);
     let tracer = Tracer::new(scene, &bvh, sky);
     let points = free_points(scene, &bvh, sky, res);
     let ids: Vec<u64> = (0..points.len() as u64).collect();
@@ -389,7 +389,7 @@ fn gpu_chain_classifies_as_the_cpu_and_repeats_its_bits() {
         return;
     };
     let (scene, sky) = level(3);
-    let bvh = SceneBvh::build(&scene);
+    let bvh = SceneBvh::build_keeping_binary(&scene);
     let tracer = Tracer::new(&scene, &bvh, &sky);
     let gpu = GpuBackend::new(dev, &tracer).unwrap();
     let mut cs = ChainSettings {
@@ -568,7 +568,7 @@ fn bounced_paths_match_the_cpu_sample_by_sample() {
         ("level 4", level(4).0, level(4).1),
         ("cornell_box.glb", cornell, Sky::None),
     ] {
-        let bvh = SceneBvh::build(&scene);
+        let bvh = SceneBvh::build_keeping_binary(&scene);
         let tracer = Tracer::new(&scene, &bvh, &sky);
         let points = free_points(&scene, &bvh, &sky, 8);
         let ids: Vec<u64> = (0..points.len() as u64).collect();
