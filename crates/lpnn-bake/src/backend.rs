@@ -5,7 +5,7 @@
 use crate::gpu::GpuError;
 use crate::radiance::{RadianceSettings, Tracer};
 use glam::Vec3;
-use lpnn_core::features::FeatureRays;
+use lpnn_core::features::{FeatureHits, FeatureRays};
 use lpnn_core::ray::{Hit, Ray, RayQuery};
 use lpnn_core::sh::Sh9Rgb;
 use rayon::prelude::*;
@@ -58,24 +58,8 @@ pub trait BakeBackend: Sync {
         tracer: &Tracer,
         rays: &[FeatureRays],
     ) -> Result<Vec<FeatureHits>, BakeError> {
-        Ok(rays
-            .par_iter()
-            .map(|r| {
-                let mut normal = vec![None; r.normal.len()];
-                tracer.bvh.closest_hits(&r.normal, &mut normal);
-                let mut occluded = vec![false; r.occlusion.len()];
-                tracer.bvh.occluded_many(&r.occlusion, &mut occluded);
-                FeatureHits { normal, occluded }
-            })
-            .collect())
+        Ok(rays.par_iter().map(|r| r.trace(tracer.bvh)).collect())
     }
-}
-
-/// What one candidate's feature rays found ([`BakeBackend::feature_hits`]).
-#[derive(Clone, Debug, PartialEq)]
-pub struct FeatureHits {
-    pub normal: Vec<Option<Hit>>,
-    pub occluded: Vec<bool>,
 }
 
 /// The multithreaded CPU backend.

@@ -184,7 +184,7 @@ pub fn candidate_features(
         out.par_extend(
             rays.par_iter()
                 .zip(&hits)
-                .map(|(r, h)| r.finish(field, params, &h.normal, &h.occluded)),
+                .map(|(r, h)| r.finish(field, params, h)),
         );
         tick(chunk.len() as u64);
     }

@@ -131,6 +131,14 @@ pub struct FeatureRays {
     pub occlusion: Vec<Ray>,
 }
 
+/// What one candidate's feature rays found: the closest hit of each normal ray, and whether
+/// each occlusion ray hits within its length.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FeatureHits {
+    pub normal: Vec<Option<crate::ray::Hit>>,
+    pub occluded: Vec<bool>,
+}
+
 impl FeatureRays {
     /// Draws the rays of candidate `index` at `p`, in the order of the vector's floats.
     pub fn new(index: usize, p: Vec3, params: &FeatureParams) -> FeatureRays {
@@ -167,15 +175,23 @@ impl FeatureRays {
         }
     }
 
-    /// The vector, from the field and what the rays found: `normal_hits[i]` of `normal[i]`,
-    /// `occluded[i]` of `occlusion[i]`.
+    /// What the rays find in `rays`, traced here (one candidate's rays start close together).
+    pub fn trace(&self, rays: &impl RayQuery) -> FeatureHits {
+        let mut normal = vec![None; self.normal.len()];
+        rays.closest_hits(&self.normal, &mut normal);
+        let mut occluded = vec![false; self.occlusion.len()];
+        rays.occluded_many(&self.occlusion, &mut occluded);
+        FeatureHits { normal, occluded }
+    }
+
+    /// The vector, from the field and what the rays found.
     pub fn finish(
         &self,
         field: &ShField,
         params: &FeatureParams,
-        normal_hits: &[Option<crate::ray::Hit>],
-        occluded: &[bool],
+        hits: &FeatureHits,
     ) -> FeatureVector {
+        let (normal_hits, occluded) = (&hits.normal, &hits.occluded);
         assert!(normal_hits.len() == self.normal.len() && occluded.len() == self.occlusion.len());
         let mut out = [0.0f32; FEATURES];
         let here = field.sample(self.p);
@@ -213,11 +229,7 @@ pub fn features(
     params: &FeatureParams,
 ) -> FeatureVector {
     let r = FeatureRays::new(index, p, params);
-    let mut found = vec![None; r.normal.len()];
-    rays.closest_hits(&r.normal, &mut found);
-    let mut blocked = vec![false; r.occlusion.len()];
-    rays.occluded_many(&r.occlusion, &mut blocked);
-    r.finish(field, params, &found, &blocked)
+    r.finish(field, params, &r.trace(rays))
 }
 
 /// Population variance (divide by n), 0 for fewer than one value.

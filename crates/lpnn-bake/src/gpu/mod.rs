@@ -663,7 +663,7 @@ impl BakeBackend for GpuBackend {
         &self,
         tracer: &Tracer,
         rays: &[lpnn_core::features::FeatureRays],
-    ) -> Result<Vec<crate::backend::FeatureHits>, BakeError> {
+    ) -> Result<Vec<lpnn_core::features::FeatureHits>, BakeError> {
         let all: Vec<Ray> = rays
             .iter()
             .flat_map(|r| r.normal.iter().chain(&r.occlusion).copied())
@@ -680,7 +680,7 @@ impl BakeBackend for GpuBackend {
                     .map(Option::is_some)
                     .collect();
                 at += n + o;
-                crate::backend::FeatureHits { normal, occluded }
+                lpnn_core::features::FeatureHits { normal, occluded }
             })
             .collect())
     }
