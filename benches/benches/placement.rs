@@ -11,7 +11,7 @@ use lpnn_bake::eval_points::{EvalSettings, bake_eval_points};
 use lpnn_bake::pipeline::{ChainSettings, Progress, bake_candidates};
 use lpnn_bake::radiance::Tracer;
 use lpnn_bake::sky::Sky;
-use lpnn_core::candidates::{CandidateClass, Density};
+use lpnn_core::candidates::Density;
 use lpnn_core::eval::{CostMode, EpCost};
 use lpnn_core::placement::{PlacementInput, PlacementMethod, Random, Target, greedy::Greedy};
 use lpnn_core::select::select_top;
@@ -69,9 +69,7 @@ fn setup(resolution: u32, eps: usize) -> Setup {
         &Progress::quiet(),
     )
     .unwrap();
-    let free: Vec<usize> = (0..set.classes.len())
-        .filter(|i| set.classes[*i] == CandidateClass::Free)
-        .collect();
+    let free = set.free();
     Setup {
         positions: free.iter().map(|i| set.world_position(*i)).collect(),
         sh: free.iter().map(|i| set.sh[*i]).collect(),

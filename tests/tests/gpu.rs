@@ -69,8 +69,8 @@ fn free_points(scene: &Scene, bvh: &SceneBvh, sky: &Sky, res: u32) -> Vec<Vec3> 
         &Progress::quiet(),
     )
     .unwrap();
-    (0..set.classes.len())
-        .filter(|i| set.classes[*i] == lpnn_core::candidates::CandidateClass::Free)
+    set.free()
+        .into_iter()
         .map(|i| set.lattice.position(i))
         .collect()
 }
@@ -503,7 +503,6 @@ fn the_upload_reuses_the_cpus_binary_tree() {
 #[test]
 fn feature_rays_on_the_gpu_give_the_cpus_features() {
     use lpnn_bake::pipeline::candidate_features;
-    use lpnn_core::candidates::CandidateClass;
     use lpnn_core::field::ShField;
     let test = "feature_rays_on_the_gpu_give_the_cpus_features";
     if device(test).is_none() {
@@ -523,9 +522,7 @@ fn feature_rays_on_the_gpu_give_the_cpus_features() {
         let set = bake_candidates(&tracer, &CpuBackend, &cs, &Progress::quiet()).unwrap();
         let field = ShField::new(set.lattice, &set.classes, set.sh.clone()).unwrap();
         let points = set.lattice.positions();
-        let free: Vec<usize> = (0..points.len())
-            .filter(|i| set.classes[*i] == CandidateClass::Free)
-            .collect();
+        let free = set.free();
         let cpu: Vec<_> = free.iter().map(|i| set.features[*i].unwrap()).collect();
         let gpu = GpuBackend::new(device(test).unwrap(), &tracer).unwrap();
         let on_gpu =

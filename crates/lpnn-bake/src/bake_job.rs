@@ -20,7 +20,6 @@ use crate::eval_points::{EvalSettings, bake_eval_points};
 use crate::pipeline::{ChainError, ChainSettings, Progress, bake_candidates};
 use crate::radiance::Tracer;
 use glam::DVec3;
-use lpnn_core::candidates::CandidateClass;
 use lpnn_core::eval::{CostMode, EpCost, Report, metrics};
 use lpnn_core::features::FeatureVector;
 use lpnn_core::layout::{Layout, Provenance, StageTimes};
@@ -182,9 +181,7 @@ pub fn prepare(
     if scene.textures.is_empty() {
         skipped.push("texture decoding: no material is textured".to_string());
     }
-    let free: Vec<usize> = (0..set.classes.len())
-        .filter(|i| set.classes[*i] == CandidateClass::Free)
-        .collect();
+    let free = set.free();
     let positions: Vec<DVec3> = free.iter().map(|i| set.world_position(*i)).collect();
     let sh: Vec<_> = free.iter().map(|i| set.sh[*i]).collect();
     let coords: Vec<_> = free.iter().map(|i| set.lattice.coords(*i)).collect();
@@ -463,9 +460,7 @@ pub fn sample_sweep(
         let t = Instant::now();
         let set = bake_candidates(tracer, backend, &chain, &p.progress)?;
         let bake_s = t.elapsed().as_secs_f64();
-        let free: Vec<usize> = (0..set.classes.len())
-            .filter(|i| set.classes[*i] == CandidateClass::Free)
-            .collect();
+        let free = set.free();
         let pos: Vec<DVec3> = free.iter().map(|i| set.world_position(*i)).collect();
         let sh: Vec<_> = free.iter().map(|i| set.sh[*i]).collect();
         let at = crate::eval_points::interpolate(&pos, &sh, &eps.positions, seed)?;

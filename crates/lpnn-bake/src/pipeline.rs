@@ -153,6 +153,13 @@ pub struct CandidateSet {
 }
 
 impl CandidateSet {
+    /// Indices of the free candidates (the ones that become probes), ascending.
+    pub fn free(&self) -> Vec<usize> {
+        (0..self.classes.len())
+            .filter(|i| self.classes[*i] == CandidateClass::Free)
+            .collect()
+    }
+
     /// World position of candidate `i`.
     pub fn world_position(&self, i: usize) -> DVec3 {
         self.origin + self.lattice.position(i).as_dvec3()
