@@ -21,19 +21,12 @@ struct CwNode {
     max_z: vec2u,
 }
 
-struct CwParams {
-    count: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
-
 // Leaf references: bit 31, the first triangle << 2, and the count (1 to 3).
 const LEAF: u32 = 0x80000000u;
 // Up to 7 pending children per level; the host refuses deeper trees.
 const CW_STACK: u32 = 128u;
 
-@group(0) @binding(0) var<uniform> cw_params: CwParams;
+@group(0) @binding(0) var<uniform> params: HitParams;
 @group(0) @binding(1) var<storage, read> cw_nodes: array<CwNode>;
 // Triangles in the wide tree's leaf order.
 @group(0) @binding(2) var<storage, read> tris: array<Tri>;
@@ -149,7 +142,7 @@ fn trace_cw(o: vec3f, d: vec3f, t_max: f32) -> HitInfo {
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups) groups: vec3u) {
     let i = gid.x + gid.y * groups.x * 64u;
-    if i >= cw_params.count {
+    if i >= params.count {
         return;
     }
     let o = rays[2u * i];
