@@ -17,6 +17,74 @@ pub struct WriteError {
     pub source: std::io::Error,
 }
 
+/// Outputs a run could not write, found before any work is done ([`check_outputs`]).
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    #[error("{}: the output is the input {}; refusing to overwrite it", output.display(), input.display())]
+    IsInput { output: PathBuf, input: PathBuf },
+    #[error("{}: named for two outputs ({} and {})", output.display(), first.display(), output.display())]
+    Twice { output: PathBuf, first: PathBuf },
+    #[error("{}: the folder {} does not exist", output.display(), folder.display())]
+    NoFolder { output: PathBuf, folder: PathBuf },
+    #[error("{}: the file is read-only; refusing to replace it", output.display())]
+    ReadOnly { output: PathBuf },
+    #[error("{}: cannot write in {}: {source}", output.display(), folder.display())]
+    NotWritable {
+        output: PathBuf,
+        folder: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+/// Refuses, before a run bakes anything, outputs that [`write_atomic`] would fail on or that
+/// would destroy data: an output that is one of the `inputs` or named twice, a folder that is
+/// missing or not writable, a read-only file. Paths are compared with their folders resolved.
+pub fn check_outputs(inputs: &[&Path], outputs: &[&Path]) -> Result<(), OutputError> {
+    let resolve = |p: &Path| -> PathBuf {
+        let dir = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        std::fs::canonicalize(&dir)
+            .unwrap_or(dir)
+            .join(p.file_name().unwrap_or_default())
+    };
+    let ins: Vec<PathBuf> = inputs.iter().map(|p| resolve(p)).collect();
+    for (k, o) in outputs.iter().enumerate() {
+        let output = o.to_path_buf();
+        let r = resolve(o);
+        if let Some(i) = ins.iter().position(|i| *i == r) {
+            return Err(OutputError::IsInput {
+                output,
+                input: inputs[i].to_path_buf(),
+            });
+        }
+        if let Some(j) = outputs[..k].iter().position(|p| resolve(p) == r) {
+            return Err(OutputError::Twice {
+                output,
+                first: outputs[j].to_path_buf(),
+            });
+        }
+        let folder = r.parent().map(PathBuf::from).unwrap_or_default();
+        if !folder.is_dir() {
+            return Err(OutputError::NoFolder { output, folder });
+        }
+        if std::fs::metadata(o).is_ok_and(|m| m.is_file() && m.permissions().readonly()) {
+            return Err(OutputError::ReadOnly { output });
+        }
+        let probe = folder.join(format!(".lpnn-write-check.{}.tmp", std::process::id()));
+        if let Err(source) = std::fs::write(&probe, b"") {
+            return Err(OutputError::NotWritable {
+                output,
+                folder,
+                source,
+            });
+        }
+        let _ = std::fs::remove_file(&probe);
+    }
+    Ok(())
+}
+
 /// Temporary files being written now, so that an interrupted run can remove them
 /// ([`remove_temporaries`], called from the binary's SIGINT/SIGTERM handler).
 static PENDING: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());

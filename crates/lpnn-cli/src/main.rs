@@ -10,7 +10,7 @@ use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::gltf_import;
 use lpnn_bake::gpu::{AdapterChoice, GpuBackend, GpuDevice, GpuError};
 use lpnn_bake::output::GltfFormat;
-use lpnn_bake::output::{candidates_files, write_atomic};
+use lpnn_bake::output::{candidates_files, check_outputs, write_atomic};
 use lpnn_bake::pipeline::{ChainSettings, Progress, bake_candidates};
 use lpnn_bake::preview::{PreviewSettings, png, render_linear};
 use lpnn_bake::radiance::Tracer;
@@ -399,58 +399,6 @@ fn check_scene(a: &SceneArgs, scene: &lpnn_bake::scene::Scene, sky: &Sky) -> Res
             a.scene.display(),
             size * 1000.0
         );
-    }
-    Ok(())
-}
-
-/// Refuses before any work an output that is an input or another output, or whose folder is
-/// missing or not writable, so that a long bake is never lost at the end.
-fn check_outputs(inputs: &[&std::path::Path], outputs: &[&std::path::Path]) -> Result<()> {
-    let resolve = |p: &std::path::Path| -> PathBuf {
-        let dir = match p.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        std::fs::canonicalize(&dir)
-            .unwrap_or(dir)
-            .join(p.file_name().unwrap_or_default())
-    };
-    let ins: Vec<PathBuf> = inputs.iter().map(|p| resolve(p)).collect();
-    for (k, o) in outputs.iter().enumerate() {
-        let r = resolve(o);
-        if let Some(i) = ins.iter().position(|i| *i == r) {
-            bail!(
-                "{}: the output is the input {}; refusing to overwrite it",
-                o.display(),
-                inputs[i].display()
-            );
-        }
-        if let Some(j) = outputs[..k].iter().position(|p| resolve(p) == r) {
-            bail!(
-                "{}: named for two outputs ({} and {})",
-                o.display(),
-                outputs[j].display(),
-                o.display()
-            );
-        }
-        let dir = r.parent().map(PathBuf::from).unwrap_or_default();
-        if !dir.is_dir() {
-            bail!(
-                "{}: the folder {} does not exist",
-                o.display(),
-                dir.display()
-            );
-        }
-        if std::fs::metadata(o).is_ok_and(|m| m.is_file() && m.permissions().readonly()) {
-            bail!(
-                "{}: the file is read-only; refusing to replace it",
-                o.display()
-            );
-        }
-        let probe = dir.join(format!(".lpnn-write-check.{}.tmp", std::process::id()));
-        std::fs::write(&probe, b"")
-            .with_context(|| format!("{}: cannot write in {}", o.display(), dir.display()))?;
-        let _ = std::fs::remove_file(&probe);
     }
     Ok(())
 }
