@@ -144,6 +144,7 @@ fn scorer(c: &mut Criterion) {
         seed: 0,
         progress: None,
     };
+    let at: Vec<[f32; 3]> = positions.iter().map(|p| p.as_vec3().to_array()).collect();
     g.sample_size(10);
     g.bench_function(BenchmarkId::new("spread", n), |b| {
         b.iter(|| spread.place(&inp, Target::Count(n / 2)).unwrap())
@@ -152,7 +153,7 @@ fn scorer(c: &mut Criterion) {
         b.iter(|| top.place(&inp, Target::Count(n / 2)).unwrap())
     });
     g.bench_function(BenchmarkId::new("inference_only", n), |b| {
-        b.iter(|| spread.model.score(&features).unwrap())
+        b.iter(|| spread.model.score(&features, &at).unwrap())
     });
     g.finish();
 }

@@ -9,7 +9,12 @@ segmentation head, narrowed (see models/README.md for why and what it costs):
       colours (18 of the 24 shading values; alpha is always 1) / m, m the cloud's mean
       luminance of them; log(1 + max(x, 0)); luminance and RGB variances / m^2, log(1 + x);
       normal variance and occlusion as they are; then standardized by training-set constants
-  per point 24 -> 64 -> 128 -> 128 (ReLU)
+  neighbourhood (`--neighbors K`, default 6): each candidate's K nearest others (the rule of
+      lpnn_core::neighbors, fed as an input): their mean minus its own standardized values
+      (24), the largest absolute difference (24), the K distances and the length of the mean
+      offset over the cloud's smallest nearest distance (K + 1): what greedy's removal order
+      depends on and a candidate's own features cannot show
+  per point 24 (+ 49 + K) -> 64 -> 128 -> 128 (ReLU)
   global max and mean pooling over the cloud (256), projected once per cloud
   head: 128 local + projected global -> 128 -> 64 -> 1 (ReLU between)
 
@@ -19,9 +24,10 @@ level k, so that one score ranks for every R_t: by default the teacher's removal
 `--labels rt` those three keep sets alone. Clouds of different
 sizes are padded to a bucket and masked in the pooling, the normalization and the loss.
 
-The ONNX graph is written with onnx's helper, op by op the same as `forward` (opset 17, dynamic
-N, input `features` [1, N, 30], output `score` [1, N, 1], metadata naming the feature layout),
-and checked against JAX with onnxruntime on the test levels (relative 1e-5).
+The ONNX graph is written with onnx's helper, op by op the same as `Net` (opset 17, dynamic
+N, inputs `features` [1, N, 30], `positions` [1, N, 3] (metres) and `neighbors` int64
+[1, N, K], output `score` [1, N, 1], metadata naming the feature layout), and checked against
+JAX with onnxruntime on the test levels (relative 1e-5).
 """
 
 import argparse
@@ -34,7 +40,7 @@ import time
 
 import numpy as np
 
-TRAINER_VERSION = "lpnn-train-2"  # 2: the exact-arithmetic log in the export
+TRAINER_VERSION = "lpnn-train-3"  # 2: the exact-arithmetic log in the export; 3: neighbours
 RT_LEVELS = [0.5, 0.75, 0.9]
 COLOUR = [d * 4 + c for d in range(6) for c in range(3)]  # R, G, B of the six directions
 VARIANCES = [24, 27, 28, 29]  # luminance variance, RGB variance
@@ -60,9 +66,31 @@ def load(data_dir):
                 "x": np.load(p + "_features.npy").astype(np.float32),
                 "keep": np.load(p + "_keep.npy").astype(np.float32),
                 "rank": np.load(p + "_rank.npy").astype(np.float32)[:, 0],
+                "pos": np.load(p + "_positions.npy").astype(np.float32),
             }
         )
     return manifest, hashlib.sha256(raw).hexdigest(), levels
+
+
+def neighbors_np(pos, k):
+    """[N, k] int64: each candidate's k nearest other candidates, nearest first, ties by index.
+
+    The rule of `lpnn_core::neighbors::nearest`: squared distances in f64 from the f32
+    positions, ordered by (distance, index); a cloud of k or fewer points pads with the point
+    itself."""
+    n = len(pos)
+    p = pos.astype(np.float64)
+    out = np.empty((n, k), np.int64)
+    for s in range(0, n, 512):
+        d = p[s : s + 512, None, :] - p[None, :, :]
+        d2 = (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) + d[..., 2] * d[..., 2]
+        rows = np.arange(s, min(s + 512, n))
+        d2[rows - s, rows] = np.inf
+        order = np.argsort(d2, axis=1, kind="stable")[:, :k]
+        if n - 1 < k:
+            order = np.concatenate([order[:, : n - 1], np.repeat(rows[:, None], k - (n - 1), 1)], 1)
+        out[s : s + 512] = order
+    return out
 
 
 def lum_matrix():
@@ -97,6 +125,7 @@ def main():
     ap.add_argument("--head", default="128,64", help="head layer widths")
     ap.add_argument("--labels", choices=["rt", "rank"], default="rank",
                     help="ordinal targets: the 3 R_t keep sets, or the teacher's rank cut at 10 levels")
+    ap.add_argument("--neighbors", type=int, default=6, help="nearest neighbours the model sees (0: none)")
     ap.add_argument("--curves", default=None, help="CSV of the training curves")
     ap.add_argument("--parity-dir", default=None, help="write a stored input and its onnxruntime scores here")
     a = ap.parse_args()
@@ -117,6 +146,8 @@ def main():
         levels = [l for l in levels if l["entry"]["split"] != "train"][: max(2, a.max_levels // 4)] + [
             l for l in levels if l["entry"]["split"] == "train"
         ][: a.max_levels]
+    for l in levels:
+        l["nb"] = neighbors_np(l["pos"], a.neighbors) if a.neighbors else None
     train = [l for l in levels if l["entry"]["split"] == "train"]
     val = [l for l in levels if l["entry"]["split"] == "validation"]
     test = [l for l in levels if l["entry"]["split"] == "test"]
@@ -132,18 +163,61 @@ def main():
     sd = (allf.std(0) + 1e-6).astype(np.float32)
     wl = jnp.asarray(lum_matrix())
 
+    K = a.neighbors
+
+    def exact_log_jnp(y):
+        """The export's `exact_log`, operation for operation (so that JAX and onnxruntime
+        differ only in their matrix products and cloud sums)."""
+        f32 = jnp.float32
+        e = jnp.zeros_like(y)
+        for k in [64, 32, 16, 8, 4, 2, 1]:
+            big = y >= f32(2.0**k)
+            y = jnp.where(big, y * f32(2.0**-k), y)
+            e = e + jnp.where(big, f32(k), f32(0))
+        big = y >= f32(np.sqrt(2.0))
+        y = jnp.where(big, y * f32(0.5), y)
+        e = e + jnp.where(big, f32(1), f32(0))
+        z = (y - 1) / (y + 1)
+        z2 = z * z
+        acc = f32(1.0 / 11.0)
+        for k in [9, 7, 5, 3, 1]:
+            acc = acc * z2 + f32(1.0 / k)
+        return e * f32(np.log(2.0)) + acc * z * f32(2.0)
+
+    def neighbor_features(h, pos, nb, mask):
+        """What a candidate's k nearest neighbours say (see the module doc): their mean minus
+        its own standardized values, the largest absolute difference, the distances to them
+        and the length of their mean offset, both over the cloud's smallest nearest distance
+        (a lattice's spacing)."""
+        take = jax.vmap(lambda t, i: t[i])
+        hn = take(h, nb)  # [B, P, K, 24]
+        off = take(pos, nb) - pos[:, :, None, :]  # [B, P, K, 3]
+        dist = jnp.sqrt((off[..., 0] * off[..., 0] + off[..., 1] * off[..., 1]) + off[..., 2] * off[..., 2])
+        spacing = jnp.maximum(jnp.where(mask > 0, dist[..., 0], jnp.inf).min(1), EPS)[:, None, None]
+        dh = hn - h[:, :, None, :]
+        # Sums in the export's order (neighbour by neighbour).
+        lap, big, mo = dh[:, :, 0], jnp.abs(dh[:, :, 0]), off[:, :, 0]
+        for k in range(1, K):
+            lap, big, mo = lap + dh[:, :, k], jnp.maximum(big, jnp.abs(dh[:, :, k])), mo + off[:, :, k]
+        lap = lap / K
+        mo = mo / K
+        mo_len = jnp.sqrt((mo[..., 0] * mo[..., 0] + mo[..., 1] * mo[..., 1]) + mo[..., 2] * mo[..., 2])
+        return jnp.concatenate([lap, big, dist / spacing, mo_len[..., None] / spacing], -1)
+
     class Net(nn.Module):
         @nn.compact
-        def __call__(self, x, mask):
-            # x [B, P, 30], mask [B, P]
+        def __call__(self, x, pos, nb, mask):
+            # x [B, P, 30], pos [B, P, 3], nb [B, P, K], mask [B, P]
             colour = x[..., jnp.asarray(COLOUR)]
             lum = colour @ wl
             msum = mask.sum(1)[:, None, None]
             m = jnp.maximum((lum * mask[..., None]).sum((1, 2), keepdims=True) / (6 * msum), EPS)
-            c = jnp.log(jnp.maximum(colour / m, 0) + 1)
-            v = jnp.log(jnp.maximum(x[..., jnp.asarray(VARIANCES)] / (m * m), 0) + 1)
+            c = exact_log_jnp(jnp.maximum(colour / m, 0) + 1)
+            v = exact_log_jnp(jnp.maximum(x[..., jnp.asarray(VARIANCES)] / (m * m), 0) + 1)
             f = jnp.concatenate([c, v, x[..., jnp.asarray(PLAIN)]], -1)
             h = (f - mu) * (1.0 / sd)
+            if K:
+                h = jnp.concatenate([h, neighbor_features(h, pos, nb, mask)], -1)
             for i, w in enumerate(WIDTHS):
                 h = nn.relu(nn.Dense(w, name=f"local{i}")(h))
             neg = jnp.where(mask[..., None] > 0, h, -jnp.inf)
@@ -158,7 +232,8 @@ def main():
     net = Net()
     key = jax.random.PRNGKey(a.seed)
     params = {
-        "net": net.init(key, jnp.zeros((1, 8, 30)), jnp.ones((1, 8)))["params"],
+        "net": net.init(key, jnp.zeros((1, 8, 30)), jnp.zeros((1, 8, 3)),
+                        jnp.zeros((1, 8, max(K, 1)), jnp.int32), jnp.ones((1, 8)))["params"],
         "theta": jnp.asarray(np.linspace(-1.0, 1.0, 3 if a.labels == "rt" else len(CUTS)), jnp.float32),
     }
 
@@ -181,10 +256,15 @@ def main():
         keep[0, :n] = target
         mask = np.zeros((1, b), np.float32)
         mask[0, :n] = 1
-        return jnp.asarray(x), jnp.asarray(mask), jnp.asarray(keep)
+        pos = np.zeros((1, b, 3), np.float32)
+        pos[0, :n] = level["pos"]
+        nb = np.repeat(np.arange(b, dtype=np.int32)[None, :, None], max(K, 1), 2)
+        if K:
+            nb[0, :n] = level["nb"]
+        return jnp.asarray(x), jnp.asarray(pos), jnp.asarray(nb), jnp.asarray(mask), jnp.asarray(keep)
 
-    def loss_fn(p, x, mask, keep):
-        s = net.apply({"params": p["net"]}, x, mask)
+    def loss_fn(p, x, pos, nb, mask, keep):
+        s = net.apply({"params": p["net"]}, x, pos, nb, mask)
         theta = jnp.cumsum(jnp.concatenate([p["theta"][:1], jax.nn.softplus(p["theta"][1:])]))
         logits = s[..., None] - theta
         bce = optax.sigmoid_binary_cross_entropy(logits, keep).mean(-1)
@@ -196,8 +276,8 @@ def main():
     state = opt.init(params)
 
     @jax.jit
-    def step(p, st, x, mask, keep):
-        l, g = jax.value_and_grad(loss_fn)(p, x, mask, keep)
+    def step(p, st, x, pos, nb, mask, keep):
+        l, g = jax.value_and_grad(loss_fn)(p, x, pos, nb, mask, keep)
         up, st = opt.update(g, st, p)
         return optax.apply_updates(p, up), st, l
 
@@ -208,9 +288,9 @@ def main():
     def precision(p, levels_p, levels_raw):
         # Share of the model's top (1 - R_t) that the teacher kept, averaged over R_t and levels.
         out = []
-        for (x, mask, _), l in zip(levels_p, levels_raw):
+        for (x, pos, nb, mask, _), l in zip(levels_p, levels_raw):
             n = len(l["x"])
-            s = np.asarray(net.apply({"params": p["net"]}, x, mask))[0, :n]
+            s = np.asarray(net.apply({"params": p["net"]}, x, pos, nb, mask))[0, :n]
             order = np.argsort(-s, kind="stable")
             for r in range(3):
                 k = int(l["keep"][:, r].sum())
@@ -322,12 +402,51 @@ def main():
     f = node("Concat", [c, v, plain], "normalized", axis=2)
     h = node("Mul", [node("Sub", [f, const("mu", mu)], "centred"), const("inv_sd", 1.0 / sd)], "standardized")
 
+    def export_neighbor_features(h):
+        # As `neighbor_features`, with a Gather per neighbour and sums in a fixed order: only
+        # exact operations (Gather, Sub, Abs, Max, Mul, Add, Div, Sqrt), so the same bits on
+        # any number of threads.
+        h2 = node("Squeeze", [h, const("axis0", np.asarray([0], np.int64))], "h_points")
+        p2 = node("Squeeze", ["positions", "axis0"], "p_points")
+        axis = [const(f"xyz{c}", np.asarray(c, np.int64)) for c in range(3)]
+
+        def length(v, name):
+            sq = [node("Mul", [c, c], f"{name}_sq{i}")
+                  for i, c in enumerate(node("Gather", [v, axis[i]], f"{name}_{i}", axis=2) for i in range(3))]
+            return node("Sqrt", [node("Add", [node("Add", [sq[0], sq[1]], f"{name}_xy"), sq[2]], f"{name}_xyz")],
+                        name)  # [1, N]
+
+        lap = big = mo = None
+        dists = []
+        for k in range(K):
+            idx = node("Gather", ["neighbors", const(f"nb{k}", np.asarray(k, np.int64))], f"nb_idx{k}", axis=2)
+            dh = node("Sub", [node("Gather", [h2, idx], f"nb_h{k}", axis=0), h], f"nb_dh{k}")
+            off = node("Sub", [node("Gather", [p2, idx], f"nb_p{k}", axis=0), "positions"], f"nb_off{k}")
+            ad = node("Abs", [dh], f"nb_adh{k}")
+            lap = dh if lap is None else node("Add", [lap, dh], f"nb_lap{k}")
+            big = ad if big is None else node("Max", [big, ad], f"nb_big{k}")
+            mo = off if mo is None else node("Add", [mo, off], f"nb_mo{k}")
+            dists.append(node("Unsqueeze", [length(off, f"nb_dist{k}"), const(f"axis2_{k}", np.asarray([2], np.int64))],
+                              f"nb_d{k}"))
+        kk = const("k_float", np.asarray(float(K), np.float32))
+        # The cloud's smallest nearest distance (a lattice's spacing): a minimum is exact, a
+        # mean would differ between JAX and onnxruntime by its summation order (6e-6 relative
+        # at 1,620 points, too much for the parity bar).
+        spacing = node("Max", [node("ReduceMin", [dists[0]], "spacing0", axes=[1], keepdims=1),
+                               const("eps_s", np.asarray(EPS, np.float32))], "spacing")
+        d = node("Div", [node("Concat", dists, "nb_dists", axis=2), spacing], "nb_dist_rel")
+        mo_len = node("Unsqueeze", [length(node("Div", [mo, kk], "nb_mo_mean"), "nb_mo_len"), "axis2_0"], "nb_mo_len3")
+        return node("Concat", [node("Div", [lap, kk], "nb_lap_mean"), big, d,
+                               node("Div", [mo_len, spacing], "nb_mo_rel")], "neighbor_features", axis=2)
+
     def dense(h, layer, name, relu=True, bias=True):
         y = node("MatMul", [h, const(name + "_w", P[layer]["kernel"])], name + "_mm")
         if bias:
             y = node("Add", [y, const(name + "_b", P[layer]["bias"])], name + "_add")
         return node("Relu", [y], name) if relu else y
 
+    if K:
+        h = node("Concat", [h, export_neighbor_features(h)], "with_neighbors", axis=2)
     for i in range(len(WIDTHS)):
         h = dense(h, f"local{i}", f"local{i}")
     gmax = node("ReduceMax", [h], "global_max", axes=[1], keepdims=1)
@@ -341,7 +460,9 @@ def main():
     graph = helper.make_graph(
         nodes,
         "lpnn",
-        [helper.make_tensor_value_info("features", TensorProto.FLOAT, [1, "N", 30])],
+        [helper.make_tensor_value_info("features", TensorProto.FLOAT, [1, "N", 30])]
+        + ([helper.make_tensor_value_info("positions", TensorProto.FLOAT, [1, "N", 3]),
+            helper.make_tensor_value_info("neighbors", TensorProto.INT64, [1, "N", K])] if K else []),
         [helper.make_tensor_value_info("score", TensorProto.FLOAT, [1, "N", 1])],
         inits,
     )
@@ -355,6 +476,7 @@ def main():
         "lpnn.training_seed": str(a.seed),
         "lpnn.epochs": str(a.epochs),
         "lpnn.best_epoch": str(best[2]),
+        "lpnn.neighbors": str(K),
     }.items():
         e = model.metadata_props.add()
         e.key, e.value = k, val_
@@ -372,10 +494,18 @@ def main():
     so.intra_op_num_threads = 1
     sess = ort.InferenceSession(a.out, so, providers=["CPUExecutionProvider"])
     worst = 0.0
+    def ort_inputs(l):
+        feeds = {"features": l["x"][None]}
+        if K:
+            feeds.update(positions=l["pos"][None], neighbors=l["nb"][None])
+        return feeds
+
     for l in test or val:
         xs = l["x"][None]
-        ref = np.asarray(net.apply({"params": params["net"]}, jnp.asarray(xs), jnp.ones(xs.shape[:2])))[0]
-        got = sess.run(None, {"features": xs})[0][0, :, 0]
+        nb = l["nb"][None] if K else np.zeros((1, len(l["x"]), 1), np.int32)
+        ref = np.asarray(net.apply({"params": params["net"]}, jnp.asarray(xs), jnp.asarray(l["pos"][None]),
+                                   jnp.asarray(nb), jnp.ones(xs.shape[:2])))[0]
+        got = sess.run(None, ort_inputs(l))[0][0, :, 0]
         worst = max(worst, float(np.max(np.abs(got - ref) / np.maximum(1.0, np.abs(ref)))))
     print(f"onnxruntime against JAX on {len(test or val)} levels: worst relative difference {worst:.2e}")
     if worst > 1e-5:
@@ -383,9 +513,11 @@ def main():
     if a.parity_dir:
         os.makedirs(a.parity_dir, exist_ok=True)
         l = (test or val)[0]
-        xs = l["x"][None]
         np.save(os.path.join(a.parity_dir, "input.npy"), l["x"])
-        np.save(os.path.join(a.parity_dir, "scores.npy"), sess.run(None, {"features": xs})[0][0])
+        if K:
+            np.save(os.path.join(a.parity_dir, "positions.npy"), l["pos"])
+            np.save(os.path.join(a.parity_dir, "neighbors.npy"), l["nb"])
+        np.save(os.path.join(a.parity_dir, "scores.npy"), sess.run(None, ort_inputs(l))[0][0])
     summary = {
         "trainer": TRAINER_VERSION,
         "dataset_manifest_sha256": manifest_sha,
@@ -400,7 +532,8 @@ def main():
         "parity_worst_relative": worst,
         "widths": list(WIDTHS),
         "head": list(HEAD),
-        "macs_per_point": int(24 * WIDTHS[0] + WIDTHS[0] * WIDTHS[1] + WIDTHS[1] * WIDTHS[2]
+        "neighbors": K,
+        "macs_per_point": int((24 + (49 + K if K else 0)) * WIDTHS[0] + WIDTHS[0] * WIDTHS[1] + WIDTHS[1] * WIDTHS[2]
                               + WIDTHS[2] * HEAD[0] + HEAD[0] * HEAD[1] + HEAD[1]),
         "parameters": int(sum(np.size(t) for t in jax.tree_util.tree_leaves(P))),
     }

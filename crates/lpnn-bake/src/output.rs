@@ -202,6 +202,27 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
 /// The shape and data of a little-endian f32 `.npy` in C order (what [`npy_f32`] and numpy
 /// write), or what is wrong with it.
 pub fn read_npy_f32(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String> {
+    let (shape, body) = npy_body(bytes, "<f4")?;
+    let data = body
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
+        .collect();
+    Ok((shape, data))
+}
+
+/// As [`read_npy_f32`], for little-endian i64 (numpy's default integers: the trainer's
+/// neighbour indices).
+pub fn read_npy_i64(bytes: &[u8]) -> Result<(Vec<usize>, Vec<i64>), String> {
+    let (shape, body) = npy_body(bytes, "<i8")?;
+    let data = body
+        .chunks_exact(8)
+        .map(|c| i64::from_le_bytes(c.try_into().expect("8 bytes")))
+        .collect();
+    Ok((shape, data))
+}
+
+/// An `.npy`'s shape and data bytes, checked to be `descr` in C order.
+fn npy_body<'a>(bytes: &'a [u8], descr: &str) -> Result<(Vec<usize>, &'a [u8]), String> {
     if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
         return Err("not an .npy file".into());
     }
@@ -210,8 +231,8 @@ pub fn read_npy_f32(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String> {
         .get(10..10 + len)
         .and_then(|h| std::str::from_utf8(h).ok())
         .ok_or("truncated or non-UTF-8 header")?;
-    if !header.contains("'<f4'") || !header.contains("'fortran_order': False") {
-        return Err(format!("not little-endian f32 in C order: {header}"));
+    if !header.contains(&format!("'{descr}'")) || !header.contains("'fortran_order': False") {
+        return Err(format!("not {descr} in C order: {header}"));
     }
     let shape: Vec<usize> = header
         .split("'shape': (")
@@ -223,15 +244,12 @@ pub fn read_npy_f32(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String> {
         .map(|x| x.trim().parse().map_err(|_| format!("bad shape {x:?}")))
         .collect::<Result<_, _>>()?;
     let body = &bytes[10 + len..];
+    let size = descr[2..].parse::<usize>().expect("a byte width");
     let n: usize = shape.iter().product();
-    if body.len() != 4 * n {
+    if body.len() != size * n {
         return Err(format!("{} data bytes for shape {shape:?}", body.len()));
     }
-    let data = body
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect();
-    Ok((shape, data))
+    Ok((shape, body))
 }
 
 /// The `.npy` (format 1.0) bytes of a row-major little-endian f32 matrix.
@@ -450,6 +468,15 @@ mod tests {
         );
         let data = [1.0, -2.5, f32::MIN_POSITIVE, 4.0, 5.0, 6.0];
         assert_eq!(read_npy_f32(&npy_f32(3, 2, &data)).unwrap().1, data);
+        // numpy's int64, as `np.save(f, np.array([[7, -1]]))` writes it.
+        let mut i = b"\x93NUMPY\x01\x00".to_vec();
+        let h = "{'descr': '<i8', 'fortran_order': False, 'shape': (1, 2), }";
+        i.extend((h.len() as u16).to_le_bytes());
+        i.extend(h.as_bytes());
+        i.extend(7i64.to_le_bytes());
+        i.extend((-1i64).to_le_bytes());
+        assert_eq!(read_npy_i64(&i), Ok((vec![1, 2], vec![7, -1])));
+        assert!(read_npy_i64(&b).is_err(), "f32 is not i64");
         assert!(read_npy_f32(&b[..b.len() - 1]).is_err());
         assert!(read_npy_f32(b"junk").is_err());
     }

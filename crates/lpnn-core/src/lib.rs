@@ -29,6 +29,7 @@ pub mod eval;
 pub mod features;
 pub mod field;
 pub mod layout;
+pub mod neighbors;
 pub mod placement;
 pub mod ray;
 pub mod rng;

@@ -1,7 +1,8 @@
 //! # lpnn-score
 //!
-//! The paper's method: an ONNX network scores every free candidate from its 30 features, and
-//! the selection keeps `round((1 − R_t) · N)` of them. It lives apart from `lpnn-core` (which
+//! The paper's method: an ONNX network scores every free candidate from its 30 features (and,
+//! for lpnn's own model, what its nearest neighbours' features and positions say; see
+//! [`model`]), and the selection keeps `round((1 − R_t) · N)` of them. It lives apart from `lpnn-core` (which
 //! has no native dependencies) because it loads onnxruntime's shared library at run time; see
 //! [`runtime`] for where it is looked for.
 //!
@@ -147,9 +148,14 @@ impl PlacementMethod for Lpnn {
         if input.features.len() != n {
             return Err(PlacementError::NoFeatures);
         }
+        let positions: Vec<[f32; 3]> = input
+            .positions
+            .iter()
+            .map(|p| p.as_vec3().to_array())
+            .collect();
         let scores = self
             .model
-            .score(input.features)
+            .score(input.features, &positions)
             .map_err(|e| PlacementError::Score(e.to_string()))?;
         let inference_s = t0.elapsed().as_secs_f64();
         let (count, search) = match target {

@@ -1,4 +1,7 @@
-//! An ONNX scoring model: input `[1, N, 30]` raw features, output `[1, N, 1]` scores.
+//! An ONNX scoring model: input `[1, N, 30]` raw features, output `[1, N, 1]` scores; lpnn's
+//! own models also read the candidates' positions (`positions`, float32 `[1, N, 3]`, metres)
+//! and each one's `K` nearest others (`neighbors`, int64 `[1, N, K]`, the rule of
+//! [`lpnn_core::neighbors`]), which the scorer computes from the positions.
 //!
 //! lpnn's own models name their feature layout in the ONNX metadata ([`META_LAYOUT`],
 //! [`META_LAYOUT_VERSION`]) and normalize the raw features inside the graph, so the scorer
@@ -8,6 +11,7 @@
 
 use crate::runtime::{RuntimeError, environment};
 use lpnn_core::features::{FEATURES, FeatureLayout, FeatureVector};
+use lpnn_core::neighbors;
 use sha2::{Digest, Sha256};
 use std::path::Path;
 use std::sync::Mutex;
@@ -55,6 +59,12 @@ pub enum ModelError {
     },
     #[error("{name}: inference failed: {detail}")]
     Run { name: String, detail: String },
+    #[error("{name}: given {positions} positions for {features} candidates")]
+    Positions {
+        name: String,
+        positions: usize,
+        features: usize,
+    },
     #[error("{name}: returned {got} scores for {expected} candidates")]
     OutputShape {
         name: String,
@@ -86,6 +96,8 @@ pub struct ModelInfo {
     /// Training data's manifest hash and trainer version, where the metadata has them.
     pub dataset_manifest_sha256: Option<String>,
     pub trainer_version: Option<String>,
+    /// How many nearest neighbours of each candidate it reads (`None`: features alone).
+    pub neighbors: Option<usize>,
 }
 
 /// A loaded model.
@@ -95,13 +107,17 @@ pub struct Model {
     pub info: ModelInfo,
 }
 
+/// Names of the neighbourhood inputs of lpnn's models.
+pub const INPUT_POSITIONS: &str = "positions";
+pub const INPUT_NEIGHBORS: &str = "neighbors";
+
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Trainer versions (`lpnn.trainer_version`) whose graphs give the same bits on any number of
 /// intra-op threads; `lpnn-train-1` used onnxruntime's `Log`.
-pub const EXACT_EXPORTS: &[&str] = &["lpnn-train-2"];
+pub const EXACT_EXPORTS: &[&str] = &["lpnn-train-2", "lpnn-train-3"];
 
 impl Model {
     /// Loads the model file at `path`, to run on `threads` intra-op threads (see
@@ -157,12 +173,48 @@ impl Model {
         {
             session = open(1)?;
         }
-        let [input] = session.inputs() else {
-            return Err(not_onnx(format!(
-                "{} inputs, expected one",
-                session.inputs().len()
-            )));
+        let shape_of = |o: &ort::value::Outlet| {
+            o.dtype()
+                .tensor_shape()
+                .map(|s| s.iter().copied().collect::<Vec<i64>>())
         };
+        let names: Vec<&str> = session.inputs().iter().map(|i| i.name()).collect();
+        let neighbors = match names.as_slice() {
+            [_] => None,
+            ["features", INPUT_POSITIONS, INPUT_NEIGHBORS] => {
+                let [_, p, nb] = session.inputs() else {
+                    unreachable!("three inputs")
+                };
+                let p_shape = shape_of(p);
+                let nb_shape = shape_of(nb);
+                let nb_int = nb.dtype().tensor_type() == Some(ort::value::TensorElementType::Int64);
+                let point_dims = |s: &[i64]| s.len() == 3 && (s[0] == 1 || s[0] < 0) && s[1] < 0;
+                match (&p_shape, &nb_shape) {
+                    (Some(ps), Some(ns))
+                        if point_dims(ps)
+                            && ps[2] == 3
+                            && point_dims(ns)
+                            && ns[2] > 0
+                            && nb_int =>
+                    {
+                        Some(ns[2] as usize)
+                    }
+                    _ => {
+                        return Err(not_onnx(format!(
+                            "inputs positions {p_shape:?} and neighbors {nb_shape:?} (int64: \
+                             {nb_int}), expected float32 [1, N, 3] and int64 [1, N, K]"
+                        )));
+                    }
+                }
+            }
+            _ => {
+                return Err(not_onnx(format!(
+                    "inputs {names:?}, expected one (the features) or features, {INPUT_POSITIONS}, \
+                     {INPUT_NEIGHBORS}"
+                )));
+            }
+        };
+        let input = &session.inputs()[0];
         let input_name = input.name().to_string();
         let expected = FeatureLayout::LPNN_UNITY_30_V1;
         let expected_s = format!("{} v{}", expected.name, expected.version);
@@ -185,10 +237,7 @@ impl Model {
                 });
             }
         };
-        let shape = input
-            .dtype()
-            .tensor_shape()
-            .map(|s| s.iter().copied().collect::<Vec<i64>>());
+        let shape = shape_of(input);
         let ok = matches!(&shape, Some(s) if s.len() == 3 && (s[0] == 1 || s[0] < 0) && s[1] < 0 && s[2] == FEATURES as i64);
         if !ok {
             return Err(ModelError::InputShape {
@@ -213,27 +262,51 @@ impl Model {
                 feature_layout: expected_s,
                 dataset_manifest_sha256: dataset,
                 trainer_version: trainer,
+                neighbors,
             },
         })
     }
 
-    /// One score per candidate (higher: more important).
-    pub fn score(&self, features: &[FeatureVector]) -> Result<Vec<f32>, ModelError> {
+    /// One score per candidate (higher: more important), from the candidates' features and
+    /// their positions (world metres, read only by models with neighbourhood inputs).
+    pub fn score(
+        &self,
+        features: &[FeatureVector],
+        positions: &[[f32; 3]],
+    ) -> Result<Vec<f32>, ModelError> {
         let n = features.len();
         let run_err = |detail: String| ModelError::Run {
             name: self.info.name.clone(),
             detail,
         };
+        if positions.len() != n {
+            return Err(ModelError::Positions {
+                name: self.info.name.clone(),
+                positions: positions.len(),
+                features: n,
+            });
+        }
         if n == 0 {
             return Ok(Vec::new());
         }
         let data: Vec<f32> = features.iter().flatten().copied().collect();
         let tensor = ort::value::Tensor::from_array(([1usize, n, FEATURES], data))
             .map_err(|e| run_err(e.to_string()))?;
+        let mut inputs = ort::inputs![self.input.as_str() => tensor];
+        if let Some(k) = self.info.neighbors {
+            let nb: Vec<i64> = neighbors::nearest(positions, k)
+                .into_iter()
+                .map(i64::from)
+                .collect();
+            let p = ort::value::Tensor::from_array(([1usize, n, 3], positions.concat()))
+                .map_err(|e| run_err(e.to_string()))?;
+            let nb = ort::value::Tensor::from_array(([1usize, n, k], nb))
+                .map_err(|e| run_err(e.to_string()))?;
+            inputs.push((INPUT_POSITIONS.into(), p.into()));
+            inputs.push((INPUT_NEIGHBORS.into(), nb.into()));
+        }
         let mut session = self.session.lock().unwrap_or_else(|e| e.into_inner());
-        let outputs = session
-            .run(ort::inputs![self.input.as_str() => tensor])
-            .map_err(|e| run_err(e.to_string()))?;
+        let outputs = session.run(inputs).map_err(|e| run_err(e.to_string()))?;
         let (_, scores) = outputs[0]
             .try_extract_tensor::<f32>()
             .map_err(|e| run_err(e.to_string()))?;

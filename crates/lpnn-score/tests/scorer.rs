@@ -24,15 +24,50 @@ fn parity_input() -> Vec<FeatureVector> {
         .collect()
 }
 
+/// The parity level's candidate positions (f32 metres, as the dataset stores them).
+fn parity_positions() -> Vec<[f32; 3]> {
+    let (shape, data) = read_npy(&root().join("models/parity/positions.npy"));
+    assert_eq!(shape[1], 3);
+    data.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
+/// Positions on an exact grid (multiples of 0.25 m): translating them by whole metres moves
+/// no bit of a difference, so a translated copy has the same neighbours.
+fn grid_positions(n: usize) -> Vec<[f32; 3]> {
+    (0..n)
+        .map(|i| {
+            [
+                (i % 37) as f32 * 1.25,
+                ((i / 37) % 23) as f32 * 0.75,
+                (i / 851) as f32,
+            ]
+        })
+        .collect()
+}
+
 #[test]
 fn rust_scores_equal_the_trainers_onnxruntime_scores() {
     let features = parity_input();
+    let positions = parity_positions();
     let (_, expected) = read_npy(&root().join("models/parity/scores.npy"));
     let model = Lpnn::builtin(SelectRule::Spread, 1).unwrap().model;
     assert_eq!(model.info.convention, Convention::Lpnn);
     assert_eq!(model.info.feature_layout, "lpnn-unity-30 v1");
     assert!(model.info.dataset_manifest_sha256.is_some() && model.info.trainer_version.is_some());
-    let got = model.score(&features).unwrap();
+    // The neighbour rule is the trainer's, index for index.
+    let k = model
+        .info
+        .neighbors
+        .expect("the shipped model reads neighbours");
+    let b = std::fs::read(root().join("models/parity/neighbors.npy")).unwrap();
+    let (shape, trainer_nb) = lpnn_bake::output::read_npy_i64(&b).unwrap();
+    assert_eq!(shape, vec![positions.len(), k]);
+    let ours: Vec<i64> = lpnn_core::neighbors::nearest(&positions, k)
+        .into_iter()
+        .map(i64::from)
+        .collect();
+    assert_eq!(ours, trainer_nb);
+    let got = model.score(&features, &positions).unwrap();
     assert_eq!(got.len(), expected.len());
     let worst = got
         .iter()
@@ -50,10 +85,11 @@ fn rust_scores_equal_the_trainers_onnxruntime_scores() {
 #[test]
 fn scores_are_the_same_bits_on_one_and_two_threads_and_in_any_cloud_size() {
     let features = parity_input();
+    let positions = parity_positions();
     let one = Model::from_file(&root().join("models/lpnn.onnx"), 1).unwrap();
     let two = Model::from_file(&root().join("models/lpnn.onnx"), 2).unwrap();
-    let a = one.score(&features).unwrap();
-    let b = two.score(&features).unwrap();
+    let a = one.score(&features, &positions).unwrap();
+    let b = two.score(&features, &positions).unwrap();
     assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
     // 50k distinct points: onnxruntime's Log gave one of them another last bit on 2 threads.
     let many: Vec<FeatureVector> = (0..50_000)
@@ -64,21 +100,38 @@ fn scores_are_the_same_bits_on_one_and_two_threads_and_in_any_cloud_size() {
             f
         })
         .collect();
-    let (a2, b2) = (one.score(&many).unwrap(), two.score(&many).unwrap());
+    let at = grid_positions(many.len());
+    let (a2, b2) = (
+        one.score(&many, &at).unwrap(),
+        two.score(&many, &at).unwrap(),
+    );
     let differ = a2
         .iter()
         .zip(&b2)
         .filter(|(x, y)| x.to_bits() != y.to_bits())
         .count();
     assert_eq!(differ, 0, "scores that differ between 1 and 2 threads");
-    // A 4x larger cloud of the same points: the pooled context is the same, so are the scores
-    // up to rounding of the mean.
+    // A cloud and four copies of it, 1 km apart: each point has the same neighbours and the
+    // pooled context is the same, so are the scores up to rounding of the means.
+    let n = features.len();
+    let at = grid_positions(n);
+    let a = two.score(&features, &at).unwrap();
     let big: Vec<FeatureVector> = (0..4).flat_map(|_| features.iter().copied()).collect();
-    let c = two.score(&big).unwrap();
-    for (x, y) in a.iter().zip(&c) {
+    let big_at: Vec<[f32; 3]> = (0..4)
+        .flat_map(|c| {
+            at.iter()
+                .map(move |p| [p[0] + 1000.0 * c as f32, p[1], p[2]])
+        })
+        .collect();
+    let c = two.score(&big, &big_at).unwrap();
+    for (x, y) in a.iter().zip(&c[3 * n..]) {
         assert!((x - y).abs() <= 1e-4 * x.abs().max(1.0), "{x} {y}");
     }
-    assert!(one.score(&[]).unwrap().is_empty());
+    assert!(one.score(&[], &[]).unwrap().is_empty());
+    assert!(matches!(
+        one.score(&features, &at[1..]),
+        Err(ModelError::Positions { .. })
+    ));
 }
 
 #[test]
@@ -88,7 +141,7 @@ fn a_model_sees_the_features_in_order() {
     let f: Vec<FeatureVector> = (0..5)
         .map(|i| std::array::from_fn(|k| (i * 30 + k) as f32))
         .collect();
-    let s = m.score(&f).unwrap();
+    let s = m.score(&f, &grid_positions(f.len())).unwrap();
     for (i, x) in s.iter().enumerate() {
         let want: f32 = (0..30).map(|k| (i * 30 + k) as f32).sum();
         assert_eq!(*x, want);
@@ -100,7 +153,7 @@ fn the_prototypes_model_runs_on_its_raw_convention() {
     let p = root().join("../shared/peers/lpnn/lightprobe_model.onnx");
     let m = Model::from_file(&p, 1).unwrap();
     assert_eq!(m.info.convention, Convention::Prototype);
-    let s = m.score(&parity_input()).unwrap();
+    let s = m.score(&parity_input(), &parity_positions()).unwrap();
     assert!(
         s.iter().all(|x| x.is_finite() && (0.0..=1.0).contains(x)),
         "sigmoid scores"
