@@ -7,7 +7,7 @@ segmentation head, narrowed (see models/README.md for why and what it costs):
 
   raw features [N, 30]  -> per-scene normalization (inside the model):
       colours (18 of the 24 shading values; alpha is always 1) / m, m the cloud's mean
-      luminance of them; log(1 + max(x, 0)); luminance and RGB variances / m^2, log(1 + x);
+      luminance of them; max(x, 0)^(1/4); luminance and RGB variances / m^2, ^(1/4);
       normal variance and occlusion as they are; then standardized by training-set constants
   neighbourhood (`--neighbors K`, default 6): each candidate's K nearest others (the rule of
       lpnn_core::neighbors, fed as an input): their mean minus its own standardized values
@@ -40,7 +40,7 @@ import time
 
 import numpy as np
 
-TRAINER_VERSION = "lpnn-train-3"  # 2: the exact-arithmetic log in the export; 3: neighbours
+TRAINER_VERSION = "lpnn-train-3"  # 2: the exact-arithmetic log; 3: neighbours, fourth roots
 RT_LEVELS = [0.5, 0.75, 0.9]
 COLOUR = [d * 4 + c for d in range(6) for c in range(3)]  # R, G, B of the six directions
 VARIANCES = [24, 27, 28, 29]  # luminance variance, RGB variance
@@ -108,8 +108,8 @@ def normalize_np(x, mask=None):
     colour = x[:, COLOUR]
     lum = colour @ lum_matrix()
     m = max((lum * mask[:, None]).sum() / (6 * mask.sum()), EPS)
-    c = np.log1p(np.maximum(colour / m, 0))
-    v = np.log1p(np.maximum(x[:, VARIANCES] / (m * m), 0))
+    c = np.sqrt(np.sqrt(np.maximum(colour / m, 0)))
+    v = np.sqrt(np.sqrt(np.maximum(x[:, VARIANCES] / (m * m), 0)))
     return np.concatenate([c, v, x[:, PLAIN]], axis=1)
 
 
@@ -165,25 +165,6 @@ def main():
 
     K = a.neighbors
 
-    def exact_log_jnp(y):
-        """The export's `exact_log`, operation for operation (so that JAX and onnxruntime
-        differ only in their matrix products and cloud sums)."""
-        f32 = jnp.float32
-        e = jnp.zeros_like(y)
-        for k in [64, 32, 16, 8, 4, 2, 1]:
-            big = y >= f32(2.0**k)
-            y = jnp.where(big, y * f32(2.0**-k), y)
-            e = e + jnp.where(big, f32(k), f32(0))
-        big = y >= f32(np.sqrt(2.0))
-        y = jnp.where(big, y * f32(0.5), y)
-        e = e + jnp.where(big, f32(1), f32(0))
-        z = (y - 1) / (y + 1)
-        z2 = z * z
-        acc = f32(1.0 / 11.0)
-        for k in [9, 7, 5, 3, 1]:
-            acc = acc * z2 + f32(1.0 / k)
-        return e * f32(np.log(2.0)) + acc * z * f32(2.0)
-
     def neighbor_features(h, pos, nb, mask):
         """What a candidate's k nearest neighbours say (see the module doc): their mean minus
         its own standardized values, the largest absolute difference, the distances to them
@@ -212,8 +193,8 @@ def main():
             lum = colour @ wl
             msum = mask.sum(1)[:, None, None]
             m = jnp.maximum((lum * mask[..., None]).sum((1, 2), keepdims=True) / (6 * msum), EPS)
-            c = exact_log_jnp(jnp.maximum(colour / m, 0) + 1)
-            v = exact_log_jnp(jnp.maximum(x[..., jnp.asarray(VARIANCES)] / (m * m), 0) + 1)
+            c = jnp.sqrt(jnp.sqrt(jnp.maximum(colour / m, 0)))
+            v = jnp.sqrt(jnp.sqrt(jnp.maximum(x[..., jnp.asarray(VARIANCES)] / (m * m), 0)))
             f = jnp.concatenate([c, v, x[..., jnp.asarray(PLAIN)]], -1)
             h = (f - mu) * (1.0 / sd)
             if K:
@@ -285,12 +266,16 @@ def main():
     padded_train = [pad(l) for l in train]
     padded_val = [pad(l) for l in val]
 
+    # Compiled once per bucket size (JAX's eager ops compile per shape: unpadded levels took
+    # minutes).
+    forward = jax.jit(lambda p, x, pos, nb, mask: net.apply({"params": p}, x, pos, nb, mask))
+
     def precision(p, levels_p, levels_raw):
         # Share of the model's top (1 - R_t) that the teacher kept, averaged over R_t and levels.
         out = []
         for (x, pos, nb, mask, _), l in zip(levels_p, levels_raw):
             n = len(l["x"])
-            s = np.asarray(net.apply({"params": p["net"]}, x, pos, nb, mask))[0, :n]
+            s = np.asarray(forward(p["net"], x, pos, nb, mask))[0, :n]
             order = np.argsort(-s, kind="stable")
             for r in range(3):
                 k = int(l["keep"][:, r].sum())
@@ -360,44 +345,19 @@ def main():
     lum_point = node("ReduceSum", [lum, const("axis2", np.asarray([2], np.int64))], "lum_point", keepdims=1)
     m0 = node("Div", [cloud_mean(lum_point, "lum_cloud"), const("six", np.asarray(6.0, np.float32))], "lum_mean")
     m = node("Max", [m0, const("eps", np.asarray(EPS, np.float32))], "m")
-    one = const("one", np.asarray(1.0, np.float32))
     zero = const("zero", np.asarray(0.0, np.float32))
     c = node("Div", [colour, m], "colour_rel")
     c = node("Max", [c, zero], "colour_pos")
-    def exact_log(y, p):
-        # log(y) for y >= 1 from IEEE-exact operations only (compare, select, multiply by powers
-        # of two, +, -, *, /). onnxruntime's Log runs a vectorized body and a scalar tail that
-        # differ in the last bit, and where the tail falls depends on how the intra-op pool
-        # splits the tensor: with Log, 2 threads changed one score of 100k by an ulp. These ops
-        # give the same bits on any partition, so the scorer can use every thread. Error: a
-        # few ulp against log (8e-7 at most on the scores of 100k points).
-        e = None
-        for k in [64, 32, 16, 8, 4, 2, 1]:  # y = m 2^e, m in [1, 2), by exact halvings
-            big = node("GreaterOrEqual", [y, const(f"{p}_t{k}", np.asarray(2.0**k, np.float32))], f"{p}_ge{k}")
-            scaled = node("Mul", [y, const(f"{p}_s{k}", np.asarray(2.0**-k, np.float32))], f"{p}_ys{k}")
-            y = node("Where", [big, scaled, y], f"{p}_y{k}")
-            step = node("Where", [big, const(f"{p}_k{k}", np.asarray(float(k), np.float32)), zero], f"{p}_e{k}")
-            e = step if e is None else node("Add", [e, step], f"{p}_esum{k}")
-        big = node("GreaterOrEqual", [y, const(f"{p}_sqrt2", np.asarray(np.sqrt(2.0), np.float32))], f"{p}_gesq")
-        y = node("Where", [big, node("Mul", [y, const(f"{p}_half", np.asarray(0.5, np.float32))], f"{p}_yh"), y],
-                 f"{p}_m")  # m in [sqrt(1/2), sqrt(2))
-        e = node("Add", [e, node("Where", [big, one, zero], f"{p}_e_half")], f"{p}_e")
-        z = node("Div", [node("Sub", [y, one], f"{p}_num"), node("Add", [y, one], f"{p}_den")], f"{p}_z")
-        z2 = node("Mul", [z, z], f"{p}_zz")
-        # log m = 2 atanh z = 2 (z + z^3/3 + ... + z^11/11), |z| < 0.172: the rest is below 1e-10
-        acc = const(f"{p}_c11", np.asarray(1.0 / 11.0, np.float32))
-        for k in [9, 7, 5, 3, 1]:
-            acc = node("Add", [node("Mul", [acc, z2], f"{p}_h{k}"), const(f"{p}_c{k}", np.asarray(1.0 / k, np.float32))],
-                       f"{p}_a{k}")
-        log_m = node("Mul", [node("Mul", [acc, z], f"{p}_az"), const(f"{p}_two", np.asarray(2.0, np.float32))], f"{p}_lm")
-        e_ln2 = node("Mul", [e, const(f"{p}_ln2", np.asarray(np.log(2.0), np.float32))], f"{p}_eln2")
-        return node("Add", [e_ln2, log_m], p)
-
-    c = exact_log(node("Add", [c, one], "colour_1p"), "colour_log")
+    # Fourth roots, not logarithms: Sqrt is correctly rounded in every onnxruntime kernel, so
+    # the same bits on any number of threads. onnxruntime's Log has a vector body and a
+    # scalar tail that differ in the last bit, and where the tail falls depends on the split
+    # (1 of 100k scores moved by an ulp between 1 and 2 threads); a logarithm built from exact
+    # operations (lpnn-train-2) fixed that but cost a third of the inference time.
+    c = node("Sqrt", [node("Sqrt", [c], "colour_sqrt")], "colour_root4")
     var = node("Gather", [x, const("var_idx", np.asarray(VARIANCES, np.int64))], "var", axis=2)
     m2 = node("Mul", [m, m], "m2")
     v = node("Max", [node("Div", [var, m2], "var_rel"), zero], "var_pos")
-    v = exact_log(node("Add", [v, one], "var_1p"), "var_log")
+    v = node("Sqrt", [node("Sqrt", [v], "var_sqrt")], "var_root4")
     plain = node("Gather", [x, const("plain_idx", np.asarray(PLAIN, np.int64))], "plain", axis=2)
     f = node("Concat", [c, v, plain], "normalized", axis=2)
     h = node("Mul", [node("Sub", [f, const("mu", mu)], "centred"), const("inv_sd", 1.0 / sd)], "standardized")
@@ -501,10 +461,8 @@ def main():
         return feeds
 
     for l in test or val:
-        xs = l["x"][None]
-        nb = l["nb"][None] if K else np.zeros((1, len(l["x"]), 1), np.int32)
-        ref = np.asarray(net.apply({"params": params["net"]}, jnp.asarray(xs), jnp.asarray(l["pos"][None]),
-                                   jnp.asarray(nb), jnp.ones(xs.shape[:2])))[0]
+        # JAX on the padded, masked cloud (as in training); onnxruntime on the cloud itself.
+        ref = np.asarray(forward(params["net"], *pad(l)[:4]))[0, : len(l["x"])]
         got = sess.run(None, ort_inputs(l))[0][0, :, 0]
         worst = max(worst, float(np.max(np.abs(got - ref) / np.maximum(1.0, np.abs(ref)))))
     print(f"onnxruntime against JAX on {len(test or val)} levels: worst relative difference {worst:.2e}")

@@ -22,6 +22,11 @@
 
 use rayon::prelude::*;
 
+/// Cell width over the mean spacing (about one point a cell). Measured on a 101,614-point
+/// lattice, 2 threads: 0.7 took 90 ms, 1.0 30 ms, 1.2 45 to 60 ms (more points per cell), 1.5
+/// 45 ms.
+const CELL_SCALE: f64 = 1.0;
+
 /// Squared distance with the trainer's operation order.
 fn dist2(a: &[f32; 3], b: &[f32; 3]) -> f64 {
     let d = [0, 1, 2].map(|c| a[c] as f64 - b[c] as f64);
@@ -36,12 +41,27 @@ pub fn nearest(positions: &[[f32; 3]], k: usize) -> Vec<u32> {
         return Vec::new();
     }
     let grid = Grid::new(positions);
+    // Queries in cell order (neighbouring queries read the same cells), then put in place.
+    let mut by_cell = vec![0u32; n * k];
+    by_cell
+        .par_chunks_mut(k * 256)
+        .enumerate()
+        .for_each(|(chunk, rows)| {
+            let mut best = Vec::with_capacity(k + 1);
+            for (r, row) in rows.chunks_mut(k).enumerate() {
+                let slot = chunk * 256 + r;
+                grid.nearest(slot, k, &mut best);
+                for (o, b) in row.iter_mut().zip(&best) {
+                    *o = b.1;
+                }
+                row[best.len()..].fill(grid.items[slot]);
+            }
+        });
     let mut out = vec![0u32; n * k];
-    out.par_chunks_mut(k).enumerate().for_each(|(i, row)| {
-        let found = grid.nearest(positions, i, k);
-        row[..found.len()].copy_from_slice(&found);
-        row[found.len()..].fill(i as u32);
-    });
+    for (slot, row) in by_cell.chunks(k).enumerate() {
+        let i = grid.items[slot] as usize;
+        out[i * k..(i + 1) * k].copy_from_slice(row);
+    }
     out
 }
 
@@ -50,9 +70,11 @@ struct Grid {
     min: [f64; 3],
     cell: f64,
     dims: [usize; 3],
-    /// `items[start[c]..start[c + 1]]` are the points of cell `c`, by index.
+    /// `items[start[c]..start[c + 1]]` are the points of cell `c`, by index, and `at` their
+    /// positions (in the same order, so that a cell is read from one place).
     start: Vec<usize>,
     items: Vec<u32>,
+    at: Vec<[f32; 3]>,
 }
 
 impl Grid {
@@ -66,17 +88,18 @@ impl Grid {
                 max[c] = max[c].max(p[c] as f64);
             }
         }
-        // About one point per cell over the axes the points extend along (a flat lattice has
-        // one cell across its thin axis).
+        // Cells over the d axes the points extend along (a flat lattice has one cell across
+        // its thin axis).
         let extent = [0, 1, 2].map(|c| (max[c] - min[c]).max(0.0));
         let spread: Vec<f64> = extent.iter().copied().filter(|e| *e > 0.0).collect();
         let cell = if spread.is_empty() {
             1.0
         } else {
             let volume: f64 = spread.iter().product();
-            (volume / n as f64)
-                .powf(1.0 / spread.len() as f64)
-                .max(f64::MIN_POSITIVE)
+            CELL_SCALE
+                * (volume / n as f64)
+                    .powf(1.0 / spread.len() as f64)
+                    .max(f64::MIN_POSITIVE)
         };
         let dims = extent.map(|e| ((e / cell) as usize).clamp(0, 1 << 20) + 1);
         let mut grid = Grid {
@@ -85,6 +108,7 @@ impl Grid {
             dims,
             start: Vec::new(),
             items: Vec::new(),
+            at: Vec::new(),
         };
         let cells: Vec<usize> = positions
             .iter()
@@ -103,6 +127,7 @@ impl Grid {
             items[fill[*c]] = i as u32;
             fill[*c] += 1;
         }
+        grid.at = items.iter().map(|i| positions[*i as usize]).collect();
         grid.start = start;
         grid.items = items;
         grid
@@ -119,28 +144,62 @@ impl Grid {
         (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
     }
 
-    /// Point `i`'s up to `k` nearest others, in order.
-    fn nearest(&self, positions: &[[f32; 3]], i: usize, k: usize) -> Vec<u32> {
-        let p = &positions[i];
+    /// The up to `k` nearest others of the point in `slot` (of `items`), in order, into
+    /// `best` as (squared distance, index).
+    fn nearest(&self, slot: usize, k: usize, best: &mut Vec<(f64, u32)>) {
+        let i = self.items[slot];
+        let p = &self.at[slot];
         let at = self.coords(p);
-        let mut best: Vec<(f64, u32)> = Vec::with_capacity(k + 1);
+        let pd = p.map(f64::from);
+        // The point's distance to the low and high faces of its own cell, per axis.
+        let offset = [0, 1, 2].map(|c| {
+            let lo = (pd[c] - self.min[c]) - at[c] as f64 * self.cell;
+            (lo, self.cell - lo)
+        });
+        best.clear();
         let reach = *self.dims.iter().max().expect("three axes");
         for r in 0..reach {
             let lo = at.map(|a| a.saturating_sub(r));
             let hi = [0, 1, 2].map(|c| (at[c] + r).min(self.dims[c] - 1));
+            // The squared gap from the point to a cell's slab along an axis (0 in its own).
+            let gap2 = |c: usize, v: usize| {
+                let g = match v.cmp(&at[c]) {
+                    std::cmp::Ordering::Less => offset[c].0 + (at[c] - v - 1) as f64 * self.cell,
+                    std::cmp::Ordering::Greater => offset[c].1 + (v - at[c] - 1) as f64 * self.cell,
+                    std::cmp::Ordering::Equal => 0.0,
+                };
+                g * g
+            };
+            // Cells wholly beyond the k-th found are skipped, a slab or a row at a time.
+            let beyond = |best: &Vec<(f64, u32)>, g: f64| {
+                best.len() == k && g * (1.0 - 1e-9) > best[k - 1].0
+            };
             for z in lo[2]..=hi[2] {
+                let gz = gap2(2, z);
+                if beyond(best, gz) {
+                    continue;
+                }
                 for y in lo[1]..=hi[1] {
+                    let gy = gz + gap2(1, y);
+                    if beyond(best, gy) {
+                        continue;
+                    }
+                    let on_shell = z.abs_diff(at[2]) == r || y.abs_diff(at[1]) == r;
                     for x in lo[0]..=hi[0] {
-                        let shell = [x.abs_diff(at[0]), y.abs_diff(at[1]), z.abs_diff(at[2])];
-                        if shell.into_iter().max() != Some(r) {
+                        // Only the shell's cells: the inner ones were read before.
+                        if !on_shell && x.abs_diff(at[0]) != r {
+                            continue;
+                        }
+                        if beyond(best, gy + gap2(0, x)) {
                             continue;
                         }
                         let c = self.index([x, y, z]);
-                        for &j in &self.items[self.start[c]..self.start[c + 1]] {
-                            if j as usize == i {
+                        let range = self.start[c]..self.start[c + 1];
+                        for (&j, q) in self.items[range.clone()].iter().zip(&self.at[range]) {
+                            if j == i {
                                 continue;
                             }
-                            let key = (dist2(p, &positions[j as usize]), j);
+                            let key = (dist2(p, q), j);
                             if best.len() == k && !less(key, best[k - 1]) {
                                 continue;
                             }
@@ -151,14 +210,30 @@ impl Grid {
                     }
                 }
             }
-            // Cells of the next shells are at least r cells away: done when the k-th is
-            // nearer (with a margin for the rounding of the cell coordinates).
-            let bound = r as f64 * self.cell * (1.0 - 1e-9);
+            // Every point not yet seen is in a cell beyond the block of shells 0..=r, so at
+            // least as far as the block's nearest face that is not the grid's edge (a margin
+            // for the rounding of the cell coordinates): done when the k-th is nearer.
+            let bound = [0, 1, 2]
+                .map(|c| {
+                    let below = if lo[c] > 0 {
+                        offset[c].0
+                    } else {
+                        f64::INFINITY
+                    };
+                    let above = if hi[c] + 1 < self.dims[c] {
+                        offset[c].1
+                    } else {
+                        f64::INFINITY
+                    };
+                    below.min(above) + r as f64 * self.cell
+                })
+                .into_iter()
+                .fold(f64::INFINITY, f64::min)
+                * (1.0 - 1e-9);
             if best.len() == k && best[k - 1].0 < bound * bound {
                 break;
             }
         }
-        best.into_iter().map(|(_, j)| j).collect()
     }
 }
 

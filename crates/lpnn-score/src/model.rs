@@ -116,7 +116,8 @@ fn hex(bytes: &[u8]) -> String {
 }
 
 /// Trainer versions (`lpnn.trainer_version`) whose graphs give the same bits on any number of
-/// intra-op threads; `lpnn-train-1` used onnxruntime's `Log`.
+/// intra-op threads; `lpnn-train-1` used onnxruntime's `Log`. (2 built its logarithm from exact
+/// operations; 3 has fourth roots instead, and the neighbourhood inputs.)
 pub const EXACT_EXPORTS: &[&str] = &["lpnn-train-2", "lpnn-train-3"];
 
 impl Model {
@@ -135,11 +136,11 @@ impl Model {
     ///
     /// onnxruntime runs the graph on `threads` intra-op threads (one inter-op). lpnn promises
     /// the same bits whatever `--threads` is, and onnxruntime keeps it for the shipped model:
-    /// its matrix products split outputs, not sums, its maximum is exact, and its logarithm is
-    /// built from exact operations (onnxruntime's `Log` has a vector body and a scalar tail
-    /// that differ in the last bit, and where the tail falls depends on the split; see
-    /// `models/train/train.py`; measured: no score of 100k differs). A test checks 1 thread
-    /// against 2. Models from other exporters ([`EXACT_EXPORTS`] names ours) run on one
+    /// its matrix products split outputs, not sums, its maximum and minimum are exact, and the
+    /// normalization uses square roots, which are correctly rounded, where a logarithm would
+    /// not be (onnxruntime's `Log` has a vector body and a scalar tail that differ in the last
+    /// bit, and where the tail falls depends on the split; see `models/train/train.py`). A
+    /// test checks 1 thread against 2 on 50,000 points. Models from other exporters ([`EXACT_EXPORTS`] names ours) run on one
     /// thread: a transcendental operator may differ by an ulp between thread counts.
     pub fn from_bytes(bytes: &[u8], name: &str, threads: usize) -> Result<Model, ModelError> {
         let env = environment()?;

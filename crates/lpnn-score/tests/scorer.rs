@@ -149,6 +149,27 @@ fn a_model_sees_the_features_in_order() {
 }
 
 #[test]
+fn a_model_with_neighbourhood_inputs_gets_the_nearest_candidates() {
+    // first_neighbor.onnx scores each candidate by the index of its nearest neighbour.
+    let m = Model::from_file(
+        &root().join("crates/lpnn-score/tests/data/first_neighbor.onnx"),
+        1,
+    )
+    .unwrap();
+    assert_eq!(m.info.neighbors, Some(6));
+    let features = parity_input();
+    let at = grid_positions(features.len());
+    let s = m.score(&features, &at).unwrap();
+    let nb = lpnn_core::neighbors::nearest(&at, 6);
+    for (i, x) in s.iter().enumerate() {
+        assert_eq!(*x, nb[i * 6] as f32, "candidate {i}");
+    }
+    // Not the next index: the first point's nearest is the next row (0.75 m along y), not
+    // the next point along x (1.25 m) or the next layer (1 m).
+    assert_eq!(s[0], 37.0);
+}
+
+#[test]
 fn the_prototypes_model_runs_on_its_raw_convention() {
     let p = root().join("../shared/peers/lpnn/lightprobe_model.onnx");
     let m = Model::from_file(&p, 1).unwrap();
@@ -167,13 +188,17 @@ fn bad_models_are_refused_with_the_reason() {
     let junk = dir.path().join("junk.onnx");
     std::fs::write(&junk, b"this is not a protobuf").unwrap();
     let data = root().join("crates/lpnn-score/tests/data");
-    let cases: [(PathBuf, &str); 4] = [
+    let cases: [(PathBuf, &str); 5] = [
         (junk.clone(), "not a loadable ONNX model"),
         (
             data.join("wrong_width.onnx"),
             "expected [1 or dynamic, dynamic N, 30]",
         ),
         (data.join("wrong_layout.onnx"), "lpnn-unity-30 v2"),
+        (
+            data.join("float_neighbors.onnx"),
+            "expected float32 [1, N, 3] and int64 [1, N, K]",
+        ),
         (dir.path().join("missing.onnx"), "cannot read"),
     ];
     for (path, want) in cases {

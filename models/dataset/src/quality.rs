@@ -1,6 +1,6 @@
 //! `lpnn-dataset quality`: the model card's quality table. Every method at equal budget (the
-//! R_t count of the free candidates) on the dataset's held-out test levels (regenerated from
-//! their seeds) and on the shared scenes, measured at the same independent evaluation points
+//! R_t count of the free candidates) on the dataset's held-out test levels (or, with `--split
+//! validation`, its validation levels; regenerated from their seeds) and on the shared scenes, measured at the same independent evaluation points
 //! with every metric of `lpnn_core::eval`. Greedy is driven by its own EPs, as in `lpnn bake`.
 
 use crate::{RT_LEVELS, bake_level, chain, read_manifest};
@@ -36,9 +36,13 @@ pub struct QualityArgs {
     out: PathBuf,
     #[command(flatten)]
     baking: crate::Baking,
-    /// Only the first N test levels.
+    /// Only the first N levels of the split.
     #[arg(long)]
     max_levels: Option<usize>,
+    /// Which held-out levels: `test` (the model card's) or `validation` (for choosing between
+    /// variants without looking at the test levels).
+    #[arg(long, default_value = "test", value_parser = ["test", "validation"])]
+    split: String,
 }
 
 #[derive(Clone, Serialize)]
@@ -136,7 +140,7 @@ pub fn run(a: QualityArgs) -> Result<()> {
         .as_array()
         .context("manifest: no level_entries")?
         .iter()
-        .filter(|e| e["split"] == "test")
+        .filter(|e| e["split"] == a.split.as_str())
         .take(a.max_levels.unwrap_or(usize::MAX))
         .collect();
     for e in &tests {
@@ -153,7 +157,12 @@ pub fn run(a: QualityArgs) -> Result<()> {
             &Progress::quiet(),
         )?;
         let name = format!("level {} ({})", e["index"], b.level.kind.name());
-        measure(&name, "test levels", &p, &methods, seed, &mut cells)?;
+        let group = if a.split == "test" {
+            "test levels"
+        } else {
+            "validation levels"
+        };
+        measure(&name, group, &p, &methods, seed, &mut cells)?;
         eprintln!("{name}: {} free candidates", p.positions.len());
     }
     if let Some(dir) = &a.scenes {
@@ -224,7 +233,7 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
 /// ratios the bars are set on (the summary), then every level's row.
 fn table(cells: &[Cell], names: &[&str]) -> (String, String) {
     let mut s = String::new();
-    for group in ["test levels", "shared scenes"] {
+    for group in ["test levels", "validation levels", "shared scenes"] {
         let g: Vec<&Cell> = cells.iter().filter(|c| c.group == group).collect();
         if g.is_empty() {
             continue;
