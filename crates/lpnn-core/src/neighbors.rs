@@ -16,15 +16,18 @@
 //! point itself. Hand-written rather than a k-d tree crate's query, because those leave the
 //! order of equal distances unspecified, and on a candidate lattice most distances are equal.
 //!
-//! A uniform grid of about one point per cell, searched in growing shells of cells: linear in
-//! the candidates for the chain's lattices (their free subsets included). Positions must be
-//! finite; the answer does not depend on the number of threads.
+//! A uniform grid of about one point per cell (sized from the bounding box's volume), searched
+//! in growing shells of cells, skipping slabs and cells beyond the k-th found: linear in the
+//! candidates where they fill their bounding box, as the chain's lattices and most of their
+//! free subsets do (101,614 lattice points: about 30 ms on 2 cores). A sparse subset (a few
+//! small rooms far apart in a large box) puts more points in each cell and costs more per
+//! query. Non-finite positions give an unspecified order but no panic; the answer does not
+//! depend on the number of threads.
 
 use rayon::prelude::*;
 
 /// Cell width over the mean spacing (about one point a cell). Measured on a 101,614-point
-/// lattice, 2 threads: 0.7 took 90 ms, 1.0 30 ms, 1.2 45 to 60 ms (more points per cell), 1.5
-/// 45 ms.
+/// lattice, 2 threads: 0.7 took 90 ms, 1.0 30 ms, 1.25 and 1.5 45 ms (more points per cell).
 const CELL_SCALE: f64 = 1.0;
 
 /// Squared distance with the trainer's operation order.
@@ -294,6 +297,16 @@ mod tests {
             .map(|i| [(i % 10) as f32, 2.0, (i / 10) as f32 * 0.5])
             .collect();
         assert_eq!(nearest(&flat, 6), brute(&flat, 6));
+        // Non-finite positions: an answer of the right shape, no panic.
+        let bad = [
+            [0.0, 0.0, 0.0],
+            [f32::NAN, 1.0, 0.0],
+            [f32::INFINITY, 0.0, 2.0],
+            [1.0; 3],
+        ];
+        let nb = nearest(&bad, 2);
+        assert_eq!(nb.len(), 8);
+        assert!(nb.iter().all(|j| (*j as usize) < bad.len()));
     }
 
     proptest! {
