@@ -202,21 +202,25 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
 /// The shape and data of a little-endian f32 `.npy` in C order (what [`npy_f32`] and numpy
 /// write), or what is wrong with it.
 pub fn read_npy_f32(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String> {
-    let (shape, body) = npy_body(bytes, "<f4")?;
-    let data = body
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
-        .collect();
-    Ok((shape, data))
+    read_npy(bytes, "<f4", f32::from_le_bytes)
 }
 
 /// As [`read_npy_f32`], for little-endian i64 (numpy's default integers: the trainer's
 /// neighbour indices).
 pub fn read_npy_i64(bytes: &[u8]) -> Result<(Vec<usize>, Vec<i64>), String> {
-    let (shape, body) = npy_body(bytes, "<i8")?;
+    read_npy(bytes, "<i8", i64::from_le_bytes)
+}
+
+/// An `.npy` of `W`-byte elements `descr`, each read by `from`.
+fn read_npy<T, const W: usize>(
+    bytes: &[u8],
+    descr: &str,
+    from: fn([u8; W]) -> T,
+) -> Result<(Vec<usize>, Vec<T>), String> {
+    let (shape, body) = npy_body(bytes, descr)?;
     let data = body
-        .chunks_exact(8)
-        .map(|c| i64::from_le_bytes(c.try_into().expect("8 bytes")))
+        .chunks_exact(W)
+        .map(|c| from(c.try_into().expect("W bytes")))
         .collect();
     Ok((shape, data))
 }
