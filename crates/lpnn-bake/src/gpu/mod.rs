@@ -20,7 +20,7 @@
 //! random numbers) prepended: `radiance.wgsl` (the integrator of [`crate::radiance`], one
 //! workgroup per probe) and `closest_hit.wgsl` (batches of rays: the classification rays, the
 //! feature rays, whose occlusion is a closest hit within the ray's length, and the traversal
-//! parity test).
+//! parity test), whose entry point `closest_hit_entry.wgsl` it shares with the wide-tree kernel.
 //!
 //! What the GPU computes is what the CPU computes, from the same random numbers: every path
 //! draws from the 32-bit counter-based stream both backends share ([`lpnn_core::rng::PathRng`]:
@@ -55,9 +55,19 @@ pub use upload::MAX_DEPTH;
 pub mod shaders {
     pub const COMMON: &str = include_str!("shaders/common.wgsl");
     pub const RADIANCE: &str = include_str!("shaders/radiance.wgsl");
-    pub const CLOSEST_HIT: &str = include_str!("shaders/closest_hit.wgsl");
-    /// The wide-tree traversal, measured against the BVH2 one (see [`super::cwbvh`]).
-    pub const CLOSEST_HIT_CWBVH: &str = include_str!("shaders/closest_hit_cwbvh.wgsl");
+    /// The BVH2 traversal with the closest-hit entry point.
+    pub const CLOSEST_HIT: &str = concat!(
+        include_str!("shaders/closest_hit.wgsl"),
+        "\n",
+        include_str!("shaders/closest_hit_entry.wgsl")
+    );
+    /// The wide-tree traversal, measured against the BVH2 one (see [`super::cwbvh`]), with the
+    /// same entry point.
+    pub const CLOSEST_HIT_CWBVH: &str = concat!(
+        include_str!("shaders/closest_hit_cwbvh.wgsl"),
+        "\n",
+        include_str!("shaders/closest_hit_entry.wgsl")
+    );
 
     /// A kernel's full source.
     pub fn source(kernel: &str) -> String {
@@ -518,7 +528,7 @@ impl GpuBackend {
                 out.push(None);
                 continue;
             }
-            let triangle = w[3] & 0x7fff_ffff;
+            let triangle = w[3];
             let p = tracer.scene.positions[triangle as usize];
             let normal = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
             out.push(Some(Hit {
@@ -527,7 +537,7 @@ impl GpuBackend {
                 u: f32::from_bits(w[1]),
                 v: f32::from_bits(w[2]),
                 normal,
-                // By winding, as the CPU decides it (the kernel's flag is the same test).
+                // By winding, as the CPU decides it.
                 front_face: normal.dot(r.dir) < 0.0,
             }));
         }

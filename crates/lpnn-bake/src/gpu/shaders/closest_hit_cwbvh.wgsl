@@ -1,5 +1,6 @@
 // Closest hits of a batch of rays through the CPU's own 8-wide compressed tree (obvhs's CWBVH
-// nodes, Ylitie et al. 2017): measured against the BVH2 kernel, not used by the bake.
+// nodes, Ylitie et al. 2017): measured against the BVH2 kernel, not used by the bake (the entry
+// point is `closest_hit_entry.wgsl`).
 // Traversal as the CPU's (`bvh::traverse`): the eight children tested at once from their
 // quantized boxes, hit children kept with their entry distance, visited nearest first, stack
 // entries that start beyond the closest hit dropped.
@@ -26,13 +27,7 @@ const LEAF: u32 = 0x80000000u;
 // Up to 7 pending children per level; the host refuses deeper trees.
 const CW_STACK: u32 = 128u;
 
-@group(0) @binding(0) var<uniform> params: HitParams;
 @group(0) @binding(1) var<storage, read> cw_nodes: array<CwNode>;
-// Triangles in the wide tree's leaf order.
-@group(0) @binding(2) var<storage, read> tris: array<Tri>;
-@group(0) @binding(3) var<storage, read> rays: array<vec4f>;
-// Per ray: t, u, v and the scene triangle (NO_HIT when it escaped).
-@group(0) @binding(4) var<storage, read_write> hits: array<vec4u>;
 // Unused here; `common.wgsl`'s BVH2 traversal names it.
 @group(0) @binding(5) var<storage, read> nodes: array<Node>;
 
@@ -41,7 +36,7 @@ fn byte_of(v: vec2u, i: u32) -> f32 {
     return f32((w >> ((i & 3u) * 8u)) & 0xffu);
 }
 
-fn trace_cw(o: vec3f, d: vec3f, t_max: f32) -> HitInfo {
+fn closest(o: vec3f, d: vec3f, t_max: f32) -> HitInfo {
     var best = HitInfo(t_max, 0.0, 0.0, NO_HIT);
     if arrayLength(&cw_nodes) == 0u {
         return best;
@@ -137,20 +132,4 @@ fn trace_cw(o: vec3f, d: vec3f, t_max: f32) -> HitInfo {
         has_next = true;
     }
     return best;
-}
-
-@compute @workgroup_size(64)
-fn main(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups) groups: vec3u) {
-    let i = gid.x + gid.y * groups.x * 64u;
-    if i >= params.count {
-        return;
-    }
-    let o = rays[2u * i];
-    let d = rays[2u * i + 1u].xyz;
-    let h = trace_cw(o.xyz, d, o.w);
-    if h.slot == NO_HIT {
-        hits[i] = vec4u(0u, 0u, 0u, NO_HIT);
-        return;
-    }
-    hits[i] = vec4u(bitcast<u32>(h.t), bitcast<u32>(h.u), bitcast<u32>(h.v), tris[h.slot].original);
 }

@@ -31,14 +31,6 @@ struct HitInfo {
 
 const NO_HIT: u32 = 0xffffffffu;
 
-// The uniform of the closest-hit kernels (`closest_hit.wgsl`, `closest_hit_cwbvh.wgsl`): how
-// many rays the dispatch traces.
-struct HitParams {
-    count: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
 // Deeper trees are refused on the host (the stack lives in registers).
 const STACK: u32 = 64u;
 
