@@ -8,7 +8,6 @@
 //! 100k set repeats the 832 features on a 47 x 47 x 46 lattice.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use glam::DVec3;
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::bake_job::{BakeJob, Prepared, prepare};
 use lpnn_bake::bvh::SceneBvh;
@@ -104,47 +103,19 @@ fn scorer(c: &mut Criterion) {
     }
     // 100k: the larger set's features on a bigger lattice.
     let base = &sets[1];
-    let (nx, ny, nz) = (47usize, 47usize, 46usize);
-    let n = nx * ny * nz;
-    let positions: Vec<DVec3> = (0..n)
-        .map(|i| {
-            DVec3::new(
-                (i % nx) as f64,
-                ((i / nx) % ny) as f64,
-                (i / nx / ny) as f64,
-            ) * 0.5
-        })
-        .collect();
+    let dims = glam::UVec3::new(47, 47, 46);
+    let n = dims.element_product() as usize;
+    let lattice = lpnn_benches::Lattice::new(dims, n, 0.5);
     let features: Vec<_> = (0..n)
         .map(|i| base.features[i % base.features.len()])
         .collect();
     let sh: Vec<_> = (0..n).map(|i| base.sh[i % base.sh.len()]).collect();
-    let coords: Vec<_> = (0..n)
-        .map(|i| {
-            glam::UVec3::new(
-                (i % nx) as u32,
-                ((i / nx) % ny) as u32,
-                (i / nx / ny) as u32,
-            )
-        })
+    let inp = lattice.input(&sh, &features);
+    let at: Vec<[f32; 3]> = lattice
+        .positions
+        .iter()
+        .map(|p| p.as_vec3().to_array())
         .collect();
-    let cost = EpCost::new(CostMode::Display, &[]);
-    let inp = PlacementInput {
-        positions: &positions,
-        sh: &sh,
-        coords: &coords,
-        dims: glam::UVec3::new(nx as u32, ny as u32, nz as u32),
-        spacing: 0.5,
-        origin: DVec3::ZERO,
-        triangles: &[],
-        features: &features,
-        eps: &[],
-        reference: &[],
-        cost,
-        seed: 0,
-        progress: None,
-    };
-    let at: Vec<[f32; 3]> = positions.iter().map(|p| p.as_vec3().to_array()).collect();
     g.sample_size(10);
     g.bench_function(BenchmarkId::new("spread", n), |b| {
         b.iter(|| spread.place(&inp, Target::Count(n / 2)).unwrap())

@@ -4,9 +4,8 @@
 //! (`/proc/self/clear_refs`) before each run and reading `VmHWM` after it. Prints a table and
 //! bytes per candidate; not a timing (criterion measures the time in `scorer`).
 
-use glam::{DVec3, UVec3};
-use lpnn_core::eval::{CostMode, EpCost};
-use lpnn_core::placement::{PlacementInput, PlacementMethod, Target};
+use glam::UVec3;
+use lpnn_core::placement::{PlacementMethod, Target};
 use lpnn_core::select::SelectRule;
 use lpnn_score::Lpnn;
 
@@ -25,10 +24,7 @@ fn main() {
     let mut rows = Vec::new();
     for n in [1_000usize, 10_000, 50_000, 100_000, 200_000, 400_000] {
         let side = (n as f64).cbrt().ceil() as u32;
-        let coords: Vec<UVec3> = (0..n as u32)
-            .map(|i| UVec3::new(i % side, (i / side) % side, i / side / side))
-            .collect();
-        let positions: Vec<DVec3> = coords.iter().map(|c| c.as_dvec3() * 0.5).collect();
+        let lattice = lpnn_benches::Lattice::new(UVec3::splat(side), n, 0.5);
         // Lit-room-like features: six shadings, variances, occlusion, varying smoothly.
         let features: Vec<[f32; 30]> = (0..n)
             .map(|i| {
@@ -41,21 +37,7 @@ fn main() {
             })
             .collect();
         let sh = vec![lpnn_core::sh::Sh9Rgb::ZERO; n];
-        let input = PlacementInput {
-            positions: &positions,
-            sh: &sh,
-            coords: &coords,
-            dims: UVec3::splat(side),
-            spacing: 0.5,
-            origin: DVec3::ZERO,
-            triangles: &[],
-            features: &features,
-            eps: &[],
-            reference: &[],
-            cost: EpCost::new(CostMode::Display, &[]),
-            seed: 0,
-            progress: None,
-        };
+        let input = lattice.input(&sh, &features);
         if n == 1_000 {
             lpnn.place(&input, Target::Count(n / 2)).unwrap();
         }

@@ -1,9 +1,13 @@
 //! Inputs shared by the benchmarks: scenes (shared and generated) and seeded ray sets.
 
-use glam::Vec3;
+use glam::{DVec3, UVec3, Vec3};
 use lpnn_bake::gltf_import;
 use lpnn_bake::scene::Scene;
+use lpnn_core::eval::{CostMode, EpCost};
+use lpnn_core::features::FeatureVector;
+use lpnn_core::placement::PlacementInput;
 use lpnn_core::rng::stream;
+use lpnn_core::sh::Sh9Rgb;
 use lpnn_core::sphere::random_unit_vector;
 use rand::Rng;
 use std::path::Path;
@@ -48,4 +52,52 @@ pub fn incoherent_queries(scene: &Scene, n: usize, seed: u64) -> Vec<lpnn_core::
             t_max: f32::INFINITY,
         })
         .collect()
+}
+
+/// A synthetic candidate lattice for the scorer benches: the first `n` cells of a `dims`
+/// lattice (x fastest) at `spacing` metres, cell (0, 0, 0) at the origin.
+pub struct Lattice {
+    pub dims: UVec3,
+    pub spacing: f64,
+    pub coords: Vec<UVec3>,
+    pub positions: Vec<DVec3>,
+}
+
+impl Lattice {
+    pub fn new(dims: UVec3, n: usize, spacing: f64) -> Lattice {
+        let coords: Vec<UVec3> = (0..n as u32)
+            .map(|i| UVec3::new(i % dims.x, (i / dims.x) % dims.y, i / dims.x / dims.y))
+            .collect();
+        let positions = coords.iter().map(|c| c.as_dvec3() * spacing).collect();
+        Lattice {
+            dims,
+            spacing,
+            coords,
+            positions,
+        }
+    }
+
+    /// A placement input over the lattice with these SH and features and no evaluation points
+    /// (all that scoring reads).
+    pub fn input<'a>(
+        &'a self,
+        sh: &'a [Sh9Rgb],
+        features: &'a [FeatureVector],
+    ) -> PlacementInput<'a> {
+        PlacementInput {
+            positions: &self.positions,
+            sh,
+            coords: &self.coords,
+            dims: self.dims,
+            spacing: self.spacing,
+            origin: DVec3::ZERO,
+            triangles: &[],
+            features,
+            eps: &[],
+            reference: &[],
+            cost: EpCost::new(CostMode::Display, &[]),
+            seed: 0,
+            progress: None,
+        }
+    }
 }
