@@ -107,7 +107,8 @@ pub struct Model {
     pub info: ModelInfo,
 }
 
-/// Names of the neighbourhood inputs of lpnn's models.
+/// Names of the inputs of lpnn's models with neighbourhood inputs, in order.
+pub const INPUT_FEATURES: &str = "features";
 pub const INPUT_POSITIONS: &str = "positions";
 pub const INPUT_NEIGHBORS: &str = "neighbors";
 
@@ -140,8 +141,9 @@ impl Model {
     /// normalization uses square roots, which are correctly rounded, where a logarithm would
     /// not be (onnxruntime's `Log` has a vector body and a scalar tail that differ in the last
     /// bit, and where the tail falls depends on the split; see `models/train/train.py`). A
-    /// test checks 1 thread against 2 on 50,000 points. Models from other exporters ([`EXACT_EXPORTS`] names ours) run on one
-    /// thread: a transcendental operator may differ by an ulp between thread counts.
+    /// test checks 1 thread against 2 on 50,000 points. Models from other exporters
+    /// ([`EXACT_EXPORTS`] names ours) run on one thread: a transcendental operator may differ
+    /// by an ulp between thread counts.
     pub fn from_bytes(bytes: &[u8], name: &str, threads: usize) -> Result<Model, ModelError> {
         let env = environment()?;
         let not_onnx = |detail: String| ModelError::NotOnnx {
@@ -179,13 +181,12 @@ impl Model {
                 .tensor_shape()
                 .map(|s| s.iter().copied().collect::<Vec<i64>>())
         };
-        let names: Vec<&str> = session.inputs().iter().map(|i| i.name()).collect();
-        let neighbors = match names.as_slice() {
+        let neighbors = match session.inputs() {
             [_] => None,
-            ["features", INPUT_POSITIONS, INPUT_NEIGHBORS] => {
-                let [_, p, nb] = session.inputs() else {
-                    unreachable!("three inputs")
-                };
+            [f, p, nb]
+                if (f.name(), p.name(), nb.name())
+                    == (INPUT_FEATURES, INPUT_POSITIONS, INPUT_NEIGHBORS) =>
+            {
                 let p_shape = shape_of(p);
                 let nb_shape = shape_of(nb);
                 let nb_int = nb.dtype().tensor_type() == Some(ort::value::TensorElementType::Int64);
@@ -208,10 +209,11 @@ impl Model {
                     }
                 }
             }
-            _ => {
+            other => {
                 return Err(not_onnx(format!(
-                    "inputs {names:?}, expected one (the features) or features, {INPUT_POSITIONS}, \
-                     {INPUT_NEIGHBORS}"
+                    "inputs {:?}, expected one (the features) or {INPUT_FEATURES}, \
+                     {INPUT_POSITIONS}, {INPUT_NEIGHBORS}",
+                    other.iter().map(|i| i.name()).collect::<Vec<_>>()
                 )));
             }
         };
