@@ -30,7 +30,7 @@ use std::time::Instant;
 pub struct Greedy;
 
 /// Local removals between exact rebuilds (an error target rebuilds after every removal).
-const REBUILD_EVERY: usize = 16;
+pub const REBUILD_EVERY: usize = 16;
 
 struct State {
     /// Active candidate ids, ascending (the tetrahedralization's input order).
@@ -270,100 +270,111 @@ impl PlacementMethod for Greedy {
     }
 
     fn place(&self, input: &PlacementInput, target: Target) -> Result<Placement, PlacementError> {
-        let t0 = Instant::now();
-        let n = input.positions.len();
-        if n == 0 {
-            return Err(PlacementError::NoCandidates);
-        }
-        if input.eps.is_empty() {
-            return Err(PlacementError::NoEvalPoints);
-        }
-        let (min_keep, max_cost) = match target {
-            Target::Count(k) => (k.clamp(1, n), None),
-            Target::MaxError { percent, min } => (min.clamp(1, n), Some(percent)),
-        };
-        let min_keep = min_keep.max(4.min(n));
-        let mut active = vec![true; n];
-        let mut state = State::build(input, &active)?;
-        let mut estimate: Vec<f64> = (0..n as u32)
-            .into_par_iter()
-            .map(|v| state.delta(input, v))
-            .collect();
-        let mut version = vec![0u32; n];
-        let mut heap: BinaryHeap<Reverse<(Key, u32, u32)>> = (0..n as u32)
-            .map(|v| Reverse((Key(estimate[v as usize]), v, 0)))
-            .collect();
-        let mut count = n;
-        let mut since_rebuild = 0usize;
-        let mut removed: Vec<u32> = Vec::new();
-        while count > min_keep {
-            let Some(Reverse((_, v, ver))) = heap.pop() else {
-                break;
-            };
-            if !active[v as usize] || ver != version[v as usize] {
-                continue;
-            }
-            active[v as usize] = false;
-            removed.push(v);
-            count -= 1;
-            if let Some(tick) = input.progress {
-                tick((n - count) as u64, (n - min_keep) as u64);
-            }
-            since_rebuild += 1;
-            let dirty: Vec<u32> = if max_cost.is_none()
-                && since_rebuild < REBUILD_EVERY
-                && !state.link[v as usize].is_empty()
-            {
-                state.remove_local(input, v)
-            } else {
-                let link = state.link[v as usize].clone();
-                let next = State::build(input, &active)?;
-                if let Some(m) = max_cost
-                    && input.cost.percent(next.total) > m
-                {
-                    active[v as usize] = true;
-                    removed.pop();
-                    break;
-                }
-                state = next;
-                since_rebuild = 0;
-                if link.is_empty() {
-                    (0..n as u32).filter(|i| active[*i as usize]).collect()
-                } else {
-                    link
-                }
-            };
-            let dirty: Vec<u32> = dirty.into_iter().filter(|i| active[*i as usize]).collect();
-            let fresh: Vec<f64> = dirty.par_iter().map(|u| state.delta(input, *u)).collect();
-            for (u, d) in dirty.into_iter().zip(fresh) {
-                estimate[u as usize] = d;
-                version[u as usize] += 1;
-                heap.push(Reverse((Key(d), u, version[u as usize])));
-            }
-        }
-        let kept: Vec<u32> = (0..n as u32).filter(|i| active[*i as usize]).collect();
-        // The full order: removals first, then the survivors by what removing them would cost.
-        let mut survivors = kept.clone();
-        survivors.sort_by(|a, b| {
-            Key(estimate[*a as usize])
-                .cmp(&Key(estimate[*b as usize]))
-                .then(a.cmp(b))
-        });
-        removed.extend(survivors);
-        // Score: the cost (percent) its removal would add now; the most important score highest.
-        let mut out = finish(kept, |i| (100.0 * estimate[i as usize]) as f32, t0);
-        out.order = removed;
-        if let Some(target) = max_cost {
-            // Exact: under an error target every removal rebuilt the state, and a refused one
-            // left the state of the kept set.
-            let driving = input.cost.percent(state.total);
-            out.details = Some(serde_json::json!({
-                "max_error_percent": target,
-                "driving_error_percent": driving,
-                "met_at_driving_eps": driving <= target,
-                "stopped_at_min_probes": count <= min_keep,
-            }));
-        }
-        Ok(out)
+        decimate(input, target, REBUILD_EVERY)
     }
+}
+
+/// [`Greedy`]'s decimation with an exact rebuild every `rebuild_every` local removals (at
+/// least 1; `usize::MAX`: only where a removal's link is degenerate): [`Greedy`] rebuilds every
+/// [`REBUILD_EVERY`], the polish of a scored pool ([`super::polish`]) only where it must.
+pub fn decimate(
+    input: &PlacementInput,
+    target: Target,
+    rebuild_every: usize,
+) -> Result<Placement, PlacementError> {
+    let t0 = Instant::now();
+    let n = input.positions.len();
+    if n == 0 {
+        return Err(PlacementError::NoCandidates);
+    }
+    if input.eps.is_empty() {
+        return Err(PlacementError::NoEvalPoints);
+    }
+    let (min_keep, max_cost) = match target {
+        Target::Count(k) => (k.clamp(1, n), None),
+        Target::MaxError { percent, min } => (min.clamp(1, n), Some(percent)),
+    };
+    let min_keep = min_keep.max(4.min(n));
+    let mut active = vec![true; n];
+    let mut state = State::build(input, &active)?;
+    let mut estimate: Vec<f64> = (0..n as u32)
+        .into_par_iter()
+        .map(|v| state.delta(input, v))
+        .collect();
+    let mut version = vec![0u32; n];
+    let mut heap: BinaryHeap<Reverse<(Key, u32, u32)>> = (0..n as u32)
+        .map(|v| Reverse((Key(estimate[v as usize]), v, 0)))
+        .collect();
+    let mut count = n;
+    let mut since_rebuild = 0usize;
+    let mut removed: Vec<u32> = Vec::new();
+    while count > min_keep {
+        let Some(Reverse((_, v, ver))) = heap.pop() else {
+            break;
+        };
+        if !active[v as usize] || ver != version[v as usize] {
+            continue;
+        }
+        active[v as usize] = false;
+        removed.push(v);
+        count -= 1;
+        if let Some(tick) = input.progress {
+            tick((n - count) as u64, (n - min_keep) as u64);
+        }
+        since_rebuild += 1;
+        let dirty: Vec<u32> = if max_cost.is_none()
+            && since_rebuild < rebuild_every.max(1)
+            && !state.link[v as usize].is_empty()
+        {
+            state.remove_local(input, v)
+        } else {
+            let link = state.link[v as usize].clone();
+            let next = State::build(input, &active)?;
+            if let Some(m) = max_cost
+                && input.cost.percent(next.total) > m
+            {
+                active[v as usize] = true;
+                removed.pop();
+                break;
+            }
+            state = next;
+            since_rebuild = 0;
+            if link.is_empty() {
+                (0..n as u32).filter(|i| active[*i as usize]).collect()
+            } else {
+                link
+            }
+        };
+        let dirty: Vec<u32> = dirty.into_iter().filter(|i| active[*i as usize]).collect();
+        let fresh: Vec<f64> = dirty.par_iter().map(|u| state.delta(input, *u)).collect();
+        for (u, d) in dirty.into_iter().zip(fresh) {
+            estimate[u as usize] = d;
+            version[u as usize] += 1;
+            heap.push(Reverse((Key(d), u, version[u as usize])));
+        }
+    }
+    let kept: Vec<u32> = (0..n as u32).filter(|i| active[*i as usize]).collect();
+    // The full order: removals first, then the survivors by what removing them would cost.
+    let mut survivors = kept.clone();
+    survivors.sort_by(|a, b| {
+        Key(estimate[*a as usize])
+            .cmp(&Key(estimate[*b as usize]))
+            .then(a.cmp(b))
+    });
+    removed.extend(survivors);
+    // Score: the cost (percent) its removal would add now; the most important score highest.
+    let mut out = finish(kept, |i| (100.0 * estimate[i as usize]) as f32, t0);
+    out.order = removed;
+    if let Some(target) = max_cost {
+        // Exact: under an error target every removal rebuilt the state, and a refused one
+        // left the state of the kept set.
+        let driving = input.cost.percent(state.total);
+        out.details = Some(serde_json::json!({
+            "max_error_percent": target,
+            "driving_error_percent": driving,
+            "met_at_driving_eps": driving <= target,
+            "stopped_at_min_probes": count <= min_keep,
+        }));
+    }
+    Ok(out)
 }

@@ -7,6 +7,7 @@
 //! - [`Random`]: a seeded random subset.
 //! - [`Geometric`]: Godot LightmapGI's rule (see [`geometric`]).
 //! - [`greedy::Greedy`]: VVP21's illumination-driven decimation, incremental.
+//! - [`polish`]: greedy decimation of a scored pool, the learned method's optional last step.
 //!
 //! The learned method, `lpnn_score::Lpnn`, implements the same trait in its own crate (it loads
 //! onnxruntime, which this crate must not depend on). Each method declares what the job must
@@ -14,6 +15,7 @@
 
 pub mod geometric;
 pub mod greedy;
+pub mod polish;
 
 pub use geometric::Geometric;
 
@@ -136,7 +138,9 @@ pub trait PlacementMethod: Sync {
     }
 }
 
-fn finish(mut kept: Vec<u32>, scores_of: impl Fn(u32) -> f32, t0: Instant) -> Placement {
+/// A placement of the candidates `kept` (sorted and deduplicated here), each scored by
+/// `scores_of`, timed from `t0`; no order, no details.
+pub fn finish(mut kept: Vec<u32>, scores_of: impl Fn(u32) -> f32, t0: Instant) -> Placement {
     kept.sort_unstable();
     kept.dedup();
     Placement {

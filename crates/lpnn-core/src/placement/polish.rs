@@ -1,0 +1,154 @@
+//! Polishing a scored selection: keep a larger pool than the budget by the scores, then let
+//! greedy decimation ([`super::greedy::decimate`]) remove the pool's least useful probes down to
+//! the budget, with every free candidate as an evaluation point (its own baked SH the
+//! reference), so no reference bake is needed.
+//!
+//! Why: a score per candidate cannot say that a probe matters once its neighbours are gone,
+//! and the spread selection that keeps coverage also overrides the scores where they cluster.
+//! Measured on the training data's validation levels (models/README.md), the teacher's own
+//! ranks behind the spread selection came to 1.10x and 1.14x of greedy's display error at R_t
+//! 0.75 and 0.9, about where the model already was: the selection, not the scores, was the
+//! limit. Decimating the pool puts the set-dependent choice back, at a fraction of greedy's
+//! cost (the pool is at most twice the budget, and no evaluation points are baked).
+//!
+//! The pool is `min(2 keep, keep + 0.15 n)` of the `n` candidates ([`pool_size`]): twice the
+//! budget where few are kept (R_t 0.9), 1.3 times at R_t 0.5, where a larger pool left the
+//! choice to the candidates-as-EPs objective, which there did worse than the scores.
+
+use super::greedy::decimate;
+use super::{PlacementError, PlacementInput, Target};
+use crate::eval::EpCost;
+
+/// How many candidates the scores keep before decimation to `keep` of `n`: `min(2 keep,
+/// keep + 0.15 n)`, at least `keep`, at most `n`.
+pub fn pool_size(keep: usize, n: usize) -> usize {
+    let extra = ((0.15 * n as f64).round() as usize).min(keep);
+    (keep + extra).clamp(keep.min(n), n)
+}
+
+/// Decimates `pool` (candidate indices into `input`, any order) to `keep`, by the cost mode of
+/// `input.cost` at every candidate of `input`; returns kept indices into `input`, ascending.
+/// Pools no larger than `keep`, and budgets under 4 (the decimation needs a volume), are
+/// returned as they are (the first `keep`, sorted). Deterministic: greedy's order is.
+pub fn polish(
+    input: &PlacementInput,
+    pool: &[u32],
+    keep: usize,
+) -> Result<Vec<u32>, PlacementError> {
+    if pool.len() <= keep || keep < 4 {
+        let mut kept: Vec<u32> = pool.iter().copied().take(keep).collect();
+        kept.sort_unstable();
+        return Ok(kept);
+    }
+    let positions: Vec<_> = pool.iter().map(|i| input.positions[*i as usize]).collect();
+    let sh: Vec<_> = pool.iter().map(|i| input.sh[*i as usize]).collect();
+    let sub = PlacementInput {
+        positions: &positions,
+        sh: &sh,
+        coords: &[],
+        dims: input.dims,
+        spacing: input.spacing,
+        origin: input.origin,
+        triangles: &[],
+        features: &[],
+        eps: input.positions,
+        reference: input.sh,
+        cost: EpCost::new(input.cost.mode, input.sh),
+        seed: input.seed,
+        progress: input.progress,
+    };
+    // No periodic rebuilds (greedy's every REBUILD_EVERY removals): each costs a
+    // tetrahedralization of the pool and the weights of every EP, two thirds of the polish's
+    // time at 3,000 candidates, and on the 25 validation levels the errors came out the same
+    // (to 0.02%) without them. A removal whose link is degenerate still rebuilds.
+    let out = decimate(&sub, Target::Count(keep), usize::MAX)?;
+    let mut kept: Vec<u32> = out.kept.iter().map(|k| pool[*k as usize]).collect();
+    kept.sort_unstable();
+    Ok(kept)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::CostMode;
+    use crate::sh::Sh9Rgb;
+    use crate::tetra::Tetrahedralization;
+    use glam::{DVec3, UVec3};
+
+    #[test]
+    fn pool_is_twice_the_budget_when_few_are_kept_and_never_past_n() {
+        assert_eq!(pool_size(10, 100), 20);
+        assert_eq!(pool_size(50, 100), 65);
+        assert_eq!(pool_size(25, 100), 40);
+        assert_eq!(pool_size(100, 100), 100);
+        assert_eq!(pool_size(0, 100), 0);
+        assert_eq!(pool_size(3, 3), 3);
+    }
+
+    /// A 6 x 6 x 6 lattice lit by a ramp along x with a sharp step at x = 3.5.
+    fn lattice() -> (Vec<DVec3>, Vec<Sh9Rgb>) {
+        let mut pos = Vec::new();
+        let mut sh = Vec::new();
+        for z in 0..6 {
+            for y in 0..6 {
+                for x in 0..6 {
+                    pos.push(DVec3::new(x as f64, y as f64, z as f64));
+                    let mut s = Sh9Rgb::ZERO;
+                    let v = 0.1 * x as f32 + if x >= 4 { 2.0 } else { 0.0 };
+                    s.coeffs[0] = [v, v * 0.5, 0.2];
+                    sh.push(s);
+                }
+            }
+        }
+        (pos, sh)
+    }
+
+    fn error_at_candidates(pos: &[DVec3], sh: &[Sh9Rgb], kept: &[u32], cost: &EpCost) -> f64 {
+        let kp: Vec<DVec3> = kept.iter().map(|i| pos[*i as usize]).collect();
+        let ks: Vec<Sh9Rgb> = kept.iter().map(|i| sh[*i as usize]).collect();
+        let t = Tetrahedralization::new(&kp, 0).unwrap();
+        t.weights_batch(pos)
+            .iter()
+            .zip(sh)
+            .map(|(w, r)| cost.cost(&w.interpolate(&ks), r))
+            .sum()
+    }
+
+    #[test]
+    fn polish_keeps_the_budget_from_the_pool_and_lowers_the_error_of_the_pool_prefix() {
+        let (pos, sh) = lattice();
+        let n = pos.len() as u32;
+        let cost = EpCost::new(CostMode::Display, &sh);
+        let input = PlacementInput {
+            positions: &pos,
+            sh: &sh,
+            coords: &[],
+            dims: UVec3::splat(6),
+            spacing: 1.0,
+            origin: DVec3::ZERO,
+            triangles: &[],
+            features: &[],
+            eps: &[],
+            reference: &[],
+            cost,
+            seed: 3,
+            progress: None,
+        };
+        // A pool in a scrambled order, its first 30 a poor set (all from the low side).
+        let pool: Vec<u32> = (0..n).rev().filter(|i| i % 3 != 1).collect();
+        let kept = polish(&input, &pool, 30).unwrap();
+        assert_eq!(kept.len(), 30);
+        assert!(kept.windows(2).all(|w| w[0] < w[1]));
+        assert!(kept.iter().all(|k| pool.contains(k)));
+        let prefix: Vec<u32> = pool[..30].to_vec();
+        let (e_kept, e_prefix) = (
+            error_at_candidates(&pos, &sh, &kept, &cost),
+            error_at_candidates(&pos, &sh, &prefix, &cost),
+        );
+        assert!(e_kept < e_prefix, "{e_kept} vs {e_prefix}");
+        // The same bits again (greedy is deterministic), and small budgets are left alone.
+        assert_eq!(polish(&input, &pool, 30).unwrap(), kept);
+        assert_eq!(polish(&input, &pool, 3).unwrap().len(), 3);
+        assert_eq!(polish(&input, &pool[..20], 20).unwrap().len(), 20);
+    }
+}
