@@ -4,6 +4,9 @@
 //! (ten times the paper's 5.3 and 25.2 ms of inference alone on a laptop GPU), and 0.5 ms at
 //! 832 and 100 ms at 100,000 for the narrow network.
 //!
+//! The polish (`lpnn bake --polish`) is measured beside them, at R_t 0.5 on the small sets and
+//! at R_t 0.9 on the 100k one, against the spread selection alone at the same budget.
+//!
 //! The 105 and 832 sets are the shadow room's real candidates (features, SH, EPs baked); the
 //! 100k set repeats the 832 features on a 47 x 47 x 46 lattice.
 
@@ -80,6 +83,9 @@ fn scorer(c: &mut Criterion) {
     let threads = rayon::current_num_threads();
     let spread = Lpnn::builtin(SelectRule::Spread, threads).unwrap();
     let top = Lpnn::builtin(SelectRule::Top, threads).unwrap();
+    let polished = Lpnn::builtin(SelectRule::Spread, threads)
+        .unwrap()
+        .with_polish(true);
     let mut g = c.benchmark_group("lpnn");
     g.sample_size(20);
     let mut sets = Vec::new();
@@ -96,6 +102,9 @@ fn scorer(c: &mut Criterion) {
         });
         g.bench_function(BenchmarkId::new("top", n), |b| {
             b.iter(|| top.place(&inp, keep).unwrap())
+        });
+        g.bench_function(BenchmarkId::new("polish", n), |b| {
+            b.iter(|| polished.place(&inp, keep).unwrap())
         });
         g.bench_function(BenchmarkId::new("greedy_baseline", n), |b| {
             b.iter(|| Greedy.place(&inp, keep).unwrap())
@@ -125,6 +134,14 @@ fn scorer(c: &mut Criterion) {
     });
     g.bench_function(BenchmarkId::new("inference_only", n), |b| {
         b.iter(|| spread.model.score(&features, &at).unwrap())
+    });
+    // The polish where it is most useful, R_t 0.9 (a pool of twice the budget), against the
+    // spread selection alone at the same budget.
+    g.bench_function(BenchmarkId::new("spread_rt0.9", n), |b| {
+        b.iter(|| spread.place(&inp, Target::Count(n / 10)).unwrap())
+    });
+    g.bench_function(BenchmarkId::new("polish_rt0.9", n), |b| {
+        b.iter(|| polished.place(&inp, Target::Count(n / 10)).unwrap())
     });
     g.finish();
 }

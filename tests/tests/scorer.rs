@@ -1,5 +1,6 @@
 //! The shipped model on generated levels it was not trained on: at equal budget it must beat
-//! random placement on both the display error and the relative RMSE (fixed seeds; the dataset
+//! random placement on both the display error and the relative RMSE, and its polish
+//! (`lpnn_core::placement::polish`) must lower its display error (fixed seeds; the dataset
 //! seeds its levels from 1, these from 7001).
 
 mod common;
@@ -19,7 +20,11 @@ use lpnn_score::Lpnn;
 #[test]
 fn the_shipped_model_beats_random_on_unseen_levels() {
     let lpnn = Lpnn::builtin(SelectRule::Spread, 2).unwrap();
-    let (mut sum_lpnn, mut sum_random) = ([0.0f64; 2], [0.0f64; 2]);
+    let polished = Lpnn::builtin(SelectRule::Spread, 2)
+        .unwrap()
+        .with_polish(true);
+    assert_eq!(polished.name(), "lpnn+polish");
+    let (mut sum_lpnn, mut sum_random, mut sum_polished) = ([0.0f64; 2], [0.0f64; 2], 0.0);
     for seed in 7001u64..7009 {
         let level = lpnn_tests::procedural::level(seed);
         let (scene, sky) = common::level_scene(&level);
@@ -59,18 +64,24 @@ fn the_shipped_model_beats_random_on_unseen_levels() {
                 .unwrap();
             [r.layout.display_percent, r.layout.relative_rmse]
         };
-        let (a, b) = (err(&lpnn), err(&Random));
+        let (a, b, c) = (err(&lpnn), err(&Random), err(&polished));
+        sum_polished += c[0];
         for k in 0..2 {
             sum_lpnn[k] += a[k];
             sum_random[k] += b[k];
         }
         eprintln!(
-            "level {seed} ({}): lpnn {a:?}, random {b:?}",
+            "level {seed} ({}): lpnn {a:?}, random {b:?}, lpnn+polish {c:?}",
             level.kind.name()
         );
     }
     assert!(
         sum_lpnn[0] < sum_random[0] && sum_lpnn[1] < sum_random[1],
         "mean over 8 levels: lpnn {sum_lpnn:?}, random {sum_random:?}"
+    );
+    assert!(
+        sum_polished < sum_lpnn[0],
+        "display error over 8 levels: lpnn+polish {sum_polished}, lpnn {}",
+        sum_lpnn[0]
     );
 }

@@ -123,6 +123,12 @@ struct MethodArgs {
     /// that every region keeps probes) or top (the paper's plain top-k).
     #[arg(long, default_value = "spread")]
     select: lpnn_core::select::SelectRule,
+    /// lpnn only: leave out the polish. By default lpnn's selection keeps a larger pool by the
+    /// scores and decimates it greedily to the budget, with the free candidates as evaluation
+    /// points (within a few percent of greedy's error, at about 0.1 to 0.3 s per thousand
+    /// candidates); without it, the scores and the selection alone (milliseconds).
+    #[arg(long)]
+    no_polish: bool,
 }
 
 #[derive(Args)]
@@ -143,6 +149,10 @@ struct CompareArgs {
     /// Selection rule of the lpnn rows: spread or top.
     #[arg(long, default_value = "spread")]
     select: lpnn_core::select::SelectRule,
+    /// Leave out the polished lpnn rows (`lpnn+polish`, what `lpnn bake` places by default);
+    /// the lpnn rows without the polish are always there.
+    #[arg(long)]
+    no_polish: bool,
     /// R_t values, comma-separated (dense is run once, at 0).
     #[arg(long, default_value = "0.5,0.75,0.9")]
     rt: String,
@@ -715,6 +725,14 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
     let t0 = Instant::now();
     // The method (and its model) before anything is baked: a bad model fails in a second.
     let spec = MethodSpec::parse(&a.method.method, a.method.model.clone(), a.method.select)
+        .and_then(|s| match (&s, a.method.no_polish) {
+            (MethodSpec::Lpnn { .. }, no) => s.with_polish(!no),
+            (_, false) => Ok(s),
+            (_, true) => Err(format!(
+                "--no-polish is for the lpnn method, not {}",
+                a.method.method
+            )),
+        })
         .map_err(anyhow::Error::msg)?;
     let method = spec.build(threads)?;
     let target = match (a.rt, a.budget, a.max_error) {
@@ -866,14 +884,34 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
     {
         let spec =
             MethodSpec::parse(m, None, a.select).map_err(|e| anyhow::anyhow!("--methods: {e}"))?;
-        methods.push(spec.build(threads)?);
+        if let MethodSpec::Lpnn { .. } = spec {
+            // Both lpnn rows: the scores and selection alone, and polished (bake's default).
+            let plain = spec
+                .clone()
+                .with_polish(false)
+                .map_err(anyhow::Error::msg)?;
+            methods.push(plain.build(threads)?);
+            if !a.no_polish {
+                methods.push(spec.build(threads)?);
+            }
+        } else {
+            methods.push(spec.build(threads)?);
+        }
     }
     if let Some(model) = &a.model {
         let spec = MethodSpec::Lpnn {
             model: Some(model.clone()),
             rule: a.select,
+            polish: false,
         };
         methods.push(spec.build(threads)?);
+        if !a.no_polish {
+            methods.push(
+                spec.with_polish(true)
+                    .map_err(anyhow::Error::msg)?
+                    .build(threads)?,
+            );
+        }
     }
     if methods.is_empty() {
         bail!(

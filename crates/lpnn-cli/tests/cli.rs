@@ -346,14 +346,22 @@ fn compare_writes_table_plots_and_pictures() {
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let stdout = String::from_utf8_lossy(&r.stdout);
-    for m in ["dense", "uniform", "random", "geometric", "greedy", "lpnn"] {
+    for m in [
+        "dense",
+        "uniform",
+        "random",
+        "geometric",
+        "greedy",
+        "\nlpnn ",
+        "\nlpnn+polish ",
+    ] {
         assert!(stdout.contains(m), "{m} in the table");
     }
     let csv = std::fs::read_to_string(out.join("compare.csv")).unwrap();
     assert_eq!(
         csv.lines().count(),
-        1 + 1 + 5 * 2,
-        "header, dense once, five methods at two R_t"
+        1 + 1 + 6 * 2,
+        "header, dense once, six methods (lpnn with and without the polish) at two R_t"
     );
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("compare.json")).unwrap()).unwrap();
@@ -376,7 +384,8 @@ fn compare_writes_table_plots_and_pictures() {
         let svg = std::fs::read_to_string(out.join(f)).unwrap();
         assert!(svg.contains("<svg") && svg.contains("display error"), "{f}");
     }
-    assert_eq!(std::fs::read_dir(out.join("layouts")).unwrap().count(), 11);
+    // One picture per placement: dense once, six methods at two R_t.
+    assert_eq!(std::fs::read_dir(out.join("layouts")).unwrap().count(), 13);
     for (methods, want) in [("", "name at least one"), (",", "name at least one")] {
         let r = lpnn()
             .args(["-q", "compare", "--methods", methods, "--scene"])
@@ -479,8 +488,10 @@ fn bake_defaults_to_the_shipped_model_from_any_folder() {
     let v: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("layout.json")).unwrap()).unwrap();
     let p = &v["provenance"];
-    assert_eq!(p["method"], "lpnn");
+    // The default: lpnn's scores, the spread selection, then the polish.
+    assert_eq!(p["method"], "lpnn+polish");
     let d = &p["method_details"];
+    assert_eq!(d["polish"], true);
     assert_eq!(d["model"]["name"], "lpnn.onnx (built in)");
     assert_eq!(d["model"]["feature_layout"], "lpnn-unity-30 v1");
     assert_eq!(d["model"]["sha256"].as_str().unwrap().len(), 64);
@@ -488,7 +499,7 @@ fn bake_defaults_to_the_shipped_model_from_any_folder() {
     assert!(p["metrics"]["layout"]["display_percent"].as_f64().unwrap() > 0.0);
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(
-        err.contains("lpnn kept") && err.contains("display"),
+        err.contains("lpnn+polish kept") && err.contains("display"),
         "{err}"
     );
 }
@@ -546,6 +557,11 @@ fn scorer_errors_are_clear_and_touch_no_output() {
             None,
             "is for the lpnn method",
         ),
+        (
+            vec!["--method", "uniform", "--no-polish"],
+            None,
+            "--no-polish is for the lpnn method, not uniform",
+        ),
     ] {
         let r = bake(&extra, env);
         let err = String::from_utf8_lossy(&r.stderr);
@@ -598,6 +614,8 @@ fn max_error_says_whether_the_target_was_met() {
         let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
         let d = &v["provenance"]["method_details"];
         let met = if method == "lpnn" {
+            // The polish came after the search, kept only where it did not raise the error.
+            assert!(d["max_error_search"]["polished"].is_boolean(), "{d}");
             &d["max_error_search"]["met_at_driving_eps"]
         } else {
             &d["met_at_driving_eps"]

@@ -2,7 +2,8 @@
 //!
 //! The paper's method: an ONNX network scores every free candidate from its 30 features (and,
 //! for lpnn's own model, what its nearest neighbours' features and positions say; see
-//! [`model`]), and the selection keeps `round((1 − R_t) · N)` of them. It lives apart from `lpnn-core` (which
+//! [`model`]), and the selection keeps `round((1 − R_t) · N)` of them, by default polished
+//! ([`lpnn_core::placement::polish`]). It lives apart from `lpnn-core` (which
 //! has no native dependencies) because it loads onnxruntime's shared library at run time; see
 //! [`runtime`] for where it is looked for.
 //!
@@ -10,9 +11,14 @@
 //! use lpnn_score::{Lpnn, MethodSpec};
 //! use lpnn_core::select::SelectRule;
 //!
-//! // The model built into the binary, 2 threads, the coverage-keeping selection.
+//! // The model built into the binary, 2 threads, the coverage-keeping selection, then the
+//! // polish (greedy decimation of a larger scored pool; `with_polish(false)` leaves it out).
 //! let method = MethodSpec::parse("lpnn", None, SelectRule::Spread)?.build(2)?;
-//! assert_eq!(method.name(), "lpnn");
+//! assert_eq!(method.name(), "lpnn+polish");
+//! let fast = MethodSpec::parse("lpnn", None, SelectRule::Spread)?
+//!     .with_polish(false)?
+//!     .build(2)?;
+//! assert_eq!(fast.name(), "lpnn");
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
@@ -24,9 +30,10 @@ pub mod runtime;
 
 use glam::DVec3;
 use lpnn_core::eval::EpCost;
+use lpnn_core::placement::polish::{polish, pool_size};
 use lpnn_core::placement::{
     Dense, Geometric, Needs, Placement, PlacementError, PlacementInput, PlacementMethod, Random,
-    Target, Uniform, greedy::Greedy,
+    Target, Uniform, finish, greedy::Greedy,
 };
 use lpnn_core::select::{SelectRule, select};
 use lpnn_core::sh::Sh9Rgb;
@@ -41,10 +48,13 @@ pub const BUILTIN_MODEL: &[u8] = include_bytes!("../../../models/lpnn.onnx");
 /// How the built-in model is named in provenance.
 pub const BUILTIN_NAME: &str = "lpnn.onnx (built in)";
 
-/// The LPNN method: a model's scores, then a selection rule.
+/// The LPNN method: a model's scores, then a selection rule, then optionally a polish
+/// ([`lpnn_core::placement::polish`]: the rule keeps a larger pool, which greedy decimation
+/// with the candidates as evaluation points brings down to the budget).
 pub struct Lpnn {
     pub model: Model,
     pub rule: SelectRule,
+    pub polish: bool,
     name: String,
 }
 
@@ -57,7 +67,19 @@ impl Lpnn {
         Lpnn {
             model,
             rule,
+            polish: false,
             name: name.to_string(),
+        }
+    }
+
+    /// The same method with the polish on or off.
+    pub fn with_polish(self, polish: bool) -> Lpnn {
+        let base = self.name.trim_end_matches("+polish").to_string();
+        let name = if polish { base + "+polish" } else { base };
+        Lpnn {
+            polish,
+            name,
+            ..self
         }
     }
 
@@ -69,14 +91,26 @@ impl Lpnn {
         ))
     }
 
-    /// Kept indices (best first) at `count` probes.
-    fn kept(&self, scores: &[f32], positions: &[DVec3], count: usize) -> Vec<u32> {
-        select(self.rule, scores, positions, count)
+    /// Kept indices at `count` probes (best first without the polish, ascending with it).
+    fn kept(
+        &self,
+        input: &PlacementInput,
+        scores: &[f32],
+        count: usize,
+    ) -> Result<Vec<u32>, PlacementError> {
+        if !self.polish {
+            return Ok(select(self.rule, scores, input.positions, count));
+        }
+        let n = input.positions.len();
+        let pool = select(self.rule, scores, input.positions, pool_size(count, n));
+        polish(input, &pool, count)
     }
 
-    /// The smallest count, in the model's order, whose cost at the driving EPs is at most
-    /// `percent` (bisection over counts: the error falls as probes are added), with its cost
-    /// (when even every candidate misses it, every candidate and that cost).
+    /// The smallest count, in the model's order (the selection without the polish), whose cost
+    /// at the driving EPs is at most `percent` (bisection over counts: the error falls as
+    /// probes are added), with its cost (when even every candidate misses it, every candidate
+    /// and that cost). The polish comes once, after the search: polishing every step would
+    /// cost a dozen polishes.
     fn search(
         &self,
         input: &PlacementInput,
@@ -89,19 +123,7 @@ impl Lpnn {
         }
         let n = input.positions.len();
         let cost_at = |count: usize| -> Result<f64, PlacementError> {
-            let kept = self.kept(scores, input.positions, count);
-            let pos: Vec<DVec3> = kept.iter().map(|i| input.positions[*i as usize]).collect();
-            let sh: Vec<Sh9Rgb> = kept.iter().map(|i| input.sh[*i as usize]).collect();
-            let t = Tetrahedralization::new(&pos, input.seed)?;
-            let cost: &EpCost = &input.cost;
-            let mean = t
-                .weights_batch(input.eps)
-                .iter()
-                .zip(input.reference)
-                .map(|(w, r)| cost.cost(&w.interpolate(&sh), r))
-                .sum::<f64>()
-                / input.eps.len() as f64;
-            Ok(cost.percent(mean))
+            driving_cost(input, &select(self.rule, scores, input.positions, count))
         };
         let (mut lo, mut hi) = (min.clamp(1, n), n);
         let at_lo = cost_at(lo)?;
@@ -121,6 +143,23 @@ impl Lpnn {
         }
         Ok((hi, at_hi))
     }
+}
+
+/// The cost of the probes `kept` at the driving EPs of `input`, as [`EpCost::percent`] reports
+/// it.
+fn driving_cost(input: &PlacementInput, kept: &[u32]) -> Result<f64, PlacementError> {
+    let pos: Vec<DVec3> = kept.iter().map(|i| input.positions[*i as usize]).collect();
+    let sh: Vec<Sh9Rgb> = kept.iter().map(|i| input.sh[*i as usize]).collect();
+    let t = Tetrahedralization::new(&pos, input.seed)?;
+    let cost: &EpCost = &input.cost;
+    let mean = t
+        .weights_batch(input.eps)
+        .iter()
+        .zip(input.reference)
+        .map(|(w, r)| cost.cost(&w.interpolate(&sh), r))
+        .sum::<f64>()
+        / input.eps.len() as f64;
+    Ok(cost.percent(mean))
 }
 
 impl PlacementMethod for Lpnn {
@@ -158,34 +197,45 @@ impl PlacementMethod for Lpnn {
             .score(input.features, &positions)
             .map_err(|e| PlacementError::Score(e.to_string()))?;
         let inference_s = t0.elapsed().as_secs_f64();
-        let (count, search) = match target {
-            Target::Count(k) => (k.clamp(1, n), None),
+        let (kept, search) = match target {
+            Target::Count(k) => (self.kept(input, &scores, k.clamp(1, n))?, None),
             Target::MaxError { percent, min } => {
-                let (k, driving) = self.search(input, &scores, percent, min)?;
+                let (k, plain_cost) = self.search(input, &scores, percent, min)?;
+                let plain = select(self.rule, &scores, input.positions, k);
+                // The polished set is kept unless it is worse at the driving EPs than the
+                // unpolished one the search found (the polish minimises the error at the
+                // candidates, not at those EPs), so the target the search met stays met.
+                let (kept, driving, polished) = if self.polish {
+                    let p = self.kept(input, &scores, k)?;
+                    let c = driving_cost(input, &p)?;
+                    if c <= plain_cost {
+                        (p, c, true)
+                    } else {
+                        (plain, plain_cost, false)
+                    }
+                } else {
+                    (plain, plain_cost, false)
+                };
                 (
-                    k,
+                    kept,
                     Some(serde_json::json!({
                         "max_error_percent": percent,
                         "driving_error_percent": driving,
                         "met_at_driving_eps": driving <= percent,
+                        "polished": polished,
                     })),
                 )
             }
         };
-        let mut kept = self.kept(&scores, input.positions, count);
-        kept.sort_unstable();
-        Ok(Placement {
-            scores: kept.iter().map(|i| scores[*i as usize]).collect(),
-            kept,
-            seconds: t0.elapsed().as_secs_f64(),
-            order: Vec::new(),
-            details: Some(serde_json::json!({
+        let mut out = finish(kept, |i| scores[i as usize], t0);
+        out.details = Some(serde_json::json!({
                 "model": self.model.info,
                 "select": self.rule,
+                "polish": self.polish,
                 "max_error_search": search,
                 "inference_s": inference_s,
-            })),
-        })
+        }));
+        Ok(out)
     }
 }
 
@@ -197,10 +247,12 @@ pub enum MethodSpec {
     Random,
     Geometric,
     Greedy,
-    /// The scorer: a model file (the built-in one when `None`) and the selection rule.
+    /// The scorer: a model file (the built-in one when `None`), the selection rule, and
+    /// whether the selection is polished ([`Lpnn::polish`]).
     Lpnn {
         model: Option<PathBuf>,
         rule: SelectRule,
+        polish: bool,
     },
 }
 
@@ -221,7 +273,15 @@ impl MethodSpec {
             "random" => MethodSpec::Random,
             "geometric" => MethodSpec::Geometric,
             "greedy" => MethodSpec::Greedy,
-            "lpnn" => return Ok(MethodSpec::Lpnn { model, rule }),
+            // Polished by default, as `lpnn bake` places (`with_polish(false)`: scores and
+            // selection alone).
+            "lpnn" => {
+                return Ok(MethodSpec::Lpnn {
+                    model,
+                    rule,
+                    polish: true,
+                });
+            }
             _ => {
                 return Err(format!(
                     "unknown method {name:?}; methods: {}",
@@ -238,6 +298,30 @@ impl MethodSpec {
         }
     }
 
+    /// The same spec with lpnn's polish on (`polish`), refused for another method rather than
+    /// ignored.
+    pub fn with_polish(self, polish: bool) -> Result<MethodSpec, String> {
+        match (self, polish) {
+            (MethodSpec::Lpnn { model, rule, .. }, p) => Ok(MethodSpec::Lpnn {
+                model,
+                rule,
+                polish: p,
+            }),
+            (s, false) => Ok(s),
+            (s, true) => {
+                let name = match s {
+                    MethodSpec::Dense => "dense",
+                    MethodSpec::Uniform => "uniform",
+                    MethodSpec::Random => "random",
+                    MethodSpec::Geometric => "geometric",
+                    MethodSpec::Greedy => "greedy",
+                    MethodSpec::Lpnn { .. } => unreachable!("matched above"),
+                };
+                Err(format!("--polish is for the lpnn method, not {name}"))
+            }
+        }
+    }
+
     /// The method, loading its model (on `threads` onnxruntime threads) if it has one.
     pub fn build(&self, threads: usize) -> Result<Box<dyn PlacementMethod>, ModelError> {
         Ok(match self {
@@ -246,11 +330,16 @@ impl MethodSpec {
             MethodSpec::Random => Box::new(Random),
             MethodSpec::Geometric => Box::new(Geometric),
             MethodSpec::Greedy => Box::new(Greedy),
-            MethodSpec::Lpnn { model: None, rule } => Box::new(Lpnn::builtin(*rule, threads)?),
+            MethodSpec::Lpnn {
+                model: None,
+                rule,
+                polish,
+            } => Box::new(Lpnn::builtin(*rule, threads)?.with_polish(*polish)),
             MethodSpec::Lpnn {
                 model: Some(p),
                 rule,
-            } => Box::new(Lpnn::new(Model::from_file(p, threads)?, *rule)),
+                polish,
+            } => Box::new(Lpnn::new(Model::from_file(p, threads)?, *rule).with_polish(*polish)),
         })
     }
 }

@@ -1,7 +1,13 @@
 //! `lpnn-dataset quality`: the model card's quality table. Every method at equal budget (the
 //! R_t count of the free candidates) on the dataset's held-out test levels (or, with `--split
-//! validation`, its validation levels; regenerated from their seeds) and on the shared scenes, measured at the same independent evaluation points
-//! with every metric of `lpnn_core::eval`. Greedy is driven by its own EPs, as in `lpnn bake`.
+//! validation`, its validation levels; regenerated from their seeds) and on the shared scenes,
+//! measured at the same independent evaluation points
+//! with every metric of `lpnn_core::eval`, with each method's own time. Greedy is driven by its
+//! own EPs, as in `lpnn bake`. The methods: uniform, random, greedy, lpnn (as `lpnn bake`
+//! places: spread selection, then the polish), lpnn without the polish (`--no-polish`), lpnn
+//! with the paper's top-k and no polish, and with `--teacher-spread` the teacher's
+//! own order behind the spread selection (what a perfect imitation of greedy's ranks would give
+//! behind that selection).
 
 use crate::{RT_LEVELS, bake_level, chain, read_manifest};
 use anyhow::{Context, Result};
@@ -14,7 +20,10 @@ use lpnn_bake::radiance::Tracer;
 use lpnn_bake::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::eval::CostMode;
-use lpnn_core::placement::{Needs, PlacementMethod};
+use lpnn_core::placement::greedy::Greedy;
+use lpnn_core::placement::{
+    Needs, Placement, PlacementError, PlacementInput, PlacementMethod, Target, finish,
+};
 use lpnn_core::select::{SelectRule, keep_count};
 use lpnn_score::MethodSpec;
 use serde::Serialize;
@@ -43,6 +52,40 @@ pub struct QualityArgs {
     /// variants without looking at the test levels).
     #[arg(long, default_value = "test", value_parser = ["test", "validation"])]
     split: String,
+    /// Also measure the teacher's own order through the spread selection (`greedy spread`):
+    /// the best a perfect imitation of greedy's ranks could do behind that selection.
+    #[arg(long)]
+    teacher_spread: bool,
+}
+
+/// Greedy run down to 4 probes, its order of importance taken as scores, kept by
+/// [`lpnn_core::select::select_spread`]: what the spread selection makes of the teacher's ranks.
+struct TeacherSpread;
+
+impl PlacementMethod for TeacherSpread {
+    fn name(&self) -> &str {
+        "greedy spread"
+    }
+    fn needs(&self) -> Needs {
+        Greedy.needs()
+    }
+    fn min_probes(&self) -> usize {
+        Greedy.min_probes()
+    }
+    fn place(&self, input: &PlacementInput, target: Target) -> Result<Placement, PlacementError> {
+        let t0 = std::time::Instant::now();
+        let full = Greedy.place(input, Target::Count(4))?;
+        let mut scores = vec![0f32; input.positions.len()];
+        for (k, i) in full.order.iter().enumerate() {
+            scores[*i as usize] = k as f32;
+        }
+        let keep = match target {
+            Target::Count(n) => n,
+            Target::MaxError { min, .. } => min,
+        };
+        let kept = lpnn_core::select::select_spread(&scores, input.positions, keep);
+        Ok(finish(kept, |i| scores[i as usize], t0))
+    }
 }
 
 #[derive(Clone, Serialize)]
@@ -52,6 +95,8 @@ struct Cell {
     method: String,
     rt: f64,
     probes: usize,
+    /// The method's own time (milliseconds), apart from the bake.
+    place_ms: f64,
     display: f64,
     vvp21: f64,
     vvp21_rgb: f64,
@@ -98,6 +143,7 @@ fn measure(
                 method: label.to_string(),
                 rt,
                 probes: o.layout.probes.len(),
+                place_ms: 1e3 * o.placement.seconds,
                 display: r.layout.display_percent,
                 vvp21: r.layout.vvp21_percent,
                 vvp21_rgb: r.layout.vvp21_rgb_percent,
@@ -118,22 +164,40 @@ const NEEDS: Needs = Needs {
 pub fn run(a: QualityArgs) -> Result<()> {
     let manifest = read_manifest(&a.data)?;
     let threads = rayon::current_num_threads();
-    let names = ["uniform", "random", "greedy", "lpnn", "lpnn top-k"];
+    let mut names = vec![
+        "uniform",
+        "random",
+        "greedy",
+        "lpnn",
+        "lpnn --no-polish",
+        "lpnn top-k",
+    ];
     let mut methods: Vec<(&str, Box<dyn PlacementMethod>)> = Vec::new();
-    for (label, spec) in names.into_iter().zip([
+    for (label, spec) in names.iter().copied().zip([
         MethodSpec::Uniform,
         MethodSpec::Random,
         MethodSpec::Greedy,
         MethodSpec::Lpnn {
             model: a.model.clone(),
             rule: SelectRule::Spread,
+            polish: true,
+        },
+        MethodSpec::Lpnn {
+            model: a.model.clone(),
+            rule: SelectRule::Spread,
+            polish: false,
         },
         MethodSpec::Lpnn {
             model: a.model.clone(),
             rule: SelectRule::Top,
+            polish: false,
         },
     ]) {
         methods.push((label, spec.build(threads)?));
+    }
+    if a.teacher_spread {
+        names.push("greedy spread");
+        methods.push(("greedy spread", Box::new(TeacherSpread)));
     }
     let mut cells = Vec::new();
     let tests: Vec<&serde_json::Value> = manifest["level_entries"]
@@ -244,7 +308,7 @@ fn table(cells: &[Cell], names: &[&str]) -> (String, String) {
             l.len()
         };
         s.push_str(&format!(
-            "\n**{group} ({levels})**, mean over the levels at equal budget:\n\n| R_t | method | probes | {} |\n|---|---|---|{}\n",
+            "\n**{group} ({levels})**, mean over the levels at equal budget:\n\n| R_t | method | probes | place ms | {} |\n|---|---|---|---|{}\n",
             METRICS.map(|m| m.0).join(" | "),
             "---|".repeat(METRICS.len())
         ));
@@ -258,8 +322,9 @@ fn table(cells: &[Cell], names: &[&str]) -> (String, String) {
             for m in names {
                 let c = at(m);
                 s.push_str(&format!(
-                    "| {rt} | {m} | {:.0} | {} |\n",
+                    "| {rt} | {m} | {:.0} | {:.1} | {} |\n",
                     mean(c.iter().map(|c| c.probes as f64)),
+                    mean(c.iter().map(|c| c.place_ms)),
                     METRICS
                         .map(|(_, f)| format!("{:.4}", mean(c.iter().map(|c| f(c)))))
                         .join(" | ")
@@ -278,16 +343,21 @@ fn table(cells: &[Cell], names: &[&str]) -> (String, String) {
                 mean(at("uniform").iter().map(|c| f(c)))
                     .min(mean(at("random").iter().map(|c| f(c))))
             };
+            for m in ["lpnn", "lpnn --no-polish"] {
+                if !names.contains(&m) {
+                    continue;
+                }
+                s.push_str(&format!(
+                    "| {rt} | {m} / greedy (bar 1.15) | | | {} |\n",
+                    ratio(m, &greedy)
+                ));
+                s.push_str(&format!(
+                    "| {rt} | {m} / better of uniform, random (bar 0.90) | | | {} |\n",
+                    ratio(m, &best_base)
+                ));
+            }
             s.push_str(&format!(
-                "| {rt} | lpnn / greedy (bar 1.15) | | {} |\n",
-                ratio("lpnn", &greedy)
-            ));
-            s.push_str(&format!(
-                "| {rt} | lpnn / better of uniform, random (bar 0.90) | | {} |\n",
-                ratio("lpnn", &best_base)
-            ));
-            s.push_str(&format!(
-                "| {rt} | greedy / better of uniform, random | | {} |\n",
+                "| {rt} | greedy / better of uniform, random | | | {} |\n",
                 ratio("greedy", &best_base)
             ));
         }
