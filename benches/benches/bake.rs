@@ -2,8 +2,8 @@
 //! candidates on the generated 1M-triangle atrium, each with the 64-direction bake as the
 //! baseline in the same run (cost should scale with directions). And the whole job of
 //! `lpnn bake --method lpnn --no-eval` on a generated 100k-triangle atrium with about 10k
-//! candidates at 256 directions (target: 10 s on 2 cores), beside the same job with uniform
-//! placement (the bake alone) as its baseline.
+//! candidates at 256 directions (target: 10 s on 2 cores), with and without the polish, beside
+//! the same job with uniform placement (the bake alone) as its baseline.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::Vec3;
@@ -81,10 +81,15 @@ fn job(c: &mut Criterion) {
         ..Default::default()
     };
     let lpnn = lpnn_score::Lpnn::builtin(lpnn_core::select::SelectRule::Spread, 2).unwrap();
+    // What `lpnn bake` places by default.
+    let polished = lpnn_score::Lpnn::builtin(lpnn_core::select::SelectRule::Spread, 2)
+        .unwrap()
+        .with_polish(true);
     let mut g = c.benchmark_group("job/atrium_100k");
     g.sample_size(10);
     for (name, m) in [
         ("lpnn", &lpnn as &dyn lpnn_core::placement::PlacementMethod),
+        ("lpnn_polish", &polished),
         ("uniform_baseline", &lpnn_core::placement::Uniform),
     ] {
         g.bench_function(name, |b| {
