@@ -492,6 +492,7 @@ fn bake_defaults_to_the_shipped_model_from_any_folder() {
     assert_eq!(p["method"], "lpnn+polish");
     let d = &p["method_details"];
     assert_eq!(d["polish"], true);
+    assert_eq!(d["polished"], true);
     assert_eq!(d["model"]["name"], "lpnn.onnx (built in)");
     assert_eq!(d["model"]["feature_layout"], "lpnn-unity-30 v1");
     assert_eq!(d["model"]["sha256"].as_str().unwrap().len(), 64);
@@ -615,7 +616,7 @@ fn max_error_says_whether_the_target_was_met() {
         let d = &v["provenance"]["method_details"];
         let met = if method == "lpnn" {
             // The polish came after the search, kept only where it did not raise the error.
-            assert!(d["max_error_search"]["polished"].is_boolean(), "{d}");
+            assert!(d["polished"].is_boolean(), "{d}");
             &d["max_error_search"]["met_at_driving_eps"]
         } else {
             &d["met_at_driving_eps"]
@@ -916,4 +917,40 @@ fn a_read_only_output_is_refused_before_any_work() {
     assert_eq!(e.matches("read-only").count(), 1, "{e}");
     assert!(!e.contains("Caused by"), "{e}");
     assert_eq!(std::fs::read(&out).unwrap(), b"keep");
+}
+
+#[test]
+fn a_one_layer_lattice_is_placed_without_the_polish() {
+    // Bounds one cell thick: every candidate in one plane, where greedy's local updates have
+    // no cells (it took 9.6 s at this size before the polish checked for a volume).
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("flat.json");
+    let r = lpnn()
+        .args([
+            "-q",
+            "bake",
+            "--rt",
+            "0.9",
+            "--resolution",
+            "24",
+            "--bounds=-1,1,-1,1,1.001,1",
+            "--no-eval",
+            "--scene",
+        ])
+        .arg(scene("cornell_box.glb"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let d = &v["provenance"]["method_details"];
+    assert_eq!(d["polish"], true);
+    assert_eq!(d["polished"], false, "{d}");
+    let free = v["provenance"]["free_candidates"].as_u64().unwrap();
+    assert!(free > 400, "{free}");
+    assert_eq!(
+        v["probes"].as_array().unwrap().len() as u64,
+        ((free as f64) * 0.1).round() as u64
+    );
 }

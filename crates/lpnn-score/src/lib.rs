@@ -91,19 +91,28 @@ impl Lpnn {
         ))
     }
 
-    /// Kept indices at `count` probes (best first without the polish, ascending with it).
+    /// Kept indices at `count` probes, and whether the polish made them (it is asked for and
+    /// applies: see [`polish`]).
     fn kept(
         &self,
         input: &PlacementInput,
         scores: &[f32],
         count: usize,
-    ) -> Result<Vec<u32>, PlacementError> {
+    ) -> Result<(Vec<u32>, bool), PlacementError> {
         if !self.polish {
-            return Ok(select(self.rule, scores, input.positions, count));
+            return Ok((select(self.rule, scores, input.positions, count), false));
         }
         let n = input.positions.len();
-        let pool = select(self.rule, scores, input.positions, pool_size(count, n));
-        polish(input, &pool, count)
+        let mut pool = select(self.rule, scores, input.positions, pool_size(count, n));
+        Ok(match polish(input, &pool, count)? {
+            Some(kept) => (kept, true),
+            None => {
+                // The pool is in the selection's order: its first `count` are the unpolished
+                // selection at `count`.
+                pool.truncate(count);
+                (pool, false)
+            }
+        })
     }
 
     /// The smallest count, in the model's order (the selection without the polish), whose cost
@@ -197,32 +206,35 @@ impl PlacementMethod for Lpnn {
             .score(input.features, &positions)
             .map_err(|e| PlacementError::Score(e.to_string()))?;
         let inference_s = t0.elapsed().as_secs_f64();
-        let (kept, search) = match target {
-            Target::Count(k) => (self.kept(input, &scores, k.clamp(1, n))?, None),
+        let (kept, polished, search) = match target {
+            Target::Count(k) => {
+                let (kept, polished) = self.kept(input, &scores, k.clamp(1, n))?;
+                (kept, polished, None)
+            }
             Target::MaxError { percent, min } => {
                 let (k, plain_cost) = self.search(input, &scores, percent, min)?;
                 let plain = select(self.rule, &scores, input.positions, k);
                 // The polished set is kept unless it is worse at the driving EPs than the
                 // unpolished one the search found (the polish minimises the error at the
                 // candidates, not at those EPs), so the target the search met stays met.
-                let (kept, driving, polished) = if self.polish {
-                    let p = self.kept(input, &scores, k)?;
-                    let c = driving_cost(input, &p)?;
-                    if c <= plain_cost {
-                        (p, c, true)
-                    } else {
-                        (plain, plain_cost, false)
+                let (kept, driving, polished) = match self.kept(input, &scores, k)? {
+                    (p, true) => {
+                        let c = driving_cost(input, &p)?;
+                        if c <= plain_cost {
+                            (p, c, true)
+                        } else {
+                            (plain, plain_cost, false)
+                        }
                     }
-                } else {
-                    (plain, plain_cost, false)
+                    (_, false) => (plain, plain_cost, false),
                 };
                 (
                     kept,
+                    polished,
                     Some(serde_json::json!({
                         "max_error_percent": percent,
                         "driving_error_percent": driving,
                         "met_at_driving_eps": driving <= percent,
-                        "polished": polished,
                     })),
                 )
             }
@@ -232,6 +244,7 @@ impl PlacementMethod for Lpnn {
                 "model": self.model.info,
                 "select": self.rule,
                 "polish": self.polish,
+                "polished": polished,
                 "max_error_search": search,
                 "inference_s": inference_s,
         }));

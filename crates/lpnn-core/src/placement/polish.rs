@@ -18,6 +18,7 @@
 use super::greedy::decimate;
 use super::{PlacementError, PlacementInput, Target};
 use crate::eval::EpCost;
+use crate::tetra::{Kind, Tetrahedralization};
 
 /// How many candidates the scores keep before decimation to `keep` of `n`: `min(2 keep,
 /// keep + 0.15 n)`, at least `keep`, at most `n`.
@@ -27,20 +28,26 @@ pub fn pool_size(keep: usize, n: usize) -> usize {
 }
 
 /// Decimates `pool` (candidate indices into `input`, any order) to `keep`, by the cost mode of
-/// `input.cost` at every candidate of `input`; returns kept indices into `input`, ascending.
-/// Pools no larger than `keep`, and budgets under 4 (the decimation needs a volume), are
-/// returned as they are (the first `keep`, sorted). Deterministic: greedy's order is.
+/// `input.cost` at every candidate of `input`; returns kept indices into `input`, ascending, or
+/// `None` where it does not apply, and the caller keeps the pool's first `keep`: pools no
+/// larger than `keep`, budgets under 4, and pools that span no volume (a lattice one layer
+/// thick: greedy's local updates need cells, and without them every removal rebuilds; 1,564
+/// coplanar candidates took 9.6 s before this check). Deterministic: greedy's order is.
 pub fn polish(
     input: &PlacementInput,
     pool: &[u32],
     keep: usize,
-) -> Result<Vec<u32>, PlacementError> {
+) -> Result<Option<Vec<u32>>, PlacementError> {
     if pool.len() <= keep || keep < 4 {
-        let mut kept: Vec<u32> = pool.iter().copied().take(keep).collect();
-        kept.sort_unstable();
-        return Ok(kept);
+        return Ok(None);
     }
     let positions: Vec<_> = pool.iter().map(|i| input.positions[*i as usize]).collect();
+    if !matches!(
+        Tetrahedralization::new(&positions, input.seed)?.kind,
+        Kind::Volume(_)
+    ) {
+        return Ok(None);
+    }
     let sh: Vec<_> = pool.iter().map(|i| input.sh[*i as usize]).collect();
     let sub = PlacementInput {
         positions: &positions,
@@ -64,7 +71,7 @@ pub fn polish(
     let out = decimate(&sub, Target::Count(keep), usize::MAX)?;
     let mut kept: Vec<u32> = out.kept.iter().map(|k| pool[*k as usize]).collect();
     kept.sort_unstable();
-    Ok(kept)
+    Ok(Some(kept))
 }
 
 #[cfg(test)]
@@ -136,7 +143,9 @@ mod tests {
         };
         // A pool in a scrambled order, its first 30 a poor set (all from the low side).
         let pool: Vec<u32> = (0..n).rev().filter(|i| i % 3 != 1).collect();
-        let kept = polish(&input, &pool, 30).unwrap();
+        let kept = polish(&input, &pool, 30)
+            .unwrap()
+            .expect("a volume: polished");
         assert_eq!(kept.len(), 30);
         assert!(kept.windows(2).all(|w| w[0] < w[1]));
         assert!(kept.iter().all(|k| pool.contains(k)));
@@ -146,9 +155,36 @@ mod tests {
             error_at_candidates(&pos, &sh, &prefix, &cost),
         );
         assert!(e_kept < e_prefix, "{e_kept} vs {e_prefix}");
-        // The same bits again (greedy is deterministic), and small budgets are left alone.
-        assert_eq!(polish(&input, &pool, 30).unwrap(), kept);
-        assert_eq!(polish(&input, &pool, 3).unwrap().len(), 3);
-        assert_eq!(polish(&input, &pool[..20], 20).unwrap().len(), 20);
+        // The same bits again (greedy is deterministic); small budgets and pools no larger
+        // than the budget are left to the caller.
+        assert_eq!(polish(&input, &pool, 30).unwrap(), Some(kept));
+        assert_eq!(polish(&input, &pool, 3).unwrap(), None);
+        assert_eq!(polish(&input, &pool[..20], 20).unwrap(), None);
+    }
+
+    #[test]
+    fn a_pool_that_spans_no_volume_is_left_to_the_caller() {
+        // One layer of the lattice (z = 0): coplanar.
+        let (pos, sh) = lattice();
+        let input = PlacementInput {
+            positions: &pos,
+            sh: &sh,
+            coords: &[],
+            dims: UVec3::splat(6),
+            spacing: 1.0,
+            origin: DVec3::ZERO,
+            triangles: &[],
+            features: &[],
+            eps: &[],
+            reference: &[],
+            cost: EpCost::new(CostMode::Display, &sh),
+            seed: 0,
+            progress: None,
+        };
+        let layer: Vec<u32> = (0..36).collect();
+        assert_eq!(polish(&input, &layer, 10).unwrap(), None);
+        // Two layers span a volume.
+        let two: Vec<u32> = (0..72).collect();
+        assert_eq!(polish(&input, &two, 10).unwrap().map(|k| k.len()), Some(10));
     }
 }
