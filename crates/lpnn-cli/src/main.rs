@@ -125,7 +125,7 @@ struct MethodArgs {
     select: lpnn_core::select::SelectRule,
     /// lpnn only: leave out the polish. By default lpnn's selection keeps a larger pool by the
     /// scores and decimates it greedily to the budget, with the free candidates as evaluation
-    /// points (within a few percent of greedy's error, at about 0.1 to 0.3 s per thousand
+    /// points (within a few percent of greedy's error, at about 0.1 to 0.4 s per thousand
     /// candidates); without it, the scores and the selection alone (milliseconds).
     #[arg(long)]
     no_polish: bool,

@@ -9,21 +9,24 @@
 //! ranks behind the spread selection came to 1.10x and 1.14x of greedy's display error at R_t
 //! 0.75 and 0.9, about where the model already was: the selection, not the scores, was the
 //! limit. Decimating the pool puts the set-dependent choice back, at a fraction of greedy's
-//! cost (the pool is at most twice the budget, and no evaluation points are baked).
+//! cost (the pool is at most three times the budget, and no evaluation points are baked).
 //!
-//! The pool is `min(2 keep, keep + 0.15 n)` of the `n` candidates ([`pool_size`]): twice the
-//! budget where few are kept (R_t 0.9), 1.3 times at R_t 0.5, where a larger pool left the
-//! choice to the candidates-as-EPs objective, which there did worse than the scores.
+//! The pool is the budget plus 30% of the candidates the budget leaves out, at most three times
+//! the budget ([`pool_size`]): 1.3 times at R_t 0.5, 1.9 times at 0.75, 3 times at 0.9. Measured
+//! on the validation levels (models/README.md): larger pools help where few are kept, and at R_t
+//! 0.5 a pool of 1.6 times did worse than 1.3 times, the candidates-as-EPs objective choosing
+//! worse than the scores there.
 
 use super::greedy::decimate;
 use super::{PlacementError, PlacementInput, Target};
 use crate::eval::EpCost;
 use crate::tetra::{Kind, Tetrahedralization};
 
-/// How many candidates the scores keep before decimation to `keep` of `n`: `min(2 keep,
-/// keep + 0.15 n)`, at least `keep`, at most `n`.
+/// How many candidates the scores keep before decimation to `keep` of `n`: `keep + min(2 keep,
+/// 0.3 (n - keep))`, at least `keep`, at most `n`.
 pub fn pool_size(keep: usize, n: usize) -> usize {
-    let extra = ((0.15 * n as f64).round() as usize).min(keep);
+    let left_out = n.saturating_sub(keep);
+    let extra = ((0.3 * left_out as f64).round() as usize).min(2 * keep);
     (keep + extra).clamp(keep.min(n), n)
 }
 
@@ -83,13 +86,15 @@ mod tests {
     use glam::{DVec3, UVec3};
 
     #[test]
-    fn pool_is_twice_the_budget_when_few_are_kept_and_never_past_n() {
-        assert_eq!(pool_size(10, 100), 20);
+    fn pool_is_three_times_the_budget_when_few_are_kept_and_never_past_n() {
+        assert_eq!(pool_size(10, 100), 30);
         assert_eq!(pool_size(50, 100), 65);
-        assert_eq!(pool_size(25, 100), 40);
+        assert_eq!(pool_size(25, 100), 48);
+        assert_eq!(pool_size(5, 100), 15);
         assert_eq!(pool_size(100, 100), 100);
         assert_eq!(pool_size(0, 100), 0);
         assert_eq!(pool_size(3, 3), 3);
+        assert_eq!(pool_size(7, 3), 3);
     }
 
     /// A 6 x 6 x 6 lattice lit by a ramp along x with a sharp step at x = 3.5.
