@@ -79,11 +79,7 @@ impl PlacementMethod for TeacherSpread {
         for (k, i) in full.order.iter().enumerate() {
             scores[*i as usize] = k as f32;
         }
-        let keep = match target {
-            Target::Count(n) => n,
-            Target::MaxError { min, .. } => min,
-        };
-        let kept = lpnn_core::select::select_spread(&scores, input.positions, keep);
+        let kept = lpnn_core::select::select_spread(&scores, input.positions, target.count());
         Ok(finish(kept, |i| scores[i as usize], t0))
     }
 }

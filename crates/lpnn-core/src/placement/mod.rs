@@ -64,7 +64,8 @@ pub enum Target {
 }
 
 impl Target {
-    fn count(&self) -> usize {
+    /// The count a method that only keeps counts keeps: `Count`'s, or `MaxError`'s minimum.
+    pub fn count(&self) -> usize {
         match self {
             Target::Count(n) => *n,
             Target::MaxError { min, .. } => *min,
@@ -276,8 +277,8 @@ pub(crate) mod fixture {
     pub struct Cube {
         dims: UVec3,
         coords: Vec<UVec3>,
-        positions: Vec<DVec3>,
-        sh: Vec<Sh9Rgb>,
+        pub positions: Vec<DVec3>,
+        pub sh: Vec<Sh9Rgb>,
     }
 
     impl Cube {
@@ -292,6 +293,12 @@ pub(crate) mod fixture {
                 coords,
                 positions,
             }
+        }
+
+        /// The same lattice with each probe's SH `light(position)`.
+        pub fn lit(self, light: impl Fn(DVec3) -> Sh9Rgb) -> Cube {
+            let sh = self.positions.iter().map(|p| light(*p)).collect();
+            Cube { sh, ..self }
         }
 
         /// The lattice as a placement input, with `triangles` for geometry.

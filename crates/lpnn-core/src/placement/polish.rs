@@ -81,9 +81,10 @@ pub fn polish(
 mod tests {
     use super::*;
     use crate::eval::CostMode;
+    use crate::placement::fixture::Cube;
     use crate::sh::Sh9Rgb;
     use crate::tetra::Tetrahedralization;
-    use glam::{DVec3, UVec3};
+    use glam::DVec3;
 
     #[test]
     fn pool_is_three_times_the_budget_when_few_are_kept_and_never_past_n() {
@@ -98,21 +99,13 @@ mod tests {
     }
 
     /// A 6 x 6 x 6 lattice lit by a ramp along x with a sharp step at x = 3.5.
-    fn lattice() -> (Vec<DVec3>, Vec<Sh9Rgb>) {
-        let mut pos = Vec::new();
-        let mut sh = Vec::new();
-        for z in 0..6 {
-            for y in 0..6 {
-                for x in 0..6 {
-                    pos.push(DVec3::new(x as f64, y as f64, z as f64));
-                    let mut s = Sh9Rgb::ZERO;
-                    let v = 0.1 * x as f32 + if x >= 4 { 2.0 } else { 0.0 };
-                    s.coeffs[0] = [v, v * 0.5, 0.2];
-                    sh.push(s);
-                }
-            }
-        }
-        (pos, sh)
+    fn lattice() -> Cube {
+        Cube::new(6).lit(|p| {
+            let mut s = Sh9Rgb::ZERO;
+            let v = 0.1 * p.x as f32 + if p.x >= 4.0 { 2.0 } else { 0.0 };
+            s.coeffs[0] = [v, v * 0.5, 0.2];
+            s
+        })
     }
 
     fn error_at_candidates(pos: &[DVec3], sh: &[Sh9Rgb], kept: &[u32], cost: &EpCost) -> f64 {
@@ -128,24 +121,11 @@ mod tests {
 
     #[test]
     fn polish_keeps_the_budget_from_the_pool_and_lowers_the_error_of_the_pool_prefix() {
-        let (pos, sh) = lattice();
+        let cube = lattice();
+        let (pos, sh) = (&cube.positions, &cube.sh);
         let n = pos.len() as u32;
-        let cost = EpCost::new(CostMode::Display, &sh);
-        let input = PlacementInput {
-            positions: &pos,
-            sh: &sh,
-            coords: &[],
-            dims: UVec3::splat(6),
-            spacing: 1.0,
-            origin: DVec3::ZERO,
-            triangles: &[],
-            features: &[],
-            eps: &[],
-            reference: &[],
-            cost,
-            seed: 3,
-            progress: None,
-        };
+        let cost = EpCost::new(CostMode::Display, sh);
+        let input = cube.input(&[]);
         // A pool in a scrambled order, its first 30 a poor set (all from the low side).
         let pool: Vec<u32> = (0..n).rev().filter(|i| i % 3 != 1).collect();
         let kept = polish(&input, &pool, 30)
@@ -156,8 +136,8 @@ mod tests {
         assert!(kept.iter().all(|k| pool.contains(k)));
         let prefix: Vec<u32> = pool[..30].to_vec();
         let (e_kept, e_prefix) = (
-            error_at_candidates(&pos, &sh, &kept, &cost),
-            error_at_candidates(&pos, &sh, &prefix, &cost),
+            error_at_candidates(pos, sh, &kept, &cost),
+            error_at_candidates(pos, sh, &prefix, &cost),
         );
         assert!(e_kept < e_prefix, "{e_kept} vs {e_prefix}");
         // The same bits again (greedy is deterministic); small budgets and pools no larger
@@ -170,22 +150,8 @@ mod tests {
     #[test]
     fn a_pool_that_spans_no_volume_is_left_to_the_caller() {
         // One layer of the lattice (z = 0): coplanar.
-        let (pos, sh) = lattice();
-        let input = PlacementInput {
-            positions: &pos,
-            sh: &sh,
-            coords: &[],
-            dims: UVec3::splat(6),
-            spacing: 1.0,
-            origin: DVec3::ZERO,
-            triangles: &[],
-            features: &[],
-            eps: &[],
-            reference: &[],
-            cost: EpCost::new(CostMode::Display, &sh),
-            seed: 0,
-            progress: None,
-        };
+        let cube = lattice();
+        let input = cube.input(&[]);
         let layer: Vec<u32> = (0..36).collect();
         assert_eq!(polish(&input, &layer, 10).unwrap(), None);
         // Two layers span a volume.
