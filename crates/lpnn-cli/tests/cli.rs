@@ -953,4 +953,27 @@ fn a_one_layer_lattice_is_placed_without_the_polish() {
         v["probes"].as_array().unwrap().len() as u64,
         ((free as f64) * 0.1).round() as u64
     );
+    // Left unpolished, it keeps exactly what --no-polish keeps.
+    let plain = dir.path().join("plain.json");
+    let r = lpnn()
+        .args([
+            "-q",
+            "bake",
+            "--rt",
+            "0.9",
+            "--resolution",
+            "24",
+            "--bounds=-1,1,-1,1,1.001,1",
+            "--no-eval",
+            "--no-polish",
+            "--scene",
+        ])
+        .arg(scene("cornell_box.glb"))
+        .arg("--out")
+        .arg(&plain)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let w: serde_json::Value = serde_json::from_slice(&std::fs::read(&plain).unwrap()).unwrap();
+    assert_eq!(v["probes"], w["probes"]);
 }

@@ -55,32 +55,20 @@ pub struct Lpnn {
     pub model: Model,
     pub rule: SelectRule,
     pub polish: bool,
-    name: String,
 }
 
 impl Lpnn {
     pub fn new(model: Model, rule: SelectRule) -> Lpnn {
-        let name = match model.info.convention {
-            Convention::Lpnn => "lpnn",
-            Convention::Prototype => "lpnn-prototype",
-        };
         Lpnn {
             model,
             rule,
             polish: false,
-            name: name.to_string(),
         }
     }
 
     /// The same method with the polish on or off.
     pub fn with_polish(self, polish: bool) -> Lpnn {
-        let base = self.name.trim_end_matches("+polish").to_string();
-        let name = if polish { base + "+polish" } else { base };
-        Lpnn {
-            polish,
-            name,
-            ..self
-        }
+        Lpnn { polish, ..self }
     }
 
     /// The built-in model on `threads` threads.
@@ -92,27 +80,21 @@ impl Lpnn {
     }
 
     /// Kept indices at `count` probes, and whether the polish made them (it is asked for and
-    /// applies: see [`polish`]).
+    /// applies: see [`polish`]; where it does not, the rule's own selection at `count`).
     fn kept(
         &self,
         input: &PlacementInput,
         scores: &[f32],
         count: usize,
     ) -> Result<(Vec<u32>, bool), PlacementError> {
-        if !self.polish {
-            return Ok((select(self.rule, scores, input.positions, count), false));
-        }
-        let n = input.positions.len();
-        let mut pool = select(self.rule, scores, input.positions, pool_size(count, n));
-        Ok(match polish(input, &pool, count)? {
-            Some(kept) => (kept, true),
-            None => {
-                // The pool is in the selection's order: its first `count` are the unpolished
-                // selection at `count`.
-                pool.truncate(count);
-                (pool, false)
+        if self.polish {
+            let n = input.positions.len();
+            let pool = select(self.rule, scores, input.positions, pool_size(count, n));
+            if let Some(kept) = polish(input, &pool, count)? {
+                return Ok((kept, true));
             }
-        })
+        }
+        Ok((select(self.rule, scores, input.positions, count), false))
     }
 
     /// The smallest count, in the model's order (the selection without the polish), whose cost
@@ -172,8 +154,14 @@ fn driving_cost(input: &PlacementInput, kept: &[u32]) -> Result<f64, PlacementEr
 }
 
 impl PlacementMethod for Lpnn {
+    /// `lpnn` (or `lpnn-prototype` for the prototype's model), `+polish` when polished.
     fn name(&self) -> &str {
-        &self.name
+        match (self.model.info.convention, self.polish) {
+            (Convention::Lpnn, false) => "lpnn",
+            (Convention::Lpnn, true) => "lpnn+polish",
+            (Convention::Prototype, false) => "lpnn-prototype",
+            (Convention::Prototype, true) => "lpnn-prototype+polish",
+        }
     }
 
     fn needs(&self) -> Needs {
@@ -213,20 +201,19 @@ impl PlacementMethod for Lpnn {
             }
             Target::MaxError { percent, min } => {
                 let (k, plain_cost) = self.search(input, &scores, percent, min)?;
-                let plain = select(self.rule, &scores, input.positions, k);
                 // The polished set is kept unless it is worse at the driving EPs than the
                 // unpolished one the search found (the polish minimises the error at the
                 // candidates, not at those EPs), so the target the search met stays met.
                 let (kept, driving, polished) = match self.kept(input, &scores, k)? {
-                    (p, true) => {
-                        let c = driving_cost(input, &p)?;
-                        if c <= plain_cost {
-                            (p, c, true)
-                        } else {
-                            (plain, plain_cost, false)
-                        }
-                    }
-                    (_, false) => (plain, plain_cost, false),
+                    (p, true) => match driving_cost(input, &p)? {
+                        c if c <= plain_cost => (p, c, true),
+                        _ => (
+                            select(self.rule, &scores, input.positions, k),
+                            plain_cost,
+                            false,
+                        ),
+                    },
+                    (plain, false) => (plain, plain_cost, false),
                 };
                 (
                     kept,
