@@ -683,3 +683,61 @@ fn batched_feature_rays_give_the_per_candidate_features() {
     }
     assert!(n > 500, "{n}");
 }
+
+/// A candidate a few centimetres from a point or spot light is at a light and left out (never
+/// baked); one farther than a quarter spacing stays free, directional lights have no position,
+/// and a clearance of 0 turns the test off.
+#[test]
+fn candidates_at_punctual_lights_are_left_out() {
+    // Resolution 4 in a 2 m box: spacing 0.5 m, candidates at +-0.25 and +-0.75 on each axis.
+    let mut g = levels::furnace(Vec3::splat(1.0), 0.5, 0.0);
+    g.light(
+        json!({"type": "point", "intensity": 5.0}),
+        json!({"translation": [0.3, 0.25, 0.25]}),
+    );
+    g.light(
+        json!({"type": "spot", "intensity": 5.0, "spot": {"outerConeAngle": 0.8}}),
+        json!({"translation": [-0.25, -0.45, -0.25]}),
+    );
+    g.light(
+        json!({"type": "directional", "intensity": 5.0}),
+        json!({"translation": [0.75, 0.75, 0.75]}),
+    );
+    let scene = load(&g);
+    let bvh = SceneBvh::build(&scene);
+    let bake = |clearance: f32| {
+        let mut c = ChainSettings {
+            density: Density::Resolution(4),
+            ..Default::default()
+        };
+        c.radiance.samples = 16;
+        c.classify.light_clearance = clearance;
+        bake_candidates(
+            &Tracer::new(&scene, &bvh, &Sky::None),
+            &CpuBackend,
+            &c,
+            &Progress::quiet(),
+        )
+        .unwrap()
+    };
+    let set = bake(0.25);
+    assert_eq!(set.counts.at_light, 1, "{:?}", set.counts);
+    assert_eq!(
+        set.counts.free + set.counts.inside_geometry + set.counts.enclosed + set.counts.at_light,
+        set.counts.total
+    );
+    let at: Vec<usize> = (0..set.classes.len())
+        .filter(|i| set.classes[*i] == CandidateClass::AtLight)
+        .collect();
+    let p = set.world_position(at[0]);
+    assert!(
+        (p - glam::DVec3::splat(0.25)).length() < 1e-6,
+        "the candidate 5 cm from the point light, not {p}"
+    );
+    assert_eq!(set.sh[at[0]], Sh9Rgb::ZERO, "never baked");
+    assert!(!set.free().contains(&at[0]));
+    // The spot light is 0.2 m (0.4 spacings) from its nearest candidate: free.
+    let off = bake(0.0);
+    assert_eq!(off.counts.at_light, 0);
+    assert_eq!(off.counts.free, set.counts.free + 1);
+}

@@ -1,4 +1,4 @@
-//! Candidate classification: free space or inside geometry.
+//! Candidate classification: free space, inside geometry, or at a light.
 //!
 //! As Unity's APV validity and DDGI's probe relocation decide it: from each candidate, `rays`
 //! directions (spherical Fibonacci under a seeded random rotation) are traced without a length
@@ -12,10 +12,20 @@
 //! suspicion only: the chain (three lattice spacings) bakes it and leaves it out only if no
 //! light reaches it at all (its SH is zero while other candidates' are not); a lit closet stays
 //! free. The inside of `cornell_box.glb`'s logo cube is such a pocket.
+//!
+//! A candidate closer to a point or spot light than `light_clearance` lattice spacings is *at a
+//! light* ([`at_lights`]): a punctual light is a point, so the candidate's irradiance `I / d²`
+//! is at least 9 times that of its lattice neighbours (at `3/4` of a spacing or more) at the
+//! default quarter spacing, and interpolating from it lights the whole star of tetrahedra
+//! around it by a value that holds only within centimetres of the lamp. Measured on a generated
+//! room (`models/README.md`): a probe kept 4.4 cm from a spot light gave every method that kept
+//! it a relative RMSE over 6 (greedy, which drops it, 0.57). Emissive triangles are geometry, and
+//! their irradiance is bounded; they do not count.
 
 use crate::backend::{BakeBackend, BakeError, Tick};
 use crate::bvh::SceneBvh;
 use crate::radiance::Tracer;
+use crate::scene::{Light, LightKind};
 use glam::Vec3;
 use lpnn_core::candidates::CandidateClass;
 use lpnn_core::ray::{Hit, Ray, RayQuery};
@@ -34,7 +44,15 @@ pub struct ClassifySettings {
     /// turns the test off.
     #[serde(default)]
     pub enclosed_radius: f32,
+    /// A candidate closer than this many lattice spacings to a point or spot light is at a
+    /// light and left out; 0 turns the test off. Default 0.25.
+    #[serde(default = "default_light_clearance")]
+    pub light_clearance: f32,
     pub seed: u64,
+}
+
+fn default_light_clearance() -> f32 {
+    0.25
 }
 
 impl Default for ClassifySettings {
@@ -43,6 +61,7 @@ impl Default for ClassifySettings {
             rays: 64,
             back_face_fraction: 0.25,
             enclosed_radius: 0.0,
+            light_clearance: default_light_clearance(),
             seed: 0,
         }
     }
@@ -100,6 +119,22 @@ fn rays_of(p: Vec3, settings: &ClassifySettings, stream_id: u64) -> Vec<Ray> {
             dir: (rot * fibonacci_point(k, n)).normalize(),
             t_max: f32::INFINITY,
         })
+        .collect()
+}
+
+/// Which of `points` lie closer than `radius` (metres, scene-local frame like the points) to a
+/// point or spot light of `lights`. Directional lights have no position. A radius of 0 (or
+/// below) marks none.
+pub fn at_lights(points: &[Vec3], lights: &[Light], radius: f32) -> Vec<bool> {
+    let near: Vec<Vec3> = lights
+        .iter()
+        .filter(|l| !matches!(l.kind, LightKind::Directional))
+        .map(|l| l.position)
+        .collect();
+    let r2 = radius * radius;
+    points
+        .par_iter()
+        .map(|p| radius > 0.0 && near.iter().any(|l| (*l - *p).length_squared() < r2))
         .collect()
 }
 

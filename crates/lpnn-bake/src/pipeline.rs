@@ -13,7 +13,7 @@
 //! ```
 
 use crate::backend::BakeBackend;
-use crate::classify::{ClassifySettings, classify};
+use crate::classify::{ClassifySettings, at_lights, classify};
 use crate::radiance::{RadianceSettings, Tracer};
 use glam::{DVec3, Vec3};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -230,12 +230,25 @@ pub fn bake_candidates(
         cs.enclosed_radius = 3.0 * lattice.spacing;
     }
     let mut classes = classify(tracer, backend, &points, &cs, &|n| bar.inc(n))?;
+    // At a light is decided on what is not already inside geometry, before baking: those are
+    // never baked.
+    let near = at_lights(&points, &scene.lights, cs.light_clearance * lattice.spacing);
+    for (c, near) in classes.iter_mut().zip(near) {
+        if near && *c != CandidateClass::InsideGeometry {
+            *c = CandidateClass::AtLight;
+        }
+    }
     bar.finish_and_clear();
     let classify_s = t.elapsed().as_secs_f64();
 
     // Suspected pockets are baked with the free candidates and decided after.
     let baked_ids: Vec<usize> = (0..points.len())
-        .filter(|i| classes[*i] != CandidateClass::InsideGeometry)
+        .filter(|i| {
+            !matches!(
+                classes[*i],
+                CandidateClass::InsideGeometry | CandidateClass::AtLight
+            )
+        })
         .collect();
     let free_points: Vec<Vec3> = baked_ids.iter().map(|i| points[*i]).collect();
     let t = Instant::now();

@@ -528,14 +528,15 @@ fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
     write_atomic(&a.out, &json)?;
     let s = &scene.stats;
     eprintln!(
-        "{}: {} triangles, {} lights; {} candidates: {} free, {} inside geometry and {} enclosed (left out)",
+        "{}: {} triangles, {} lights; {} candidates: {} free, {} inside geometry, {} enclosed and {} at a light (left out)",
         a.scene.scene.display(),
         s.triangles,
         s.lights,
         set.counts.total,
         set.counts.free,
         set.counts.inside_geometry,
-        set.counts.enclosed
+        set.counts.enclosed,
+        set.counts.at_light
     );
     if s.skipped_point_line_primitives + s.skipped_degenerate_triangles > 0 {
         eprintln!(

@@ -135,6 +135,11 @@ pub enum CandidateClass {
     /// double-sided mesh, whose faces all look front-facing (see `lpnn_bake::classify`): left
     /// out.
     Enclosed,
+    /// Within a fraction of the lattice spacing of a point or spot light (see
+    /// `lpnn_bake::classify::ClassifySettings::light_clearance`): its irradiance, the light's
+    /// `I / d²`, holds only within centimetres of the lamp, and a probe there lights everything
+    /// interpolated from it. Left out.
+    AtLight,
 }
 
 /// How many candidates fell in each class.
@@ -146,6 +151,9 @@ pub struct ClassCounts {
     /// Absent from files written before the class existed.
     #[serde(default)]
     pub enclosed: usize,
+    /// Absent from files written before the class existed.
+    #[serde(default)]
+    pub at_light: usize,
 }
 
 impl ClassCounts {
@@ -156,6 +164,7 @@ impl ClassCounts {
             free: count(CandidateClass::Free),
             inside_geometry: count(CandidateClass::InsideGeometry),
             enclosed: count(CandidateClass::Enclosed),
+            at_light: count(CandidateClass::AtLight),
         }
     }
 }

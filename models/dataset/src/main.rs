@@ -117,6 +117,7 @@ struct LevelEntry {
     candidates: usize,
     free: usize,
     inside_geometry: usize,
+    at_light: usize,
     keep_counts: Vec<usize>,
     prefix: String,
 }
@@ -282,6 +283,7 @@ fn generate(a: GenerateArgs) -> Result<()> {
             candidates: p.set.counts.total,
             free: n,
             inside_geometry: p.set.counts.inside_geometry,
+            at_light: p.set.counts.at_light,
             keep_counts,
             prefix,
         });
@@ -316,6 +318,7 @@ fn generate(a: GenerateArgs) -> Result<()> {
             "teacher_eps": a.baking.eps,
             "teacher_ref_samples": a.baking.samples * 4,
             "max_cells": lpnn_tests::procedural::MAX_CELLS,
+            "light_clearance_spacings": ChainSettings::default().classify.light_clearance,
         },
         "rt_levels": RT_LEVELS,
         "files": ["features (N x 30)", "rank (N x 1, 1 = most important)", "keep (N x 3, 1 = kept at R_t 0.5, 0.75, 0.9)", "positions (N x 3, world metres)"],
