@@ -26,8 +26,8 @@ use crate::backend::{BakeBackend, BakeError, Tick};
 use crate::bvh::SceneBvh;
 use crate::radiance::Tracer;
 use crate::scene::{Light, LightKind};
-use glam::Vec3;
-use lpnn_core::candidates::CandidateClass;
+use glam::{IVec3, UVec3, Vec3};
+use lpnn_core::candidates::{CandidateClass, Lattice};
 use lpnn_core::ray::{Hit, Ray, RayQuery};
 use lpnn_core::rng::{stage, stream};
 use lpnn_core::sphere::{fibonacci_point, random_rotation};
@@ -122,20 +122,40 @@ fn rays_of(p: Vec3, settings: &ClassifySettings, stream_id: u64) -> Vec<Ray> {
         .collect()
 }
 
-/// Which of `points` lie closer than `radius` (metres, scene-local frame like the points) to a
-/// point or spot light of `lights`. Directional lights have no position. A radius of 0 (or
-/// below) marks none.
-pub fn at_lights(points: &[Vec3], lights: &[Light], radius: f32) -> Vec<bool> {
-    let near: Vec<Vec3> = lights
+/// Which candidates of `lattice` lie closer than `radius` (metres, the scene's local frame like
+/// the lattice) to a point or spot light of `lights`, indexed like the lattice. Directional
+/// lights have no position; a radius of 0 (or below) marks none. Each light visits only the
+/// lattice box around it, so the cost is the number of lights times the box, not times the
+/// candidates: scenes with thousands of lamps stay cheap.
+pub fn at_lights(lattice: &Lattice, lights: &[Light], radius: f32) -> Vec<bool> {
+    let mut near = vec![false; lattice.len()];
+    if !(radius > 0.0) || lattice.is_empty() {
+        return near;
+    }
+    let r2 = radius * radius;
+    let last = lattice.dims.as_ivec3() - 1;
+    for l in lights
         .iter()
         .filter(|l| !matches!(l.kind, LightKind::Directional))
-        .map(|l| l.position)
-        .collect();
-    let r2 = radius * radius;
-    points
-        .par_iter()
-        .map(|p| radius > 0.0 && near.iter().any(|l| (*l - *p).length_squared() < r2))
-        .collect()
+    {
+        // One cell wider than the ball on each side, then the exact test on the positions the
+        // chain bakes, so rounding cannot miss a candidate.
+        let rel = (l.position - lattice.origin) / lattice.spacing;
+        let reach = radius / lattice.spacing;
+        let lo = ((rel - reach).floor().as_ivec3() - 1).clamp(IVec3::ZERO, last);
+        let hi = ((rel + reach).ceil().as_ivec3() + 1).clamp(IVec3::ZERO, last);
+        for z in lo.z..=hi.z {
+            for y in lo.y..=hi.y {
+                for x in lo.x..=hi.x {
+                    let i = lattice.index(UVec3::new(x as u32, y as u32, z as u32));
+                    if (lattice.position(i) - l.position).length_squared() < r2 {
+                        near[i] = true;
+                    }
+                }
+            }
+        }
+    }
+    near
 }
 
 /// The class that a point's hits say.
@@ -152,5 +172,79 @@ fn decide(hits: &[Option<Hit>], settings: &ClassifySettings) -> CandidateClass {
         CandidateClass::Enclosed
     } else {
         CandidateClass::Free
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use lpnn_core::candidates::Density;
+
+    fn light(kind: LightKind, position: Vec3) -> Light {
+        Light {
+            kind,
+            position,
+            direction: Vec3::NEG_Y,
+            intensity: Vec3::ONE,
+            range: None,
+        }
+    }
+
+    /// The lattice box each light visits finds exactly what testing every candidate finds, for
+    /// lights inside, on cell faces, at candidates and outside the lattice, and radii from a
+    /// tenth to two spacings.
+    #[test]
+    fn at_lights_matches_testing_every_candidate() {
+        let lattice = Lattice::new(
+            Vec3::new(-1.0, 0.0, 2.0),
+            Vec3::new(2.5, 2.0, 5.0),
+            Density::Spacing(0.5),
+        )
+        .unwrap();
+        let points = lattice.positions();
+        // A fixed walk over awkward positions (no RNG needed): candidates, faces between them,
+        // corners and points past the bounds.
+        let mut lights = Vec::new();
+        for k in 0..60 {
+            let t = k as f32;
+            let p = Vec3::new(
+                -1.6 + (t * 0.37) % 4.6,
+                -0.5 + (t * 0.61) % 3.0,
+                1.4 + (t * 0.23) % 4.2,
+            );
+            let p = if k % 5 == 0 {
+                points[(k * 7) % points.len()]
+            } else {
+                p
+            };
+            let kind = if k % 2 == 0 {
+                LightKind::Point
+            } else {
+                LightKind::Spot {
+                    cos_inner: 0.9,
+                    cos_outer: 0.8,
+                }
+            };
+            lights.push(light(kind, p));
+        }
+        lights.push(light(LightKind::Directional, points[3]));
+        for radius in [0.05, 0.125, 0.25, 0.49, 1.0] {
+            let got = at_lights(&lattice, &lights, radius);
+            let want: Vec<bool> = points
+                .iter()
+                .map(|q| {
+                    lights.iter().any(|l| {
+                        !matches!(l.kind, LightKind::Directional)
+                            && (*q - l.position).length_squared() < radius * radius
+                    })
+                })
+                .collect();
+            assert_eq!(got, want, "radius {radius}");
+            assert!(got.iter().any(|b| *b), "radius {radius} marks some");
+        }
+        // The directional light sits on candidate 3 and marks nothing; radius 0 marks nothing.
+        let only_sun = [light(LightKind::Directional, points[3])];
+        assert!(!at_lights(&lattice, &only_sun, 0.3).iter().any(|b| *b));
+        assert!(!at_lights(&lattice, &lights, 0.0).iter().any(|b| *b));
     }
 }

@@ -232,7 +232,11 @@ pub fn bake_candidates(
     let mut classes = classify(tracer, backend, &points, &cs, &|n| bar.inc(n))?;
     // At a light is decided on what is not already inside geometry, before baking: those are
     // never baked.
-    let near = at_lights(&points, &scene.lights, cs.light_clearance * lattice.spacing);
+    let near = at_lights(
+        &lattice,
+        &scene.lights,
+        cs.light_clearance * lattice.spacing,
+    );
     for (c, near) in classes.iter_mut().zip(near) {
         if near && *c != CandidateClass::InsideGeometry {
             *c = CandidateClass::AtLight;
