@@ -705,7 +705,7 @@ fn candidates_at_punctual_lights_are_left_out() {
     );
     let scene = load(&g);
     let bvh = SceneBvh::build(&scene);
-    let bake = |clearance: f32| {
+    let try_bake = |clearance: f32| {
         let mut c = ChainSettings {
             density: Density::Resolution(4),
             ..Default::default()
@@ -718,8 +718,12 @@ fn candidates_at_punctual_lights_are_left_out() {
             &c,
             &Progress::quiet(),
         )
-        .unwrap()
     };
+    let bake = |clearance: f32| try_bake(clearance).unwrap();
+    for bad in [-0.1, f32::NAN, f32::INFINITY] {
+        let e = try_bake(bad).unwrap_err().to_string();
+        assert!(e.contains("light clearance"), "{bad}: {e}");
+    }
     let set = bake(0.25);
     assert_eq!(set.counts.at_light, 1, "{:?}", set.counts);
     assert_eq!(

@@ -129,19 +129,22 @@ fn rays_of(p: Vec3, settings: &ClassifySettings, stream_id: u64) -> Vec<Ray> {
 /// candidates: scenes with thousands of lamps stay cheap.
 pub fn at_lights(lattice: &Lattice, lights: &[Light], radius: f32) -> Vec<bool> {
     let mut near = vec![false; lattice.len()];
-    if !(radius > 0.0) || lattice.is_empty() {
+    if radius.is_nan() || radius <= 0.0 || lattice.is_empty() {
         return near;
     }
     let r2 = radius * radius;
     let last = lattice.dims.as_ivec3() - 1;
+    // Past the lattice's own extent a wider box visits nothing more (and stays in i32).
+    let cap = lattice.dims.max_element() as f32 + 2.0;
     for l in lights
         .iter()
         .filter(|l| !matches!(l.kind, LightKind::Directional))
     {
         // One cell wider than the ball on each side, then the exact test on the positions the
         // chain bakes, so rounding cannot miss a candidate.
-        let rel = (l.position - lattice.origin) / lattice.spacing;
-        let reach = radius / lattice.spacing;
+        let rel = ((l.position - lattice.origin) / lattice.spacing)
+            .clamp(Vec3::splat(-cap), lattice.dims.as_vec3() + cap);
+        let reach = (radius / lattice.spacing).min(cap);
         let lo = ((rel - reach).floor().as_ivec3() - 1).clamp(IVec3::ZERO, last);
         let hi = ((rel + reach).ceil().as_ivec3() + 1).clamp(IVec3::ZERO, last);
         for z in lo.z..=hi.z {
@@ -228,7 +231,7 @@ mod tests {
             lights.push(light(kind, p));
         }
         lights.push(light(LightKind::Directional, points[3]));
-        for radius in [0.05, 0.125, 0.25, 0.49, 1.0] {
+        for radius in [0.05, 0.125, 0.25, 0.49, 1.0, 1e30, f32::INFINITY] {
             let got = at_lights(&lattice, &lights, radius);
             let want: Vec<bool> = points
                 .iter()

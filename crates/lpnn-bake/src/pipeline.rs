@@ -55,7 +55,8 @@ impl Default for ChainSettings {
 
 impl ChainSettings {
     /// Refuses settings no scene can bake: a user box that is not finite or whose minimum is
-    /// above its maximum on an axis (it is never swapped silently). [`bake_candidates`] checks
+    /// above its maximum on an axis (it is never swapped silently), and a light clearance that
+    /// is negative or not finite. [`bake_candidates`] checks
     /// it; callers can check first to fail before importing.
     pub fn check(&self) -> Result<(), ChainError> {
         if let Some((lo, hi)) = self.bounds {
@@ -73,6 +74,10 @@ impl ChainSettings {
                     ["x", "y", "z"][k]
                 )));
             }
+        }
+        let c = self.classify.light_clearance;
+        if !(c.is_finite() && c >= 0.0) {
+            return Err(ChainError::LightClearance(c));
         }
         Ok(())
     }
@@ -97,6 +102,8 @@ pub enum ChainError {
     Bounds(String),
     #[error("bounds ({}, {}, {})..({}, {}, {}) m do not overlap the scene", .0.x, .0.y, .0.z, .1.x, .1.y, .1.z)]
     BoundsOutsideScene(DVec3, DVec3),
+    #[error("light clearance {0} spacings: must be finite and at least 0 (0 turns it off)")]
+    LightClearance(f32),
     #[error(transparent)]
     Backend(#[from] crate::backend::BakeError),
 }
