@@ -4,7 +4,8 @@
 //! them are classified as such), with doors and windows cut out of them; ceilings vary in height.
 //! Light is a mix of a sun (`KHR_lights_punctual` directional) through windows, skylights or an
 //! open roof, a constant sky (returned beside the glTF: the baker takes it as `Sky::Constant`),
-//! coloured point and spot lights, and emissive ceiling panels, each scaled bright or dim.
+//! coloured point and spot lights, and emissive ceiling panels, each scaled bright or dim. A
+//! share of the open levels ([`NIGHT_SHARE`]) is at night: no sun, a black sky, lamps inside.
 //! Furniture-like boxes and cylinders stand on the floors.
 //!
 //! Every level is a pure function of its seed ([`level`]); [`GENERATOR_VERSION`] names the
@@ -18,7 +19,7 @@ use rand_pcg::Pcg64Mcg;
 use serde_json::json;
 
 /// Changes whenever a seed's level changes.
-pub const GENERATOR_VERSION: &str = "lpnn-procedural-1";
+pub const GENERATOR_VERSION: &str = "lpnn-procedural-2";
 
 /// The kinds of level.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -54,6 +55,9 @@ pub struct Level {
     pub lights: (u32, u32, u32, u32),
     /// Whether light from outside can enter (windows, skylights, open roof or sides).
     pub open: bool,
+    /// An open level at night: no sun and a black sky, lit from inside only, its openings
+    /// letting light out (as the open front of a Cornell box does).
+    pub night: bool,
 }
 
 /// An opening in a wall: `[u0, u1] x [v0, v1]` along the wall and up from its foot, metres.
@@ -69,6 +73,8 @@ struct Builder {
     lights: (u32, u32, u32, u32),
     /// Global brightness scale (dim to bright levels).
     exposure: f32,
+    /// Drawn for every level; it applies to open ones only (see [`Level::night`]).
+    night: bool,
 }
 
 impl Builder {
@@ -266,6 +272,13 @@ impl Builder {
         self.lights.3 += 1;
     }
 
+    /// The sun, by day; nothing at night.
+    fn outside(&mut self) {
+        if !self.night {
+            self.sun();
+        }
+    }
+
     fn sun(&mut self) {
         // Elevation 20 to 70 degrees, any azimuth; -Z of the node is the light's direction.
         let elev = self.range(0.35, 1.2);
@@ -288,6 +301,11 @@ impl Builder {
 /// Candidates a level's lattice aims at, at most (the teacher runs to 4 probes on each).
 pub const MAX_CELLS: f64 = 2400.0;
 
+/// The share of open levels generated at night (lpnn-procedural-2): openings to a black
+/// outside, lit from inside only. Version 1 had none, and the shared scenes' Cornell boxes (an
+/// open side, an emissive ceiling quad, no sky) were the scorer's worst.
+pub const NIGHT_SHARE: f64 = 0.35;
+
 /// The lattice spacing (metres) the dataset uses for a level of bounding-box extent `ext` and
 /// seed `seed`: 10 to 20 cells along the longest axis and at least 3 across the shortest,
 /// coarser where that would exceed [`MAX_CELLS`].
@@ -309,6 +327,9 @@ pub fn level(seed: u64) -> Level {
         _ => Kind::Courtyard,
     };
     let exposure = 10f32.powf(rng.random_range(-1.0..1.0));
+    // Night is drawn from a stream of its own, so that every level it leaves by day is the
+    // same as in lpnn-procedural-1, draw for draw.
+    let night = Pcg64Mcg::seed_from_u64(seed ^ 0x5EED_1E7E_2000_0002).random_bool(NIGHT_SHARE);
     let mut b = Builder {
         rng,
         shell: MeshData::default(),
@@ -317,6 +338,7 @@ pub fn level(seed: u64) -> Level {
         gltf: Gltf::new(),
         lights: (0, 0, 0, 0),
         exposure,
+        night,
     };
     let t = b.range(0.1, 0.4);
     let (w, d, h, open) = match kind {
@@ -330,7 +352,8 @@ pub fn level(seed: u64) -> Level {
     if b.lights == (0, 0, 0, 0) {
         b.point_light(Vec3::new(w / 2.0, h * 0.7, d / 2.0), w.max(d));
     }
-    let sky = if open {
+    let night = open && b.night;
+    let sky = if open && !night {
         let s = exposure * b.range(0.2, 3.0);
         let tint = b.light_colour();
         tint.map(|c| c * s)
@@ -366,6 +389,7 @@ pub fn level(seed: u64) -> Level {
         size: Vec3::new(w, h, d),
         lights,
         open,
+        night,
     }
 }
 
@@ -419,9 +443,9 @@ fn room(b: &mut Builder, t: f32) -> (f32, f32, f32, bool) {
     b.wall(2, 0.0, d, -t / 2.0, t, -t, h + 2.0 * t, &[]);
     b.wall(2, 0.0, d, w + t / 2.0, t, -t, h + 2.0 * t, &[]);
     if open {
-        b.sun();
+        b.outside();
     }
-    if !open || b.chance(0.5) {
+    if !open || b.night || b.chance(0.5) {
         interior_lights(b, 0.0, w, 0.0, d, h);
     }
     let n = b.rng.random_range(0..6);
@@ -492,7 +516,7 @@ fn flat(b: &mut Builder, t: f32) -> (f32, f32, f32, bool) {
         }
     }
     if open {
-        b.sun();
+        b.outside();
     }
     for i in 0..nx {
         for k in 0..nz {
@@ -566,7 +590,7 @@ fn corridor(b: &mut Builder, t: f32) -> (f32, f32, f32, bool) {
         }
     }
     if open {
-        b.sun();
+        b.outside();
     }
     (len, d, h, open)
 }
@@ -631,9 +655,9 @@ fn atrium(b: &mut Builder, t: f32) -> (f32, f32, f32, bool) {
         }
     }
     if open {
-        b.sun();
+        b.outside();
     }
-    if !open || b.chance(0.6) {
+    if !open || b.night || b.chance(0.6) {
         interior_lights(b, 0.0, w, 0.0, d, h);
     }
     let n = b.rng.random_range(3..20);
@@ -661,11 +685,41 @@ fn courtyard(b: &mut Builder, t: f32) -> (f32, f32, f32, bool) {
     b.wall(0, -t, w + t, d + t / 2.0, t, 0.0, h2, &[]);
     b.wall(2, 0.0, d, -t / 2.0, t, 0.0, h, &[]);
     b.wall(2, 0.0, d, w + t / 2.0, t, 0.0, h2, &[]);
-    b.sun();
-    if b.chance(0.4) {
+    b.outside();
+    if b.night || b.chance(0.4) {
         interior_lights(b, 0.0, w, 0.0, d, h);
     }
     let n = b.rng.random_range(2..12);
     b.furnish(0.0, w, 0.0, d, h, n);
     (w, d, h, true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Night levels are open, sunless, under a black sky and lit from inside; about
+    /// [`NIGHT_SHARE`] of the open levels are drawn at night, and no closed level is.
+    #[test]
+    fn night_levels_are_lit_from_inside_only() {
+        let (mut open, mut night) = (0, 0);
+        for seed in 0..160 {
+            let l = level(seed);
+            open += usize::from(l.open);
+            if !l.night {
+                continue;
+            }
+            night += 1;
+            assert!(l.open, "seed {seed}: a closed level at night");
+            assert_eq!(l.lights.0, 0, "seed {seed}: a sun at night");
+            assert_eq!(l.sky, [0.0; 3], "seed {seed}: a sky at night");
+            let (_, point, spot, panels) = l.lights;
+            assert!(point + spot + panels > 0, "seed {seed}: no lamp at night");
+        }
+        let share = night as f64 / open as f64;
+        assert!(
+            (0.2..0.5).contains(&share),
+            "{night} of {open} open levels at night"
+        );
+    }
 }

@@ -110,6 +110,7 @@ struct LevelEntry {
     split: &'static str,
     size_m: [f32; 3],
     open: bool,
+    night: bool,
     sky: [f32; 3],
     lights: LightCounts,
     triangles: usize,
@@ -271,6 +272,7 @@ fn generate(a: GenerateArgs) -> Result<()> {
             split: split(i),
             size_m: l.size.to_array(),
             open: l.open,
+            night: l.night,
             sky: l.sky,
             lights: LightCounts {
                 sun: l.lights.0,
