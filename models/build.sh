@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Rebuilds the shipped scorer end to end and its model card's quality table:
-#   1. the dataset: 500 generated levels labelled by the greedy teacher (about 13 min on 2 cores)
+#   1. the dataset: 500 generated levels labelled by the greedy teacher (about 11 min on 2 cores)
 #   2. the model: models/lpnn.onnx, models/lpnn.train.json, models/train/curves.csv and the
 #      parity files models/parity/*.npy (about 2 min)
-#   3. the quality table: models/quality.md and models/quality.json (about 8 min)
+#   3. the quality table: models/quality.md and models/quality.json (about 10 min)
 # Usage: bash models/build.sh [DATA_DIR]   (default: target/lpnn-data; reused when present)
 # Needs the trainer's environment: bash scripts/setup.sh --train
 set -euo pipefail
