@@ -273,13 +273,10 @@ impl Builder {
     }
 
     /// The sun, by day; nothing at night.
-    fn outside(&mut self) {
-        if !self.night {
-            self.sun();
-        }
-    }
-
     fn sun(&mut self) {
+        if self.night {
+            return;
+        }
         // Elevation 20 to 70 degrees, any azimuth; -Z of the node is the light's direction.
         let elev = self.range(0.35, 1.2);
         let azim = self.range(0.0, std::f32::consts::TAU);
@@ -443,7 +440,7 @@ fn room(b: &mut Builder, t: f32) -> (f32, f32, f32, bool) {
     b.wall(2, 0.0, d, -t / 2.0, t, -t, h + 2.0 * t, &[]);
     b.wall(2, 0.0, d, w + t / 2.0, t, -t, h + 2.0 * t, &[]);
     if open {
-        b.outside();
+        b.sun();
     }
     if !open || b.night || b.chance(0.5) {
         interior_lights(b, 0.0, w, 0.0, d, h);
@@ -516,7 +513,7 @@ fn flat(b: &mut Builder, t: f32) -> (f32, f32, f32, bool) {
         }
     }
     if open {
-        b.outside();
+        b.sun();
     }
     for i in 0..nx {
         for k in 0..nz {
@@ -590,7 +587,7 @@ fn corridor(b: &mut Builder, t: f32) -> (f32, f32, f32, bool) {
         }
     }
     if open {
-        b.outside();
+        b.sun();
     }
     (len, d, h, open)
 }
@@ -655,7 +652,7 @@ fn atrium(b: &mut Builder, t: f32) -> (f32, f32, f32, bool) {
         }
     }
     if open {
-        b.outside();
+        b.sun();
     }
     if !open || b.night || b.chance(0.6) {
         interior_lights(b, 0.0, w, 0.0, d, h);
@@ -685,7 +682,7 @@ fn courtyard(b: &mut Builder, t: f32) -> (f32, f32, f32, bool) {
     b.wall(0, -t, w + t, d + t / 2.0, t, 0.0, h2, &[]);
     b.wall(2, 0.0, d, -t / 2.0, t, 0.0, h, &[]);
     b.wall(2, 0.0, d, w + t / 2.0, t, 0.0, h2, &[]);
-    b.outside();
+    b.sun();
     if b.night || b.chance(0.4) {
         interior_lights(b, 0.0, w, 0.0, d, h);
     }

@@ -924,26 +924,30 @@ fn a_one_layer_lattice_is_placed_without_the_polish() {
     // Bounds one cell thick: every candidate in one plane, where greedy's local updates have
     // no cells (it took 9.6 s at this size before the polish checked for a volume).
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("flat.json");
-    let r = lpnn()
-        .args([
-            "-q",
-            "bake",
-            "--rt",
-            "0.9",
-            "--resolution",
-            "24",
-            "--bounds=-1,1,-1,1,1.001,1",
-            "--no-eval",
-            "--scene",
-        ])
-        .arg(scene("cornell_box.glb"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let bake = |name: &str, extra: &[&str]| -> serde_json::Value {
+        let out = dir.path().join(name);
+        let r = lpnn()
+            .args([
+                "-q",
+                "bake",
+                "--rt",
+                "0.9",
+                "--resolution",
+                "24",
+                "--bounds=-1,1,-1,1,1.001,1",
+                "--no-eval",
+            ])
+            .args(extra)
+            .arg("--scene")
+            .arg(scene("cornell_box.glb"))
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap()
+    };
+    let v = bake("flat.json", &[]);
     let d = &v["provenance"]["method_details"];
     assert_eq!(d["polish"], true);
     assert_eq!(d["polished"], false, "{d}");
@@ -954,26 +958,6 @@ fn a_one_layer_lattice_is_placed_without_the_polish() {
         ((free as f64) * 0.1).round() as u64
     );
     // Left unpolished, it keeps exactly what --no-polish keeps.
-    let plain = dir.path().join("plain.json");
-    let r = lpnn()
-        .args([
-            "-q",
-            "bake",
-            "--rt",
-            "0.9",
-            "--resolution",
-            "24",
-            "--bounds=-1,1,-1,1,1.001,1",
-            "--no-eval",
-            "--no-polish",
-            "--scene",
-        ])
-        .arg(scene("cornell_box.glb"))
-        .arg("--out")
-        .arg(&plain)
-        .output()
-        .unwrap();
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let w: serde_json::Value = serde_json::from_slice(&std::fs::read(&plain).unwrap()).unwrap();
+    let w = bake("plain.json", &["--no-polish"]);
     assert_eq!(v["probes"], w["probes"]);
 }
