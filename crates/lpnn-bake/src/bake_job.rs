@@ -195,20 +195,8 @@ pub fn prepare(
     // Greedy is driven by EPs of its own; the error is measured at an independent set, so that
     // a method is never scored on the points it optimised.
     let t = Instant::now();
-    let half = DVec3::splat(set.lattice.spacing as f64 * 0.5);
-    let lo = set.world_position(0) - half;
-    let hi = set.world_position(set.classes.len() - 1) + half;
-    let bake_eps = |seed: u64| -> Result<crate::eval_points::EvalPoints, JobError> {
-        let mut es = job.eval;
-        es.seed = seed;
-        es.bounces = chain.radiance.bounces;
-        let eps =
-            bake_eval_points(tracer, backend, lo, hi, &es, progress).map_err(ChainError::from)?;
-        if eps.positions.is_empty() {
-            return Err(JobError::NoEvalPoints);
-        }
-        Ok(eps)
-    };
+    let bake_eps =
+        |seed: u64| lattice_eval_points(tracer, backend, &set, &chain, &job.eval, seed, progress);
     let eval = if job.evaluate {
         Some(bake_eps(job.seed)?)
     } else {
@@ -244,6 +232,33 @@ pub fn prepare(
         progress: *progress,
         skipped,
     })
+}
+
+/// EPs with `settings` (their seed `seed`, the chain's bounces) in the box of `set`'s lattice
+/// (half a spacing past its outer candidates), baked: what [`prepare`] measures and drives
+/// methods with, public so that a study can measure at references of its own sample count.
+pub fn lattice_eval_points(
+    tracer: &Tracer,
+    backend: &dyn BakeBackend,
+    set: &crate::pipeline::CandidateSet,
+    chain: &ChainSettings,
+    settings: &EvalSettings,
+    seed: u64,
+    progress: &Progress,
+) -> Result<crate::eval_points::EvalPoints, JobError> {
+    let half = DVec3::splat(set.lattice.spacing as f64 * 0.5);
+    let lo = set.world_position(0) - half;
+    let hi = set.world_position(set.classes.len() - 1) + half;
+    let es = EvalSettings {
+        seed,
+        bounces: chain.radiance.bounces,
+        ..*settings
+    };
+    let eps = bake_eval_points(tracer, backend, lo, hi, &es, progress).map_err(ChainError::from)?;
+    if eps.positions.is_empty() {
+        return Err(JobError::NoEvalPoints);
+    }
+    Ok(eps)
 }
 
 /// Places one method at one target on prepared candidates and measures it.

@@ -7,13 +7,17 @@
 //! places: spread selection, then the polish), lpnn without the polish (`--no-polish`), lpnn
 //! with the paper's top-k and no polish, and with `--teacher-spread` the teacher's
 //! own order behind the spread selection (what a perfect imitation of greedy's ranks would give
-//! behind that selection).
+//! behind that selection). Per group and R_t the table also has the noise floor (the metrics
+//! between the references and their re-bake) and, for lpnn against the better baseline, a
+//! seeded bootstrap interval over the levels: how far the bar's ratio could move with another
+//! draw of levels.
 
 use crate::{RT_LEVELS, bake_level, chain, read_manifest};
 use anyhow::{Context, Result};
 use lpnn_bake::backend::CpuBackend;
-use lpnn_bake::bake_job::{JobTarget, Prepared, place, prepare};
+use lpnn_bake::bake_job::{BakeJob, JobTarget, Prepared, lattice_eval_points, place, prepare};
 use lpnn_bake::bvh::SceneBvh;
+use lpnn_bake::eval_points::EvalSettings;
 use lpnn_bake::output::write_atomic;
 use lpnn_bake::pipeline::Progress;
 use lpnn_bake::radiance::Tracer;
@@ -56,6 +60,11 @@ pub struct QualityArgs {
     /// the best a perfect imitation of greedy's ranks could do behind that selection.
     #[arg(long)]
     teacher_spread: bool,
+    /// Directions of the measuring EPs' references (default: 4x --samples). The EPs that drive
+    /// greedy keep 4x --samples whatever this says, as `lpnn-dataset generate` bakes them, so
+    /// that only the measurement changes.
+    #[arg(long)]
+    ref_samples: Option<u32>,
 }
 
 /// Greedy run down to 4 probes, its order of importance taken as scores, kept by
@@ -97,7 +106,12 @@ struct Cell {
     vvp21: f64,
     vvp21_rgb: f64,
     rmse: f64,
+    /// The noise floor: the same metrics between the reference and an independent re-bake of
+    /// the evaluation points (no method can be told apart from noise below them).
     noise_display: f64,
+    noise_vvp21: f64,
+    noise_vvp21_rgb: f64,
+    noise_rmse: f64,
 }
 
 /// A metric of a cell.
@@ -110,6 +124,14 @@ const METRICS: [(&str, Metric); 4] = [
     ("VVP21 chr %", |c| c.vvp21),
     ("VVP21 RGB %", |c| c.vvp21_rgb),
     ("rel RMSE", |c| c.rmse),
+];
+
+/// The noise floor's values of [`METRICS`], in the same order.
+const NOISE: [Metric; 4] = [
+    |c| c.noise_display,
+    |c| c.noise_vvp21,
+    |c| c.noise_vvp21_rgb,
+    |c| c.noise_rmse,
 ];
 
 fn measure(
@@ -145,6 +167,9 @@ fn measure(
                 vvp21_rgb: r.layout.vvp21_rgb_percent,
                 rmse: r.layout.relative_rmse,
                 noise_display: r.noise_floor.display_percent,
+                noise_vvp21: r.noise_floor.vvp21_percent,
+                noise_vvp21_rgb: r.noise_floor.vvp21_rgb_percent,
+                noise_rmse: r.noise_floor.relative_rmse,
             });
         }
     }
@@ -157,8 +182,33 @@ const NEEDS: Needs = Needs {
     triangles: false,
 };
 
+/// The job's candidates and driving EPs, and measuring EPs (the job's seed) whose references
+/// take `ref_samples` directions.
+fn prepare_measured(tracer: &Tracer, job: &BakeJob, ref_samples: u32) -> Result<Prepared> {
+    let unmeasured = BakeJob {
+        evaluate: false,
+        ..job.clone()
+    };
+    let mut p = prepare(tracer, &CpuBackend, &unmeasured, NEEDS, &Progress::quiet())?;
+    let settings = EvalSettings {
+        ref_samples,
+        ..job.eval
+    };
+    p.eval = Some(lattice_eval_points(
+        tracer,
+        &CpuBackend,
+        &p.set,
+        &p.chain,
+        &settings,
+        job.seed,
+        &Progress::quiet(),
+    )?);
+    Ok(p)
+}
+
 pub fn run(a: QualityArgs) -> Result<()> {
     let manifest = read_manifest(&a.data)?;
+    let ref_samples = a.ref_samples.unwrap_or(4 * a.baking.samples).max(1);
     let threads = rayon::current_num_threads();
     let mut names = vec![
         "uniform",
@@ -209,13 +259,7 @@ pub fn run(a: QualityArgs) -> Result<()> {
         let j = a
             .baking
             .job(chain(b.spacing, a.baking.samples, seed), seed, true);
-        let p = prepare(
-            &Tracer::new(&b.scene, &b.bvh, &b.sky),
-            &CpuBackend,
-            &j,
-            NEEDS,
-            &Progress::quiet(),
-        )?;
+        let p = prepare_measured(&Tracer::new(&b.scene, &b.bvh, &b.sky), &j, ref_samples)?;
         let name = format!("level {} ({})", e["index"], b.level.kind.name());
         let group = if a.split == "test" {
             "test levels"
@@ -249,13 +293,7 @@ pub fn run(a: QualityArgs) -> Result<()> {
             let mut c = chain(1.0, a.baking.samples, 0);
             c.density = Density::Resolution(12);
             let j = a.baking.job(c, 0, true);
-            let p = prepare(
-                &Tracer::new(&scene, &bvh, &Sky::None),
-                &CpuBackend,
-                &j,
-                NEEDS,
-                &Progress::quiet(),
-            )?;
+            let p = prepare_measured(&Tracer::new(&scene, &bvh, &Sky::None), &j, ref_samples)?;
             let name = f.file_name().unwrap().to_string_lossy().into_owned();
             measure(&name, "shared scenes", &p, &methods, 0, &mut cells)?;
             eprintln!("{name}: {} free candidates", p.positions.len());
@@ -287,6 +325,44 @@ pub fn run(a: QualityArgs) -> Result<()> {
 fn mean(v: impl Iterator<Item = f64>) -> f64 {
     let v: Vec<f64> = v.collect();
     v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+/// Resamples of [`bootstrap_interval`].
+const RESAMPLES: usize = 2000;
+
+/// The 5th and 95th percentiles, over [`RESAMPLES`] resamples of the levels with replacement
+/// (seeded: the same cells give the same interval), of `mean(lpnn) / min(mean(uniform),
+/// mean(random))` for metric `f`: how far the bar's ratio could move with another draw of
+/// levels. The three slices hold one cell per level, in the same order.
+fn bootstrap_interval(
+    lpnn: &[&Cell],
+    uniform: &[&Cell],
+    random: &[&Cell],
+    f: Metric,
+) -> (f64, f64) {
+    use rand::Rng;
+    let n = lpnn.len();
+    if n == 0 || uniform.len() != n || random.len() != n {
+        return (f64::NAN, f64::NAN);
+    }
+    let mut rng = lpnn_core::rng::stream(0, lpnn_core::rng::stage::EVAL, n as u64);
+    let mut ratios: Vec<f64> = (0..RESAMPLES)
+        .map(|_| {
+            let (mut l, mut u, mut r) = (0.0, 0.0, 0.0);
+            for _ in 0..n {
+                let k = rng.random_range(0..n);
+                l += f(lpnn[k]);
+                u += f(uniform[k]);
+                r += f(random[k]);
+            }
+            l / u.min(r)
+        })
+        .collect();
+    ratios.sort_by(f64::total_cmp);
+    (
+        ratios[RESAMPLES / 20],
+        ratios[RESAMPLES - 1 - RESAMPLES / 20],
+    )
 }
 
 /// Markdown: per group and R_t, each method's mean of every metric over the levels and the
@@ -326,6 +402,14 @@ fn table(cells: &[Cell], names: &[&str]) -> (String, String) {
                         .join(" | ")
                 ));
             }
+            // The floor is the same for every method (one re-bake per level): uniform's cells.
+            let u = at("uniform");
+            s.push_str(&format!(
+                "| {rt} | noise floor (re-baked references) | | | {} |\n",
+                NOISE
+                    .map(|f| format!("{:.4}", mean(u.iter().map(|c| f(c)))))
+                    .join(" | ")
+            ));
             let ratio = |a: &str, b: MeanOf| {
                 METRICS
                     .map(|(_, f)| {
@@ -351,6 +435,18 @@ fn table(cells: &[Cell], names: &[&str]) -> (String, String) {
                     "| {rt} | {m} / better of uniform, random (bar 0.90) | | | {} |\n",
                     ratio(m, &best_base)
                 ));
+                if m == "lpnn" {
+                    s.push_str(&format!(
+                    "| {rt} | lpnn / better of uniform, random: 90% interval over levels | | | {} |\n",
+                    METRICS
+                        .map(|(_, f)| {
+                            let (lo, hi) =
+                                bootstrap_interval(&at("lpnn"), &at("uniform"), &at("random"), f);
+                            format!("{lo:.2}–{hi:.2}")
+                        })
+                        .join(" | ")
+                ));
+                }
             }
             s.push_str(&format!(
                 "| {rt} | greedy / better of uniform, random | | | {} |\n",
@@ -359,10 +455,10 @@ fn table(cells: &[Cell], names: &[&str]) -> (String, String) {
         }
     }
     let summary = std::mem::take(&mut s);
-    s.push_str("\n### every level\n\n| level | R_t | method | probes | display % | VVP21 chr % | VVP21 RGB % | rel RMSE | noise display % |\n|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("\n### every level\n\n| level | R_t | method | probes | display % | VVP21 chr % | VVP21 RGB % | rel RMSE | noise display % | noise chr % |\n|---|---|---|---|---|---|---|---|---|---|\n");
     for c in cells {
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.4} | {:.3} |\n",
+            "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.4} | {:.3} | {:.3} |\n",
             c.level,
             c.rt,
             c.method,
@@ -371,8 +467,71 @@ fn table(cells: &[Cell], names: &[&str]) -> (String, String) {
             c.vvp21,
             c.vvp21_rgb,
             c.rmse,
-            c.noise_display
+            c.noise_display,
+            c.noise_vvp21
         ));
     }
     (summary, s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cell(method: &str, display: f64) -> Cell {
+        Cell {
+            level: String::new(),
+            group: "test levels",
+            method: method.to_string(),
+            rt: 0.5,
+            probes: 0,
+            place_ms: 0.0,
+            display,
+            vvp21: 0.0,
+            vvp21_rgb: 0.0,
+            rmse: 0.0,
+            noise_display: 0.0,
+            noise_vvp21: 0.0,
+            noise_vvp21_rgb: 0.0,
+            noise_rmse: 0.0,
+        }
+    }
+
+    fn cells(method: &str, v: &[f64]) -> Vec<Cell> {
+        v.iter().map(|x| cell(method, *x)).collect()
+    }
+
+    fn refs(v: &[Cell]) -> Vec<&Cell> {
+        v.iter().collect()
+    }
+
+    #[test]
+    fn the_interval_brackets_the_ratio_narrows_when_levels_agree_and_is_seeded() {
+        let display: Metric = |c| c.display;
+        // Levels that disagree: lpnn beats uniform by 0.5 on some and loses on one.
+        let l = cells("lpnn", &[8.0, 9.0, 12.0, 7.0, 10.0, 6.0]);
+        let u = cells("uniform", &[10.0, 10.0, 10.0, 10.0, 10.0, 10.0]);
+        let r = cells("random", &[11.0, 12.0, 11.0, 13.0, 12.0, 11.0]);
+        let (lo, hi) = bootstrap_interval(&refs(&l), &refs(&u), &refs(&r), display);
+        let point = 52.0 / 60.0;
+        assert!(lo < point && point < hi, "{lo} {point} {hi}");
+        assert!(hi - lo > 0.05, "{lo} {hi}");
+        assert_eq!(
+            bootstrap_interval(&refs(&l), &refs(&u), &refs(&r), display),
+            (lo, hi)
+        );
+        // Every level the same: every resample gives the same ratio.
+        let same = cells("lpnn", &[8.0; 6]);
+        let (a, b) = bootstrap_interval(&refs(&same), &refs(&u), &refs(&r), display);
+        assert!(
+            (a - 0.8).abs() < 1e-12 && (b - 0.8).abs() < 1e-12,
+            "{a} {b}"
+        );
+        // Mismatched slices give no interval rather than a wrong one.
+        assert!(
+            bootstrap_interval(&refs(&l[..3]), &refs(&u), &refs(&r), display)
+                .0
+                .is_nan()
+        );
+    }
 }
