@@ -436,16 +436,15 @@ fn table(cells: &[Cell], names: &[&str]) -> (String, String) {
                     ratio(m, &best_base)
                 ));
                 if m == "lpnn" {
+                    let (l, r) = (at("lpnn"), at("random"));
+                    let intervals = METRICS.map(|(_, f)| {
+                        let (lo, hi) = bootstrap_interval(&l, &u, &r, f);
+                        format!("{lo:.2}–{hi:.2}")
+                    });
                     s.push_str(&format!(
-                    "| {rt} | lpnn / better of uniform, random: 90% interval over levels | | | {} |\n",
-                    METRICS
-                        .map(|(_, f)| {
-                            let (lo, hi) =
-                                bootstrap_interval(&at("lpnn"), &at("uniform"), &at("random"), f);
-                            format!("{lo:.2}–{hi:.2}")
-                        })
-                        .join(" | ")
-                ));
+                        "| {rt} | lpnn / better of uniform, random: 90% interval over levels | | | {} |\n",
+                        intervals.join(" | ")
+                    ));
                 }
             }
             s.push_str(&format!(
@@ -508,7 +507,7 @@ mod tests {
     #[test]
     fn the_interval_brackets_the_ratio_narrows_when_levels_agree_and_is_seeded() {
         let display: Metric = |c| c.display;
-        // Levels that disagree: lpnn beats uniform by 0.5 on some and loses on one.
+        // Levels that disagree: lpnn beats uniform by 1 to 4 on five and loses on one.
         let l = cells("lpnn", &[8.0, 9.0, 12.0, 7.0, 10.0, 6.0]);
         let u = cells("uniform", &[10.0, 10.0, 10.0, 10.0, 10.0, 10.0]);
         let r = cells("random", &[11.0, 12.0, 11.0, 13.0, 12.0, 11.0]);
