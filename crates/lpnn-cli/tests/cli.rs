@@ -1,10 +1,20 @@
 //! The `lpnn` binary: outputs, errors, and that a failed run keeps what was there.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Output};
 
 fn lpnn() -> Command {
     Command::new(env!("CARGO_BIN_EXE_lpnn"))
+}
+
+/// Asserts that a run succeeded, with its stderr when it did not.
+fn assert_ok(r: &Output) {
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+}
+
+/// A JSON file the binary wrote.
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
 }
 
 fn scene(name: &str) -> PathBuf {
@@ -32,13 +42,13 @@ fn features_writes_json_and_npy() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_ok(&r);
     let stderr = String::from_utf8_lossy(&r.stderr);
     assert!(
         stderr.contains("free") && stderr.contains("inside geometry"),
         "{stderr}"
     );
-    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let json = read_json(&out);
     let free = json["counts"]["free"].as_u64().unwrap() as usize;
     assert_eq!(json["feature_layout"]["len"], 30);
     let cands = json["candidates"].as_array().unwrap();
@@ -84,9 +94,8 @@ fn same_seed_same_files_with_one_or_two_threads() {
             .arg(&out)
             .output()
             .unwrap();
-        assert!(r.status.success());
-        let mut json: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+        assert_ok(&r);
+        let mut json = read_json(&out);
         json["timings"] = serde_json::Value::Null;
         (json, std::fs::read(out.with_extension("npy")).unwrap())
     };
@@ -109,7 +118,7 @@ fn preview_writes_a_png() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_ok(&r);
     let img = image::open(&out).unwrap();
     assert_eq!((img.width(), img.height()), (40, 30));
     assert!(
@@ -183,7 +192,7 @@ fn eval_reports_metrics_and_noise_floor() {
         .arg(&cands)
         .output()
         .unwrap();
-    assert!(r.status.success());
+    assert_ok(&r);
     let r = lpnn()
         .args(["-q", "eval", "--eps", "32", "--json", "--scene"])
         .arg(scene("PCCMExample.glb"))
@@ -191,7 +200,7 @@ fn eval_reports_metrics_and_noise_floor() {
         .arg(&cands)
         .output()
         .unwrap();
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_ok(&r);
     let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
     assert_eq!(v["eps"], 32);
     assert_eq!(v["ref_samples"], 128, "4x the layout's samples");
@@ -214,7 +223,7 @@ fn eval_reports_metrics_and_noise_floor() {
     assert!(n["relative_rmse"].as_f64().unwrap() < 0.2, "{n}");
 
     // A broken layout names the file and the part.
-    let mut j: serde_json::Value = serde_json::from_slice(&std::fs::read(&cands).unwrap()).unwrap();
+    let mut j = read_json(&cands);
     let i = j["candidates"]
         .as_array()
         .unwrap()
@@ -265,13 +274,13 @@ fn bake_writes_layout_and_gltf_atomically() {
         .arg(&glb)
         .output()
         .unwrap();
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_ok(&r);
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(
         err.contains("kept") && err.contains("error at 32 EPs") && err.contains("placement"),
         "{err}"
     );
-    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let v = read_json(&out);
     assert_eq!(v["format"], "lpnn-layout");
     assert_eq!(
         v["probes"].as_array().unwrap().len(),
@@ -344,7 +353,7 @@ fn compare_writes_table_plots_and_pictures() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_ok(&r);
     let stdout = String::from_utf8_lossy(&r.stdout);
     for m in [
         "dense",
@@ -363,8 +372,7 @@ fn compare_writes_table_plots_and_pictures() {
         1 + 1 + 6 * 2,
         "header, dense once, six methods (lpnn with and without the polish) at two R_t"
     );
-    let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("compare.json")).unwrap()).unwrap();
+    let json = read_json(&out.join("compare.json"));
     assert_eq!(json["samples_sweep"].as_array().unwrap().len(), 2);
     // Every method keeps the count its R_t asks for, or its row says why (uniform's 5^3 lattice
     // has no regular sub-lattice of 25 at R_t 0.8); the table says it below.
@@ -432,7 +440,7 @@ fn eval_reads_a_baked_layout() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_ok(&r);
     let r = lpnn()
         .args(["-q", "eval", "--eps", "16", "--json", "--scene"])
         .arg(scene("PCCMExample.glb"))
@@ -440,13 +448,9 @@ fn eval_reads_a_baked_layout() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_ok(&r);
     let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
-    let probes = serde_json::from_slice::<serde_json::Value>(&std::fs::read(&out).unwrap())
-        .unwrap()["probes"]
-        .as_array()
-        .unwrap()
-        .len();
+    let probes = read_json(&out)["probes"].as_array().unwrap().len();
     assert_eq!(v["probes"], probes);
     assert!(
         v["report"]["layout"]["relative_rmse"]
@@ -484,9 +488,8 @@ fn bake_defaults_to_the_shipped_model_from_any_folder() {
         .arg(scene("cornell_box.glb"))
         .output()
         .unwrap();
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let v: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("layout.json")).unwrap()).unwrap();
+    assert_ok(&r);
+    let v = read_json(&dir.path().join("layout.json"));
     let p = &v["provenance"];
     // The default: lpnn's scores, the spread selection, then the polish.
     assert_eq!(p["method"], "lpnn+polish");
@@ -576,7 +579,7 @@ fn scorer_errors_are_clear_and_touch_no_output() {
         &["--method", "uniform", "--no-eval"],
         Some("/nonexistent/libonnxruntime.so"),
     );
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_ok(&r);
 }
 
 #[test]
@@ -601,7 +604,7 @@ fn max_error_says_whether_the_target_was_met() {
             .arg(&out)
             .output()
             .unwrap();
-        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        assert_ok(&r);
         String::from_utf8_lossy(&r.stderr).into_owned()
     };
     for method in ["lpnn", "greedy"] {
@@ -612,7 +615,7 @@ fn max_error_says_whether_the_target_was_met() {
         );
         let err = run(method, "150");
         assert!(err.contains("--max-error 150%: met"), "{method}: {err}");
-        let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+        let v = read_json(&out);
         let d = &v["provenance"]["method_details"];
         let met = if method == "lpnn" {
             // The polish came after the search, kept only where it did not raise the error.
@@ -860,7 +863,7 @@ fn gltf_out_writes_what_its_extension_names() {
             .unwrap()
     };
     let r = bake("level.gltf");
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_ok(&r);
     let text = std::fs::read(dir.path().join("level.gltf")).unwrap();
     let doc: serde_json::Value = serde_json::from_slice(&text).expect("a .gltf is JSON glTF");
     assert!(doc["scenes"][0]["extras"]["lpnn"]["probes"].is_array());
@@ -871,7 +874,7 @@ fn gltf_out_writes_what_its_extension_names() {
             .starts_with("data:")
     );
     let r = bake("level.glb");
-    assert!(r.status.success());
+    assert_ok(&r);
     assert!(
         std::fs::read(dir.path().join("level.glb"))
             .unwrap()
@@ -944,8 +947,8 @@ fn a_one_layer_lattice_is_placed_without_the_polish() {
             .arg(&out)
             .output()
             .unwrap();
-        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-        serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap()
+        assert_ok(&r);
+        read_json(&out)
     };
     let v = bake("flat.json", &[]);
     let d = &v["provenance"]["method_details"];
