@@ -603,8 +603,8 @@ fn unlit_pockets_in_double_sided_meshes_are_enclosed_not_free() {
             assert!(set.sh[i] != Sh9Rgb::ZERO, "free candidate {i} is unlit");
         }
     }
-    // A closed room with no light at all: nothing is lit, so nothing is called enclosed (the
-    // black scene is its own problem), and its candidates stay free.
+    // A closed room with no light at all is refused after its bake, saying what light it has;
+    // allowed, nothing is lit, so nothing is called enclosed, and its candidates stay free.
     let dark = load(&levels::furnace(Vec3::splat(1.0), 0.5, 0.0));
     let bvh = SceneBvh::build(&dark);
     let mut c = ChainSettings {
@@ -612,6 +612,19 @@ fn unlit_pockets_in_double_sided_meshes_are_enclosed_not_free() {
         ..Default::default()
     };
     c.radiance.samples = 16;
+    let e = bake_candidates(
+        &Tracer::new(&dark, &bvh, &Sky::None),
+        &CpuBackend,
+        &c,
+        &Progress::quiet(),
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("no light reached any of the 64 candidates"),
+        "{e}"
+    );
+    c.allow_unlit = true;
     let set = bake_candidates(
         &Tracer::new(&dark, &bvh, &Sky::None),
         &CpuBackend,

@@ -98,7 +98,7 @@ fn greedy_beats_random_and_uniform_and_degrades_with_budget() {
 }
 
 #[test]
-fn rt_zero_keeps_everything_and_tiny_budgets_degrade_gracefully() {
+fn rt_zero_keeps_everything_and_tiny_budgets_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let scene = shadow_scene(dir.path());
     let bvh = SceneBvh::build(&scene);
@@ -107,21 +107,23 @@ fn rt_zero_keeps_everything_and_tiny_budgets_degrade_gracefully() {
         out.layout.probes.len(),
         out.layout.provenance.free_candidates
     );
-    for (method, budget, kind) in [
-        ("random", 1, "point"),
-        ("random", 2, "line"),
-        ("random", 3, "plane"),
-        ("greedy", 4, "volume"),
-        ("uniform", 1, "point"),
-    ] {
+    // Fewer than four probes interpolate nothing in 3D: refused before the bake, saying so.
+    for (method, budget) in [("random", 1), ("random", 2), ("random", 3), ("uniform", 1)] {
+        let e = run(&scene, &bvh, &job(method, JobTarget::Budget(budget))).unwrap_err();
+        assert!(e.contains("at least 4 probes"), "{method} {budget}: {e}");
+    }
+    // So is an R_t that keeps fewer than four of the free candidates.
+    let free = out.layout.provenance.free_candidates as f64;
+    let e = run(
+        &scene,
+        &bvh,
+        &job("random", JobTarget::Rt(1.0 - 2.0 / free)),
+    )
+    .unwrap_err();
+    assert!(e.contains("keeps 2 of the"), "{e}");
+    for (method, budget) in [("random", 4), ("greedy", 4)] {
         let out = run(&scene, &bvh, &job(method, JobTarget::Budget(budget))).unwrap();
-        assert!(
-            out.layout.probes.len() <= budget.max(4),
-            "{method} {budget}"
-        );
-        if method == "random" {
-            assert_eq!(out.layout.kind, kind, "{method} {budget}");
-        }
+        assert_eq!(out.layout.probes.len(), 4, "{method} {budget}");
         let r = out.report.unwrap();
         assert!(r.layout.relative_rmse.is_finite());
     }
@@ -274,7 +276,7 @@ fn layouts_validate_against_the_schema() {
     let bvh = SceneBvh::build(&scene);
     for (method, target) in [
         ("greedy", JobTarget::Rt(0.7)),
-        ("random", JobTarget::Budget(3)),
+        ("random", JobTarget::Budget(4)),
         ("uniform", JobTarget::Rt(0.5)),
         ("lpnn", JobTarget::Rt(0.5)),
         ("lpnn", JobTarget::MaxError(20.0)),

@@ -24,7 +24,7 @@ use lpnn_core::eval::{CostMode, EpCost, Report, metrics};
 use lpnn_core::features::FeatureVector;
 use lpnn_core::layout::{Layout, Provenance, StageTimes};
 use lpnn_core::placement::{
-    Needs, Placement, PlacementError, PlacementInput, PlacementMethod, Target,
+    MIN_PROBES, Needs, Placement, PlacementError, PlacementInput, PlacementMethod, Target,
 };
 use lpnn_core::select::{SelectError, check_budget, keep_count};
 use lpnn_core::tetra::{TetraError, Tetrahedralization};
@@ -102,6 +102,19 @@ pub enum JobError {
         "no evaluation point lies in free space inside the bounds (the candidate lattice, or the evaluated layout's scene)"
     )]
     NoEvalPoints,
+    #[error(
+        "the target keeps {count} of the {free} free candidates; a layout needs at least {min} probes to interpolate between (a lower R_t, a larger budget, or a finer lattice)",
+        min = lpnn_core::placement::MIN_PROBES
+    )]
+    TooFewProbes { count: usize, free: usize },
+    #[error(
+        "every evaluation point's reference is zero: no light reaches the free space where the error is measured, so every error would read 0%; the scene has {sources}"
+    )]
+    UnlitEvalPoints { sources: String },
+    #[error(
+        "the error came out not finite ({what}): the light is beyond what f32 sums hold; scale the scene's light units down"
+    )]
+    NotFinite { what: &'static str },
 }
 
 /// The job's result.
@@ -161,6 +174,9 @@ pub fn prepare(
     progress: &Progress,
 ) -> Result<Prepared, JobError> {
     let (scene, sky) = (tracer.scene, tracer.sky);
+    if job.evaluate || needs.eval_points {
+        job.eval.check()?;
+    }
     let mut chain = job.chain.with_seed(job.seed);
     chain.skip_features |= !needs.features;
     let set = bake_candidates(tracer, backend, &chain, progress)?;
@@ -254,6 +270,7 @@ pub fn lattice_eval_points(
         bounces: chain.radiance.bounces,
         ..*settings
     };
+    es.check()?;
     let eps = bake_eval_points(tracer, backend, lo, hi, &es, progress).map_err(ChainError::from)?;
     if eps.positions.is_empty() {
         return Err(JobError::NoEvalPoints);
@@ -276,8 +293,17 @@ pub fn place(
     let t = match target {
         JobTarget::Rt(rt) => Target::Count(keep_count(rt, n)?),
         JobTarget::Budget(b) => Target::Count(check_budget(b, n)?),
-        JobTarget::MaxError(e) => Target::MaxError { percent: e, min: 4 },
+        JobTarget::MaxError(e) => Target::MaxError {
+            percent: e,
+            min: MIN_PROBES,
+        },
     };
+    if let Target::Count(count) = t
+        && count < MIN_PROBES
+        && !m.keeps_all()
+    {
+        return Err(JobError::TooFewProbes { count, free: n });
+    }
     let set = &p.set;
     // Slow methods report their steps on a bar of their own.
     let bar = std::sync::OnceLock::new();
@@ -302,6 +328,13 @@ pub fn place(
         progress: Some(&tick),
     };
     let placement = m.place(&input, t)?;
+    // A method may keep fewer than asked (uniform's nearest sub-lattice).
+    if placement.kept.len() < MIN_PROBES && !m.keeps_all() {
+        return Err(JobError::TooFewProbes {
+            count: placement.kept.len(),
+            free: n,
+        });
+    }
     if let Some(b) = bar.get() {
         b.finish_and_clear();
     }
@@ -322,6 +355,9 @@ pub fn place(
             .collect();
         Report::new(metrics(&at, &e.reference), e.noise_floor())
     });
+    if let Some(r) = &report {
+        check_report(r)?;
+    }
     let provenance = Provenance {
         scene: p.scene.clone(),
         method: method_name.to_string(),
@@ -368,6 +404,34 @@ pub fn place(
     })
 }
 
+/// Refuses a report with a figure that is not finite (never written to a file or printed).
+fn check_report(r: &Report) -> Result<(), JobError> {
+    let finite = |m: &lpnn_core::eval::Metrics| {
+        [
+            m.display_percent,
+            m.vvp21_percent,
+            m.vvp21_luminance_percent,
+            m.vvp21_rgb_percent,
+            m.relative_rmse,
+            m.p95_percent,
+            m.max_percent,
+        ]
+        .iter()
+        .all(|x| x.is_finite())
+    };
+    if !finite(&r.layout) {
+        return Err(JobError::NotFinite {
+            what: "the layout's error",
+        });
+    }
+    if !finite(&r.noise_floor) {
+        return Err(JobError::NotFinite {
+            what: "the noise floor",
+        });
+    }
+    Ok(())
+}
+
 /// Refuses a target the method cannot honour, before anything is baked.
 pub fn check_method(m: &dyn PlacementMethod, target: JobTarget) -> Result<(), JobError> {
     if matches!(target, JobTarget::MaxError(_)) && !m.supports_max_error() {
@@ -377,11 +441,11 @@ pub fn check_method(m: &dyn PlacementMethod, target: JobTarget) -> Result<(), Jo
         return Err(JobError::KeepsAll(m.name().to_string()));
     }
     if let JobTarget::Budget(b) = target
-        && b < m.min_probes()
+        && b < m.min_probes().max(MIN_PROBES)
     {
         return Err(JobError::BelowMinimum {
             method: m.name().to_string(),
-            min: m.min_probes(),
+            min: m.min_probes().max(MIN_PROBES),
             budget: b,
         });
     }
@@ -432,13 +496,25 @@ pub fn evaluate_probes(
     settings: &EvalSettings,
     progress: &Progress,
 ) -> Result<ProbeEvaluation, JobError> {
+    settings.check()?;
     let (lo, hi) = probes.bounds;
     let eps =
         bake_eval_points(tracer, backend, lo, hi, settings, progress).map_err(ChainError::from)?;
     if eps.positions.is_empty() {
         return Err(JobError::NoEvalPoints);
     }
+    if !settings.allow_unlit
+        && eps
+            .reference
+            .iter()
+            .all(|s| s.coeffs.iter().flatten().all(|c| *c == 0.0))
+    {
+        return Err(JobError::UnlitEvalPoints {
+            sources: crate::pipeline::light_sources(tracer.scene, tracer.sky),
+        });
+    }
     let report = crate::eval_points::evaluate(&probes.positions, &probes.sh, &eps, settings.seed)?;
+    check_report(&report)?;
     Ok(ProbeEvaluation { eps, report })
 }
 

@@ -29,6 +29,25 @@ pub struct EvalSettings {
     pub bounces: u32,
     pub seed: u64,
     pub classify: ClassifySettings,
+    /// Measure even where every reference is zero (no light reaches the EPs: refused by
+    /// default, since every error would read 0%).
+    pub allow_unlit: bool,
+}
+
+/// The most evaluation points a run takes (2^20; each bakes a reference and a re-bake, and
+/// 2^40 once asked for 26 TB).
+pub const MAX_EPS: usize = 1 << 20;
+
+impl EvalSettings {
+    /// Refuses counts no run can take: EPs outside 1..=[`MAX_EPS`], reference samples or
+    /// bounces out of their range.
+    pub fn check(&self) -> Result<(), crate::pipeline::ChainError> {
+        if !(1..=MAX_EPS).contains(&self.eps) {
+            return Err(crate::pipeline::ChainError::Eps(self.eps));
+        }
+        crate::pipeline::check_samples(self.ref_samples, "reference")?;
+        crate::pipeline::check_bounces(self.bounces)
+    }
 }
 
 impl Default for EvalSettings {
@@ -40,6 +59,7 @@ impl Default for EvalSettings {
             bounces: 2,
             seed: 0,
             classify: ClassifySettings::default(),
+            allow_unlit: false,
         }
     }
 }

@@ -14,11 +14,14 @@ use std::path::{Path, PathBuf};
 #[error("{}: cannot write: {source}", path.display())]
 pub struct WriteError {
     pub path: PathBuf,
+    #[source]
     pub source: std::io::Error,
 }
 
-/// Outputs a run could not write, found before any work is done ([`check_outputs`]).
+/// Outputs a run may not write, found before any work is done ([`Outputs::check`]), or a
+/// write that failed at the end ([`Outputs::commit`]).
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum OutputError {
     #[error("{}: the output is the input {}; refusing to overwrite it", output.display(), input.display())]
     IsInput { output: PathBuf, input: PathBuf },
@@ -28,68 +31,400 @@ pub enum OutputError {
     NoFolder { output: PathBuf, folder: PathBuf },
     #[error("{}: the file is read-only; refusing to replace it", output.display())]
     ReadOnly { output: PathBuf },
+    #[error("{}: is a folder; name a file", output.display())]
+    IsFolder { output: PathBuf },
+    #[error(
+        "{}: is a symbolic link (to {}); lpnn never writes through a link to a file: name the file itself, or remove the link",
+        output.display(), target.display()
+    )]
+    Link { output: PathBuf, target: PathBuf },
+    #[error("{}: a FIFO that no process reads; start its reader first", output.display())]
+    NoReader { output: PathBuf },
+    #[error("{}: not a file name", output.display())]
+    NotAFileName { output: PathBuf },
     #[error("{}: cannot write in {}: {source}", output.display(), folder.display())]
     NotWritable {
         output: PathBuf,
         folder: PathBuf,
+        #[source]
         source: std::io::Error,
     },
+    #[error("{}: was not among the outputs checked before the run", output.display())]
+    NotChecked { output: PathBuf },
+    #[error(transparent)]
+    Write(#[from] WriteError),
 }
 
-/// Refuses, before a run bakes anything, outputs that [`write_atomic`] would fail on or that
-/// would destroy data: an output that is one of the `inputs` or named twice, a folder that is
-/// missing or not writable, a read-only file. Paths are compared with their folders resolved.
-pub fn check_outputs(inputs: &[&Path], outputs: &[&Path]) -> Result<(), OutputError> {
-    let resolve = |p: &Path| -> PathBuf {
-        let dir = match p.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        std::fs::canonicalize(&dir)
-            .unwrap_or(dir)
-            .join(p.file_name().unwrap_or_default())
-    };
-    let ins: Vec<PathBuf> = inputs.iter().map(|p| resolve(p)).collect();
-    for (k, o) in outputs.iter().enumerate() {
-        let output = o.to_path_buf();
-        let r = resolve(o);
-        if let Some(i) = ins.iter().position(|i| *i == r) {
-            return Err(OutputError::IsInput {
-                output,
-                input: inputs[i].to_path_buf(),
-            });
-        }
-        if let Some(j) = outputs[..k].iter().position(|p| resolve(p) == r) {
-            return Err(OutputError::Twice {
-                output,
-                first: outputs[j].to_path_buf(),
-            });
-        }
-        let folder = r.parent().map(PathBuf::from).unwrap_or_default();
-        if !folder.is_dir() {
-            return Err(OutputError::NoFolder { output, folder });
-        }
-        if std::fs::metadata(o).is_ok_and(|m| m.is_file() && m.permissions().readonly()) {
-            return Err(OutputError::ReadOnly { output });
-        }
-        let probe = folder.join(format!(".lpnn-write-check.{}.tmp", std::process::id()));
-        if let Err(source) = std::fs::write(&probe, b"") {
-            return Err(OutputError::NotWritable {
-                output,
-                folder,
-                source,
-            });
-        }
-        let _ = std::fs::remove_file(&probe);
+/// Where an output's bytes go.
+#[derive(Debug)]
+enum Sink {
+    /// A regular file (or a new one) at `target` (its folder resolved): written to a temporary
+    /// sibling and renamed into place, keeping the old file's permissions.
+    File {
+        target: PathBuf,
+        old: Option<std::fs::Permissions>,
+    },
+    /// A stream (`/dev/stdout`, a pipe, a device): written to directly, as a shell would.
+    Stream,
+}
+
+#[derive(Debug)]
+struct Planned {
+    /// The path as the caller named it (for messages).
+    path: PathBuf,
+    sink: Sink,
+    bytes: Option<Vec<u8>>,
+}
+
+/// The outputs of one run: checked together before any work ([`Outputs::check`]), given their
+/// bytes as the run makes them ([`Outputs::set`]), and written together at its end
+/// ([`Outputs::commit`]). Whatever fails or interrupts the run, every output keeps what it held
+/// or every output is new:
+/// - each file is written to a temporary sibling, and only when all are written (and every
+///   stream output has taken its bytes) are they renamed into place, under the lock that the
+///   interrupt handler ([`remove_temporaries`]) takes;
+/// - an output that is an input of the run (after resolving links and `..`, or the same file
+///   under another name), a folder, a read-only file, a symbolic link to a file (never written
+///   through: refused), an output named twice, a missing or unwritable folder, a name too long
+///   for a temporary beside it, or a FIFO without a reader is refused before any work;
+/// - streams (`/dev/stdout`, `/dev/null`, pipes, devices) are written to directly, before the
+///   renames, so a full device (`/dev/full`) leaves every file as it was.
+#[derive(Debug, Default)]
+pub struct Outputs {
+    planned: Vec<Planned>,
+    /// Folders to create at the commit (they did not exist at the check).
+    folders: Vec<PathBuf>,
+}
+
+/// The folder a path lies in (`.` for a bare name).
+fn folder_of(p: &Path) -> PathBuf {
+    match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
     }
-    Ok(())
+}
+
+/// `/dev/stdout`, `/dev/stderr`, `/dev/fd/N`, `/proc/self/fd/N`: the process's own streams,
+/// written through whatever they are open on.
+fn is_own_stream(p: &Path) -> bool {
+    let s = p.to_string_lossy();
+    matches!(s.as_ref(), "/dev/stdout" | "/dev/stderr")
+        || s.strip_prefix("/dev/fd/")
+            .or_else(|| s.strip_prefix("/proc/self/fd/"))
+            .is_some_and(|n| n.parse::<u32>().is_ok())
+}
+
+/// Opens a stream output for writing; a FIFO without a reader is an error rather than a wait
+/// (on Linux, where `O_NONBLOCK` says so at the open).
+fn open_stream(p: &Path, probe: bool) -> std::io::Result<std::fs::File> {
+    let mut o = std::fs::OpenOptions::new();
+    o.write(true);
+    #[cfg(target_os = "linux")]
+    if probe {
+        use std::os::unix::fs::OpenOptionsExt;
+        o.custom_flags(0o4000); // O_NONBLOCK
+    }
+    let _ = probe;
+    o.open(p)
+}
+
+/// Whether a file can be made in `dir` (made and removed).
+fn probe(dir: &Path) -> std::io::Result<()> {
+    let p = dir.join(format!(".lpnn-write-check.{}.tmp", std::process::id()));
+    std::fs::write(&p, b"")?;
+    std::fs::remove_file(&p)
+}
+
+/// The same file: equal resolved paths, or (Unix) the same device and inode.
+fn same_file(a: &Path, b: &Path) -> bool {
+    if a == b {
+        return true;
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if let (Ok(x), Ok(y)) = (std::fs::metadata(a), std::fs::metadata(b)) {
+            return x.dev() == y.dev() && x.ino() == y.ino();
+        }
+    }
+    false
+}
+
+impl Outputs {
+    /// Checks `files` against each other and against `inputs` (every file the run reads),
+    /// before any work. `folders` may be missing: they are created at the commit, and files
+    /// inside them are checked against their nearest existing ancestor.
+    pub fn check(
+        inputs: &[PathBuf],
+        files: &[PathBuf],
+        folders: &[PathBuf],
+    ) -> Result<Outputs, OutputError> {
+        let ins: Vec<PathBuf> = inputs
+            .iter()
+            .map(|p| std::fs::canonicalize(p).unwrap_or_else(|_| p.clone()))
+            .collect();
+        let mut out = Outputs::default();
+        for f in folders {
+            match std::fs::symlink_metadata(f) {
+                Ok(m) if m.is_dir() => {}
+                Ok(m) if m.file_type().is_symlink() && f.is_dir() => {}
+                Ok(_) => {
+                    return Err(OutputError::NotWritable {
+                        output: f.clone(),
+                        folder: f.clone(),
+                        source: std::io::Error::new(
+                            std::io::ErrorKind::AlreadyExists,
+                            "exists and is not a folder",
+                        ),
+                    });
+                }
+                Err(_) => out.folders.push(f.clone()),
+            }
+        }
+        let mut resolved: Vec<PathBuf> = Vec::new();
+        for o in files {
+            let output = o.clone();
+            let name = match o.file_name() {
+                Some(n) => n.to_owned(),
+                None => return Err(OutputError::NotAFileName { output }),
+            };
+            let dir = folder_of(o);
+            // The nearest existing ancestor of the folder, which must be one to create.
+            let (real_dir, created) = match std::fs::canonicalize(&dir) {
+                Ok(d) if d.is_dir() => (d, false),
+                Ok(_) => {
+                    return Err(OutputError::NoFolder {
+                        output,
+                        folder: dir,
+                    });
+                }
+                Err(_) => {
+                    let planned = out.folders.iter().any(|f| dir.starts_with(f));
+                    let base = dir.ancestors().skip(1).find(|a| {
+                        let a = if a.as_os_str().is_empty() {
+                            Path::new(".")
+                        } else {
+                            a
+                        };
+                        a.is_dir()
+                    });
+                    match (planned, base) {
+                        (true, Some(b)) => {
+                            let b = if b.as_os_str().is_empty() {
+                                Path::new(".")
+                            } else {
+                                b
+                            };
+                            let rest = dir.strip_prefix(b).unwrap_or(&dir);
+                            let real = std::fs::canonicalize(b).unwrap_or(b.to_path_buf());
+                            if let Err(source) = probe(&real) {
+                                return Err(OutputError::NotWritable {
+                                    output,
+                                    folder: real,
+                                    source,
+                                });
+                            }
+                            (real.join(rest), true)
+                        }
+                        _ => {
+                            return Err(OutputError::NoFolder {
+                                output,
+                                folder: dir,
+                            });
+                        }
+                    }
+                }
+            };
+            let target = real_dir.join(&name);
+            // An input first: that is the reason to give, whatever else is wrong with it.
+            let link = std::fs::symlink_metadata(o).is_ok_and(|m| m.file_type().is_symlink());
+            if !link && let Some(i) = ins.iter().position(|i| same_file(i, &target)) {
+                return Err(OutputError::IsInput {
+                    output,
+                    input: inputs[i].clone(),
+                });
+            }
+            let sink = match std::fs::symlink_metadata(o) {
+                Err(_) => Sink::File { target, old: None },
+                Ok(m) if m.file_type().is_symlink() => {
+                    let stream = is_own_stream(o)
+                        || std::fs::metadata(o).is_ok_and(|t| !t.is_file() && !t.is_dir());
+                    if !stream {
+                        let target = std::fs::read_link(o).unwrap_or_default();
+                        return Err(OutputError::Link { output, target });
+                    }
+                    Sink::Stream
+                }
+                Ok(m) if m.is_dir() => return Err(OutputError::IsFolder { output }),
+                Ok(m) if m.is_file() => {
+                    if m.permissions().readonly() {
+                        return Err(OutputError::ReadOnly { output });
+                    }
+                    Sink::File {
+                        target,
+                        old: Some(m.permissions()),
+                    }
+                }
+                Ok(_) => Sink::Stream,
+            };
+            let key = match &sink {
+                Sink::File { target, .. } => target.clone(),
+                Sink::Stream => o.clone(),
+            };
+            if let Some(j) = resolved.iter().position(|r| same_file(r, &key)) {
+                return Err(OutputError::Twice {
+                    output,
+                    first: files[j].clone(),
+                });
+            }
+            match &sink {
+                Sink::Stream => {
+                    if let Err(e) = open_stream(o, true) {
+                        #[cfg(unix)]
+                        if e.raw_os_error() == Some(6) {
+                            // ENXIO: a FIFO with no reader.
+                            return Err(OutputError::NoReader { output });
+                        }
+                        return Err(OutputError::NotWritable {
+                            folder: dir,
+                            output,
+                            source: e,
+                        });
+                    }
+                }
+                // The temporary the commit will write, and a new output itself, made and
+                // removed now: a folder that takes no file, or a name too long for the file
+                // system, fails here rather than after the work.
+                Sink::File { target, old } if !created => {
+                    let mut tries = vec![temporary_path(target, std::process::id())];
+                    if old.is_none() {
+                        tries.push(target.clone());
+                    }
+                    for p in tries {
+                        let made = std::fs::OpenOptions::new()
+                            .write(true)
+                            .create_new(true)
+                            .open(&p);
+                        match made {
+                            Ok(_) => {
+                                let _ = std::fs::remove_file(&p);
+                            }
+                            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+                            Err(source) => {
+                                return Err(OutputError::NotWritable {
+                                    output,
+                                    folder: real_dir,
+                                    source,
+                                });
+                            }
+                        }
+                    }
+                }
+                Sink::File { .. } => {}
+            }
+            resolved.push(key);
+            out.planned.push(Planned {
+                path: o.clone(),
+                sink,
+                bytes: None,
+            });
+        }
+        Ok(out)
+    }
+
+    /// The bytes of output `path` (as named to [`Outputs::check`]), written at the commit.
+    pub fn set(&mut self, path: &Path, bytes: Vec<u8>) -> Result<(), OutputError> {
+        match self.planned.iter_mut().find(|p| p.path == path) {
+            Some(p) => {
+                p.bytes = Some(bytes);
+                Ok(())
+            }
+            None => Err(OutputError::NotChecked {
+                output: path.to_path_buf(),
+            }),
+        }
+    }
+
+    /// Writes every output that was given bytes: all the files to temporaries, the streams
+    /// directly, then the files renamed into place together. On failure no file has changed
+    /// (streams may hold part of their bytes, as with any stream).
+    pub fn commit(self) -> Result<(), OutputError> {
+        let fail = |path: &Path, source| WriteError {
+            path: path.to_path_buf(),
+            source,
+        };
+        for f in &self.folders {
+            std::fs::create_dir_all(f).map_err(|e| fail(f, e))?;
+        }
+        let pid = std::process::id();
+        let mut temporaries: Vec<(PathBuf, &Path, &Path)> = Vec::new();
+        let remove = |temporaries: &[(PathBuf, &Path, &Path)]| {
+            let mut pending = PENDING.lock().unwrap_or_else(|p| p.into_inner());
+            for (tmp, _, _) in temporaries {
+                let _ = std::fs::remove_file(tmp);
+                pending.retain(|p| p != tmp);
+            }
+        };
+        {
+            let mut pending = PENDING.lock().unwrap_or_else(|p| p.into_inner());
+            for p in &self.planned {
+                let (Sink::File { target, old }, Some(bytes)) = (&p.sink, &p.bytes) else {
+                    continue;
+                };
+                remove_stale(target);
+                let tmp = temporary_path(target, pid);
+                pending.push(tmp.clone());
+                temporaries.push((tmp.clone(), target, &p.path));
+                let written = (|| {
+                    let mut f = std::fs::File::create(&tmp)?;
+                    f.write_all(bytes)?;
+                    if let Some(m) = old {
+                        f.set_permissions(m.clone())?;
+                    }
+                    f.sync_all()
+                })();
+                if let Err(e) = written {
+                    drop(pending);
+                    remove(&temporaries);
+                    return Err(fail(&p.path, e).into());
+                }
+            }
+        }
+        // Streams outside the lock: a slow reader must not hold up an interrupt.
+        for p in &self.planned {
+            let (Sink::Stream, Some(bytes)) = (&p.sink, &p.bytes) else {
+                continue;
+            };
+            let written = open_stream(&p.path, false).and_then(|mut f| {
+                f.write_all(bytes)?;
+                f.flush()
+            });
+            if let Err(e) = written {
+                remove(&temporaries);
+                return Err(fail(&p.path, e).into());
+            }
+        }
+        let mut pending = PENDING.lock().unwrap_or_else(|p| p.into_inner());
+        for (k, (tmp, target, path)) in temporaries.iter().enumerate() {
+            if let Err(e) = std::fs::rename(tmp, target) {
+                for (t, _, _) in &temporaries[k..] {
+                    let _ = std::fs::remove_file(t);
+                }
+                pending.retain(|p| !temporaries.iter().any(|(t, _, _)| t == p));
+                return Err(fail(path, e).into());
+            }
+        }
+        pending.retain(|p| !temporaries.iter().any(|(t, _, _)| t == p));
+        Ok(())
+    }
 }
 
 /// Temporary files being written now, so that an interrupted run can remove them
 /// ([`remove_temporaries`], called from the binary's SIGINT/SIGTERM handler).
 static PENDING: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
 
-/// Removes the temporary files of writes still in progress (on an interrupt).
+/// Removes the temporary files of writes still in progress (on an interrupt). It waits while
+/// [`Outputs::commit`] renames its files, so an interrupt leaves all of them old or all new.
 pub fn remove_temporaries() {
     let pending = PENDING.lock().unwrap_or_else(|p| p.into_inner());
     for p in pending.iter() {
@@ -97,17 +432,47 @@ pub fn remove_temporaries() {
     }
 }
 
-/// The temporary sibling of `name` written by process `pid`: `.NAME.lpnn-PID.tmp`.
-fn temporary_name(name: &str, pid: u32) -> String {
-    format!(".{name}.lpnn-{pid}.tmp")
+/// The longest file name most file systems take, bytes.
+const NAME_MAX: usize = 255;
+
+/// The stem of the temporaries of `name`: the name itself, or for a name too long to carry
+/// the suffix, its first bytes and a hash of the whole.
+fn temporary_stem(name: &str) -> String {
+    // ".{stem}.lpnn-{pid}.tmp": 1 + 6 + 10 + 4 bytes besides the stem.
+    let room = NAME_MAX - 21;
+    if name.len() <= room {
+        return name.to_string();
+    }
+    // FNV-1a: stable across runs, so that stale temporaries are found again.
+    let hash = name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
+    });
+    let mut cut = room - 17;
+    while !name.is_char_boundary(cut) {
+        cut -= 1;
+    }
+    format!("{}~{hash:016x}", &name[..cut])
 }
 
-/// Removes temporaries of `name` left in `dir` by runs that no longer exist (killed hard).
-fn remove_stale(dir: &Path, name: &str) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
+/// The temporary sibling of `name` written by process `pid`: `.NAME.lpnn-PID.tmp`.
+fn temporary_name(name: &str, pid: u32) -> String {
+    format!(".{}.lpnn-{pid}.tmp", temporary_stem(name))
+}
+
+/// The temporary of `target` for process `pid`, beside it.
+fn temporary_path(target: &Path, pid: u32) -> PathBuf {
+    let name = target.file_name().unwrap_or_default().to_string_lossy();
+    folder_of(target).join(temporary_name(&name, pid))
+}
+
+/// Removes temporaries of `target` left beside it by runs that no longer exist (killed hard).
+fn remove_stale(target: &Path) {
+    let dir = folder_of(target);
+    let Ok(entries) = std::fs::read_dir(&dir) else {
         return;
     };
-    let prefix = format!(".{name}.lpnn-");
+    let name = target.file_name().unwrap_or_default().to_string_lossy();
+    let prefix = format!(".{}.lpnn-", temporary_stem(&name));
     for e in entries.flatten() {
         let f = e.file_name();
         let f = f.to_string_lossy();
@@ -125,78 +490,12 @@ fn remove_stale(dir: &Path, name: &str) {
     }
 }
 
-/// Writes `bytes` to `path` without ever leaving it half-written:
-/// - a regular file (or a new one) is written to a temporary sibling and renamed into place,
-///   keeping the old file's permissions; a read-only one is refused;
-/// - a symbolic link is followed: its target is replaced so, and the link kept;
-/// - anything else (`/dev/null`, a pipe, a terminal) is written to directly, as a shell would.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
-    let fail = |source| WriteError {
-        path: path.to_path_buf(),
-        source,
-    };
-    let mut target = path.to_path_buf();
-    if let Ok(m) = std::fs::symlink_metadata(path)
-        && m.file_type().is_symlink()
-    {
-        target = std::fs::canonicalize(path).map_err(fail)?;
-    }
-    let old = std::fs::metadata(&target).ok();
-    if let Some(m) = &old {
-        if m.is_dir() {
-            return Err(fail(std::io::Error::new(
-                std::io::ErrorKind::IsADirectory,
-                "is a folder",
-            )));
-        }
-        if !m.is_file() {
-            let mut f = std::fs::OpenOptions::new()
-                .write(true)
-                .open(&target)
-                .map_err(fail)?;
-            return f.write_all(bytes).map_err(fail);
-        }
-        if m.permissions().readonly() {
-            return Err(fail(std::io::Error::new(
-                std::io::ErrorKind::PermissionDenied,
-                "the file is read-only (left as it is)",
-            )));
-        }
-    }
-    let dir = match target.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = target.file_name().ok_or_else(|| {
-        fail(std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            "not a file name",
-        ))
-    })?;
-    let name = name.to_string_lossy();
-    remove_stale(&dir, &name);
-    let tmp = dir.join(temporary_name(&name, std::process::id()));
-    PENDING
-        .lock()
-        .unwrap_or_else(|p| p.into_inner())
-        .push(tmp.clone());
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        if let Some(m) = &old {
-            f.set_permissions(m.permissions())?;
-        }
-        f.sync_all()?;
-        std::fs::rename(&tmp, &target)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    PENDING
-        .lock()
-        .unwrap_or_else(|p| p.into_inner())
-        .retain(|p| p != &tmp);
-    result.map_err(fail)
+/// Writes one output as [`Outputs`] does: checked (no input to protect), then committed.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    let path = path.to_path_buf();
+    let mut out = Outputs::check(&[], std::slice::from_ref(&path), &[])?;
+    out.set(&path, bytes.to_vec())?;
+    out.commit()
 }
 
 /// The shape and data of a little-endian f32 `.npy` in C order (what [`npy_f32`] and numpy
@@ -401,19 +700,24 @@ mod tests {
     fn writes_never_destroy_what_the_path_names() {
         use std::os::unix::fs::{PermissionsExt, symlink};
         let dir = tempfile::tempdir().unwrap();
-        // A symlink is followed: its target gets the bytes, the link stays a link.
+        // A symlink to a file is refused, and neither it nor its target changes.
         let real = dir.path().join("real.json");
         std::fs::write(&real, b"old").unwrap();
         let link = dir.path().join("link.json");
         symlink(&real, &link).unwrap();
-        write_atomic(&link, b"new").unwrap();
+        let e = write_atomic(&link, b"new").unwrap_err();
+        assert!(matches!(e, OutputError::Link { .. }), "{e}");
         assert!(
             std::fs::symlink_metadata(&link)
                 .unwrap()
                 .file_type()
                 .is_symlink()
         );
-        assert_eq!(std::fs::read(&real).unwrap(), b"new");
+        assert_eq!(std::fs::read(&real).unwrap(), b"old");
+        // A link to a device is a stream, written through.
+        let null = dir.path().join("null");
+        symlink("/dev/null", &null).unwrap();
+        write_atomic(&null, b"gone").unwrap();
         // The mode is kept.
         std::fs::set_permissions(&real, std::fs::Permissions::from_mode(0o640)).unwrap();
         write_atomic(&real, b"newer").unwrap();
@@ -567,7 +871,24 @@ pub fn read_probes(
         part: part.to_string(),
         message,
     };
-    let bytes = std::fs::read(path).map_err(|e| fail("file", format!("cannot read: {e}")))?;
+    let bytes = lpnn_core::files::read_input(path, lpnn_core::files::MAX_INPUT_BYTES)
+        .map_err(|e| fail("file", e.to_string()))?;
+    parse_probes(path, &bytes, scene_bounds)
+}
+
+/// [`read_probes`] on bytes already read from `path` (the fuzz target `eval_probes` enters
+/// here): a layout or a candidates file whose probes an evaluation can use, or why not.
+pub fn parse_probes(
+    path: &Path,
+    bytes: &[u8],
+    scene_bounds: (glam::DVec3, glam::DVec3),
+) -> Result<ProbeFile, ReadError> {
+    let fail = |part: &str, message: String| ReadError {
+        path: path.to_path_buf(),
+        part: part.to_string(),
+        message,
+    };
+    let bytes = bytes.to_vec();
     let format = serde_json::from_slice::<serde_json::Value>(&bytes)
         .map_err(|e| fail("file", format!("not JSON: {e}")))?["format"]
         .clone();
@@ -597,11 +918,14 @@ pub fn read_probes(
 
 /// Reads the free candidates of an `lpnn features` file as probes.
 pub fn read_candidates(path: &Path) -> Result<ProbeFile, ReadError> {
-    let bytes = std::fs::read(path).map_err(|e| ReadError {
-        path: path.to_path_buf(),
-        part: "file".into(),
-        message: format!("cannot read: {e}"),
-    })?;
+    let bytes =
+        lpnn_core::files::read_input(path, lpnn_core::files::MAX_INPUT_BYTES).map_err(|e| {
+            ReadError {
+                path: path.to_path_buf(),
+                part: "file".into(),
+                message: e.to_string(),
+            }
+        })?;
     parse_candidates(path, &bytes)
 }
 
@@ -637,20 +961,64 @@ fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, ReadError> {
         }
         Ok(p)
     };
+    use lpnn_core::sphere::{MAX_BOUNCES, MAX_SAMPLES};
+    // Counts are checked as the u64 they are written as: 2^32 samples must not wrap to 0.
     let samples = v["settings"]["samples"]
         .as_u64()
-        .ok_or_else(|| fail("settings.samples", "missing".into()))? as u32;
+        .ok_or_else(|| fail("settings.samples", "missing or not a whole number".into()))?;
+    if !(1..=MAX_SAMPLES as u64).contains(&samples) {
+        return Err(fail(
+            "settings.samples",
+            format!("is {samples}: a bake takes 1 to {MAX_SAMPLES} directions per probe"),
+        ));
+    }
     let bounces = v["settings"]["bounces"]
         .as_u64()
-        .ok_or_else(|| fail("settings.bounces", "missing".into()))? as u32;
+        .ok_or_else(|| fail("settings.bounces", "missing or not a whole number".into()))?;
+    if bounces > MAX_BOUNCES as u64 {
+        return Err(fail(
+            "settings.bounces",
+            format!("is {bounces}: a bake follows at most {MAX_BOUNCES}"),
+        ));
+    }
+    let (samples, bounces) = (samples as u32, bounces as u32);
     let origin = vec3("lattice.origin", &v["lattice"]["origin"])?;
+    if origin.abs().max_element() > lpnn_core::layout::MAX_COORDINATE {
+        return Err(fail(
+            "lattice.origin",
+            format!(
+                "lies beyond {:e} m of the origin",
+                lpnn_core::layout::MAX_COORDINATE
+            ),
+        ));
+    }
     let spacing = num("lattice.spacing", &v["lattice"]["spacing"])?;
+    let max_extent = crate::gltf_import::MAX_EXTENT;
+    if !(spacing.is_finite() && spacing > 0.0 && spacing <= max_extent) {
+        return Err(fail(
+            "lattice.spacing",
+            format!("is {spacing} m: a lattice's spacing is above 0 and at most {max_extent:e} m"),
+        ));
+    }
     let dims = vec3("lattice.dims", &v["lattice"]["dims"])?;
+    if dims.min_element() < 1.0 || dims.fract() != glam::DVec3::ZERO {
+        return Err(fail(
+            "lattice.dims",
+            format!("is {dims}: a lattice has a whole number of at least 1 candidates per axis"),
+        ));
+    }
+    let size = (dims - glam::DVec3::ONE) * spacing;
+    if size.max_element() > max_extent {
+        return Err(fail(
+            "lattice",
+            format!(
+                "spans {:e} m, beyond the {max_extent:e} m a scene may span",
+                size.max_element()
+            ),
+        ));
+    }
     let half = glam::DVec3::splat(spacing * 0.5);
-    let bounds = (
-        origin - half,
-        origin + (dims - glam::DVec3::ONE) * spacing + half,
-    );
+    let bounds = (origin - half, origin + size + half);
     let list = v["candidates"]
         .as_array()
         .ok_or_else(|| fail("candidates", "missing".into()))?;
@@ -659,7 +1027,12 @@ fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, ReadError> {
         if c["class"] != "free" {
             continue;
         }
-        positions.push(vec3(&format!("candidates[{i}].position"), &c["position"])?);
+        let at = format!("candidates[{i}].position");
+        let position = vec3(&at, &c["position"])?;
+        if let Some(why) = lpnn_core::layout::check_probe(&position.to_array(), &[]) {
+            return Err(fail(&at, why));
+        }
+        positions.push(position);
         let part = format!("candidates[{i}].sh");
         let a = c["sh"]
             .as_array()
@@ -669,8 +1042,8 @@ fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, ReadError> {
         for (k, x) in a.iter().enumerate() {
             flat[k] = num(&part, x)? as f32;
         }
-        if flat.iter().any(|x| !x.is_finite()) {
-            return Err(fail(&part, "not finite".into()));
+        if let Some(why) = lpnn_core::layout::check_probe(&[], &flat) {
+            return Err(fail(&part, why));
         }
         sh.push(lpnn_core::sh::Sh9Rgb::from_flat(&flat));
     }

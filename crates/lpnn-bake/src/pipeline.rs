@@ -15,6 +15,8 @@
 use crate::backend::BakeBackend;
 use crate::classify::{ClassifySettings, at_lights, classify};
 use crate::radiance::{RadianceSettings, Tracer};
+use crate::scene::Scene;
+use crate::sky::Sky;
 use glam::{DVec3, Vec3};
 use indicatif::{ProgressBar, ProgressStyle};
 use lpnn_core::candidates::{CandidateClass, ClassCounts, Density, Lattice, LatticeError};
@@ -37,6 +39,9 @@ pub struct ChainSettings {
     /// Leave the features out (methods that do not score candidates need none): every
     /// candidate's features are then `None`.
     pub skip_features: bool,
+    /// Bake a scene whose free candidates all receive no light (refused by default: every
+    /// probe would be zero and every error would read 0%).
+    pub allow_unlit: bool,
 }
 
 impl Default for ChainSettings {
@@ -49,14 +54,16 @@ impl Default for ChainSettings {
             classify: ClassifySettings::default(),
             features: FeatureParams::default(),
             skip_features: false,
+            allow_unlit: false,
         }
     }
 }
 
 impl ChainSettings {
     /// Refuses settings no scene can bake: a user box that is not finite or whose minimum is
-    /// above its maximum on an axis (it is never swapped silently), and a light clearance that
-    /// is negative or not finite. [`bake_candidates`] checks
+    /// above its maximum on an axis (it is never swapped silently), a light clearance that
+    /// is negative or not finite, and samples or bounces out of their range
+    /// ([`check_samples`], [`check_bounces`]). [`bake_candidates`] checks
     /// it; callers can check first to fail before importing.
     pub fn check(&self) -> Result<(), ChainError> {
         if let Some((lo, hi)) = self.bounds {
@@ -79,9 +86,29 @@ impl ChainSettings {
         if !(c.is_finite() && c >= 0.0) {
             return Err(ChainError::LightClearance(c));
         }
-        Ok(())
+        check_samples(self.radiance.samples, "probe")?;
+        check_bounces(self.radiance.bounces)
     }
+}
 
+/// Refuses a direction count outside 1..=[`MAX_SAMPLES`](lpnn_core::sphere::MAX_SAMPLES);
+/// `what` names whose directions they are.
+pub fn check_samples(samples: u32, what: &'static str) -> Result<(), ChainError> {
+    if !(1..=lpnn_core::sphere::MAX_SAMPLES).contains(&samples) {
+        return Err(ChainError::Samples { samples, what });
+    }
+    Ok(())
+}
+
+/// Refuses more bounces than [`MAX_BOUNCES`](lpnn_core::sphere::MAX_BOUNCES).
+pub fn check_bounces(bounces: u32) -> Result<(), ChainError> {
+    if bounces > lpnn_core::sphere::MAX_BOUNCES {
+        return Err(ChainError::Bounces(bounces));
+    }
+    Ok(())
+}
+
+impl ChainSettings {
     /// The same settings with every stage's seed set to `seed`.
     pub fn with_seed(mut self, seed: u64) -> Self {
         self.radiance.seed = seed;
@@ -104,8 +131,108 @@ pub enum ChainError {
     BoundsOutsideScene(DVec3, DVec3),
     #[error("light clearance {0} spacings: must be finite and at least 0 (0 turns it off)")]
     LightClearance(f32),
+    #[error("{samples} directions per {what}: a bake takes 1 to {max}", max = lpnn_core::sphere::MAX_SAMPLES)]
+    Samples { samples: u32, what: &'static str },
+    #[error("{0} bounces: a bake follows at most {max}", max = lpnn_core::sphere::MAX_BOUNCES)]
+    Bounces(u32),
+    #[error("{0} evaluation points: at least 1 and at most {max}", max = crate::eval_points::MAX_EPS)]
+    Eps(usize),
+    #[error(
+        "no lights, no emissive surfaces and a black sky: every probe would bake to zero and every error would read 0%"
+    )]
+    NoLight,
+    #[error(
+        "no light reached any of the {baked} candidates baked, so every probe would be zero and every error would read 0%; the scene has {sources}"
+    )]
+    Unlit { baked: usize, sources: String },
+    #[error(
+        "the lattice has {free} free candidates of {total} (spacing {spacing} m); a layout needs at least {min} probes to interpolate between: use a finer spacing or resolution, or bounds that hold more free space",
+        min = lpnn_core::placement::MIN_PROBES
+    )]
+    TooFewCandidates {
+        free: usize,
+        total: usize,
+        spacing: f32,
+    },
+    #[error(
+        "candidate {index} at ({}, {}, {}) m baked to a radiance that is not finite: the scene's light is beyond f32's range there; scale its light units down",
+        .position.x, .position.y, .position.z
+    )]
+    NotFinite { index: usize, position: DVec3 },
     #[error(transparent)]
     Backend(#[from] crate::backend::BakeError),
+}
+
+/// Refuses, before anything is baked, a scene with no source of light at all: no punctual
+/// light, no triangle of an emissive material, a black sky. (A scene with sources that reach
+/// no candidate is refused after the bake, by [`bake_candidates`].)
+pub fn check_lit(scene: &Scene, sky: &Sky, allow_unlit: bool) -> Result<(), ChainError> {
+    if scene.lights.is_empty() && !scene.has_emission() && sky.is_black() && !allow_unlit {
+        return Err(ChainError::NoLight);
+    }
+    Ok(())
+}
+
+/// What could light `scene` under `sky`, in words (for [`ChainError::Unlit`]). Positions are
+/// world metres.
+pub fn light_sources(scene: &Scene, sky: &Sky) -> String {
+    use crate::scene::LightKind;
+    let mut parts = Vec::new();
+    let lights: Vec<String> = scene
+        .lights
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            let p = scene.to_world(l.position);
+            let i3 = l.intensity;
+            let range = l.range.map_or(String::new(), |r| format!(", range {r} m"));
+            match l.kind {
+                LightKind::Directional => format!("sun {i} of ({}, {}, {}) lux", i3.x, i3.y, i3.z),
+                LightKind::Point => format!(
+                    "point light {i} at ({:.2}, {:.2}, {:.2}) of ({}, {}, {}) cd{range}",
+                    p.x, p.y, p.z, i3.x, i3.y, i3.z
+                ),
+                LightKind::Spot { cos_outer, .. } => format!(
+                    "spot light {i} at ({:.2}, {:.2}, {:.2}) of ({}, {}, {}) cd, outer cone {:.3e} rad{range}",
+                    p.x,
+                    p.y,
+                    p.z,
+                    i3.x,
+                    i3.y,
+                    i3.z,
+                    cos_outer.clamp(-1.0, 1.0).acos()
+                ),
+            }
+        })
+        .collect();
+    parts.push(match lights.len() {
+        0 => "no punctual light".to_string(),
+        n => format!(
+            "{n} punctual light{} ({})",
+            if n == 1 { "" } else { "s" },
+            lights.join("; ")
+        ),
+    });
+    let emissive: Vec<String> = scene
+        .materials
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| m.emissive != Vec3::ZERO)
+        .map(|(i, m)| match &m.name {
+            Some(n) => format!("{i} ({n:?})"),
+            None => i.to_string(),
+        })
+        .collect();
+    parts.push(match emissive.len() {
+        0 => "no emissive material".to_string(),
+        _ => format!("emissive materials {}", emissive.join(", ")),
+    });
+    parts.push(match sky {
+        Sky::None => "no sky".to_string(),
+        Sky::Constant(c) => format!("a constant sky of ({}, {}, {})", c.x, c.y, c.z),
+        Sky::Equirect { width, height, .. } => format!("an environment map of {width} x {height}"),
+    });
+    parts.join(", ")
 }
 
 /// Progress display: one bar per stage, or none.
@@ -273,10 +400,34 @@ pub fn bake_candidates(
     for (i, s) in baked_ids.iter().zip(baked) {
         sh[*i] = s;
     }
+    if let Some(&index) = baked_ids
+        .iter()
+        .find(|i| sh[**i].coeffs.iter().flatten().any(|c| !c.is_finite()))
+    {
+        return Err(ChainError::NotFinite {
+            index,
+            position: scene.to_world(points[index]),
+        });
+    }
     // A suspected pocket that no light reaches is enclosed; a lit one is free. In a scene where
-    // nothing is lit at all, every candidate stays free (that scene has its own problem).
+    // nothing is lit at all, every candidate stays free (and the scene is refused unless
+    // allowed).
     let lit = |i: usize| sh[i].coeffs.iter().flatten().any(|c| *c != 0.0);
     let any_lit = baked_ids.iter().any(|i| lit(*i));
+    // Too few to place from says more than "unlit" (a lattice of one cell inside a wall).
+    if baked_ids.len() < lpnn_core::placement::MIN_PROBES {
+        return Err(ChainError::TooFewCandidates {
+            free: baked_ids.len(),
+            total: points.len(),
+            spacing: lattice.spacing,
+        });
+    }
+    if !any_lit && !settings.allow_unlit {
+        return Err(ChainError::Unlit {
+            baked: baked_ids.len(),
+            sources: light_sources(scene, tracer.sky),
+        });
+    }
     for &i in &baked_ids {
         if classes[i] == CandidateClass::Enclosed && (lit(i) || !any_lit) {
             classes[i] = CandidateClass::Free;
@@ -286,6 +437,13 @@ pub fn bake_candidates(
         .into_iter()
         .filter(|i| classes[*i] == CandidateClass::Free)
         .collect();
+    if free.len() < lpnn_core::placement::MIN_PROBES {
+        return Err(ChainError::TooFewCandidates {
+            free: free.len(),
+            total: points.len(),
+            spacing: lattice.spacing,
+        });
+    }
     bar.finish_and_clear();
     let radiance_s = t.elapsed().as_secs_f64();
 

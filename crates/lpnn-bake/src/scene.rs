@@ -6,6 +6,12 @@
 //! [`Scene::to_world`]. Triangles wind counter-clockwise seen from their front (glTF's rule;
 //! mirrored nodes are re-wound at import so this holds in world space).
 
+/// The brightest light the bake takes, in the scene's units (radiance for emission and skies,
+/// candela for point and spot lights, lux for suns): radiance is accumulated and squared in
+/// f32 (whose largest value is 3.4e38), so a light at 1e38 made the VVP21 figures NaN. Brighter
+/// inputs are refused at import with this limit; scale the scene's light units down.
+pub const MAX_RADIANCE: f32 = 1e15;
+
 use glam::{DVec3, Vec2, Vec3, Vec4};
 use std::path::PathBuf;
 
@@ -279,9 +285,20 @@ impl Scene {
         self.textures[t.texture].sample(uv)
     }
 
-    /// Whether any material emits.
+    /// Whether any triangle has an emissive material.
     pub fn has_emission(&self) -> bool {
-        self.materials.iter().any(|m| m.emissive != Vec3::ZERO)
+        // A triangle's material, not any material: an emissive material that no triangle uses
+        // (or only a points primitive, which is skipped) lights nothing.
+        let emits: Vec<bool> = self
+            .materials
+            .iter()
+            .map(|m| m.emissive != Vec3::ZERO)
+            .collect();
+        emits.iter().any(|e| *e)
+            && self
+                .material
+                .iter()
+                .any(|m| emits.get(*m as usize).copied().unwrap_or(false))
     }
 }
 

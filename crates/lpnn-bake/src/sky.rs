@@ -31,14 +31,33 @@ pub struct SkyError {
     pub message: String,
 }
 
+/// The most pixels an environment map may have (2^27: 16384 x 8192, 1.6 GB as f32 RGB): its
+/// header's size is checked before any pixel is allocated.
+pub const MAX_SKY_PIXELS: usize = 1 << 27;
+
 impl Sky {
-    /// Reads an equirectangular OpenEXR file (its first RGB(A) layer).
+    /// Reads an equirectangular OpenEXR file (its first RGB(A) layer): a regular file of at
+    /// most [`MAX_SKY_PIXELS`] pixels, each finite, non-negative and at most
+    /// [`crate::scene::MAX_RADIANCE`].
     pub fn from_exr(path: &Path) -> Result<Sky, SkyError> {
         use exr::prelude::*;
         let fail = |message: String| SkyError {
             path: path.to_path_buf(),
             message,
         };
+        if let Some(why) = lpnn_core::files::not_regular(path) {
+            return Err(fail(why.to_string()));
+        }
+        let meta = exr::meta::MetaData::read_from_file(path, false)
+            .map_err(|e| fail(format!("cannot read OpenEXR: {e}")))?;
+        for (i, h) in meta.headers.iter().enumerate() {
+            let (w, hh) = (h.layer_size.width(), h.layer_size.height());
+            if w.checked_mul(hh).is_none_or(|n| n > MAX_SKY_PIXELS) {
+                return Err(fail(format!(
+                    "layer {i} is {w} x {hh} pixels, more than the {MAX_SKY_PIXELS} an environment map may have"
+                )));
+            }
+        }
         let img = read_first_rgba_layer_from_file(
             path,
             |res, _| {
@@ -65,6 +84,15 @@ impl Sky {
                 "pixel ({}, {}) is negative or not finite",
                 i % width,
                 i / width
+            )));
+        }
+        let most = crate::scene::MAX_RADIANCE;
+        if let Some(i) = texels.iter().position(|t| t.max_element() > most) {
+            return Err(fail(format!(
+                "pixel ({}, {}) is {}, above the {most:e} the bake's f32 sums hold; scale the map down",
+                i % width,
+                i / width,
+                texels[i]
             )));
         }
         Ok(Sky::Equirect {

@@ -1,11 +1,10 @@
 //! `lpnn compare`: every method at every R_t on the same candidates, EPs and reference; the
 //! table (printed, CSV, JSON), plots (SVG and PNG) and a top-down picture of each layout.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use lpnn_core::layout::Layout;
 use plotters::prelude::*;
 use serde::Serialize;
-use std::path::Path;
 
 /// One method at one R_t.
 #[derive(Clone, Debug, Serialize)]
@@ -78,7 +77,7 @@ impl Row {
 pub use lpnn_bake::bake_job::SweepPoint as SweepRow;
 
 pub fn print_table(rows: &[Row]) {
-    println!(
+    outln!(
         "{:<15} {:>5} {:>7} {:>12} {:>9} {:>10} {:>12} {:>10} {:>10}",
         "method",
         "R_t",
@@ -91,7 +90,7 @@ pub fn print_table(rows: &[Row]) {
         "rel RMSE"
     );
     for r in rows {
-        println!(
+        outln!(
             "{:<15} {:>5.2} {:>7} {:>12.4} {:>9.2} {:>10.3} {:>12.3} {:>10.3} {:>10.4}",
             r.method,
             r.rt,
@@ -105,12 +104,14 @@ pub fn print_table(rows: &[Row]) {
         );
     }
     for n in count_notes(rows) {
-        println!("{n}");
+        outln!("{n}");
     }
     if let Some(r) = rows.first() {
-        println!(
+        outln!(
             "noise floor: display {:.3}%, VVP21 chr {:.3}%, relative RMSE {:.4}",
-            r.noise_display_percent, r.noise_vvp21_percent, r.noise_relative_rmse
+            r.noise_display_percent,
+            r.noise_vvp21_percent,
+            r.noise_relative_rmse
         );
     }
 }
@@ -322,10 +323,9 @@ where
     Ok(())
 }
 
-/// Writes `name.svg` and, with a font, `name.png` of one error plot.
+/// `name.svg` and, with a font, `name.png` of one error plot.
 #[allow(clippy::too_many_arguments)]
 fn both(
-    dir: &Path,
     name: &str,
     rows: &[Row],
     x_of: fn(&Row) -> f64,
@@ -334,10 +334,11 @@ fn both(
     noise: f64,
     png: bool,
     title: &str,
-) -> Result<Vec<String>> {
-    let svg = dir.join(format!("{name}.svg"));
+) -> Result<Vec<Picture>> {
+    let (w, h) = (800u32, 520u32);
+    let mut svg = String::new();
     scatter(
-        SVGBackend::new(&svg, (800, 520)).into_drawing_area(),
+        SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area(),
         rows,
         x_of,
         label,
@@ -345,11 +346,11 @@ fn both(
         noise,
         title,
     )?;
-    let mut written = vec![svg.display().to_string()];
+    let mut written = vec![(format!("{name}.svg"), svg.into_bytes())];
     if png {
-        let p = dir.join(format!("{name}.png"));
+        let mut rgb = vec![0u8; (w * h * 3) as usize];
         scatter(
-            BitMapBackend::new(&p, (800, 520)).into_drawing_area(),
+            BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area(),
             rows,
             x_of,
             label,
@@ -357,9 +358,23 @@ fn both(
             noise,
             title,
         )?;
-        written.push(p.display().to_string());
+        written.push((format!("{name}.png"), png_bytes(&rgb, w, h)?));
     }
     Ok(written)
+}
+
+/// PNG bytes of an RGB8 picture.
+fn png_bytes(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    image::write_buffer_with_format(
+        &mut out,
+        rgb,
+        w,
+        h,
+        image::ExtendedColorType::Rgb8,
+        image::ImageFormat::Png,
+    )?;
+    Ok(out.into_inner())
 }
 
 /// The R_t values of the rows, as a title shows them.
@@ -373,13 +388,36 @@ fn rts(rows: &[Row]) -> String {
         .join(", ")
 }
 
+/// A picture's file name and bytes, written with the run's other outputs at its end.
+pub type Picture = (String, Vec<u8>);
+
+/// The file names [`plots`] makes (and [`sweep_plot`] with `sweep`), for checking before the run.
+pub fn plot_names(png: bool, sweep: bool) -> Vec<String> {
+    let mut stems = vec!["error_vs_placement_time", "error_vs_probes"];
+    if sweep {
+        stems.push("bake_error_vs_time");
+    }
+    let mut out = Vec::new();
+    for s in stems {
+        out.push(format!("{s}.svg"));
+        if png {
+            out.push(format!("{s}.png"));
+        }
+    }
+    out
+}
+
+/// The file name of the picture of `method` at `rt` (in the `layouts` folder).
+pub fn picture_name(method: &str, rt: f64) -> String {
+    format!("{method}_rt{rt:.2}.png")
+}
+
 /// The two error plots: against placement time (log) and against probe count, titled with
 /// the scene and the R_t values.
-pub fn plots(dir: &Path, rows: &[Row], png: bool, scene: &str) -> Result<Vec<String>> {
+pub fn plots(rows: &[Row], png: bool, scene: &str) -> Result<Vec<Picture>> {
     let noise = rows.first().map_or(0.0, |r| r.noise_display_percent);
     let r = rts(rows);
     let mut written = both(
-        dir,
         "error_vs_placement_time",
         rows,
         |r| r.placement_s.max(1e-6),
@@ -390,7 +428,6 @@ pub fn plots(dir: &Path, rows: &[Row], png: bool, scene: &str) -> Result<Vec<Str
         &format!("{scene}: display error against placement time (R_t {r})"),
     )?;
     written.extend(both(
-        dir,
         "error_vs_probes",
         rows,
         |r| r.probes as f64,
@@ -404,13 +441,7 @@ pub fn plots(dir: &Path, rows: &[Row], png: bool, scene: &str) -> Result<Vec<Str
 }
 
 /// The sample sweep's plot: the dense bake's error against its time.
-pub fn sweep_plot(
-    dir: &Path,
-    rows: &[SweepRow],
-    noise: f64,
-    png: bool,
-    scene: &str,
-) -> Result<Vec<String>> {
+pub fn sweep_plot(rows: &[SweepRow], noise: f64, png: bool, scene: &str) -> Result<Vec<Picture>> {
     let as_rows: Vec<Row> = rows
         .iter()
         .map(|r| Row {
@@ -433,7 +464,6 @@ pub fn sweep_plot(
         })
         .collect();
     both(
-        dir,
         "bake_error_vs_time",
         &as_rows,
         |r| r.placement_s.max(1e-6),
@@ -449,97 +479,92 @@ pub fn sweep_plot(
 /// score (blue low, red high), the scene's footprint scaled to fill the picture with its aspect
 /// kept, and, when a font is registered, a caption and a colour key.
 pub fn top_down(
-    path: &Path,
     triangles: &[[glam::DVec3; 3]],
     layout: &Layout,
     caption: Option<&str>,
-) -> Result<()> {
+) -> Result<Vec<u8>> {
     let err = |e| anyhow::anyhow!("{e:?}");
     let (w, h) = (640u32, 640u32);
-    let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
-    let mut lo = glam::DVec2::splat(f64::INFINITY);
-    let mut hi = glam::DVec2::splat(f64::NEG_INFINITY);
-    for t in triangles {
-        for p in t {
-            lo = lo.min(glam::DVec2::new(p.x, p.z));
-            hi = hi.max(glam::DVec2::new(p.x, p.z));
+    let mut rgb = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let mut lo = glam::DVec2::splat(f64::INFINITY);
+        let mut hi = glam::DVec2::splat(f64::NEG_INFINITY);
+        for t in triangles {
+            for p in t {
+                lo = lo.min(glam::DVec2::new(p.x, p.z));
+                hi = hi.max(glam::DVec2::new(p.x, p.z));
+            }
         }
-    }
-    for p in &layout.probes {
-        lo = lo.min(glam::DVec2::new(p.position[0], p.position[2]));
-        hi = hi.max(glam::DVec2::new(p.position[0], p.position[2]));
-    }
-    // Room for the caption above and the key below.
-    let (top, bottom, side) = (34.0, 34.0, 10.0);
-    let (aw, ah) = (w as f64 - 2.0 * side, h as f64 - top - bottom);
-    let size = (hi - lo).max(glam::DVec2::splat(1e-9));
-    let scale = (aw / size.x).min(ah / size.y);
-    let off = glam::DVec2::new(
-        side + (aw - size.x * scale) / 2.0,
-        top + (ah - size.y * scale) / 2.0,
-    );
-    let to = |x: f64, z: f64| -> (i32, i32) {
-        (
-            ((x - lo.x) * scale + off.x) as i32,
-            ((z - lo.y) * scale + off.y) as i32,
-        )
-    };
-    let grey = RGBAColor(90, 90, 90, 0.08);
-    for t in triangles {
-        let pts: Vec<(i32, i32)> = t.iter().map(|p| to(p.x, p.z)).collect();
-        root.draw(&Polygon::new(pts, grey.filled())).map_err(err)?;
-    }
-    let (smin, smax) = layout
-        .probes
-        .iter()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), p| {
-            (a.min(p.score), b.max(p.score))
-        });
-    let colour = |t: f64| RGBColor((255.0 * t) as u8, 40, (255.0 * (1.0 - t)) as u8);
-    for p in &layout.probes {
-        let t = if smax > smin {
-            ((p.score - smin) / (smax - smin)) as f64
-        } else {
-            1.0
+        for p in &layout.probes {
+            lo = lo.min(glam::DVec2::new(p.position[0], p.position[2]));
+            hi = hi.max(glam::DVec2::new(p.position[0], p.position[2]));
+        }
+        // Room for the caption above and the key below.
+        let (top, bottom, side) = (34.0, 34.0, 10.0);
+        let (aw, ah) = (w as f64 - 2.0 * side, h as f64 - top - bottom);
+        let size = (hi - lo).max(glam::DVec2::splat(1e-9));
+        let scale = (aw / size.x).min(ah / size.y);
+        let off = glam::DVec2::new(
+            side + (aw - size.x * scale) / 2.0,
+            top + (ah - size.y * scale) / 2.0,
+        );
+        let to = |x: f64, z: f64| -> (i32, i32) {
+            (
+                ((x - lo.x) * scale + off.x) as i32,
+                ((z - lo.y) * scale + off.y) as i32,
+            )
         };
-        root.draw(&Circle::new(
-            to(p.position[0], p.position[2]),
-            3,
-            colour(t).filled(),
-        ))
-        .map_err(err)?;
-    }
-    if let Some(c) = caption {
-        let font = ("sans-serif", 16).into_font();
-        root.draw(&Text::new(c.to_string(), (10, 8), font.clone()))
-            .map_err(err)?;
-        // The key: a ramp from the lowest to the highest score.
-        let y = h as i32 - 24;
-        for k in 0..100 {
-            let x = 160 + 2 * k;
-            root.draw(&Rectangle::new(
-                [(x, y), (x + 2, y + 12)],
-                colour(k as f64 / 99.0).filled(),
+        let grey = RGBAColor(90, 90, 90, 0.08);
+        for t in triangles {
+            let pts: Vec<(i32, i32)> = t.iter().map(|p| to(p.x, p.z)).collect();
+            root.draw(&Polygon::new(pts, grey.filled())).map_err(err)?;
+        }
+        let (smin, smax) = layout
+            .probes
+            .iter()
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), p| {
+                (a.min(p.score), b.max(p.score))
+            });
+        let colour = |t: f64| RGBColor((255.0 * t) as u8, 40, (255.0 * (1.0 - t)) as u8);
+        for p in &layout.probes {
+            let t = if smax > smin {
+                ((p.score - smin) / (smax - smin)) as f64
+            } else {
+                1.0
+            };
+            root.draw(&Circle::new(
+                to(p.position[0], p.position[2]),
+                3,
+                colour(t).filled(),
             ))
             .map_err(err)?;
         }
-        root.draw(&Text::new(
-            format!("score {smin:.3}"),
-            (70, y),
-            font.clone(),
-        ))
-        .map_err(err)?;
-        root.draw(&Text::new(format!("{smax:.3}"), (366, y), font))
+        if let Some(c) = caption {
+            let font = ("sans-serif", 16).into_font();
+            root.draw(&Text::new(c.to_string(), (10, 8), font.clone()))
+                .map_err(err)?;
+            // The key: a ramp from the lowest to the highest score.
+            let y = h as i32 - 24;
+            for k in 0..100 {
+                let x = 160 + 2 * k;
+                root.draw(&Rectangle::new(
+                    [(x, y), (x + 2, y + 12)],
+                    colour(k as f64 / 99.0).filled(),
+                ))
+                .map_err(err)?;
+            }
+            root.draw(&Text::new(
+                format!("score {smin:.3}"),
+                (70, y),
+                font.clone(),
+            ))
             .map_err(err)?;
+            root.draw(&Text::new(format!("{smax:.3}"), (366, y), font))
+                .map_err(err)?;
+        }
+        root.present().map_err(err)?;
     }
-    root.present().map_err(err)?;
-    Ok(())
-}
-
-/// Writes a file, creating its folder.
-pub fn write(dir: &Path, name: &str, bytes: &[u8]) -> Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
-    lpnn_bake::output::write_atomic(&dir.join(name), bytes)?;
-    Ok(())
+    png_bytes(&rgb, w, h)
 }

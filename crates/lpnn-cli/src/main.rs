@@ -1,5 +1,7 @@
 //! `lpnn`: the command line. Thin: parse, call the crates, report.
 
+#[macro_use]
+mod streams;
 mod compare;
 
 use anyhow::{Context, Result, bail};
@@ -10,7 +12,7 @@ use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::gltf_import;
 use lpnn_bake::gpu::{AdapterChoice, GpuBackend, GpuDevice, GpuError};
 use lpnn_bake::output::GltfFormat;
-use lpnn_bake::output::{candidates_files, check_outputs, write_atomic};
+use lpnn_bake::output::{Outputs, candidates_files};
 use lpnn_bake::pipeline::{ChainSettings, Progress, bake_candidates};
 use lpnn_bake::preview::{PreviewSettings, png, render_linear};
 use lpnn_bake::radiance::Tracer;
@@ -20,6 +22,9 @@ use lpnn_score::MethodSpec;
 use std::path::PathBuf;
 use std::time::Instant;
 
+/// The `--samples` and `--ref-samples` limit, as clap's range takes it.
+const MAX_SAMPLES: i64 = lpnn_core::sphere::MAX_SAMPLES as i64;
+
 #[derive(Parser)]
 #[command(
     name = "lpnn",
@@ -27,7 +32,8 @@ use std::time::Instant;
     about = "Automatic light-probe placement for glTF levels"
 )]
 struct Cli {
-    /// Worker threads, 1 to 1024 (default: all cores). Results do not depend on it.
+    /// Worker threads (default: all cores; at most 8 per core, more are capped). Results do
+    /// not depend on it.
     #[arg(long, global = true, value_parser = clap::value_parser!(u16).range(1..=1024))]
     threads: Option<u16>,
     /// No progress bars.
@@ -40,15 +46,20 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// The main job: place probes and write a layout an engine can load.
+    #[command(allow_negative_numbers = true)]
     Bake(BakeArgs),
     /// Every method at every R_t on the same candidates and evaluation points (EPs): error
     /// against run time.
+    #[command(allow_negative_numbers = true)]
     Compare(CompareArgs),
     /// Bake every candidate's SH and LPNN features; write them as JSON and the features as .npy.
+    #[command(allow_negative_numbers = true)]
     Features(FeaturesArgs),
     /// Path-trace a small picture of the scene, to check what was imported.
+    #[command(allow_negative_numbers = true)]
     Preview(PreviewArgs),
     /// Error of a layout at evaluation points against a reference bake, with the noise floor.
+    #[command(allow_negative_numbers = true)]
     Eval(EvalArgs),
 }
 
@@ -61,10 +72,10 @@ struct LatticeArgs {
     #[arg(long)]
     resolution: Option<u32>,
     /// Candidate box in world metres, "minx,miny,minz,maxx,maxy,maxz" (default: the scene's bounds).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     bounds: Option<String>,
-    /// Directions per candidate (at least 1).
-    #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u32).range(1..))]
+    /// Directions per candidate (1 to 1048576).
+    #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u32).range(1..=MAX_SAMPLES))]
     samples: u32,
 }
 
@@ -106,7 +117,7 @@ struct BakeArgs {
     #[arg(long, default_value_t = 256)]
     eps: usize,
     /// Directions of the reference bake at the evaluation points (EPs) (default: 4x --samples).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=MAX_SAMPLES))]
     ref_samples: Option<u32>,
 }
 
@@ -154,16 +165,16 @@ struct CompareArgs {
     #[arg(long)]
     no_polish: bool,
     /// R_t values, comma-separated (dense is run once, at 0).
-    #[arg(long, default_value = "0.5,0.75,0.9")]
+    #[arg(long, default_value = "0.5,0.75,0.9", allow_hyphen_values = true)]
     rt: String,
     /// Also bake the dense field at these sample counts and plot its error against its time.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     samples_sweep: Option<String>,
     /// Evaluation points (each method is measured at the same ones).
     #[arg(long, default_value_t = 256)]
     eps: usize,
     /// Directions of the reference bake (default: 4x --samples).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=MAX_SAMPLES))]
     ref_samples: Option<u32>,
     /// Greedy's objective: display (the headline), rgb, luminance or chrominance.
     #[arg(long, default_value = "display")]
@@ -187,7 +198,7 @@ struct EvalArgs {
     #[arg(long, default_value_t = 256)]
     eps: usize,
     /// Directions of the reference bake (default: 4x the layout's).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=MAX_SAMPLES))]
     ref_samples: Option<u32>,
     /// Print the report as JSON.
     #[arg(long)]
@@ -200,13 +211,13 @@ struct SceneArgs {
     #[arg(long)]
     scene: PathBuf,
     /// Constant sky radiance for rays that leave the scene, "R,G,B" (default: no sky, black).
-    #[arg(long, conflicts_with = "env")]
+    #[arg(long, conflicts_with = "env", allow_hyphen_values = true)]
     sky: Option<String>,
     /// Equirectangular OpenEXR environment for rays that leave the scene.
     #[arg(long)]
     env: Option<PathBuf>,
-    /// Seed of every random choice.
-    #[arg(long, default_value_t = 0)]
+    /// Seed of every random choice (a whole number, 0 to 2^64 - 1).
+    #[arg(long, default_value_t = 0, value_parser = parse_seed)]
     seed: u64,
     /// Surface bounces of light followed (default 2; `eval` defaults to the layout's).
     #[arg(long)]
@@ -269,6 +280,13 @@ struct PreviewArgs {
     out: PathBuf,
 }
 
+/// A seed: any whole number from 0 to 2^64 - 1, said so when it is not one.
+fn parse_seed(s: &str) -> Result<u64, String> {
+    s.trim()
+        .parse::<u64>()
+        .map_err(|_| format!("a seed is a whole number from 0 to {}", u64::MAX))
+}
+
 fn floats(s: &str, n: usize, what: &str) -> Result<Vec<f64>> {
     let v: Vec<f64> = s
         .split(',')
@@ -303,15 +321,13 @@ impl Backend {
                 // No hardware GPU: the CPU, as asked.
                 Err(GpuError::NoAdapter { .. }) => Backend::Cpu(CpuBackend),
                 Err(e) => {
-                    eprintln!("warning: GPU unavailable ({e}); baking on the CPU");
+                    errln!("warning: GPU unavailable ({e}); baking on the CPU");
                     Backend::Cpu(CpuBackend)
                 }
                 Ok(dev) => match GpuBackend::new(dev, tracer) {
                     Ok(g) => Backend::Auto(Fallback::new(g)),
                     Err(e) => {
-                        eprintln!(
-                            "warning: the GPU cannot take this scene ({e}); baking on the CPU"
-                        );
+                        errln!("warning: the GPU cannot take this scene ({e}); baking on the CPU");
                         Backend::Cpu(CpuBackend)
                     }
                 },
@@ -332,9 +348,17 @@ impl Backend {
         if let Backend::Auto(b) = self
             && let Some(why) = b.fell_back()
         {
-            eprintln!("warning: the GPU failed ({why}); the CPU finished the bake");
+            errln!("warning: the GPU failed ({why}); the CPU finished the bake");
         }
     }
+}
+
+/// Every file a run on `a` reads: the scene with the buffers and images it names, and the
+/// environment map; outputs are checked against them.
+fn inputs_of(a: &SceneArgs) -> Vec<PathBuf> {
+    let mut v = gltf_import::files_read(&a.scene);
+    v.extend(a.env.clone());
+    v
 }
 
 /// A scene ready to trace, and how long its import (with the sky) and its BVH took.
@@ -381,29 +405,17 @@ fn load_scene(a: &SceneArgs, backend: Option<BackendChoice>) -> Result<Loaded> {
 /// Refuses a scene with no light at all (unless asked), and warns of a scale that is not a
 /// level's in metres.
 fn check_scene(a: &SceneArgs, scene: &lpnn_bake::scene::Scene, sky: &Sky) -> Result<()> {
-    let black_sky = match sky {
-        Sky::None => true,
-        Sky::Constant(c) => *c == Vec3::ZERO,
-        _ => false,
-    };
-    if scene.lights.is_empty() && !scene.has_emission() && black_sky && !a.allow_unlit {
-        bail!(
-            "{}: no lights, no emissive surfaces and a black sky: every probe would bake to zero \
-             and every error would read 0%. Light the scene, or give it a sky with --sky R,G,B or \
-             --env sky.exr (--allow-unlit bakes it anyway)",
-            a.scene.display()
-        );
-    }
+    lpnn_bake::pipeline::check_lit(scene, sky, a.allow_unlit).map_err(unlit_hint(&a.scene))?;
     let size = (scene.bounds_max - scene.bounds_min).max_element();
     if size > 2000.0 {
-        eprintln!(
+        errln!(
             "warning: {} is {size:.0} m across. glTF is in metres: a level authored in millimetres \
              or centimetres reads 1000 or 100 times too large. Rescale it at export; --spacing \
              and --bounds are read in the scene's units, as metres",
             a.scene.display()
         );
     } else if size < 0.05 {
-        eprintln!(
+        errln!(
             "warning: {} is {:.1} mm across: is it a level in metres? --spacing and --bounds are \
              read in the scene's units, as metres",
             a.scene.display(),
@@ -413,16 +425,47 @@ fn check_scene(a: &SceneArgs, scene: &lpnn_bake::scene::Scene, sky: &Sky) -> Res
     Ok(())
 }
 
+/// What to do about a scene that lights nothing, added to the library's reason.
+const UNLIT_HINT: &str = "Light the scene, or give it a sky with --sky R,G,B or --env sky.exr (--allow-unlit bakes it anyway)";
+
+/// The library's error, named for `scene` and followed by [`UNLIT_HINT`], when it says that
+/// nothing is lit; any other error as it is.
+fn unlit_hint<E: Into<anyhow::Error>>(scene: &std::path::Path) -> impl Fn(E) -> anyhow::Error {
+    use lpnn_bake::bake_job::JobError;
+    use lpnn_bake::pipeline::ChainError;
+    move |e| {
+        let e: anyhow::Error = e.into();
+        let unlit = e.chain().any(|c| {
+            matches!(
+                c.downcast_ref::<ChainError>(),
+                Some(ChainError::NoLight | ChainError::Unlit { .. })
+            ) || matches!(
+                c.downcast_ref::<JobError>(),
+                Some(
+                    JobError::UnlitEvalPoints { .. }
+                        | JobError::Chain(ChainError::NoLight | ChainError::Unlit { .. })
+                )
+            )
+        });
+        if unlit {
+            anyhow::anyhow!("{}: {e:#}. {UNLIT_HINT}", scene.display())
+        } else {
+            e
+        }
+    }
+}
+
 fn load_sky(a: &SceneArgs) -> Result<Sky> {
     if let Some(s) = &a.sky {
         let v = floats(s, 3, "--sky")?;
         if v.iter().any(|x| *x < 0.0) {
             bail!("--sky {s:?}: radiance cannot be negative");
         }
-        // Radiance is summed and squared in f32: beyond 1e15 that overflows to infinity.
-        if v.iter().any(|x| *x > 1e15) {
+        // Radiance is summed and squared in f32: beyond the limit that overflows to infinity.
+        let most = lpnn_bake::scene::MAX_RADIANCE as f64;
+        if v.iter().any(|x| *x > most) {
             bail!(
-                "--sky {s:?}: radiance above 1e15 overflows the bake's f32 sums; scale the scene's light units down"
+                "--sky {s:?}: radiance above {most:e} overflows the bake's f32 sums; scale the scene's light units down"
             );
         }
         return Ok(Sky::Constant(Vec3::new(
@@ -440,7 +483,7 @@ fn load_sky(a: &SceneArgs) -> Result<Sky> {
 /// Prints the error and those of its causes that add something: library errors already
 /// include their cause in their message, and anyhow would print it again under "Caused by".
 fn report(e: &anyhow::Error) {
-    eprint!("{}", render(e));
+    streams::err(&render(e));
 }
 
 fn render(e: &anyhow::Error) -> String {
@@ -463,11 +506,41 @@ fn render(e: &anyhow::Error) -> String {
 }
 
 fn main() -> std::process::ExitCode {
-    match run() {
+    let code = match run() {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             report(&e);
             std::process::ExitCode::FAILURE
+        }
+    };
+    // A run whose messages could not be written has not told its user what it did.
+    if streams::stderr_failed() {
+        return std::process::ExitCode::FAILURE;
+    }
+    code
+}
+
+/// Worker threads at most per core: past this a run only adds scheduling (1,024 threads on 2
+/// cores stalled the bake), and results never depend on the count.
+const MAX_THREADS_PER_CORE: usize = 8;
+
+/// The command line, or the exit of a run that only prints help or the version (to stdout,
+/// through [`streams::out`], so that a full device is an error) or a usage error (status 2).
+fn parse() -> Cli {
+    match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let text = e.render().to_string();
+            if e.use_stderr() {
+                streams::err(&text);
+            } else {
+                streams::out(&text);
+            }
+            std::process::exit(if streams::stderr_failed() {
+                1
+            } else {
+                e.exit_code()
+            })
         }
     }
 }
@@ -477,13 +550,23 @@ fn run() -> Result<()> {
     // outputs held before stays.
     let _ = ctrlc::set_handler(|| {
         lpnn_bake::output::remove_temporaries();
-        eprintln!("interrupted: outputs not yet written keep what they held");
+        errln!("interrupted: outputs not yet written keep what they held");
         std::process::exit(130);
     });
-    let cli = Cli::parse();
+    let cli = parse();
     if let Some(n) = cli.threads {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let most = cores * MAX_THREADS_PER_CORE;
+        let n = if n as usize > most {
+            errln!(
+                "warning: --threads {n}: using {most}, {MAX_THREADS_PER_CORE} per core of this machine's {cores} (results do not depend on it)"
+            );
+            most
+        } else {
+            n as usize
+        };
         rayon::ThreadPoolBuilder::new()
-            .num_threads(n as usize)
+            .num_threads(n)
             .build_global()
             .context("cannot set up the thread pool")?;
     }
@@ -502,10 +585,12 @@ fn run() -> Result<()> {
 
 fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
     let t0 = Instant::now();
-    let npy = a.out.with_extension("npy");
-    check_outputs(
-        &[a.scene.scene.as_path()],
-        &[a.out.as_path(), npy.as_path()],
+    let npy_path = a.out.with_extension("npy");
+    let settings = chain_settings(&a.lattice, &a.scene)?;
+    let mut outputs = Outputs::check(
+        &inputs_of(&a.scene),
+        &[a.out.clone(), npy_path.clone()],
+        &[],
     )?;
     let Loaded {
         sky,
@@ -514,20 +599,20 @@ fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
         import_s,
         bvh_s,
     } = load_scene(&a.scene, Some(a.backend.backend))?;
-    let settings = chain_settings(&a.lattice, &a.scene)?;
     let tracer = Tracer::new(&scene, &bvh, &sky);
     let backend = Backend::open(a.backend.backend, &tracer)?;
-    let set = bake_candidates(&tracer, backend.get(), &settings, &progress)?;
+    let set = bake_candidates(&tracer, backend.get(), &settings, &progress)
+        .map_err(unlit_hint(&a.scene.scene))?;
     backend.report();
-    let npy_path = a.out.with_extension("npy");
     let npy_name = npy_path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned());
     let (json, npy) = candidates_files(&set, &settings, &a.scene.scene, npy_name.as_deref());
-    write_atomic(&npy_path, &npy)?;
-    write_atomic(&a.out, &json)?;
+    outputs.set(&npy_path, npy)?;
+    outputs.set(&a.out, json)?;
+    outputs.commit()?;
     let s = &scene.stats;
-    eprintln!(
+    errln!(
         "{}: {} triangles, {} lights; {} candidates: {} free, {} inside geometry, {} enclosed and {} at a light (left out)",
         a.scene.scene.display(),
         s.triangles,
@@ -539,12 +624,13 @@ fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
         set.counts.at_light
     );
     if s.skipped_point_line_primitives + s.skipped_degenerate_triangles > 0 {
-        eprintln!(
+        errln!(
             "skipped {} point/line primitives and {} zero-area triangles",
-            s.skipped_point_line_primitives, s.skipped_degenerate_triangles
+            s.skipped_point_line_primitives,
+            s.skipped_degenerate_triangles
         );
     }
-    eprintln!(
+    errln!(
         "import {:.2}s, bvh {:.2}s, classify {:.2}s, radiance {:.2}s, features {:.2}s, total {:.2}s; wrote {} and {}",
         import_s,
         bvh_s,
@@ -578,7 +664,7 @@ fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
             a.spp
         );
     }
-    check_outputs(&[a.scene.scene.as_path()], &[a.out.as_path()])?;
+    let mut outputs = Outputs::check(&inputs_of(&a.scene), std::slice::from_ref(&a.out), &[])?;
     let Loaded {
         sky, scene, bvh, ..
     } = load_scene(&a.scene, None)?;
@@ -593,8 +679,9 @@ fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
     let bar = progress.bar(settings.height as usize, "preview");
     let px = render_linear(&tracer, &settings, &bar);
     bar.finish_and_clear();
-    write_atomic(&a.out, &png(&px, settings.width, settings.height))?;
-    eprintln!("wrote {}", a.out.display());
+    outputs.set(&a.out, png(&px, settings.width, settings.height))?;
+    outputs.commit()?;
+    errln!("wrote {}", a.out.display());
     Ok(())
 }
 
@@ -610,7 +697,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     );
     let layout = lpnn_bake::output::read_probes(&a.layout, scene_bounds)?;
     for why in layout.mismatches(&a.scene.scene, scene_bounds) {
-        eprintln!(
+        errln!(
             "warning: {}: {why}; is it this scene's layout?",
             a.layout.display()
         );
@@ -618,16 +705,17 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     let settings = lpnn_bake::eval_points::EvalSettings {
         bounces: a.scene.bounces.unwrap_or(layout.bounces),
         seed: a.scene.seed,
-        ..eval_settings(a.eps, a.ref_samples, layout.samples)?
+        ..eval_settings(a.eps, a.ref_samples, layout.samples, &a.scene)?
     };
     let tracer = Tracer::new(&scene, &bvh, &sky);
     let backend = Backend::open(a.backend.backend, &tracer)?;
     let ProbeEvaluation { eps, report } =
         evaluate_probes(&tracer, backend.get(), &layout, &settings, &progress)
+            .map_err(unlit_hint(&a.scene.scene))
             .with_context(|| format!("{} in {}", a.layout.display(), a.scene.scene.display()))?;
     backend.report();
     if a.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&serde_json::json!({
                 "layout": a.layout.display().to_string(),
@@ -641,14 +729,14 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
         return Ok(());
     }
     let (l, n) = (&report.layout, &report.noise_floor);
-    println!(
+    outln!(
         "{} probes, {} EPs, reference {} samples x {} bounces",
         layout.positions.len(),
         eps.positions.len(),
         settings.ref_samples,
         settings.bounces
     );
-    println!("{:<28}{:>12}{:>14}", "metric", "layout", "noise floor");
+    outln!("{:<28}{:>12}{:>14}", "metric", "layout", "noise floor");
     for (name, x, y) in [
         (
             "display error % (headline)",
@@ -674,38 +762,43 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
         ("per-EP cost p95 %", l.p95_percent, n.p95_percent),
         ("per-EP cost max %", l.max_percent, n.max_percent),
     ] {
-        println!("{name:<28}{x:>12.4}{y:>14.4}");
+        outln!("{name:<28}{x:>12.4}{y:>14.4}");
     }
     if report.below_noise_floor {
-        println!(
+        outln!(
             "the layout's error is below the noise floor: it cannot be told from Monte Carlo noise"
         );
     }
-    eprintln!("eval took {:.2}s", t0.elapsed().as_secs_f64());
+    errln!("eval took {:.2}s", t0.elapsed().as_secs_f64());
     Ok(())
 }
 
 /// EP settings: `eps` points with references of `ref_samples` directions (default 4x the
-/// probes' `samples`).
+/// probes' `samples`, within the limit), checked.
 fn eval_settings(
     eps: usize,
     ref_samples: Option<u32>,
     samples: u32,
+    s: &SceneArgs,
 ) -> Result<lpnn_bake::eval_points::EvalSettings> {
-    if eps == 0 {
-        bail!("--eps must be at least 1");
-    }
-    Ok(lpnn_bake::eval_points::EvalSettings {
+    use lpnn_core::sphere::MAX_SAMPLES;
+    let settings = lpnn_bake::eval_points::EvalSettings {
         eps,
-        ref_samples: ref_samples.unwrap_or(samples.saturating_mul(4)).max(1),
+        ref_samples: ref_samples.unwrap_or(samples.saturating_mul(4).clamp(1, MAX_SAMPLES)),
+        allow_unlit: s.allow_unlit,
         ..Default::default()
-    })
+    };
+    settings
+        .check()
+        .with_context(|| format!("--eps {eps}, --ref-samples {}", settings.ref_samples))?;
+    Ok(settings)
 }
 
 fn chain_settings(l: &LatticeArgs, s: &SceneArgs) -> Result<ChainSettings> {
     let mut settings = ChainSettings::default().with_seed(s.seed);
     settings.radiance.samples = l.samples;
     settings.radiance.bounces = s.bounces.unwrap_or(2);
+    settings.allow_unlit = s.allow_unlit;
     settings.density = match (l.spacing, l.resolution) {
         (Some(sp), _) => Density::Spacing(sp),
         (None, Some(r)) => Density::Resolution(r),
@@ -718,6 +811,7 @@ fn chain_settings(l: &LatticeArgs, s: &SceneArgs) -> Result<ChainSettings> {
             .check()
             .with_context(|| format!("--bounds {b:?} (give minx,miny,minz,maxx,maxy,maxz)"))?;
     }
+    settings.check()?;
     Ok(settings)
 }
 
@@ -744,9 +838,13 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
         (None, None, None) => JobTarget::Rt(0.5),
     };
     check_method(method.as_ref(), target)?;
-    let mut outputs = vec![a.out.as_path()];
-    outputs.extend(a.gltf_out.as_deref());
-    check_outputs(&[a.scene.scene.as_path()], &outputs)?;
+    let mut files = vec![a.out.clone()];
+    files.extend(a.gltf_out.clone());
+    let mut inputs = inputs_of(&a.scene);
+    inputs.extend(a.method.model.clone());
+    let mut outputs = Outputs::check(&inputs, &files, &[])?;
+    let chain = chain_settings(&a.lattice, &a.scene)?;
+    let eval = eval_settings(a.eps, a.ref_samples, chain.radiance.samples, &a.scene)?;
     let gltf_format = match &a.gltf_out {
         Some(g) => Some(GltfFormat::from_path(g).with_context(|| {
             format!(
@@ -763,9 +861,8 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
         import_s,
         bvh_s,
     } = load_scene(&a.scene, Some(a.backend.backend))?;
-    let chain = chain_settings(&a.lattice, &a.scene)?;
     let job = BakeJob {
-        eval: eval_settings(a.eps, a.ref_samples, chain.radiance.samples)?,
+        eval,
         chain,
         target,
         evaluate: !a.no_eval,
@@ -774,7 +871,8 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
     };
     let tracer = Tracer::new(&scene, &bvh, &sky);
     let backend = Backend::open(a.backend.backend, &tracer)?;
-    let mut out = bake_layout(&tracer, backend.get(), &job, method.as_ref(), &progress)?;
+    let mut out = bake_layout(&tracer, backend.get(), &job, method.as_ref(), &progress)
+        .map_err(unlit_hint(&a.scene.scene))?;
     backend.report();
     out.layout.provenance.timings.import_s = import_s;
     out.layout.provenance.timings.bvh_s = bvh_s;
@@ -785,12 +883,13 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
             allow_outside_folder: a.scene.allow_outside_uris,
         };
         let bytes = lpnn_bake::output::gltf_with_layout(&a.scene.scene, &json, format, options)?;
-        write_atomic(g, &bytes)?;
+        outputs.set(g, bytes)?;
     }
-    write_atomic(&a.out, &json)?;
+    outputs.set(&a.out, json)?;
+    outputs.commit()?;
     let p = &out.layout.provenance;
     let t = &p.timings;
-    eprintln!(
+    errln!(
         "{}: {} triangles, {} lights; {} candidates, {} free; {} kept {} probes ({} tetrahedra, kind {})",
         a.scene.scene.display(),
         scene.stats.triangles,
@@ -802,7 +901,7 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
         out.layout.tetrahedra.len(),
         out.layout.kind
     );
-    eprintln!(
+    errln!(
         "import {:.2}s, bvh {:.2}s, classify {:.2}s, radiance {:.2}s, features {:.2}s, eval points {:.2}s, placement {:.3}s, tetrahedra {:.3}s, total {:.2}s",
         t.import_s,
         t.bvh_s,
@@ -816,7 +915,7 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
     );
     if let Some(r) = &out.report {
         let (l, n) = (&r.layout, &r.noise_floor);
-        eprintln!(
+        errln!(
             "error at {} EPs: display {:.3}% (noise floor {:.3}%){}; VVP21 chrominance {:.3}%, VVP21 RGB {:.3}%, relative RMSE {:.4} (noise floor {:.4}), per-EP VVP21 chrominance p95 {:.2}%, max {:.2}%",
             l.eps,
             l.display_percent,
@@ -842,7 +941,7 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
             .or(details)
             .and_then(|d| d["driving_error_percent"].as_f64());
         if measured > target {
-            eprintln!(
+            errln!(
                 "--max-error {target}%: not met at the evaluation points ({} {measured:.2}%){}",
                 a.cost.name(),
                 match driving {
@@ -857,13 +956,13 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
                 }
             );
         } else {
-            eprintln!(
+            errln!(
                 "--max-error {target}%: met ({} {measured:.2}% at the evaluation points)",
                 a.cost.name()
             );
         }
     }
-    eprintln!(
+    errln!(
         "wrote {}{}",
         a.out.display(),
         a.gltf_out
@@ -933,12 +1032,36 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
             .with_context(|| format!("--samples-sweep {s:?}: expected positive integers"))?,
         None => Vec::new(),
     };
+    // Every file the run writes, checked before any work; written together at the end.
+    let font = compare::register_font();
+    let pictures = a.out_dir.join("layouts");
+    let mut files: Vec<PathBuf> = ["compare.csv", "compare.md", "compare.json"]
+        .iter()
+        .map(|n| a.out_dir.join(n))
+        .collect();
+    files.extend(
+        compare::plot_names(font, !sweep.is_empty())
+            .iter()
+            .map(|n| a.out_dir.join(n)),
+    );
+    for m in &methods {
+        let these: &[f64] = if m.keeps_all() { &[0.0] } else { &rts };
+        for rt in these {
+            files.push(pictures.join(compare::picture_name(m.name(), *rt)));
+        }
+    }
+    let mut outputs = Outputs::check(
+        &inputs_of(&a.scene),
+        &files,
+        &[a.out_dir.clone(), pictures.clone()],
+    )?;
+    let chain = chain_settings(&a.lattice, &a.scene)?;
+    let eval = eval_settings(a.eps, a.ref_samples, chain.radiance.samples, &a.scene)?;
     let Loaded {
         sky, scene, bvh, ..
     } = load_scene(&a.scene, Some(a.backend.backend))?;
-    let chain = chain_settings(&a.lattice, &a.scene)?;
     let job = BakeJob {
-        eval: eval_settings(a.eps, a.ref_samples, chain.radiance.samples)?,
+        eval,
         chain,
         evaluate: true,
         cost: a.cost,
@@ -950,7 +1073,8 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
     let needs = needs_of(&refs, JobTarget::Rt(0.5));
     let tracer = Tracer::new(&scene, &bvh, &sky);
     let backend = Backend::open(a.backend.backend, &tracer)?;
-    let p = prepare(&tracer, backend.get(), &job, needs, &progress)?;
+    let p = prepare(&tracer, backend.get(), &job, needs, &progress)
+        .map_err(unlit_hint(&a.scene.scene))?;
     backend.report();
     let bake_s = p.set.timings.classify_s
         + p.set.timings.radiance_s
@@ -965,11 +1089,7 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
         || a.scene.scene.display().to_string(),
         |n| n.to_string_lossy().into_owned(),
     );
-    // Text in PNG pictures needs a font (SVG does not).
-    let font = compare::register_font();
-    let pictures = a.out_dir.join("layouts");
-    std::fs::create_dir_all(&pictures)
-        .with_context(|| format!("{}: cannot create", pictures.display()))?;
+    // Text in PNG pictures needs a font (SVG does not): `font` above.
     let mut rows = Vec::new();
     for m in &methods {
         let name = m.name().to_string();
@@ -997,27 +1117,28 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
                 out.layout.probes.len(),
                 r.layout.display_percent
             );
-            compare::top_down(
-                &pictures.join(format!("{name}_rt{rt:.2}.png")),
-                &triangles,
-                &out.layout,
-                font.then_some(caption.as_str()),
-            )?;
+            let picture =
+                compare::top_down(&triangles, &out.layout, font.then_some(caption.as_str()))?;
+            outputs.set(&pictures.join(compare::picture_name(&name, rt)), picture)?;
         }
     }
     let sweep_rows = sample_sweep(&tracer, backend.get(), &p, &sweep, a.scene.seed)?;
     compare::print_table(&rows);
     for r in &sweep_rows {
-        println!(
+        outln!(
             "dense bake at {} samples: {:.2} s, relative RMSE {:.4}",
-            r.samples, r.bake_s, r.relative_rmse
+            r.samples,
+            r.bake_s,
+            r.relative_rmse
         );
     }
-    compare::write(&a.out_dir, "compare.csv", compare::csv(&rows).as_bytes())?;
-    compare::write(
-        &a.out_dir,
-        "compare.md",
-        compare::markdown(&rows).as_bytes(),
+    outputs.set(
+        &a.out_dir.join("compare.csv"),
+        compare::csv(&rows).into_bytes(),
+    )?;
+    outputs.set(
+        &a.out_dir.join("compare.md"),
+        compare::markdown(&rows).into_bytes(),
     )?;
     let json = serde_json::json!({
         "scene": a.scene.scene.display().to_string(),
@@ -1027,35 +1148,33 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
         "rows": rows,
         "samples_sweep": sweep_rows,
     });
-    compare::write(
-        &a.out_dir,
-        "compare.json",
-        &serde_json::to_vec_pretty(&json)?,
+    outputs.set(
+        &a.out_dir.join("compare.json"),
+        serde_json::to_vec_pretty(&json)?,
     )?;
     let png = font;
     if !png {
-        eprintln!(
+        errln!(
             "no DejaVu Sans font found: plots are written as SVG only (scripts/setup.sh installs fonts-dejavu-core)"
         );
     }
-    let mut written = compare::plots(&a.out_dir, &rows, png, &scene_name)?;
+    let mut written = compare::plots(&rows, png, &scene_name)?;
     if !sweep_rows.is_empty() {
         let noise = p
             .eval
             .as_ref()
             .map_or(0.0, |e| e.noise_floor().display_percent);
-        written.extend(compare::sweep_plot(
-            &a.out_dir,
-            &sweep_rows,
-            noise,
-            png,
-            &scene_name,
-        )?);
+        written.extend(compare::sweep_plot(&sweep_rows, noise, png, &scene_name)?);
     }
-    eprintln!(
+    let plots = written.len();
+    for (name, bytes) in written {
+        outputs.set(&a.out_dir.join(name), bytes)?;
+    }
+    outputs.commit()?;
+    errln!(
         "wrote {}/compare.csv, compare.json, {} plots and {} layout pictures in {}",
         a.out_dir.display(),
-        written.len(),
+        plots,
         rows.len(),
         pictures.display()
     );

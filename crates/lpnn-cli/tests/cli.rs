@@ -1,27 +1,9 @@
 //! The `lpnn` binary: outputs, errors, and that a failed run keeps what was there.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn lpnn() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_lpnn"))
-}
-
-/// Asserts that a run succeeded, with its stderr when it did not.
-fn assert_ok(r: &Output) {
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-}
-
-/// A JSON file the binary wrote.
-fn read_json(path: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
-}
-
-fn scene(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/scenes")
-        .join(name)
-}
+use common::{assert_ok, lpnn, read_json, scene};
+use std::process::Command;
 
 #[test]
 fn features_writes_json_and_npy() {
@@ -515,7 +497,7 @@ fn scorer_errors_are_clear_and_touch_no_output() {
     std::fs::write(&out, b"previous").unwrap();
     let junk = dir.path().join("junk.onnx");
     std::fs::write(&junk, b"not onnx").unwrap();
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../lpnn-score/tests/data");
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../lpnn-score/tests/data");
     let bake = |extra: &[&str], env: Option<&str>| {
         let mut c = lpnn();
         c.args([
@@ -662,8 +644,35 @@ fn unlit_scenes_and_bad_outputs_are_refused_before_any_work() {
         "{err}"
     );
     assert!(!out.exists());
-    // Asked for, or with a sky, it bakes.
-    for extra in [["--allow-unlit", "--no-eval"], ["--sky", "1,1,1"]] {
+    // A sky outside the closed room lights nothing either: refused after the bake, saying what
+    // light the scene has.
+    let (ok, err) = run(&[
+        "bake",
+        "--resolution",
+        "4",
+        "--samples",
+        "8",
+        "--eps",
+        "8",
+        "--sky",
+        "1,1,1",
+        "--scene",
+        &d,
+        "--out",
+        &o,
+    ]);
+    assert!(
+        !ok && err.contains("no light reached any of the")
+            && err.contains("a constant sky of (1, 1, 1)")
+            && err.contains("--allow-unlit"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    // Asked for, it bakes.
+    for extra in [
+        &["--allow-unlit", "--no-eval"][..],
+        &["--allow-unlit", "--sky", "1,1,1"][..],
+    ] {
         let mut args = vec![
             "bake",
             "--resolution",

@@ -251,9 +251,10 @@ pub fn metrics(layout: &[Sh9Rgb], reference: &[Sh9Rgb]) -> Metrics {
     let (mut num, mut den) = (0.0f64, 0.0f64);
     for (a, b) in layout.iter().zip(reference) {
         for d in dirs {
-            let (ea, eb) = (a.irradiance(d), b.irradiance(d));
-            num += (ea - eb).length_squared() as f64;
-            den += eb.length_squared() as f64;
+            // Squared in f64: irradiance up to layout::MAX_SH squares past f32's range.
+            let (ea, eb) = (a.irradiance(d).as_dvec3(), b.irradiance(d).as_dvec3());
+            num += (ea - eb).length_squared();
+            den += eb.length_squared();
         }
     }
     let display = EpCost::new(CostMode::Display, reference);

@@ -133,6 +133,34 @@ pub enum LayoutError {
     Structure(String),
 }
 
+/// The farthest a probe may lie from the origin in a file that is read, metres (what the glTF
+/// import allows for geometry): past it the tetrahedralization's predicates cannot be exact
+/// (a layout at 1e300 m made it panic).
+pub const MAX_COORDINATE: f64 = 1e10;
+
+/// The largest SH coefficient a file that is read may hold: past it the irradiance and the
+/// error metrics, summed and squared, leave f32's range. No bake comes near it (light is
+/// limited to 1e15 at import).
+pub const MAX_SH: f32 = 1e30;
+
+/// Why a probe's position or SH read from a file cannot be used, or `None`.
+pub fn check_probe(position: &[f64], sh: &[f32]) -> Option<String> {
+    if !position.iter().all(|x| x.is_finite()) || !sh.iter().all(|x| x.is_finite()) {
+        return Some("not finite".into());
+    }
+    if let Some(x) = position.iter().find(|x| x.abs() > MAX_COORDINATE) {
+        return Some(format!(
+            "position coordinate {x:e} m lies beyond {MAX_COORDINATE:e} m of the origin"
+        ));
+    }
+    if let Some(c) = sh.iter().find(|c| c.abs() > MAX_SH) {
+        return Some(format!(
+            "SH coefficient {c:e} is beyond {MAX_SH:e}, past what the error can be computed for"
+        ));
+    }
+    None
+}
+
 impl Layout {
     /// The layout of probes `positions` / `sh` / `scores`, triangulated by `t` (built over
     /// those positions, which must be distinct).
@@ -205,9 +233,23 @@ impl Layout {
                     format!("sh has {} floats, expected 27", p.sh.len()),
                 ));
             }
-            if !p.position.iter().all(|x| x.is_finite()) || !p.sh.iter().all(|x| x.is_finite()) {
-                return Err(LayoutError::Probe(i, "not finite".into()));
+            if let Some(why) = check_probe(&p.position, &p.sh) {
+                return Err(LayoutError::Probe(i, why));
             }
+        }
+        let samples = l.provenance.samples;
+        if !(1..=crate::sphere::MAX_SAMPLES).contains(&samples) {
+            return Err(LayoutError::Structure(format!(
+                "provenance.samples is {samples}: a bake takes 1 to {} directions per probe",
+                crate::sphere::MAX_SAMPLES
+            )));
+        }
+        if l.provenance.bounces > crate::sphere::MAX_BOUNCES {
+            return Err(LayoutError::Structure(format!(
+                "provenance.bounces is {}: a bake follows at most {}",
+                l.provenance.bounces,
+                crate::sphere::MAX_BOUNCES
+            )));
         }
         for (i, t) in l.tetrahedra.iter().enumerate() {
             if t.vertices.iter().any(|v| *v as usize >= n) {

@@ -28,6 +28,7 @@ pub mod candidates;
 pub mod eval;
 pub mod features;
 pub mod field;
+pub mod files;
 pub mod layout;
 pub mod neighbors;
 pub mod placement;

@@ -4,6 +4,15 @@ use glam::{Quat, Vec3};
 use rand::Rng;
 use std::f32::consts::PI;
 
+/// The most directions any bake takes per point (2^20): probes, references and the files that
+/// record them. A direction table or a count past this is a typo or a hostile file (4,294,967,295
+/// samples asked for 16 GB before any message).
+pub const MAX_SAMPLES: u32 = 1 << 20;
+
+/// The most surface bounces a bake follows: each adds a ray per path, and light past a few
+/// bounces is below the Monte Carlo noise.
+pub const MAX_BOUNCES: u32 = 64;
+
 /// `n` spherical-Fibonacci directions: near-uniform, equal-area stratification of the sphere
 /// (point i at height `z = 1 − (2i+1)/n`, azimuth `2π i / φ`).
 pub fn fibonacci_sphere(n: usize) -> Vec<Vec3> {

@@ -30,10 +30,10 @@ pub const META_TRAINER: &str = "lpnn.trainer_version";
 pub enum ModelError {
     #[error(transparent)]
     Runtime(#[from] RuntimeError),
-    #[error("{name}: cannot read: {source}")]
+    #[error("{name}: {source}")]
     Read {
         name: String,
-        source: std::io::Error,
+        source: lpnn_core::files::InputError,
     },
     #[error("{name}: not a loadable ONNX model: {detail}")]
     NotOnnx { name: String, detail: String },
@@ -126,10 +126,13 @@ impl Model {
     /// [`Model::from_bytes`]).
     pub fn from_file(path: &Path, threads: usize) -> Result<Model, ModelError> {
         let name = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| ModelError::Read {
-            name: name.clone(),
-            source,
-        })?;
+        // A regular file only (a FIFO would block forever), of at most 4 GiB.
+        let bytes = lpnn_core::files::read_input(path, lpnn_core::files::MAX_INPUT_BYTES).map_err(
+            |source| ModelError::Read {
+                name: name.clone(),
+                source,
+            },
+        )?;
         Model::from_bytes(&bytes, &name, threads)
     }
 

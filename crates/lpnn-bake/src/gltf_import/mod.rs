@@ -86,11 +86,18 @@ impl Ctx {
 
 /// The farthest a transformed vertex may lie from the origin, metres (10 million km): past it
 /// f64 cannot hold a level's millimetres and the transforms are surely wrong.
-pub const MAX_COORDINATE: f64 = 1e10;
+pub const MAX_COORDINATE: f64 = lpnn_core::layout::MAX_COORDINATE;
 
 /// The largest extent of a scene, metres: its recentred f32 frame and the BVH's quantized
 /// nodes lose the geometry beyond (a node scale of 1e20 used to panic in the BVH build).
 pub const MAX_EXTENT: f64 = 1e7;
+
+/// The most bytes one `EXT_meshopt_compression` view may decode to (1 GiB; a view's count and
+/// stride are claims of the file, checked before anything is allocated).
+pub const MAX_DECODED_VIEW: usize = 1 << 30;
+
+/// The most bytes all `EXT_meshopt_compression` views of a file may decode to (4 GiB).
+pub const MAX_DECODED_TOTAL: usize = 1 << 32;
 
 /// Images read from files larger than this are refused (a texture of 16k × 16k RGBA is 1 GiB
 /// only uncompressed; a compressed file beyond it is not a texture).
@@ -126,6 +133,44 @@ pub fn read_scene_uri(
     };
     let base = scene.parent().unwrap_or(Path::new("."));
     read_uri(&ctx, base, uri, part, limit)
+}
+
+/// The files an import of `path` reads: the scene itself and every buffer and image it names
+/// by a URI that is not a data URI (resolved beside the scene, as the import resolves them).
+/// What cannot be parsed here is left to the import to report; this list only protects
+/// inputs from being overwritten by outputs, before any work.
+pub fn files_read(path: &Path) -> Vec<PathBuf> {
+    let mut out = vec![path.to_path_buf()];
+    let Ok(bytes) = lpnn_core::files::read_input(path, lpnn_core::files::MAX_INPUT_BYTES) else {
+        return out;
+    };
+    let json: &[u8] = if bytes.starts_with(b"glTF") {
+        // The JSON chunk: its length at byte 12, its data from byte 20.
+        match bytes
+            .get(12..16)
+            .map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]) as usize)
+        {
+            Some(len) => bytes.get(20..20usize.saturating_add(len)).unwrap_or(&[]),
+            None => &[],
+        }
+    } else {
+        &bytes
+    };
+    let Ok(doc) = serde_json::from_slice::<serde_json::Value>(json) else {
+        return out;
+    };
+    let base = path.parent().unwrap_or(Path::new("."));
+    for kind in ["buffers", "images"] {
+        let Some(items) = doc.get(kind).and_then(|v| v.as_array()) else {
+            continue;
+        };
+        for uri in items.iter().filter_map(|i| i.get("uri")?.as_str()) {
+            if !uri.starts_with("data:") {
+                out.push(base.join(percent_decode(uri)));
+            }
+        }
+    }
+    out
 }
 
 /// A GLB's header and chunk lengths against the file's: a truncated file says so.
@@ -189,7 +234,8 @@ pub fn load_with(path: &Path, options: ImportOptions) -> Result<Scene, ImportErr
         part,
         message,
     };
-    let bytes = std::fs::read(path).map_err(|e| fail(Part::File, format!("cannot read: {e}")))?;
+    let bytes = lpnn_core::files::read_input(path, lpnn_core::files::MAX_INPUT_BYTES)
+        .map_err(|e| fail(Part::File, e.to_string()))?;
     load_slice(&bytes, path, options)
 }
 
@@ -287,6 +333,7 @@ fn validate(root: &gltf::json::Root) -> Result<(), (String, String)> {
             }
         }
     }
+    structure(root)?;
     let mut first: Option<(String, String)> = None;
     // Any other panic of the validator is this file's error, not lpnn's crash.
     let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
@@ -303,6 +350,118 @@ fn validate(root: &gltf::json::Root) -> Result<(), (String, String)> {
         ));
     }
     first.map_or(Ok(()), Err)
+}
+
+/// What the gltf crate assumes of a file and panics or allocates without bound on when it is
+/// not so, and what glTF requires that the validator leaves out: every buffer has a byteLength
+/// of at least 1, every image exactly one source (a bufferView with its mimeType, or a uri),
+/// every punctual light's range is above 0, and the nodes form a forest (no node is the
+/// child of two parents or listed twice, or both a scene root and a child), so that each node
+/// is placed once and instancing cannot grow exponentially.
+fn structure(root: &gltf::json::Root) -> Result<(), (String, String)> {
+    for (i, b) in root.buffers.iter().enumerate() {
+        if b.byte_length.0 == 0 {
+            return Err((
+                format!("buffers[{i}].byteLength"),
+                "is missing or 0; glTF requires the buffer's length in bytes, at least 1".into(),
+            ));
+        }
+    }
+    let views = root.buffer_views.len();
+    for (i, im) in root.images.iter().enumerate() {
+        let at = format!("images[{i}]");
+        match (&im.uri, &im.buffer_view) {
+            (None, None) => {
+                return Err((at, "has neither a uri nor a bufferView".into()));
+            }
+            (Some(_), Some(_)) => {
+                return Err((
+                    at,
+                    "has both a uri and a bufferView; glTF allows one".into(),
+                ));
+            }
+            (None, Some(v)) if v.value() >= views => {
+                return Err((
+                    format!("{at}.bufferView"),
+                    format!(
+                        "bufferView {} does not exist ({views} bufferViews)",
+                        v.value()
+                    ),
+                ));
+            }
+            (None, Some(_)) if im.mime_type.is_none() => {
+                return Err((
+                    format!("{at}.mimeType"),
+                    "is required for an image stored in a bufferView".into(),
+                ));
+            }
+            _ => {}
+        }
+    }
+    let lights = root
+        .extensions
+        .as_ref()
+        .and_then(|e| e.khr_lights_punctual.as_ref())
+        .map_or(&[][..], |l| &l.lights[..]);
+    for (i, l) in lights.iter().enumerate() {
+        if let Some(r) = l.range
+            && !(r.is_finite() && r > 0.0)
+        {
+            return Err((
+                format!("extensions.KHR_lights_punctual.lights[{i}].range"),
+                format!(
+                    "is {r}; a light's range must be finite and above 0 (leave it out for no limit)"
+                ),
+            ));
+        }
+    }
+    let n = root.nodes.len();
+    let mut parent: Vec<Option<usize>> = vec![None; n];
+    for (i, node) in root.nodes.iter().enumerate() {
+        for c in node.children.iter().flatten() {
+            let c = c.value();
+            if c >= n {
+                return Err((
+                    format!("nodes[{i}].children"),
+                    format!("node {c} does not exist ({n} nodes)"),
+                ));
+            }
+            if let Some(p) = parent[c] {
+                return Err((
+                    format!("nodes[{c}]"),
+                    format!(
+                        "is a child of node {p} and of node {i}; glTF nodes form a forest (each node has at most one parent)"
+                    ),
+                ));
+            }
+            parent[c] = Some(i);
+        }
+    }
+    for (s, scene) in root.scenes.iter().enumerate() {
+        let mut listed = vec![false; n];
+        for r in &scene.nodes {
+            let r = r.value();
+            if r >= n {
+                return Err((
+                    format!("scenes[{s}].nodes"),
+                    format!("node {r} does not exist ({n} nodes)"),
+                ));
+            }
+            if let Some(p) = parent[r] {
+                return Err((
+                    format!("scenes[{s}].nodes"),
+                    format!("node {r} is a root of the scene and a child of node {p}"),
+                ));
+            }
+            if std::mem::replace(&mut listed[r], true) {
+                return Err((
+                    format!("scenes[{s}].nodes"),
+                    format!("node {r} is listed twice"),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn semantic_name(s: &gltf::json::validation::Checked<gltf::json::mesh::Semantic>) -> String {
@@ -437,12 +596,19 @@ fn load_buffers(
             )?,
             gltf::buffer::Source::Bin => match blob.take() {
                 Some(b) if buffer.index() == 0 => b,
-                _ if meshopt_fallback(&buffer) => vec![0; buffer.length()],
+                // A meshopt fallback holds no data: every view of it is decoded from another
+                // buffer. Its byteLength is only a claim, so nothing is allocated for it (a
+                // byteLength of 2^45 once asked for 32 TB of zeros).
+                _ if meshopt_fallback(&buffer) => {
+                    ctx.buffers.push(Vec::new());
+                    continue;
+                }
                 _ => {
                     return Err(ctx.err(part, "has no uri and there is no GLB binary chunk".into()));
                 }
             },
         };
+        let mut data = data;
         if data.len() < buffer.length() {
             return Err(ctx.err(
                 part,
@@ -453,17 +619,29 @@ fn load_buffers(
                 ),
             ));
         }
+        // Views read within byteLength only (a GLB's binary chunk may be longer).
+        data.truncate(buffer.length());
         ctx.buffers.push(data);
     }
     Ok(())
 }
 
 fn load_views(ctx: &mut Ctx, doc: &gltf::Document) -> Result<(), ImportError> {
+    let mut decoded = 0usize;
     for view in doc.views() {
         let part = Part::BufferView(view.index());
         if let Some(ext) = view.extension_value("EXT_meshopt_compression") {
             let data = decode_meshopt(ctx, ext, view.length())
                 .map_err(|m| ctx.err(part.clone(), format!("EXT_meshopt_compression: {m}")))?;
+            decoded += data.len();
+            if decoded > MAX_DECODED_TOTAL {
+                return Err(ctx.err(
+                    part,
+                    format!(
+                        "EXT_meshopt_compression: the views decode to more than {MAX_DECODED_TOTAL} bytes in all"
+                    ),
+                ));
+            }
             ctx.views.push(ViewData::Owned(data));
             continue;
         }
@@ -505,7 +683,14 @@ fn decode_meshopt(ctx: &Ctx, ext: &serde_json::Value, view_len: usize) -> Result
     if stride == 0 || stride > 256 || count.checked_mul(stride).is_none() {
         return Err(format!("bad byteStride {stride} or count {count}"));
     }
-    let mut dst = vec![0u8; (count * stride).max(view_len)];
+    // The view holds count x byteStride bytes (its byteLength should say the same).
+    let decoded = (count * stride).max(view_len);
+    if decoded > MAX_DECODED_VIEW {
+        return Err(format!(
+            "count {count} x byteStride {stride} (byteLength {view_len}) is {decoded} decoded bytes, more than the {MAX_DECODED_VIEW} a view may decode to"
+        ));
+    }
+    let mut dst = vec![0u8; decoded];
     // SAFETY: dst holds count * stride bytes and src is a valid slice; meshoptimizer writes at
     // most count * stride bytes and reads at most src.len() bytes.
     let rc = unsafe {
@@ -647,6 +832,15 @@ impl Builder<'_> {
                     ),
                 ));
             }
+            if emissive.max_element() > crate::scene::MAX_RADIANCE {
+                return Err(self.ctx.err(
+                    Part::Json(format!("materials[{}]", out.len())),
+                    format!(
+                        "emissive factor x KHR_materials_emissive_strength is {emissive}, above the {:e} the bake's f32 sums hold; scale the scene's light units down",
+                        crate::scene::MAX_RADIANCE
+                    ),
+                ));
+            }
             let emissive_texture = match emissive == Vec3::ZERO {
                 true => None,
                 false => m.emissive_texture().map(|i| self.texture(i)).transpose()?,
@@ -709,6 +903,16 @@ impl Builder<'_> {
                 return Err(self.ctx.err(
                     part,
                     format!("light intensity {intensity} is not finite and non-negative"),
+                ));
+            }
+            if intensity.max_element() > crate::scene::MAX_RADIANCE {
+                return Err(self.ctx.err(
+                    part,
+                    format!(
+                        "light {}: colour x intensity is {intensity}, above the {:e} the bake's f32 sums hold; scale the scene's light units down",
+                        light.index(),
+                        crate::scene::MAX_RADIANCE
+                    ),
                 ));
             }
             if let gltf::khr_lights_punctual::Kind::Spot {

@@ -25,6 +25,11 @@ use glam::{DVec3, UVec3};
 use rand::seq::SliceRandom;
 use std::time::Instant;
 
+/// The fewest probes a layout the job writes may have: four span a tetrahedron, the least that
+/// interpolates in 3D. Fewer (a budget of 3, or R_t 0.9 of 20 candidates) is refused by the job,
+/// never written as a layout whose error means nothing.
+pub const MIN_PROBES: usize = 4;
+
 /// What a method may look at.
 pub struct PlacementInput<'a> {
     /// Free candidates: world positions (metres) and baked SH.
