@@ -109,7 +109,8 @@ fn rt_zero_keeps_everything_and_tiny_budgets_are_refused() {
     );
     // Fewer than four probes interpolate nothing in 3D: refused before the bake, saying so.
     for (method, budget) in [("random", 1), ("random", 2), ("random", 3), ("uniform", 1)] {
-        let e = run(&scene, &bvh, &job(method, JobTarget::Budget(budget))).unwrap_err();
+        let e = run(&scene, &bvh, &job(method, JobTarget::Budget(budget))).err();
+        let e = e.unwrap_or_else(|| panic!("{method} {budget}: placed"));
         assert!(e.contains("at least 4 probes"), "{method} {budget}: {e}");
     }
     // So is an R_t that keeps fewer than four of the free candidates.
@@ -119,7 +120,8 @@ fn rt_zero_keeps_everything_and_tiny_budgets_are_refused() {
         &bvh,
         &job("random", JobTarget::Rt(1.0 - 2.0 / free)),
     )
-    .unwrap_err();
+    .err()
+    .expect("an R_t that keeps 2 is refused");
     assert!(e.contains("keeps 2 of the"), "{e}");
     for (method, budget) in [("random", 4), ("greedy", 4)] {
         let out = run(&scene, &bvh, &job(method, JobTarget::Budget(budget))).unwrap();

@@ -532,3 +532,170 @@ fn quantized_positions_need_their_extension() {
         assert!(!e.to_string().contains("KHR_mesh_quantization"), "{e}");
     }
 }
+
+/// `g`'s GLB with the JSON text `from` replaced by `to` (padded with spaces to its length).
+fn patched_glb(g: &Gltf, from: &str, to: &str) -> Vec<u8> {
+    let glb = g.to_glb();
+    let at = glb
+        .windows(from.len())
+        .position(|w| w == from.as_bytes())
+        .unwrap_or_else(|| panic!("{from} not in the GLB"));
+    assert!(to.len() <= from.len());
+    let mut out = glb.clone();
+    let padded = format!("{to:<width$}", width = from.len());
+    out[at..at + from.len()].copy_from_slice(padded.as_bytes());
+    out
+}
+
+#[test]
+fn buffers_images_lights_and_nodes_break_no_assumption_of_the_gltf_crate() {
+    let dir = tempfile::tempdir().unwrap();
+    let load = |name: &str, bytes: &[u8]| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, bytes).unwrap();
+        let e = gltf_import::load(&p).expect_err(name).to_string();
+        assert!(e.contains(name), "{e}");
+        e
+    };
+    // A buffer whose byteLength is 0 while its views read the whole binary chunk.
+    let g = triangle();
+    let n = g.bin.len();
+    let e = load(
+        "zero.glb",
+        &patched_glb(
+            &g,
+            &format!("\"buffers\":[{{\"byteLength\":{n}}}]"),
+            "\"buffers\":[{\"byteLength\":0}]",
+        ),
+    );
+    assert!(
+        e.contains("buffers[0].byteLength") && e.contains("missing or 0"),
+        "{e}"
+    );
+    // No byteLength at all (a .gltf with its buffer beside it).
+    let mut doc = g.json.clone();
+    std::fs::write(dir.path().join("tri.bin"), &g.bin).unwrap();
+    doc["buffers"] = json!([{"uri": "tri.bin"}]);
+    let e = load("nolength.gltf", &serde_json::to_vec(&doc).unwrap());
+    assert!(e.contains("buffers[0]"), "{e}");
+    // A GLB whose binary chunk is longer than its buffer: the views read within byteLength.
+    let mut g = triangle();
+    g.json["bufferViews"][0]["byteLength"] = json!(n + 4);
+    g.bin.extend([0u8; 8]);
+    let long = patched_glb(
+        &g,
+        &format!("\"buffers\":[{{\"byteLength\":{}}}]", n + 8),
+        &format!("\"buffers\":[{{\"byteLength\":{n}}}]"),
+    );
+    let e = load("short.glb", &long);
+    assert!(
+        e.contains("bufferView 0") && e.contains("outside buffer 0"),
+        "{e}"
+    );
+    // An image with no source, and one in a view without its mime type.
+    for (name, image, words) in [
+        ("nosource.glb", json!({}), "neither a uri nor a bufferView"),
+        ("nomime.glb", json!({"bufferView": 0}), "images[0].mimeType"),
+        (
+            "noview.glb",
+            json!({"bufferView": 99, "mimeType": "image/png"}),
+            "bufferView 99",
+        ),
+        (
+            "both.glb",
+            json!({"bufferView": 0, "uri": "a.png"}),
+            "both a uri and a bufferView",
+        ),
+    ] {
+        let mut g = triangle();
+        g.json["images"] = json!([image]);
+        g.json["textures"] = json!([{"source": 0}]);
+        g.json["materials"] = json!([{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}]);
+        g.json["meshes"][0]["primitives"][0]["material"] = json!(0);
+        let e = load(name, &g.to_glb());
+        assert!(e.contains(words), "{name}: {e}");
+    }
+    // A light's range must be above 0.
+    for range in [-1.0, 0.0] {
+        let mut g = triangle();
+        g.light(
+            json!({"type": "point", "intensity": 1.0, "range": range}),
+            json!({}),
+        );
+        let e = load("range.glb", &g.to_glb());
+        assert!(
+            e.contains("lights[0].range") && e.contains("above 0"),
+            "{e}"
+        );
+    }
+    // Nodes that share a child: a DAG 40 deep would ask for 2^40 instances.
+    let mut g = triangle();
+    let mesh = g.json["nodes"][0]["mesh"].clone();
+    let mut below = g.node(json!({"mesh": mesh}));
+    for _ in 0..40 {
+        let a = g.node(json!({"children": [below]}));
+        let b = g.node(json!({"children": [below]}));
+        below = g.node(json!({"children": [a, b]}));
+    }
+    g.root(below);
+    let t = std::time::Instant::now();
+    let e = load("dag.glb", &g.to_glb());
+    assert!(e.contains("is a child of node 2 and of node 3"), "{e}");
+    assert!(t.elapsed().as_secs() < 10, "refused before instancing");
+    // A root that is also a child, and a root listed twice.
+    let mut g = triangle();
+    let child = g.node(json!({"mesh": 0}));
+    let parent = g.node(json!({"children": [child]}));
+    g.root(parent);
+    g.root(child);
+    let e = load("rootchild.glb", &g.to_glb());
+    assert!(
+        e.contains(&format!("node {child} is a root of the scene and a child")),
+        "{e}"
+    );
+    let mut g = triangle();
+    g.root(0);
+    let e = load("twice.glb", &g.to_glb());
+    assert!(e.contains("node 0 is listed twice"), "{e}");
+}
+
+#[test]
+fn meshopt_claims_are_bounded_before_allocation() {
+    let dir = tempfile::tempdir().unwrap();
+    let n = triangle().bin.len();
+    for (name, ext, words) in [
+        (
+            "count.glb",
+            json!({"buffer": 0, "byteLength": n, "byteStride": 4, "count": 1u64 << 45, "mode": "ATTRIBUTES"}),
+            "more than the 1073741824",
+        ),
+        (
+            "stride.glb",
+            json!({"buffer": 0, "byteLength": n, "byteStride": 12, "count": 1u64 << 62, "mode": "ATTRIBUTES"}),
+            "bad byteStride",
+        ),
+    ] {
+        let mut g = triangle();
+        g.uses("EXT_meshopt_compression", false);
+        g.json["bufferViews"][0]["extensions"] = json!({"EXT_meshopt_compression": ext});
+        let p = write(dir.path(), name, &g);
+        let e = gltf_import::load(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("bufferView 0") && e.contains(words),
+            "{name}: {e}"
+        );
+    }
+    // A fallback buffer claiming 2^45 bytes is never allocated.
+    let mut g = triangle();
+    g.uses("EXT_meshopt_compression", false);
+    let mut doc = g.json.clone();
+    std::fs::write(dir.path().join("tri.bin"), &g.bin).unwrap();
+    doc["buffers"] = json!([
+        {"byteLength": n, "uri": "tri.bin"},
+        {"byteLength": 1u64 << 45, "extensions": {"EXT_meshopt_compression": {"fallback": true}}}
+    ]);
+    let p = dir.path().join("fallback.gltf");
+    std::fs::write(&p, serde_json::to_vec(&doc).unwrap()).unwrap();
+    let s = gltf_import::load(&p).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.triangle_count(), 1);
+}

@@ -755,6 +755,130 @@ mod tests {
         assert!(names.iter().all(|n| !n.ends_with(".tmp")), "{names:?}");
     }
 
+    #[cfg(unix)]
+    #[test]
+    fn outputs_are_checked_together_and_written_all_or_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let input = d.join("level.glb");
+        std::fs::write(&input, b"scene").unwrap();
+        let p = |n: &str| d.join(n);
+        let check = |files: &[PathBuf]| Outputs::check(std::slice::from_ref(&input), files, &[]);
+        // The input under another name: through "..", and as a hard link.
+        let sub = d.join("sub");
+        std::fs::create_dir(&sub).unwrap();
+        let dotdot = sub.join("../level.glb");
+        assert!(matches!(check(&[dotdot]), Err(OutputError::IsInput { .. })));
+        std::fs::hard_link(&input, p("hard.glb")).unwrap();
+        assert!(matches!(
+            check(&[p("hard.glb")]),
+            Err(OutputError::IsInput { .. })
+        ));
+        // Twice, through a different spelling.
+        assert!(matches!(
+            check(&[p("a.json"), sub.join("../a.json")]),
+            Err(OutputError::Twice { .. })
+        ));
+        assert!(matches!(
+            check(std::slice::from_ref(&sub)),
+            Err(OutputError::IsFolder { .. })
+        ));
+        assert!(matches!(
+            check(&[p("none/a.json")]),
+            Err(OutputError::NoFolder { .. })
+        ));
+        // A stream that fails (a full device) leaves every file as it was.
+        std::fs::write(p("a.json"), b"old a").unwrap();
+        let files = [p("a.json"), PathBuf::from("/dev/full"), p("b.json")];
+        let mut out = check(&files).unwrap();
+        for f in &files {
+            out.set(f, b"new".to_vec()).unwrap();
+        }
+        let e = out.commit().unwrap_err();
+        assert!(e.to_string().contains("/dev/full"), "{e}");
+        assert_eq!(std::fs::read(p("a.json")).unwrap(), b"old a");
+        assert!(!p("b.json").exists());
+        let left: Vec<_> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".tmp"))
+            .collect();
+        assert!(left.is_empty(), "{left:?}");
+        // Folders to create are made at the commit, with every file in them.
+        let made = d.join("new/deeper");
+        let files = [made.join("x.csv"), made.join("pics/y.png")];
+        let mut out = Outputs::check(&[], &files, &[made.clone(), made.join("pics")]).unwrap();
+        assert!(!made.exists(), "nothing is made at the check");
+        for f in &files {
+            out.set(f, b"x".to_vec()).unwrap();
+        }
+        out.commit().unwrap();
+        assert!(files.iter().all(|f| f.is_file()));
+        // A name the run did not check is refused.
+        let mut out = check(&[p("c.json")]).unwrap();
+        assert!(matches!(
+            out.set(&p("d.json"), vec![]),
+            Err(OutputError::NotChecked { .. })
+        ));
+    }
+
+    #[test]
+    fn temporary_names_fit_the_file_system() {
+        for len in [1, 200, 234, 235, 255] {
+            let name = "n".repeat(len);
+            let t = temporary_name(&name, u32::MAX);
+            assert!(t.len() <= NAME_MAX, "{len}: {}", t.len());
+            // Distinct long names keep distinct temporaries.
+            let other = format!("{}m", "n".repeat(len.saturating_sub(1)));
+            if other != name {
+                assert_ne!(t, temporary_name(&other, u32::MAX), "{len}");
+            }
+        }
+        // Multi-byte characters are cut on a boundary.
+        assert!(temporary_name(&"é".repeat(127), 1).len() <= NAME_MAX);
+    }
+
+    #[test]
+    fn probe_files_no_bake_could_write_are_refused() {
+        let base: serde_json::Value = serde_json::from_str(include_str!(
+            "../../../fuzz/corpus/read_layout/cornell_5.json"
+        ))
+        .unwrap();
+        let bounds = (glam::DVec3::splat(-10.0), glam::DVec3::splat(10.0));
+        let parse = |v: &serde_json::Value| {
+            parse_probes(Path::new("l.json"), &serde_json::to_vec(v).unwrap(), bounds)
+        };
+        assert!(parse(&base).is_ok());
+        for (edit, words) in [
+            (
+                ("/probes/0/position/0", serde_json::json!(1e300)),
+                "beyond 1e10",
+            ),
+            (("/probes/0/sh/0", serde_json::json!(3e38)), "beyond 1e30"),
+            (
+                ("/provenance/samples", serde_json::json!(4_294_967_295u64)),
+                "provenance.samples",
+            ),
+            (
+                ("/provenance/samples", serde_json::json!(0)),
+                "provenance.samples",
+            ),
+            (
+                ("/provenance/samples", serde_json::json!(4_294_967_296u64)),
+                "expected u32",
+            ),
+            (
+                ("/provenance/bounces", serde_json::json!(1_000_000)),
+                "provenance.bounces",
+            ),
+        ] {
+            let mut v = base.clone();
+            *v.pointer_mut(edit.0).unwrap() = edit.1;
+            let e = parse(&v).expect_err(edit.0).to_string();
+            assert!(e.contains(words), "{}: {e}", edit.0);
+        }
+    }
+
     #[test]
     fn npy_header_is_aligned() {
         let b = npy_f32(2, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);

@@ -246,6 +246,23 @@ impl Progress {
         Progress { enabled: false }
     }
 
+    /// A spinner named `stage` for a step of unknown length (an import, a BVH build), ticking
+    /// by itself (hidden when quiet).
+    pub fn spinner(&self, stage: &str) -> ProgressBar {
+        if !self.enabled {
+            return ProgressBar::hidden();
+        }
+        let bar = ProgressBar::new_spinner();
+        if let Ok(style) =
+            ProgressStyle::with_template("{prefix:>10} [{elapsed_precise}] {spinner}")
+        {
+            bar.set_style(style);
+        }
+        bar.set_prefix(stage.to_string());
+        bar.enable_steady_tick(std::time::Duration::from_millis(200));
+        bar
+    }
+
     /// A bar of `len` steps named `stage` (hidden when quiet).
     pub fn bar(&self, len: usize, stage: &str) -> ProgressBar {
         if !self.enabled {

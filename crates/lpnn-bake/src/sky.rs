@@ -164,6 +164,34 @@ mod tests {
         .unwrap();
         let s = Sky::from_exr(&p).unwrap();
         assert_eq!(s.radiance(Vec3::Y), Vec3::new(1.0, 2.0, 3.0));
+        // A header claiming 100000 x 100000 pixels is refused before any pixel is allocated.
+        let mut bytes = std::fs::read(&p).unwrap();
+        for attr in [&b"dataWindow\0box2i\0"[..], &b"displayWindow\0box2i\0"[..]] {
+            let at = bytes
+                .windows(attr.len())
+                .position(|w| w == attr)
+                .expect("a box2i attribute")
+                + attr.len()
+                + 4;
+            // xMax and yMax of (xMin, yMin, xMax, yMax).
+            bytes[at + 8..at + 12].copy_from_slice(&99_999i32.to_le_bytes());
+            bytes[at + 12..at + 16].copy_from_slice(&99_999i32.to_le_bytes());
+        }
+        let huge = dir.path().join("huge.exr");
+        std::fs::write(&huge, &bytes).unwrap();
+        let e = Sky::from_exr(&huge).unwrap_err().to_string();
+        assert!(
+            e.contains("huge.exr") && e.contains("100000 x 100000"),
+            "{e}"
+        );
+        // Pixels past what the bake's sums hold.
+        let bright = dir.path().join("bright.exr");
+        write_rgb_file(&bright, 2, 1, |_x, _y| (1e30f32, 0.0f32, 0.0f32)).unwrap();
+        let e = Sky::from_exr(&bright).unwrap_err().to_string();
+        assert!(e.contains("above the 1e15"), "{e}");
+        // Not a file.
+        let e = Sky::from_exr(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("folder"), "{e}");
         let bad = dir.path().join("not.exr");
         std::fs::write(&bad, b"nope").unwrap();
         let e = Sky::from_exr(&bad).unwrap_err();

@@ -379,13 +379,20 @@ fn import(a: &SceneArgs) -> Result<lpnn_bake::scene::Scene> {
 
 /// Imports the scene and builds its BVH; `backend` says whether a GPU may upload it (then the
 /// binary tree is kept for the upload rather than built twice).
-fn load_scene(a: &SceneArgs, backend: Option<BackendChoice>) -> Result<Loaded> {
+fn load_scene(
+    a: &SceneArgs,
+    backend: Option<BackendChoice>,
+    progress: &Progress,
+) -> Result<Loaded> {
     let t0 = Instant::now();
+    let spin = progress.spinner("import");
     let sky = load_sky(a)?;
     let scene = import(a)?;
+    spin.finish_and_clear();
     check_scene(a, &scene, &sky)?;
     let import_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
+    let spin = progress.spinner("bvh");
     let bvh = match backend {
         Some(BackendChoice::Gpu) => SceneBvh::build_keeping_binary(&scene),
         Some(BackendChoice::Auto) if GpuDevice::hardware_present() => {
@@ -393,6 +400,7 @@ fn load_scene(a: &SceneArgs, backend: Option<BackendChoice>) -> Result<Loaded> {
         }
         _ => SceneBvh::build(&scene),
     };
+    spin.finish_and_clear();
     Ok(Loaded {
         sky,
         scene,
@@ -598,7 +606,7 @@ fn features(a: FeaturesArgs, progress: Progress) -> Result<()> {
         bvh,
         import_s,
         bvh_s,
-    } = load_scene(&a.scene, Some(a.backend.backend))?;
+    } = load_scene(&a.scene, Some(a.backend.backend), &progress)?;
     let tracer = Tracer::new(&scene, &bvh, &sky);
     let backend = Backend::open(a.backend.backend, &tracer)?;
     let set = bake_candidates(&tracer, backend.get(), &settings, &progress)
@@ -667,7 +675,7 @@ fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
     let mut outputs = Outputs::check(&inputs_of(&a.scene), std::slice::from_ref(&a.out), &[])?;
     let Loaded {
         sky, scene, bvh, ..
-    } = load_scene(&a.scene, None)?;
+    } = load_scene(&a.scene, None, &progress)?;
     let tracer = Tracer::new(&scene, &bvh, &sky);
     let settings = PreviewSettings {
         width: a.width,
@@ -690,7 +698,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     let t0 = Instant::now();
     let Loaded {
         sky, scene, bvh, ..
-    } = load_scene(&a.scene, Some(a.backend.backend))?;
+    } = load_scene(&a.scene, Some(a.backend.backend), &progress)?;
     let scene_bounds = (
         scene.to_world(scene.bounds_min),
         scene.to_world(scene.bounds_max),
@@ -860,7 +868,7 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
         bvh,
         import_s,
         bvh_s,
-    } = load_scene(&a.scene, Some(a.backend.backend))?;
+    } = load_scene(&a.scene, Some(a.backend.backend), &progress)?;
     let job = BakeJob {
         eval,
         chain,
@@ -1059,7 +1067,7 @@ fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()>
     let eval = eval_settings(a.eps, a.ref_samples, chain.radiance.samples, &a.scene)?;
     let Loaded {
         sky, scene, bvh, ..
-    } = load_scene(&a.scene, Some(a.backend.backend))?;
+    } = load_scene(&a.scene, Some(a.backend.backend), &progress)?;
     let job = BakeJob {
         eval,
         chain,

@@ -175,7 +175,7 @@ fn scenes_that_light_nothing_are_refused_not_reported_at_zero_error() {
             "sun_inside",
             lit(
                 json!({"type": "directional", "intensity": 1000.0}),
-                json!({"rotation": [-0.7071, 0.0, 0.0, 0.7071]}),
+                json!({"rotation": [-std::f64::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f64::consts::FRAC_1_SQRT_2]}),
             ),
             vec![],
         ),
