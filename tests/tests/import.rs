@@ -699,3 +699,29 @@ fn meshopt_claims_are_bounded_before_allocation() {
     let s = gltf_import::load(&p).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(s.triangle_count(), 1);
 }
+
+#[test]
+fn files_read_lists_the_scene_and_what_it_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = triangle();
+    let mut doc = g.json.clone();
+    doc["buffers"] = json!([{"byteLength": g.bin.len(), "uri": "my%20tri.bin"}]);
+    doc["images"] = json!([{"uri": "sub/a.png"}, {"uri": "data:image/png;base64,AAAA"}]);
+    let p = dir.path().join("t.gltf");
+    std::fs::write(&p, serde_json::to_vec(&doc).unwrap()).unwrap();
+    assert_eq!(
+        gltf_import::files_read(&p),
+        vec![
+            p.clone(),
+            dir.path().join("my tri.bin"),
+            dir.path().join("sub/a.png")
+        ]
+    );
+    // A GLB's JSON chunk is read, not its binary chunk: an embedded buffer names no file.
+    let glb = write(dir.path(), "t.glb", &g);
+    assert_eq!(gltf_import::files_read(&glb), vec![glb.clone()]);
+    // What cannot be parsed is left to the import: the scene alone.
+    let junk = dir.path().join("junk.gltf");
+    std::fs::write(&junk, b"{").unwrap();
+    assert_eq!(gltf_import::files_read(&junk), vec![junk.clone()]);
+}

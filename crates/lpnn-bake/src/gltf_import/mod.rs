@@ -140,23 +140,31 @@ pub fn read_scene_uri(
 /// What cannot be parsed here is left to the import to report; this list only protects
 /// inputs from being overwritten by outputs, before any work.
 pub fn files_read(path: &Path) -> Vec<PathBuf> {
+    use std::io::Read;
     let mut out = vec![path.to_path_buf()];
-    let Ok(bytes) = lpnn_core::files::read_input(path, lpnn_core::files::MAX_INPUT_BYTES) else {
+    if lpnn_core::files::not_regular(path).is_some() {
+        return out;
+    }
+    let Ok(mut f) = std::fs::File::open(path) else {
         return out;
     };
-    let json: &[u8] = if bytes.starts_with(b"glTF") {
-        // The JSON chunk: its length at byte 12, its data from byte 20.
-        match bytes
-            .get(12..16)
-            .map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]) as usize)
-        {
-            Some(len) => bytes.get(20..20usize.saturating_add(len)).unwrap_or(&[]),
-            None => &[],
-        }
-    } else {
-        &bytes
+    // A GLB's JSON chunk only (its length at byte 12, its data from byte 20), not its binary
+    // chunk; a JSON glTF whole.
+    let mut head = [0u8; 20];
+    let Ok(n) = f.read(&mut head) else {
+        return out;
     };
-    let Ok(doc) = serde_json::from_slice::<serde_json::Value>(json) else {
+    let mut json = head[..n].to_vec();
+    let rest = if json.starts_with(b"glTF") && n == 20 {
+        json.clear();
+        u32::from_le_bytes([head[12], head[13], head[14], head[15]]) as u64
+    } else {
+        lpnn_core::files::MAX_INPUT_BYTES
+    };
+    if f.take(rest).read_to_end(&mut json).is_err() {
+        return out;
+    }
+    let Ok(doc) = serde_json::from_slice::<serde_json::Value>(&json) else {
         return out;
     };
     let base = path.parent().unwrap_or(Path::new("."));
