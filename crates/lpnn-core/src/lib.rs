@@ -34,6 +34,7 @@ pub mod neighbors;
 pub mod placement;
 pub mod ray;
 pub mod rng;
+pub mod sampler;
 pub mod select;
 pub mod sh;
 pub mod sphere;

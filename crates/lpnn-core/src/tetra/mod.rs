@@ -59,7 +59,7 @@ impl Weights {
         s
     }
 
-    fn single(i: u32) -> Weights {
+    pub(crate) fn single(i: u32) -> Weights {
         Weights {
             indices: [i; 4],
             weights: [1.0, 0.0, 0.0, 0.0],
@@ -68,7 +68,7 @@ impl Weights {
     }
 
     /// Weights normalised to a partition of unity, negatives (rounding) clamped to 0.
-    fn normalised(indices: [u32; 4], mut w: [f64; 4], outside: bool) -> Weights {
+    pub(crate) fn normalised(indices: [u32; 4], mut w: [f64; 4], outside: bool) -> Weights {
         for x in &mut w {
             if x.is_nan() || *x <= 0.0 {
                 *x = 0.0;
@@ -455,29 +455,47 @@ fn volume_weights(d: &Delaunay3, q: DVec3, hint: &mut u32) -> Weights {
         ];
         return Weights::normalised(v, w, false);
     }
-    // Outside: the nearest point lies on a hull face that the query is beyond (or on its
-    // edges), so only those are measured; ties go to the first face.
-    let mut best: Option<(f64, [u32; 3], [f64; 3], u32)> = None;
-    for (f, cell) in &d.hull {
-        let v = f.map(|i| DVec3::from_array(pts[i as usize]));
+    let first = d
+        .cells
+        .iter()
+        .find(|c| !c.is_infinite())
+        .map_or(0, |c| c.vertices[0]);
+    let faces = d.hull.iter().map(|(f, _)| *f);
+    match nearest_hull_face(faces, |i| DVec3::from_array(pts[i as usize]), q) {
+        Some((face, w)) => {
+            let c = &d.cells[d.hull[face].1 as usize];
+            *hint = c.neighbors[c.vertices.iter().position(|x| *x == INFINITE).unwrap_or(0)];
+            w
+        }
+        None => Weights::single(first),
+    }
+}
+
+/// Outside the hull: the weights of the nearest point on a hull face (of `faces`, vertices
+/// at `point(i)`) that `q` is beyond (or on its edges): only those can hold the nearest
+/// point; ties go to the first face. `None` when `q` is beyond no face (rounding at a
+/// vertex). The face's index in `faces` comes with its weights.
+pub(crate) fn nearest_hull_face(
+    faces: impl Iterator<Item = [u32; 3]>,
+    point: impl Fn(u32) -> DVec3,
+    q: DVec3,
+) -> Option<(usize, Weights)> {
+    let mut best: Option<(f64, usize, [u32; 3], [f64; 3])> = None;
+    for (i, f) in faces.enumerate() {
+        let v = f.map(&point);
         let n = (v[1] - v[0]).cross(v[2] - v[0]);
         if n.dot(q - v[0]) < -1e-12 * n.length() * (q - v[0]).length() {
             continue;
         }
         let (w, d2) = triangle_closest(v[0], v[1], v[2], q);
         if best.is_none_or(|b| d2 < b.0) {
-            best = Some((d2, *f, w, *cell));
+            best = Some((d2, i, f, w));
         }
     }
-    let Some((_, f, w, cell)) = best else {
-        return Weights::single(
-            d.cells
-                .iter()
-                .find(|c| !c.is_infinite())
-                .map_or(0, |c| c.vertices[0]),
-        );
-    };
-    let c = &d.cells[cell as usize];
-    *hint = c.neighbors[c.vertices.iter().position(|x| *x == INFINITE).unwrap_or(0)];
-    Weights::normalised([f[0], f[1], f[2], f[0]], [w[0], w[1], w[2], 0.0], true)
+    best.map(|(_, i, f, w)| {
+        (
+            i,
+            Weights::normalised([f[0], f[1], f[2], f[0]], [w[0], w[1], w[2], 0.0], true),
+        )
+    })
 }
