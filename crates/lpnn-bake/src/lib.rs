@@ -38,6 +38,7 @@ pub mod emitters;
 pub mod eval_points;
 pub mod gltf_import;
 pub mod gpu;
+pub mod open_backend;
 pub mod output;
 pub mod pipeline;
 pub mod preview;

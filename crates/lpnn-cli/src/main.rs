@@ -7,10 +7,9 @@ mod compare;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use glam::{DVec3, Vec3};
-use lpnn_bake::backend::{BakeBackend, CpuBackend, Fallback};
+use lpnn_bake::backend::BakeBackend;
 use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::gltf_import;
-use lpnn_bake::gpu::{AdapterChoice, GpuBackend, GpuDevice, GpuError};
 use lpnn_bake::output::GltfFormat;
 use lpnn_bake::output::{Outputs, candidates_files};
 use lpnn_bake::pipeline::{ChainSettings, Progress, bake_candidates};
@@ -299,56 +298,39 @@ fn floats(s: &str, n: usize, what: &str) -> Result<Vec<f64>> {
     Ok(v)
 }
 
-/// The backend a command bakes on.
-enum Backend {
-    Cpu(CpuBackend),
-    Auto(Fallback<GpuBackend>),
-    Gpu(GpuBackend),
-}
+/// The backend a command bakes on: the library's choice, with what it has to say printed.
+struct Backend(lpnn_bake::open_backend::Opened);
 
 impl Backend {
     /// Opens what `choice` asks for and uploads the scene; no device is opened for `cpu`.
     fn open(choice: BackendChoice, tracer: &Tracer) -> Result<Backend> {
-        Ok(match choice {
-            BackendChoice::Cpu => Backend::Cpu(CpuBackend),
-            BackendChoice::Gpu => {
-                let dev = GpuDevice::open(AdapterChoice::Any).context("--backend gpu")?;
-                Backend::Gpu(
-                    GpuBackend::new(dev, tracer).context("--backend gpu: uploading the scene")?,
-                )
-            }
-            BackendChoice::Auto => match GpuDevice::open(AdapterChoice::Hardware) {
-                // No hardware GPU: the CPU, as asked.
-                Err(GpuError::NoAdapter { .. }) => Backend::Cpu(CpuBackend),
-                Err(e) => {
-                    errln!("warning: GPU unavailable ({e}); baking on the CPU");
-                    Backend::Cpu(CpuBackend)
-                }
-                Ok(dev) => match GpuBackend::new(dev, tracer) {
-                    Ok(g) => Backend::Auto(Fallback::new(g)),
-                    Err(e) => {
-                        errln!("warning: the GPU cannot take this scene ({e}); baking on the CPU");
-                        Backend::Cpu(CpuBackend)
-                    }
-                },
-            },
-        })
+        let opened =
+            lpnn_bake::open_backend::open(choice.into(), tracer).context("--backend gpu")?;
+        for w in &opened.warnings {
+            errln!("warning: {w}");
+        }
+        Ok(Backend(opened))
     }
 
     fn get(&self) -> &dyn BakeBackend {
-        match self {
-            Backend::Cpu(b) => b,
-            Backend::Auto(b) => b,
-            Backend::Gpu(b) => b,
-        }
+        self.0.backend()
     }
 
     /// Says once that the GPU failed and the CPU finished the bake.
     fn report(&self) {
-        if let Backend::Auto(b) = self
-            && let Some(why) = b.fell_back()
-        {
+        if let Some(why) = self.0.fell_back() {
             errln!("warning: the GPU failed ({why}); the CPU finished the bake");
+        }
+    }
+}
+
+impl From<BackendChoice> for lpnn_bake::open_backend::Choice {
+    fn from(c: BackendChoice) -> Self {
+        use lpnn_bake::open_backend::Choice;
+        match c {
+            BackendChoice::Auto => Choice::Auto,
+            BackendChoice::Cpu => Choice::Cpu,
+            BackendChoice::Gpu => Choice::Gpu,
         }
     }
 }
@@ -394,11 +376,8 @@ fn load_scene(
     let t1 = Instant::now();
     let spin = progress.spinner("bvh");
     let bvh = match backend {
-        Some(BackendChoice::Gpu) => SceneBvh::build_keeping_binary(&scene),
-        Some(BackendChoice::Auto) if GpuDevice::hardware_present() => {
-            SceneBvh::build_keeping_binary(&scene)
-        }
-        _ => SceneBvh::build(&scene),
+        Some(choice) => lpnn_bake::open_backend::scene_bvh(&scene, choice.into()),
+        None => SceneBvh::build(&scene),
     };
     spin.finish_and_clear();
     Ok(Loaded {

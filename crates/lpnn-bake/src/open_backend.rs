@@ -1,0 +1,126 @@
+//! Where a bake runs, chosen as `lpnn bake --backend` chooses: [`open`] a [`Choice`], bake
+//! through [`Opened::backend`], then ask [`Opened::fell_back`] whether the GPU failed midway.
+//!
+//! ```
+//! use lpnn_bake::open_backend::{Choice, open, scene_bvh};
+//! use lpnn_bake::{gltf_import, radiance::Tracer, sky::Sky};
+//!
+//! let scene = gltf_import::load("../../../shared/scenes/PCCMExample.glb".as_ref())?;
+//! let bvh = scene_bvh(&scene, Choice::Auto); // kept for a GPU upload only where one may run
+//! let tracer = Tracer::new(&scene, &bvh, &Sky::None);
+//! let opened = open(Choice::Auto, &tracer)?;
+//! for w in &opened.warnings {
+//!     eprintln!("warning: {w}");
+//! }
+//! // opened.backend() bakes; on a machine without a hardware GPU it is the CPU.
+//! # assert!(!opened.backend().name().is_empty());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! `Auto` takes a hardware GPU (Vulkan) when there is one and the CPU otherwise, or when the GPU
+//! cannot open or take the scene (said in [`Opened::warnings`]), and finishes on the CPU if the
+//! GPU fails during the bake ([`Opened::fell_back`]). It leaves out software adapters such as
+//! lavapipe, which are slower than the CPU backend; `Gpu` takes them, and its failures are
+//! errors.
+
+use crate::backend::{BakeBackend, CpuBackend, Fallback};
+use crate::bvh::SceneBvh;
+use crate::gpu::{AdapterChoice, GpuBackend, GpuDevice, GpuError};
+use crate::radiance::Tracer;
+use crate::scene::Scene;
+
+/// Where to bake.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Choice {
+    /// A hardware GPU when there is one, the CPU otherwise or when the GPU fails.
+    #[default]
+    Auto,
+    Cpu,
+    /// Any Vulkan adapter, software ones (lavapipe) included; its failures are errors.
+    Gpu,
+}
+
+impl Choice {
+    /// Whether the scene's BVH must keep its binary tree for a GPU upload ([`scene_bvh`]).
+    pub fn may_use_gpu(self) -> bool {
+        match self {
+            Choice::Cpu => false,
+            Choice::Gpu => true,
+            Choice::Auto => GpuDevice::hardware_present(),
+        }
+    }
+}
+
+/// The BVH of `scene` for a bake on `choice`: the binary tree is kept only where a GPU may
+/// upload it (rather than built twice).
+pub fn scene_bvh(scene: &Scene, choice: Choice) -> SceneBvh {
+    if choice.may_use_gpu() {
+        SceneBvh::build_keeping_binary(scene)
+    } else {
+        SceneBvh::build(scene)
+    }
+}
+
+enum Inner {
+    Cpu(CpuBackend),
+    Auto(Fallback<GpuBackend>),
+    Gpu(GpuBackend),
+}
+
+/// A backend opened for one scene.
+pub struct Opened {
+    inner: Inner,
+    /// Why `Auto` bakes on the CPU although a GPU was found (it could not open, or cannot take
+    /// the scene), for the caller to show.
+    pub warnings: Vec<String>,
+}
+
+impl Opened {
+    /// The backend to bake with.
+    pub fn backend(&self) -> &dyn BakeBackend {
+        match &self.inner {
+            Inner::Cpu(b) => b,
+            Inner::Auto(b) => b,
+            Inner::Gpu(b) => b,
+        }
+    }
+
+    /// Why the GPU failed during the bake, if `Auto` finished it on the CPU.
+    pub fn fell_back(&self) -> Option<String> {
+        match &self.inner {
+            Inner::Auto(b) => b.fell_back(),
+            _ => None,
+        }
+    }
+}
+
+/// Opens what `choice` asks for and uploads the traced scene; no device is opened for `Cpu`.
+/// Only `Gpu` fails (no adapter, or one that cannot take the scene).
+pub fn open(choice: Choice, tracer: &Tracer) -> Result<Opened, GpuError> {
+    let mut warnings = Vec::new();
+    let inner = match choice {
+        Choice::Cpu => Inner::Cpu(CpuBackend),
+        Choice::Gpu => Inner::Gpu(GpuBackend::new(
+            GpuDevice::open(AdapterChoice::Any)?,
+            tracer,
+        )?),
+        Choice::Auto => match GpuDevice::open(AdapterChoice::Hardware) {
+            // No hardware GPU: the CPU, as asked.
+            Err(GpuError::NoAdapter { .. }) => Inner::Cpu(CpuBackend),
+            Err(e) => {
+                warnings.push(format!("GPU unavailable ({e}); baking on the CPU"));
+                Inner::Cpu(CpuBackend)
+            }
+            Ok(dev) => match GpuBackend::new(dev, tracer) {
+                Ok(g) => Inner::Auto(Fallback::new(g)),
+                Err(e) => {
+                    warnings.push(format!(
+                        "the GPU cannot take this scene ({e}); baking on the CPU"
+                    ));
+                    Inner::Cpu(CpuBackend)
+                }
+            },
+        },
+    };
+    Ok(Opened { inner, warnings })
+}
