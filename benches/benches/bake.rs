@@ -80,7 +80,9 @@ fn job(c: &mut Criterion) {
         evaluate: false,
         ..Default::default()
     };
-    let lpnn = lpnn_score::Lpnn::builtin(lpnn_core::select::SelectRule::Spread, 2).unwrap();
+    let lpnn = lpnn_score::Lpnn::builtin(lpnn_core::select::SelectRule::Spread, 2)
+        .unwrap()
+        .with_polish(false);
     // What `lpnn bake` places by default.
     let polished = lpnn_score::Lpnn::builtin(lpnn_core::select::SelectRule::Spread, 2)
         .unwrap()

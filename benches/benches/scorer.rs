@@ -81,8 +81,12 @@ fn input<'a>(p: &'a Prepared, cost: &'a EpCost) -> PlacementInput<'a> {
 
 fn scorer(c: &mut Criterion) {
     let threads = rayon::current_num_threads();
-    let spread = Lpnn::builtin(SelectRule::Spread, threads).unwrap();
-    let top = Lpnn::builtin(SelectRule::Top, threads).unwrap();
+    let spread = Lpnn::builtin(SelectRule::Spread, threads)
+        .unwrap()
+        .with_polish(false);
+    let top = Lpnn::builtin(SelectRule::Top, threads)
+        .unwrap()
+        .with_polish(false);
     let polished = Lpnn::builtin(SelectRule::Spread, threads)
         .unwrap()
         .with_polish(true);

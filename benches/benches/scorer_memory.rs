@@ -21,7 +21,9 @@ fn main() {
     if std::env::args().any(|a| a == "--list") {
         return;
     }
-    let lpnn = Lpnn::builtin(SelectRule::Spread, rayon::current_num_threads()).unwrap();
+    let lpnn = Lpnn::builtin(SelectRule::Spread, rayon::current_num_threads())
+        .unwrap()
+        .with_polish(false);
     let polished = Lpnn::builtin(SelectRule::Spread, rayon::current_num_threads())
         .unwrap()
         .with_polish(true);

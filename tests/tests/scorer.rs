@@ -19,7 +19,9 @@ use lpnn_score::Lpnn;
 
 #[test]
 fn the_shipped_model_beats_random_on_unseen_levels() {
-    let lpnn = Lpnn::builtin(SelectRule::Spread, 2).unwrap();
+    let lpnn = Lpnn::builtin(SelectRule::Spread, 2)
+        .unwrap()
+        .with_polish(false);
     let polished = Lpnn::builtin(SelectRule::Spread, 2)
         .unwrap()
         .with_polish(true);

@@ -58,11 +58,13 @@ pub struct Lpnn {
 }
 
 impl Lpnn {
+    /// `model`'s scores and `rule`, polished: the method `lpnn bake` places with by default
+    /// ([`Lpnn::with_polish`]`(false)` for the scores and the selection alone).
     pub fn new(model: Model, rule: SelectRule) -> Lpnn {
         Lpnn {
             model,
             rule,
-            polish: false,
+            polish: true,
         }
     }
 
@@ -71,7 +73,7 @@ impl Lpnn {
         Lpnn { polish, ..self }
     }
 
-    /// The built-in model on `threads` threads.
+    /// The built-in model on `threads` threads, polished as [`Lpnn::new`] is.
     pub fn builtin(rule: SelectRule, threads: usize) -> Result<Lpnn, ModelError> {
         Ok(Lpnn::new(
             Model::from_bytes(BUILTIN_MODEL, BUILTIN_NAME, threads)?,

@@ -179,7 +179,10 @@ fn the_prototypes_model_runs_on_its_raw_convention() {
         s.iter().all(|x| x.is_finite() && (0.0..=1.0).contains(x)),
         "sigmoid scores"
     );
-    assert_eq!(Lpnn::new(m, SelectRule::Top).name(), "lpnn-prototype");
+    assert_eq!(
+        Lpnn::new(m, SelectRule::Top).with_polish(false).name(),
+        "lpnn-prototype"
+    );
 }
 
 #[test]
@@ -216,4 +219,17 @@ fn bad_models_are_refused_with_the_reason() {
         Model::from_file(&junk, 1),
         Err(ModelError::NotOnnx { .. })
     ));
+}
+
+#[test]
+fn the_library_places_with_what_lpnn_bake_places_with() {
+    // `lpnn bake --method lpnn` builds this spec; a library caller of Lpnn gets the same method.
+    let cli = lpnn_score::MethodSpec::parse("lpnn", None, SelectRule::Spread)
+        .unwrap()
+        .build(1)
+        .unwrap();
+    let lib = Lpnn::builtin(SelectRule::Spread, 1).unwrap();
+    assert_eq!(lib.name(), cli.name());
+    assert_eq!(lib.name(), "lpnn+polish");
+    assert_eq!(lib.with_polish(false).name(), "lpnn");
 }
