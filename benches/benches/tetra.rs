@@ -1,7 +1,10 @@
 //! Tetrahedralization and interpolation. Targets (2 cores): 10k random points in 0.06 s, the
 //! 10x10x10 grid in 0.025 s, 100k random points in 1 s; locating and interpolating 1M queries
 //! in 0.5 s. The baseline in the same run is the same build on 1k random points (cost per
-//! point should stay near-constant with size).
+//! point should stay near-constant with size). `tetra/lookup`: an engine's lookups, 100k points
+//! along a path through 10k probes (coherent, a hint kept between them), with the runtime
+//! sampler on the stored layout against the tetrahedralization itself (the baseline, same run);
+//! target: the sampler within 2x of it.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec3;
@@ -74,5 +77,46 @@ fn interpolate(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, build, interpolate);
+fn lookup(c: &mut Criterion) {
+    use lpnn_core::layout::{Layout, Provenance};
+    use lpnn_core::sampler::{Hint, Sampler};
+    let p = random_points(10_000, 4);
+    let t = Tetrahedralization::new(&p, 1).unwrap();
+    let sh = vec![Sh9Rgb::ZERO; p.len()];
+    let layout = Layout::new(&p, &sh, &vec![0.0; p.len()], &t, Provenance::default());
+    let sampler = Sampler::new(&layout).unwrap();
+    // A path that winds through the volume, 1 cm per step.
+    let path: Vec<DVec3> = (0..100_000)
+        .map(|i| {
+            let s = i as f64 * 0.01;
+            DVec3::new(
+                5.0 + 4.0 * (s * 0.07).sin(),
+                5.0 + 4.0 * (s * 0.05).cos(),
+                s % 10.0,
+            )
+        })
+        .collect();
+    let mut g = c.benchmark_group("tetra/lookup");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(path.len() as u64));
+    g.bench_function("sampler_path_100k", |b| {
+        b.iter(|| {
+            let mut hint = Hint::default();
+            path.iter()
+                .map(|q| sampler.weights(*q, &mut hint).weights[0])
+                .sum::<f64>()
+        })
+    });
+    g.bench_function("tetrahedralization_path_100k", |b| {
+        b.iter(|| {
+            let mut hint = 0u32;
+            path.iter()
+                .map(|q| t.weights(*q, &mut hint).weights[0])
+                .sum::<f64>()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, build, interpolate, lookup);
 criterion_main!(benches);
