@@ -2,6 +2,7 @@
 //! [`crate::radiance`] on rayon's pool; the GPU backend ([`crate::gpu`]) implements the same
 //! trait, is tested against it, and falls back to it ([`Fallback`]).
 
+#[cfg(feature = "gpu")]
 use crate::gpu::GpuError;
 use crate::radiance::{RadianceSettings, Tracer};
 use glam::Vec3;
@@ -14,9 +15,11 @@ use std::sync::Mutex;
 /// Progress: called with how many more points are done (from any thread).
 pub type Tick<'a> = &'a (dyn Fn(u64) + Sync);
 
-/// Why a backend could not bake.
+/// Why a backend could not bake (the CPU backend never fails).
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum BakeError {
+    #[cfg(feature = "gpu")]
     #[error("GPU backend: {0}")]
     Gpu(#[from] GpuError),
 }

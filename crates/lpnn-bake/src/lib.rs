@@ -37,6 +37,7 @@ pub mod classify;
 pub mod emitters;
 pub mod eval_points;
 pub mod gltf_import;
+#[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod open_backend;
 pub mod output;

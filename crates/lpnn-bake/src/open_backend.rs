@@ -21,13 +21,27 @@
 //! cannot open or take the scene (said in [`Opened::warnings`]), and finishes on the CPU if the
 //! GPU fails during the bake ([`Opened::fell_back`]). It leaves out software adapters such as
 //! lavapipe, which are slower than the CPU backend; `Gpu` takes them, and its failures are
-//! errors.
+//! errors. Built without the `gpu` feature, `Auto` is the CPU and `Gpu` an error.
 
-use crate::backend::{BakeBackend, CpuBackend, Fallback};
+#[cfg(feature = "gpu")]
+use crate::backend::Fallback;
+use crate::backend::{BakeBackend, CpuBackend};
 use crate::bvh::SceneBvh;
+#[cfg(feature = "gpu")]
 use crate::gpu::{AdapterChoice, GpuBackend, GpuDevice, GpuError};
 use crate::radiance::Tracer;
 use crate::scene::Scene;
+
+/// Why the asked-for backend cannot be had.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum OpenError {
+    #[cfg(feature = "gpu")]
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
+    #[error("this build of lpnn-bake has no GPU backend (its `gpu` feature is off)")]
+    NotBuilt,
+}
 
 /// Where to bake.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -45,8 +59,12 @@ impl Choice {
     pub fn may_use_gpu(self) -> bool {
         match self {
             Choice::Cpu => false,
+            #[cfg(feature = "gpu")]
             Choice::Gpu => true,
+            #[cfg(feature = "gpu")]
             Choice::Auto => GpuDevice::hardware_present(),
+            #[cfg(not(feature = "gpu"))]
+            Choice::Gpu | Choice::Auto => false,
         }
     }
 }
@@ -63,7 +81,9 @@ pub fn scene_bvh(scene: &Scene, choice: Choice) -> SceneBvh {
 
 enum Inner {
     Cpu(CpuBackend),
+    #[cfg(feature = "gpu")]
     Auto(Fallback<GpuBackend>),
+    #[cfg(feature = "gpu")]
     Gpu(GpuBackend),
 }
 
@@ -80,7 +100,9 @@ impl Opened {
     pub fn backend(&self) -> &dyn BakeBackend {
         match &self.inner {
             Inner::Cpu(b) => b,
+            #[cfg(feature = "gpu")]
             Inner::Auto(b) => b,
+            #[cfg(feature = "gpu")]
             Inner::Gpu(b) => b,
         }
     }
@@ -88,6 +110,7 @@ impl Opened {
     /// Why the GPU failed during the bake, if `Auto` finished it on the CPU.
     pub fn fell_back(&self) -> Option<String> {
         match &self.inner {
+            #[cfg(feature = "gpu")]
             Inner::Auto(b) => b.fell_back(),
             _ => None,
         }
@@ -95,32 +118,50 @@ impl Opened {
 }
 
 /// Opens what `choice` asks for and uploads the traced scene; no device is opened for `Cpu`.
-/// Only `Gpu` fails (no adapter, or one that cannot take the scene).
-pub fn open(choice: Choice, tracer: &Tracer) -> Result<Opened, GpuError> {
+/// Only `Gpu` fails (no adapter, one that cannot take the scene, or a build without the GPU).
+pub fn open(choice: Choice, tracer: &Tracer) -> Result<Opened, OpenError> {
     let mut warnings = Vec::new();
     let inner = match choice {
         Choice::Cpu => Inner::Cpu(CpuBackend),
-        Choice::Gpu => Inner::Gpu(GpuBackend::new(
-            GpuDevice::open(AdapterChoice::Any)?,
-            tracer,
-        )?),
-        Choice::Auto => match GpuDevice::open(AdapterChoice::Hardware) {
-            // No hardware GPU: the CPU, as asked.
-            Err(GpuError::NoAdapter { .. }) => Inner::Cpu(CpuBackend),
-            Err(e) => {
-                warnings.push(format!("GPU unavailable ({e}); baking on the CPU"));
-                Inner::Cpu(CpuBackend)
-            }
-            Ok(dev) => match GpuBackend::new(dev, tracer) {
-                Ok(g) => Inner::Auto(Fallback::new(g)),
-                Err(e) => {
-                    warnings.push(format!(
-                        "the GPU cannot take this scene ({e}); baking on the CPU"
-                    ));
-                    Inner::Cpu(CpuBackend)
-                }
-            },
-        },
+        Choice::Gpu => any_gpu(tracer)?,
+        Choice::Auto => hardware_or_cpu(tracer, &mut warnings),
     };
     Ok(Opened { inner, warnings })
+}
+
+#[cfg(feature = "gpu")]
+fn any_gpu(tracer: &Tracer) -> Result<Inner, OpenError> {
+    let dev = GpuDevice::open(AdapterChoice::Any)?;
+    Ok(Inner::Gpu(GpuBackend::new(dev, tracer)?))
+}
+
+#[cfg(not(feature = "gpu"))]
+fn any_gpu(_: &Tracer) -> Result<Inner, OpenError> {
+    Err(OpenError::NotBuilt)
+}
+
+#[cfg(feature = "gpu")]
+fn hardware_or_cpu(tracer: &Tracer, warnings: &mut Vec<String>) -> Inner {
+    match GpuDevice::open(AdapterChoice::Hardware) {
+        // No hardware GPU: the CPU, as asked.
+        Err(GpuError::NoAdapter { .. }) => Inner::Cpu(CpuBackend),
+        Err(e) => {
+            warnings.push(format!("GPU unavailable ({e}); baking on the CPU"));
+            Inner::Cpu(CpuBackend)
+        }
+        Ok(dev) => match GpuBackend::new(dev, tracer) {
+            Ok(g) => Inner::Auto(Fallback::new(g)),
+            Err(e) => {
+                warnings.push(format!(
+                    "the GPU cannot take this scene ({e}); baking on the CPU"
+                ));
+                Inner::Cpu(CpuBackend)
+            }
+        },
+    }
+}
+
+#[cfg(not(feature = "gpu"))]
+fn hardware_or_cpu(_: &Tracer, _: &mut Vec<String>) -> Inner {
+    Inner::Cpu(CpuBackend)
 }

@@ -178,7 +178,33 @@ impl Outputs {
                         ),
                     });
                 }
-                Err(_) => out.folders.push(f.clone()),
+                Err(_) => {
+                    // Its nearest existing ancestor must be a folder (`level.glb/out` is not).
+                    let existing = f
+                        .ancestors()
+                        .skip(1)
+                        .map(|a| {
+                            if a.as_os_str().is_empty() {
+                                Path::new(".")
+                            } else {
+                                a
+                            }
+                        })
+                        .find(|a| std::fs::symlink_metadata(a).is_ok());
+                    if let Some(a) = existing
+                        && !a.is_dir()
+                    {
+                        return Err(OutputError::NotWritable {
+                            output: f.clone(),
+                            folder: a.to_path_buf(),
+                            source: std::io::Error::new(
+                                std::io::ErrorKind::NotADirectory,
+                                "exists and is not a folder",
+                            ),
+                        });
+                    }
+                    out.folders.push(f.clone());
+                }
             }
         }
         let mut resolved: Vec<PathBuf> = Vec::new();
@@ -814,6 +840,16 @@ mod tests {
         }
         out.commit().unwrap();
         assert!(files.iter().all(|f| f.is_file()));
+        // A folder to create under a file is refused at the check.
+        let under_file = input.join("out");
+        assert!(matches!(
+            Outputs::check(
+                &[],
+                &[under_file.join("x.csv")],
+                std::slice::from_ref(&under_file)
+            ),
+            Err(OutputError::NotWritable { .. })
+        ));
         // A name the run did not check is refused.
         let mut out = check(&[p("c.json")]).unwrap();
         assert!(matches!(

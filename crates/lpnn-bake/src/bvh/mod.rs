@@ -138,6 +138,7 @@ impl SceneBvh {
     }
 
     /// The wide tree and its triangles in leaf order (for the GPU's wide-tree measurement).
+    #[cfg_attr(not(feature = "gpu"), allow(dead_code))]
     pub(crate) fn wide_tree(&self) -> (&CwBvh, &[PreparedTriangle]) {
         (&self.bvh, &self.tris)
     }
