@@ -348,11 +348,7 @@ pub fn place(
     let tetra = Tetrahedralization::new(&kept_pos, seed)?;
     let tetrahedralize_s = tt.elapsed().as_secs_f64();
     let report = p.eval.as_ref().map(|e| {
-        let at: Vec<_> = tetra
-            .weights_batch(&e.positions)
-            .iter()
-            .map(|w| w.interpolate(&kept_sh))
-            .collect();
+        let at = tetra.interpolate(&kept_sh, &e.positions);
         Report::new(metrics(&at, &e.reference), e.noise_floor())
     });
     if let Some(r) = &report {
@@ -554,7 +550,7 @@ pub fn sample_sweep(
         let free = set.free();
         let pos: Vec<DVec3> = free.iter().map(|i| set.world_position(*i)).collect();
         let sh: Vec<_> = free.iter().map(|i| set.sh[*i]).collect();
-        let at = crate::eval_points::interpolate(&pos, &sh, &eps.positions, seed)?;
+        let at = lpnn_core::tetra::interpolate_at(&pos, &sh, &eps.positions, seed)?;
         let m = metrics(&at, &eps.reference);
         out.push(SweepPoint {
             samples: s,

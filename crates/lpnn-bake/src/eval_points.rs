@@ -10,7 +10,7 @@ use glam::DVec3;
 use lpnn_core::candidates::CandidateClass;
 use lpnn_core::eval::{Report, best_candidate_eps, metrics};
 use lpnn_core::sh::Sh9Rgb;
-use lpnn_core::tetra::{TetraError, Tetrahedralization};
+use lpnn_core::tetra::TetraError;
 
 /// Random streams of EPs start here, apart from the candidates' (indexed from 0).
 const EP_STREAMS: u64 = 1 << 40;
@@ -125,20 +125,6 @@ pub fn bake_eval_points(
     })
 }
 
-/// The SH of a layout (probe world positions and SH) interpolated at `at`.
-pub fn interpolate(
-    positions: &[DVec3],
-    sh: &[Sh9Rgb],
-    at: &[DVec3],
-    seed: u64,
-) -> Result<Vec<Sh9Rgb>, TetraError> {
-    let t = Tetrahedralization::new(positions, seed)?;
-    Ok(t.weights_batch(at)
-        .iter()
-        .map(|w| w.interpolate(sh))
-        .collect())
-}
-
 /// The layout's report at the EPs.
 pub fn evaluate(
     positions: &[DVec3],
@@ -146,6 +132,6 @@ pub fn evaluate(
     eps: &EvalPoints,
     seed: u64,
 ) -> Result<Report, TetraError> {
-    let at = interpolate(positions, sh, &eps.positions, seed)?;
+    let at = lpnn_core::tetra::interpolate_at(positions, sh, &eps.positions, seed)?;
     Ok(Report::new(metrics(&at, &eps.reference), eps.noise_floor()))
 }

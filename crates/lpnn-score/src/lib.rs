@@ -29,7 +29,6 @@ pub mod model;
 pub mod runtime;
 
 use glam::DVec3;
-use lpnn_core::eval::EpCost;
 use lpnn_core::placement::polish::{polish, pool_size};
 use lpnn_core::placement::{
     Dense, Geometric, Needs, Placement, PlacementError, PlacementInput, PlacementMethod, Random,
@@ -37,7 +36,7 @@ use lpnn_core::placement::{
 };
 use lpnn_core::select::{SelectRule, select};
 use lpnn_core::sh::Sh9Rgb;
-use lpnn_core::tetra::Tetrahedralization;
+use lpnn_core::tetra::cost_at;
 pub use model::{Convention, Model, ModelError, ModelInfo};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -138,21 +137,19 @@ impl Lpnn {
     }
 }
 
-/// The cost of the probes `kept` at the driving EPs of `input`, as [`EpCost::percent`] reports
+/// The cost of the probes `kept` at the driving EPs of `input`, as [`lpnn_core::eval::EpCost::percent`] reports
 /// it.
 fn driving_cost(input: &PlacementInput, kept: &[u32]) -> Result<f64, PlacementError> {
     let pos: Vec<DVec3> = kept.iter().map(|i| input.positions[*i as usize]).collect();
     let sh: Vec<Sh9Rgb> = kept.iter().map(|i| input.sh[*i as usize]).collect();
-    let t = Tetrahedralization::new(&pos, input.seed)?;
-    let cost: &EpCost = &input.cost;
-    let mean = t
-        .weights_batch(input.eps)
-        .iter()
-        .zip(input.reference)
-        .map(|(w, r)| cost.cost(&w.interpolate(&sh), r))
-        .sum::<f64>()
-        / input.eps.len() as f64;
-    Ok(cost.percent(mean))
+    Ok(cost_at(
+        &pos,
+        &sh,
+        input.eps,
+        input.reference,
+        &input.cost,
+        input.seed,
+    )?)
 }
 
 impl PlacementMethod for Lpnn {

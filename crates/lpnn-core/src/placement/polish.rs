@@ -83,7 +83,6 @@ mod tests {
     use crate::eval::CostMode;
     use crate::placement::fixture::Cube;
     use crate::sh::Sh9Rgb;
-    use crate::tetra::Tetrahedralization;
     use glam::DVec3;
 
     #[test]
@@ -111,11 +110,11 @@ mod tests {
     fn error_at_candidates(pos: &[DVec3], sh: &[Sh9Rgb], kept: &[u32], cost: &EpCost) -> f64 {
         let kp: Vec<DVec3> = kept.iter().map(|i| pos[*i as usize]).collect();
         let ks: Vec<Sh9Rgb> = kept.iter().map(|i| sh[*i as usize]).collect();
-        let t = Tetrahedralization::new(&kp, 0).unwrap();
-        t.weights_batch(pos)
+        crate::tetra::interpolate_at(&kp, &ks, pos, 0)
+            .unwrap()
             .iter()
             .zip(sh)
-            .map(|(w, r)| cost.cost(&w.interpolate(&ks), r))
+            .map(|(a, r)| cost.cost(a, r))
             .sum()
     }
 

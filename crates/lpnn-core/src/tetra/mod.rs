@@ -247,6 +247,51 @@ impl Tetrahedralization {
     }
 }
 
+impl Tetrahedralization {
+    /// The field of per-point `values` (SH, one per input point) interpolated at `at`, in
+    /// query order (through [`Tetrahedralization::weights_batch`]).
+    pub fn interpolate(
+        &self,
+        values: &[crate::sh::Sh9Rgb],
+        at: &[DVec3],
+    ) -> Vec<crate::sh::Sh9Rgb> {
+        self.weights_batch(at)
+            .iter()
+            .map(|w| w.interpolate(values))
+            .collect()
+    }
+}
+
+/// The SH of probes (`positions`, `values`) interpolated at `at`: the one path from a set of
+/// probes to the lighting it gives, which evaluation, the methods' costs and the job share.
+pub fn interpolate_at(
+    positions: &[DVec3],
+    values: &[crate::sh::Sh9Rgb],
+    at: &[DVec3],
+    seed: u64,
+) -> Result<Vec<crate::sh::Sh9Rgb>, TetraError> {
+    Ok(Tetrahedralization::new(positions, seed)?.interpolate(values, at))
+}
+
+/// The mean of `cost` at the EPs `at` (references `reference`) of the probes' interpolation,
+/// as [`crate::eval::EpCost::percent`] reports it.
+pub fn cost_at(
+    positions: &[DVec3],
+    values: &[crate::sh::Sh9Rgb],
+    at: &[DVec3],
+    reference: &[crate::sh::Sh9Rgb],
+    cost: &crate::eval::EpCost,
+    seed: u64,
+) -> Result<f64, TetraError> {
+    let mean = interpolate_at(positions, values, at, seed)?
+        .iter()
+        .zip(reference)
+        .map(|(a, r)| cost.cost(a, r))
+        .sum::<f64>()
+        / at.len().max(1) as f64;
+    Ok(cost.percent(mean))
+}
+
 fn classify_and_build(u: &[DVec3], seed: u64) -> Result<Kind, TetraError> {
     let p: Vec<P3> = u.iter().map(|v| v.to_array()).collect();
     if p.len() == 1 {
