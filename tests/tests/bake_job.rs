@@ -604,3 +604,47 @@ fn gltf_output_embeds_buffers_up_to_their_byte_length() {
         gltf_import::load(&src).unwrap().positions
     );
 }
+
+#[test]
+fn the_max_error_outcome_says_where_the_bound_was_met() {
+    use lpnn_bake::bake_job::MaxErrorOutcome;
+    use lpnn_core::eval::CostMode;
+    let o = |measured, driving| MaxErrorOutcome {
+        target: 5.0,
+        cost: CostMode::Display,
+        measured,
+        driving,
+    };
+    assert!(o(4.0, Some(3.0)).met());
+    assert_eq!(
+        o(4.0, Some(3.0)).to_string(),
+        "met (display 4.00% at the evaluation points)"
+    );
+    let fit = o(6.0, Some(4.5)).to_string();
+    assert!(fit.starts_with("not met at the evaluation points (display 6.00%); it was met at the points that drive the placement (4.50%)"), "{fit}");
+    let above = o(6.0, Some(5.5)).to_string();
+    assert!(
+        above.contains("not at the driving points either (5.50%)"),
+        "{above}"
+    );
+    assert_eq!(
+        o(6.0, None).to_string(),
+        "not met at the evaluation points (display 6.00%)"
+    );
+    // From a real bake: the job's outcome agrees with its report.
+    let dir = tempfile::tempdir().unwrap();
+    let scene = shadow_scene(dir.path());
+    let bvh = SceneBvh::build(&scene);
+    let out = run(&scene, &bvh, &job("greedy", JobTarget::MaxError(20.0))).unwrap();
+    let outcome = out.max_error(20.0, CostMode::Display).unwrap();
+    let r = out.report.as_ref().unwrap();
+    assert_eq!(outcome.measured, r.layout.display_percent);
+    assert!(outcome.driving.is_some_and(|d| d <= 20.0), "{outcome:?}");
+    // And the report's line leads with the headline.
+    let line = r.to_string();
+    assert!(
+        line.starts_with(&format!("{} EPs: display ", r.layout.eps)),
+        "{line}"
+    );
+    assert!(line.contains("relative RMSE"), "{line}");
+}

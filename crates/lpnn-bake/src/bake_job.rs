@@ -125,6 +125,69 @@ pub struct BakeOutput {
     pub placement: Placement,
 }
 
+impl BakeOutput {
+    /// Whether a [`JobTarget::MaxError`] of `target` percent (of `cost`) was met at the
+    /// measuring EPs, and at the EPs that drove the placement; `None` without a report.
+    pub fn max_error(&self, target: f64, cost: CostMode) -> Option<MaxErrorOutcome> {
+        let r = self.report.as_ref()?;
+        let details = self.placement.details.as_ref();
+        // The lpnn search records its verdict apart from its polish; greedy at the top level.
+        let search = details.and_then(|d| d.get("max_error_search").filter(|v| !v.is_null()));
+        let driving = search
+            .or(details)
+            .and_then(|d| d.get("driving_error_percent"))
+            .and_then(|v| v.as_f64());
+        Some(MaxErrorOutcome {
+            target,
+            cost,
+            measured: r.layout.percent(cost),
+            driving,
+        })
+    }
+}
+
+/// How a maximum error came out: at the EPs that measure the layout, and at those that drove
+/// the placement (a method fits the points it is driven by).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MaxErrorOutcome {
+    /// The bound, percent.
+    pub target: f64,
+    pub cost: CostMode,
+    /// The layout's error at the measuring EPs, percent.
+    pub measured: f64,
+    /// Its error at the driving EPs, as the method recorded it.
+    pub driving: Option<f64>,
+}
+
+impl MaxErrorOutcome {
+    /// Whether the layout's measured error is within the bound.
+    pub fn met(&self) -> bool {
+        self.measured <= self.target
+    }
+}
+
+/// `met (display 4.20% at the evaluation points)`, or why not.
+impl std::fmt::Display for MaxErrorOutcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (name, m) = (self.cost.name(), self.measured);
+        if self.met() {
+            return write!(f, "met ({name} {m:.2}% at the evaluation points)");
+        }
+        write!(f, "not met at the evaluation points ({name} {m:.2}%)")?;
+        match self.driving {
+            Some(d) if d <= self.target => write!(
+                f,
+                "; it was met at the points that drive the placement ({d:.2}%): the method fits the points it is driven by, so more evaluation points narrow the gap"
+            ),
+            Some(d) => write!(
+                f,
+                "; not at the driving points either ({d:.2}%): even the densest layout this method reaches stays above it"
+            ),
+            None => Ok(()),
+        }
+    }
+}
+
 /// Everything methods are placed from: the baked candidates and the EPs, made once.
 pub struct Prepared {
     pub set: crate::pipeline::CandidateSet,

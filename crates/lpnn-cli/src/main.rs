@@ -901,53 +901,12 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
         t.total_s
     );
     if let Some(r) = &out.report {
-        let (l, n) = (&r.layout, &r.noise_floor);
-        errln!(
-            "error at {} EPs: display {:.3}% (noise floor {:.3}%){}; VVP21 chrominance {:.3}%, VVP21 RGB {:.3}%, relative RMSE {:.4} (noise floor {:.4}), per-EP VVP21 chrominance p95 {:.2}%, max {:.2}%",
-            l.eps,
-            l.display_percent,
-            n.display_percent,
-            if r.below_noise_floor {
-                ", below the noise floor"
-            } else {
-                ""
-            },
-            l.vvp21_percent,
-            l.vvp21_rgb_percent,
-            l.relative_rmse,
-            n.relative_rmse,
-            l.p95_percent,
-            l.max_percent,
-        );
+        errln!("error at {r}");
     }
-    if let (JobTarget::MaxError(target), Some(r)) = (target, &out.report) {
-        let measured = r.layout.percent(a.cost);
-        let details = p.method_details.as_ref();
-        let search = details.and_then(|d| d.get("max_error_search").filter(|v| !v.is_null()));
-        let driving = search
-            .or(details)
-            .and_then(|d| d["driving_error_percent"].as_f64());
-        if measured > target {
-            errln!(
-                "--max-error {target}%: not met at the evaluation points ({} {measured:.2}%){}",
-                a.cost.name(),
-                match driving {
-                    Some(d) if d <= target => format!(
-                        "; it was met at the {} points that drive the placement ({d:.2}%): the method fits the points it is driven by, so more --eps narrow the gap",
-                        job.eval.eps
-                    ),
-                    Some(d) => format!(
-                        "; not at the driving points either ({d:.2}%): even the densest layout this method reaches stays above it"
-                    ),
-                    None => String::new(),
-                }
-            );
-        } else {
-            errln!(
-                "--max-error {target}%: met ({} {measured:.2}% at the evaluation points)",
-                a.cost.name()
-            );
-        }
+    if let JobTarget::MaxError(target) = target
+        && let Some(outcome) = out.max_error(target, a.cost)
+    {
+        errln!("--max-error {target}%: {outcome}");
     }
     errln!(
         "wrote {}{}",

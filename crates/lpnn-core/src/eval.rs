@@ -295,6 +295,32 @@ impl Report {
     }
 }
 
+/// One line, headline first: `256 EPs: display 5.380% (noise floor 1.600%); VVP21
+/// chrominance ...` (what `lpnn bake` prints after "error at").
+impl std::fmt::Display for Report {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (l, n) = (&self.layout, &self.noise_floor);
+        write!(
+            f,
+            "{} EPs: display {:.3}% (noise floor {:.3}%){}; VVP21 chrominance {:.3}%, VVP21 RGB {:.3}%, relative RMSE {:.4} (noise floor {:.4}), per-EP VVP21 chrominance p95 {:.2}%, max {:.2}%",
+            l.eps,
+            l.display_percent,
+            n.display_percent,
+            if self.below_noise_floor {
+                ", below the noise floor"
+            } else {
+                ""
+            },
+            l.vvp21_percent,
+            l.vvp21_rgb_percent,
+            l.relative_rmse,
+            n.relative_rmse,
+            l.p95_percent,
+            l.max_percent,
+        )
+    }
+}
+
 /// Best-candidate (Mitchell) Poisson sampling of `n` EPs in the box `[lo, hi]`: each new EP is
 /// the one of `candidates` free random points farthest from the EPs so far. `is_free(p, id)`
 /// says whether a point is in free space (`id` names its random stream). Candidates that are
