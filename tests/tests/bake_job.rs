@@ -648,3 +648,18 @@ fn the_max_error_outcome_says_where_the_bound_was_met() {
     );
     assert!(line.contains("relative RMSE"), "{line}");
 }
+
+#[test]
+fn references_follow_the_probes_samples_as_lpnn_bake_sets_them() {
+    let j = BakeJob::default();
+    assert_eq!(j.eval.ref_samples, 4 * j.chain.radiance.samples);
+    let j = BakeJob::default().with_probe_samples(64);
+    assert_eq!((j.chain.radiance.samples, j.eval.ref_samples), (64, 256));
+    // Within the limit, never wrapped.
+    let j = BakeJob::default().with_probe_samples(lpnn_core::sphere::MAX_SAMPLES);
+    assert_eq!(j.eval.ref_samples, lpnn_core::sphere::MAX_SAMPLES);
+    assert_eq!(
+        EvalSettings::for_probes(u32::MAX).ref_samples,
+        lpnn_core::sphere::MAX_SAMPLES
+    );
+}

@@ -67,11 +67,22 @@ impl Default for BakeJob {
         BakeJob {
             chain: ChainSettings::default(),
             target: JobTarget::Rt(0.5),
-            eval: EvalSettings::default(),
+            // References at 4x the chain's 256 directions, as lpnn bake.
+            eval: EvalSettings::for_probes(ChainSettings::default().radiance.samples),
             evaluate: true,
             cost: CostMode::Display,
             seed: 0,
         }
+    }
+}
+
+impl BakeJob {
+    /// The same job with probes of `samples` directions and references of 4x as many
+    /// ([`EvalSettings::for_probes`]), as `lpnn bake --samples` sets them together.
+    pub fn with_probe_samples(mut self, samples: u32) -> BakeJob {
+        self.chain.radiance.samples = samples;
+        self.eval.ref_samples = EvalSettings::for_probes(samples).ref_samples;
+        self
     }
 }
 

@@ -24,7 +24,7 @@ pub struct EvalSettings {
     pub eps: usize,
     /// Best-candidate sampling's candidates per EP.
     pub candidates: usize,
-    /// Directions of the reference bake (4x the probes' by convention).
+    /// Directions of the reference bake (4x the probes' by convention: [`EvalSettings::for_probes`]).
     pub ref_samples: u32,
     pub bounces: u32,
     pub seed: u64,
@@ -38,7 +38,22 @@ pub struct EvalSettings {
 /// 2^40 once asked for 26 TB).
 pub const MAX_EPS: usize = 1 << 20;
 
+/// References take this many times the probes' directions, by convention (their noise must be
+/// well under the probes').
+pub const REFERENCE_SAMPLES_PER_PROBE_SAMPLE: u32 = 4;
+
 impl EvalSettings {
+    /// The default settings for probes baked with `samples` directions: references of 4x as
+    /// many (within [`lpnn_core::sphere::MAX_SAMPLES`]), as `lpnn bake` uses.
+    pub fn for_probes(samples: u32) -> EvalSettings {
+        EvalSettings {
+            ref_samples: samples
+                .saturating_mul(REFERENCE_SAMPLES_PER_PROBE_SAMPLE)
+                .clamp(1, lpnn_core::sphere::MAX_SAMPLES),
+            ..EvalSettings::default()
+        }
+    }
+
     /// Refuses counts no run can take: EPs outside 1..=[`MAX_EPS`], reference samples or
     /// bounces out of their range.
     pub fn check(&self) -> Result<(), crate::pipeline::ChainError> {

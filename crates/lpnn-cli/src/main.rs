@@ -768,12 +768,12 @@ fn eval_settings(
     samples: u32,
     s: &SceneArgs,
 ) -> Result<lpnn_bake::eval_points::EvalSettings> {
-    use lpnn_core::sphere::MAX_SAMPLES;
+    let base = lpnn_bake::eval_points::EvalSettings::for_probes(samples);
     let settings = lpnn_bake::eval_points::EvalSettings {
         eps,
-        ref_samples: ref_samples.unwrap_or(samples.saturating_mul(4).clamp(1, MAX_SAMPLES)),
+        ref_samples: ref_samples.unwrap_or(base.ref_samples),
         allow_unlit: s.allow_unlit,
-        ..Default::default()
+        ..base
     };
     settings
         .check()
