@@ -1,5 +1,9 @@
 //! Finding and loading onnxruntime's shared library, once per process.
 //!
+//! A program that ships the library where it likes says where, before its first model:
+//! [`set_library`] (no environment variable needed: edition 2024 makes setting one from code
+//! `unsafe`).
+//!
 //! ort's own download feature reaches a host we cannot, so ort is built with `load-dynamic` and
 //! the library comes from onnxruntime's PyPI wheel, which `scripts/setup.sh` unpacks into
 //! `.tools/onnxruntime/` of the repository. Looked for, in order: `ORT_DYLIB_PATH` when set;
@@ -36,8 +40,31 @@ pub struct RuntimeError {
     pub detail: String,
 }
 
-/// The places looked at, in order.
+/// The library [`set_library`] chose, if any.
+static CHOSEN: OnceLock<PathBuf> = OnceLock::new();
+
+/// Loads onnxruntime from `path` (and nowhere else) when the first model is loaded. Call it
+/// before any model: once the library is loaded, or a path was chosen, it is an error.
+pub fn set_library(path: &Path) -> Result<(), RuntimeError> {
+    let refuse = |detail: &str| RuntimeError {
+        tried: vec![path.to_path_buf()],
+        detail: detail.into(),
+    };
+    if ENV.get().is_some() {
+        return Err(refuse(
+            "onnxruntime is already loaded in this process: choose its library before the first model",
+        ));
+    }
+    CHOSEN
+        .set(path.to_path_buf())
+        .map_err(|_| refuse("a library was already chosen for this process"))
+}
+
+/// The places looked at, in order: the library [`set_library`] chose, else the list above.
 pub fn candidates() -> Vec<PathBuf> {
+    if let Some(p) = CHOSEN.get() {
+        return vec![p.clone()];
+    }
     if let Some(p) = std::env::var_os("ORT_DYLIB_PATH") {
         return vec![PathBuf::from(p)];
     }
