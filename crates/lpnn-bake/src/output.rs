@@ -98,9 +98,36 @@ pub struct Outputs {
 
 /// The folder a path lies in (`.` for a bare name).
 fn folder_of(p: &Path) -> PathBuf {
-    match p.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
+    p.parent()
+        .map_or(PathBuf::from("."), |d| or_dot(d).to_path_buf())
+}
+
+/// `p`, or `.` for the empty path (the parent of a bare name).
+fn or_dot(p: &Path) -> &Path {
+    if p.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        p
+    }
+}
+
+/// The nearest ancestor of `p` (not `p` itself) that exists.
+fn nearest_existing(p: &Path) -> Option<&Path> {
+    p.ancestors()
+        .skip(1)
+        .map(or_dot)
+        .find(|a| std::fs::symlink_metadata(a).is_ok())
+}
+
+/// A folder to create whose place `at` is taken by something that is not a folder.
+fn not_a_folder(output: &Path, at: &Path) -> OutputError {
+    OutputError::NotWritable {
+        output: output.to_path_buf(),
+        folder: at.to_path_buf(),
+        source: std::io::Error::new(
+            std::io::ErrorKind::NotADirectory,
+            "exists and is not a folder",
+        ),
     }
 }
 
@@ -168,40 +195,13 @@ impl Outputs {
             match std::fs::symlink_metadata(f) {
                 Ok(m) if m.is_dir() => {}
                 Ok(m) if m.file_type().is_symlink() && f.is_dir() => {}
-                Ok(_) => {
-                    return Err(OutputError::NotWritable {
-                        output: f.clone(),
-                        folder: f.clone(),
-                        source: std::io::Error::new(
-                            std::io::ErrorKind::AlreadyExists,
-                            "exists and is not a folder",
-                        ),
-                    });
-                }
+                Ok(_) => return Err(not_a_folder(f, f)),
                 Err(_) => {
                     // Its nearest existing ancestor must be a folder (`level.glb/out` is not).
-                    let existing = f
-                        .ancestors()
-                        .skip(1)
-                        .map(|a| {
-                            if a.as_os_str().is_empty() {
-                                Path::new(".")
-                            } else {
-                                a
-                            }
-                        })
-                        .find(|a| std::fs::symlink_metadata(a).is_ok());
-                    if let Some(a) = existing
+                    if let Some(a) = nearest_existing(f)
                         && !a.is_dir()
                     {
-                        return Err(OutputError::NotWritable {
-                            output: f.clone(),
-                            folder: a.to_path_buf(),
-                            source: std::io::Error::new(
-                                std::io::ErrorKind::NotADirectory,
-                                "exists and is not a folder",
-                            ),
-                        });
+                        return Err(not_a_folder(f, a));
                     }
                     out.folders.push(f.clone());
                 }
@@ -225,22 +225,11 @@ impl Outputs {
                     });
                 }
                 Err(_) => {
+                    // Inside a folder to create: its nearest existing ancestor was checked to
+                    // be a folder above.
                     let planned = out.folders.iter().any(|f| dir.starts_with(f));
-                    let base = dir.ancestors().skip(1).find(|a| {
-                        let a = if a.as_os_str().is_empty() {
-                            Path::new(".")
-                        } else {
-                            a
-                        };
-                        a.is_dir()
-                    });
-                    match (planned, base) {
+                    match (planned, nearest_existing(&dir).filter(|b| b.is_dir())) {
                         (true, Some(b)) => {
-                            let b = if b.as_os_str().is_empty() {
-                                Path::new(".")
-                            } else {
-                                b
-                            };
                             let rest = dir.strip_prefix(b).unwrap_or(&dir);
                             let real = std::fs::canonicalize(b).unwrap_or(b.to_path_buf());
                             if let Err(source) = probe(&real) {
@@ -262,15 +251,16 @@ impl Outputs {
                 }
             };
             let target = real_dir.join(&name);
+            let meta = std::fs::symlink_metadata(o);
             // An input first: that is the reason to give, whatever else is wrong with it.
-            let link = std::fs::symlink_metadata(o).is_ok_and(|m| m.file_type().is_symlink());
+            let link = meta.as_ref().is_ok_and(|m| m.file_type().is_symlink());
             if !link && let Some(i) = ins.iter().position(|i| same_file(i, &target)) {
                 return Err(OutputError::IsInput {
                     output,
                     input: inputs[i].clone(),
                 });
             }
-            let sink = match std::fs::symlink_metadata(o) {
+            let sink = match meta {
                 Err(_) => Sink::File { target, old: None },
                 Ok(m) if m.file_type().is_symlink() => {
                     let stream = is_own_stream(o)
@@ -1048,15 +1038,14 @@ pub fn parse_probes(
         part: part.to_string(),
         message,
     };
-    let bytes = bytes.to_vec();
-    let format = serde_json::from_slice::<serde_json::Value>(&bytes)
+    let format = serde_json::from_slice::<serde_json::Value>(bytes)
         .map_err(|e| fail("file", format!("not JSON: {e}")))?["format"]
         .clone();
     if format != lpnn_core::layout::FORMAT {
-        return parse_candidates(path, &bytes);
+        return parse_candidates(path, bytes);
     }
     let layout =
-        lpnn_core::layout::Layout::from_json(&bytes).map_err(|e| fail("layout", e.to_string()))?;
+        lpnn_core::layout::Layout::from_json(bytes).map_err(|e| fail("layout", e.to_string()))?;
     // Measure what the engine will load: the file's own tetrahedra, checked to be exactly the
     // ones the probes define.
     layout

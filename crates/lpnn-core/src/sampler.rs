@@ -169,15 +169,7 @@ impl Sampler {
         if let Some(c) = inside {
             hint.0 = c as u32;
             let v = tets[c].vertices;
-            let p = v.map(|i| self.positions[i as usize]);
-            let vol = |a: DVec3, b: DVec3, cc: DVec3, e: DVec3| (b - a).dot((cc - a).cross(e - a));
-            let w = [
-                vol(q, p[1], p[2], p[3]),
-                vol(p[0], q, p[2], p[3]),
-                vol(p[0], p[1], q, p[3]),
-                vol(p[0], p[1], p[2], q),
-            ];
-            return Weights::normalised(v, w, false);
+            return crate::tetra::cell_weights(v, v.map(|i| self.positions[i as usize]), q);
         }
         hint.0 = c as u32;
         let point = |i: u32| self.positions[i as usize];

@@ -490,15 +490,7 @@ fn volume_weights(d: &Delaunay3, q: DVec3, hint: &mut u32) -> Weights {
     if let Some(c) = found {
         *hint = c as u32;
         let v = d.cells[c].vertices;
-        let p = v.map(|i| DVec3::from_array(pts[i as usize]));
-        let vol = |a: DVec3, b: DVec3, cc: DVec3, e: DVec3| (b - a).dot((cc - a).cross(e - a));
-        let w = [
-            vol(q, p[1], p[2], p[3]),
-            vol(p[0], q, p[2], p[3]),
-            vol(p[0], p[1], q, p[3]),
-            vol(p[0], p[1], p[2], q),
-        ];
-        return Weights::normalised(v, w, false);
+        return cell_weights(v, v.map(|i| DVec3::from_array(pts[i as usize])), q);
     }
     let first = d
         .cells
@@ -514,6 +506,19 @@ fn volume_weights(d: &Delaunay3, q: DVec3, hint: &mut u32) -> Weights {
         }
         None => Weights::single(first),
     }
+}
+
+/// The barycentric weights of `q` in the tetrahedron of vertices `v` at `p` (q inside it):
+/// each the volume of the tetrahedron with q in that vertex's place.
+pub(crate) fn cell_weights(v: [u32; 4], p: [DVec3; 4], q: DVec3) -> Weights {
+    let vol = |a: DVec3, b: DVec3, cc: DVec3, e: DVec3| (b - a).dot((cc - a).cross(e - a));
+    let w = [
+        vol(q, p[1], p[2], p[3]),
+        vol(p[0], q, p[2], p[3]),
+        vol(p[0], p[1], q, p[3]),
+        vol(p[0], p[1], p[2], q),
+    ];
+    Weights::normalised(v, w, false)
 }
 
 /// Outside the hull: the weights of the nearest point on a hull face (of `faces`, vertices
