@@ -18,40 +18,41 @@ fn cargo(args: &[&str]) -> (bool, String) {
 
 #[test]
 fn lpnn_bake_without_default_features_has_no_gpu_or_onnxruntime_crate_and_builds() {
-    let (ok, tree) = cargo(&[
-        "tree",
-        "-p",
-        "lpnn-bake",
-        "--no-default-features",
-        "-e",
-        "normal",
-        "--prefix",
-        "none",
-        "--locked",
-        "--offline",
-    ]);
-    assert!(ok, "{tree}");
-    let names: Vec<&str> = tree
-        .lines()
-        .filter_map(|l| l.split_whitespace().next())
-        .collect();
-    assert!(names.contains(&"obvhs"), "{tree}");
+    // The normal dependencies of lpnn-bake, one crate name a line.
+    let tree = |features: &[&str]| {
+        let mut args = vec![
+            "tree",
+            "-p",
+            "lpnn-bake",
+            "-e",
+            "normal",
+            "--prefix",
+            "none",
+        ];
+        args.extend(features);
+        args.extend(["--locked", "--offline"]);
+        let (ok, text) = cargo(&args);
+        assert!(ok, "{text}");
+        text
+    };
+    let names = |text: &str| -> Vec<String> {
+        text.lines()
+            .filter_map(|l| l.split_whitespace().next())
+            .map(str::to_string)
+            .collect()
+    };
+    let cpu = tree(&["--no-default-features"]);
+    let cpu_names = names(&cpu);
+    assert!(cpu_names.iter().any(|n| n == "obvhs"), "{cpu}");
     for banned in ["wgpu", "wgpu-core", "wgpu-hal", "naga", "ort", "ort-sys"] {
-        assert!(!names.contains(&banned), "{banned} in:\n{tree}");
+        assert!(
+            !cpu_names.iter().any(|n| n == banned),
+            "{banned} in:\n{cpu}"
+        );
     }
     // With the default features the GPU is there (the check above is not vacuous).
-    let (ok, full) = cargo(&[
-        "tree",
-        "-p",
-        "lpnn-bake",
-        "-e",
-        "normal",
-        "--prefix",
-        "none",
-        "--locked",
-        "--offline",
-    ]);
-    assert!(ok && full.lines().any(|l| l.starts_with("wgpu ")), "{full}");
+    let full = tree(&[]);
+    assert!(names(&full).iter().any(|n| n == "wgpu"), "{full}");
     let (ok, log) = cargo(&[
         "check",
         "-p",

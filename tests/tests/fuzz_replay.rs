@@ -4,6 +4,9 @@
 //! `fuzz/fuzz_targets/*.rs`. Each must return (an error or a value), never panic. Seeded: the
 //! same inputs every run.
 
+#[path = "../../fuzz/fuzz_targets/eval_probes_check.rs"]
+mod eval_probes_check;
+
 use lpnn_bake::gltf_import::{ImportOptions, load_slice};
 use lpnn_core::layout::Layout;
 use rand::{Rng, SeedableRng};
@@ -119,24 +122,5 @@ fn read_layout_corpus_and_mutations() {
 
 #[test]
 fn eval_probes_corpus_and_mutations() {
-    use glam::DVec3;
-    use lpnn_bake::eval_points::{EvalPoints, evaluate};
-    use lpnn_core::sh::Sh9Rgb;
-    replay("eval_probes", |data| {
-        let bounds = (DVec3::splat(-10.0), DVec3::splat(10.0));
-        if let Ok(p) = lpnn_bake::output::parse_probes("fuzz.json".as_ref(), data, bounds) {
-            let mut sh = Sh9Rgb::ZERO;
-            sh.coeffs[0] = [1.0; 3];
-            let eps = EvalPoints {
-                positions: (0..8).map(|i| DVec3::splat(i as f64 - 4.0)).collect(),
-                reference: vec![sh; 8],
-                rebake: vec![sh; 8],
-            };
-            if let Ok(r) = evaluate(&p.positions, &p.sh, &eps, 0) {
-                assert!(r.layout.display_percent.is_finite());
-                assert!(r.layout.relative_rmse.is_finite());
-                assert!(r.layout.vvp21_percent.is_finite());
-            }
-        }
-    });
+    replay("eval_probes", eval_probes_check::check);
 }

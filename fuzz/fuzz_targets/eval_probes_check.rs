@@ -1,0 +1,27 @@
+//! The body of the `eval_probes` fuzz target, shared with its stable replay
+//! (`tests/tests/fuzz_replay.rs`): any bytes as the file `lpnn eval` reads give an error, or
+//! probes whose interpolation at fixed evaluation points has finite figures; never a panic.
+
+use glam::DVec3;
+use lpnn_bake::eval_points::{EvalPoints, evaluate};
+use lpnn_bake::output::parse_probes;
+use lpnn_core::sh::Sh9Rgb;
+
+pub fn check(data: &[u8]) {
+    let bounds = (DVec3::splat(-10.0), DVec3::splat(10.0));
+    let Ok(p) = parse_probes("fuzz.json".as_ref(), data, bounds) else {
+        return;
+    };
+    let mut sh = Sh9Rgb::ZERO;
+    sh.coeffs[0] = [1.0; 3];
+    let eps = EvalPoints {
+        positions: (0..8).map(|i| DVec3::splat(i as f64 - 4.0)).collect(),
+        reference: vec![sh; 8],
+        rebake: vec![sh; 8],
+    };
+    if let Ok(r) = evaluate(&p.positions, &p.sh, &eps, 0) {
+        assert!(r.layout.display_percent.is_finite());
+        assert!(r.layout.relative_rmse.is_finite());
+        assert!(r.layout.vvp21_percent.is_finite());
+    }
+}
