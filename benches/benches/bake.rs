@@ -9,9 +9,9 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use glam::Vec3;
 use lpnn_bake::backend::{BakeBackend, CpuBackend};
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::radiance::{RadianceSettings, Tracer};
 use lpnn_bake::scene::Scene;
-use lpnn_bake::sky::Sky;
+use lpnn_bake::trace::radiance::{RadianceSettings, Tracer};
+use lpnn_bake::trace::sky::Sky;
 use lpnn_benches::{atrium, shared_scene};
 
 /// `n` candidates on a regular grid inside the scene's bounds shrunk by 10%.
@@ -63,8 +63,8 @@ fn bake(c: &mut Criterion) {
 }
 
 fn job(c: &mut Criterion) {
-    use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
-    use lpnn_bake::pipeline::{ChainSettings, Progress};
+    use lpnn_bake::chain::{ChainSettings, Progress};
+    use lpnn_bake::job::{BakeJob, JobTarget, bake_layout};
     use lpnn_core::candidates::Density;
     let scene = atrium(100_000);
     let bvh = SceneBvh::build(&scene);

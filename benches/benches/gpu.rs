@@ -7,11 +7,11 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::Vec3;
+use lpnn_bake::backend::gpu::{AdapterChoice, GpuBackend, GpuDevice};
 use lpnn_bake::backend::{BakeBackend, CpuBackend};
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::gpu::{AdapterChoice, GpuBackend, GpuDevice};
-use lpnn_bake::radiance::{RadianceSettings, Tracer};
-use lpnn_bake::sky::Sky;
+use lpnn_bake::trace::radiance::{RadianceSettings, Tracer};
+use lpnn_bake::trace::sky::Sky;
 use lpnn_benches::{atrium, incoherent_queries, shared_scene};
 use lpnn_core::ray::{Ray, RayQuery};
 
@@ -48,7 +48,8 @@ fn rays(c: &mut Criterion) {
     if let Some(dev) = device() {
         // The CPU's wide tree on the same device: the layout the issue asks to measure.
         {
-            let wide = lpnn_bake::gpu::cwbvh::CwbvhTracer::new(&dev, &bvh).expect("upload");
+            let wide =
+                lpnn_bake::backend::gpu::cwbvh::CwbvhTracer::new(&dev, &bvh).expect("upload");
             g.bench_function("gpu_cwbvh", |b| {
                 b.iter(|| wide.trace_closest(&rays).expect("trace"))
             });

@@ -7,10 +7,10 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use glam::DVec3;
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::eval_points::{EvalSettings, bake_eval_points};
-use lpnn_bake::pipeline::{ChainSettings, Progress, bake_candidates};
-use lpnn_bake::radiance::Tracer;
-use lpnn_bake::sky::Sky;
+use lpnn_bake::chain::{ChainSettings, Progress, bake_candidates};
+use lpnn_bake::job::eval_points::{EvalSettings, bake_eval_points};
+use lpnn_bake::trace::radiance::Tracer;
+use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::eval::{CostMode, EpCost};
 use lpnn_core::placement::{PlacementInput, PlacementMethod, Random, Target, greedy::Greedy};
@@ -46,7 +46,7 @@ fn setup(resolution: u32, eps: usize) -> Setup {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("room.glb");
     g.write(&p).unwrap();
-    let scene = lpnn_bake::gltf_import::load(&p).unwrap();
+    let scene = lpnn_bake::scene::import::load(&p).unwrap();
     let bvh = SceneBvh::build(&scene);
     let mut chain = ChainSettings {
         density: Density::Resolution(resolution),

@@ -12,12 +12,12 @@
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use lpnn_bake::backend::CpuBackend;
-use lpnn_bake::bake_job::{BakeJob, Prepared, prepare};
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::eval_points::EvalSettings;
-use lpnn_bake::pipeline::{ChainSettings, Progress};
-use lpnn_bake::radiance::Tracer;
-use lpnn_bake::sky::Sky;
+use lpnn_bake::chain::{ChainSettings, Progress};
+use lpnn_bake::job::eval_points::EvalSettings;
+use lpnn_bake::job::{BakeJob, Prepared, prepare};
+use lpnn_bake::trace::radiance::Tracer;
+use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::eval::{CostMode, EpCost};
 use lpnn_core::placement::{Needs, PlacementInput, PlacementMethod, Target, greedy::Greedy};
@@ -28,7 +28,7 @@ fn prepared(resolution: u32) -> Prepared {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("room.glb");
     lpnn_tests::levels::shadow_room().write(&p).unwrap();
-    let scene = lpnn_bake::gltf_import::load(&p).unwrap();
+    let scene = lpnn_bake::scene::import::load(&p).unwrap();
     let bvh = SceneBvh::build(&scene);
     let mut chain = ChainSettings {
         density: Density::Resolution(resolution),

@@ -1,8 +1,8 @@
 //! Inputs shared by the benchmarks: scenes (shared and generated) and seeded ray sets.
 
 use glam::{DVec3, UVec3, Vec3};
-use lpnn_bake::gltf_import;
 use lpnn_bake::scene::Scene;
+use lpnn_bake::scene::import;
 use lpnn_core::eval::{CostMode, EpCost};
 use lpnn_core::features::FeatureVector;
 use lpnn_core::placement::PlacementInput;
@@ -17,7 +17,7 @@ pub fn shared_scene(name: &str) -> Scene {
     let p = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../shared/scenes")
         .join(name);
-    gltf_import::load(&p).unwrap_or_else(|e| panic!("{e}"))
+    import::load(&p).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// The generated atrium with at least `triangles` triangles, through a GLB file and the importer.
@@ -27,7 +27,7 @@ pub fn atrium(triangles: usize) -> Scene {
     lpnn_tests::levels::atrium(triangles)
         .write(&p)
         .expect("write");
-    gltf_import::load(&p).unwrap_or_else(|e| panic!("{e}"))
+    import::load(&p).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// `n` incoherent rays: origins uniform in the scene's bounds, directions uniform on the sphere.

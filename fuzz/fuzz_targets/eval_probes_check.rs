@@ -3,8 +3,8 @@
 //! probes whose interpolation at fixed evaluation points has finite figures; never a panic.
 
 use glam::DVec3;
-use lpnn_bake::eval_points::{EvalPoints, evaluate};
-use lpnn_bake::output::parse_probes;
+use lpnn_bake::io::parse_probes;
+use lpnn_bake::job::eval_points::{EvalPoints, evaluate};
 use lpnn_core::sh::Sh9Rgb;
 
 pub fn check(data: &[u8]) {

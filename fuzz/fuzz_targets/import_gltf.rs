@@ -2,7 +2,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use lpnn_bake::gltf_import::{ImportOptions, load_slice};
+use lpnn_bake::scene::import::{ImportOptions, load_slice};
 
 fuzz_target!(|data: &[u8]| {
     // The folder of a file that does not exist: relative URIs find nothing.

@@ -6,11 +6,11 @@ use common::{load, point_light_scene, shared_scene};
 use glam::{UVec3, Vec3};
 use lpnn_bake::backend::{BakeBackend, CpuBackend};
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::gltf_import;
-use lpnn_bake::pipeline::{ChainSettings, Progress, bake_candidates};
-use lpnn_bake::radiance::{RadianceSettings, Tracer};
+use lpnn_bake::chain::{ChainSettings, Progress, bake_candidates};
 use lpnn_bake::scene::Scene;
-use lpnn_bake::sky::Sky;
+use lpnn_bake::scene::import;
+use lpnn_bake::trace::radiance::{RadianceSettings, Tracer};
+use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::{CandidateClass, Density};
 use lpnn_core::ray::RayQuery;
 use lpnn_core::sh::Sh9Rgb;
@@ -179,10 +179,10 @@ fn bvh_barycentrics_and_faces() {
 /// (the batch's bookkeeping loses and mixes nothing).
 #[test]
 fn paths_traced_together_match_paths_traced_alone() {
-    use lpnn_bake::radiance::PathStart;
+    use lpnn_bake::trace::radiance::PathStart;
     use rand::SeedableRng;
     use rand_pcg::Pcg64Mcg;
-    let scene = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let scene = import::load(&shared_scene("cornell_box.glb")).unwrap();
     let bvh = SceneBvh::build(&scene);
     let sky = Sky::Constant(Vec3::new(0.2, 0.3, 0.4));
     let tracer = Tracer::new(&scene, &bvh, &sky);
@@ -355,7 +355,7 @@ fn traversal_kernels_and_batches_agree_exactly() {
     for (scene, interleaved) in [
         (load(&levels::atrium(300_000)), true),
         (
-            gltf_import::load(&shared_scene("cornell_box.glb")).unwrap(),
+            import::load(&shared_scene("cornell_box.glb")).unwrap(),
             false,
         ),
     ] {
@@ -460,7 +460,7 @@ fn candidates_inside_solid_blocks_are_left_out() {
 }
 
 fn chain(threads: usize, seed: u64) -> (Vec<Sh9Rgb>, Vec<Option<[f32; 30]>>) {
-    let scene = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let scene = import::load(&shared_scene("cornell_box.glb")).unwrap();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -507,7 +507,7 @@ fn shared_scenes_bake_to_finite_lighting() {
         "PCCMExample.glb",
         "MixedLightingExample/MixedLightingExample.gltf",
     ] {
-        let scene = gltf_import::load(&shared_scene(name)).unwrap();
+        let scene = import::load(&shared_scene(name)).unwrap();
         let bvh = SceneBvh::build(&scene);
         let mut settings = ChainSettings {
             density: Density::Resolution(6),
@@ -534,7 +534,7 @@ fn shared_scenes_bake_to_finite_lighting() {
 
 #[test]
 fn emitter_sampling_cuts_noise_without_bias() {
-    let scene = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let scene = import::load(&shared_scene("cornell_box.glb")).unwrap();
     let bvh = SceneBvh::build(&scene);
     let sky = Sky::None;
     let points: Vec<Vec3> = (0..24)
@@ -584,7 +584,7 @@ fn emitter_sampling_cuts_noise_without_bias() {
 fn unlit_pockets_in_double_sided_meshes_are_enclosed_not_free() {
     // cornell_box.glb's logo cube is closed and double-sided: its inside passes the back-face
     // test, and six candidates there used to be free with all-zero SH.
-    let scene = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let scene = import::load(&shared_scene("cornell_box.glb")).unwrap();
     let bvh = SceneBvh::build(&scene);
     let set = bake_candidates(
         &Tracer::new(&scene, &bvh, &Sky::None),
@@ -643,8 +643,8 @@ fn unlit_pockets_in_double_sided_meshes_are_enclosed_not_free() {
 #[test]
 fn user_bounds_are_checked_never_swapped() {
     use glam::DVec3;
-    use lpnn_bake::pipeline::ChainError;
-    let scene = gltf_import::load(&shared_scene("PCCMExample.glb")).unwrap();
+    use lpnn_bake::chain::ChainError;
+    let scene = import::load(&shared_scene("PCCMExample.glb")).unwrap();
     let bvh = SceneBvh::build(&scene);
     let tracer = Tracer::new(&scene, &bvh, &Sky::None);
     let bake = |lo: DVec3, hi: DVec3| {
@@ -672,7 +672,7 @@ fn user_bounds_are_checked_never_swapped() {
 fn batched_feature_rays_give_the_per_candidate_features() {
     use lpnn_core::features::features;
     use lpnn_core::field::ShField;
-    let scene = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let scene = import::load(&shared_scene("cornell_box.glb")).unwrap();
     let bvh = SceneBvh::build(&scene);
     let tracer = Tracer::new(&scene, &bvh, &Sky::None);
     let mut cs = ChainSettings {

@@ -5,14 +5,14 @@ mod common;
 use common::{shared_scene, write};
 use glam::DVec3;
 use lpnn_bake::backend::CpuBackend;
-use lpnn_bake::bake_job::{BakeJob, BakeOutput, JobTarget, bake_layout};
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::eval_points::EvalSettings;
-use lpnn_bake::gltf_import;
-use lpnn_bake::pipeline::{ChainSettings, Progress};
-use lpnn_bake::radiance::Tracer;
+use lpnn_bake::chain::{ChainSettings, Progress};
+use lpnn_bake::job::eval_points::EvalSettings;
+use lpnn_bake::job::{BakeJob, BakeOutput, JobTarget, bake_layout};
 use lpnn_bake::scene::Scene;
-use lpnn_bake::sky::Sky;
+use lpnn_bake::scene::import;
+use lpnn_bake::trace::radiance::Tracer;
+use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::layout::Layout;
 use lpnn_core::select::SelectRule;
@@ -20,7 +20,7 @@ use lpnn_score::MethodSpec;
 use serde_json::json;
 
 fn shadow_scene(dir: &std::path::Path) -> Scene {
-    gltf_import::load(&write(
+    import::load(&write(
         dir,
         "shadow.glb",
         &lpnn_tests::levels::shadow_room(),
@@ -210,22 +210,22 @@ fn layout_round_trips_and_its_tetrahedra_are_consistent() {
 fn gltf_output_still_loads_with_the_same_meshes() {
     let dir = tempfile::tempdir().unwrap();
     let src = shared_scene("cornell_box.glb");
-    let scene = gltf_import::load(&src).unwrap();
+    let scene = import::load(&src).unwrap();
     let bvh = SceneBvh::build(&scene);
     let mut j = job("uniform", JobTarget::Rt(0.9));
     j.job.chain.density = Density::Resolution(6);
     j.job.evaluate = false;
     let out = run(&scene, &bvh, &j).unwrap();
     assert!(out.report.is_none());
-    use lpnn_bake::output::{GltfFormat, gltf_with_layout};
-    let opts = gltf_import::ImportOptions::default();
+    use lpnn_bake::io::{GltfFormat, gltf_with_layout};
+    let opts = import::ImportOptions::default();
     let json = out.layout.to_json();
     // JSON glTF, self-contained: loads from another folder with the same meshes.
     let text = gltf_with_layout(&src, &json, GltfFormat::Json, opts).unwrap();
     assert!(text.starts_with(b"{"), "a .gltf is JSON");
     let p = dir.path().join("with_layout.gltf");
     std::fs::write(&p, &text).unwrap();
-    assert_eq!(gltf_import::load(&p).unwrap().positions, scene.positions);
+    assert_eq!(import::load(&p).unwrap().positions, scene.positions);
     // And from it, binary again (the data URI stays a data URI).
     let p2 = dir.path().join("again.glb");
     std::fs::write(
@@ -233,22 +233,19 @@ fn gltf_output_still_loads_with_the_same_meshes() {
         gltf_with_layout(&p, &json, GltfFormat::Glb, opts).unwrap(),
     )
     .unwrap();
-    assert_eq!(gltf_import::load(&p2).unwrap().positions, scene.positions);
+    assert_eq!(import::load(&p2).unwrap().positions, scene.positions);
     // A .gltf with an external buffer, written elsewhere, embeds the buffer.
     let mixed = common::shared_scene("MixedLightingExample/MixedLightingExample.gltf");
     let m = gltf_with_layout(&mixed, &json, GltfFormat::Glb, opts).unwrap();
     let p3 = dir.path().join("mixed.glb");
     std::fs::write(&p3, &m).unwrap();
-    let (a, b) = (
-        gltf_import::load(&p3).unwrap(),
-        gltf_import::load(&mixed).unwrap(),
-    );
+    let (a, b) = (import::load(&p3).unwrap(), import::load(&mixed).unwrap());
     assert_eq!(a.positions, b.positions);
     assert_eq!(a.textures, b.textures);
     let bytes = gltf_with_layout(&src, &json, GltfFormat::Glb, opts).unwrap();
     let p = dir.path().join("with_layout.glb");
     std::fs::write(&p, &bytes).unwrap();
-    let again = gltf_import::load(&p).unwrap();
+    let again = import::load(&p).unwrap();
     assert_eq!(again.positions, scene.positions, "same meshes");
     let g = gltf::Gltf::from_slice(&bytes).unwrap();
     let extras = g
@@ -302,7 +299,7 @@ fn layouts_validate_against_the_schema() {
 
 #[test]
 fn greedy_beats_random_and_uniform_on_a_shared_scene() {
-    let scene = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let scene = import::load(&shared_scene("cornell_box.glb")).unwrap();
     let bvh = SceneBvh::build(&scene);
     let mut j = job("uniform", JobTarget::Budget(53));
     j.job.chain.density = Density::Resolution(8);
@@ -313,7 +310,7 @@ fn greedy_beats_random_and_uniform_on_a_shared_scene() {
         eval_points: true,
         ..Default::default()
     };
-    let p = lpnn_bake::bake_job::prepare(
+    let p = lpnn_bake::job::prepare(
         &Tracer::new(&scene, &bvh, &Sky::None),
         &CpuBackend,
         &j.job,
@@ -326,7 +323,7 @@ fn greedy_beats_random_and_uniform_on_a_shared_scene() {
             .unwrap()
             .build(1)
             .unwrap();
-        let out = lpnn_bake::bake_job::place(
+        let out = lpnn_bake::job::place(
             &p,
             method.as_ref(),
             JobTarget::Budget(budget),
@@ -422,10 +419,7 @@ fn corrupted_tetrahedra_are_refused_with_their_index() {
         let p = dir.path().join(format!("{name}.json"));
         std::fs::write(&p, bad.to_json()).unwrap();
         let bounds = (DVec3::splat(-10.0), DVec3::splat(10.0));
-        assert!(
-            lpnn_bake::output::read_probes(&p, bounds).is_err(),
-            "{name}"
-        );
+        assert!(lpnn_bake::io::read_probes(&p, bounds).is_err(), "{name}");
     }
 }
 
@@ -467,7 +461,7 @@ fn stages_a_run_does_not_need_are_skipped_and_said() {
 /// bounds and EP settings: the same EPs, the same tetrahedra, the same report.
 #[test]
 fn evaluating_a_layout_reproduces_its_bakes_report() {
-    use lpnn_bake::bake_job::{ProbeEvaluation, evaluate_probes, needs_of, place, prepare};
+    use lpnn_bake::job::{ProbeEvaluation, evaluate_probes, needs_of, place, prepare};
     use lpnn_core::placement::Uniform;
     let dir = tempfile::tempdir().unwrap();
     let scene = shadow_scene(dir.path());
@@ -484,7 +478,7 @@ fn evaluating_a_layout_reproduces_its_bakes_report() {
     .unwrap();
     let out = place(&p, &Uniform, j.target, j.cost, j.seed).unwrap();
     let half = DVec3::splat(p.set.lattice.spacing as f64 * 0.5);
-    let probes = lpnn_bake::output::ProbeFile {
+    let probes = lpnn_bake::io::ProbeFile {
         positions: out
             .layout
             .probes
@@ -530,7 +524,7 @@ fn evaluating_a_layout_reproduces_its_bakes_report() {
 /// floor of the EPs.
 #[test]
 fn the_sample_sweep_falls_with_more_samples() {
-    use lpnn_bake::bake_job::{Prepared, prepare, sample_sweep};
+    use lpnn_bake::job::{Prepared, prepare, sample_sweep};
     let dir = tempfile::tempdir().unwrap();
     let scene = shadow_scene(dir.path());
     let bvh = SceneBvh::build(&scene);
@@ -563,7 +557,7 @@ fn the_sample_sweep_falls_with_more_samples() {
 /// whatever else its file holds.
 #[test]
 fn gltf_output_embeds_buffers_up_to_their_byte_length() {
-    use lpnn_bake::output::{GltfFormat, gltf_with_layout};
+    use lpnn_bake::io::{GltfFormat, gltf_with_layout};
     let dir = tempfile::tempdir().unwrap();
     let from = shared_scene("MixedLightingExample");
     for e in std::fs::read_dir(&from).unwrap() {
@@ -586,7 +580,7 @@ fn gltf_output_embeds_buffers_up_to_their_byte_length() {
         &src,
         layout,
         GltfFormat::Json,
-        gltf_import::ImportOptions::default(),
+        import::ImportOptions::default(),
     )
     .unwrap();
     let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
@@ -600,14 +594,14 @@ fn gltf_output_embeds_buffers_up_to_their_byte_length() {
     let p = dir.path().join("out.gltf");
     std::fs::write(&p, &out).unwrap();
     assert_eq!(
-        gltf_import::load(&p).unwrap().positions,
-        gltf_import::load(&src).unwrap().positions
+        import::load(&p).unwrap().positions,
+        import::load(&src).unwrap().positions
     );
 }
 
 #[test]
 fn the_max_error_outcome_says_where_the_bound_was_met() {
-    use lpnn_bake::bake_job::MaxErrorOutcome;
+    use lpnn_bake::job::MaxErrorOutcome;
     use lpnn_core::eval::CostMode;
     let o = |measured, driving| MaxErrorOutcome {
         target: 5.0,

@@ -20,7 +20,7 @@ pub fn write(dir: &Path, name: &str, g: &lpnn_tests::Gltf) -> PathBuf {
 /// Loads a generated scene (through a GLB file, as a user's would be).
 pub fn load(g: &lpnn_tests::Gltf) -> lpnn_bake::scene::Scene {
     let dir = tempfile::tempdir().unwrap();
-    lpnn_bake::gltf_import::load(&write(dir.path(), "scene.glb", g)).unwrap()
+    lpnn_bake::scene::import::load(&write(dir.path(), "scene.glb", g)).unwrap()
 }
 
 /// Open space: one point light of `intensity` cd at (2, 0, 0) with colour (1, 0.5, 0.25), a black
@@ -60,11 +60,11 @@ pub fn point_light_scene(intensity: f32, occluder: bool) -> lpnn_bake::scene::Sc
 /// A generated level's scene and its sky (black for closed levels).
 pub fn level_scene(
     level: &lpnn_tests::procedural::Level,
-) -> (lpnn_bake::scene::Scene, lpnn_bake::sky::Sky) {
+) -> (lpnn_bake::scene::Scene, lpnn_bake::trace::sky::Sky) {
     let sky = if level.sky == [0.0; 3] {
-        lpnn_bake::sky::Sky::None
+        lpnn_bake::trace::sky::Sky::None
     } else {
-        lpnn_bake::sky::Sky::Constant(glam::Vec3::from_array(level.sky))
+        lpnn_bake::trace::sky::Sky::Constant(glam::Vec3::from_array(level.sky))
     };
     (load(&level.gltf), sky)
 }

@@ -6,11 +6,11 @@ use common::write;
 use glam::{DVec3, UVec3, Vec3};
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::eval_points::{EvalSettings, bake_eval_points, evaluate};
-use lpnn_bake::gltf_import;
-use lpnn_bake::pipeline::{ChainSettings, Progress, bake_candidates};
-use lpnn_bake::radiance::Tracer;
-use lpnn_bake::sky::Sky;
+use lpnn_bake::chain::{ChainSettings, Progress, bake_candidates};
+use lpnn_bake::job::eval_points::{EvalSettings, bake_eval_points, evaluate};
+use lpnn_bake::scene::import;
+use lpnn_bake::trace::radiance::Tracer;
+use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::{CandidateClass, Density};
 use lpnn_tests::{Gltf, levels::MeshData};
 use serde_json::json;
@@ -45,7 +45,7 @@ fn shadow_room() -> Gltf {
 #[test]
 fn error_is_zero_for_the_reference_and_grows_as_probes_go() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = gltf_import::load(&write(dir.path(), "shadow.glb", &shadow_room())).unwrap();
+    let scene = import::load(&write(dir.path(), "shadow.glb", &shadow_room())).unwrap();
     let bvh = SceneBvh::build(&scene);
     let sky = Sky::None;
     let mut settings = ChainSettings {

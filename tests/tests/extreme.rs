@@ -23,12 +23,12 @@ mod common;
 use common::{load, point_light_scene};
 use glam::{DVec3, Vec3};
 use lpnn_bake::backend::{BakeBackend, CpuBackend};
-use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::pipeline::{ChainSettings, Progress};
-use lpnn_bake::radiance::{RadianceSettings, Tracer};
+use lpnn_bake::chain::{ChainSettings, Progress};
+use lpnn_bake::job::{BakeJob, JobTarget, bake_layout};
 use lpnn_bake::scene::Scene;
-use lpnn_bake::sky::Sky;
+use lpnn_bake::trace::radiance::{RadianceSettings, Tracer};
+use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::layout::{Layout, Provenance};
 use lpnn_core::placement::Uniform;
@@ -292,7 +292,7 @@ fn probes_exactly_on_walls() {
         density: Density::Resolution(2),
         ..ChainSettings::default()
     };
-    let set = lpnn_bake::pipeline::bake_candidates(
+    let set = lpnn_bake::chain::bake_candidates(
         &Tracer::new(&scene, &bvh, &Sky::None),
         &CpuBackend,
         &cs,

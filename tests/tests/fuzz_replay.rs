@@ -7,7 +7,7 @@
 #[path = "../../fuzz/fuzz_targets/eval_probes_check.rs"]
 mod eval_probes_check;
 
-use lpnn_bake::gltf_import::{ImportOptions, load_slice};
+use lpnn_bake::scene::import::{ImportOptions, load_slice};
 use lpnn_core::layout::Layout;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;

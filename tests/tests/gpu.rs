@@ -7,14 +7,14 @@ mod common;
 
 use common::{level_scene, load, point_light_scene, shared_scene};
 use glam::Vec3;
+use lpnn_bake::backend::gpu::{AdapterChoice, GpuBackend, GpuDevice};
 use lpnn_bake::backend::{BakeBackend, CpuBackend};
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::gltf_import;
-use lpnn_bake::gpu::{AdapterChoice, GpuBackend, GpuDevice};
-use lpnn_bake::pipeline::{ChainSettings, Progress, bake_candidates};
-use lpnn_bake::radiance::{RadianceSettings, Tracer};
+use lpnn_bake::chain::{ChainSettings, Progress, bake_candidates};
 use lpnn_bake::scene::Scene;
-use lpnn_bake::sky::Sky;
+use lpnn_bake::scene::import;
+use lpnn_bake::trace::radiance::{RadianceSettings, Tracer};
+use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::ray::{Ray, RayQuery};
 use lpnn_core::sh::Sh9Rgb;
@@ -378,7 +378,7 @@ fn gpu_bake_matches_cpu_within_noise_on_shared_scenes() {
         let Some(dev) = device("gpu_bake_matches_cpu_within_noise_on_shared_scenes") else {
             return;
         };
-        let scene = gltf_import::load(&shared_scene(name)).unwrap();
+        let scene = import::load(&shared_scene(name)).unwrap();
         within_noise(name, &scene, &Sky::None, 6, dev);
     }
 }
@@ -439,14 +439,14 @@ impl BakeBackend for Lost {
         _: &RadianceSettings,
         _: lpnn_bake::backend::Tick,
     ) -> Result<Vec<Sh9Rgb>, lpnn_bake::backend::BakeError> {
-        Err(lpnn_bake::gpu::GpuError::DeviceLost("unplugged".into()).into())
+        Err(lpnn_bake::backend::gpu::GpuError::DeviceLost("unplugged".into()).into())
     }
     fn closest_hits(
         &self,
         _: &Tracer,
         _: &[Ray],
     ) -> Result<Vec<Option<lpnn_core::ray::Hit>>, lpnn_bake::backend::BakeError> {
-        Err(lpnn_bake::gpu::GpuError::Timeout.into())
+        Err(lpnn_bake::backend::gpu::GpuError::Timeout { seconds: 120 }.into())
     }
 }
 
@@ -480,7 +480,7 @@ fn a_failing_gpu_falls_back_to_the_cpu_with_the_same_result() {
 /// are the same either way (no device needed).
 #[test]
 fn the_upload_reuses_the_cpus_binary_tree() {
-    use lpnn_bake::gpu::upload::SceneArrays;
+    use lpnn_bake::backend::gpu::upload::SceneArrays;
     let (scene, sky) = level(3);
     let plain = SceneBvh::build(&scene);
     let kept = SceneBvh::build_keeping_binary(&scene);
@@ -502,7 +502,7 @@ fn the_upload_reuses_the_cpus_binary_tree() {
 /// candidates, where a ray grazes an edge and the traversals pick different sides.
 #[test]
 fn feature_rays_on_the_gpu_give_the_cpus_features() {
-    use lpnn_bake::pipeline::candidate_features;
+    use lpnn_bake::chain::candidate_features;
     use lpnn_core::field::ShField;
     let test = "feature_rays_on_the_gpu_give_the_cpus_features";
     if device(test).is_none() {
@@ -510,7 +510,7 @@ fn feature_rays_on_the_gpu_give_the_cpus_features() {
     }
     let mut compared = 0;
     let mut differ = 0;
-    let cornell = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let cornell = import::load(&shared_scene("cornell_box.glb")).unwrap();
     for (scene, sky) in [level(2), level(5), (cornell, Sky::None)] {
         let bvh = SceneBvh::build_keeping_binary(&scene);
         let tracer = Tracer::new(&scene, &bvh, &sky);
@@ -560,7 +560,7 @@ fn bounced_paths_match_the_cpu_sample_by_sample() {
     if device(test).is_none() {
         return;
     }
-    let cornell = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let cornell = import::load(&shared_scene("cornell_box.glb")).unwrap();
     for (name, scene, sky) in [
         ("level 4", level(4).0, level(4).1),
         ("cornell_box.glb", cornell, Sky::None),
@@ -599,7 +599,7 @@ fn bounced_paths_match_the_cpu_sample_by_sample() {
 /// closest hits: it traverses the CPU's own tree with the same node test.
 #[test]
 fn wide_tree_kernel_matches_the_cpu_on_100k_rays() {
-    use lpnn_bake::gpu::cwbvh::CwbvhTracer;
+    use lpnn_bake::backend::gpu::cwbvh::CwbvhTracer;
     let Some(dev) = device("wide_tree_kernel_matches_the_cpu_on_100k_rays") else {
         return;
     };

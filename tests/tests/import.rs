@@ -5,8 +5,8 @@ mod common;
 
 use common::{shared_scene, write};
 use glam::Vec3;
-use lpnn_bake::gltf_import::{self, error::Part};
 use lpnn_bake::scene::LightKind;
+use lpnn_bake::scene::import::{self, error::Part};
 use lpnn_tests::Gltf;
 use serde_json::json;
 
@@ -19,7 +19,7 @@ fn shared_scenes_load_with_expected_counts() {
         ("PCCMExample.glb", 12, 1),
         ("MixedLightingExample/MixedLightingExample.gltf", 40_898, 1),
     ] {
-        let s = gltf_import::load(&shared_scene(name)).unwrap_or_else(|e| panic!("{e}"));
+        let s = import::load(&shared_scene(name)).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(s.triangle_count(), triangles, "{name}");
         assert_eq!(s.lights.len(), lights, "{name}");
     }
@@ -27,18 +27,18 @@ fn shared_scenes_load_with_expected_counts() {
 
 #[test]
 fn shared_scene_materials_and_lights_are_read() {
-    let cb = gltf_import::load(&shared_scene("CornellBox.glb")).unwrap();
+    let cb = import::load(&shared_scene("CornellBox.glb")).unwrap();
     // Emitter: factor 1 x KHR_materials_emissive_strength 100.
     assert!(
         cb.materials
             .iter()
             .any(|m| m.emissive == Vec3::splat(100.0))
     );
-    let pccm = gltf_import::load(&shared_scene("PCCMExample.glb")).unwrap();
+    let pccm = import::load(&shared_scene("PCCMExample.glb")).unwrap();
     assert_eq!(pccm.lights[0].kind, LightKind::Point);
     assert!((pccm.lights[0].intensity.x - 108_702.83).abs() < 0.1);
     assert_eq!(pccm.textures.len(), 1, "the embedded base colour texture");
-    let mixed = gltf_import::load(&shared_scene(
+    let mixed = import::load(&shared_scene(
         "MixedLightingExample/MixedLightingExample.gltf",
     ))
     .unwrap();
@@ -54,8 +54,8 @@ fn shared_scene_materials_and_lights_are_read() {
 
 #[test]
 fn meshopt_scene_matches_the_plain_one_within_quantization() {
-    let a = gltf_import::load(&shared_scene("cornell_box.glb")).unwrap();
-    let b = gltf_import::load(&shared_scene("cornell_box.meshopt.glb")).unwrap();
+    let a = import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let b = import::load(&shared_scene("cornell_box.meshopt.glb")).unwrap();
     assert_eq!(a.triangle_count(), b.triangle_count());
     let world = |s: &lpnn_bake::scene::Scene| -> Vec<[Vec3; 3]> {
         s.positions
@@ -117,7 +117,7 @@ fn nested_transforms_place_triangles() {
     let s = std::f32::consts::FRAC_1_SQRT_2;
     let parent = g.node(json!({"children": [child], "translation": [10.0, 0.0, 0.0], "rotation": [0.0, s, 0.0, s], "scale": [2.0, 2.0, 2.0]}));
     g.root(parent);
-    let scene = gltf_import::load(&write(dir.path(), "nested.glb", &g)).unwrap();
+    let scene = import::load(&write(dir.path(), "nested.glb", &g)).unwrap();
     let t = scene.positions[0].map(|p| scene.to_world(p).as_vec3());
     // p -> R(S(p + (0,0,5))) + (10,0,0); R maps x -> -z, z -> x.
     let expect = [
@@ -142,7 +142,7 @@ fn mirrored_nodes_keep_front_faces() {
     );
     let n = g.node(json!({"mesh": mesh, "scale": [-1.0, 1.0, 1.0]}));
     g.root(n);
-    let s = gltf_import::load(&write(dir.path(), "mirror.glb", &g)).unwrap();
+    let s = import::load(&write(dir.path(), "mirror.glb", &g)).unwrap();
     let t = s.positions[0];
     // The original faces +z; mirrored in x it must still face +z.
     assert!((t[1] - t[0]).cross(t[2] - t[0]).z > 0.0);
@@ -165,7 +165,7 @@ fn strips_fans_points_and_lines() {
     for m in [strip, fan, points, lines] {
         g.instance(m);
     }
-    let s = gltf_import::load(&write(dir.path(), "modes.glb", &g)).unwrap();
+    let s = import::load(&write(dir.path(), "modes.glb", &g)).unwrap();
     assert_eq!(s.triangle_count(), 4);
     assert_eq!(s.stats.skipped_point_line_primitives, 2);
     // Every converted triangle faces +z (strip winding alternates correctly).
@@ -191,7 +191,7 @@ fn spot_and_directional_lights_are_oriented() {
         json!({"translation": [0.0, 3.0, 0.0], "rotation": [-s, 0.0, 0.0, s]}),
     );
     g.light(json!({"type": "directional", "intensity": 2.0}), json!({}));
-    let scene = gltf_import::load(&write(dir.path(), "lights.glb", &g)).unwrap();
+    let scene = import::load(&write(dir.path(), "lights.glb", &g)).unwrap();
     let spot = scene.lights[0];
     assert!(
         (spot.direction - Vec3::NEG_Y).length() < 1e-5,
@@ -223,7 +223,7 @@ fn triangle() -> Gltf {
 fn expect_error(g: &Gltf, name: &str, part: impl Fn(&Part) -> bool, words: &str) {
     let dir = tempfile::tempdir().unwrap();
     let p = write(dir.path(), name, g);
-    let e = gltf_import::load(&p).expect_err("must fail");
+    let e = import::load(&p).expect_err("must fail");
     let text = e.to_string();
     assert!(part(&e.part), "{name}: wrong part in {text}");
     assert!(text.contains(name), "{name}: file not named in {text}");
@@ -329,7 +329,7 @@ fn bad_inputs_are_errors_naming_file_and_part() {
     doc["buffers"] = json!([{"byteLength": g.bin.len(), "uri": "missing.bin"}]);
     let p = dir.path().join("nobuffer.gltf");
     std::fs::write(&p, serde_json::to_vec(&doc).unwrap()).unwrap();
-    let e = gltf_import::load(&p).unwrap_err();
+    let e = import::load(&p).unwrap_err();
     assert_eq!(e.part, Part::Buffer(0));
     assert!(
         e.to_string().contains("missing.bin") && e.to_string().contains("nobuffer.gltf"),
@@ -346,16 +346,16 @@ fn bad_inputs_are_errors_naming_file_and_part() {
     doc["meshes"][0]["primitives"][0]["material"] = json!(0);
     let p = dir.path().join("noimage.gltf");
     std::fs::write(&p, serde_json::to_vec(&doc).unwrap()).unwrap();
-    let e = gltf_import::load(&p).unwrap_err();
+    let e = import::load(&p).unwrap_err();
     assert_eq!(e.part, Part::Image(0), "{e}");
 
     // Not glTF at all, and a truncated GLB.
     let p = dir.path().join("junk.glb");
     std::fs::write(&p, b"this is not a glTF file").unwrap();
-    assert_eq!(gltf_import::load(&p).unwrap_err().part, Part::File);
+    assert_eq!(import::load(&p).unwrap_err().part, Part::File);
     let full = triangle().to_glb();
     std::fs::write(&p, &full[..full.len() / 2]).unwrap();
-    let e = gltf_import::load(&p).unwrap_err().to_string();
+    let e = import::load(&p).unwrap_err().to_string();
     assert!(
         e.contains("truncated GLB")
             && e.contains(&format!("declares {} bytes", full.len()))
@@ -367,13 +367,13 @@ fn bad_inputs_are_errors_naming_file_and_part() {
     let n = cut.len() as u32;
     cut[8..12].copy_from_slice(&n.to_le_bytes());
     std::fs::write(&p, &cut).unwrap();
-    let e = gltf_import::load(&p).unwrap_err().to_string();
+    let e = import::load(&p).unwrap_err().to_string();
     assert!(
         e.contains("chunk 1 (BIN)") && e.contains("past the file's end"),
         "{e}"
     );
     assert_eq!(
-        gltf_import::load(&dir.path().join("absent.glb"))
+        import::load(&dir.path().join("absent.glb"))
             .unwrap_err()
             .part,
         Part::File
@@ -396,43 +396,43 @@ fn uris_stay_in_the_scene_folder_and_never_read_forever() {
     };
     // A path leaving the folder is refused, and read when allowed.
     let p = with_uri("../outside.bin");
-    let e = gltf_import::load(&p).unwrap_err();
+    let e = import::load(&p).unwrap_err();
     assert_eq!(e.part, Part::Buffer(0));
     assert!(e.to_string().contains("outside the scene's folder"), "{e}");
-    let allow = gltf_import::ImportOptions {
+    let allow = import::ImportOptions {
         allow_outside_folder: true,
     };
-    assert!(gltf_import::load_with(&p, allow).is_ok());
+    assert!(import::load_with(&p, allow).is_ok());
     // An absolute path too.
     let abs = root.path().join("outside.bin");
-    let e = gltf_import::load(&with_uri(abs.to_str().unwrap())).unwrap_err();
+    let e = import::load(&with_uri(abs.to_str().unwrap())).unwrap_err();
     assert!(e.to_string().contains("outside the scene's folder"), "{e}");
     // A device is not a buffer, even when allowed: it would be read forever.
-    let e = gltf_import::load_with(&with_uri("/dev/urandom"), allow).unwrap_err();
+    let e = import::load_with(&with_uri("/dev/urandom"), allow).unwrap_err();
     assert!(e.to_string().contains("not a regular file"), "{e}");
     // Nor through a link inside the folder.
     #[cfg(unix)]
     {
         std::os::unix::fs::symlink("/dev/urandom", dir.join("random.bin")).unwrap();
-        let e = gltf_import::load(&with_uri("random.bin")).unwrap_err();
+        let e = import::load(&with_uri("random.bin")).unwrap_err();
         assert!(e.to_string().contains("outside the scene's folder"), "{e}");
     }
     // A file longer than byteLength is read up to it only.
     let mut long = g.bin.clone();
     long.extend(vec![0u8; 4096]);
     std::fs::write(dir.join("long.bin"), &long).unwrap();
-    assert!(gltf_import::load(&with_uri("long.bin")).is_ok());
+    assert!(import::load(&with_uri("long.bin")).is_ok());
 }
 
 #[test]
 fn generated_levels_reach_their_size() {
     let dir = tempfile::tempdir().unwrap();
     let g = lpnn_tests::levels::atrium(120_000);
-    let s = gltf_import::load(&write(dir.path(), "atrium.glb", &g)).unwrap();
+    let s = import::load(&write(dir.path(), "atrium.glb", &g)).unwrap();
     assert!(s.triangle_count() >= 100_000, "{}", s.triangle_count());
     assert_eq!(s.lights.len(), 3);
     let g = lpnn_tests::levels::corridors(4, 4);
-    let s = gltf_import::load(&write(dir.path(), "corridors.glb", &g)).unwrap();
+    let s = import::load(&write(dir.path(), "corridors.glb", &g)).unwrap();
     assert_eq!(s.lights.len(), 4);
 }
 
@@ -485,7 +485,7 @@ fn extreme_transforms_are_errors_not_panics() {
         "far_ok.glb",
         &with_node(serde_json::json!({"translation": [1e6, 0.0, 2.0]})),
     );
-    let scene = gltf_import::load(&p).expect("1,000 km apart is within the limit");
+    let scene = import::load(&p).expect("1,000 km apart is within the limit");
     assert!((scene.bounds_max - scene.bounds_min).max_element() > 0.9e6);
 }
 
@@ -500,7 +500,7 @@ fn negative_emission_and_inverted_spot_cones_are_errors() {
         g.json["meshes"][0]["primitives"][0]["material"] = serde_json::json!(m);
         let dir = tempfile::tempdir().unwrap();
         let p = write(dir.path(), name, &g);
-        let e = gltf_import::load(&p).expect_err(name).to_string();
+        let e = import::load(&p).expect_err(name).to_string();
         assert!(
             e.contains(name) && e.contains("materials[0]"),
             "{name}: {e}"
@@ -528,7 +528,7 @@ fn quantized_positions_need_their_extension() {
     g.uses("KHR_mesh_quantization", true);
     let dir = tempfile::tempdir().unwrap();
     let p = write(dir.path(), "quantized_ok.glb", &g);
-    if let Err(e) = gltf_import::load(&p) {
+    if let Err(e) = import::load(&p) {
         assert!(!e.to_string().contains("KHR_mesh_quantization"), "{e}");
     }
 }
@@ -553,7 +553,7 @@ fn buffers_images_lights_and_nodes_break_no_assumption_of_the_gltf_crate() {
     let load = |name: &str, bytes: &[u8]| {
         let p = dir.path().join(name);
         std::fs::write(&p, bytes).unwrap();
-        let e = gltf_import::load(&p).expect_err(name).to_string();
+        let e = import::load(&p).expect_err(name).to_string();
         assert!(e.contains(name), "{e}");
         e
     };
@@ -679,7 +679,7 @@ fn meshopt_claims_are_bounded_before_allocation() {
         g.uses("EXT_meshopt_compression", false);
         g.json["bufferViews"][0]["extensions"] = json!({"EXT_meshopt_compression": ext});
         let p = write(dir.path(), name, &g);
-        let e = gltf_import::load(&p).unwrap_err().to_string();
+        let e = import::load(&p).unwrap_err().to_string();
         assert!(
             e.contains("bufferView 0") && e.contains(words),
             "{name}: {e}"
@@ -696,7 +696,7 @@ fn meshopt_claims_are_bounded_before_allocation() {
     ]);
     let p = dir.path().join("fallback.gltf");
     std::fs::write(&p, serde_json::to_vec(&doc).unwrap()).unwrap();
-    let s = gltf_import::load(&p).unwrap_or_else(|e| panic!("{e}"));
+    let s = import::load(&p).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(s.triangle_count(), 1);
 }
 
@@ -710,7 +710,7 @@ fn files_read_lists_the_scene_and_what_it_names() {
     let p = dir.path().join("t.gltf");
     std::fs::write(&p, serde_json::to_vec(&doc).unwrap()).unwrap();
     assert_eq!(
-        gltf_import::files_read(&p),
+        import::files_read(&p),
         vec![
             p.clone(),
             dir.path().join("my tri.bin"),
@@ -719,9 +719,9 @@ fn files_read_lists_the_scene_and_what_it_names() {
     );
     // A GLB's JSON chunk is read, not its binary chunk: an embedded buffer names no file.
     let glb = write(dir.path(), "t.glb", &g);
-    assert_eq!(gltf_import::files_read(&glb), vec![glb.clone()]);
+    assert_eq!(import::files_read(&glb), vec![glb.clone()]);
     // What cannot be parsed is left to the import: the scene alone.
     let junk = dir.path().join("junk.gltf");
     std::fs::write(&junk, b"{").unwrap();
-    assert_eq!(gltf_import::files_read(&junk), vec![junk.clone()]);
+    assert_eq!(import::files_read(&junk), vec![junk.clone()]);
 }

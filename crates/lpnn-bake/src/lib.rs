@@ -1,19 +1,26 @@
 //! # lpnn-bake
 //!
-//! Baking for lpnn: glTF import ([`gltf_import`]), the BVH ([`bvh`]), candidate
-//! classification ([`classify`]), the radiance integrator ([`radiance`]) behind the
-//! [`backend::BakeBackend`] trait, the chain that turns a scene into candidates with SH and
-//! features ([`pipeline`]), evaluation points ([`eval_points`]), and the whole job
-//! ([`bake_job`]): what `lpnn bake` does, for engine tooling to link.
+//! Baking for lpnn, one folder per stage in the order the data flows (each uses only those
+//! before it; `tests/structure.rs` checks it):
+//!
+//! 1. [`scene`]: the scene in memory and its glTF import ([`scene::import`]).
+//! 2. [`bvh`]: the binned-SAH tree and the CPU traversal.
+//! 3. [`trace`]: the radiance integrator ([`trace::Tracer`]), emissive triangles as lights, the
+//!    sky, the preview camera.
+//! 4. [`backend`]: where probes are baked, behind the [`backend::BakeBackend`] trait: the CPU,
+//!    the GPU (cargo feature `gpu`), the fallback, and [`backend::open`], which picks one.
+//! 5. [`chain`]: candidates classified, baked to SH and turned into features.
+//! 6. [`io`]: the file formats, and outputs checked before the work and written all-or-nothing.
+//! 7. [`job`]: the whole job (what `lpnn bake` does) with its evaluation points.
 //!
 //! ```
-//! use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
-//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, gltf_import, pipeline::Progress};
-//! use lpnn_bake::{radiance::Tracer, sky::Sky};
+//! use lpnn_bake::job::{BakeJob, JobTarget, bake_layout};
+//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, scene::import, chain::Progress};
+//! use lpnn_bake::{trace::radiance::Tracer, trace::sky::Sky};
 //! use lpnn_core::candidates::Density;
 //! use lpnn_core::placement::greedy::Greedy;
 //!
-//! let scene = gltf_import::load("../../../shared/scenes/PCCMExample.glb".as_ref())?;
+//! let scene = import::load("../../../shared/scenes/PCCMExample.glb".as_ref())?;
 //! let bvh = SceneBvh::build(&scene);
 //! // The traced scene (BVH, sky, emitter table), made once and shared by every stage.
 //! let tracer = Tracer::new(&scene, &bvh, &Sky::None);
@@ -30,19 +37,11 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+// In the order the data flows: each module uses only those above it.
 pub mod backend;
-pub mod bake_job;
 pub mod bvh;
-pub mod classify;
-pub mod emitters;
-pub mod eval_points;
-pub mod gltf_import;
-#[cfg(feature = "gpu")]
-pub mod gpu;
-pub mod open_backend;
-pub mod output;
-pub mod pipeline;
-pub mod preview;
-pub mod radiance;
+pub mod chain;
+pub mod io;
+pub mod job;
 pub mod scene;
-pub mod sky;
+pub mod trace;

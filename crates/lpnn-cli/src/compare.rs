@@ -74,7 +74,7 @@ impl Row {
     }
 }
 
-pub use lpnn_bake::bake_job::SweepPoint as SweepRow;
+pub use lpnn_bake::job::SweepPoint as SweepRow;
 
 pub fn print_table(rows: &[Row]) {
     outln!(

@@ -9,13 +9,13 @@ use clap::{Args, Parser, Subcommand};
 use glam::{DVec3, Vec3};
 use lpnn_bake::backend::BakeBackend;
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::gltf_import;
-use lpnn_bake::output::GltfFormat;
-use lpnn_bake::output::{Outputs, candidates_files};
-use lpnn_bake::pipeline::{ChainSettings, Progress, bake_candidates};
-use lpnn_bake::preview::{PreviewSettings, png, render_linear};
-use lpnn_bake::radiance::Tracer;
-use lpnn_bake::sky::Sky;
+use lpnn_bake::chain::{ChainSettings, Progress, bake_candidates};
+use lpnn_bake::io::GltfFormat;
+use lpnn_bake::io::{Outputs, candidates_files};
+use lpnn_bake::scene::import;
+use lpnn_bake::trace::preview::{PreviewSettings, png, render_linear};
+use lpnn_bake::trace::radiance::Tracer;
+use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_score::MethodSpec;
 use std::path::PathBuf;
@@ -299,13 +299,13 @@ fn floats(s: &str, n: usize, what: &str) -> Result<Vec<f64>> {
 }
 
 /// The backend a command bakes on: the library's choice, with what it has to say printed.
-struct Backend(lpnn_bake::open_backend::Opened);
+struct Backend(lpnn_bake::backend::open::Opened);
 
 impl Backend {
     /// Opens what `choice` asks for and uploads the scene; no device is opened for `cpu`.
     fn open(choice: BackendChoice, tracer: &Tracer) -> Result<Backend> {
         let opened =
-            lpnn_bake::open_backend::open(choice.into(), tracer).context("--backend gpu")?;
+            lpnn_bake::backend::open::open(choice.into(), tracer).context("--backend gpu")?;
         for w in &opened.warnings {
             errln!("warning: {w}");
         }
@@ -324,9 +324,9 @@ impl Backend {
     }
 }
 
-impl From<BackendChoice> for lpnn_bake::open_backend::Choice {
+impl From<BackendChoice> for lpnn_bake::backend::open::Choice {
     fn from(c: BackendChoice) -> Self {
-        use lpnn_bake::open_backend::Choice;
+        use lpnn_bake::backend::open::Choice;
         match c {
             BackendChoice::Auto => Choice::Auto,
             BackendChoice::Cpu => Choice::Cpu,
@@ -338,7 +338,7 @@ impl From<BackendChoice> for lpnn_bake::open_backend::Choice {
 /// Every file a run on `a` reads: the scene with the buffers and images it names, and the
 /// environment map; outputs are checked against them.
 fn inputs_of(a: &SceneArgs) -> Vec<PathBuf> {
-    let mut v = gltf_import::files_read(&a.scene);
+    let mut v = import::files_read(&a.scene);
     v.extend(a.env.clone());
     v
 }
@@ -353,10 +353,10 @@ struct Loaded {
 }
 
 fn import(a: &SceneArgs) -> Result<lpnn_bake::scene::Scene> {
-    let options = gltf_import::ImportOptions {
+    let options = import::ImportOptions {
         allow_outside_folder: a.allow_outside_uris,
     };
-    Ok(gltf_import::load_with(&a.scene, options)?)
+    Ok(import::load_with(&a.scene, options)?)
 }
 
 /// Imports the scene and builds its BVH; `backend` says whether a GPU may upload it (then the
@@ -376,7 +376,7 @@ fn load_scene(
     let t1 = Instant::now();
     let spin = progress.spinner("bvh");
     let bvh = match backend {
-        Some(choice) => lpnn_bake::open_backend::scene_bvh(&scene, choice.into()),
+        Some(choice) => lpnn_bake::backend::open::scene_bvh(&scene, choice.into()),
         None => SceneBvh::build(&scene),
     };
     spin.finish_and_clear();
@@ -392,7 +392,7 @@ fn load_scene(
 /// Refuses a scene with no light at all (unless asked), and warns of a scale that is not a
 /// level's in metres.
 fn check_scene(a: &SceneArgs, scene: &lpnn_bake::scene::Scene, sky: &Sky) -> Result<()> {
-    lpnn_bake::pipeline::check_lit(scene, sky, a.allow_unlit).map_err(unlit_hint(&a.scene))?;
+    lpnn_bake::chain::check_lit(scene, sky, a.allow_unlit).map_err(unlit_hint(&a.scene))?;
     let size = (scene.bounds_max - scene.bounds_min).max_element();
     if size > 2000.0 {
         errln!(
@@ -418,8 +418,8 @@ const UNLIT_HINT: &str = "Light the scene, or give it a sky with --sky R,G,B or 
 /// The library's error, named for `scene` and followed by [`UNLIT_HINT`], when it says that
 /// nothing is lit; any other error as it is.
 fn unlit_hint<E: Into<anyhow::Error>>(scene: &std::path::Path) -> impl Fn(E) -> anyhow::Error {
-    use lpnn_bake::bake_job::JobError;
-    use lpnn_bake::pipeline::ChainError;
+    use lpnn_bake::chain::ChainError;
+    use lpnn_bake::job::JobError;
     move |e| {
         let e: anyhow::Error = e.into();
         let unlit = e.chain().any(|c| {
@@ -536,7 +536,7 @@ fn run() -> Result<()> {
     // An interrupted run removes the temporaries of the writes it had under way; what the
     // outputs held before stays.
     let _ = ctrlc::set_handler(|| {
-        lpnn_bake::output::remove_temporaries();
+        lpnn_bake::io::remove_temporaries();
         errln!("interrupted: outputs not yet written keep what they held");
         std::process::exit(130);
     });
@@ -673,7 +673,7 @@ fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
 }
 
 fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
-    use lpnn_bake::bake_job::{ProbeEvaluation, evaluate_probes};
+    use lpnn_bake::job::{ProbeEvaluation, evaluate_probes};
     let t0 = Instant::now();
     let Loaded {
         sky, scene, bvh, ..
@@ -682,14 +682,14 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
         scene.to_world(scene.bounds_min),
         scene.to_world(scene.bounds_max),
     );
-    let layout = lpnn_bake::output::read_probes(&a.layout, scene_bounds)?;
+    let layout = lpnn_bake::io::read_probes(&a.layout, scene_bounds)?;
     for why in layout.mismatches(&a.scene.scene, scene_bounds) {
         errln!(
             "warning: {}: {why}; is it this scene's layout?",
             a.layout.display()
         );
     }
-    let settings = lpnn_bake::eval_points::EvalSettings {
+    let settings = lpnn_bake::job::eval_points::EvalSettings {
         bounces: a.scene.bounces.unwrap_or(layout.bounces),
         seed: a.scene.seed,
         ..eval_settings(a.eps, a.ref_samples, layout.samples, &a.scene)?
@@ -767,9 +767,9 @@ fn eval_settings(
     ref_samples: Option<u32>,
     samples: u32,
     s: &SceneArgs,
-) -> Result<lpnn_bake::eval_points::EvalSettings> {
-    let base = lpnn_bake::eval_points::EvalSettings::for_probes(samples);
-    let settings = lpnn_bake::eval_points::EvalSettings {
+) -> Result<lpnn_bake::job::eval_points::EvalSettings> {
+    let base = lpnn_bake::job::eval_points::EvalSettings::for_probes(samples);
+    let settings = lpnn_bake::job::eval_points::EvalSettings {
         eps,
         ref_samples: ref_samples.unwrap_or(base.ref_samples),
         allow_unlit: s.allow_unlit,
@@ -803,7 +803,7 @@ fn chain_settings(l: &LatticeArgs, s: &SceneArgs) -> Result<ChainSettings> {
 }
 
 fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
-    use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout, check_method};
+    use lpnn_bake::job::{BakeJob, JobTarget, bake_layout, check_method};
     let t0 = Instant::now();
     // The method (and its model) before anything is baked: a bad model fails in a second.
     let spec = MethodSpec::parse(&a.method.method, a.method.model.clone(), a.method.select)
@@ -866,10 +866,10 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
     out.layout.provenance.timings.total_s = t0.elapsed().as_secs_f64();
     let json = out.layout.to_json();
     if let (Some(g), Some(format)) = (&a.gltf_out, gltf_format) {
-        let options = gltf_import::ImportOptions {
+        let options = import::ImportOptions {
             allow_outside_folder: a.scene.allow_outside_uris,
         };
-        let bytes = lpnn_bake::output::gltf_with_layout(&a.scene.scene, &json, format, options)?;
+        let bytes = lpnn_bake::io::gltf_with_layout(&a.scene.scene, &json, format, options)?;
         outputs.set(g, bytes)?;
     }
     outputs.set(&a.out, json)?;
@@ -920,7 +920,7 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
 }
 
 fn compare_cmd(a: CompareArgs, progress: Progress, threads: usize) -> Result<()> {
-    use lpnn_bake::bake_job::{BakeJob, JobTarget, needs_of, place, prepare, sample_sweep};
+    use lpnn_bake::job::{BakeJob, JobTarget, needs_of, place, prepare, sample_sweep};
     let mut methods: Vec<Box<dyn lpnn_core::placement::PlacementMethod>> = Vec::new();
     for m in a
         .methods
@@ -1134,7 +1134,7 @@ mod tests {
     #[test]
     fn causes_already_in_the_message_are_not_repeated() {
         let io = std::io::Error::new(std::io::ErrorKind::PermissionDenied, "no write access");
-        let e = anyhow::Error::new(lpnn_bake::output::WriteError {
+        let e = anyhow::Error::new(lpnn_bake::io::WriteError {
             path: "out.json".into(),
             source: io,
         });

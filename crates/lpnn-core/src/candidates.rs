@@ -132,11 +132,11 @@ pub enum CandidateClass {
     /// Inside geometry (too many rays hit back faces): left out.
     InsideGeometry,
     /// Shut in a small pocket that no light reaches, such as the inside of a closed
-    /// double-sided mesh, whose faces all look front-facing (see `lpnn_bake::classify`): left
+    /// double-sided mesh, whose faces all look front-facing (see `lpnn_bake::chain::classify`): left
     /// out.
     Enclosed,
     /// Within a fraction of the lattice spacing of a point or spot light (see
-    /// `lpnn_bake::classify::ClassifySettings::light_clearance`): its irradiance, the light's
+    /// `lpnn_bake::chain::classify::ClassifySettings::light_clearance`): its irradiance, the light's
     /// `I / d²`, holds only within centimetres of the lamp, and a probe there lights everything
     /// interpolated from it. Left out.
     AtLight,

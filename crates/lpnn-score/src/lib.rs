@@ -22,7 +22,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
-//! Placement then goes through `lpnn_bake::bake_job` like every other method. Scores are the
+//! Placement then goes through `lpnn_bake::job` like every other method. Scores are the
 //! same bits on any number of threads (a test checks 1 against 2).
 
 pub mod model;

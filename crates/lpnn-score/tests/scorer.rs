@@ -13,7 +13,7 @@ fn root() -> PathBuf {
 /// A little-endian f32 `.npy` as (shape, data).
 fn read_npy(path: &Path) -> (Vec<usize>, Vec<f32>) {
     let b = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    lpnn_bake::output::read_npy_f32(&b).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    lpnn_bake::io::read_npy_f32(&b).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 fn parity_input() -> Vec<FeatureVector> {
@@ -60,7 +60,7 @@ fn rust_scores_equal_the_trainers_onnxruntime_scores() {
         .neighbors
         .expect("the shipped model reads neighbours");
     let b = std::fs::read(root().join("models/parity/neighbors.npy")).unwrap();
-    let (shape, trainer_nb) = lpnn_bake::output::read_npy_i64(&b).unwrap();
+    let (shape, trainer_nb) = lpnn_bake::io::read_npy_i64(&b).unwrap();
     assert_eq!(shape, vec![positions.len(), k]);
     let ours: Vec<i64> = lpnn_core::neighbors::nearest(&positions, k)
         .into_iter()

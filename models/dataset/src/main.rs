@@ -19,13 +19,13 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use glam::DVec3;
 use lpnn_bake::backend::CpuBackend;
-use lpnn_bake::bake_job::{BakeJob, JobTarget, place, prepare};
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::eval_points::EvalSettings;
-use lpnn_bake::output::{npy_f32, write_atomic};
-use lpnn_bake::pipeline::{ChainSettings, Progress};
-use lpnn_bake::radiance::Tracer;
-use lpnn_bake::sky::Sky;
+use lpnn_bake::chain::{ChainSettings, Progress};
+use lpnn_bake::io::{npy_f32, write_atomic};
+use lpnn_bake::job::eval_points::EvalSettings;
+use lpnn_bake::job::{BakeJob, JobTarget, place, prepare};
+use lpnn_bake::trace::radiance::Tracer;
+use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::eval::CostMode;
 use lpnn_core::features::FeatureLayout;
@@ -165,7 +165,7 @@ pub fn bake_level(seed: u64) -> Result<Baked> {
     let dir = tempfile::tempdir()?;
     let path = dir.path().join("level.glb");
     level.gltf.write(&path)?;
-    let scene = lpnn_bake::gltf_import::load(&path)?;
+    let scene = lpnn_bake::scene::import::load(&path)?;
     let bvh = SceneBvh::build(&scene);
     let sky = if level.sky == [0.0; 3] {
         Sky::None

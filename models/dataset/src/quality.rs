@@ -15,13 +15,13 @@
 use crate::{RT_LEVELS, bake_level, chain, read_manifest};
 use anyhow::{Context, Result};
 use lpnn_bake::backend::CpuBackend;
-use lpnn_bake::bake_job::{BakeJob, JobTarget, Prepared, lattice_eval_points, place, prepare};
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::eval_points::EvalSettings;
-use lpnn_bake::output::write_atomic;
-use lpnn_bake::pipeline::Progress;
-use lpnn_bake::radiance::Tracer;
-use lpnn_bake::sky::Sky;
+use lpnn_bake::chain::Progress;
+use lpnn_bake::io::write_atomic;
+use lpnn_bake::job::eval_points::EvalSettings;
+use lpnn_bake::job::{BakeJob, JobTarget, Prepared, lattice_eval_points, place, prepare};
+use lpnn_bake::trace::radiance::Tracer;
+use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::eval::CostMode;
 use lpnn_core::placement::greedy::Greedy;
@@ -288,7 +288,7 @@ pub fn run(a: QualityArgs) -> Result<()> {
             .collect();
         files.sort();
         for f in files {
-            let scene = lpnn_bake::gltf_import::load(&f)?;
+            let scene = lpnn_bake::scene::import::load(&f)?;
             let bvh = SceneBvh::build(&scene);
             let mut c = chain(1.0, a.baking.samples, 0);
             c.density = Density::Resolution(12);

@@ -25,7 +25,7 @@ fn generate(out: &Path) {
 
 /// The shape and data of a little-endian f32 `.npy`.
 fn npy(path: &Path) -> (Vec<usize>, Vec<f32>) {
-    lpnn_bake::output::read_npy_f32(&std::fs::read(path).unwrap()).unwrap()
+    lpnn_bake::io::read_npy_f32(&std::fs::read(path).unwrap()).unwrap()
 }
 
 #[test]

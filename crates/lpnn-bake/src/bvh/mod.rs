@@ -46,14 +46,13 @@ pub fn obvhs_triangles(scene: &Scene) -> Vec<Triangle> {
 }
 
 impl SceneBvh {
-    /// Builds the BVH. The importer refuses scenes beyond [`traverse::MAX_TRIANGLES`].
+    /// Builds the BVH. The importer refuses scenes beyond [`crate::scene::MAX_TRIANGLES`].
     pub fn build(scene: &Scene) -> SceneBvh {
         Self::build_with(scene, false)
     }
 
     /// Builds the BVH and keeps the binary tree it is converted from (32 bytes a node, about
-    /// two nodes a triangle), which [`crate::gpu::GpuBackend::new`] then uploads instead of
-    /// building it again. Runs that stay on the CPU use [`SceneBvh::build`].
+    /// two nodes a triangle), which the GPU backend then uploads instead of building it again. Runs that stay on the CPU use [`SceneBvh::build`].
     pub fn build_keeping_binary(scene: &Scene) -> SceneBvh {
         Self::build_with(scene, true)
     }

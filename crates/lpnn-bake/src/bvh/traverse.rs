@@ -30,7 +30,7 @@ use obvhs::cwbvh::node::CwBvhNode;
 const LEAF: u32 = 1 << 31;
 
 /// The most triangles a tree can index: leaves pack the first triangle into 29 bits.
-pub const MAX_TRIANGLES: usize = 1 << 29;
+pub use crate::scene::MAX_TRIANGLES;
 
 /// A triangle prepared for Möller-Trumbore: a vertex and the two edges leaving it.
 /// Unaligned `Vec3`s (40 bytes with the index, not 64): at a million triangles the leaves' cache

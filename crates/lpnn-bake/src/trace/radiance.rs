@@ -4,7 +4,7 @@
 //! (stratified and unbiased). Each direction is a path: Lambertian bounces (albedo = base colour,
 //! cosine-weighted sampling), emission on every hit, next-event estimation with shadow rays to
 //! every punctual light at every bounce, the sky on escape, Russian roulette from the third
-//! bounce on. Emissive triangles are also sampled directly ([`crate::emitters`]) at every
+//! bounce on. Emissive triangles are also sampled directly ([`crate::trace::emitters`]) at every
 //! surface vertex and, once per direction, at the probe itself, combined with the directional
 //! samples by the power heuristic (multiple importance sampling), so small emitters do not
 //! leave the probes noisy. Light reflected off `k` surfaces counts as `k` bounces: with
@@ -19,9 +19,9 @@
 //! would alone, so the result does not depend on how paths are grouped.
 
 use crate::bvh::SceneBvh;
-use crate::emitters::{Emitters, power_heuristic};
 use crate::scene::Scene;
-use crate::sky::Sky;
+use crate::trace::emitters::{Emitters, power_heuristic};
+use crate::trace::sky::Sky;
 use glam::Vec3;
 use lpnn_core::ray::{Ray, RayQuery};
 use lpnn_core::rng::{PathRng, stage, stream};

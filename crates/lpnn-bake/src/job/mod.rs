@@ -1,12 +1,12 @@
 //! The main job, as a library call: scene → candidates → placement → layout (→ error).
 //!
 //! ```no_run
-//! use lpnn_bake::bake_job::{BakeJob, JobTarget, bake_layout};
-//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, gltf_import, pipeline::Progress};
-//! use lpnn_bake::{radiance::Tracer, sky::Sky};
+//! use lpnn_bake::job::{BakeJob, JobTarget, bake_layout};
+//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, scene::import, chain::Progress};
+//! use lpnn_bake::{trace::radiance::Tracer, trace::sky::Sky};
 //! use lpnn_core::placement::greedy::Greedy;
 //!
-//! let scene = gltf_import::load("level.glb".as_ref())?;
+//! let scene = import::load("level.glb".as_ref())?;
 //! let bvh = SceneBvh::build(&scene);
 //! let tracer = Tracer::new(&scene, &bvh, &Sky::None);
 //! let job = BakeJob { target: JobTarget::Rt(0.5), ..BakeJob::default() };
@@ -15,10 +15,12 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod eval_points;
+
 use crate::backend::BakeBackend;
-use crate::eval_points::{EvalSettings, bake_eval_points};
-use crate::pipeline::{ChainError, ChainSettings, Progress, bake_candidates};
-use crate::radiance::Tracer;
+use crate::chain::{ChainError, ChainSettings, Progress, bake_candidates};
+use crate::job::eval_points::{EvalSettings, bake_eval_points};
+use crate::trace::radiance::Tracer;
 use glam::DVec3;
 use lpnn_core::eval::{CostMode, EpCost, Report, metrics};
 use lpnn_core::features::FeatureVector;
@@ -201,7 +203,7 @@ impl std::fmt::Display for MaxErrorOutcome {
 
 /// Everything methods are placed from: the baked candidates and the EPs, made once.
 pub struct Prepared {
-    pub set: crate::pipeline::CandidateSet,
+    pub set: crate::chain::CandidateSet,
     /// Free candidates: world positions, SH, lattice coordinates.
     pub positions: Vec<DVec3>,
     pub sh: Vec<lpnn_core::sh::Sh9Rgb>,
@@ -209,9 +211,9 @@ pub struct Prepared {
     /// Free candidates' features (empty unless a method needs them).
     pub features: Vec<FeatureVector>,
     /// EPs that measure every method.
-    pub eval: Option<crate::eval_points::EvalPoints>,
+    pub eval: Option<crate::job::eval_points::EvalPoints>,
     /// EPs that drive error-driven methods (independent of `eval`).
-    pub train: Option<crate::eval_points::EvalPoints>,
+    pub train: Option<crate::job::eval_points::EvalPoints>,
     /// Scene triangles in world metres (for the geometric method).
     pub triangles: Vec<[DVec3; 3]>,
     pub scene: String,
@@ -330,12 +332,12 @@ pub fn prepare(
 pub fn lattice_eval_points(
     tracer: &Tracer,
     backend: &dyn BakeBackend,
-    set: &crate::pipeline::CandidateSet,
+    set: &crate::chain::CandidateSet,
     chain: &ChainSettings,
     settings: &EvalSettings,
     seed: u64,
     progress: &Progress,
-) -> Result<crate::eval_points::EvalPoints, JobError> {
+) -> Result<crate::job::eval_points::EvalPoints, JobError> {
     let half = DVec3::splat(set.lattice.spacing as f64 * 0.5);
     let lo = set.world_position(0) - half;
     let hi = set.world_position(set.classes.len() - 1) + half;
@@ -553,7 +555,7 @@ pub fn bake_layout(
 
 /// A layout measured by [`evaluate_probes`]: its EPs and its report at them.
 pub struct ProbeEvaluation {
-    pub eps: crate::eval_points::EvalPoints,
+    pub eps: crate::job::eval_points::EvalPoints,
     pub report: Report,
 }
 
@@ -562,7 +564,7 @@ pub struct ProbeEvaluation {
 pub fn evaluate_probes(
     tracer: &Tracer,
     backend: &dyn BakeBackend,
-    probes: &crate::output::ProbeFile,
+    probes: &crate::io::ProbeFile,
     settings: &EvalSettings,
     progress: &Progress,
 ) -> Result<ProbeEvaluation, JobError> {
@@ -580,10 +582,11 @@ pub fn evaluate_probes(
             .all(|s| s.coeffs.iter().flatten().all(|c| *c == 0.0))
     {
         return Err(JobError::UnlitEvalPoints {
-            sources: crate::pipeline::light_sources(tracer.scene, tracer.sky),
+            sources: crate::chain::light_sources(tracer.scene, tracer.sky),
         });
     }
-    let report = crate::eval_points::evaluate(&probes.positions, &probes.sh, &eps, settings.seed)?;
+    let report =
+        crate::job::eval_points::evaluate(&probes.positions, &probes.sh, &eps, settings.seed)?;
     check_report(&report)?;
     Ok(ProbeEvaluation { eps, report })
 }

@@ -2,7 +2,7 @@
 //! written through [`write_atomic`]: to a temporary sibling renamed into place, so a failed or
 //! interrupted run never leaves a half-written file or destroys the previous one.
 
-use crate::pipeline::{CandidateSet, ChainSettings};
+use crate::chain::{CandidateSet, ChainSettings};
 use lpnn_core::candidates::CandidateClass;
 use lpnn_core::features::{FEATURES, FeatureLayout};
 use serde::Serialize;
@@ -632,7 +632,7 @@ struct CandidatesFile<'a> {
     settings: SettingsOut,
     lattice: LatticeOut,
     counts: lpnn_core::candidates::ClassCounts,
-    timings: crate::pipeline::Timings,
+    timings: crate::chain::Timings,
     npy: Option<String>,
     candidates: Vec<CandidateOut<'a>>,
 }
@@ -649,7 +649,7 @@ struct SettingsOut {
     samples: u32,
     bounces: u32,
     seed: u64,
-    classify: crate::classify::ClassifySettings,
+    classify: crate::chain::classify::ClassifySettings,
     features: lpnn_core::features::FeatureParams,
 }
 
@@ -867,7 +867,7 @@ mod tests {
     #[test]
     fn probe_files_no_bake_could_write_are_refused() {
         let base: serde_json::Value = serde_json::from_str(include_str!(
-            "../../../fuzz/corpus/read_layout/cornell_5.json"
+            "../../../../fuzz/corpus/read_layout/cornell_5.json"
         ))
         .unwrap();
         let bounds = (glam::DVec3::splat(-10.0), glam::DVec3::splat(10.0));
@@ -1142,7 +1142,7 @@ fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, ReadError> {
         ));
     }
     let spacing = num("lattice.spacing", &v["lattice"]["spacing"])?;
-    let max_extent = crate::gltf_import::MAX_EXTENT;
+    let max_extent = crate::scene::import::MAX_EXTENT;
     if !(spacing.is_finite() && spacing > 0.0 && spacing <= max_extent) {
         return Err(fail(
             "lattice.spacing",
@@ -1239,7 +1239,7 @@ pub fn gltf_with_layout(
     scene: &Path,
     layout_json: &[u8],
     format: GltfFormat,
-    options: crate::gltf_import::ImportOptions,
+    options: crate::scene::import::ImportOptions,
 ) -> Result<Vec<u8>, ReadError> {
     use base64::Engine;
     let fail = |part: &str, message: String| ReadError {
@@ -1278,7 +1278,7 @@ pub fn gltf_with_layout(
     extras["lpnn"] = layout;
     // External files become data URIs; the binary chunk too, for JSON output.
     let b64 = base64::engine::general_purpose::STANDARD;
-    use crate::gltf_import::{Limit, error::Part};
+    use crate::scene::import::{Limit, error::Part};
     let parts = [
         ("buffers", Part::Buffer as fn(usize) -> Part),
         ("images", Part::Image),
@@ -1293,11 +1293,11 @@ pub fn gltf_with_layout(
             // an image whole, within the importer's size limit.
             let limit = match kind {
                 "buffers" => Limit::Prefix(item["byteLength"].as_u64().unwrap_or(0)),
-                _ => Limit::Whole(crate::gltf_import::MAX_IMAGE_FILE),
+                _ => Limit::Whole(crate::scene::import::MAX_IMAGE_FILE),
             };
             let data = match uri {
                 Some(u) if u.starts_with("data:") => continue,
-                Some(u) => crate::gltf_import::read_scene_uri(scene, &u, part(i), limit, options)
+                Some(u) => crate::scene::import::read_scene_uri(scene, &u, part(i), limit, options)
                     .map_err(|e| fail(&format!("{kind}[{i}]"), e.message))?,
                 None if kind == "buffers" && i == 0 && format == GltfFormat::Json => match &bin {
                     Some(b) => b.clone(),

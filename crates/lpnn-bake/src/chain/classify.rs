@@ -24,8 +24,8 @@
 
 use crate::backend::{BakeBackend, BakeError, Tick};
 use crate::bvh::SceneBvh;
-use crate::radiance::Tracer;
 use crate::scene::{Light, LightKind};
+use crate::trace::radiance::Tracer;
 use glam::{IVec3, UVec3, Vec3};
 use lpnn_core::candidates::{CandidateClass, Lattice};
 use lpnn_core::ray::{Hit, Ray, RayQuery};

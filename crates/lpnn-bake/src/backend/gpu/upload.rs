@@ -9,11 +9,11 @@
 //! (no 8-bit types) does with shifts. Both are measured: [`super::cwbvh`] traverses the CPU's
 //! wide tree on the device (bench `gpu`, README "Speed"); the kernel here is the binary one.
 
-use super::GpuError;
+use super::error::GpuError;
 use crate::bvh::binned_sah;
-use crate::radiance::Tracer;
 use crate::scene::{LightKind, Wrap};
-use crate::sky::Sky;
+use crate::trace::radiance::Tracer;
+use crate::trace::sky::Sky;
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 
@@ -169,7 +169,10 @@ impl SceneArrays {
             });
         }
         if depth >= MAX_DEPTH {
-            return Err(GpuError::TreeTooDeep { depth });
+            return Err(GpuError::TreeTooDeep {
+                depth,
+                max: MAX_DEPTH,
+            });
         }
         let mut slot_of = vec![0u32; tris.len()];
         let leaf_tris: Vec<GpuTri> = bvh2

@@ -1,10 +1,14 @@
 //! Baking backends: where the probes' SH is computed. The CPU backend runs the integrator of
-//! [`crate::radiance`] on rayon's pool; the GPU backend ([`crate::gpu`]) implements the same
+//! [`crate::trace::radiance`] on rayon's pool; the GPU backend ([`crate::backend::gpu`]) implements the same
 //! trait, is tested against it, and falls back to it ([`Fallback`]).
 
 #[cfg(feature = "gpu")]
-use crate::gpu::GpuError;
-use crate::radiance::{RadianceSettings, Tracer};
+pub mod gpu;
+pub mod open;
+
+#[cfg(feature = "gpu")]
+use crate::backend::gpu::error::GpuError;
+use crate::trace::radiance::{RadianceSettings, Tracer};
 use glam::Vec3;
 use lpnn_core::features::{FeatureHits, FeatureRays};
 use lpnn_core::ray::{Hit, Ray, RayQuery};

@@ -6,6 +6,11 @@
 //! [`Scene::to_world`]. Triangles wind counter-clockwise seen from their front (glTF's rule;
 //! mirrored nodes are re-wound at import so this holds in world space).
 
+pub mod import;
+
+/// The most triangles a scene may have: the BVH's leaves pack the first triangle into 29 bits.
+pub const MAX_TRIANGLES: usize = 1 << 29;
+
 /// The brightest light the bake takes, in the scene's units (radiance for emission and skies,
 /// candela for point and spot lights, lux for suns): radiance is accumulated and squared in
 /// f32 (whose largest value is 3.4e38), so a light at 1e38 made the VVP21 figures NaN. Brighter

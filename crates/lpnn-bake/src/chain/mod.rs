@@ -1,10 +1,10 @@
 //! The baking chain: scene → lattice → classes → SH at the free candidates → features.
 //!
 //! ```no_run
-//! use lpnn_bake::pipeline::{bake_candidates, ChainSettings, Progress};
-//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, gltf_import, radiance::Tracer, sky::Sky};
+//! use lpnn_bake::chain::{bake_candidates, ChainSettings, Progress};
+//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, scene::import, trace::radiance::Tracer, trace::sky::Sky};
 //!
-//! let scene = gltf_import::load("level.glb".as_ref())?;
+//! let scene = import::load("level.glb".as_ref())?;
 //! let bvh = SceneBvh::build(&scene);
 //! let tracer = Tracer::new(&scene, &bvh, &Sky::None); // the emitter table, built once
 //! let set = bake_candidates(&tracer, &CpuBackend, &ChainSettings::default(), &Progress::quiet())?;
@@ -12,11 +12,13 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod classify;
+
 use crate::backend::BakeBackend;
-use crate::classify::{ClassifySettings, at_lights, classify};
-use crate::radiance::{RadianceSettings, Tracer};
+use crate::chain::classify::{ClassifySettings, at_lights, classify};
 use crate::scene::Scene;
-use crate::sky::Sky;
+use crate::trace::radiance::{RadianceSettings, Tracer};
+use crate::trace::sky::Sky;
 use glam::{DVec3, Vec3};
 use indicatif::{ProgressBar, ProgressStyle};
 use lpnn_core::candidates::{CandidateClass, ClassCounts, Density, Lattice, LatticeError};
@@ -135,8 +137,8 @@ pub enum ChainError {
     Samples { samples: u32, what: &'static str },
     #[error("{0} bounces: a bake follows at most {max}", max = lpnn_core::sphere::MAX_BOUNCES)]
     Bounces(u32),
-    #[error("{0} evaluation points: at least 1 and at most {max}", max = crate::eval_points::MAX_EPS)]
-    Eps(usize),
+    #[error("{eps} evaluation points: at least 1 and at most {max}")]
+    Eps { eps: usize, max: usize },
     #[error(
         "no lights, no emissive surfaces and a black sky: every probe would bake to zero and every error would read 0%"
     )]

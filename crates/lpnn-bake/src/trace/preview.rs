@@ -3,8 +3,8 @@
 //! the bounds near the +Z side looking at the centre (closed levels are seen from within).
 //! Exposure is automatic (the 95th percentile of luminance maps to 0.9), then sRGB-encoded.
 
-use crate::radiance::{PathStart, Tracer};
 use crate::scene::Camera;
+use crate::trace::radiance::{PathStart, Tracer};
 use glam::Vec3;
 use indicatif::ProgressBar;
 use lpnn_core::features::luminance;

@@ -6,8 +6,9 @@
 //! pair of children, 32 bytes each, against one 80-byte node per eight). On the CPU's tree
 //! with the CPU's node test it finds the CPU's hits exactly (a test, 100k rays).
 
+use super::GpuDevice;
+use super::error::GpuError;
 use super::upload::GpuTri;
-use super::{GpuDevice, GpuError};
 use crate::bvh::SceneBvh;
 use bytemuck::{Pod, Zeroable};
 use lpnn_core::ray::Ray;
@@ -52,7 +53,10 @@ impl<'a> CwbvhTracer<'a> {
         let (tree, prepared) = bvh.wide_tree();
         let need = crate::bvh::traverse::stack_len(tree);
         if need > CW_STACK {
-            return Err(GpuError::TreeTooDeep { depth: need / 7 });
+            return Err(GpuError::TreeTooDeep {
+                depth: need / 7,
+                max: CW_STACK / 7,
+            });
         }
         let words = |b: &[u8; 8]| {
             [

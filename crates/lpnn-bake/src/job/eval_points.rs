@@ -3,9 +3,9 @@
 
 use crate::backend::{BakeBackend, BakeError};
 use crate::bvh::SceneBvh;
-use crate::classify::{ClassifySettings, classify_point};
-use crate::pipeline::Progress;
-use crate::radiance::{RadianceSettings, Tracer};
+use crate::chain::Progress;
+use crate::chain::classify::{ClassifySettings, classify_point};
+use crate::trace::radiance::{RadianceSettings, Tracer};
 use glam::DVec3;
 use lpnn_core::candidates::CandidateClass;
 use lpnn_core::eval::{Report, best_candidate_eps, metrics};
@@ -56,12 +56,15 @@ impl EvalSettings {
 
     /// Refuses counts no run can take: EPs outside 1..=[`MAX_EPS`], reference samples or
     /// bounces out of their range.
-    pub fn check(&self) -> Result<(), crate::pipeline::ChainError> {
+    pub fn check(&self) -> Result<(), crate::chain::ChainError> {
         if !(1..=MAX_EPS).contains(&self.eps) {
-            return Err(crate::pipeline::ChainError::Eps(self.eps));
+            return Err(crate::chain::ChainError::Eps {
+                eps: self.eps,
+                max: MAX_EPS,
+            });
         }
-        crate::pipeline::check_samples(self.ref_samples, "reference")?;
-        crate::pipeline::check_bounces(self.bounces)
+        crate::chain::check_samples(self.ref_samples, "reference")?;
+        crate::chain::check_bounces(self.bounces)
     }
 }
 

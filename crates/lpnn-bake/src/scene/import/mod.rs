@@ -1084,11 +1084,11 @@ impl Builder<'_> {
         if self.world.is_empty() {
             return Err(self.ctx.err(Part::Scene, "has no triangles".into()));
         }
-        if self.world.len() > crate::bvh::traverse::MAX_TRIANGLES {
+        if self.world.len() > crate::scene::MAX_TRIANGLES {
             let message = format!(
                 "has {} triangles; the BVH indexes at most {}",
                 self.world.len(),
-                crate::bvh::traverse::MAX_TRIANGLES
+                crate::scene::MAX_TRIANGLES
             );
             return Err(self.ctx.err(Part::Scene, message));
         }

@@ -2,11 +2,11 @@
 //!
 //! ```no_run
 //! use lpnn_bake::backend::BakeBackend;
-//! use lpnn_bake::gpu::{AdapterChoice, GpuBackend, GpuDevice};
-//! use lpnn_bake::radiance::{RadianceSettings, Tracer};
-//! use lpnn_bake::{bvh::SceneBvh, gltf_import, sky::Sky};
+//! use lpnn_bake::backend::gpu::{AdapterChoice, GpuBackend, GpuDevice};
+//! use lpnn_bake::trace::radiance::{RadianceSettings, Tracer};
+//! use lpnn_bake::{bvh::SceneBvh, scene::import, trace::sky::Sky};
 //!
-//! let scene = gltf_import::load("level.glb".as_ref())?;
+//! let scene = import::load("level.glb".as_ref())?;
 //! let bvh = SceneBvh::build(&scene);
 //! let tracer = Tracer::new(&scene, &bvh, &Sky::None);
 //! let device = GpuDevice::open(AdapterChoice::Any)?; // lavapipe counts
@@ -17,7 +17,7 @@
 //! ```
 //!
 //! Kernels, one WGSL file each under `shaders/`, with `common.wgsl` (traversal, triangle test,
-//! random numbers) prepended: `radiance.wgsl` (the integrator of [`crate::radiance`], one
+//! random numbers) prepended: `radiance.wgsl` (the integrator of [`crate::trace::radiance`], one
 //! workgroup per probe) and `closest_hit.wgsl` (batches of rays: the classification rays, the
 //! feature rays, whose occlusion is a closest hit within the ray's length, and the traversal
 //! parity test), whose entry point `closest_hit_entry.wgsl` it shares with the wide-tree kernel.
@@ -34,10 +34,11 @@
 //! for with a timeout, which keeps every submission under a desktop driver's watchdog.
 
 pub mod cwbvh;
+pub mod error;
 pub mod upload;
 
 use crate::backend::{BakeBackend, BakeError, Tick};
-use crate::radiance::{RadianceSettings, Tracer, probe_rotation};
+use crate::trace::radiance::{RadianceSettings, Tracer, probe_rotation};
 use bytemuck::Pod;
 use glam::Vec3;
 use lpnn_core::ray::{Hit, Ray};
@@ -49,6 +50,7 @@ use std::time::Duration;
 use upload::{GpuProbe, RadianceParams, SceneArrays};
 use wgpu::util::DeviceExt;
 
+pub use error::GpuError;
 pub use upload::MAX_DEPTH;
 
 /// The kernels' WGSL sources, `common.wgsl` first.
@@ -81,39 +83,6 @@ pub const PATHS_PER_DISPATCH: u64 = 1 << 21;
 const RAYS_PER_DISPATCH: usize = 1 << 20;
 /// How long one dispatch may take before the bake gives up on the device.
 const DISPATCH_TIMEOUT: Duration = Duration::from_secs(120);
-
-/// Why the GPU cannot bake (each is a reason to fall back to the CPU under `--backend auto`).
-#[derive(Debug, thiserror::Error)]
-pub enum GpuError {
-    #[error("no Vulkan adapter{}", if *.software_only { " other than a software one (use --backend gpu to run on it)" } else { "" })]
-    NoAdapter { software_only: bool },
-    #[error("the adapter refused a device: {0}")]
-    RequestDevice(String),
-    #[error("the adapter allows {have} {what}, the kernels need {need}")]
-    Limit {
-        what: &'static str,
-        need: u64,
-        have: u64,
-    },
-    #[error("the scene's {what} take {bytes} bytes, more than the device's {limit}")]
-    TooLarge {
-        what: &'static str,
-        bytes: u64,
-        limit: u64,
-    },
-    #[error("the BVH is {depth} levels deep, more than the GPU traversal's {MAX_DEPTH}")]
-    TreeTooDeep { depth: usize },
-    #[error("the device ran out of memory: {0}")]
-    OutOfMemory(String),
-    #[error("the device was lost: {0}")]
-    DeviceLost(String),
-    #[error("a dispatch took longer than {}s", DISPATCH_TIMEOUT.as_secs())]
-    Timeout,
-    #[error("GPU error: {0}")]
-    Device(String),
-    #[error("this backend was prepared for another scene ({0})")]
-    SceneMismatch(&'static str),
-}
 
 /// Which adapters count.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -411,7 +380,11 @@ impl GpuDevice {
             timeout: Some(DISPATCH_TIMEOUT),
         }) {
             Ok(_) => {}
-            Err(wgpu::PollError::Timeout) => return Err(GpuError::Timeout),
+            Err(wgpu::PollError::Timeout) => {
+                return Err(GpuError::Timeout {
+                    seconds: DISPATCH_TIMEOUT.as_secs(),
+                });
+            }
             Err(e) => return Err(GpuError::Device(e.to_string())),
         }
         self.check()?;

@@ -2,10 +2,10 @@
 //! through [`Opened::backend`], then ask [`Opened::fell_back`] whether the GPU failed midway.
 //!
 //! ```
-//! use lpnn_bake::open_backend::{Choice, open, scene_bvh};
-//! use lpnn_bake::{gltf_import, radiance::Tracer, sky::Sky};
+//! use lpnn_bake::backend::open::{Choice, open, scene_bvh};
+//! use lpnn_bake::{scene::import, trace::radiance::Tracer, trace::sky::Sky};
 //!
-//! let scene = gltf_import::load("../../../shared/scenes/PCCMExample.glb".as_ref())?;
+//! let scene = import::load("../../../shared/scenes/PCCMExample.glb".as_ref())?;
 //! let bvh = scene_bvh(&scene, Choice::Auto); // kept for a GPU upload only where one may run
 //! let tracer = Tracer::new(&scene, &bvh, &Sky::None);
 //! let opened = open(Choice::Auto, &tracer)?;
@@ -25,12 +25,12 @@
 
 #[cfg(feature = "gpu")]
 use crate::backend::Fallback;
+#[cfg(feature = "gpu")]
+use crate::backend::gpu::{AdapterChoice, GpuBackend, GpuDevice, GpuError};
 use crate::backend::{BakeBackend, CpuBackend};
 use crate::bvh::SceneBvh;
-#[cfg(feature = "gpu")]
-use crate::gpu::{AdapterChoice, GpuBackend, GpuDevice, GpuError};
-use crate::radiance::Tracer;
 use crate::scene::Scene;
+use crate::trace::radiance::Tracer;
 
 /// Why the asked-for backend cannot be had.
 #[derive(Debug, thiserror::Error)]

@@ -1,0 +1,9 @@
+//! The traced scene: the radiance integrator ([`radiance::Tracer`]) over the BVH, the
+//! emitters it samples, the sky rays leave to, and a path-traced preview camera.
+
+pub mod emitters;
+pub mod preview;
+pub mod radiance;
+pub mod sky;
+
+pub use radiance::Tracer;
