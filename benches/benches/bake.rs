@@ -63,9 +63,10 @@ fn bake(c: &mut Criterion) {
 }
 
 fn job(c: &mut Criterion) {
-    use lpnn_bake::chain::{ChainSettings, Progress};
+    use lpnn_bake::chain::ChainSettings;
     use lpnn_bake::job::{BakeJob, JobTarget, bake_layout};
     use lpnn_core::candidates::Density;
+    use lpnn_core::progress::Progress;
     let scene = atrium(100_000);
     let bvh = SceneBvh::build(&scene);
     // 40 x 12 x 30 m at 0.75 m: 53 x 16 x 40 = 33,920 cells; 1.1 m gives 37 x 11 x 28 = 11,396.

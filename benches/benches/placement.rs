@@ -7,13 +7,14 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use glam::DVec3;
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::chain::{ChainSettings, Progress, bake_candidates};
+use lpnn_bake::chain::{ChainSettings, bake_candidates};
 use lpnn_bake::job::eval_points::{EvalSettings, bake_eval_points};
 use lpnn_bake::trace::radiance::Tracer;
 use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::eval::{CostMode, EpCost};
 use lpnn_core::placement::{PlacementInput, PlacementMethod, Random, Target, greedy::Greedy};
+use lpnn_core::progress::Progress;
 use lpnn_core::select::select_top;
 
 fn selection(c: &mut Criterion) {
@@ -100,7 +101,7 @@ fn greedy(c: &mut Criterion) {
             reference: &s.reference,
             cost: EpCost::new(CostMode::Display, &s.reference),
             seed: 0,
-            progress: None,
+            progress: lpnn_core::progress::Progress::quiet(),
         };
         let label = format!("{}_to_{keep}", s.positions.len());
         g.bench_function(BenchmarkId::new("greedy", &label), |b| {

@@ -13,7 +13,7 @@
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::chain::{ChainSettings, Progress};
+use lpnn_bake::chain::ChainSettings;
 use lpnn_bake::job::eval_points::EvalSettings;
 use lpnn_bake::job::{BakeJob, Prepared, prepare};
 use lpnn_bake::trace::radiance::Tracer;
@@ -21,10 +21,11 @@ use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::eval::{CostMode, EpCost};
 use lpnn_core::placement::{Needs, PlacementInput, PlacementMethod, Target, greedy::Greedy};
+use lpnn_core::progress::Progress;
 use lpnn_core::select::SelectRule;
 use lpnn_score::Lpnn;
 
-fn prepared(resolution: u32) -> Prepared {
+fn prepared(resolution: u32) -> Prepared<'static> {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("room.glb");
     lpnn_tests::levels::shadow_room().write(&p).unwrap();
@@ -75,7 +76,7 @@ fn input<'a>(p: &'a Prepared, cost: &'a EpCost) -> PlacementInput<'a> {
         reference: &train.reference,
         cost: *cost,
         seed: 0,
-        progress: None,
+        progress: lpnn_core::progress::Progress::quiet(),
     }
 }
 

@@ -97,7 +97,7 @@ impl Lattice {
             reference: &[],
             cost: EpCost::new(CostMode::Display, &[]),
             seed: 0,
-            progress: None,
+            progress: lpnn_core::progress::Progress::quiet(),
         }
     }
 }

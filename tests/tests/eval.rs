@@ -6,12 +6,13 @@ use common::write;
 use glam::{DVec3, UVec3, Vec3};
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::chain::{ChainSettings, Progress, bake_candidates};
+use lpnn_bake::chain::{ChainSettings, bake_candidates};
 use lpnn_bake::job::eval_points::{EvalSettings, bake_eval_points, evaluate};
 use lpnn_bake::scene::import;
 use lpnn_bake::trace::radiance::Tracer;
 use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::{CandidateClass, Density};
+use lpnn_core::progress::Progress;
 use lpnn_tests::{Gltf, levels::MeshData};
 use serde_json::json;
 

@@ -1,5 +1,5 @@
-//! The crates' cargo features: `lpnn-bake` without its default `gpu` feature is a CPU-only
-//! library that pulls in none of wgpu's crates (nor onnxruntime's), and builds.
+//! The crates' cargo features: `lpnn-bake` without its default features `gpu` and `learned` is
+//! a CPU-only library that pulls in none of wgpu's crates nor onnxruntime's, and builds.
 
 use std::path::Path;
 use std::process::Command;
@@ -50,9 +50,15 @@ fn lpnn_bake_without_default_features_has_no_gpu_or_onnxruntime_crate_and_builds
             "{banned} in:\n{cpu}"
         );
     }
-    // With the default features the GPU is there (the check above is not vacuous).
+    // With the default features the GPU and the learned scorer are there (the check above is
+    // not vacuous).
     let full = tree(&[]);
-    assert!(names(&full).iter().any(|n| n == "wgpu"), "{full}");
+    for wanted in ["wgpu", "ort", "lpnn-score"] {
+        assert!(
+            names(&full).iter().any(|n| n == wanted),
+            "{wanted} not in:\n{full}"
+        );
+    }
     let (ok, log) = cargo(&[
         "check",
         "-p",

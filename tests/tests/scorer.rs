@@ -7,13 +7,14 @@ mod common;
 
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::chain::{ChainSettings, Progress};
+use lpnn_bake::chain::ChainSettings;
 use lpnn_bake::job::eval_points::EvalSettings;
 use lpnn_bake::job::{BakeJob, JobTarget, place, prepare};
 use lpnn_bake::trace::radiance::Tracer;
 use lpnn_core::candidates::Density;
 use lpnn_core::eval::CostMode;
 use lpnn_core::placement::{Needs, PlacementMethod, Random};
+use lpnn_core::progress::Progress;
 use lpnn_core::select::SelectRule;
 use lpnn_score::Lpnn;
 

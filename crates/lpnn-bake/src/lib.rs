@@ -13,29 +13,33 @@
 //! 6. [`io`]: the file formats, and outputs checked before the work and written all-or-nothing.
 //! 7. [`job`]: the whole job (what `lpnn bake` does) with its evaluation points.
 //!
-//! ```
-//! use lpnn_bake::job::{BakeJob, JobTarget, bake_layout};
-//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, scene::import, chain::Progress};
-//! use lpnn_bake::{trace::radiance::Tracer, trace::sky::Sky};
-//! use lpnn_core::candidates::Density;
-//! use lpnn_core::placement::greedy::Greedy;
+//! What `lpnn bake --scene level.glb --resolution 5 --samples 32 --eps 32 --rt 0.75` does,
+//! with the same layout, bit for bit ([`Bake`]'s defaults are the command's):
 //!
-//! let scene = import::load("../../../shared/scenes/PCCMExample.glb".as_ref())?;
-//! let bvh = SceneBvh::build(&scene);
-//! // The traced scene (BVH, sky, emitter table), made once and shared by every stage.
-//! let tracer = Tracer::new(&scene, &bvh, &Sky::None);
-//! let mut job = BakeJob { target: JobTarget::Rt(0.75), ..BakeJob::default() };
-//! job.chain.density = Density::Resolution(5);
-//! job.chain.radiance.samples = 32;
-//! job.eval.eps = 32;
-//! // Any placement method; the learned one is `lpnn_score::Lpnn`.
-//! let out = bake_layout(&tracer, &CpuBackend, &job, &Greedy, &Progress::quiet())?;
-//! assert_eq!(out.layout.probes.len(), 31); // round(0.25 x 125 free candidates)
-//! let json = out.layout.to_json(); // docs/layout.schema.json
-//! # assert!(!json.is_empty());
-//! println!("relative RMSE {:.3}", out.report.unwrap().layout.relative_rmse);
-//! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let run = lpnn_bake::Bake::new("../../../shared/scenes/PCCMExample.glb")
+//!     .resolution(5)
+//!     .samples(32)
+//!     .eval_points(32)
+//!     .rt(0.75)
+//!     .run()?;
+//! let layout = &run.output.layout; // positions, SH, tetrahedra: docs/layout.schema.json
+//! assert_eq!(layout.probes.len(), 31); // round(0.25 x 125 free candidates)
+//! std::fs::write(std::env::temp_dir().join("layout.json"), layout.to_json())?;
+//! // Lighting at any point, walking the stored tetrahedra (no Delaunay at run time).
+//! use lpnn_bake::lpnn_core::sampler::{Hint, Sampler};
+//! let sampler = Sampler::new(layout)?;
+//! let sh = sampler.sh_at(lpnn_bake::glam::DVec3::new(0.0, 1.0, 0.0), &mut Hint::default());
+//! println!("{run}\nSH at (0, 1, 0): {:?}", sh.coeffs[0]);
+//! # Ok(()) }
+//! ```
+//!
+//! The stages are public too: [`job::bake_layout`] takes a traced scene, a backend and any
+//! placement method ([`lpnn_core::placement::PlacementMethod`]).
+//!
+//! Cargo features, on by default: `gpu` (the wgpu backend) and `learned` (the ONNX scorer,
+//! through `lpnn-score` and onnxruntime). Without `learned` the default method is greedy.
 
 // In the order the data flows: each module uses only those above it.
 pub mod backend;
@@ -43,5 +47,10 @@ pub mod bvh;
 pub mod chain;
 pub mod io;
 pub mod job;
+
+pub use job::builder::{Bake, BakeRun, RunError};
+// The vector types of every position and colour in the API.
+pub use glam;
+pub use lpnn_core;
 pub mod scene;
 pub mod trace;

@@ -2,6 +2,7 @@
 
 #[macro_use]
 mod streams;
+mod bars;
 mod compare;
 
 use anyhow::{Context, Result, bail};
@@ -9,7 +10,7 @@ use clap::{Args, Parser, Subcommand};
 use glam::{DVec3, Vec3};
 use lpnn_bake::backend::BakeBackend;
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::chain::{ChainSettings, Progress, bake_candidates};
+use lpnn_bake::chain::{ChainSettings, bake_candidates};
 use lpnn_bake::io::GltfFormat;
 use lpnn_bake::io::{Outputs, candidates_files};
 use lpnn_bake::scene::import;
@@ -17,6 +18,7 @@ use lpnn_bake::trace::preview::{PreviewSettings, png, render_linear};
 use lpnn_bake::trace::radiance::Tracer;
 use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::Density;
+use lpnn_core::progress::Progress;
 use lpnn_score::MethodSpec;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -367,19 +369,19 @@ fn load_scene(
     progress: &Progress,
 ) -> Result<Loaded> {
     let t0 = Instant::now();
-    let spin = progress.spinner("import");
+    let spin = progress.start("import", None);
     let sky = load_sky(a)?;
     let scene = import(a)?;
-    spin.finish_and_clear();
+    drop(spin);
     check_scene(a, &scene, &sky)?;
     let import_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let spin = progress.spinner("bvh");
+    let spin = progress.start("bvh", None);
     let bvh = match backend {
         Some(choice) => lpnn_bake::backend::open::scene_bvh(&scene, choice.into()),
         None => SceneBvh::build(&scene),
     };
-    spin.finish_and_clear();
+    drop(spin);
     Ok(Loaded {
         sky,
         scene,
@@ -557,9 +559,8 @@ fn run() -> Result<()> {
             .build_global()
             .context("cannot set up the thread pool")?;
     }
-    let progress = Progress {
-        enabled: !cli.quiet,
-    };
+    let bars = bars::Bars::new(!cli.quiet);
+    let progress = Progress::new(&bars);
     let threads = rayon::current_num_threads();
     match cli.command {
         Command::Bake(a) => bake(a, progress, threads),
@@ -663,9 +664,7 @@ fn preview(a: PreviewArgs, progress: Progress) -> Result<()> {
         bounces: a.scene.bounces.unwrap_or(2),
         seed: a.scene.seed,
     };
-    let bar = progress.bar(settings.height as usize, "preview");
-    let px = render_linear(&tracer, &settings, &bar);
-    bar.finish_and_clear();
+    let px = render_linear(&tracer, &settings, &progress)?;
     outputs.set(&a.out, png(&px, settings.width, settings.height))?;
     outputs.commit()?;
     errln!("wrote {}", a.out.display());
@@ -803,8 +802,7 @@ fn chain_settings(l: &LatticeArgs, s: &SceneArgs) -> Result<ChainSettings> {
 }
 
 fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
-    use lpnn_bake::job::{BakeJob, JobTarget, bake_layout, check_method};
-    let t0 = Instant::now();
+    use lpnn_bake::job::{BakeJob, JobTarget};
     // The method (and its model) before anything is baked: a bad model fails in a second.
     let spec = MethodSpec::parse(&a.method.method, a.method.model.clone(), a.method.select)
         .and_then(|s| match (&s, a.method.no_polish) {
@@ -818,13 +816,14 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
         .map_err(anyhow::Error::msg)?;
     let method = spec.build(threads)?;
     let target = match (a.rt, a.budget, a.max_error) {
-        (Some(rt), _, _) => JobTarget::Rt(rt),
-        (_, Some(b), _) => JobTarget::Budget(b),
-        (_, _, Some(e)) => JobTarget::MaxError(e),
-        (None, None, None) if method.keeps_all() => JobTarget::Rt(0.0),
-        (None, None, None) => JobTarget::Rt(0.5),
+        (Some(rt), _, _) => Some(JobTarget::Rt(rt)),
+        (_, Some(b), _) => Some(JobTarget::Budget(b)),
+        (_, _, Some(e)) => Some(JobTarget::MaxError(e)),
+        (None, None, None) => None,
     };
-    check_method(method.as_ref(), target)?;
+    if let Some(t) = target {
+        lpnn_bake::job::check_method(method.as_ref(), t)?;
+    }
     let mut files = vec![a.out.clone()];
     files.extend(a.gltf_out.clone());
     let mut inputs = inputs_of(&a.scene);
@@ -841,73 +840,36 @@ fn bake(a: BakeArgs, progress: Progress, threads: usize) -> Result<()> {
         })?),
         None => None,
     };
-    let Loaded {
-        sky,
-        scene,
-        bvh,
-        import_s,
-        bvh_s,
-    } = load_scene(&a.scene, Some(a.backend.backend), &progress)?;
-    let job = BakeJob {
+    let options = import::ImportOptions {
+        allow_outside_folder: a.scene.allow_outside_uris,
+    };
+    let mut b = lpnn_bake::Bake::new(&a.scene.scene)
+        .sky(load_sky(&a.scene)?)
+        .import_options(options)
+        .backend(a.backend.backend.into())
+        .method(method)
+        .ref_samples(eval.ref_samples)
+        .observer(progress.observer());
+    b.job = BakeJob {
         eval,
         chain,
-        target,
         evaluate: !a.no_eval,
         cost: a.cost,
         seed: a.scene.seed,
+        ..b.job
     };
-    let tracer = Tracer::new(&scene, &bvh, &sky);
-    let backend = Backend::open(a.backend.backend, &tracer)?;
-    let mut out = bake_layout(&tracer, backend.get(), &job, method.as_ref(), &progress)
-        .map_err(unlit_hint(&a.scene.scene))?;
-    backend.report();
-    out.layout.provenance.timings.import_s = import_s;
-    out.layout.provenance.timings.bvh_s = bvh_s;
-    out.layout.provenance.timings.total_s = t0.elapsed().as_secs_f64();
-    let json = out.layout.to_json();
+    if let Some(t) = target {
+        b = b.target(t);
+    }
+    let run = b.run().map_err(unlit_hint(&a.scene.scene))?;
+    let json = run.output.layout.to_json();
     if let (Some(g), Some(format)) = (&a.gltf_out, gltf_format) {
-        let options = import::ImportOptions {
-            allow_outside_folder: a.scene.allow_outside_uris,
-        };
         let bytes = lpnn_bake::io::gltf_with_layout(&a.scene.scene, &json, format, options)?;
         outputs.set(g, bytes)?;
     }
     outputs.set(&a.out, json)?;
     outputs.commit()?;
-    let p = &out.layout.provenance;
-    let t = &p.timings;
-    errln!(
-        "{}: {} triangles, {} lights; {} candidates, {} free; {} kept {} probes ({} tetrahedra, kind {})",
-        a.scene.scene.display(),
-        scene.stats.triangles,
-        scene.stats.lights,
-        p.candidates,
-        p.free_candidates,
-        p.method,
-        out.layout.probes.len(),
-        out.layout.tetrahedra.len(),
-        out.layout.kind
-    );
-    errln!(
-        "import {:.2}s, bvh {:.2}s, classify {:.2}s, radiance {:.2}s, features {:.2}s, eval points {:.2}s, placement {:.3}s, tetrahedra {:.3}s, total {:.2}s",
-        t.import_s,
-        t.bvh_s,
-        t.classify_s,
-        t.radiance_s,
-        t.features_s,
-        t.eval_points_s,
-        t.placement_s,
-        t.tetrahedralize_s,
-        t.total_s
-    );
-    if let Some(r) = &out.report {
-        errln!("error at {r}");
-    }
-    if let JobTarget::MaxError(target) = target
-        && let Some(outcome) = out.max_error(target, a.cost)
-    {
-        errln!("--max-error {target}%: {outcome}");
-    }
+    errln!("{run}");
     errln!(
         "wrote {}{}",
         a.out.display(),

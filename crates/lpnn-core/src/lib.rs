@@ -32,6 +32,7 @@ pub mod files;
 pub mod layout;
 pub mod neighbors;
 pub mod placement;
+pub mod progress;
 pub mod ray;
 pub mod rng;
 pub mod sampler;

@@ -16,7 +16,6 @@ use crate::{RT_LEVELS, bake_level, chain, read_manifest};
 use anyhow::{Context, Result};
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::bvh::SceneBvh;
-use lpnn_bake::chain::Progress;
 use lpnn_bake::io::write_atomic;
 use lpnn_bake::job::eval_points::EvalSettings;
 use lpnn_bake::job::{BakeJob, JobTarget, Prepared, lattice_eval_points, place, prepare};
@@ -28,6 +27,7 @@ use lpnn_core::placement::greedy::Greedy;
 use lpnn_core::placement::{
     Needs, Placement, PlacementError, PlacementInput, PlacementMethod, Target, finish,
 };
+use lpnn_core::progress::Progress;
 use lpnn_core::select::{SelectRule, keep_count};
 use lpnn_score::MethodSpec;
 use serde::Serialize;
@@ -184,7 +184,7 @@ const NEEDS: Needs = Needs {
 
 /// The job's candidates and driving EPs, and measuring EPs (the job's seed) whose references
 /// take `ref_samples` directions.
-fn prepare_measured(tracer: &Tracer, job: &BakeJob, ref_samples: u32) -> Result<Prepared> {
+fn prepare_measured(tracer: &Tracer, job: &BakeJob, ref_samples: u32) -> Result<Prepared<'static>> {
     let unmeasured = BakeJob {
         evaluate: false,
         ..job.clone()

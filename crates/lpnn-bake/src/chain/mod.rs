@@ -1,7 +1,8 @@
 //! The baking chain: scene → lattice → classes → SH at the free candidates → features.
 //!
 //! ```no_run
-//! use lpnn_bake::chain::{bake_candidates, ChainSettings, Progress};
+//! use lpnn_bake::chain::{bake_candidates, ChainSettings};
+//! use lpnn_core::progress::Progress;
 //! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, scene::import, trace::radiance::Tracer, trace::sky::Sky};
 //!
 //! let scene = import::load("level.glb".as_ref())?;
@@ -20,10 +21,10 @@ use crate::scene::Scene;
 use crate::trace::radiance::{RadianceSettings, Tracer};
 use crate::trace::sky::Sky;
 use glam::{DVec3, Vec3};
-use indicatif::{ProgressBar, ProgressStyle};
 use lpnn_core::candidates::{CandidateClass, ClassCounts, Density, Lattice, LatticeError};
 use lpnn_core::features::{FeatureParams, FeatureRays, FeatureVector};
 use lpnn_core::field::{FieldError, ShField};
+use lpnn_core::progress::Progress;
 use lpnn_core::sh::Sh9Rgb;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -163,6 +164,8 @@ pub enum ChainError {
     NotFinite { index: usize, position: DVec3 },
     #[error(transparent)]
     Backend(#[from] crate::backend::BakeError),
+    #[error("the bake was {0}")]
+    Cancelled(#[from] lpnn_core::progress::Cancelled),
 }
 
 /// Refuses, before anything is baked, a scene with no source of light at all: no punctual
@@ -237,50 +240,6 @@ pub fn light_sources(scene: &Scene, sky: &Sky) -> String {
     parts.join(", ")
 }
 
-/// Progress display: one bar per stage, or none.
-#[derive(Clone, Copy, Debug)]
-pub struct Progress {
-    pub enabled: bool,
-}
-
-impl Progress {
-    pub fn quiet() -> Progress {
-        Progress { enabled: false }
-    }
-
-    /// A spinner named `stage` for a step of unknown length (an import, a BVH build), ticking
-    /// by itself (hidden when quiet).
-    pub fn spinner(&self, stage: &str) -> ProgressBar {
-        if !self.enabled {
-            return ProgressBar::hidden();
-        }
-        let bar = ProgressBar::new_spinner();
-        if let Ok(style) =
-            ProgressStyle::with_template("{prefix:>10} [{elapsed_precise}] {spinner}")
-        {
-            bar.set_style(style);
-        }
-        bar.set_prefix(stage.to_string());
-        bar.enable_steady_tick(std::time::Duration::from_millis(200));
-        bar
-    }
-
-    /// A bar of `len` steps named `stage` (hidden when quiet).
-    pub fn bar(&self, len: usize, stage: &str) -> ProgressBar {
-        if !self.enabled {
-            return ProgressBar::hidden();
-        }
-        let bar = ProgressBar::new(len as u64);
-        if let Ok(style) = ProgressStyle::with_template(
-            "{prefix:>10} [{elapsed_precise}] {wide_bar} {pos}/{len} ({eta})",
-        ) {
-            bar.set_style(style);
-        }
-        bar.set_prefix(stage.to_string());
-        bar
-    }
-}
-
 /// Seconds spent in each stage.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Timings {
@@ -351,6 +310,34 @@ pub fn candidate_features(
     Ok(out)
 }
 
+/// Points per call of [`BakeBackend::bake`] in [`bake_batched`]: a cancelled bake stops after
+/// the batch under way (about a second of CPU time at 256 samples), and a GPU still gets
+/// millions of paths per call.
+pub const CANCEL_BATCH: usize = 8192;
+
+/// [`BakeBackend::bake`] in batches of [`CANCEL_BATCH`] points, looking at the cancellation
+/// token between them and ticking `stage`. A point's SH does not depend on its batch, so the
+/// result is the one call's, bit for bit.
+pub fn bake_batched(
+    backend: &dyn BakeBackend,
+    tracer: &Tracer,
+    points: &[Vec3],
+    stream_ids: &[u64],
+    settings: &RadianceSettings,
+    progress: &Progress,
+    stage: &lpnn_core::progress::Stage,
+) -> Result<Vec<Sh9Rgb>, ChainError> {
+    let mut out = Vec::with_capacity(points.len());
+    for (p, ids) in points
+        .chunks(CANCEL_BATCH)
+        .zip(stream_ids.chunks(CANCEL_BATCH))
+    {
+        progress.check()?;
+        out.extend(backend.bake(tracer, p, ids, settings, &|n| stage.tick(n))?);
+    }
+    Ok(out)
+}
+
 /// Runs the chain on `scene`.
 pub fn bake_candidates(
     tracer: &Tracer,
@@ -375,14 +362,15 @@ pub fn bake_candidates(
     let points = lattice.positions();
 
     let t = Instant::now();
-    let bar = progress.bar(points.len(), "classify");
+    progress.check()?;
+    let bar = progress.start("classify", Some(points.len() as u64));
     // Pockets within three cells are suspected enclosed (the logo cube of cornell_box.glb needs
     // 2.6), unless the caller set its own radius; a dark room wider than that keeps its probes.
     let mut cs = settings.classify;
     if cs.enclosed_radius == 0.0 {
         cs.enclosed_radius = 3.0 * lattice.spacing;
     }
-    let mut classes = classify(tracer, backend, &points, &cs, &|n| bar.inc(n))?;
+    let mut classes = classify(tracer, backend, &points, &cs, &|n| bar.tick(n))?;
     // At a light is decided on what is not already inside geometry, before baking: those are
     // never baked.
     let near = at_lights(
@@ -395,7 +383,7 @@ pub fn bake_candidates(
             *c = CandidateClass::AtLight;
         }
     }
-    bar.finish_and_clear();
+    drop(bar);
     let classify_s = t.elapsed().as_secs_f64();
 
     // Suspected pockets are baked with the free candidates and decided after.
@@ -409,12 +397,19 @@ pub fn bake_candidates(
         .collect();
     let free_points: Vec<Vec3> = baked_ids.iter().map(|i| points[*i]).collect();
     let t = Instant::now();
-    let bar = progress.bar(baked_ids.len(), "radiance");
+    progress.check()?;
+    let bar = progress.start("radiance", Some(baked_ids.len() as u64));
     // Each probe's random stream is named by its lattice index.
     let ids: Vec<u64> = baked_ids.iter().map(|i| *i as u64).collect();
-    let baked = backend.bake(tracer, &free_points, &ids, &settings.radiance, &|n| {
-        bar.inc(n)
-    })?;
+    let baked = bake_batched(
+        backend,
+        tracer,
+        &free_points,
+        &ids,
+        &settings.radiance,
+        progress,
+        &bar,
+    )?;
     let mut sh = vec![Sh9Rgb::ZERO; points.len()];
     for (i, s) in baked_ids.iter().zip(baked) {
         sh[*i] = s;
@@ -463,18 +458,19 @@ pub fn bake_candidates(
             spacing: lattice.spacing,
         });
     }
-    bar.finish_and_clear();
+    drop(bar);
     let radiance_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
     let field = ShField::new(lattice, &classes, sh.clone())?;
-    let bar = progress.bar(
-        if settings.skip_features {
+    progress.check()?;
+    let bar = progress.start(
+        "features",
+        Some(if settings.skip_features {
             0
         } else {
-            free.len()
-        },
-        "features",
+            free.len() as u64
+        }),
     );
     let todo: &[usize] = if settings.skip_features { &[] } else { &free };
     let feats = candidate_features(
@@ -484,9 +480,9 @@ pub fn bake_candidates(
         &points,
         todo,
         &settings.features,
-        &|n| bar.inc(n),
+        &|n| bar.tick(n),
     )?;
-    bar.finish_and_clear();
+    drop(bar);
     let mut features_out = vec![None; points.len()];
     for (i, f) in todo.iter().zip(feats) {
         features_out[*i] = Some(f);

@@ -1,14 +1,15 @@
 //! Evaluation points: placed in free space, baked as references, and compared with a layout.
 //! The metrics themselves are `lpnn_core::eval`'s.
 
-use crate::backend::{BakeBackend, BakeError};
+use crate::backend::BakeBackend;
 use crate::bvh::SceneBvh;
-use crate::chain::Progress;
 use crate::chain::classify::{ClassifySettings, classify_point};
+use crate::chain::{ChainError, bake_batched};
 use crate::trace::radiance::{RadianceSettings, Tracer};
 use glam::DVec3;
 use lpnn_core::candidates::CandidateClass;
 use lpnn_core::eval::{Report, best_candidate_eps, metrics};
+use lpnn_core::progress::Progress;
 use lpnn_core::sh::Sh9Rgb;
 use lpnn_core::tetra::TetraError;
 
@@ -106,7 +107,8 @@ pub fn bake_eval_points(
     hi: DVec3,
     settings: &EvalSettings,
     progress: &Progress,
-) -> Result<EvalPoints, BakeError> {
+) -> Result<EvalPoints, ChainError> {
+    progress.check()?;
     let scene = tracer.scene;
     let bvh: &SceneBvh = tracer.bvh;
     let positions = best_candidate_eps(
@@ -127,15 +129,15 @@ pub fn bake_eval_points(
         seed: settings.seed,
     };
     let ids: Vec<u64> = (0..local.len() as u64).map(|i| EP_STREAMS + i).collect();
-    let bar = progress.bar(local.len(), "reference");
-    let reference = backend.bake(tracer, &local, &ids, &rs, &|n| bar.inc(n))?;
-    bar.finish_and_clear();
+    let bar = progress.start("reference", Some(local.len() as u64));
+    let reference = bake_batched(backend, tracer, &local, &ids, &rs, progress, &bar)?;
+    drop(bar);
     let ids: Vec<u64> = (0..local.len() as u64)
         .map(|i| REBAKE_STREAMS + i)
         .collect();
-    let bar = progress.bar(local.len(), "noise");
-    let rebake = backend.bake(tracer, &local, &ids, &rs, &|n| bar.inc(n))?;
-    bar.finish_and_clear();
+    let bar = progress.start("noise", Some(local.len() as u64));
+    let rebake = bake_batched(backend, tracer, &local, &ids, &rs, progress, &bar)?;
+    drop(bar);
     Ok(EvalPoints {
         positions,
         reference,

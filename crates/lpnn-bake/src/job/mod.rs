@@ -2,7 +2,8 @@
 //!
 //! ```no_run
 //! use lpnn_bake::job::{BakeJob, JobTarget, bake_layout};
-//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, scene::import, chain::Progress};
+//! use lpnn_bake::{backend::CpuBackend, bvh::SceneBvh, scene::import};
+//! use lpnn_core::progress::Progress;
 //! use lpnn_bake::{trace::radiance::Tracer, trace::sky::Sky};
 //! use lpnn_core::placement::greedy::Greedy;
 //!
@@ -15,10 +16,11 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod builder;
 pub mod eval_points;
 
 use crate::backend::BakeBackend;
-use crate::chain::{ChainError, ChainSettings, Progress, bake_candidates};
+use crate::chain::{ChainError, ChainSettings, bake_candidates};
 use crate::job::eval_points::{EvalSettings, bake_eval_points};
 use crate::trace::radiance::Tracer;
 use glam::DVec3;
@@ -28,6 +30,7 @@ use lpnn_core::layout::{Layout, Provenance, StageTimes};
 use lpnn_core::placement::{
     MIN_PROBES, Needs, Placement, PlacementError, PlacementInput, PlacementMethod, Target,
 };
+use lpnn_core::progress::Progress;
 use lpnn_core::select::{SelectError, check_budget, keep_count};
 use lpnn_core::tetra::{TetraError, Tetrahedralization};
 use std::time::Instant;
@@ -202,7 +205,7 @@ impl std::fmt::Display for MaxErrorOutcome {
 }
 
 /// Everything methods are placed from: the baked candidates and the EPs, made once.
-pub struct Prepared {
+pub struct Prepared<'a> {
     pub set: crate::chain::CandidateSet,
     /// Free candidates: world positions, SH, lattice coordinates.
     pub positions: Vec<DVec3>,
@@ -220,7 +223,7 @@ pub struct Prepared {
     pub chain: ChainSettings,
     pub eval_points_s: f64,
     /// How placement reports its progress (as the bake did).
-    pub progress: Progress,
+    pub progress: Progress<'a>,
     /// Stages left out, with their reasons (the layout's `provenance.skipped`).
     pub skipped: Vec<String>,
     /// The backend that baked it ([`BakeBackend::name`]).
@@ -242,13 +245,13 @@ pub fn needs_of(methods: &[&dyn PlacementMethod], target: JobTarget) -> Needs {
 }
 
 /// Bakes the candidates and, as `needs` says, the EPs, features and triangles.
-pub fn prepare(
+pub fn prepare<'a>(
     tracer: &Tracer,
     backend: &dyn BakeBackend,
     job: &BakeJob,
     needs: Needs,
-    progress: &Progress,
-) -> Result<Prepared, JobError> {
+    progress: &Progress<'a>,
+) -> Result<Prepared<'a>, JobError> {
     let (scene, sky) = (tracer.scene, tracer.sky);
     if job.evaluate || needs.eval_points {
         job.eval.check()?;
@@ -347,7 +350,7 @@ pub fn lattice_eval_points(
         ..*settings
     };
     es.check()?;
-    let eps = bake_eval_points(tracer, backend, lo, hi, &es, progress).map_err(ChainError::from)?;
+    let eps = bake_eval_points(tracer, backend, lo, hi, &es, progress)?;
     if eps.positions.is_empty() {
         return Err(JobError::NoEvalPoints);
     }
@@ -381,13 +384,6 @@ pub fn place(
         return Err(JobError::TooFewProbes { count, free: n });
     }
     let set = &p.set;
-    // Slow methods report their steps on a bar of their own.
-    let bar = std::sync::OnceLock::new();
-    let tick = |done: u64, all: u64| {
-        let b = bar.get_or_init(|| p.progress.bar(all as usize, m.name()));
-        b.set_length(all);
-        b.set_position(done);
-    };
     let input = PlacementInput {
         positions: &p.positions,
         sh: &p.sh,
@@ -401,7 +397,7 @@ pub fn place(
         reference: p.train.as_ref().map_or(&[], |e| &e.reference),
         cost: EpCost::new(cost, p.train.as_ref().map_or(&[], |e| &e.reference)),
         seed,
-        progress: Some(&tick),
+        progress: p.progress,
     };
     let placement = m.place(&input, t)?;
     // A method may keep fewer than asked (uniform's nearest sub-lattice).
@@ -410,9 +406,6 @@ pub fn place(
             count: placement.kept.len(),
             free: n,
         });
-    }
-    if let Some(b) = bar.get() {
-        b.finish_and_clear();
     }
     let tt = Instant::now();
     let kept_pos: Vec<DVec3> = placement
@@ -570,8 +563,7 @@ pub fn evaluate_probes(
 ) -> Result<ProbeEvaluation, JobError> {
     settings.check()?;
     let (lo, hi) = probes.bounds;
-    let eps =
-        bake_eval_points(tracer, backend, lo, hi, settings, progress).map_err(ChainError::from)?;
+    let eps = bake_eval_points(tracer, backend, lo, hi, settings, progress)?;
     if eps.positions.is_empty() {
         return Err(JobError::NoEvalPoints);
     }

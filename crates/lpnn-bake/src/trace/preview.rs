@@ -6,8 +6,8 @@
 use crate::scene::Camera;
 use crate::trace::radiance::{PathStart, Tracer};
 use glam::Vec3;
-use indicatif::ProgressBar;
 use lpnn_core::features::luminance;
+use lpnn_core::progress::{Cancelled, Progress};
 use lpnn_core::rng::{stage, stream};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -54,21 +54,26 @@ pub fn preview_camera(tracer: &Tracer) -> Camera {
     }
 }
 
-/// Renders linear RGB, row-major from the top-left.
+/// Renders linear RGB, row-major from the top-left, ticking a stage "preview" of one step a
+/// row; a cancelled render stops tracing and returns [`Cancelled`].
 pub fn render_linear(
     tracer: &Tracer,
     settings: &PreviewSettings,
-    progress: &ProgressBar,
-) -> Vec<Vec3> {
+    progress: &Progress,
+) -> Result<Vec<Vec3>, Cancelled> {
     let cam = preview_camera(tracer);
     let (w, h) = (settings.width.max(1), settings.height.max(1));
     let right = cam.forward.cross(cam.up).try_normalize().unwrap_or(Vec3::X);
     let up = right.cross(cam.forward);
     let tan = (cam.yfov * 0.5).tan();
     let aspect = w as f32 / h as f32;
-    (0..w * h)
+    let bar = progress.start("preview", Some(h as u64));
+    let px = (0..w * h)
         .into_par_iter()
         .map(|i| {
+            if progress.cancelled() {
+                return Vec3::ZERO;
+            }
             let (x, y) = (i % w, i / w);
             let mut rng = stream(settings.seed, stage::PREVIEW, i as u64);
             let spp = settings.spp.max(1) as usize;
@@ -90,11 +95,13 @@ pub fn render_linear(
                 .into_iter()
                 .sum();
             if x == 0 {
-                progress.inc(1);
+                bar.tick(1);
             }
             sum / spp as f32
         })
-        .collect()
+        .collect();
+    progress.check()?;
+    Ok(px)
 }
 
 /// Tone-mapped 8-bit sRGB.

@@ -308,6 +308,9 @@ pub fn decimate(
     let mut count = n;
     let mut since_rebuild = 0usize;
     let mut removed: Vec<u32> = Vec::new();
+    let stage = input
+        .progress
+        .start("decimation", Some((n - min_keep) as u64));
     while count > min_keep {
         let Some(Reverse((_, v, ver))) = heap.pop() else {
             break;
@@ -318,9 +321,9 @@ pub fn decimate(
         active[v as usize] = false;
         removed.push(v);
         count -= 1;
-        if let Some(tick) = input.progress {
-            tick((n - count) as u64, (n - min_keep) as u64);
-        }
+        stage.tick(1);
+        // An atomic load a removal, which costs far more: a cancelled run stops at once.
+        input.progress.check()?;
         since_rebuild += 1;
         let dirty: Vec<u32> = if max_cost.is_none()
             && since_rebuild < rebuild_every.max(1)

@@ -53,8 +53,9 @@ pub struct PlacementInput<'a> {
     /// The per-EP cost error-driven methods minimise (with its exposure, from `reference`).
     pub cost: EpCost,
     pub seed: u64,
-    /// Called by slow methods (greedy) with (steps done, steps in all) as they go.
-    pub progress: Option<&'a (dyn Fn(u64, u64) + Sync)>,
+    /// Where slow methods (greedy, the polish) report their steps, and look for a
+    /// cancellation between them.
+    pub progress: crate::progress::Progress<'a>,
 }
 
 /// How many probes to keep.
@@ -107,6 +108,8 @@ pub enum PlacementError {
     Score(String),
     #[error("tetrahedralization failed: {0}")]
     Tetra(#[from] crate::tetra::TetraError),
+    #[error("placement {0}")]
+    Cancelled(#[from] crate::progress::Cancelled),
 }
 
 /// What a method needs prepared besides the candidates' positions and SH, so that a job bakes
@@ -321,7 +324,7 @@ pub(crate) mod fixture {
                 reference: &[],
                 cost: EpCost::new(CostMode::Display, &[]),
                 seed: 0,
-                progress: None,
+                progress: crate::progress::Progress::quiet(),
             }
         }
     }

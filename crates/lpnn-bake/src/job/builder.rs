@@ -1,0 +1,377 @@
+//! The front door: [`Bake`], a builder whose defaults are exactly `lpnn bake`'s, that imports
+//! the scene, checks it is lit, builds the BVH, opens the backend (a hardware GPU where there
+//! is one, the CPU otherwise or when the GPU fails), bakes, places and measures, on as many
+//! threads as asked, reporting to the caller's [`Observer`] and stopping at its [`Cancel`].
+//!
+//! ```
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let run = lpnn_bake::Bake::new("../../../shared/scenes/PCCMExample.glb")
+//!     .resolution(5)
+//!     .samples(32)
+//!     .eval_points(32)
+//!     .rt(0.75)
+//!     .threads(2)
+//!     .run()?;
+//! assert_eq!(run.output.layout.probes.len(), 31); // round(0.25 x 125 free candidates)
+//! println!("{run}"); // the lines `lpnn bake` prints
+//! # Ok(()) }
+//! ```
+
+use crate::backend::open::{self, Choice, OpenError};
+use crate::chain::{ChainError, check_lit};
+use crate::job::{BakeJob, BakeOutput, JobError, JobTarget, bake_layout, check_method};
+use crate::scene::Scene;
+use crate::scene::import::{ImportOptions, load_with};
+use crate::trace::radiance::Tracer;
+use crate::trace::sky::Sky;
+use lpnn_core::candidates::Density;
+use lpnn_core::placement::PlacementMethod;
+use lpnn_core::progress::{Cancel, Observer, Progress, Silent};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Why [`Bake::run`] failed; each variant keeps its cause as [`std::error::Error::source`].
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RunError {
+    #[error(transparent)]
+    Import(#[from] crate::scene::import::error::ImportError),
+    #[error("the scene cannot be baked")]
+    Chain(#[from] ChainError),
+    #[error("no backend to bake on")]
+    Backend(#[from] OpenError),
+    #[error("the bake failed")]
+    Job(#[from] JobError),
+    #[error("the scorer's model cannot be loaded")]
+    Method(#[source] Box<dyn std::error::Error + Send + Sync>),
+    #[error("{threads} threads: the pool could not start")]
+    Threads {
+        threads: usize,
+        #[source]
+        source: rayon::ThreadPoolBuildError,
+    },
+}
+
+/// A level larger than this (metres) is probably authored in millimetres or centimetres.
+const LARGEST_LEVEL_M: f32 = 2000.0;
+/// A level smaller than this (metres) is probably not in metres.
+const SMALLEST_LEVEL_M: f32 = 0.05;
+
+/// One bake, configured by its methods; [`Bake::run`] does it.
+pub struct Bake<'a> {
+    scene: PathBuf,
+    /// Everything else `lpnn bake` takes, as the library's job ([`BakeJob`]); its references
+    /// are set at run time to 4x the probes' directions unless [`Bake::ref_samples`] says.
+    pub job: BakeJob,
+    target: Option<JobTarget>,
+    ref_samples: Option<u32>,
+    sky: Sky,
+    import: ImportOptions,
+    backend: Choice,
+    threads: Option<usize>,
+    method: Option<Box<dyn PlacementMethod>>,
+    observer: &'a dyn Observer,
+    cancel: Option<&'a Cancel>,
+}
+
+/// What a run made: the job's output (layout, report, placement), and what the summary
+/// prints.
+#[non_exhaustive]
+pub struct BakeRun {
+    pub output: BakeOutput,
+    pub scene: PathBuf,
+    pub triangles: usize,
+    pub lights: usize,
+    pub target: JobTarget,
+    pub cost: lpnn_core::eval::CostMode,
+}
+
+impl<'a> Bake<'a> {
+    /// A bake of the glTF 2.0 file `scene` with `lpnn bake`'s defaults: 16 cells along the
+    /// longest axis, 256 directions, 2 bounces, seed 0, R_t 0.5, the learned method with its
+    /// spread selection and polish (cargo feature `learned`; greedy without it), 256 evaluation
+    /// points with references at 4x the probes' directions, the display error, backend `auto`,
+    /// all cores, no sky.
+    pub fn new(scene: impl AsRef<Path>) -> Bake<'static> {
+        Bake {
+            scene: scene.as_ref().to_path_buf(),
+            job: BakeJob::default(),
+            target: None,
+            ref_samples: None,
+            sky: Sky::None,
+            import: ImportOptions::default(),
+            backend: Choice::Auto,
+            threads: None,
+            method: None,
+            observer: &Silent,
+            cancel: None,
+        }
+    }
+
+    /// Candidates `spacing` metres apart.
+    pub fn spacing(mut self, spacing: f32) -> Self {
+        self.job.chain.density = Density::Spacing(spacing);
+        self
+    }
+
+    /// `cells` candidate cells along the longest axis of the bounds.
+    pub fn resolution(mut self, cells: u32) -> Self {
+        self.job.chain.density = Density::Resolution(cells);
+        self
+    }
+
+    /// Directions per candidate (references follow at 4x unless [`Bake::ref_samples`] says).
+    pub fn samples(mut self, samples: u32) -> Self {
+        self.job.chain.radiance.samples = samples;
+        self
+    }
+
+    pub fn ref_samples(mut self, samples: u32) -> Self {
+        self.ref_samples = Some(samples);
+        self
+    }
+
+    pub fn bounces(mut self, bounces: u32) -> Self {
+        self.job.chain.radiance.bounces = bounces;
+        self
+    }
+
+    pub fn seed(mut self, seed: u64) -> Self {
+        self.job.seed = seed;
+        self
+    }
+
+    /// Evaluation points that measure the layout.
+    pub fn eval_points(mut self, eps: usize) -> Self {
+        self.job.eval.eps = eps;
+        self
+    }
+
+    /// Skips the error at evaluation points (greedy needs them anyway).
+    pub fn no_eval(mut self) -> Self {
+        self.job.evaluate = false;
+        self
+    }
+
+    /// Keeps `round((1 - rt) N)` of the N free candidates.
+    pub fn rt(self, rt: f64) -> Self {
+        self.target(JobTarget::Rt(rt))
+    }
+
+    pub fn target(mut self, target: JobTarget) -> Self {
+        self.target = Some(target);
+        self
+    }
+
+    pub fn sky(mut self, sky: Sky) -> Self {
+        self.sky = sky;
+        self
+    }
+
+    pub fn import_options(mut self, options: ImportOptions) -> Self {
+        self.import = options;
+        self
+    }
+
+    /// Bakes a scene with no light at all (every probe zero) instead of refusing it.
+    pub fn allow_unlit(mut self) -> Self {
+        self.job.chain.allow_unlit = true;
+        self.job.eval.allow_unlit = true;
+        self
+    }
+
+    pub fn backend(mut self, choice: Choice) -> Self {
+        self.backend = choice;
+        self
+    }
+
+    /// Worker threads for every stage (the scorer's included); results do not depend on it.
+    pub fn threads(mut self, threads: usize) -> Self {
+        self.threads = Some(threads.max(1));
+        self
+    }
+
+    /// The placement method (default: `lpnn bake`'s, see [`Bake::new`]).
+    pub fn method(mut self, method: Box<dyn PlacementMethod>) -> Self {
+        self.method = Some(method);
+        self
+    }
+
+    pub fn observer<'b>(self, observer: &'b dyn Observer) -> Bake<'b>
+    where
+        'a: 'b,
+    {
+        Bake { observer, ..self }
+    }
+
+    pub fn cancel<'b>(self, cancel: &'b Cancel) -> Bake<'b>
+    where
+        'a: 'b,
+    {
+        Bake {
+            cancel: Some(cancel),
+            ..self
+        }
+    }
+
+    /// Runs the bake on a pool of [`Bake::threads`] threads (rayon's global pool if unset).
+    pub fn run(self) -> Result<BakeRun, RunError> {
+        match self.threads {
+            Some(threads) => rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|source| RunError::Threads { threads, source })?
+                .install(|| self.run_here()),
+            None => self.run_here(),
+        }
+    }
+
+    fn run_here(&self) -> Result<BakeRun, RunError> {
+        let t0 = Instant::now();
+        let progress = match self.cancel {
+            Some(c) => Progress::new(self.observer).with_cancel(c),
+            None => Progress::new(self.observer),
+        };
+        let default;
+        let method: &dyn PlacementMethod = match &self.method {
+            Some(m) => m.as_ref(),
+            None => {
+                default = default_method(rayon::current_num_threads())?;
+                default.as_ref()
+            }
+        };
+        let target = self.target.unwrap_or(if method.keeps_all() {
+            JobTarget::Rt(0.0)
+        } else {
+            JobTarget::Rt(0.5)
+        });
+        check_method(method, target)?;
+        let samples = self.job.chain.radiance.samples;
+        let mut job = BakeJob {
+            target,
+            ..self.job.clone()
+        }
+        .with_probe_samples(samples);
+        if let Some(r) = self.ref_samples {
+            job.eval.ref_samples = r;
+        }
+        job.chain.check()?;
+        if job.evaluate {
+            job.eval.check()?;
+        }
+        let stage = progress.start("import", None);
+        let scene = load_with(&self.scene, self.import)?;
+        drop(stage);
+        check_lit(&scene, &self.sky, job.chain.allow_unlit)?;
+        warn_scale(&scene, &self.scene, &progress);
+        let import_s = t0.elapsed().as_secs_f64();
+        progress.check().map_err(ChainError::from)?;
+        let t1 = Instant::now();
+        let stage = progress.start("bvh", None);
+        let bvh = open::scene_bvh(&scene, self.backend);
+        drop(stage);
+        let bvh_s = t1.elapsed().as_secs_f64();
+        let tracer = Tracer::new(&scene, &bvh, &self.sky);
+        let opened = open::open(self.backend, &tracer)?;
+        for w in &opened.warnings {
+            progress.warning(w);
+        }
+        let mut output = bake_layout(&tracer, opened.backend(), &job, method, &progress)?;
+        if let Some(why) = opened.fell_back() {
+            progress.warning(&format!(
+                "the GPU failed ({why}); the CPU finished the bake"
+            ));
+        }
+        let t = &mut output.layout.provenance.timings;
+        t.import_s = import_s;
+        t.bvh_s = bvh_s;
+        t.total_s = t0.elapsed().as_secs_f64();
+        Ok(BakeRun {
+            output,
+            scene: self.scene.clone(),
+            triangles: scene.stats.triangles,
+            lights: scene.stats.lights,
+            target,
+            cost: job.cost,
+        })
+    }
+}
+
+/// `lpnn bake`'s method: the shipped model, spread selection, polish.
+#[cfg(feature = "learned")]
+fn default_method(threads: usize) -> Result<Box<dyn PlacementMethod>, RunError> {
+    let m = lpnn_score::Lpnn::builtin(lpnn_core::select::SelectRule::Spread, threads)
+        .map_err(|e| RunError::Method(Box::new(e)))?;
+    Ok(Box::new(m))
+}
+
+/// Without the learned scorer, the method it learns from.
+#[cfg(not(feature = "learned"))]
+fn default_method(_threads: usize) -> Result<Box<dyn PlacementMethod>, RunError> {
+    Ok(Box::new(lpnn_core::placement::greedy::Greedy))
+}
+
+/// Warns of a scene whose size is not a level's in metres.
+fn warn_scale(scene: &Scene, path: &Path, progress: &Progress) {
+    let size = (scene.bounds_max - scene.bounds_min).max_element();
+    if size > LARGEST_LEVEL_M {
+        progress.warning(&format!(
+            "{} is {size:.0} m across. glTF is in metres: a level authored in millimetres or \
+             centimetres reads 1000 or 100 times too large. Rescale it at export; the lattice's \
+             spacing and bounds are read in the scene's units, as metres",
+            path.display()
+        ));
+    } else if size < SMALLEST_LEVEL_M {
+        progress.warning(&format!(
+            "{} is {:.1} mm across: is it a level in metres? The lattice's spacing and bounds are \
+             read in the scene's units, as metres",
+            path.display(),
+            size * 1000.0
+        ));
+    }
+}
+
+impl std::fmt::Display for BakeRun {
+    /// What `lpnn bake` prints when it is done: the scene and the layout, the stage times,
+    /// the error and the `--max-error` verdict.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let out = &self.output;
+        let p = &out.layout.provenance;
+        let t = &p.timings;
+        writeln!(
+            f,
+            "{}: {} triangles, {} lights; {} candidates, {} free; {} kept {} probes ({} tetrahedra, kind {})",
+            self.scene.display(),
+            self.triangles,
+            self.lights,
+            p.candidates,
+            p.free_candidates,
+            p.method,
+            out.layout.probes.len(),
+            out.layout.tetrahedra.len(),
+            out.layout.kind
+        )?;
+        write!(
+            f,
+            "import {:.2}s, bvh {:.2}s, classify {:.2}s, radiance {:.2}s, features {:.2}s, eval points {:.2}s, placement {:.3}s, tetrahedra {:.3}s, total {:.2}s",
+            t.import_s,
+            t.bvh_s,
+            t.classify_s,
+            t.radiance_s,
+            t.features_s,
+            t.eval_points_s,
+            t.placement_s,
+            t.tetrahedralize_s,
+            t.total_s
+        )?;
+        if let Some(r) = &out.report {
+            write!(f, "\nerror at {r}")?;
+        }
+        if let JobTarget::MaxError(target) = self.target
+            && let Some(outcome) = out.max_error(target, self.cost)
+        {
+            write!(f, "\n--max-error {target}%: {outcome}")?;
+        }
+        Ok(())
+    }
+}
