@@ -37,7 +37,7 @@ struct Job {
 
 /// Runs `j` with its method (the scorer's default model and selection for `lpnn`).
 fn run(scene: &Scene, bvh: &SceneBvh, j: &Job) -> Result<BakeOutput, String> {
-    let spec = MethodSpec::parse(&j.method, None, SelectRule::Spread)?;
+    let spec = MethodSpec::parse(&j.method, None, SelectRule::Spread).map_err(|e| e.to_string())?;
     let method = spec.build(2).map_err(|e| e.to_string())?;
     bake_layout(
         &Tracer::new(scene, bvh, &Sky::None),
@@ -500,7 +500,7 @@ fn evaluating_a_layout_reproduces_its_bakes_report() {
         bounces: p.chain.radiance.bounces,
         ..j.eval
     };
-    let ProbeEvaluation { eps, report } =
+    let ProbeEvaluation { eps, report, .. } =
         evaluate_probes(&tracer, &CpuBackend, &probes, &settings, &Progress::quiet()).unwrap();
     assert_eq!(eps.positions, p.eval.as_ref().unwrap().positions);
     assert!(

@@ -1,570 +1,126 @@
-//! `lpnn compare`: every method at every R_t on the same candidates, EPs and reference; the
-//! table (printed, CSV, JSON), plots (SVG and PNG) and a top-down picture of each layout.
+//! `lpnn compare`: the library's comparison study, its files written together at the end.
 
-use anyhow::Result;
-use lpnn_core::layout::Layout;
-use plotters::prelude::*;
-use serde::Serialize;
+use crate::{BackendArgs, LatticeArgs, MAX_SAMPLES, SceneArgs, chain_settings, eval_settings};
+use anyhow::{Context, Result};
+use lpnn_bake::io::Outputs;
+use lpnn_bake::job::BakeJob;
+use lpnn_bake::job::compare::{CompareSettings, PICTURES, compare, file_names};
+use lpnn_core::placement::PlacementMethod;
+use lpnn_core::progress::Progress;
+use lpnn_score::MethodSpec;
+use std::path::PathBuf;
 
-/// One method at one R_t.
-#[derive(Clone, Debug, Serialize)]
-pub struct Row {
-    pub method: String,
-    pub rt: f64,
-    pub probes: usize,
-    /// The count R_t asks for; `probes` differs from it only with a `count_reason`.
-    pub target: usize,
-    /// Why the method kept another count than the target (uniform's sub-lattices come in steps).
-    pub count_reason: Option<String>,
-    pub placement_s: f64,
-    /// Bake (classification, radiance, features, EPs) plus placement and tetrahedralization.
-    pub total_s: f64,
-    /// The headline: display error, percent.
-    pub display_percent: f64,
-    /// VVP21 cost, chrominance weights (the published metric), percent.
-    pub vvp21_percent: f64,
-    /// VVP21 cost, RGB weights, percent.
-    pub vvp21_rgb_percent: f64,
-    pub relative_rmse: f64,
-    pub p95_percent: f64,
-    pub max_percent: f64,
-    pub noise_display_percent: f64,
-    pub noise_vvp21_percent: f64,
-    pub noise_relative_rmse: f64,
+#[derive(clap::Args)]
+pub struct CompareArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    #[command(flatten)]
+    backend: BackendArgs,
+    #[command(flatten)]
+    lattice: LatticeArgs,
+    /// Methods, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "dense,uniform,random,geometric,greedy,lpnn"
+    )]
+    methods: Vec<String>,
+    /// Also place with this model as a second scorer (for example the published prototype's
+    /// lightprobe_model.onnx), in its own rows.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Selection rule of the lpnn rows: spread or top.
+    #[arg(long, default_value = "spread")]
+    select: lpnn_core::select::SelectRule,
+    /// Leave out the polished lpnn rows (`lpnn+polish`, what `lpnn bake` places by default);
+    /// the lpnn rows without the polish are always there.
+    #[arg(long)]
+    no_polish: bool,
+    /// R_t values, comma-separated (dense is run once, at 0).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0.5,0.75,0.9",
+        allow_hyphen_values = true
+    )]
+    rt: Vec<f64>,
+    /// Also bake the dense field at these sample counts and plot its error against its time.
+    #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u32).range(1..))]
+    samples_sweep: Vec<u32>,
+    /// Evaluation points (each method is measured at the same ones).
+    #[arg(long, default_value_t = 256)]
+    eps: usize,
+    /// Directions of the reference bake (default: 4x --samples).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=MAX_SAMPLES))]
+    ref_samples: Option<u32>,
+    /// Greedy's objective: display (the headline), rgb, luminance or chrominance.
+    #[arg(long, default_value = "display")]
+    cost: lpnn_core::eval::CostMode,
+    /// Folder for compare.csv, compare.json, the plots and the layout pictures.
+    #[arg(long, default_value = "compare")]
+    out_dir: PathBuf,
 }
 
-impl Row {
-    /// The row of one method's report.
-    pub fn new(
-        method: &str,
-        rt: f64,
-        (probes, target): (usize, usize),
-        details: Option<&serde_json::Value>,
-        placement_s: f64,
-        total_s: f64,
-        r: &lpnn_core::eval::Report,
-    ) -> Row {
-        let count_reason = (probes != target).then(|| {
-            details
-                .and_then(|d| d["count_reason"].as_str())
-                .map_or_else(
-                    || format!("the method kept {probes} of the {target} asked"),
-                    str::to_owned,
-                )
-        });
-        let (l, n) = (&r.layout, &r.noise_floor);
-        Row {
-            method: method.to_string(),
-            rt,
-            probes,
-            target,
-            count_reason,
-            placement_s,
-            total_s,
-            display_percent: l.display_percent,
-            vvp21_percent: l.vvp21_percent,
-            vvp21_rgb_percent: l.vvp21_rgb_percent,
-            relative_rmse: l.relative_rmse,
-            p95_percent: l.p95_percent,
-            max_percent: l.max_percent,
-            noise_display_percent: n.display_percent,
-            noise_vvp21_percent: n.vvp21_percent,
-            noise_relative_rmse: n.relative_rmse,
-        }
-    }
-}
-
-pub use lpnn_bake::job::SweepPoint as SweepRow;
-
-pub fn print_table(rows: &[Row]) {
-    outln!(
-        "{:<15} {:>5} {:>7} {:>12} {:>9} {:>10} {:>12} {:>10} {:>10}",
-        "method",
-        "R_t",
-        "probes",
-        "placement s",
-        "total s",
-        "display %",
-        "VVP21 chr %",
-        "VVP21 rgb %",
-        "rel RMSE"
+pub fn run(a: CompareArgs, progress: Progress) -> Result<()> {
+    let specs = MethodSpec::compare_set(&a.methods, a.model.clone(), a.select, !a.no_polish)
+        .context("--methods")?;
+    anyhow::ensure!(
+        !specs.is_empty(),
+        "--methods: name at least one of {}",
+        lpnn_score::METHODS.join(", ")
     );
-    for r in rows {
-        outln!(
-            "{:<15} {:>5.2} {:>7} {:>12.4} {:>9.2} {:>10.3} {:>12.3} {:>10.3} {:>10.4}",
-            r.method,
-            r.rt,
-            r.probes,
-            r.placement_s,
-            r.total_s,
-            r.display_percent,
-            r.vvp21_percent,
-            r.vvp21_rgb_percent,
-            r.relative_rmse,
-        );
-    }
-    for n in count_notes(rows) {
-        outln!("{n}");
-    }
-    if let Some(r) = rows.first() {
-        outln!(
-            "noise floor: display {:.3}%, VVP21 chr {:.3}%, relative RMSE {:.4}",
-            r.noise_display_percent,
-            r.noise_vvp21_percent,
-            r.noise_relative_rmse
-        );
-    }
-}
-
-/// The table as Markdown (what `scripts/readme-tables.sh` puts in the README): methods grouped,
-/// R_t values and their figures joined by " / ", the noise floor below.
-pub fn markdown(rows: &[Row]) -> String {
-    let mut s = String::from(
-        "| method | R_t | probes | placement s | display % | VVP21 chr % | VVP21 RGB % | relative RMSE |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n",
-    );
-    let mut methods: Vec<&str> = rows.iter().map(|r| r.method.as_str()).collect();
-    methods.dedup();
-    for m in methods {
-        let g: Vec<&Row> = rows.iter().filter(|r| r.method == m).collect();
-        let join =
-            |f: &dyn Fn(&Row) -> String| g.iter().map(|r| f(r)).collect::<Vec<_>>().join(" / ");
-        s.push_str(&format!(
-            "| {m} | {} | {} | {} | {} | {} | {} | {} |\n",
-            join(&|r| format!("{}", r.rt)),
-            join(&|r| r.probes.to_string()),
-            join(&|r| format!("{:.4}", r.placement_s)),
-            join(&|r| format!("{:.2}", r.display_percent)),
-            join(&|r| format!("{:.2}", r.vvp21_percent)),
-            join(&|r| format!("{:.2}", r.vvp21_rgb_percent)),
-            join(&|r| format!("{:.3}", r.relative_rmse)),
-        ));
-    }
-    let notes = count_notes(rows);
-    if !notes.is_empty() {
-        s.push('\n');
-        for n in notes {
-            s.push_str(&format!("- {n}\n"));
-        }
-    }
-    if let Some(r) = rows.first() {
-        s.push_str(&format!(
-            "\nNoise floor (reference against an independent re-bake): display {:.2}%, VVP21 chrominance {:.2}%, relative RMSE {:.3}.\n",
-            r.noise_display_percent, r.noise_vvp21_percent, r.noise_relative_rmse
-        ));
-    }
-    s
-}
-
-/// One line per row whose probe count is not its R_t's, with the reason.
-fn count_notes(rows: &[Row]) -> Vec<String> {
-    rows.iter()
-        .filter_map(|r| {
-            let why = r.count_reason.as_ref()?;
-            Some(format!(
-                "{} at R_t {} keeps {} probes, not {}: {why}",
-                r.method, r.rt, r.probes, r.target
-            ))
-        })
-        .collect()
-}
-
-pub fn csv(rows: &[Row]) -> String {
-    let mut s = String::from(
-        "method,rt,probes,target,placement_s,total_s,display_percent,vvp21_percent,vvp21_rgb_percent,relative_rmse,p95_percent,max_percent,noise_display_percent,noise_vvp21_percent,noise_relative_rmse\n",
-    );
-    for r in rows {
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-            r.method,
-            r.rt,
-            r.probes,
-            r.target,
-            r.placement_s,
-            r.total_s,
-            r.display_percent,
-            r.vvp21_percent,
-            r.vvp21_rgb_percent,
-            r.relative_rmse,
-            r.p95_percent,
-            r.max_percent,
-            r.noise_display_percent,
-            r.noise_vvp21_percent,
-            r.noise_relative_rmse
-        ));
-    }
-    s
-}
-
-/// Registers DejaVu Sans for PNG text; false when no font is installed (PNG then skipped).
-pub fn register_font() -> bool {
-    for p in [
-        "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-        "/usr/share/fonts/TTF/DejaVuSans.ttf",
-        "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-    ] {
-        if let Ok(bytes) = std::fs::read(p) {
-            let leaked: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-            if plotters::style::register_font("sans-serif", FontStyle::Normal, leaked).is_ok() {
-                return true;
-            }
-        }
-    }
-    false
-}
-
-const COLOURS: [RGBColor; 6] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-];
-
-/// Error (the headline display error) against x, one series per method, log x when asked.
-fn scatter<DB: DrawingBackend>(
-    root: DrawingArea<DB, plotters::coord::Shift>,
-    rows: &[Row],
-    x_of: fn(&Row) -> f64,
-    x_label: &str,
-    log_x: bool,
-    noise: f64,
-    title: &str,
-) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let xs: Vec<f64> = rows.iter().map(x_of).collect();
-    let (x0, x1) = (
-        xs.iter().cloned().fold(f64::INFINITY, f64::min),
-        xs.iter().cloned().fold(0.0, f64::max),
-    );
-    // Headroom above the data for the legend, so that it hides no point.
-    let y1 = rows.iter().map(|r| r.display_percent).fold(noise, f64::max) * 1.45 + 1e-9;
-    let methods: Vec<String> = {
-        let mut m: Vec<String> = rows.iter().map(|r| r.method.clone()).collect();
-        m.dedup();
-        m
-    };
-    let err = |e| anyhow::anyhow!("plotting: {e:?}");
-    // A log axis over less than a decade shows no tick labels: linear there.
-    let log_x = log_x && x1 > 10.0 * x0.max(1e-7);
-    let x_label = if log_x {
-        x_label.to_string()
-    } else {
-        x_label.replace(" (log)", "")
-    };
-    let x_label = x_label.as_str();
-    macro_rules! draw {
-        ($chart:expr) => {{
-            let mut chart = $chart;
-            chart
-                .configure_mesh()
-                .x_desc(x_label)
-                .y_desc("display error, %")
-                .draw()
-                .map_err(err)?;
-            for (k, m) in methods.iter().enumerate() {
-                let c = COLOURS[k % COLOURS.len()];
-                let pts: Vec<(f64, f64)> = rows
-                    .iter()
-                    .filter(|r| &r.method == m)
-                    .map(|r| (x_of(r), r.display_percent))
-                    .collect();
-                chart
-                    .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
-                    .map_err(err)?
-                    .label(m.clone())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2))
-                    });
-                chart
-                    .draw_series(pts.iter().map(|p| Circle::new(*p, 4, c.filled())))
-                    .map_err(err)?;
-            }
-            let span = if log_x {
-                (x0.max(1e-7) * 0.5, x1.max(1e-6) * 2.0)
-            } else {
-                (0.0, (x1 * 1.1).max(1e-6))
-            };
-            chart
-                .draw_series(LineSeries::new(
-                    vec![(span.0, noise), (span.1, noise)],
-                    BLACK.stroke_width(1),
-                ))
-                .map_err(err)?
-                .label("noise floor")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK));
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(err)?;
-        }};
-    }
-    let mut b = ChartBuilder::on(&root);
-    b.margin(12)
-        .caption(title, ("sans-serif", 18))
-        .x_label_area_size(40)
-        .y_label_area_size(60);
-    if log_x {
-        let r = (x0.max(1e-7) * 0.5)..(x1.max(1e-6) * 2.0);
-        draw!(b.build_cartesian_2d(r.log_scale(), 0.0..y1).map_err(err)?);
-    } else {
-        draw!(
-            b.build_cartesian_2d(0.0..((x1 * 1.1).max(1e-6)), 0.0..y1)
-                .map_err(err)?
-        );
-    }
-    root.present().map_err(err)?;
-    Ok(())
-}
-
-/// `name.svg` and, with a font, `name.png` of one error plot.
-#[allow(clippy::too_many_arguments)]
-fn both(
-    name: &str,
-    rows: &[Row],
-    x_of: fn(&Row) -> f64,
-    label: &str,
-    log_x: bool,
-    noise: f64,
-    png: bool,
-    title: &str,
-) -> Result<Vec<Picture>> {
-    let (w, h) = (800u32, 520u32);
-    let mut svg = String::new();
-    scatter(
-        SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area(),
-        rows,
-        x_of,
-        label,
-        log_x,
-        noise,
-        title,
-    )?;
-    let mut written = vec![(format!("{name}.svg"), svg.into_bytes())];
-    if png {
-        let mut rgb = vec![0u8; (w * h * 3) as usize];
-        scatter(
-            BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area(),
-            rows,
-            x_of,
-            label,
-            log_x,
-            noise,
-            title,
-        )?;
-        written.push((format!("{name}.png"), png_bytes(&rgb, w, h)?));
-    }
-    Ok(written)
-}
-
-/// PNG bytes of an RGB8 picture.
-fn png_bytes(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>> {
-    let mut out = std::io::Cursor::new(Vec::new());
-    image::write_buffer_with_format(
-        &mut out,
-        rgb,
-        w,
-        h,
-        image::ExtendedColorType::Rgb8,
-        image::ImageFormat::Png,
-    )?;
-    Ok(out.into_inner())
-}
-
-/// The R_t values of the rows, as a title shows them.
-fn rts(rows: &[Row]) -> String {
-    let mut v: Vec<f64> = rows.iter().map(|r| r.rt).filter(|r| *r > 0.0).collect();
-    v.sort_by(f64::total_cmp);
-    v.dedup();
-    v.iter()
-        .map(|r| format!("{r}"))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-/// A picture's file name and bytes, written with the run's other outputs at its end.
-pub type Picture = (String, Vec<u8>);
-
-/// The file names [`plots`] makes (and [`sweep_plot`] with `sweep`), for checking before the run.
-pub fn plot_names(png: bool, sweep: bool) -> Vec<String> {
-    let mut stems = vec!["error_vs_placement_time", "error_vs_probes"];
-    if sweep {
-        stems.push("bake_error_vs_time");
-    }
-    let mut out = Vec::new();
-    for s in stems {
-        out.push(format!("{s}.svg"));
-        if png {
-            out.push(format!("{s}.png"));
-        }
-    }
-    out
-}
-
-/// The file name of the picture of `method` at `rt` (in the `layouts` folder).
-pub fn picture_name(method: &str, rt: f64) -> String {
-    format!("{method}_rt{rt:.2}.png")
-}
-
-/// The two error plots: against placement time (log) and against probe count, titled with
-/// the scene and the R_t values.
-pub fn plots(rows: &[Row], png: bool, scene: &str) -> Result<Vec<Picture>> {
-    let noise = rows.first().map_or(0.0, |r| r.noise_display_percent);
-    let r = rts(rows);
-    let mut written = both(
-        "error_vs_placement_time",
-        rows,
-        |r| r.placement_s.max(1e-6),
-        "placement time, s (log)",
-        true,
-        noise,
-        png,
-        &format!("{scene}: display error against placement time (R_t {r})"),
-    )?;
-    written.extend(both(
-        "error_vs_probes",
-        rows,
-        |r| r.probes as f64,
-        "probes",
-        false,
-        noise,
-        png,
-        &format!("{scene}: display error against probes kept (R_t {r})"),
-    )?);
-    Ok(written)
-}
-
-/// The sample sweep's plot: the dense bake's error against its time.
-pub fn sweep_plot(rows: &[SweepRow], noise: f64, png: bool, scene: &str) -> Result<Vec<Picture>> {
-    let as_rows: Vec<Row> = rows
+    let threads = rayon::current_num_threads();
+    let methods = specs
         .iter()
-        .map(|r| Row {
-            method: "dense bake".into(),
-            rt: 0.0,
-            probes: r.samples as usize,
-            target: r.samples as usize,
-            count_reason: None,
-            placement_s: r.bake_s,
-            total_s: r.bake_s,
-            display_percent: r.display_percent,
-            vvp21_percent: r.vvp21_percent,
-            vvp21_rgb_percent: 0.0,
-            relative_rmse: r.relative_rmse,
-            p95_percent: 0.0,
-            max_percent: 0.0,
-            noise_display_percent: noise,
-            noise_vvp21_percent: 0.0,
-            noise_relative_rmse: 0.0,
-        })
-        .collect();
-    both(
-        "bake_error_vs_time",
-        &as_rows,
-        |r| r.placement_s.max(1e-6),
-        "bake time, s (log)",
-        true,
-        noise,
-        png,
-        &format!("{scene}: the dense bake's display error against its time (samples sweep)"),
-    )
-}
-
-/// A top-down (x right, z down) PNG of a layout: scene triangles in grey, probes coloured by
-/// score (blue low, red high), the scene's footprint scaled to fill the picture with its aspect
-/// kept, and, when a font is registered, a caption and a colour key.
-pub fn top_down(
-    triangles: &[[glam::DVec3; 3]],
-    layout: &Layout,
-    caption: Option<&str>,
-) -> Result<Vec<u8>> {
-    let err = |e| anyhow::anyhow!("{e:?}");
-    let (w, h) = (640u32, 640u32);
-    let mut rgb = vec![0u8; (w * h * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let mut lo = glam::DVec2::splat(f64::INFINITY);
-        let mut hi = glam::DVec2::splat(f64::NEG_INFINITY);
-        for t in triangles {
-            for p in t {
-                lo = lo.min(glam::DVec2::new(p.x, p.z));
-                hi = hi.max(glam::DVec2::new(p.x, p.z));
-            }
-        }
-        for p in &layout.probes {
-            lo = lo.min(glam::DVec2::new(p.position[0], p.position[2]));
-            hi = hi.max(glam::DVec2::new(p.position[0], p.position[2]));
-        }
-        // Room for the caption above and the key below.
-        let (top, bottom, side) = (34.0, 34.0, 10.0);
-        let (aw, ah) = (w as f64 - 2.0 * side, h as f64 - top - bottom);
-        let size = (hi - lo).max(glam::DVec2::splat(1e-9));
-        let scale = (aw / size.x).min(ah / size.y);
-        let off = glam::DVec2::new(
-            side + (aw - size.x * scale) / 2.0,
-            top + (ah - size.y * scale) / 2.0,
-        );
-        let to = |x: f64, z: f64| -> (i32, i32) {
-            (
-                ((x - lo.x) * scale + off.x) as i32,
-                ((z - lo.y) * scale + off.y) as i32,
-            )
-        };
-        let grey = RGBAColor(90, 90, 90, 0.08);
-        for t in triangles {
-            let pts: Vec<(i32, i32)> = t.iter().map(|p| to(p.x, p.z)).collect();
-            root.draw(&Polygon::new(pts, grey.filled())).map_err(err)?;
-        }
-        let (smin, smax) = layout
-            .probes
-            .iter()
-            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), p| {
-                (a.min(p.score), b.max(p.score))
-            });
-        let colour = |t: f64| RGBColor((255.0 * t) as u8, 40, (255.0 * (1.0 - t)) as u8);
-        for p in &layout.probes {
-            let t = if smax > smin {
-                ((p.score - smin) / (smax - smin)) as f64
-            } else {
-                1.0
-            };
-            root.draw(&Circle::new(
-                to(p.position[0], p.position[2]),
-                3,
-                colour(t).filled(),
-            ))
-            .map_err(err)?;
-        }
-        if let Some(c) = caption {
-            let font = ("sans-serif", 16).into_font();
-            root.draw(&Text::new(c.to_string(), (10, 8), font.clone()))
-                .map_err(err)?;
-            // The key: a ramp from the lowest to the highest score.
-            let y = h as i32 - 24;
-            for k in 0..100 {
-                let x = 160 + 2 * k;
-                root.draw(&Rectangle::new(
-                    [(x, y), (x + 2, y + 12)],
-                    colour(k as f64 / 99.0).filled(),
-                ))
-                .map_err(err)?;
-            }
-            root.draw(&Text::new(
-                format!("score {smin:.3}"),
-                (70, y),
-                font.clone(),
-            ))
-            .map_err(err)?;
-            root.draw(&Text::new(format!("{smax:.3}"), (366, y), font))
-                .map_err(err)?;
-        }
-        root.present().map_err(err)?;
+        .map(|s| s.build(threads))
+        .collect::<Result<Vec<_>, _>>()?;
+    let refs: Vec<&dyn PlacementMethod> = methods.iter().map(|m| m.as_ref()).collect();
+    for rt in &a.rt {
+        lpnn_core::select::check_rt(*rt).with_context(|| format!("--rt {rt}"))?;
     }
-    png_bytes(&rgb, w, h)
+    // Text in PNG pictures needs a font (SVG does not).
+    let png = lpnn_bake::job::plots::register_font();
+    let settings = CompareSettings {
+        rts: a.rt.clone(),
+        samples_sweep: a.samples_sweep.clone(),
+        png,
+    };
+    let files: Vec<PathBuf> = file_names(&refs, &settings)
+        .iter()
+        .map(|f| a.out_dir.join(f))
+        .collect();
+    let folders = [a.out_dir.clone(), a.out_dir.join(PICTURES)];
+    let mut outputs = Outputs::check(&a.scene.source()?.files_read(), &files, &folders)?;
+    let chain = chain_settings(&a.lattice, &a.scene)?;
+    let eval = eval_settings(a.eps, a.ref_samples, chain.radiance.samples, &a.scene)?;
+    let level = a.scene.load(a.backend.choice(), &progress)?;
+    let backend = a.backend.open(&level)?;
+    let job = BakeJob {
+        eval,
+        chain,
+        cost: a.cost,
+        seed: a.scene.seed,
+        ..Default::default()
+    };
+    let done = compare(&level, backend.backend(), &job, &refs, &settings, &progress)
+        .map_err(crate::unlit_hint(&a.scene.scene))?;
+    crate::fell_back(&backend);
+    crate::streams::out(&done.to_string());
+    for (name, bytes) in done.files {
+        outputs.set(&a.out_dir.join(name), bytes)?;
+    }
+    outputs.commit()?;
+    if !png {
+        errln!(
+            "no DejaVu Sans font found: plots are written as SVG only (scripts/setup.sh installs fonts-dejavu-core)"
+        );
+    }
+    let plots = files.len() - done.pictures - 3;
+    errln!(
+        "wrote {}/compare.csv, compare.json, {plots} plots and {} layout pictures in {}",
+        a.out_dir.display(),
+        done.pictures,
+        a.out_dir.join(PICTURES).display()
+    );
+    Ok(())
 }

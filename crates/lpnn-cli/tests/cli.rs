@@ -546,7 +546,7 @@ fn scorer_errors_are_clear_and_touch_no_output() {
         (
             vec!["--method", "uniform", "--no-polish"],
             None,
-            "--no-polish is for the lpnn method, not uniform",
+            "--no-polish: the polish is lpnn's; uniform has none to leave out",
         ),
     ] {
         let r = bake(&extra, env);

@@ -255,8 +255,23 @@ pub enum MethodSpec {
     },
 }
 
-/// Every method's command-line name.
+/// Every method's name, as [`MethodSpec::parse`] takes it (and the command line's `--method`).
 pub const METHODS: [&str; 6] = ["lpnn", "greedy", "uniform", "random", "geometric", "dense"];
+
+/// A method that cannot be made as asked.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum MethodError {
+    #[error("unknown method {name:?}; methods: {}", METHODS.join(", "))]
+    Unknown { name: String },
+    #[error("a model ({}) is for the lpnn method, not {method}", .model.display())]
+    Model {
+        model: PathBuf,
+        method: &'static str,
+    },
+    #[error("the polish is lpnn's; {method} has none to leave out")]
+    Polish { method: &'static str },
+}
 
 impl MethodSpec {
     /// The method `name`; `model` and `rule` go to `lpnn` (a model given to another method is
@@ -265,7 +280,7 @@ impl MethodSpec {
         name: &str,
         model: Option<PathBuf>,
         rule: SelectRule,
-    ) -> Result<MethodSpec, String> {
+    ) -> Result<MethodSpec, MethodError> {
         let spec = match name {
             "dense" => MethodSpec::Dense,
             "uniform" => MethodSpec::Uniform,
@@ -282,43 +297,72 @@ impl MethodSpec {
                 });
             }
             _ => {
-                return Err(format!(
-                    "unknown method {name:?}; methods: {}",
-                    METHODS.join(", ")
-                ));
+                return Err(MethodError::Unknown {
+                    name: name.to_string(),
+                });
             }
         };
         match model {
-            Some(m) => Err(format!(
-                "--model {} is for the lpnn method, not {name}",
-                m.display()
-            )),
+            Some(model) => Err(MethodError::Model {
+                model,
+                method: spec.name(),
+            }),
             None => Ok(spec),
         }
     }
 
-    /// The same spec with lpnn's polish on (`polish`), refused for another method rather than
-    /// ignored.
-    pub fn with_polish(self, polish: bool) -> Result<MethodSpec, String> {
-        match (self, polish) {
-            (MethodSpec::Lpnn { model, rule, .. }, p) => Ok(MethodSpec::Lpnn {
+    /// The method's name, one of [`METHODS`].
+    pub fn name(&self) -> &'static str {
+        match self {
+            MethodSpec::Dense => "dense",
+            MethodSpec::Uniform => "uniform",
+            MethodSpec::Random => "random",
+            MethodSpec::Geometric => "geometric",
+            MethodSpec::Greedy => "greedy",
+            MethodSpec::Lpnn { .. } => "lpnn",
+        }
+    }
+
+    /// The same spec with lpnn's polish on or off; another method has no polish, and asking
+    /// for it there is refused rather than ignored.
+    pub fn with_polish(self, polish: bool) -> Result<MethodSpec, MethodError> {
+        match self {
+            MethodSpec::Lpnn { model, rule, .. } => Ok(MethodSpec::Lpnn {
                 model,
                 rule,
-                polish: p,
+                polish,
             }),
-            (s, false) => Ok(s),
-            (s, true) => {
-                let name = match s {
-                    MethodSpec::Dense => "dense",
-                    MethodSpec::Uniform => "uniform",
-                    MethodSpec::Random => "random",
-                    MethodSpec::Geometric => "geometric",
-                    MethodSpec::Greedy => "greedy",
-                    MethodSpec::Lpnn { .. } => unreachable!("matched above"),
-                };
-                Err(format!("--polish is for the lpnn method, not {name}"))
+            s => Err(MethodError::Polish { method: s.name() }),
+        }
+    }
+
+    /// The methods of a comparison: each of `names` (lpnn twice, its scores and selection alone
+    /// and, with `polish`, polished as `lpnn bake` places), then `model` as a second scorer in
+    /// the same two rows.
+    pub fn compare_set(
+        names: &[String],
+        model: Option<PathBuf>,
+        rule: SelectRule,
+        polish: bool,
+    ) -> Result<Vec<MethodSpec>, MethodError> {
+        let mut out = Vec::new();
+        let lpnn = |spec: MethodSpec, out: &mut Vec<MethodSpec>| -> Result<(), MethodError> {
+            out.push(spec.clone().with_polish(false)?);
+            if polish {
+                out.push(spec.with_polish(true)?);
+            }
+            Ok(())
+        };
+        for name in names.iter().map(|n| n.trim()).filter(|n| !n.is_empty()) {
+            match MethodSpec::parse(name, None, rule)? {
+                s @ MethodSpec::Lpnn { .. } => lpnn(s, &mut out)?,
+                s => out.push(s),
             }
         }
+        if let Some(m) = model {
+            lpnn(MethodSpec::parse("lpnn", Some(m), rule)?, &mut out)?;
+        }
+        Ok(out)
     }
 
     /// The method, loading its model (on `threads` onnxruntime threads) if it has one.

@@ -17,8 +17,9 @@ use anyhow::{Context, Result};
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::io::write_atomic;
+use lpnn_bake::job::compare::{Budgets, Study, study};
 use lpnn_bake::job::eval_points::EvalSettings;
-use lpnn_bake::job::{BakeJob, JobTarget, Prepared, lattice_eval_points, place, prepare};
+use lpnn_bake::job::{BakeJob, Prepared, lattice_eval_points, prepare};
 use lpnn_bake::trace::radiance::Tracer;
 use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::Density;
@@ -28,7 +29,7 @@ use lpnn_core::placement::{
     Needs, Placement, PlacementError, PlacementInput, PlacementMethod, Target, finish,
 };
 use lpnn_core::progress::Progress;
-use lpnn_core::select::{SelectRule, keep_count};
+use lpnn_core::select::SelectRule;
 use lpnn_score::MethodSpec;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -134,6 +135,8 @@ const NOISE: [Metric; 4] = [
     |c| c.noise_rmse,
 ];
 
+/// Every method at every R_t of [`RT_LEVELS`] on one level, through the study `lpnn compare`
+/// runs (each count at least the 4 a layout needs), as cells of the table.
 fn measure(
     name: &str,
     group: &'static str,
@@ -142,37 +145,42 @@ fn measure(
     seed: u64,
     out: &mut Vec<Cell>,
 ) -> Result<()> {
-    let n = p.positions.len();
-    for rt in RT_LEVELS {
-        let budget = keep_count(rt, n)?;
-        for (label, m) in methods {
-            let o = place(
-                p,
-                m.as_ref(),
-                JobTarget::Budget(budget.max(4)),
-                CostMode::Display,
-                seed,
-            )
-            .with_context(|| format!("{name}: {label} at R_t {rt}"))?;
-            let r = o.report.expect("evaluated");
-            out.push(Cell {
-                level: name.to_string(),
-                group,
-                method: label.to_string(),
-                rt,
-                probes: o.layout.probes.len(),
-                place_ms: 1e3 * o.placement.seconds,
-                display: r.layout.display_percent,
-                vvp21: r.layout.vvp21_percent,
-                vvp21_rgb: r.layout.vvp21_rgb_percent,
-                rmse: r.layout.relative_rmse,
-                noise_display: r.noise_floor.display_percent,
-                noise_vvp21: r.noise_floor.vvp21_percent,
-                noise_vvp21_rgb: r.noise_floor.vvp21_rgb_percent,
-                noise_rmse: r.noise_floor.relative_rmse,
-            });
-        }
-    }
+    let refs: Vec<&dyn PlacementMethod> = methods.iter().map(|(_, m)| m.as_ref()).collect();
+    let first = out.len();
+    let s = Study {
+        methods: &refs,
+        rts: &RT_LEVELS,
+        budgets: Budgets::AtLeastMinProbes,
+        cost: CostMode::Display,
+        seed,
+        bake_s: 0.0,
+    };
+    study(p, &s, |placed| {
+        let Some(r) = placed.output.report.as_ref() else {
+            return Err(lpnn_bake::job::JobError::NoEvalPoints);
+        };
+        out.push(Cell {
+            level: name.to_string(),
+            group,
+            method: methods[placed.index].0.to_string(),
+            rt: placed.rt,
+            probes: placed.output.layout.probes.len(),
+            place_ms: 1e3 * placed.output.placement.seconds,
+            display: r.layout.display_percent,
+            vvp21: r.layout.vvp21_percent,
+            vvp21_rgb: r.layout.vvp21_rgb_percent,
+            rmse: r.layout.relative_rmse,
+            noise_display: r.noise_floor.display_percent,
+            noise_vvp21: r.noise_floor.vvp21_percent,
+            noise_vvp21_rgb: r.noise_floor.vvp21_rgb_percent,
+            noise_rmse: r.noise_floor.relative_rmse,
+        });
+        Ok(())
+    })
+    .with_context(|| name.to_string())?;
+    // The table lists a level's cells R_t by R_t (the study goes method by method).
+    let rank = |c: &Cell| RT_LEVELS.iter().position(|r| *r == c.rt);
+    out[first..].sort_by_key(rank);
     Ok(())
 }
 

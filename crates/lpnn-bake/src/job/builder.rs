@@ -18,12 +18,11 @@
 //! ```
 
 use crate::backend::open::{self, Choice, OpenError};
-use crate::chain::{ChainError, check_lit};
+use crate::chain::ChainError;
+use crate::job::level::{LevelError, SceneSource, SkySource};
 use crate::job::{BakeJob, BakeOutput, JobError, JobTarget, bake_layout, check_method};
-use crate::scene::Scene;
-use crate::scene::import::{ImportOptions, load_with};
+use crate::scene::import::ImportOptions;
 use crate::trace::radiance::Tracer;
-use crate::trace::sky::Sky;
 use lpnn_core::candidates::Density;
 use lpnn_core::placement::PlacementMethod;
 use lpnn_core::progress::{Cancel, Observer, Progress, Silent};
@@ -35,8 +34,8 @@ use std::time::Instant;
 #[non_exhaustive]
 pub enum RunError {
     #[error(transparent)]
-    Import(#[from] crate::scene::import::error::ImportError),
-    #[error("the scene cannot be baked")]
+    Level(#[from] LevelError),
+    #[error("the bake's settings")]
     Chain(#[from] ChainError),
     #[error("no backend to bake on")]
     Backend(#[from] OpenError),
@@ -52,21 +51,14 @@ pub enum RunError {
     },
 }
 
-/// A level larger than this (metres) is probably authored in millimetres or centimetres.
-const LARGEST_LEVEL_M: f32 = 2000.0;
-/// A level smaller than this (metres) is probably not in metres.
-const SMALLEST_LEVEL_M: f32 = 0.05;
-
 /// One bake, configured by its methods; [`Bake::run`] does it.
 pub struct Bake<'a> {
-    scene: PathBuf,
+    source: SceneSource,
     /// Everything else `lpnn bake` takes, as the library's job ([`BakeJob`]); its references
     /// are set at run time to 4x the probes' directions unless [`Bake::ref_samples`] says.
     pub job: BakeJob,
     target: Option<JobTarget>,
     ref_samples: Option<u32>,
-    sky: Sky,
-    import: ImportOptions,
     backend: Choice,
     threads: Option<usize>,
     method: Option<Box<dyn PlacementMethod>>,
@@ -94,12 +86,10 @@ impl<'a> Bake<'a> {
     /// all cores, no sky.
     pub fn new(scene: impl AsRef<Path>) -> Bake<'static> {
         Bake {
-            scene: scene.as_ref().to_path_buf(),
+            source: SceneSource::new(scene),
             job: BakeJob::default(),
             target: None,
             ref_samples: None,
-            sky: Sky::None,
-            import: ImportOptions::default(),
             backend: Choice::Auto,
             threads: None,
             method: None,
@@ -163,18 +153,25 @@ impl<'a> Bake<'a> {
         self
     }
 
-    pub fn sky(mut self, sky: Sky) -> Self {
-        self.sky = sky;
+    pub fn sky(mut self, sky: SkySource) -> Self {
+        self.source.sky = sky;
         self
     }
 
     pub fn import_options(mut self, options: ImportOptions) -> Self {
-        self.import = options;
+        self.source.import = options;
+        self
+    }
+
+    /// The scene, sky and import options, as every command names them.
+    pub fn source(mut self, source: SceneSource) -> Self {
+        self.source = source;
         self
     }
 
     /// Bakes a scene with no light at all (every probe zero) instead of refusing it.
     pub fn allow_unlit(mut self) -> Self {
+        self.source.allow_unlit = true;
         self.job.chain.allow_unlit = true;
         self.job.eval.allow_unlit = true;
         self
@@ -259,19 +256,12 @@ impl<'a> Bake<'a> {
         if job.evaluate {
             job.eval.check()?;
         }
-        let stage = progress.start("import", None);
-        let scene = load_with(&self.scene, self.import)?;
-        drop(stage);
-        check_lit(&scene, &self.sky, job.chain.allow_unlit)?;
-        warn_scale(&scene, &self.scene, &progress);
-        let import_s = t0.elapsed().as_secs_f64();
-        progress.check().map_err(ChainError::from)?;
-        let t1 = Instant::now();
-        let stage = progress.start("bvh", None);
-        let bvh = open::scene_bvh(&scene, self.backend);
-        drop(stage);
-        let bvh_s = t1.elapsed().as_secs_f64();
-        let tracer = Tracer::new(&scene, &bvh, &self.sky);
+        let level = SceneSource {
+            allow_unlit: self.source.allow_unlit || job.chain.allow_unlit,
+            ..self.source.clone()
+        }
+        .load(self.backend, &progress)?;
+        let tracer = Tracer::new(&level.scene, &level.bvh, &level.sky);
         let opened = open::open(self.backend, &tracer)?;
         for w in &opened.warnings {
             progress.warning(w);
@@ -283,14 +273,14 @@ impl<'a> Bake<'a> {
             ));
         }
         let t = &mut output.layout.provenance.timings;
-        t.import_s = import_s;
-        t.bvh_s = bvh_s;
+        t.import_s = level.import_s;
+        t.bvh_s = level.bvh_s;
         t.total_s = t0.elapsed().as_secs_f64();
         Ok(BakeRun {
             output,
-            scene: self.scene.clone(),
-            triangles: scene.stats.triangles,
-            lights: scene.stats.lights,
+            scene: self.source.scene.clone(),
+            triangles: level.scene.stats.triangles,
+            lights: level.scene.stats.lights,
             target,
             cost: job.cost,
         })
@@ -309,26 +299,6 @@ fn default_method(threads: usize) -> Result<Box<dyn PlacementMethod>, RunError> 
 #[cfg(not(feature = "learned"))]
 fn default_method(_threads: usize) -> Result<Box<dyn PlacementMethod>, RunError> {
     Ok(Box::new(lpnn_core::placement::greedy::Greedy))
-}
-
-/// Warns of a scene whose size is not a level's in metres.
-fn warn_scale(scene: &Scene, path: &Path, progress: &Progress) {
-    let size = (scene.bounds_max - scene.bounds_min).max_element();
-    if size > LARGEST_LEVEL_M {
-        progress.warning(&format!(
-            "{} is {size:.0} m across. glTF is in metres: a level authored in millimetres or \
-             centimetres reads 1000 or 100 times too large. Rescale it at export; the lattice's \
-             spacing and bounds are read in the scene's units, as metres",
-            path.display()
-        ));
-    } else if size < SMALLEST_LEVEL_M {
-        progress.warning(&format!(
-            "{} is {:.1} mm across: is it a level in metres? The lattice's spacing and bounds are \
-             read in the scene's units, as metres",
-            path.display(),
-            size * 1000.0
-        ));
-    }
 }
 
 impl std::fmt::Display for BakeRun {

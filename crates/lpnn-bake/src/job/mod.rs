@@ -17,7 +17,12 @@
 //! ```
 
 pub mod builder;
+pub mod compare;
 pub mod eval_points;
+pub mod features;
+pub mod level;
+pub mod plots;
+pub mod table;
 
 use crate::backend::BakeBackend;
 use crate::chain::{ChainError, ChainSettings, bake_candidates};
@@ -546,10 +551,77 @@ pub fn bake_layout(
     place(&p, method, job.target, job.cost, job.seed)
 }
 
-/// A layout measured by [`evaluate_probes`]: its EPs and its report at them.
+/// A layout measured by [`evaluate_probes`]: its EPs and its report at them; `Display` is the
+/// table `lpnn eval` prints.
 pub struct ProbeEvaluation {
     pub eps: crate::job::eval_points::EvalPoints,
     pub report: Report,
+    pub probes: usize,
+    pub ref_samples: u32,
+    pub bounces: u32,
+}
+
+impl std::fmt::Display for ProbeEvaluation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (l, n) = (&self.report.layout, &self.report.noise_floor);
+        writeln!(
+            f,
+            "{} probes, {} EPs, reference {} samples x {} bounces",
+            self.probes,
+            self.eps.positions.len(),
+            self.ref_samples,
+            self.bounces
+        )?;
+        writeln!(f, "{:<28}{:>12}{:>14}", "metric", "layout", "noise floor")?;
+        for (name, x, y) in [
+            (
+                "display error % (headline)",
+                l.display_percent,
+                n.display_percent,
+            ),
+            (
+                "VVP21 cost (chrominance) %",
+                l.vvp21_percent,
+                n.vvp21_percent,
+            ),
+            (
+                "VVP21 cost (luminance) %",
+                l.vvp21_luminance_percent,
+                n.vvp21_luminance_percent,
+            ),
+            (
+                "VVP21 cost (RGB) %",
+                l.vvp21_rgb_percent,
+                n.vvp21_rgb_percent,
+            ),
+            ("relative RMSE", l.relative_rmse, n.relative_rmse),
+            ("per-EP cost p95 %", l.p95_percent, n.p95_percent),
+            ("per-EP cost max %", l.max_percent, n.max_percent),
+        ] {
+            writeln!(f, "{name:<28}{x:>12.4}{y:>14.4}")?;
+        }
+        if self.report.below_noise_floor {
+            writeln!(
+                f,
+                "the layout's error is below the noise floor: it cannot be told from Monte Carlo noise"
+            )?;
+        }
+        Ok(())
+    }
+}
+
+impl ProbeEvaluation {
+    /// `lpnn eval --json`: the layout's name, counts, the report and the seconds it took.
+    pub fn to_json(&self, layout: &std::path::Path, seconds: f64) -> serde_json::Value {
+        serde_json::json!({
+            "layout": layout.display().to_string(),
+            "probes": self.probes,
+            "eps": self.eps.positions.len(),
+            "ref_samples": self.ref_samples,
+            "report": self.report,
+            "seconds": seconds,
+        })
+    }
 }
 
 /// What `lpnn eval` does: EPs in free space inside `probes.bounds`, baked with `settings` (seed
@@ -580,7 +652,13 @@ pub fn evaluate_probes(
     let report =
         crate::job::eval_points::evaluate(&probes.positions, &probes.sh, &eps, settings.seed)?;
     check_report(&report)?;
-    Ok(ProbeEvaluation { eps, report })
+    Ok(ProbeEvaluation {
+        eps,
+        report,
+        probes: probes.positions.len(),
+        ref_samples: settings.ref_samples,
+        bounces: settings.bounces,
+    })
 }
 
 /// One dense bake of [`sample_sweep`]: every free candidate kept, baked at `samples`

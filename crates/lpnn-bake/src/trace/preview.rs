@@ -54,6 +54,45 @@ pub fn preview_camera(tracer: &Tracer) -> Camera {
     }
 }
 
+/// The most paths a preview traces (width x height x spp): beyond it a CPU takes hours.
+pub const MAX_PATHS: u64 = 1 << 30;
+
+/// Why a preview was not made.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PreviewError {
+    #[error(
+        "{width}x{height} at {spp} paths per pixel is {paths} paths, more than 2^30 (hours on a CPU): fewer paths per pixel or a smaller picture"
+    )]
+    TooManyPaths {
+        width: u32,
+        height: u32,
+        spp: u32,
+        paths: u64,
+    },
+    #[error("the preview was {0}")]
+    Cancelled(#[from] Cancelled),
+}
+
+/// The preview as PNG bytes, its size checked against [`MAX_PATHS`] first.
+pub fn render_png(
+    tracer: &Tracer,
+    settings: &PreviewSettings,
+    progress: &Progress,
+) -> Result<Vec<u8>, PreviewError> {
+    let paths = settings.width as u64 * settings.height as u64 * settings.spp as u64;
+    if paths > MAX_PATHS {
+        return Err(PreviewError::TooManyPaths {
+            width: settings.width,
+            height: settings.height,
+            spp: settings.spp,
+            paths,
+        });
+    }
+    let px = render_linear(tracer, settings, progress)?;
+    Ok(png(&px, settings.width, settings.height))
+}
+
 /// Renders linear RGB, row-major from the top-left, ticking a stage "preview" of one step a
 /// row; a cancelled render stops tracing and returns [`Cancelled`].
 pub fn render_linear(

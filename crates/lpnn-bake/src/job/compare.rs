@@ -1,0 +1,269 @@
+//! The comparison study: every method at every R_t on the same prepared candidates and
+//! evaluation points, each with its own placement time ([`study`], which `lpnn compare` and the
+//! model card's quality table both call), and `lpnn compare`'s whole run ([`compare`]): the
+//! study, a dense-bake sample sweep, the tables, plots and a picture of each layout, returned
+//! as files for the caller to write.
+
+use crate::backend::BakeBackend;
+use crate::job::level::Level;
+use crate::job::plots::{self, PlotError};
+use crate::job::table::{self, Row, Table};
+use crate::job::{
+    BakeJob, BakeOutput, JobError, JobTarget, Prepared, SweepPoint, needs_of, place, prepare,
+    sample_sweep,
+};
+use crate::trace::radiance::Tracer;
+use glam::DVec3;
+use lpnn_core::candidates::ClassCounts;
+use lpnn_core::eval::CostMode;
+use lpnn_core::placement::{MIN_PROBES, PlacementMethod};
+use lpnn_core::progress::Progress;
+use lpnn_core::select::keep_count;
+use std::path::PathBuf;
+
+/// How an R_t becomes a method's target in a study.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Budgets {
+    /// The R_t itself: a count under [`MIN_PROBES`] is an error (`lpnn compare`).
+    Rt,
+    /// The R_t's count, raised to [`MIN_PROBES`] (the quality table's small levels).
+    AtLeastMinProbes,
+}
+
+/// One method at one R_t of a study, with its layout.
+pub struct Placed<'m> {
+    pub method: &'m dyn PlacementMethod,
+    /// The method's place in the study's list.
+    pub index: usize,
+    pub rt: f64,
+    pub row: Row,
+    pub output: BakeOutput,
+}
+
+/// A study: methods, R_t values and how they become targets, the cost error-driven methods
+/// minimise, the seed, and the shared bake's seconds (added to each row's total).
+pub struct Study<'a, 'm> {
+    pub methods: &'a [&'m dyn PlacementMethod],
+    pub rts: &'a [f64],
+    pub budgets: Budgets,
+    pub cost: CostMode,
+    pub seed: u64,
+    pub bake_s: f64,
+}
+
+/// Places every method of `s` at every R_t on `p` (a method that keeps every candidate once,
+/// at R_t 0), measures each at `p`'s evaluation points, and hands each result to `each` in
+/// method order, then R_t order.
+pub fn study<'m>(
+    p: &Prepared,
+    s: &Study<'_, 'm>,
+    mut each: impl FnMut(Placed<'m>) -> Result<(), JobError>,
+) -> Result<(), JobError> {
+    let (rts, budgets, cost, seed, bake_s) = (s.rts, s.budgets, s.cost, s.seed, s.bake_s);
+    let methods = s.methods;
+    let n = p.positions.len();
+    for (index, &m) in methods.iter().enumerate() {
+        let these: &[f64] = if m.keeps_all() { &[0.0] } else { rts };
+        for &rt in these {
+            let target = match budgets {
+                _ if m.keeps_all() => JobTarget::Rt(rt),
+                Budgets::Rt => JobTarget::Rt(rt),
+                Budgets::AtLeastMinProbes => JobTarget::Budget(keep_count(rt, n)?.max(MIN_PROBES)),
+            };
+            let output = place(p, m, target, cost, seed)?;
+            let Some(r) = output.report.as_ref() else {
+                return Err(JobError::NoEvalPoints);
+            };
+            let t = &output.layout.provenance.timings;
+            let row = Row::new(
+                m.name(),
+                rt,
+                (output.layout.probes.len(), keep_count(rt, n)?),
+                output.placement.details.as_ref(),
+                t.placement_s,
+                bake_s + t.placement_s + t.tetrahedralize_s,
+                r,
+            );
+            each(Placed {
+                method: m,
+                index,
+                rt,
+                row,
+                output,
+            })?;
+        }
+    }
+    Ok(())
+}
+
+/// What `lpnn compare` varies besides the methods.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CompareSettings {
+    pub rts: Vec<f64>,
+    /// Dense bakes at these sample counts, each measured at the same EPs (empty: none).
+    pub samples_sweep: Vec<u32>,
+    /// PNG plots and pictures besides SVG (needs a font: [`plots::register_font`]).
+    pub png: bool,
+}
+
+/// Why a comparison failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CompareError {
+    #[error(transparent)]
+    Job(#[from] JobError),
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+}
+
+/// A comparison: its rows, the sweep, and every file it makes, by path relative to the
+/// output folder.
+pub struct Compared {
+    pub rows: Vec<Row>,
+    pub sweep: Vec<SweepPoint>,
+    pub counts: ClassCounts,
+    pub bake_s: f64,
+    pub files: Vec<(PathBuf, Vec<u8>)>,
+    /// Layout pictures among the files.
+    pub pictures: usize,
+}
+
+/// The layouts' pictures' folder, inside the output folder.
+pub const PICTURES: &str = "layouts";
+
+/// Every file [`compare`] makes, relative to the output folder (to check before any work).
+pub fn file_names(methods: &[&dyn PlacementMethod], settings: &CompareSettings) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = ["compare.csv", "compare.md", "compare.json"]
+        .iter()
+        .map(PathBuf::from)
+        .collect();
+    files.extend(
+        plots::plot_names(settings.png, !settings.samples_sweep.is_empty())
+            .into_iter()
+            .map(PathBuf::from),
+    );
+    for m in methods {
+        let these: &[f64] = if m.keeps_all() { &[0.0] } else { &settings.rts };
+        for rt in these {
+            files.push(PathBuf::from(PICTURES).join(plots::picture_name(m.name(), *rt)));
+        }
+    }
+    files
+}
+
+/// `lpnn compare` on `level`: one bake of what `methods` need, every method at every R_t of
+/// `settings`, the sweep, tables, plots and pictures.
+pub fn compare(
+    level: &Level,
+    backend: &dyn BakeBackend,
+    job: &BakeJob,
+    methods: &[&dyn PlacementMethod],
+    settings: &CompareSettings,
+    progress: &Progress,
+) -> Result<Compared, CompareError> {
+    let job = BakeJob {
+        evaluate: true,
+        ..job.clone()
+    };
+    let tracer = Tracer::new(&level.scene, &level.bvh, &level.sky);
+    let needs = needs_of(methods, JobTarget::Rt(0.5));
+    let p = prepare(&tracer, backend, &job, needs, progress)?;
+    let bake_s = p.set.timings.classify_s
+        + p.set.timings.radiance_s
+        + p.set.timings.features_s
+        + p.eval_points_s;
+    let scene = &level.scene;
+    let triangles: Vec<[DVec3; 3]> = scene
+        .positions
+        .iter()
+        .map(|t| t.map(|q| scene.to_world(q)))
+        .collect();
+    let scene_name = scene.source.file_name().map_or_else(
+        || scene.source.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    let mut rows = Vec::new();
+    let mut files = Vec::new();
+    let mut plot_error = None;
+    let s = Study {
+        methods,
+        rts: &settings.rts,
+        budgets: Budgets::Rt,
+        cost: job.cost,
+        seed: job.seed,
+        bake_s,
+    };
+    study(&p, &s, |placed| {
+        let name = placed.method.name();
+        let caption = format!(
+            "{scene_name}: {name}, R_t {}, {} probes; display error {:.2}%",
+            placed.rt,
+            placed.output.layout.probes.len(),
+            placed.row.display_percent
+        );
+        match plots::top_down(
+            &triangles,
+            &placed.output.layout,
+            settings.png.then_some(caption.as_str()),
+        ) {
+            Ok(picture) => files.push((
+                PathBuf::from(PICTURES).join(plots::picture_name(name, placed.rt)),
+                picture,
+            )),
+            Err(e) => plot_error = plot_error.take().or(Some(e)),
+        }
+        rows.push(placed.row);
+        Ok(())
+    })?;
+    if let Some(e) = plot_error {
+        return Err(e.into());
+    }
+    let pictures = files.len();
+    let sweep = sample_sweep(&tracer, backend, &p, &settings.samples_sweep, job.seed)?;
+    files.push(("compare.csv".into(), table::csv(&rows).into_bytes()));
+    files.push(("compare.md".into(), table::markdown(&rows).into_bytes()));
+    let json = serde_json::json!({
+        "scene": scene.source.display().to_string(),
+        "candidates": p.set.counts,
+        "eps": job.eval.eps,
+        "bake_s": bake_s,
+        "rows": rows,
+        "samples_sweep": sweep,
+    });
+    files.push((
+        "compare.json".into(),
+        serde_json::to_vec_pretty(&json).expect("the comparison serialises"),
+    ));
+    let mut drawn = plots::plots(&rows, settings.png, &scene_name)?;
+    if !sweep.is_empty() {
+        let noise = p
+            .eval
+            .as_ref()
+            .map_or(0.0, |e| e.noise_floor().display_percent);
+        drawn.extend(plots::sweep_plot(&sweep, noise, settings.png, &scene_name)?);
+    }
+    files.extend(drawn.into_iter().map(|(n, b)| (PathBuf::from(n), b)));
+    Ok(Compared {
+        rows,
+        sweep,
+        counts: p.set.counts,
+        bake_s,
+        files,
+        pictures,
+    })
+}
+
+impl std::fmt::Display for Compared {
+    /// The table, then a line per dense bake of the sweep.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", Table(&self.rows))?;
+        for r in &self.sweep {
+            writeln!(
+                f,
+                "dense bake at {} samples: {:.2} s, relative RMSE {:.4}",
+                r.samples, r.bake_s, r.relative_rmse
+            )?;
+        }
+        Ok(())
+    }
+}

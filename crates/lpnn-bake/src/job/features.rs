@@ -1,0 +1,73 @@
+//! `lpnn features`: the candidates of a level with their SH and features, for training and
+//! inspection, and the summary the command prints.
+
+use crate::backend::BakeBackend;
+use crate::chain::{CandidateSet, ChainError, ChainSettings, bake_candidates};
+use crate::job::level::Level;
+use crate::scene::ImportStats;
+use crate::trace::radiance::Tracer;
+use lpnn_core::progress::Progress;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// The candidates of one level, and what the summary says of the level and the stages.
+pub struct FeaturesRun {
+    pub set: CandidateSet,
+    pub scene: PathBuf,
+    pub stats: ImportStats,
+    pub import_s: f64,
+    pub bvh_s: f64,
+    /// Import to the end of the features, seconds.
+    pub total_s: f64,
+}
+
+/// Classifies, bakes and featurizes `level`'s candidates with `settings`.
+pub fn bake_features(
+    level: &Level,
+    backend: &dyn BakeBackend,
+    settings: &ChainSettings,
+    progress: &Progress,
+) -> Result<FeaturesRun, ChainError> {
+    let t0 = Instant::now();
+    let tracer = Tracer::new(&level.scene, &level.bvh, &level.sky);
+    let set = bake_candidates(&tracer, backend, settings, progress)?;
+    Ok(FeaturesRun {
+        set,
+        scene: level.scene.source.clone(),
+        stats: level.scene.stats,
+        import_s: level.import_s,
+        bvh_s: level.bvh_s,
+        total_s: level.import_s + level.bvh_s + t0.elapsed().as_secs_f64(),
+    })
+}
+
+impl std::fmt::Display for FeaturesRun {
+    /// The level, the candidates by class, what the import skipped, the stage times.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (s, c, t) = (&self.stats, &self.set.counts, &self.set.timings);
+        writeln!(
+            f,
+            "{}: {} triangles, {} lights; {} candidates: {} free, {} inside geometry, {} enclosed and {} at a light (left out)",
+            self.scene.display(),
+            s.triangles,
+            s.lights,
+            c.total,
+            c.free,
+            c.inside_geometry,
+            c.enclosed,
+            c.at_light
+        )?;
+        if s.skipped_point_line_primitives + s.skipped_degenerate_triangles > 0 {
+            writeln!(
+                f,
+                "skipped {} point/line primitives and {} zero-area triangles",
+                s.skipped_point_line_primitives, s.skipped_degenerate_triangles
+            )?;
+        }
+        write!(
+            f,
+            "import {:.2}s, bvh {:.2}s, classify {:.2}s, radiance {:.2}s, features {:.2}s, total {:.2}s",
+            self.import_s, self.bvh_s, t.classify_s, t.radiance_s, t.features_s, self.total_s
+        )
+    }
+}
