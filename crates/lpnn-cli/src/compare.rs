@@ -1,23 +1,24 @@
 //! `lpnn compare`: the library's comparison study, its files written together at the end.
 
-use crate::{BackendArgs, LatticeArgs, MAX_SAMPLES, SceneArgs, chain_settings, eval_settings};
 use anyhow::{Context, Result};
 use lpnn_bake::io::Outputs;
 use lpnn_bake::job::BakeJob;
 use lpnn_bake::job::compare::{CompareSettings, PICTURES, compare, file_names};
+use lpnn_bake::job::options::{BackendOptions, EvalOptions, LatticeOptions, SceneOptions};
 use lpnn_core::placement::PlacementMethod;
 use lpnn_core::progress::Progress;
-use lpnn_score::MethodSpec;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct CompareArgs {
     #[command(flatten)]
-    scene: SceneArgs,
+    scene: SceneOptions,
     #[command(flatten)]
-    backend: BackendArgs,
+    backend: BackendOptions,
     #[command(flatten)]
-    lattice: LatticeArgs,
+    lattice: LatticeOptions,
+    #[command(flatten)]
+    eval: EvalOptions,
     /// Methods, comma-separated.
     #[arg(
         long,
@@ -32,8 +33,7 @@ pub struct CompareArgs {
     /// Selection rule of the lpnn rows: spread or top.
     #[arg(long, default_value = "spread")]
     select: lpnn_core::select::SelectRule,
-    /// Leave out the polished lpnn rows (`lpnn+polish`, what `lpnn bake` places by default);
-    /// the lpnn rows without the polish are always there.
+    /// Leave out the polished lpnn rows (`lpnn+polish`, what `lpnn bake` places by default).
     #[arg(long)]
     no_polish: bool,
     /// R_t values, comma-separated (dense is run once, at 0).
@@ -47,12 +47,6 @@ pub struct CompareArgs {
     /// Also bake the dense field at these sample counts and plot its error against its time.
     #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u32).range(1..))]
     samples_sweep: Vec<u32>,
-    /// Evaluation points (each method is measured at the same ones).
-    #[arg(long, default_value_t = 256)]
-    eps: usize,
-    /// Directions of the reference bake (default: 4x --samples).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=MAX_SAMPLES))]
-    ref_samples: Option<u32>,
     /// Greedy's objective: display (the headline), rgb, luminance or chrominance.
     #[arg(long, default_value = "display")]
     cost: lpnn_core::eval::CostMode,
@@ -62,27 +56,29 @@ pub struct CompareArgs {
 }
 
 pub fn run(a: CompareArgs, progress: Progress) -> Result<()> {
-    let specs = MethodSpec::compare_set(&a.methods, a.model.clone(), a.select, !a.no_polish)
+    let (rule, polish) = (a.select, !a.no_polish);
+    let specs = lpnn_score::MethodSpec::compare_set(&a.methods, a.model.clone(), rule, polish)
         .context("--methods")?;
-    anyhow::ensure!(
-        !specs.is_empty(),
-        "--methods: name at least one of {}",
-        lpnn_score::METHODS.join(", ")
-    );
     let threads = rayon::current_num_threads();
     let methods = specs
         .iter()
         .map(|s| s.build(threads))
         .collect::<Result<Vec<_>, _>>()?;
     let refs: Vec<&dyn PlacementMethod> = methods.iter().map(|m| m.as_ref()).collect();
+    anyhow::ensure!(
+        !refs.is_empty(),
+        "--methods: name at least one of {}",
+        lpnn_score::METHODS.join(", ")
+    );
     for rt in &a.rt {
         lpnn_core::select::check_rt(*rt).with_context(|| format!("--rt {rt}"))?;
     }
     // Text in PNG pictures needs a font (SVG does not).
     let png = lpnn_bake::job::plots::register_font();
+    let (rts, samples_sweep) = (a.rt.clone(), a.samples_sweep.clone());
     let settings = CompareSettings {
-        rts: a.rt.clone(),
-        samples_sweep: a.samples_sweep.clone(),
+        rts,
+        samples_sweep,
         png,
     };
     let files: Vec<PathBuf> = file_names(&refs, &settings)
@@ -91,10 +87,10 @@ pub fn run(a: CompareArgs, progress: Progress) -> Result<()> {
         .collect();
     let folders = [a.out_dir.clone(), a.out_dir.join(PICTURES)];
     let mut outputs = Outputs::check(&a.scene.source()?.files_read(), &files, &folders)?;
-    let chain = chain_settings(&a.lattice, &a.scene)?;
-    let eval = eval_settings(a.eps, a.ref_samples, chain.radiance.samples, &a.scene)?;
-    let level = a.scene.load(a.backend.choice(), &progress)?;
-    let backend = a.backend.open(&level)?;
+    let chain = a.lattice.chain(&a.scene)?;
+    let eval = a.eval.settings(chain.radiance.samples, &a.scene)?;
+    let level = crate::load(&a.scene, a.backend.backend, &progress)?;
+    let backend = crate::open_backend(a.backend.backend, &level)?;
     let job = BakeJob {
         eval,
         chain,
@@ -115,12 +111,12 @@ pub fn run(a: CompareArgs, progress: Progress) -> Result<()> {
             "no DejaVu Sans font found: plots are written as SVG only (scripts/setup.sh installs fonts-dejavu-core)"
         );
     }
-    let plots = files.len() - done.pictures - 3;
-    errln!(
-        "wrote {}/compare.csv, compare.json, {plots} plots and {} layout pictures in {}",
-        a.out_dir.display(),
+    let (dir, plots) = (a.out_dir.display(), files.len() - done.pictures - 3);
+    let pictures = format!(
+        "{} layout pictures in {}",
         done.pictures,
         a.out_dir.join(PICTURES).display()
     );
+    errln!("wrote {dir}/compare.csv, compare.json, {plots} plots and {pictures}");
     Ok(())
 }

@@ -1,8 +1,8 @@
 //! `lpnn eval`: a layout's error at evaluation points, as the library reports it.
 
-use crate::{BackendArgs, MAX_SAMPLES, SceneArgs, eval_settings};
 use anyhow::{Context, Result};
 use lpnn_bake::job::eval_points::EvalSettings;
+use lpnn_bake::job::options::{BackendOptions, EvalOptions, SceneOptions};
 use lpnn_core::progress::Progress;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -10,19 +10,15 @@ use std::time::Instant;
 #[derive(clap::Args)]
 pub struct EvalArgs {
     #[command(flatten)]
-    scene: SceneArgs,
+    scene: SceneOptions,
     #[command(flatten)]
-    backend: BackendArgs,
+    backend: BackendOptions,
     /// The layout from `lpnn bake`, or a candidates file from `lpnn features` (its free
     /// candidates are the probes).
     #[arg(long)]
     layout: PathBuf,
-    /// Evaluation points.
-    #[arg(long, default_value_t = 256)]
-    eps: usize,
-    /// Directions of the reference bake (default: 4x the layout's).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=MAX_SAMPLES))]
-    ref_samples: Option<u32>,
+    #[command(flatten)]
+    eval: EvalOptions,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -30,7 +26,7 @@ pub struct EvalArgs {
 
 pub fn run(a: EvalArgs, progress: Progress) -> Result<()> {
     let t0 = Instant::now();
-    let level = a.scene.load(a.backend.choice(), &progress)?;
+    let level = crate::load(&a.scene, a.backend.backend, &progress)?;
     let scene = &level.scene;
     let bounds = (
         scene.to_world(scene.bounds_min),
@@ -43,25 +39,28 @@ pub fn run(a: EvalArgs, progress: Progress) -> Result<()> {
             a.layout.display()
         );
     }
+    let bounces = a.scene.bounces.unwrap_or(layout.bounces);
+    let base = a.eval.settings(layout.samples, &a.scene)?;
     let settings = EvalSettings {
-        bounces: a.scene.bounces.unwrap_or(layout.bounces),
+        bounces,
         seed: a.scene.seed,
-        ..eval_settings(a.eps, a.ref_samples, layout.samples, &a.scene)?
+        ..base
     };
-    let backend = a.backend.open(&level)?;
+    let backend = crate::open_backend(a.backend.backend, &level)?;
     let tracer = lpnn_bake::trace::Tracer::new(scene, &level.bvh, &level.sky);
     let done =
         lpnn_bake::job::evaluate_probes(&tracer, backend.backend(), &layout, &settings, &progress)
             .map_err(crate::unlit_hint(&a.scene.scene))
             .with_context(|| format!("{} in {}", a.layout.display(), a.scene.scene.display()))?;
     crate::fell_back(&backend);
+    let seconds = t0.elapsed().as_secs_f64();
     match a.json {
         true => outln!(
             "{}",
-            serde_json::to_string_pretty(&done.to_json(&a.layout, t0.elapsed().as_secs_f64()))?
+            serde_json::to_string_pretty(&done.to_json(&a.layout, seconds))?
         ),
         false => crate::streams::out(&done.to_string()),
     }
-    errln!("eval took {:.2}s", t0.elapsed().as_secs_f64());
+    errln!("eval took {seconds:.2}s");
     Ok(())
 }

@@ -9,15 +9,12 @@ mod features;
 mod preview;
 
 use anyhow::{Context, Result};
-use clap::{Args, Parser, Subcommand};
+use clap::{Parser, Subcommand};
 use lpnn_bake::backend::open::{Choice, Opened, open};
-use lpnn_bake::job::level::{Level, SceneSource, SkySource};
+use lpnn_bake::job::level::Level;
+use lpnn_bake::job::options::SceneOptions;
 use lpnn_bake::trace::radiance::Tracer;
 use lpnn_core::progress::Progress;
-use std::path::PathBuf;
-
-/// The `--samples` and `--ref-samples` limit, as clap's range takes it.
-const MAX_SAMPLES: i64 = lpnn_core::sphere::MAX_SAMPLES as i64;
 
 #[derive(Parser)]
 #[command(
@@ -57,122 +54,20 @@ enum Command {
     Eval(eval::EvalArgs),
 }
 
-#[derive(Args)]
-struct SceneArgs {
-    /// The level, glTF 2.0 (.gltf or .glb). Axes and units are glTF's: +Y up, metres.
-    #[arg(long)]
-    scene: PathBuf,
-    /// Constant sky radiance for rays that leave the scene, "R,G,B" (default: no sky, black).
-    #[arg(
-        long,
-        conflicts_with = "env",
-        value_delimiter = ',',
-        allow_hyphen_values = true
-    )]
-    sky: Option<Vec<f64>>,
-    /// Equirectangular OpenEXR environment for rays that leave the scene.
-    #[arg(long)]
-    env: Option<PathBuf>,
-    /// Seed of every random choice (a whole number, 0 to 2^64 - 1).
-    #[arg(long, default_value_t = 0, value_parser = parse_seed)]
-    seed: u64,
-    /// Surface bounces of light followed (default 2; `eval` defaults to the layout's).
-    #[arg(long)]
-    bounces: Option<u32>,
-    /// Bake even a scene with no light at all (no lights, no emissive surface, no sky), whose
-    /// probes are all zero and whose every error reads 0%.
-    #[arg(long)]
-    allow_unlit: bool,
-    /// Read buffer and image URIs that leave the scene's folder (refused by default).
-    #[arg(long)]
-    allow_outside_uris: bool,
+/// The level, imported and ready to trace on `backend` (unlit scenes named with what to do).
+fn load(scene: &SceneOptions, backend: Choice, progress: &Progress) -> Result<Level> {
+    Ok(scene
+        .source()?
+        .load(backend, progress)
+        .map_err(unlit_hint(&scene.scene))?)
 }
 
-#[derive(Args)]
-struct BackendArgs {
-    /// Baking backend. `auto` leaves out software adapters such as lavapipe, which are slower
-    /// than the CPU backend; `gpu` takes them.
-    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
-    backend: BackendChoice,
-}
-
-/// Where the bake runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-enum BackendChoice {
-    /// A hardware GPU when there is one (Vulkan), the CPU otherwise or when the GPU fails.
-    Auto,
-    Cpu,
-    /// Any Vulkan adapter, software ones (lavapipe) included; its failures are errors.
-    Gpu,
-}
-
-#[derive(Args)]
-struct LatticeArgs {
-    /// Candidate spacing, metres.
-    #[arg(long, conflicts_with = "resolution")]
-    spacing: Option<f32>,
-    /// Candidate cells along the longest axis of the bounds (default 16 when no spacing).
-    #[arg(long)]
-    resolution: Option<u32>,
-    /// Candidate box in world metres, "minx,miny,minz,maxx,maxy,maxz" (default: the scene's bounds).
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
-    bounds: Option<Vec<f64>>,
-    /// Directions per candidate (1 to 1048576).
-    #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u32).range(1..=MAX_SAMPLES))]
-    samples: u32,
-}
-
-/// A seed: any whole number from 0 to 2^64 - 1, said so when it is not one.
-fn parse_seed(s: &str) -> Result<u64, String> {
-    s.trim()
-        .parse::<u64>()
-        .map_err(|_| format!("a seed is a whole number from 0 to {}", u64::MAX))
-}
-
-impl SceneArgs {
-    fn source(&self) -> Result<SceneSource> {
-        if let Some(c) = self.sky.as_ref().filter(|c| c.len() != 3) {
-            anyhow::bail!("--sky {c:?}: expected 3 finite comma-separated numbers (R,G,B)");
-        }
-        Ok(SceneSource {
-            scene: self.scene.clone(),
-            sky: match (&self.sky, &self.env) {
-                (Some(c), _) => SkySource::Constant([c[0], c[1], c[2]]),
-                (None, Some(p)) => SkySource::Env(p.clone()),
-                (None, None) => SkySource::None,
-            },
-            import: lpnn_bake::scene::import::ImportOptions {
-                allow_outside_folder: self.allow_outside_uris,
-            },
-            allow_unlit: self.allow_unlit,
-        })
-    }
-
-    /// The level, imported and ready to trace on `backend` (unlit scenes named with what to
-    /// do).
-    fn load(&self, backend: Choice, progress: &Progress) -> Result<Level> {
-        self.source()?
-            .load(backend, progress)
-            .map_err(unlit_hint(&self.scene))
-    }
-}
-
-impl BackendArgs {
-    fn choice(&self) -> Choice {
-        match self.backend {
-            BackendChoice::Auto => Choice::Auto,
-            BackendChoice::Cpu => Choice::Cpu,
-            BackendChoice::Gpu => Choice::Gpu,
-        }
-    }
-
-    /// The backend `--backend` asks for, its warnings printed.
-    fn open(&self, level: &Level) -> Result<Opened> {
-        let tracer = Tracer::new(&level.scene, &level.bvh, &level.sky);
-        let opened = open(self.choice(), &tracer).context("--backend gpu")?;
-        opened.warnings.iter().for_each(|w| errln!("warning: {w}"));
-        Ok(opened)
-    }
+/// The backend `--backend` asks for, its warnings printed.
+fn open_backend(choice: Choice, level: &Level) -> Result<Opened> {
+    let tracer = Tracer::new(&level.scene, &level.bvh, &level.sky);
+    let opened = open(choice, &tracer).context("--backend gpu")?;
+    opened.warnings.iter().for_each(|w| errln!("warning: {w}"));
+    Ok(opened)
 }
 
 /// Says once that the GPU failed and the CPU finished the bake.
@@ -180,57 +75,6 @@ fn fell_back(opened: &Opened) {
     if let Some(why) = opened.fell_back() {
         errln!("warning: the GPU failed ({why}); the CPU finished the bake");
     }
-}
-
-/// The chain's settings from the lattice and scene options, checked.
-fn chain_settings(l: &LatticeArgs, s: &SceneArgs) -> Result<lpnn_bake::chain::ChainSettings> {
-    use lpnn_core::candidates::Density;
-    let mut settings = lpnn_bake::chain::ChainSettings::default().with_seed(s.seed);
-    settings.radiance.samples = l.samples;
-    settings.radiance.bounces = s.bounces.unwrap_or(2);
-    settings.allow_unlit = s.allow_unlit;
-    settings.density = match (l.spacing, l.resolution) {
-        (Some(sp), _) => Density::Spacing(sp),
-        (None, r) => Density::Resolution(r.unwrap_or(16)),
-    };
-    if let Some(v) = &l.bounds {
-        if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
-            anyhow::bail!(
-                "--bounds {v:?}: expected 6 finite comma-separated numbers (minx,miny,minz,maxx,maxy,maxz)"
-            );
-        }
-        let (lo, hi) = (
-            glam::DVec3::new(v[0], v[1], v[2]),
-            glam::DVec3::new(v[3], v[4], v[5]),
-        );
-        settings.bounds = Some((lo, hi));
-        settings
-            .check()
-            .with_context(|| format!("--bounds {v:?}"))?;
-    }
-    settings.check()?;
-    Ok(settings)
-}
-
-/// EP settings: `eps` points with references of `ref_samples` directions (default 4x the
-/// probes' `samples`, within the limit), checked.
-fn eval_settings(
-    eps: usize,
-    ref_samples: Option<u32>,
-    samples: u32,
-    s: &SceneArgs,
-) -> Result<lpnn_bake::job::eval_points::EvalSettings> {
-    let base = lpnn_bake::job::eval_points::EvalSettings::for_probes(samples);
-    let settings = lpnn_bake::job::eval_points::EvalSettings {
-        eps,
-        ref_samples: ref_samples.unwrap_or(base.ref_samples),
-        allow_unlit: s.allow_unlit,
-        ..base
-    };
-    settings
-        .check()
-        .with_context(|| format!("--eps {eps}, --ref-samples {}", settings.ref_samples))?;
-    Ok(settings)
 }
 
 /// What to do about a scene that lights nothing, added to the library's reason.

@@ -1,8 +1,8 @@
 //! `lpnn preview`: a small path-traced picture of the imported scene.
 
-use crate::SceneArgs;
 use anyhow::{Result, bail};
 use lpnn_bake::io::Outputs;
+use lpnn_bake::job::options::SceneOptions;
 use lpnn_bake::trace::preview::{PreviewSettings, render_png};
 use lpnn_core::progress::Progress;
 use std::path::PathBuf;
@@ -10,7 +10,7 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 pub struct PreviewArgs {
     #[command(flatten)]
-    scene: SceneArgs,
+    scene: SceneOptions,
     /// Image width in pixels (1 to 8192).
     #[arg(long, default_value_t = 320, value_parser = clap::value_parser!(u32).range(1..=8192))]
     width: u32,
@@ -49,9 +49,7 @@ pub fn run(a: PreviewArgs, progress: Progress) -> Result<()> {
         std::slice::from_ref(&a.out),
         &[],
     )?;
-    let level = a
-        .scene
-        .load(lpnn_bake::backend::open::Choice::Cpu, &progress)?;
+    let level = crate::load(&a.scene, lpnn_bake::backend::open::Choice::Cpu, &progress)?;
     let tracer = lpnn_bake::trace::Tracer::new(&level.scene, &level.bvh, &level.sky);
     outputs.set(&a.out, render_png(&tracer, &settings, &progress)?)?;
     outputs.commit()?;

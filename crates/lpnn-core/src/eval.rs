@@ -58,10 +58,11 @@ pub fn ycocg(c: Vec3) -> Vec3 {
 }
 
 /// A per-EP cost: the display error's, or one of the VVP21 cost's channel weightings.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CostMode {
     /// The tone-mapped squared error of the display error (the headline; see the module doc).
+    #[default]
     Display,
     Chrominance,
     Luminance,

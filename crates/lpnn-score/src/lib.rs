@@ -238,6 +238,53 @@ impl PlacementMethod for Lpnn {
     }
 }
 
+/// The method as a user names it (the `lpnn` binary's `--method`, `--model`, `--select`,
+/// `--no-polish`); [`MethodOptions::spec`] checks it.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "clap", derive(clap::Args))]
+pub struct MethodOptions {
+    /// Placement method: lpnn (the paper's network), greedy, uniform, random, geometric, dense.
+    #[cfg_attr(feature = "clap", arg(long, default_value = "lpnn", value_parser = clap::builder::PossibleValuesParser::new(METHODS)))]
+    pub method: String,
+    /// The scoring model of lpnn (ONNX; default: the shipped models/lpnn.onnx, built in). The
+    /// published prototype's model runs too, on its raw-feature convention.
+    #[cfg_attr(feature = "clap", arg(long))]
+    pub model: Option<PathBuf>,
+    /// How lpnn keeps probes from its scores: spread (score order, neighbours suppressed, so
+    /// that every region keeps probes) or top (the paper's plain top-k).
+    #[cfg_attr(feature = "clap", arg(long, default_value = "spread"))]
+    pub select: SelectRule,
+    /// lpnn only: leave out the polish. By default lpnn's selection keeps a larger pool by the
+    /// scores and decimates it greedily to the budget, with the free candidates as evaluation
+    /// points (within a few percent of greedy's error); without it, the scores and the
+    /// selection alone.
+    #[cfg_attr(feature = "clap", arg(long))]
+    pub no_polish: bool,
+}
+
+impl Default for MethodOptions {
+    fn default() -> Self {
+        MethodOptions {
+            method: "lpnn".into(),
+            model: None,
+            select: SelectRule::Spread,
+            no_polish: false,
+        }
+    }
+}
+
+impl MethodOptions {
+    /// The method these options name, checked (a model or `no_polish` for a method that has
+    /// neither is refused rather than ignored).
+    pub fn spec(&self) -> Result<MethodSpec, MethodError> {
+        let spec = MethodSpec::parse(&self.method, self.model.clone(), self.select)?;
+        match self.no_polish {
+            true => spec.with_polish(false),
+            false => Ok(spec),
+        }
+    }
+}
+
 /// A placement method as the command line names it, with what its name cannot carry.
 #[derive(Clone, Debug, PartialEq)]
 pub enum MethodSpec {

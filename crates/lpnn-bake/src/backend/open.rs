@@ -45,6 +45,7 @@ pub enum OpenError {
 
 /// Where to bake.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Choice {
     /// A hardware GPU when there is one, the CPU otherwise or when the GPU fails.
     #[default]

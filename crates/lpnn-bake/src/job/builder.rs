@@ -20,6 +20,7 @@
 use crate::backend::open::{self, Choice, OpenError};
 use crate::chain::ChainError;
 use crate::job::level::{LevelError, SceneSource, SkySource};
+use crate::job::options::{BakeOptions, OptionError};
 use crate::job::{BakeJob, BakeOutput, JobError, JobTarget, bake_layout, check_method};
 use crate::scene::import::ImportOptions;
 use crate::trace::radiance::Tracer;
@@ -79,6 +80,26 @@ pub struct BakeRun {
 }
 
 impl<'a> Bake<'a> {
+    /// A bake as `options` describe it (the method is set apart, [`Bake::method`]).
+    pub fn from_options(o: &BakeOptions) -> Result<Bake<'static>, OptionError> {
+        let chain = o.lattice.chain(&o.scene)?;
+        let eval = o.eval.settings(chain.radiance.samples, &o.scene)?;
+        let mut b = Bake::new(&o.scene.scene)
+            .source(o.scene.source()?)
+            .backend(o.backend.backend)
+            .ref_samples(eval.ref_samples);
+        b.job = BakeJob {
+            eval,
+            chain,
+            evaluate: !o.no_eval,
+            cost: o.cost,
+            seed: o.scene.seed,
+            ..b.job
+        };
+        b.target = o.target.target();
+        Ok(b)
+    }
+
     /// A bake of the glTF 2.0 file `scene` with `lpnn bake`'s defaults: 16 cells along the
     /// longest axis, 256 directions, 2 bounces, seed 0, R_t 0.5, the learned method with its
     /// spread selection and polish (cargo feature `learned`; greedy without it), 256 evaluation

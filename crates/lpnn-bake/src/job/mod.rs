@@ -21,6 +21,7 @@ pub mod compare;
 pub mod eval_points;
 pub mod features;
 pub mod level;
+pub mod options;
 pub mod plots;
 pub mod table;
 
