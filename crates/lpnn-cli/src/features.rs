@@ -21,18 +21,12 @@ pub struct FeaturesArgs {
 
 pub fn run(a: FeaturesArgs, progress: Progress) -> Result<()> {
     let npy = a.out.with_extension("npy");
-    let settings = a.lattice.chain(&a.scene)?;
     let files = [a.out.clone(), npy.clone()];
     let mut outputs = Outputs::check(&a.scene.source()?.files_read(), &files, &[])?;
-    let level = crate::load(&a.scene, a.backend.backend, &progress)?;
-    let backend = crate::open_backend(a.backend.backend, &level)?;
-    let done =
-        lpnn_bake::job::features::bake_features(&level, backend.backend(), &settings, &progress)
-            .map_err(crate::unlit_hint(&a.scene.scene))?;
-    crate::fell_back(&backend);
-    let npy_name = npy.file_name().map(|n| n.to_string_lossy().into_owned());
-    let (json, matrix) =
-        candidates_files(&done.set, &settings, &a.scene.scene, npy_name.as_deref());
+    let done = lpnn_bake::job::features::run(&a.scene, a.backend.backend, &a.lattice, &progress);
+    let (done, settings) = done.map_err(crate::unlit_hint(&a.scene.scene))?;
+    let name = npy.file_name().map(|n| n.to_string_lossy().into_owned());
+    let (json, matrix) = candidates_files(&done.set, &settings, &a.scene.scene, name.as_deref());
     outputs.set(&npy, matrix)?;
     outputs.set(&a.out, json)?;
     outputs.commit()?;

@@ -10,10 +10,9 @@ mod preview;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use lpnn_bake::backend::open::{Choice, Opened, open};
+use lpnn_bake::backend::open::Choice;
 use lpnn_bake::job::level::Level;
 use lpnn_bake::job::options::SceneOptions;
-use lpnn_bake::trace::radiance::Tracer;
 use lpnn_core::progress::Progress;
 
 #[derive(Parser)]
@@ -56,25 +55,10 @@ enum Command {
 
 /// The level, imported and ready to trace on `backend` (unlit scenes named with what to do).
 fn load(scene: &SceneOptions, backend: Choice, progress: &Progress) -> Result<Level> {
-    Ok(scene
-        .source()?
+    let source = scene.source()?;
+    source
         .load(backend, progress)
-        .map_err(unlit_hint(&scene.scene))?)
-}
-
-/// The backend `--backend` asks for, its warnings printed.
-fn open_backend(choice: Choice, level: &Level) -> Result<Opened> {
-    let tracer = Tracer::new(&level.scene, &level.bvh, &level.sky);
-    let opened = open(choice, &tracer).context("--backend gpu")?;
-    opened.warnings.iter().for_each(|w| errln!("warning: {w}"));
-    Ok(opened)
-}
-
-/// Says once that the GPU failed and the CPU finished the bake.
-fn fell_back(opened: &Opened) {
-    if let Some(why) = opened.fell_back() {
-        errln!("warning: the GPU failed ({why}); the CPU finished the bake");
-    }
+        .map_err(unlit_hint(&scene.scene))
 }
 
 /// What to do about a scene that lights nothing, added to the library's reason.
@@ -82,29 +66,18 @@ const UNLIT_HINT: &str = "Light the scene, or give it a sky with --sky R,G,B or 
 
 /// The library's error, followed by [`UNLIT_HINT`] when it says that nothing is lit.
 fn unlit_hint<E: Into<anyhow::Error>>(scene: &std::path::Path) -> impl Fn(E) -> anyhow::Error {
-    use lpnn_bake::chain::ChainError;
-    use lpnn_bake::job::JobError;
     move |e| {
         let e: anyhow::Error = e.into();
-        let unlit = e.chain().any(|c| {
-            let chain =
-                |c: &ChainError| matches!(c, ChainError::NoLight | ChainError::Unlit { .. });
-            c.downcast_ref::<ChainError>().is_some_and(chain)
-                || match c.downcast_ref::<JobError>() {
-                    Some(JobError::UnlitEvalPoints { .. }) => true,
-                    Some(JobError::Chain(c)) => chain(c),
-                    _ => false,
-                }
-        });
-        if !unlit {
+        if !e.chain().any(lpnn_bake::job::is_unlit) {
             return e;
         }
-        let text = format!("{e:#}");
-        let named = text.starts_with(&scene.display().to_string());
-        match named {
-            true => anyhow::anyhow!("{text}. {UNLIT_HINT}"),
-            false => anyhow::anyhow!("{}: {text}. {UNLIT_HINT}", scene.display()),
-        }
+        let (text, name) = (format!("{e:#}"), scene.display().to_string());
+        let at = if text.starts_with(&name) {
+            String::new()
+        } else {
+            format!("{name}: ")
+        };
+        anyhow::anyhow!("{at}{text}. {UNLIT_HINT}")
     }
 }
 
@@ -182,7 +155,7 @@ fn run() -> Result<()> {
             .build_global()
             .context("cannot set up the thread pool")?;
     }
-    let bars = bars::Bars::new(!cli.quiet);
+    let bars = bars::Bars(!cli.quiet, Default::default());
     let progress = Progress::new(&bars);
     match cli.command {
         Command::Bake(a) => bake::run(a, progress),

@@ -1,9 +1,10 @@
 //! `lpnn preview`: a small path-traced picture of the imported scene.
 
 use anyhow::{Result, bail};
+use lpnn_bake::backend::open::Choice;
 use lpnn_bake::io::Outputs;
 use lpnn_bake::job::options::SceneOptions;
-use lpnn_bake::trace::preview::{PreviewSettings, render_png};
+use lpnn_bake::trace::preview::{PreviewOptions, render_png};
 use lpnn_core::progress::Progress;
 use std::path::PathBuf;
 
@@ -11,15 +12,8 @@ use std::path::PathBuf;
 pub struct PreviewArgs {
     #[command(flatten)]
     scene: SceneOptions,
-    /// Image width in pixels (1 to 8192).
-    #[arg(long, default_value_t = 320, value_parser = clap::value_parser!(u32).range(1..=8192))]
-    width: u32,
-    /// Image height in pixels (1 to 8192).
-    #[arg(long, default_value_t = 240, value_parser = clap::value_parser!(u32).range(1..=8192))]
-    height: u32,
-    /// Paths per pixel (1 to 65536; width × height × spp at most 2^30 paths).
-    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=65536))]
-    spp: u32,
+    #[command(flatten)]
+    picture: PreviewOptions,
     /// Output PNG.
     #[arg(long)]
     out: PathBuf,
@@ -36,22 +30,16 @@ pub fn run(a: PreviewArgs, progress: Progress) -> Result<()> {
             a.out.display()
         );
     }
-    let (bounces, seed) = (a.scene.bounces.unwrap_or(2), a.scene.seed);
-    let settings = PreviewSettings {
-        width: a.width,
-        height: a.height,
-        spp: a.spp,
-        bounces,
-        seed,
-    };
+    let settings = a
+        .picture
+        .settings(a.scene.bounces.unwrap_or(2), a.scene.seed);
     let mut outputs = Outputs::check(
         &a.scene.source()?.files_read(),
         std::slice::from_ref(&a.out),
         &[],
     )?;
-    let level = crate::load(&a.scene, lpnn_bake::backend::open::Choice::Cpu, &progress)?;
-    let tracer = lpnn_bake::trace::Tracer::new(&level.scene, &level.bvh, &level.sky);
-    outputs.set(&a.out, render_png(&tracer, &settings, &progress)?)?;
+    let level = crate::load(&a.scene, Choice::Cpu, &progress)?;
+    outputs.set(&a.out, render_png(&level.tracer(), &settings, &progress)?)?;
     outputs.commit()?;
     errln!("wrote {}", a.out.display());
     Ok(())

@@ -285,6 +285,59 @@ impl MethodOptions {
     }
 }
 
+/// The methods of a comparison as a user names them ([`MethodSpec::compare_set`]).
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "clap", derive(clap::Args))]
+pub struct MethodSetOptions {
+    /// Methods, comma-separated.
+    #[cfg_attr(
+        feature = "clap",
+        arg(
+            long,
+            value_delimiter = ',',
+            default_value = "dense,uniform,random,geometric,greedy,lpnn"
+        )
+    )]
+    pub methods: Vec<String>,
+    /// Also place with this model as a second scorer (for example the published prototype's
+    /// lightprobe_model.onnx), in its own rows.
+    #[cfg_attr(feature = "clap", arg(long))]
+    pub model: Option<PathBuf>,
+    /// Selection rule of the lpnn rows: spread or top.
+    #[cfg_attr(feature = "clap", arg(long, default_value = "spread"))]
+    pub select: SelectRule,
+    /// Leave out the polished lpnn rows (`lpnn+polish`, what `lpnn bake` places by default).
+    #[cfg_attr(feature = "clap", arg(long))]
+    pub no_polish: bool,
+}
+
+impl MethodSetOptions {
+    /// The methods, built (models loaded on `threads` onnxruntime threads).
+    pub fn build(&self, threads: usize) -> Result<Vec<Box<dyn PlacementMethod>>, MethodSetError> {
+        let (model, polish) = (self.model.clone(), !self.no_polish);
+        let specs = MethodSpec::compare_set(&self.methods, model, self.select, polish)?;
+        if specs.is_empty() {
+            return Err(MethodSetError::Empty);
+        }
+        Ok(specs
+            .iter()
+            .map(|s| s.build(threads))
+            .collect::<Result<_, _>>()?)
+    }
+}
+
+/// Why a comparison's methods cannot be made.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum MethodSetError {
+    #[error(transparent)]
+    Method(#[from] MethodError),
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error("name at least one method of {}", METHODS.join(", "))]
+    Empty,
+}
+
 /// A placement method as the command line names it, with what its name cannot carry.
 #[derive(Clone, Debug, PartialEq)]
 pub enum MethodSpec {

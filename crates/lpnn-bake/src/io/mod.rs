@@ -1212,6 +1212,66 @@ fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, ReadError> {
     })
 }
 
+/// `lpnn bake`'s files: the layout (JSON) and, optionally, the scene with the layout in its
+/// extras, checked before any work ([`Outputs::check`]) and written together.
+pub struct LayoutFiles {
+    outputs: Outputs,
+    out: PathBuf,
+    gltf: Option<(PathBuf, GltfFormat)>,
+}
+
+/// Why `lpnn bake`'s files cannot be written.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum LayoutFilesError {
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error("{}: name a .glb (binary glTF) or a .gltf (JSON glTF) file", .0.display())]
+    GltfName(PathBuf),
+    #[error(transparent)]
+    Scene(#[from] ReadError),
+}
+
+impl LayoutFiles {
+    /// Checks `out` and `gltf_out` against the run's `inputs` and each other.
+    pub fn check(
+        inputs: &[PathBuf],
+        out: &Path,
+        gltf_out: Option<&Path>,
+    ) -> Result<LayoutFiles, LayoutFilesError> {
+        let mut files = vec![out.to_path_buf()];
+        files.extend(gltf_out.map(Path::to_path_buf));
+        let outputs = Outputs::check(inputs, &files, &[])?;
+        let gltf = match gltf_out {
+            Some(g) => Some((
+                g.to_path_buf(),
+                GltfFormat::from_path(g).ok_or_else(|| LayoutFilesError::GltfName(g.into()))?,
+            )),
+            None => None,
+        };
+        Ok(LayoutFiles {
+            outputs,
+            out: out.to_path_buf(),
+            gltf,
+        })
+    }
+
+    /// Writes the layout's JSON and, if asked, `scene` (read with `options`) with it embedded.
+    pub fn write(
+        mut self,
+        layout_json: Vec<u8>,
+        scene: &Path,
+        options: crate::scene::import::ImportOptions,
+    ) -> Result<(), LayoutFilesError> {
+        if let Some((g, format)) = &self.gltf {
+            let bytes = gltf_with_layout(scene, &layout_json, *format, options)?;
+            self.outputs.set(g, bytes)?;
+        }
+        self.outputs.set(&self.out, layout_json)?;
+        Ok(self.outputs.commit()?)
+    }
+}
+
 /// How the scene with its layout is written.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum GltfFormat {

@@ -17,13 +17,12 @@
 //! # Ok(()) }
 //! ```
 
-use crate::backend::open::{self, Choice, OpenError};
+use crate::backend::open::{Choice, OpenError};
 use crate::chain::ChainError;
 use crate::job::level::{LevelError, SceneSource, SkySource};
 use crate::job::options::{BakeOptions, OptionError};
 use crate::job::{BakeJob, BakeOutput, JobError, JobTarget, bake_layout, check_method};
 use crate::scene::import::ImportOptions;
-use crate::trace::radiance::Tracer;
 use lpnn_core::candidates::Density;
 use lpnn_core::placement::PlacementMethod;
 use lpnn_core::progress::{Cancel, Observer, Progress, Silent};
@@ -282,17 +281,10 @@ impl<'a> Bake<'a> {
             ..self.source.clone()
         }
         .load(self.backend, &progress)?;
-        let tracer = Tracer::new(&level.scene, &level.bvh, &level.sky);
-        let opened = open::open(self.backend, &tracer)?;
-        for w in &opened.warnings {
-            progress.warning(w);
-        }
+        let opened = level.open(self.backend, &progress)?;
+        let tracer = level.tracer();
         let mut output = bake_layout(&tracer, opened.backend(), &job, method, &progress)?;
-        if let Some(why) = opened.fell_back() {
-            progress.warning(&format!(
-                "the GPU failed ({why}); the CPU finished the bake"
-            ));
-        }
+        crate::job::level::warn_fell_back(&opened, &progress);
         let t = &mut output.layout.provenance.timings;
         t.import_s = level.import_s;
         t.bvh_s = level.bvh_s;

@@ -5,7 +5,10 @@
 //! as files for the caller to write.
 
 use crate::backend::BakeBackend;
+use crate::backend::open::OpenError;
 use crate::job::level::Level;
+use crate::job::level::{LevelError, warn_fell_back};
+use crate::job::options::{BackendOptions, EvalOptions, LatticeOptions, OptionError, SceneOptions};
 use crate::job::plots::{self, PlotError};
 use crate::job::table::{self, Row, Table};
 use crate::job::{
@@ -114,6 +117,86 @@ pub enum CompareError {
     Job(#[from] JobError),
     #[error(transparent)]
     Plot(#[from] PlotError),
+    #[error(transparent)]
+    Options(#[from] OptionError),
+    #[error(transparent)]
+    Level(#[from] LevelError),
+    #[error("no backend to bake on")]
+    Backend(#[from] OpenError),
+    #[error("R_t {rt}")]
+    Rt {
+        rt: f64,
+        #[source]
+        source: lpnn_core::select::SelectError,
+    },
+}
+
+/// Everything `lpnn compare` takes besides the methods and the output folder.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "clap", derive(clap::Args))]
+pub struct CompareOptions {
+    #[cfg_attr(feature = "clap", command(flatten))]
+    pub scene: SceneOptions,
+    #[cfg_attr(feature = "clap", command(flatten))]
+    pub backend: BackendOptions,
+    #[cfg_attr(feature = "clap", command(flatten))]
+    pub lattice: LatticeOptions,
+    #[cfg_attr(feature = "clap", command(flatten))]
+    pub eval: EvalOptions,
+    /// R_t values, comma-separated (dense is run once, at 0).
+    #[cfg_attr(
+        feature = "clap",
+        arg(
+            long,
+            value_delimiter = ',',
+            default_value = "0.5,0.75,0.9",
+            allow_hyphen_values = true
+        )
+    )]
+    pub rt: Vec<f64>,
+    /// Also bake the dense field at these sample counts and plot its error against its time.
+    #[cfg_attr(feature = "clap", arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u32).range(1..)))]
+    pub samples_sweep: Vec<u32>,
+    /// Greedy's objective: display (the headline), rgb, luminance or chrominance.
+    #[cfg_attr(feature = "clap", arg(long, default_value = "display"))]
+    pub cost: CostMode,
+}
+
+impl CompareOptions {
+    /// The study's settings, each R_t checked; `png` where a font is installed.
+    pub fn settings(&self, png: bool) -> Result<CompareSettings, CompareError> {
+        for &rt in &self.rt {
+            lpnn_core::select::check_rt(rt).map_err(|source| CompareError::Rt { rt, source })?;
+        }
+        Ok(CompareSettings {
+            rts: self.rt.clone(),
+            samples_sweep: self.samples_sweep.clone(),
+            png,
+        })
+    }
+
+    /// Loads the level, opens the backend and runs [`compare`].
+    pub fn run(
+        &self,
+        methods: &[&dyn PlacementMethod],
+        settings: &CompareSettings,
+        progress: &Progress,
+    ) -> Result<Compared, CompareError> {
+        let chain = self.lattice.chain(&self.scene)?;
+        let eval = self.eval.settings(chain.radiance.samples, &self.scene)?;
+        let level = self.scene.source()?.load(self.backend.backend, progress)?;
+        let opened = level.open(self.backend.backend, progress)?;
+        let job = BakeJob {
+            eval,
+            chain,
+            cost: self.cost,
+            seed: self.scene.seed,
+            ..Default::default()
+        };
+        let done = compare(&level, opened.backend(), &job, methods, settings, progress)?;
+        warn_fell_back(&opened, progress);
+        Ok(done)
+    }
 }
 
 /// A comparison: its rows, the sweep, and every file it makes, by path relative to the

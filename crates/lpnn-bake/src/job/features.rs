@@ -2,8 +2,10 @@
 //! inspection, and the summary the command prints.
 
 use crate::backend::BakeBackend;
+use crate::backend::open::{Choice, OpenError};
 use crate::chain::{CandidateSet, ChainError, ChainSettings, bake_candidates};
-use crate::job::level::Level;
+use crate::job::level::{Level, LevelError, warn_fell_back};
+use crate::job::options::{LatticeOptions, OptionError, SceneOptions};
 use crate::scene::ImportStats;
 use crate::trace::radiance::Tracer;
 use lpnn_core::progress::Progress;
@@ -19,6 +21,36 @@ pub struct FeaturesRun {
     pub bvh_s: f64,
     /// Import to the end of the features, seconds.
     pub total_s: f64,
+}
+
+/// Why `lpnn features` failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum FeaturesError {
+    #[error(transparent)]
+    Options(#[from] OptionError),
+    #[error(transparent)]
+    Level(#[from] LevelError),
+    #[error("no backend to bake on")]
+    Backend(#[from] OpenError),
+    #[error(transparent)]
+    Chain(#[from] ChainError),
+}
+
+/// Loads the level of `scene`, opens `backend` and bakes the candidates of `lattice`; returns
+/// them with the chain settings (which the candidates file records).
+pub fn run(
+    scene: &SceneOptions,
+    backend: Choice,
+    lattice: &LatticeOptions,
+    progress: &Progress,
+) -> Result<(FeaturesRun, ChainSettings), FeaturesError> {
+    let settings = lattice.chain(scene)?;
+    let level = scene.source()?.load(backend, progress)?;
+    let opened = level.open(backend, progress)?;
+    let done = bake_features(&level, opened.backend(), &settings, progress)?;
+    warn_fell_back(&opened, progress);
+    Ok((done, settings))
 }
 
 /// Classifies, bakes and featurizes `level`'s candidates with `settings`.

@@ -3,7 +3,7 @@
 //! nothing lights (unless allowed), warns of a scale that is not a level's in metres, and builds
 //! the BVH, each step reported as a stage ("import", "bvh") with its time.
 
-use crate::backend::open::{Choice, scene_bvh};
+use crate::backend::open::{Choice, OpenError, Opened, open, scene_bvh};
 use crate::bvh::SceneBvh;
 use crate::chain::{ChainError, check_lit};
 use crate::scene::import::error::ImportError;
@@ -72,6 +72,30 @@ pub struct Level {
     /// Import and sky, seconds.
     pub import_s: f64,
     pub bvh_s: f64,
+}
+
+impl Level {
+    /// The backend `choice` asks for, for this level; why `Auto` stays on the CPU is told to
+    /// the observer as a warning.
+    pub fn open(&self, choice: Choice, progress: &Progress) -> Result<Opened, OpenError> {
+        let tracer = crate::trace::Tracer::new(&self.scene, &self.bvh, &self.sky);
+        let opened = open(choice, &tracer)?;
+        opened.warnings.iter().for_each(|w| progress.warning(w));
+        Ok(opened)
+    }
+
+    pub fn tracer(&self) -> crate::trace::Tracer<'_> {
+        crate::trace::Tracer::new(&self.scene, &self.bvh, &self.sky)
+    }
+}
+
+/// Tells the observer that the GPU failed during a bake and the CPU finished it, if it did.
+pub fn warn_fell_back(opened: &Opened, progress: &Progress) {
+    if let Some(why) = opened.fell_back() {
+        progress.warning(&format!(
+            "the GPU failed ({why}); the CPU finished the bake"
+        ));
+    }
 }
 
 impl SceneSource {

@@ -19,6 +19,7 @@
 pub mod builder;
 pub mod compare;
 pub mod eval_points;
+pub mod evaluate;
 pub mod features;
 pub mod level;
 pub mod options;
@@ -208,6 +209,18 @@ impl std::fmt::Display for MaxErrorOutcome {
             None => Ok(()),
         }
     }
+}
+
+/// Whether `e` says that nothing in the scene is lit (no light at all, no light reaching the
+/// candidates, or zero references), for a caller to add what to do about it.
+pub fn is_unlit(e: &(dyn std::error::Error + 'static)) -> bool {
+    let chain = |c: &ChainError| matches!(c, ChainError::NoLight | ChainError::Unlit { .. });
+    e.downcast_ref::<ChainError>().is_some_and(chain)
+        || match e.downcast_ref::<JobError>() {
+            Some(JobError::UnlitEvalPoints { .. }) => true,
+            Some(JobError::Chain(c)) => chain(c),
+            _ => false,
+        }
 }
 
 /// Everything methods are placed from: the baked candidates and the EPs, made once.

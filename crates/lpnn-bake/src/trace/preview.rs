@@ -54,6 +54,33 @@ pub fn preview_camera(tracer: &Tracer) -> Camera {
     }
 }
 
+/// The picture a user asks for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::Args))]
+pub struct PreviewOptions {
+    /// Image width in pixels (1 to 8192).
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 320, value_parser = clap::value_parser!(u32).range(1..=8192)))]
+    pub width: u32,
+    /// Image height in pixels (1 to 8192).
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 240, value_parser = clap::value_parser!(u32).range(1..=8192)))]
+    pub height: u32,
+    /// Paths per pixel (1 to 65536; width × height × spp at most 2^30 paths).
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=65536)))]
+    pub spp: u32,
+}
+
+impl PreviewOptions {
+    pub fn settings(&self, bounces: u32, seed: u64) -> PreviewSettings {
+        PreviewSettings {
+            width: self.width,
+            height: self.height,
+            spp: self.spp,
+            bounces,
+            seed,
+        }
+    }
+}
+
 /// The most paths a preview traces (width x height x spp): beyond it a CPU takes hours.
 pub const MAX_PATHS: u64 = 1 << 30;
 

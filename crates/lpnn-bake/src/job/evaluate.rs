@@ -1,0 +1,63 @@
+//! `lpnn eval`: a layout file (or a candidates file) measured in its scene.
+
+use crate::backend::open::{Choice, OpenError};
+use crate::io::{ReadError, read_probes};
+use crate::job::eval_points::EvalSettings;
+use crate::job::level::{LevelError, warn_fell_back};
+use crate::job::options::{EvalOptions, OptionError, SceneOptions};
+use crate::job::{JobError, ProbeEvaluation, evaluate_probes};
+use lpnn_core::progress::Progress;
+use std::path::Path;
+
+/// Why a layout could not be measured.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum EvaluateError {
+    #[error(transparent)]
+    Options(#[from] OptionError),
+    #[error(transparent)]
+    Level(#[from] LevelError),
+    #[error("no backend to bake on")]
+    Backend(#[from] OpenError),
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    #[error(transparent)]
+    Job(#[from] JobError),
+}
+
+/// Reads `layout`, warns where it does not look like `scene`'s (another scene's name or
+/// bounds), and measures it at `eval`'s points with references of the layout's bounces
+/// unless `scene` sets them.
+pub fn evaluate_file(
+    scene: &SceneOptions,
+    backend: Choice,
+    layout: &Path,
+    eval: &EvalOptions,
+    progress: &Progress,
+) -> Result<ProbeEvaluation, EvaluateError> {
+    let level = scene.source()?.load(backend, progress)?;
+    let s = &level.scene;
+    let bounds = (s.to_world(s.bounds_min), s.to_world(s.bounds_max));
+    let probes = read_probes(layout, bounds)?;
+    for why in probes.mismatches(&scene.scene, bounds) {
+        progress.warning(&format!(
+            "{}: {why}; is it this scene's layout?",
+            layout.display()
+        ));
+    }
+    let settings = EvalSettings {
+        bounces: scene.bounces.unwrap_or(probes.bounces),
+        seed: scene.seed,
+        ..eval.settings(probes.samples, scene)?
+    };
+    let opened = level.open(backend, progress)?;
+    let done = evaluate_probes(
+        &level.tracer(),
+        opened.backend(),
+        &probes,
+        &settings,
+        progress,
+    )?;
+    warn_fell_back(&opened, progress);
+    Ok(done)
+}
