@@ -165,7 +165,7 @@ fn layout_round_trips_and_its_tetrahedra_are_consistent() {
     let bytes = layout.to_json();
     let back = Layout::from_json(&bytes).unwrap();
     assert!(back == layout, "the layout round-trips exactly");
-    assert_eq!(layout.kind, "volume");
+    assert_eq!(layout.kind, lpnn_core::layout::LayoutKind::Volume);
     let p: Vec<DVec3> = layout
         .probes
         .iter()

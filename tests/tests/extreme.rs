@@ -365,11 +365,11 @@ fn coplanar_and_collinear_probes() {
     let plane: Vec<DVec3> = (0..25)
         .map(|i| DVec3::new((i % 5) as f64, 2.0, (i / 5) as f64))
         .collect();
-    assert_eq!(layout_of(&plane).kind, "plane");
+    assert_eq!(layout_of(&plane).kind.to_string(), "plane");
     let line: Vec<DVec3> = (0..6)
         .map(|i| DVec3::new(i as f64, i as f64, 0.0))
         .collect();
-    assert_eq!(layout_of(&line).kind, "line");
+    assert_eq!(layout_of(&line).kind.to_string(), "line");
 }
 
 #[test]
@@ -410,6 +410,10 @@ fn zero_to_four_probes() {
     ];
     let kinds = ["point", "line", "plane", "volume"];
     for n in 1..=4 {
-        assert_eq!(layout_of(&all[..n]).kind, kinds[n - 1], "{n} probes");
+        assert_eq!(
+            layout_of(&all[..n]).kind.to_string(),
+            kinds[n - 1],
+            "{n} probes"
+        );
     }
 }

@@ -120,7 +120,7 @@ fn degenerate_layouts_are_triangulated_once() {
         ("point", vec![DVec3::ONE]),
     ] {
         let (l, _, _) = layout(&points);
-        assert_eq!(l.kind, name);
+        assert_eq!(l.kind.to_string(), name);
         let q = queries(&mut rng, DVec3::ZERO, DVec3::splat(4.0), 300);
         agrees(&points, &q);
     }

@@ -8,6 +8,12 @@ use std::sync::Mutex;
 
 pub struct Bars(pub bool, pub Mutex<HashMap<String, ProgressBar>>);
 
+impl Bars {
+    fn bars(&self) -> std::sync::MutexGuard<'_, HashMap<String, ProgressBar>> {
+        self.1.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
 impl Observer for Bars {
     fn start(&self, stage: &str, total: Option<u64>) {
         let (bar, template) = match total {
@@ -28,26 +34,15 @@ impl Observer for Bars {
         if total.is_none() {
             bar.enable_steady_tick(std::time::Duration::from_millis(200));
         }
-        self.1
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .insert(stage.into(), bar);
+        self.bars().insert(stage.into(), bar);
     }
 
     fn advance(&self, stage: &str, n: u64) {
-        self.1
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .get(stage)
-            .inspect(|b| b.inc(n));
+        self.bars().get(stage).inspect(|b| b.inc(n));
     }
 
     fn finish(&self, stage: &str) {
-        self.1
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .remove(stage)
-            .inspect(|b| b.finish_and_clear());
+        self.bars().remove(stage).inspect(|b| b.finish_and_clear());
     }
 
     fn warning(&self, text: &str) {

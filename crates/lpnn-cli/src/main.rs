@@ -86,6 +86,16 @@ fn unlit_hint<E: Into<anyhow::Error>>(scene: &std::path::Path) -> impl Fn(E) -> 
 fn render(e: &anyhow::Error) -> String {
     let mut shown = e.to_string();
     let mut out = format!("Error: {shown}\n");
+    use lpnn_score::model::ModelError;
+    let no_runtime = |c: &(dyn std::error::Error + 'static)| {
+        matches!(c.downcast_ref::<ModelError>(), Some(ModelError::Runtime(_)))
+            || c.is::<lpnn_score::runtime::RuntimeError>()
+    };
+    if e.chain().any(no_runtime) {
+        out.push_str(
+            "Run `bash scripts/setup.sh`: it unpacks onnxruntime into .tools/onnxruntime.\n",
+        );
+    }
     let mut head = "\nCaused by:\n";
     for cause in e.chain().skip(1).map(|c| c.to_string()) {
         if !shown.contains(&cause) {
@@ -112,10 +122,6 @@ fn main() -> std::process::ExitCode {
     }
 }
 
-/// Worker threads at most per core: past this a run only adds scheduling (1,024 threads on 2
-/// cores stalled the bake), and results never depend on the count.
-const MAX_THREADS_PER_CORE: usize = 8;
-
 /// The command line, or the exit of a run that only prints help or the version (to stdout,
 /// through [`streams::out`], so that a full device is an error) or a usage error (status 2).
 fn parse() -> Cli {
@@ -125,11 +131,8 @@ fn parse() -> Cli {
             true => streams::err(&text),
             false => streams::out(&text),
         }
-        std::process::exit(if streams::stderr_failed() {
-            1
-        } else {
-            e.exit_code()
-        })
+        let failed = streams::stderr_failed();
+        std::process::exit(if failed { 1 } else { e.exit_code() })
     })
 }
 
@@ -142,17 +145,15 @@ fn run() -> Result<()> {
         std::process::exit(130);
     });
     let cli = parse();
-    if let Some(n) = cli.threads {
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let most = cores * MAX_THREADS_PER_CORE;
-        if n as usize > most {
+    if let Some(n) = cli.threads.map(usize::from) {
+        let used = lpnn_bake::job::builder::capped_threads(n);
+        if used < n {
             errln!(
-                "warning: --threads {n}: using {most}, {MAX_THREADS_PER_CORE} per core of this machine's {cores} (results do not depend on it)"
+                "warning: --threads {n}: using {used}, 8 per core (results do not depend on it)"
             );
         }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(most.min(n as usize))
-            .build_global()
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(used);
+        pool.build_global()
             .context("cannot set up the thread pool")?;
     }
     let bars = bars::Bars(!cli.quiet, Default::default());

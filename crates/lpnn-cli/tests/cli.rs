@@ -592,11 +592,11 @@ fn max_error_says_whether_the_target_was_met() {
     for method in ["lpnn", "greedy"] {
         let err = run(method, "0.0001");
         assert!(
-            err.contains("--max-error 0.0001%: not met"),
+            err.contains("maximum error 0.0001%: not met"),
             "{method}: {err}"
         );
         let err = run(method, "150");
-        assert!(err.contains("--max-error 150%: met"), "{method}: {err}");
+        assert!(err.contains("maximum error 150%: met"), "{method}: {err}");
         let v = read_json(&out);
         let d = &v["provenance"]["method_details"];
         let met = if method == "lpnn" {

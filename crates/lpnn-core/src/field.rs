@@ -13,6 +13,7 @@ use std::collections::VecDeque;
 
 /// Errors building a field.
 #[derive(Debug, thiserror::Error, PartialEq)]
+#[non_exhaustive]
 pub enum FieldError {
     #[error("field has {got} SH values for a lattice of {want} candidates")]
     LengthMismatch { got: usize, want: usize },

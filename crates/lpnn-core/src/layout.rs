@@ -18,6 +18,28 @@ pub const FORMAT: &str = "lpnn-layout";
 pub const VERSION: u32 = 1;
 
 /// Conventions stated in every file.
+/// What the probes span, and so how a point is interpolated: tetrahedra (`volume`), or the
+/// degenerate cases of the tetrahedralization (coplanar, collinear, one position).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LayoutKind {
+    Volume,
+    Plane,
+    Line,
+    Point,
+}
+
+impl std::fmt::Display for LayoutKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            LayoutKind::Volume => "volume",
+            LayoutKind::Plane => "plane",
+            LayoutKind::Line => "line",
+            LayoutKind::Point => "point",
+        })
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Conventions {
     pub axes: String,
@@ -110,8 +132,7 @@ pub struct Layout {
     pub format: String,
     pub version: u32,
     pub conventions: Conventions,
-    /// "volume", "plane", "line" or "point".
-    pub kind: String,
+    pub kind: LayoutKind,
     pub probes: Vec<Probe>,
     pub tetrahedra: Vec<Tetrahedron>,
     pub hull: Vec<[u32; 3]>,
@@ -120,6 +141,7 @@ pub struct Layout {
 
 /// A layout that cannot be read.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum LayoutError {
     #[error("not a layout: {0}")]
     Json(#[from] serde_json::Error),
@@ -200,18 +222,18 @@ impl Layout {
                     })
                     .collect();
                 let hull = d.hull.iter().map(|(f, _)| f.map(map)).collect();
-                ("volume", tets, hull)
+                (LayoutKind::Volume, tets, hull)
             }
-            Kind::Plane(_) => ("plane", Vec::new(), Vec::new()),
-            Kind::Line { .. } => ("line", Vec::new(), Vec::new()),
-            Kind::Point => ("point", Vec::new(), Vec::new()),
+            Kind::Plane(_) => (LayoutKind::Plane, Vec::new(), Vec::new()),
+            Kind::Line { .. } => (LayoutKind::Line, Vec::new(), Vec::new()),
+            Kind::Point => (LayoutKind::Point, Vec::new(), Vec::new()),
         };
         debug_assert!(!hull.iter().flatten().any(|v: &u32| *v == INFINITE));
         Layout {
             format: FORMAT.into(),
             version: VERSION,
             conventions: Conventions::default(),
-            kind: kind.into(),
+            kind,
             probes,
             tetrahedra,
             hull,

@@ -86,7 +86,7 @@ impl Sampler {
         if positions.is_empty() {
             return Err(LayoutError::Structure("the layout has no probes".into()));
         }
-        let how = if layout.kind == "volume" {
+        let how = if layout.kind == crate::layout::LayoutKind::Volume {
             if layout.tetrahedra.is_empty() || layout.hull.is_empty() {
                 return Err(LayoutError::Structure(
                     "a volume layout without tetrahedra or hull".into(),

@@ -14,6 +14,7 @@ use serde::Serialize;
 
 /// A selection that cannot be made.
 #[derive(Debug, thiserror::Error, PartialEq)]
+#[non_exhaustive]
 pub enum SelectError {
     #[error("R_t must be in [0, 1), got {0}")]
     Rt(f64),

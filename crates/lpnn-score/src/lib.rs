@@ -191,7 +191,7 @@ impl PlacementMethod for Lpnn {
         let scores = self
             .model
             .score(input.features, &positions)
-            .map_err(|e| PlacementError::Score(e.to_string()))?;
+            .map_err(|e| PlacementError::Score(Box::new(e)))?;
         let inference_s = t0.elapsed().as_secs_f64();
         let (kept, polished, search) = match target {
             Target::Count(k) => {

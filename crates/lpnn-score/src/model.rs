@@ -27,6 +27,7 @@ pub const META_TRAINER: &str = "lpnn.trainer_version";
 
 /// A model that cannot be used.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ModelError {
     #[error(transparent)]
     Runtime(#[from] RuntimeError),

@@ -29,10 +29,10 @@ const LIB_NAME: &str = if cfg!(target_os = "windows") {
 /// onnxruntime could not be loaded.
 #[derive(Debug, Clone, thiserror::Error)]
 #[error(
-    "cannot load onnxruntime's library ({detail}); looked at {}. Run `bash scripts/setup.sh` \
-     (it unpacks onnxruntime {ORT_VERSION} into .tools/onnxruntime) or set ORT_DYLIB_PATH to a \
-     libonnxruntime.so of version 1.31 or newer. Methods that do not score (greedy, uniform, \
-     random, geometric, dense) work without it",
+    "cannot load onnxruntime's library ({detail}); looked at {}. Point the scorer at a \
+     libonnxruntime.so of version {ORT_VERSION} or newer (runtime::set_library, or the \
+     environment variable ORT_DYLIB_PATH). Methods that do not score (greedy, uniform, random, \
+     geometric, dense) work without it",
     tried.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
 )]
 pub struct RuntimeError {

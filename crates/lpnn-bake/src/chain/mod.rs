@@ -123,6 +123,7 @@ impl ChainSettings {
 
 /// A failure of the chain.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ChainError {
     #[error("candidate lattice: {0}")]
     Lattice(#[from] LatticeError),

@@ -51,6 +51,17 @@ pub enum RunError {
     },
 }
 
+/// Worker threads at most per core: past this a run only adds scheduling (1,024 threads on 2
+/// cores stalled the bake), and results never depend on the count.
+pub const MAX_THREADS_PER_CORE: usize = 8;
+
+/// The threads a run takes when `asked` for `asked`: at most [`MAX_THREADS_PER_CORE`] per core
+/// of this machine, at least one.
+pub fn capped_threads(asked: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    asked.clamp(1, cores * MAX_THREADS_PER_CORE)
+}
+
 /// One bake, configured by its methods; [`Bake::run`] does it.
 pub struct Bake<'a> {
     source: SceneSource,
@@ -204,7 +215,7 @@ impl<'a> Bake<'a> {
 
     /// Worker threads for every stage (the scorer's included); results do not depend on it.
     pub fn threads(mut self, threads: usize) -> Self {
-        self.threads = Some(threads.max(1));
+        self.threads = Some(capped_threads(threads));
         self
     }
 
@@ -353,7 +364,7 @@ impl std::fmt::Display for BakeRun {
         if let JobTarget::MaxError(target) = self.target
             && let Some(outcome) = out.max_error(target, self.cost)
         {
-            write!(f, "\n--max-error {target}%: {outcome}")?;
+            write!(f, "\nmaximum error {target}%: {outcome}")?;
         }
         Ok(())
     }

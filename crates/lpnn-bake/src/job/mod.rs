@@ -100,6 +100,7 @@ impl BakeJob {
 
 /// A job that cannot run.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum JobError {
     #[error(transparent)]
     Chain(#[from] ChainError),
@@ -113,7 +114,9 @@ pub enum JobError {
     MaxErrorNotPositive(f64),
     #[error("a maximum error works with greedy and lpnn only, not with {0}")]
     MaxErrorUnsupported(String),
-    #[error("{0} keeps every candidate: --rt above 0, --budget and --max-error do not apply")]
+    #[error(
+        "{0} keeps every candidate: an R_t above 0, a budget or a maximum error does not apply to it"
+    )]
     KeepsAll(String),
     #[error("{method} keeps at least {min} probes; a budget of {budget} is below that")]
     BelowMinimum {

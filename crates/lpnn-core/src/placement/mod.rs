@@ -96,7 +96,8 @@ pub struct Placement {
 }
 
 /// A placement that cannot be made.
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum PlacementError {
     #[error("no free candidates")]
     NoCandidates,
@@ -104,8 +105,9 @@ pub enum PlacementError {
     NoEvalPoints,
     #[error("the method needs the candidates' features")]
     NoFeatures,
-    #[error("scoring failed: {0}")]
-    Score(String),
+    /// The scorer failed; its own error (the learned method's `ModelError`) is the source.
+    #[error("scoring failed")]
+    Score(#[source] Box<dyn std::error::Error + Send + Sync>),
     #[error("tetrahedralization failed: {0}")]
     Tetra(#[from] crate::tetra::TetraError),
     #[error("placement {0}")]

@@ -28,6 +28,7 @@ use spade::{DelaunayTriangulation, HasPosition, Point2, PositionInTriangulation,
 
 /// The input cannot be triangulated at all.
 #[derive(Debug, thiserror::Error, PartialEq)]
+#[non_exhaustive]
 pub enum TetraError {
     #[error("no points to triangulate")]
     Empty,

@@ -4,6 +4,7 @@
 
 /// Why the GPU cannot bake (each is a reason to fall back to the CPU under `--backend auto`).
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum GpuError {
     #[error("no Vulkan adapter{}", if *.software_only { " other than a software one (software adapters run only when one is asked for: AdapterChoice::Any)" } else { "" })]
     NoAdapter { software_only: bool },

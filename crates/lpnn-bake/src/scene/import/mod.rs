@@ -516,7 +516,7 @@ fn read_uri(
             return Err(ctx.err(
                 part,
                 format!(
-                    "URI {uri:?} names {}, outside the scene's folder {}: refused (--allow-outside-uris reads it)",
+                    "URI {uri:?} names {}, outside the scene's folder {}: refused (ImportOptions::allow_outside_folder reads it; lpnn's --allow-outside-uris)",
                     real.display(),
                     folder.display()
                 ),
