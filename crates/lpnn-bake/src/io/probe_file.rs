@@ -1,0 +1,60 @@
+//! Probes read back from a file (a layout or a candidates file), and why a file cannot be read.
+
+use std::path::{Path, PathBuf};
+
+/// Probes read back from a file: world positions and SH, with how they were baked.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ProbeFile {
+    pub positions: Vec<glam::DVec3>,
+    pub sh: Vec<lpnn_core::sh::Sh9Rgb>,
+    pub samples: u32,
+    pub bounces: u32,
+    /// World box of the candidate lattice (cell faces), metres.
+    pub bounds: (glam::DVec3, glam::DVec3),
+    /// The scene the file says it was baked from (its provenance), if it says.
+    pub scene: Option<String>,
+}
+
+impl ProbeFile {
+    /// Why these probes may not belong to the scene at `scene` (world bounds `scene_bounds`,
+    /// metres): the provenance names another file, or probes lie outside the bounds by more
+    /// than 1% of their size. Such a file still evaluates, but its error means little.
+    pub fn mismatches(
+        &self,
+        scene: &Path,
+        scene_bounds: (glam::DVec3, glam::DVec3),
+    ) -> Vec<String> {
+        let mut out = Vec::new();
+        let name = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
+        if let Some(baked) = &self.scene
+            && name(Path::new(baked)) != name(scene)
+        {
+            out.push(format!("it was baked for {baked}, not {}", scene.display()));
+        }
+        let (lo, hi) = scene_bounds;
+        let margin = (hi - lo) * 0.01;
+        let outside = self
+            .positions
+            .iter()
+            .filter(|p| p.cmplt(lo - margin).any() || p.cmpgt(hi + margin).any())
+            .count();
+        if outside > 0 {
+            out.push(format!(
+                "{outside} of its {} probes lie outside the bounds of {}",
+                self.positions.len(),
+                scene.display()
+            ));
+        }
+        out
+    }
+}
+
+/// A probe file that cannot be read.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {part}: {message}", path.display())]
+pub struct ReadError {
+    pub path: PathBuf,
+    /// JSON path of the bad part (`candidates[3].sh`), or "file".
+    pub part: String,
+    pub message: String,
+}

@@ -1,0 +1,106 @@
+//! The probes of a layout or a candidates file, for `lpnn eval`.
+
+use super::candidates::parse_candidates;
+use super::probe_file::{ProbeFile, ReadError};
+use std::path::Path;
+
+/// Reads the probes of a layout (`lpnn bake`) or the free candidates of a candidates file
+/// (`lpnn features`). A layout has no lattice, so its bounds are `scene_bounds` (world).
+pub fn read_probes(
+    path: &Path,
+    scene_bounds: (glam::DVec3, glam::DVec3),
+) -> Result<ProbeFile, ReadError> {
+    let fail = |part: &str, message: String| ReadError {
+        path: path.to_path_buf(),
+        part: part.to_string(),
+        message,
+    };
+    let bytes = lpnn_core::files::read_input(path, lpnn_core::files::MAX_INPUT_BYTES)
+        .map_err(|e| fail("file", e.to_string()))?;
+    parse_probes(path, &bytes, scene_bounds)
+}
+
+/// [`read_probes`] on bytes already read from `path` (the fuzz target `eval_probes` enters
+/// here): a layout or a candidates file whose probes an evaluation can use, or why not.
+pub fn parse_probes(
+    path: &Path,
+    bytes: &[u8],
+    scene_bounds: (glam::DVec3, glam::DVec3),
+) -> Result<ProbeFile, ReadError> {
+    let fail = |part: &str, message: String| ReadError {
+        path: path.to_path_buf(),
+        part: part.to_string(),
+        message,
+    };
+    let format = serde_json::from_slice::<serde_json::Value>(bytes)
+        .map_err(|e| fail("file", format!("not JSON: {e}")))?["format"]
+        .clone();
+    if format != lpnn_core::layout::FORMAT {
+        return parse_candidates(path, bytes);
+    }
+    let layout =
+        lpnn_core::layout::Layout::from_json(bytes).map_err(|e| fail("layout", e.to_string()))?;
+    // Measure what the engine will load: the file's own tetrahedra, checked to be exactly the
+    // ones the probes define.
+    layout
+        .check_tetrahedra()
+        .map_err(|e| fail("layout", e.to_string()))?;
+    Ok(ProbeFile {
+        positions: layout
+            .probes
+            .iter()
+            .map(|p| glam::DVec3::from_array(p.position))
+            .collect(),
+        sh: layout.sh().map_err(|e| fail("layout", e.to_string()))?,
+        samples: layout.provenance.samples,
+        bounces: layout.provenance.bounces,
+        bounds: scene_bounds,
+        scene: Some(layout.provenance.scene.clone()),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn probe_files_no_bake_could_write_are_refused() {
+        let base: serde_json::Value = serde_json::from_str(include_str!(
+            "../../../../fuzz/corpus/read_layout/cornell_5.json"
+        ))
+        .unwrap();
+        let bounds = (glam::DVec3::splat(-10.0), glam::DVec3::splat(10.0));
+        let parse = |v: &serde_json::Value| {
+            parse_probes(Path::new("l.json"), &serde_json::to_vec(v).unwrap(), bounds)
+        };
+        assert!(parse(&base).is_ok());
+        for (edit, words) in [
+            (
+                ("/probes/0/position/0", serde_json::json!(1e300)),
+                "beyond 1e10",
+            ),
+            (("/probes/0/sh/0", serde_json::json!(3e38)), "beyond 1e30"),
+            (
+                ("/provenance/samples", serde_json::json!(4_294_967_295u64)),
+                "provenance.samples",
+            ),
+            (
+                ("/provenance/samples", serde_json::json!(0)),
+                "provenance.samples",
+            ),
+            (
+                ("/provenance/samples", serde_json::json!(4_294_967_296u64)),
+                "expected u32",
+            ),
+            (
+                ("/provenance/bounces", serde_json::json!(1_000_000)),
+                "provenance.bounces",
+            ),
+        ] {
+            let mut v = base.clone();
+            *v.pointer_mut(edit.0).unwrap() = edit.1;
+            let e = parse(&v).expect_err(edit.0).to_string();
+            assert!(e.contains(words), "{}: {e}", edit.0);
+        }
+    }
+}
