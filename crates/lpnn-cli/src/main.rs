@@ -4,15 +4,9 @@ mod streams;
 mod bake;
 mod bars;
 mod compare;
-mod eval;
-mod features;
-mod preview;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use lpnn_bake::backend::open::Choice;
-use lpnn_bake::job::level::Level;
-use lpnn_bake::job::options::SceneOptions;
 use lpnn_core::progress::Progress;
 
 #[derive(Parser)]
@@ -44,21 +38,19 @@ enum Command {
     Compare(compare::CompareArgs),
     /// Bake every candidate's SH and LPNN features; write them as JSON and the features as .npy.
     #[command(allow_negative_numbers = true)]
-    Features(features::FeaturesArgs),
+    Features(lpnn_bake::job::features::FeaturesOptions),
     /// Path-trace a small picture of the scene, to check what was imported.
     #[command(allow_negative_numbers = true)]
-    Preview(preview::PreviewArgs),
+    Preview(lpnn_bake::job::preview::PreviewJob),
     /// Error of a layout at evaluation points against a reference bake, with the noise floor.
     #[command(allow_negative_numbers = true)]
-    Eval(eval::EvalArgs),
-}
-
-/// The level, imported and ready to trace on `backend` (unlit scenes named with what to do).
-fn load(scene: &SceneOptions, backend: Choice, progress: &Progress) -> Result<Level> {
-    let source = scene.source()?;
-    source
-        .load(backend, progress)
-        .map_err(unlit_hint(&scene.scene))
+    Eval {
+        #[command(flatten)]
+        options: lpnn_bake::job::evaluate::EvalFileOptions,
+        /// Print the report as JSON.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// What to do about a scene that lights nothing, added to the library's reason.
@@ -161,8 +153,34 @@ fn run() -> Result<()> {
     match cli.command {
         Command::Bake(a) => bake::run(a, progress),
         Command::Compare(a) => compare::run(a, progress),
-        Command::Features(a) => features::run(a, progress),
-        Command::Preview(a) => preview::run(a, progress),
-        Command::Eval(a) => eval::run(a, progress),
+        Command::Features(a) => {
+            let done = a.run(&progress).map_err(unlit_hint(&a.scene.scene))?;
+            errln!(
+                "{done}; wrote {} and {}",
+                a.out.display(),
+                a.npy().display()
+            );
+            Ok(())
+        }
+        Command::Preview(a) => {
+            a.run(&progress).map_err(unlit_hint(&a.scene.scene))?;
+            errln!("wrote {}", a.out.display());
+            Ok(())
+        }
+        Command::Eval { options: a, json } => {
+            let t0 = std::time::Instant::now();
+            let done = a.run(&progress).map_err(unlit_hint(&a.scene.scene));
+            let at = || format!("{} in {}", a.layout.display(), a.scene.scene.display());
+            let (done, s) = (done.with_context(at)?, t0.elapsed().as_secs_f64());
+            match json {
+                true => outln!(
+                    "{}",
+                    serde_json::to_string_pretty(&done.to_json(&a.layout, s))?
+                ),
+                false => streams::out(&done.to_string()),
+            }
+            errln!("eval took {s:.2}s");
+            Ok(())
+        }
     }
 }

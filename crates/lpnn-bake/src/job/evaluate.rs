@@ -4,10 +4,10 @@ use crate::backend::open::{Choice, OpenError};
 use crate::io::{ReadError, read_probes};
 use crate::job::eval_points::EvalSettings;
 use crate::job::level::{LevelError, warn_fell_back};
-use crate::job::options::{EvalOptions, OptionError, SceneOptions};
+use crate::job::options::{BackendOptions, EvalOptions, OptionError, SceneOptions};
 use crate::job::{JobError, ProbeEvaluation, evaluate_probes};
 use lpnn_core::progress::Progress;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Why a layout could not be measured.
 #[derive(Debug, thiserror::Error)]
@@ -23,6 +23,29 @@ pub enum EvaluateError {
     Read(#[from] ReadError),
     #[error(transparent)]
     Job(#[from] JobError),
+}
+
+/// `lpnn eval`: a layout and where to measure it.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "clap", derive(clap::Args))]
+pub struct EvalFileOptions {
+    #[cfg_attr(feature = "clap", command(flatten))]
+    pub scene: SceneOptions,
+    #[cfg_attr(feature = "clap", command(flatten))]
+    pub backend: BackendOptions,
+    /// The layout from `lpnn bake`, or a candidates file from `lpnn features` (its free
+    /// candidates are the probes).
+    #[cfg_attr(feature = "clap", arg(long))]
+    pub layout: PathBuf,
+    #[cfg_attr(feature = "clap", command(flatten))]
+    pub eval: EvalOptions,
+}
+
+impl EvalFileOptions {
+    pub fn run(&self, progress: &Progress) -> Result<ProbeEvaluation, EvaluateError> {
+        let (s, b) = (&self.scene, self.backend.backend);
+        evaluate_file(s, b, &self.layout, &self.eval, progress)
+    }
 }
 
 /// Reads `layout`, warns where it does not look like `scene`'s (another scene's name or

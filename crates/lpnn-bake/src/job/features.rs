@@ -2,10 +2,11 @@
 //! inspection, and the summary the command prints.
 
 use crate::backend::BakeBackend;
-use crate::backend::open::{Choice, OpenError};
+use crate::backend::open::OpenError;
 use crate::chain::{CandidateSet, ChainError, ChainSettings, bake_candidates};
+use crate::io::{OutputError, Outputs, candidates_files};
 use crate::job::level::{Level, LevelError, warn_fell_back};
-use crate::job::options::{LatticeOptions, OptionError, SceneOptions};
+use crate::job::options::{BackendOptions, LatticeOptions, OptionError, SceneOptions};
 use crate::scene::ImportStats;
 use crate::trace::radiance::Tracer;
 use lpnn_core::progress::Progress;
@@ -35,22 +36,49 @@ pub enum FeaturesError {
     Backend(#[from] OpenError),
     #[error(transparent)]
     Chain(#[from] ChainError),
+    #[error(transparent)]
+    Output(#[from] OutputError),
 }
 
-/// Loads the level of `scene`, opens `backend` and bakes the candidates of `lattice`; returns
-/// them with the chain settings (which the candidates file records).
-pub fn run(
-    scene: &SceneOptions,
-    backend: Choice,
-    lattice: &LatticeOptions,
-    progress: &Progress,
-) -> Result<(FeaturesRun, ChainSettings), FeaturesError> {
-    let settings = lattice.chain(scene)?;
-    let level = scene.source()?.load(backend, progress)?;
-    let opened = level.open(backend, progress)?;
-    let done = bake_features(&level, opened.backend(), &settings, progress)?;
-    warn_fell_back(&opened, progress);
-    Ok((done, settings))
+/// `lpnn features`: a level's candidates, written as JSON with the feature matrix beside it.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "clap", derive(clap::Args))]
+pub struct FeaturesOptions {
+    #[cfg_attr(feature = "clap", command(flatten))]
+    pub scene: SceneOptions,
+    #[cfg_attr(feature = "clap", command(flatten))]
+    pub backend: BackendOptions,
+    #[cfg_attr(feature = "clap", command(flatten))]
+    pub lattice: LatticeOptions,
+    /// Output JSON; the feature matrix goes beside it with the extension .npy.
+    #[cfg_attr(feature = "clap", arg(long))]
+    pub out: PathBuf,
+}
+
+impl FeaturesOptions {
+    /// The `.npy` beside [`FeaturesOptions::out`].
+    pub fn npy(&self) -> PathBuf {
+        self.out.with_extension("npy")
+    }
+
+    /// Checks both outputs, loads the level, bakes the candidates and writes the two files.
+    pub fn run(&self, progress: &Progress) -> Result<FeaturesRun, FeaturesError> {
+        let (npy, backend) = (self.npy(), self.backend.backend);
+        let files = [self.out.clone(), npy.clone()];
+        let mut outputs = Outputs::check(&self.scene.source()?.files_read(), &files, &[])?;
+        let settings = self.lattice.chain(&self.scene)?;
+        let level = self.scene.source()?.load(backend, progress)?;
+        let opened = level.open(backend, progress)?;
+        let done = bake_features(&level, opened.backend(), &settings, progress)?;
+        warn_fell_back(&opened, progress);
+        let name = npy.file_name().map(|n| n.to_string_lossy().into_owned());
+        let (json, matrix) =
+            candidates_files(&done.set, &settings, &self.scene.scene, name.as_deref());
+        outputs.set(&npy, matrix)?;
+        outputs.set(&self.out, json)?;
+        outputs.commit()?;
+        Ok(done)
+    }
 }
 
 /// Classifies, bakes and featurizes `level`'s candidates with `settings`.

@@ -24,6 +24,7 @@ pub mod features;
 pub mod level;
 pub mod options;
 pub mod plots;
+pub mod preview;
 pub mod table;
 
 use crate::backend::BakeBackend;
