@@ -60,7 +60,7 @@ pub enum LevelError {
         #[source]
         source: ChainError,
     },
-    #[error("{0}")]
+    #[error(transparent)]
     Cancelled(#[from] lpnn_core::progress::Cancelled),
 }
 

@@ -105,7 +105,7 @@ impl BakeJob {
 pub enum JobError {
     #[error(transparent)]
     Chain(#[from] ChainError),
-    #[error("{0}")]
+    #[error(transparent)]
     Select(#[from] SelectError),
     #[error("placement: {0}")]
     Placement(#[from] PlacementError),
