@@ -48,7 +48,8 @@ pub mod chain;
 pub mod io;
 pub mod job;
 
-pub use job::builder::{Bake, BakeRun, RunError};
+pub use job::builder::{Bake, BakeRun};
+pub use job::error::RunError;
 // The vector types of every position and colour in the API.
 pub use glam;
 pub use lpnn_core;

@@ -17,39 +17,17 @@
 //! # Ok(()) }
 //! ```
 
-use crate::backend::open::{Choice, OpenError};
-use crate::chain::ChainError;
-use crate::job::level::{LevelError, SceneSource, SkySource};
+use crate::backend::open::Choice;
+use crate::job::error::RunError;
+use crate::job::level::{SceneSource, SkySource};
 use crate::job::options::{BakeOptions, OptionError};
-use crate::job::{BakeJob, BakeOutput, JobError, JobTarget, bake_layout, check_method};
+use crate::job::{BakeJob, BakeOutput, JobTarget, bake_layout, check_method};
 use crate::scene::import::ImportOptions;
 use lpnn_core::candidates::Density;
 use lpnn_core::placement::PlacementMethod;
 use lpnn_core::progress::{Cancel, Observer, Progress, Silent};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// Why [`Bake::run`] failed; each variant keeps its cause as [`std::error::Error::source`].
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum RunError {
-    #[error(transparent)]
-    Level(#[from] LevelError),
-    #[error("the bake's settings")]
-    Chain(#[from] ChainError),
-    #[error("no backend to bake on")]
-    Backend(#[from] OpenError),
-    #[error("the bake failed")]
-    Job(#[from] JobError),
-    #[error("the scorer's model cannot be loaded")]
-    Method(#[source] Box<dyn std::error::Error + Send + Sync>),
-    #[error("{threads} threads: the pool could not start")]
-    Threads {
-        threads: usize,
-        #[source]
-        source: rayon::ThreadPoolBuildError,
-    },
-}
 
 /// Worker threads at most per core: past this a run only adds scheduling (1,024 threads on 2
 /// cores stalled the bake), and results never depend on the count.
@@ -273,7 +251,7 @@ impl<'a> Bake<'a> {
         } else {
             JobTarget::Rt(0.5)
         });
-        check_method(method, target)?;
+        check_method(method, target).map_err(RunError::Bake)?;
         let samples = self.job.chain.radiance.samples;
         let mut job = BakeJob {
             target,
@@ -283,9 +261,9 @@ impl<'a> Bake<'a> {
         if let Some(r) = self.ref_samples {
             job.eval.ref_samples = r;
         }
-        job.chain.check()?;
+        job.chain.check().map_err(RunError::Settings)?;
         if job.evaluate {
-            job.eval.check()?;
+            job.eval.check().map_err(RunError::Settings)?;
         }
         let level = SceneSource {
             allow_unlit: self.source.allow_unlit || job.chain.allow_unlit,
@@ -294,7 +272,8 @@ impl<'a> Bake<'a> {
         .load(self.backend, &progress)?;
         let opened = level.open(self.backend, &progress)?;
         let tracer = level.tracer();
-        let mut output = bake_layout(&tracer, opened.backend(), &job, method, &progress)?;
+        let mut output = bake_layout(&tracer, opened.backend(), &job, method, &progress)
+            .map_err(RunError::Bake)?;
         crate::job::level::warn_fell_back(&opened, &progress);
         let t = &mut output.layout.provenance.timings;
         t.import_s = level.import_s;

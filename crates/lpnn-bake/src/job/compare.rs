@@ -5,17 +5,16 @@
 //! as files for the caller to write.
 
 use crate::backend::BakeBackend;
-use crate::backend::open::OpenError;
+use crate::job::error::RunError;
 use crate::job::level::Level;
-use crate::job::level::{LevelError, warn_fell_back};
-use crate::job::options::{BackendOptions, EvalOptions, LatticeOptions, OptionError, SceneOptions};
-use crate::job::plots::{self, PlotError};
+use crate::job::level::warn_fell_back;
+use crate::job::options::{BackendOptions, EvalOptions, LatticeOptions, SceneOptions};
+use crate::job::plots::{self};
 use crate::job::table::{self, Row, Table};
 use crate::job::{
     BakeJob, BakeOutput, JobError, JobTarget, Prepared, SweepPoint, needs_of, place, prepare,
     sample_sweep,
 };
-use crate::trace::radiance::Tracer;
 use glam::DVec3;
 use lpnn_core::candidates::ClassCounts;
 use lpnn_core::eval::CostMode;
@@ -109,28 +108,6 @@ pub struct CompareSettings {
     pub png: bool,
 }
 
-/// Why a comparison failed.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum CompareError {
-    #[error(transparent)]
-    Job(#[from] JobError),
-    #[error(transparent)]
-    Plot(#[from] PlotError),
-    #[error(transparent)]
-    Options(#[from] OptionError),
-    #[error(transparent)]
-    Level(#[from] LevelError),
-    #[error("no backend to bake on")]
-    Backend(#[from] OpenError),
-    #[error("R_t {rt}")]
-    Rt {
-        rt: f64,
-        #[source]
-        source: lpnn_core::select::SelectError,
-    },
-}
-
 /// Everything `lpnn compare` takes besides the methods and the output folder.
 #[derive(Clone, Debug, PartialEq)]
 #[cfg_attr(feature = "clap", derive(clap::Args))]
@@ -164,9 +141,9 @@ pub struct CompareOptions {
 
 impl CompareOptions {
     /// The study's settings, each R_t checked; `png` where a font is installed.
-    pub fn settings(&self, png: bool) -> Result<CompareSettings, CompareError> {
+    pub fn settings(&self, png: bool) -> Result<CompareSettings, RunError> {
         for &rt in &self.rt {
-            lpnn_core::select::check_rt(rt).map_err(|source| CompareError::Rt { rt, source })?;
+            lpnn_core::select::check_rt(rt).map_err(|source| RunError::Rt { rt, source })?;
         }
         Ok(CompareSettings {
             rts: self.rt.clone(),
@@ -181,7 +158,7 @@ impl CompareOptions {
         methods: &[&dyn PlacementMethod],
         settings: &CompareSettings,
         progress: &Progress,
-    ) -> Result<Compared, CompareError> {
+    ) -> Result<Compared, RunError> {
         let chain = self.lattice.chain(&self.scene)?;
         let eval = self.eval.settings(chain.radiance.samples, &self.scene)?;
         let level = self.scene.source()?.load(self.backend.backend, progress)?;
@@ -243,12 +220,12 @@ pub fn compare(
     methods: &[&dyn PlacementMethod],
     settings: &CompareSettings,
     progress: &Progress,
-) -> Result<Compared, CompareError> {
+) -> Result<Compared, RunError> {
     let job = BakeJob {
         evaluate: true,
         ..job.clone()
     };
-    let tracer = Tracer::new(&level.scene, &level.bvh, &level.sky);
+    let tracer = level.tracer();
     let needs = needs_of(methods, JobTarget::Rt(0.5));
     let p = prepare(&tracer, backend, &job, needs, progress)?;
     let bake_s = p.set.timings.classify_s

@@ -1,29 +1,14 @@
 //! `lpnn eval`: a layout file (or a candidates file) measured in its scene.
 
-use crate::backend::open::{Choice, OpenError};
-use crate::io::{ReadError, read_probes};
+use crate::backend::open::Choice;
+use crate::io::read_probes;
+use crate::job::error::RunError;
 use crate::job::eval_points::EvalSettings;
-use crate::job::level::{LevelError, warn_fell_back};
-use crate::job::options::{BackendOptions, EvalOptions, OptionError, SceneOptions};
-use crate::job::{JobError, ProbeEvaluation, evaluate_probes};
+use crate::job::level::warn_fell_back;
+use crate::job::options::{BackendOptions, EvalOptions, SceneOptions};
+use crate::job::{ProbeEvaluation, evaluate_probes};
 use lpnn_core::progress::Progress;
 use std::path::{Path, PathBuf};
-
-/// Why a layout could not be measured.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum EvaluateError {
-    #[error(transparent)]
-    Options(#[from] OptionError),
-    #[error(transparent)]
-    Level(#[from] LevelError),
-    #[error("no backend to bake on")]
-    Backend(#[from] OpenError),
-    #[error(transparent)]
-    Read(#[from] ReadError),
-    #[error(transparent)]
-    Job(#[from] JobError),
-}
 
 /// `lpnn eval`: a layout and where to measure it.
 #[derive(Clone, Debug, PartialEq)]
@@ -42,7 +27,7 @@ pub struct EvalFileOptions {
 }
 
 impl EvalFileOptions {
-    pub fn run(&self, progress: &Progress) -> Result<ProbeEvaluation, EvaluateError> {
+    pub fn run(&self, progress: &Progress) -> Result<ProbeEvaluation, RunError> {
         let (s, b) = (&self.scene, self.backend.backend);
         evaluate_file(s, b, &self.layout, &self.eval, progress)
     }
@@ -57,7 +42,7 @@ pub fn evaluate_file(
     layout: &Path,
     eval: &EvalOptions,
     progress: &Progress,
-) -> Result<ProbeEvaluation, EvaluateError> {
+) -> Result<ProbeEvaluation, RunError> {
     let level = scene.source()?.load(backend, progress)?;
     let s = &level.scene;
     let bounds = (s.to_world(s.bounds_min), s.to_world(s.bounds_max));

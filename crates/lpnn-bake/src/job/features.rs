@@ -2,13 +2,12 @@
 //! inspection, and the summary the command prints.
 
 use crate::backend::BakeBackend;
-use crate::backend::open::OpenError;
 use crate::chain::{CandidateSet, ChainError, ChainSettings, bake_candidates};
-use crate::io::{OutputError, Outputs, candidates_files};
-use crate::job::level::{Level, LevelError, warn_fell_back};
-use crate::job::options::{BackendOptions, LatticeOptions, OptionError, SceneOptions};
+use crate::io::{Outputs, candidates_files};
+use crate::job::error::RunError;
+use crate::job::level::{Level, warn_fell_back};
+use crate::job::options::{BackendOptions, LatticeOptions, SceneOptions};
 use crate::scene::ImportStats;
-use crate::trace::radiance::Tracer;
 use lpnn_core::progress::Progress;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -22,22 +21,6 @@ pub struct FeaturesRun {
     pub bvh_s: f64,
     /// Import to the end of the features, seconds.
     pub total_s: f64,
-}
-
-/// Why `lpnn features` failed.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum FeaturesError {
-    #[error(transparent)]
-    Options(#[from] OptionError),
-    #[error(transparent)]
-    Level(#[from] LevelError),
-    #[error("no backend to bake on")]
-    Backend(#[from] OpenError),
-    #[error(transparent)]
-    Chain(#[from] ChainError),
-    #[error(transparent)]
-    Output(#[from] OutputError),
 }
 
 /// `lpnn features`: a level's candidates, written as JSON with the feature matrix beside it.
@@ -62,12 +45,13 @@ impl FeaturesOptions {
     }
 
     /// Checks both outputs, loads the level, bakes the candidates and writes the two files.
-    pub fn run(&self, progress: &Progress) -> Result<FeaturesRun, FeaturesError> {
+    pub fn run(&self, progress: &Progress) -> Result<FeaturesRun, RunError> {
         let (npy, backend) = (self.npy(), self.backend.backend);
         let files = [self.out.clone(), npy.clone()];
-        let mut outputs = Outputs::check(&self.scene.source()?.files_read(), &files, &[])?;
+        let source = self.scene.source()?;
+        let mut outputs = Outputs::check(&source.files_read(), &files, &[])?;
         let settings = self.lattice.chain(&self.scene)?;
-        let level = self.scene.source()?.load(backend, progress)?;
+        let level = source.load(backend, progress)?;
         let opened = level.open(backend, progress)?;
         let done = bake_features(&level, opened.backend(), &settings, progress)?;
         warn_fell_back(&opened, progress);
@@ -89,7 +73,7 @@ pub fn bake_features(
     progress: &Progress,
 ) -> Result<FeaturesRun, ChainError> {
     let t0 = Instant::now();
-    let tracer = Tracer::new(&level.scene, &level.bvh, &level.sky);
+    let tracer = level.tracer();
     let set = bake_candidates(&tracer, backend, settings, progress)?;
     Ok(FeaturesRun {
         set,

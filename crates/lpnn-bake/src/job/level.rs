@@ -78,7 +78,7 @@ impl Level {
     /// The backend `choice` asks for, for this level; why `Auto` stays on the CPU is told to
     /// the observer as a warning.
     pub fn open(&self, choice: Choice, progress: &Progress) -> Result<Opened, OpenError> {
-        let tracer = crate::trace::Tracer::new(&self.scene, &self.bvh, &self.sky);
+        let tracer = self.tracer();
         let opened = open(choice, &tracer)?;
         opened.warnings.iter().for_each(|w| progress.warning(w));
         Ok(opened)

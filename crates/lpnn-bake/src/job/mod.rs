@@ -18,6 +18,7 @@
 
 pub mod builder;
 pub mod compare;
+pub mod error;
 pub mod eval_points;
 pub mod evaluate;
 pub mod features;

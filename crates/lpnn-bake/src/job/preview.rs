@@ -1,10 +1,10 @@
 //! `lpnn preview`: a small path-traced picture of the imported scene, written as PNG.
 
 use crate::backend::open::Choice;
-use crate::io::{OutputError, Outputs};
-use crate::job::level::LevelError;
-use crate::job::options::{OptionError, SceneOptions};
-use crate::trace::preview::{PreviewError, PreviewOptions, render_png};
+use crate::io::Outputs;
+use crate::job::error::RunError;
+use crate::job::options::SceneOptions;
+use crate::trace::preview::{PreviewOptions, render_png};
 use lpnn_core::progress::Progress;
 use std::path::PathBuf;
 
@@ -21,31 +21,15 @@ pub struct PreviewJob {
     pub out: PathBuf,
 }
 
-/// Why a preview was not written.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum PreviewJobError {
-    #[error("{}: preview writes PNG; name the file .png", .0.display())]
-    NotPng(PathBuf),
-    #[error(transparent)]
-    Options(#[from] OptionError),
-    #[error(transparent)]
-    Level(#[from] LevelError),
-    #[error(transparent)]
-    Preview(#[from] PreviewError),
-    #[error(transparent)]
-    Output(#[from] OutputError),
-}
-
 impl PreviewJob {
     /// Checks the output, imports the scene, renders on the CPU and writes the PNG.
-    pub fn run(&self, progress: &Progress) -> Result<(), PreviewJobError> {
+    pub fn run(&self, progress: &Progress) -> Result<(), RunError> {
         if !self
             .out
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("png"))
         {
-            return Err(PreviewJobError::NotPng(self.out.clone()));
+            return Err(RunError::NotPng(self.out.clone()));
         }
         let source = self.scene.source()?;
         let mut outputs =
