@@ -1,6 +1,6 @@
 //! `lpnn bake`: the main job, through the library's [`lpnn_bake::Bake`].
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use lpnn_bake::io::{LayoutFiles, LayoutFilesError};
 use lpnn_bake::job::options::BakeOptions;
 use lpnn_core::progress::Progress;
@@ -24,10 +24,12 @@ pub struct BakeArgs {
 
 pub fn run(a: BakeArgs, progress: Progress) -> Result<()> {
     // The method (and its model) before anything is baked: a bad model fails in a second.
-    let spec = a.method.spec().map_err(|e| match a.method.no_polish {
-        true => anyhow::anyhow!("--no-polish: {e}"),
-        false => anyhow::anyhow!("--model: {e}"),
-    })?;
+    let flag = if a.method.no_polish {
+        "--no-polish"
+    } else {
+        "--model"
+    };
+    let spec = a.method.spec().context(flag)?;
     let method = spec.build(rayon::current_num_threads())?;
     let source = a.options.scene.source()?;
     let inputs: Vec<PathBuf> = source
@@ -37,7 +39,7 @@ pub fn run(a: BakeArgs, progress: Progress) -> Result<()> {
         .collect();
     let files =
         LayoutFiles::check(&inputs, &a.out, a.gltf_out.as_deref()).map_err(|e| match e {
-            LayoutFilesError::GltfName(_) => anyhow::anyhow!("--gltf-out {e}"),
+            LayoutFilesError::GltfName(_) => anyhow::Error::new(e).context("--gltf-out"),
             e => e.into(),
         })?;
     let b = lpnn_bake::Bake::from_options(&a.options)?.method(method);

@@ -76,8 +76,8 @@ fn unlit_hint<E: Into<anyhow::Error>>(scene: &std::path::Path) -> impl Fn(E) -> 
 /// The error and those of its causes that add something (library errors that quote their
 /// cause would have it printed twice under "Caused by").
 fn render(e: &anyhow::Error) -> String {
-    let mut shown = e.to_string();
-    let mut out = format!("Error: {shown}\n");
+    // Each error's message leaves its cause to `source()`, so the chain reads once, in order.
+    let mut out = format!("Error: {e:#}\n");
     use lpnn_score::model::ModelError;
     let no_runtime = |c: &(dyn std::error::Error + 'static)| {
         matches!(c.downcast_ref::<ModelError>(), Some(ModelError::Runtime(_)))
@@ -87,14 +87,6 @@ fn render(e: &anyhow::Error) -> String {
         out.push_str(
             "Run `bash scripts/setup.sh`: it unpacks onnxruntime into .tools/onnxruntime.\n",
         );
-    }
-    let mut head = "\nCaused by:\n";
-    for cause in e.chain().skip(1).map(|c| c.to_string()) {
-        if !shown.contains(&cause) {
-            out.push_str(&format!("{head}    {cause}\n"));
-            shown.push_str(&cause);
-            head = "";
-        }
     }
     out
 }

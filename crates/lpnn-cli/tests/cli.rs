@@ -973,3 +973,41 @@ fn a_one_layer_lattice_is_placed_without_the_polish() {
     let w = bake("plain.json", &["--no-polish"]);
     assert_eq!(v["probes"], w["probes"]);
 }
+
+#[test]
+fn every_cause_is_printed_once_in_order() {
+    // Library errors leave their causes to `source()`: the binary prints the chain on one
+    // line, so a missing model reads "<file>: cannot read: <the OS's reason>".
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("missing.onnx");
+    let r = lpnn()
+        .args([
+            "-q",
+            "bake",
+            "--resolution",
+            "3",
+            "--samples",
+            "8",
+            "--scene",
+        ])
+        .arg(scene("cornell_box.glb"))
+        .arg("--model")
+        .arg(&missing)
+        .arg("--out")
+        .arg(dir.path().join("l.json"))
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    let e = String::from_utf8_lossy(&r.stderr);
+    let os = "No such file or directory";
+    let file = missing.display().to_string();
+    for part in [file.as_str(), "cannot read", os] {
+        assert_eq!(e.matches(part).count(), 1, "{part} once: {e}");
+    }
+    let at = |s: &str| e.find(s).unwrap();
+    assert!(
+        at(&file) < at("cannot read") && at("cannot read") < at(os),
+        "{e}"
+    );
+    assert!(!e.contains("Caused by"), "{e}");
+}

@@ -17,7 +17,7 @@ pub const MAX_INPUT_BYTES: u64 = 1 << 32;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum InputError {
-    #[error("cannot read: {0}")]
+    #[error("cannot read")]
     Io(#[source] std::io::Error),
     #[error("is a folder, not a file")]
     Folder,

@@ -143,7 +143,7 @@ pub struct Layout {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum LayoutError {
-    #[error("not a layout: {0}")]
+    #[error("not a layout")]
     Json(#[from] serde_json::Error),
     #[error("format {0:?} version {1} is not lpnn-layout version 1")]
     Version(String, u32),

@@ -25,6 +25,7 @@
 //! *radiance* coefficients in the orthonormal real basis documented in [`sh`].
 
 pub mod candidates;
+pub mod error;
 pub mod eval;
 pub mod features;
 pub mod field;

@@ -31,7 +31,7 @@ pub const META_TRAINER: &str = "lpnn.trainer_version";
 pub enum ModelError {
     #[error(transparent)]
     Runtime(#[from] RuntimeError),
-    #[error("{name}: {source}")]
+    #[error("{name}")]
     Read {
         name: String,
         source: lpnn_core::files::InputError,

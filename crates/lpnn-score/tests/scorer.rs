@@ -206,7 +206,7 @@ fn bad_models_are_refused_with_the_reason() {
     ];
     for (path, want) in cases {
         let e = match Model::from_file(&path, 1) {
-            Err(e) => e.to_string(),
+            Err(e) => lpnn_core::error::chain(&e),
             Ok(_) => panic!("{} loaded", path.display()),
         };
         assert!(e.contains(want), "{}: {e}", path.display());

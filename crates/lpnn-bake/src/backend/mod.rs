@@ -24,7 +24,7 @@ pub type Tick<'a> = &'a (dyn Fn(u64) + Sync);
 #[non_exhaustive]
 pub enum BakeError {
     #[cfg(feature = "gpu")]
-    #[error("GPU backend: {0}")]
+    #[error("GPU backend")]
     Gpu(#[from] GpuError),
 }
 
@@ -134,7 +134,7 @@ impl<B: BakeBackend> Fallback<B> {
         self.failure
             .lock()
             .unwrap_or_else(|p| p.into_inner())
-            .get_or_insert_with(|| e.to_string());
+            .get_or_insert_with(|| lpnn_core::error::chain(&e));
     }
 
     /// `call` on the primary until it first fails, on the CPU from that call on.

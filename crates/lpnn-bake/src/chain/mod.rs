@@ -125,9 +125,9 @@ impl ChainSettings {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ChainError {
-    #[error("candidate lattice: {0}")]
+    #[error("candidate lattice")]
     Lattice(#[from] LatticeError),
-    #[error("SH field: {0}")]
+    #[error("SH field")]
     Field(#[from] FieldError),
     #[error("bounds: {0}")]
     Bounds(String),
@@ -165,7 +165,7 @@ pub enum ChainError {
     NotFinite { index: usize, position: DVec3 },
     #[error(transparent)]
     Backend(#[from] crate::backend::BakeError),
-    #[error("the bake was {0}")]
+    #[error(transparent)]
     Cancelled(#[from] lpnn_core::progress::Cancelled),
 }
 

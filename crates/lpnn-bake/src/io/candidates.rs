@@ -132,7 +132,7 @@ pub fn read_candidates(path: &Path) -> Result<ProbeFile, ReadError> {
             ReadError {
                 path: path.to_path_buf(),
                 part: "file".into(),
-                message: e.to_string(),
+                message: lpnn_core::error::chain(&e),
             }
         })?;
     parse_candidates(path, &bytes)

@@ -16,7 +16,7 @@ pub fn read_probes(
         message,
     };
     let bytes = lpnn_core::files::read_input(path, lpnn_core::files::MAX_INPUT_BYTES)
-        .map_err(|e| fail("file", e.to_string()))?;
+        .map_err(|e| fail("file", lpnn_core::error::chain(&e)))?;
     parse_probes(path, &bytes, scene_bounds)
 }
 
@@ -38,20 +38,22 @@ pub fn parse_probes(
     if format != lpnn_core::layout::FORMAT {
         return parse_candidates(path, bytes);
     }
-    let layout =
-        lpnn_core::layout::Layout::from_json(bytes).map_err(|e| fail("layout", e.to_string()))?;
+    let layout = lpnn_core::layout::Layout::from_json(bytes)
+        .map_err(|e| fail("layout", lpnn_core::error::chain(&e)))?;
     // Measure what the engine will load: the file's own tetrahedra, checked to be exactly the
     // ones the probes define.
     layout
         .check_tetrahedra()
-        .map_err(|e| fail("layout", e.to_string()))?;
+        .map_err(|e| fail("layout", lpnn_core::error::chain(&e)))?;
     Ok(ProbeFile {
         positions: layout
             .probes
             .iter()
             .map(|p| glam::DVec3::from_array(p.position))
             .collect(),
-        sh: layout.sh().map_err(|e| fail("layout", e.to_string()))?,
+        sh: layout
+            .sh()
+            .map_err(|e| fail("layout", lpnn_core::error::chain(&e)))?,
         samples: layout.provenance.samples,
         bounces: layout.provenance.bounces,
         bounds: scene_bounds,

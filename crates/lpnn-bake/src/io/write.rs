@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 /// An output that could not be written.
 #[derive(Debug, thiserror::Error)]
-#[error("{}: cannot write: {source}", path.display())]
+#[error("{}: cannot write", path.display())]
 pub struct WriteError {
     pub path: PathBuf,
     #[source]
@@ -38,7 +38,7 @@ pub enum OutputError {
     NoReader { output: PathBuf },
     #[error("{}: not a file name", output.display())]
     NotAFileName { output: PathBuf },
-    #[error("{}: cannot write in {}: {source}", output.display(), folder.display())]
+    #[error("{}: cannot write in {}", output.display(), folder.display())]
     NotWritable {
         output: PathBuf,
         folder: PathBuf,

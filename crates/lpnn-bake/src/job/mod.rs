@@ -108,9 +108,9 @@ pub enum JobError {
     Chain(#[from] ChainError),
     #[error(transparent)]
     Select(#[from] SelectError),
-    #[error("placement: {0}")]
+    #[error("placement")]
     Placement(#[from] PlacementError),
-    #[error("tetrahedralization: {0}")]
+    #[error("tetrahedralization")]
     Tetra(#[from] TetraError),
     #[error("a maximum error of {0}% cannot be met: give a positive percentage")]
     MaxErrorNotPositive(f64),

@@ -97,7 +97,7 @@ pub enum PreviewError {
         spp: u32,
         paths: u64,
     },
-    #[error("the preview was {0}")]
+    #[error(transparent)]
     Cancelled(#[from] Cancelled),
 }
 

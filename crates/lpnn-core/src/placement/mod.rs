@@ -108,9 +108,9 @@ pub enum PlacementError {
     /// The scorer failed; its own error (the learned method's `ModelError`) is the source.
     #[error("scoring failed")]
     Score(#[source] Box<dyn std::error::Error + Send + Sync>),
-    #[error("tetrahedralization failed: {0}")]
+    #[error("tetrahedralization failed")]
     Tetra(#[from] crate::tetra::TetraError),
-    #[error("placement {0}")]
+    #[error(transparent)]
     Cancelled(#[from] crate::progress::Cancelled),
 }
 

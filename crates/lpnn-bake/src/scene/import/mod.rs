@@ -243,7 +243,7 @@ pub fn load_with(path: &Path, options: ImportOptions) -> Result<Scene, ImportErr
         message,
     };
     let bytes = lpnn_core::files::read_input(path, lpnn_core::files::MAX_INPUT_BYTES)
-        .map_err(|e| fail(Part::File, e.to_string()))?;
+        .map_err(|e| fail(Part::File, lpnn_core::error::chain(&e)))?;
     load_slice(&bytes, path, options)
 }
 
