@@ -199,7 +199,17 @@ fn layout_round_trips_and_its_tetrahedra_are_consistent() {
     }
     // Provenance is filled in.
     assert_eq!(layout.provenance.method, "geometric");
-    assert!(layout.provenance.metrics.is_some());
+    // The report reads back typed, with the figures the bake printed.
+    let report = layout.provenance.metrics.expect("evaluated");
+    assert!(report.layout.eps > 0 && report.layout.display_percent > 0.0);
+    assert!(report.noise_floor.display_percent.is_finite());
+    // Its keys are written in alphabetical order, as every version of the file has had them.
+    let text = String::from_utf8(bytes.clone()).unwrap();
+    let keys = ["\"below_noise_floor\"", "\"layout\"", "\"noise_floor\""];
+    let at: Vec<usize> = keys.iter().map(|k| text.find(k).unwrap()).collect();
+    assert!(at.windows(2).all(|w| w[0] < w[1]), "{at:?}");
+    let display = text.find("\"display_percent\"").unwrap();
+    assert!(display < text[display..].find("\"eps\"").unwrap() + display);
     // A broken file is an error naming the part.
     let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
     v["probes"][2]["sh"] = json!([1.0]);

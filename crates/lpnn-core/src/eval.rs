@@ -29,7 +29,7 @@
 
 use crate::sh::Sh9Rgb;
 use glam::{DVec3, Vec3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The 26 directions: 6 axes, 8 cube diagonals, 12 edge directions (unit length).
 pub fn directions_26() -> [Vec3; 26] {
@@ -198,7 +198,9 @@ pub fn vvp21_cost(layout: &Sh9Rgb, reference: &Sh9Rgb, mode: CostMode) -> f64 {
 }
 
 /// The metrics of one comparison.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+/// Read back from a layout file, a figure that an older version did not write is 0.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Metrics {
     pub eps: usize,
     /// The headline: display error (exposed, tone-mapped RMSE), percent of the display range.
@@ -278,7 +280,7 @@ pub fn metrics(layout: &[Sh9Rgb], reference: &[Sh9Rgb]) -> Metrics {
 }
 
 /// A layout's metrics with the noise floor they must be read against.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Report {
     pub layout: Metrics,
     pub noise_floor: Metrics,

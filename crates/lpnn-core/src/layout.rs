@@ -110,8 +110,10 @@ pub struct Provenance {
     pub samples: u32,
     pub bounces: u32,
     pub timings: StageTimes,
-    /// The error report at the EPs, when evaluated (`lpnn_core::eval::Report` as JSON).
-    pub metrics: Option<serde_json::Value>,
+    /// The error report at the EPs, when evaluated. Written with its keys in alphabetical
+    /// order, as every version of the file has had them.
+    #[serde(serialize_with = "keys_sorted")]
+    pub metrics: Option<crate::eval::Report>,
     /// What the method itself records (the scorer: its model's file, hash and feature layout,
     /// the selection rule, inference time).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -124,6 +126,14 @@ pub struct Provenance {
     /// the reason ("features: uniform does not use them").
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub skipped: Vec<String>,
+}
+
+/// `value` with every object's keys in alphabetical order (through `serde_json::Value`, whose
+/// maps are sorted), whatever the order of its struct's fields.
+fn keys_sorted<T: Serialize, S: serde::Serializer>(value: &T, s: S) -> Result<S::Ok, S::Error> {
+    serde_json::to_value(value)
+        .map_err(serde::ser::Error::custom)?
+        .serialize(s)
 }
 
 /// The file.

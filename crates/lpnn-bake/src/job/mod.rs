@@ -478,9 +478,7 @@ pub fn place(
                 + p.eval_points_s
                 + t0.elapsed().as_secs_f64(),
         },
-        metrics: report
-            .as_ref()
-            .map(|r| serde_json::to_value(r).expect("report serialises")),
+        metrics: report,
         method_details: placement.details.clone(),
         backend: Some(p.backend.clone()),
         skipped: p.skipped.clone(),
