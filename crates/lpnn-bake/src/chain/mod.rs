@@ -27,7 +27,7 @@ use lpnn_core::field::{FieldError, ShField};
 use lpnn_core::progress::Progress;
 use lpnn_core::sh::Sh9Rgb;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 /// Everything the chain takes besides the scene.
@@ -242,7 +242,7 @@ pub fn light_sources(scene: &Scene, sky: &Sky) -> String {
 }
 
 /// Seconds spent in each stage.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Timings {
     pub classify_s: f64,
     pub radiance_s: f64,

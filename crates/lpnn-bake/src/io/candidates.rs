@@ -6,66 +6,97 @@ use super::probe_file::{ProbeFile, ReadError};
 use crate::chain::{CandidateSet, ChainSettings};
 use lpnn_core::candidates::CandidateClass;
 use lpnn_core::features::{FEATURES, FeatureLayout};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::path::Path;
 
-#[derive(Serialize)]
-struct Conventions {
-    axes: &'static str,
-    units: &'static str,
-    sh_basis: &'static str,
-    sh_layout: &'static str,
-    sh_quantity: &'static str,
-}
+/// The `format` of a candidates file.
+pub const FORMAT: &str = "lpnn-candidates";
 
 /// The conventions every lpnn file states.
-const CONVENTIONS: Conventions = Conventions {
-    axes: "glTF: right-handed, +Y up, -Z forward",
-    units: "metres; radiance in the scene's emissive units, punctual lights in candela and lux",
-    sh_basis: "real orthonormal L2 spherical harmonics, index l(l+1)+m, no Condon-Shortley phase, world axes",
-    sh_layout: "27 floats, coefficient-major, RGB innermost: c0.r c0.g c0.b c1.r ...",
-    sh_quantity: "incoming radiance (not convolved); irradiance = band l times pi, 2pi/3, pi/4",
+#[derive(Serialize, Deserialize)]
+struct Conventions<'a> {
+    axes: Cow<'a, str>,
+    units: Cow<'a, str>,
+    sh_basis: Cow<'a, str>,
+    sh_layout: Cow<'a, str>,
+    sh_quantity: Cow<'a, str>,
+}
+
+const CONVENTIONS: Conventions<'static> = Conventions {
+    axes: Cow::Borrowed("glTF: right-handed, +Y up, -Z forward"),
+    units: Cow::Borrowed(
+        "metres; radiance in the scene's emissive units, punctual lights in candela and lux",
+    ),
+    sh_basis: Cow::Borrowed(
+        "real orthonormal L2 spherical harmonics, index l(l+1)+m, no Condon-Shortley phase, world axes",
+    ),
+    sh_layout: Cow::Borrowed(
+        "27 floats, coefficient-major, RGB innermost: c0.r c0.g c0.b c1.r ...",
+    ),
+    sh_quantity: Cow::Borrowed(
+        "incoming radiance (not convolved); irradiance = band l times pi, 2pi/3, pi/4",
+    ),
 };
 
-#[derive(Serialize)]
-struct CandidateOut<'a> {
+/// One candidate: SH and a feature row when free.
+#[derive(Serialize, Deserialize)]
+struct Candidate<'a> {
     index: usize,
     position: [f64; 3],
     class: CandidateClass,
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     row: Option<usize>,
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     sh: Option<Vec<f32>>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    features: Option<&'a [f32]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    features: Option<Cow<'a, [f32]>>,
 }
 
-#[derive(Serialize)]
+/// The file, as written and as read: one definition both ways.
+#[derive(Serialize, Deserialize)]
 struct CandidatesFile<'a> {
-    format: &'static str,
+    format: Cow<'a, str>,
     version: u32,
     scene: String,
-    conventions: Conventions,
-    feature_layout: FeatureLayout,
-    settings: SettingsOut,
-    lattice: LatticeOut,
+    conventions: Conventions<'a>,
+    feature_layout: Layout<'a>,
+    settings: Settings,
+    lattice: LatticeFile,
     counts: lpnn_core::candidates::ClassCounts,
     timings: crate::chain::Timings,
     npy: Option<String>,
-    candidates: Vec<CandidateOut<'a>>,
+    candidates: Vec<Candidate<'a>>,
 }
 
-#[derive(Serialize)]
-struct LatticeOut {
+/// [`FeatureLayout`] as the file holds it (a name read back is not `'static`).
+#[derive(Serialize, Deserialize)]
+struct Layout<'a> {
+    name: Cow<'a, str>,
+    version: u32,
+    len: usize,
+}
+
+#[derive(Serialize, Deserialize)]
+struct LatticeFile {
+    /// World position of candidate (0, 0, 0), metres.
     origin: [f64; 3],
+    /// Read through f64, so that a spacing past f32's range reaches the check that names it.
+    #[serde(deserialize_with = "f32_through_f64")]
     spacing: f32,
-    dims: [u32; 3],
+    /// Read as u64 so that a count past u32 is refused, not wrapped.
+    dims: [u64; 3],
 }
 
-#[derive(Serialize)]
-struct SettingsOut {
-    samples: u32,
-    bounces: u32,
+fn f32_through_f64<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f32, D::Error> {
+    f64::deserialize(d).map(|x| x as f32)
+}
+
+#[derive(Serialize, Deserialize)]
+struct Settings {
+    /// Written from u32; read as u64 so that 2^32 samples cannot wrap to 0.
+    samples: u64,
+    bounces: u64,
     seed: u64,
     classify: crate::chain::classify::ClassifySettings,
     features: lpnn_core::features::FeatureParams,
@@ -87,33 +118,38 @@ pub fn candidates_files(
             rows.len() / FEATURES - 1
         });
         let free = set.classes[i] == CandidateClass::Free;
-        candidates.push(CandidateOut {
+        candidates.push(Candidate {
             index: i,
             position: set.world_position(i).to_array(),
             class: set.classes[i],
             row,
             sh: free.then(|| set.sh[i].to_flat().to_vec()),
-            features: set.features[i].as_ref().map(|f| f.as_slice()),
+            features: set.features[i].as_ref().map(|f| Cow::Borrowed(&f[..])),
         });
     }
     let origin = set.origin + set.lattice.origin.as_dvec3();
+    let layout = FeatureLayout::LPNN_UNITY_30_V1;
     let file = CandidatesFile {
-        format: "lpnn-candidates",
+        format: Cow::Borrowed(FORMAT),
         version: 1,
         scene: scene.display().to_string(),
         conventions: CONVENTIONS,
-        feature_layout: FeatureLayout::LPNN_UNITY_30_V1,
-        settings: SettingsOut {
-            samples: settings.radiance.samples,
-            bounces: settings.radiance.bounces,
+        feature_layout: Layout {
+            name: Cow::Borrowed(layout.name),
+            version: layout.version,
+            len: layout.len,
+        },
+        settings: Settings {
+            samples: settings.radiance.samples.into(),
+            bounces: settings.radiance.bounces.into(),
             seed: settings.radiance.seed,
             classify: settings.classify,
             features: settings.features,
         },
-        lattice: LatticeOut {
+        lattice: LatticeFile {
             origin: origin.to_array(),
             spacing: set.lattice.spacing,
-            dims: set.lattice.dims.to_array(),
+            dims: set.lattice.dims.to_array().map(u64::from),
         },
         counts: set.counts,
         timings: set.timings,
@@ -145,45 +181,29 @@ pub(super) fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, R
         part: part.to_string(),
         message,
     };
-    let v: serde_json::Value =
-        serde_json::from_slice(bytes).map_err(|e| fail("file", format!("not JSON: {e}")))?;
-    if v["format"] != "lpnn-candidates" {
+    let format = super::probe_file::format_of(path, bytes)?;
+    if format.as_deref() != Some(FORMAT) {
         return Err(fail(
             "format",
             format!(
-                "expected \"lpnn-layout\" or \"lpnn-candidates\", found {}",
-                v["format"]
+                "expected \"{}\" or \"{FORMAT}\", found {}",
+                lpnn_core::layout::FORMAT,
+                format.map_or("none".into(), |f| format!("{f:?}"))
             ),
         ));
     }
-    let num = |part: &str, x: &serde_json::Value| {
-        x.as_f64().ok_or_else(|| fail(part, "not a number".into()))
-    };
-    let vec3 = |part: &str, x: &serde_json::Value| -> Result<glam::DVec3, ReadError> {
-        let a = x
-            .as_array()
-            .filter(|a| a.len() == 3)
-            .ok_or_else(|| fail(part, "expected 3 numbers".into()))?;
-        let p = glam::DVec3::new(num(part, &a[0])?, num(part, &a[1])?, num(part, &a[2])?);
-        if !p.is_finite() {
-            return Err(fail(part, "not finite".into()));
-        }
-        Ok(p)
-    };
+    // serde names the field and the line of anything of the wrong type.
+    let v: CandidatesFile = serde_json::from_slice(bytes)
+        .map_err(|e| fail("file", format!("not a candidates file: {e}")))?;
     use lpnn_core::sphere::{MAX_BOUNCES, MAX_SAMPLES};
-    // Counts are checked as the u64 they are written as: 2^32 samples must not wrap to 0.
-    let samples = v["settings"]["samples"]
-        .as_u64()
-        .ok_or_else(|| fail("settings.samples", "missing or not a whole number".into()))?;
+    let samples = v.settings.samples;
     if !(1..=MAX_SAMPLES as u64).contains(&samples) {
         return Err(fail(
             "settings.samples",
             format!("is {samples}: a bake takes 1 to {MAX_SAMPLES} directions per probe"),
         ));
     }
-    let bounces = v["settings"]["bounces"]
-        .as_u64()
-        .ok_or_else(|| fail("settings.bounces", "missing or not a whole number".into()))?;
+    let bounces = v.settings.bounces;
     if bounces > MAX_BOUNCES as u64 {
         return Err(fail(
             "settings.bounces",
@@ -191,7 +211,7 @@ pub(super) fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, R
         ));
     }
     let (samples, bounces) = (samples as u32, bounces as u32);
-    let origin = vec3("lattice.origin", &v["lattice"]["origin"])?;
+    let origin = glam::DVec3::from_array(v.lattice.origin);
     if origin.abs().max_element() > lpnn_core::layout::MAX_COORDINATE {
         return Err(fail(
             "lattice.origin",
@@ -201,7 +221,7 @@ pub(super) fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, R
             ),
         ));
     }
-    let spacing = num("lattice.spacing", &v["lattice"]["spacing"])?;
+    let spacing = f64::from(v.lattice.spacing);
     let max_extent = crate::scene::import::MAX_EXTENT;
     if !(spacing.is_finite() && spacing > 0.0 && spacing <= max_extent) {
         return Err(fail(
@@ -209,8 +229,8 @@ pub(super) fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, R
             format!("is {spacing} m: a lattice's spacing is above 0 and at most {max_extent:e} m"),
         ));
     }
-    let dims = vec3("lattice.dims", &v["lattice"]["dims"])?;
-    if dims.min_element() < 1.0 || dims.fract() != glam::DVec3::ZERO {
+    let dims = glam::DVec3::from_array(v.lattice.dims.map(|d| d as f64));
+    if dims.min_element() < 1.0 {
         return Err(fail(
             "lattice.dims",
             format!("is {dims}: a lattice has a whole number of at least 1 candidates per axis"),
@@ -228,33 +248,25 @@ pub(super) fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, R
     }
     let half = glam::DVec3::splat(spacing * 0.5);
     let bounds = (origin - half, origin + size + half);
-    let list = v["candidates"]
-        .as_array()
-        .ok_or_else(|| fail("candidates", "missing".into()))?;
     let (mut positions, mut sh) = (Vec::new(), Vec::new());
-    for (i, c) in list.iter().enumerate() {
-        if c["class"] != "free" {
+    for (i, c) in v.candidates.iter().enumerate() {
+        if c.class != CandidateClass::Free {
             continue;
         }
         let at = format!("candidates[{i}].position");
-        let position = vec3(&at, &c["position"])?;
-        if let Some(why) = lpnn_core::layout::check_probe(&position.to_array(), &[]) {
+        if let Some(why) = lpnn_core::layout::check_probe(&c.position, &[]) {
             return Err(fail(&at, why));
         }
-        positions.push(position);
+        positions.push(glam::DVec3::from_array(c.position));
         let part = format!("candidates[{i}].sh");
-        let a = c["sh"]
-            .as_array()
-            .filter(|a| a.len() == 27)
-            .ok_or_else(|| fail(&part, "expected 27 numbers".into()))?;
-        let mut flat = [0.0f32; 27];
-        for (k, x) in a.iter().enumerate() {
-            flat[k] = num(&part, x)? as f32;
-        }
-        if let Some(why) = lpnn_core::layout::check_probe(&[], &flat) {
+        let flat: &[f32; 27] =
+            c.sh.as_deref()
+                .and_then(|a| a.try_into().ok())
+                .ok_or_else(|| fail(&part, "expected 27 numbers".into()))?;
+        if let Some(why) = lpnn_core::layout::check_probe(&[], flat) {
             return Err(fail(&part, why));
         }
-        sh.push(lpnn_core::sh::Sh9Rgb::from_flat(&flat));
+        sh.push(lpnn_core::sh::Sh9Rgb::from_flat(flat));
     }
     if positions.is_empty() {
         return Err(fail(
@@ -268,6 +280,6 @@ pub(super) fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, R
         samples,
         bounces,
         bounds,
-        scene: v["scene"].as_str().map(str::to_string),
+        scene: Some(v.scene),
     })
 }

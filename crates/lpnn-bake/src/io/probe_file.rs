@@ -58,3 +58,21 @@ pub struct ReadError {
     pub part: String,
     pub message: String,
 }
+
+/// The `format` a JSON file names (`None` when it names none), without reading the rest of it
+/// into memory.
+pub(super) fn format_of(path: &Path, bytes: &[u8]) -> Result<Option<String>, ReadError> {
+    #[derive(serde::Deserialize)]
+    struct Header {
+        format: Option<serde_json::Value>,
+    }
+    let h: Header = serde_json::from_slice(bytes).map_err(|e| ReadError {
+        path: path.to_path_buf(),
+        part: "file".into(),
+        message: format!("not JSON: {e}"),
+    })?;
+    Ok(h.format.map(|f| match f {
+        serde_json::Value::String(s) => s,
+        other => other.to_string(),
+    }))
+}

@@ -32,10 +32,8 @@ pub fn parse_probes(
         part: part.to_string(),
         message,
     };
-    let format = serde_json::from_slice::<serde_json::Value>(bytes)
-        .map_err(|e| fail("file", format!("not JSON: {e}")))?["format"]
-        .clone();
-    if format != lpnn_core::layout::FORMAT {
+    let format = super::probe_file::format_of(path, bytes)?;
+    if format.as_deref() != Some(lpnn_core::layout::FORMAT) {
         return parse_candidates(path, bytes);
     }
     let layout = lpnn_core::layout::Layout::from_json(bytes)
