@@ -79,7 +79,33 @@ impl CostMode {
             CostMode::Rgb => "rgb",
         }
     }
+
+    /// The VVP21 weighting this cost is, or `None` for the display error (which is not one).
+    pub fn vvp21(self) -> Option<Vvp21Weights> {
+        match self {
+            CostMode::Display => None,
+            CostMode::Chrominance => Some(Vvp21Weights::Chrominance),
+            CostMode::Luminance => Some(Vvp21Weights::Luminance),
+            CostMode::Rgb => Some(Vvp21Weights::Rgb),
+        }
+    }
 }
+
+/// How the VVP21 cost weighs the channels of the mean irradiance.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Vvp21Weights {
+    /// YCoCg with weights 0.1, 0.45, 0.45 (VVP21's own; weak in grey scenes).
+    Chrominance,
+    /// Y of YCoCg alone.
+    Luminance,
+    /// R, G and B alike.
+    Rgb,
+}
+
+/// A cost name that is none of [`CostMode`]'s.
+#[derive(Debug, thiserror::Error)]
+#[error("unknown cost {0:?}: display, chrominance, luminance or rgb")]
+pub struct UnknownCost(pub String);
 
 /// The mean luminance of the reference irradiance over EPs and the 26 directions: the exposure
 /// that maps the scene's average to 1 before tone mapping. Never below `f32::MIN_POSITIVE`, so a
@@ -140,9 +166,9 @@ impl EpCost {
     /// The cost of one EP. Mean costs over EPs add up: [`EpCost::percent`] turns a mean into the
     /// reported figure.
     pub fn cost(&self, layout: &Sh9Rgb, reference: &Sh9Rgb) -> f64 {
-        match self.mode {
-            CostMode::Display => display_cost(layout, reference, self.exposure),
-            m => vvp21_cost(layout, reference, m),
+        match self.mode.vvp21() {
+            None => display_cost(layout, reference, self.exposure),
+            Some(w) => vvp21_cost(layout, reference, w),
         }
     }
 
@@ -156,16 +182,14 @@ impl EpCost {
 }
 
 impl std::str::FromStr for CostMode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownCost;
+    fn from_str(s: &str) -> Result<Self, UnknownCost> {
         match s {
             "display" => Ok(CostMode::Display),
             "chrominance" => Ok(CostMode::Chrominance),
             "luminance" => Ok(CostMode::Luminance),
             "rgb" => Ok(CostMode::Rgb),
-            _ => Err(format!(
-                "unknown cost {s:?}: display, chrominance, luminance or rgb"
-            )),
+            _ => Err(UnknownCost(s.to_string())),
         }
     }
 }
@@ -179,21 +203,19 @@ fn ratio(x: f32, y: f32) -> f64 {
     }
 }
 
-/// The VVP21 cost of one EP, as a fraction (not percent). [`CostMode::Display`] is not a VVP21
-/// weighting: it needs an exposure, so it goes through [`EpCost`]; here it means RGB.
-pub fn vvp21_cost(layout: &Sh9Rgb, reference: &Sh9Rgb, mode: CostMode) -> f64 {
+/// The VVP21 cost of one EP, as a fraction (not percent). The display error is not a VVP21
+/// weighting (it needs an exposure): [`EpCost`] serves every [`CostMode`].
+pub fn vvp21_cost(layout: &Sh9Rgb, reference: &Sh9Rgb, weights: Vvp21Weights) -> f64 {
     let dirs = directions_26();
     let mean = |s: &Sh9Rgb| dirs.iter().map(|d| s.irradiance(*d)).sum::<Vec3>() / 26.0;
     let (a, b) = (mean(layout), mean(reference));
-    match mode {
-        CostMode::Chrominance => {
+    match weights {
+        Vvp21Weights::Chrominance => {
             let (a, b) = (ycocg(a), ycocg(b));
             0.1 * ratio(a.x, b.x) + 0.45 * ratio(a.y, b.y) + 0.45 * ratio(a.z, b.z)
         }
-        CostMode::Luminance => ratio(ycocg(a).x, ycocg(b).x),
-        CostMode::Rgb | CostMode::Display => {
-            (ratio(a.x, b.x) + ratio(a.y, b.y) + ratio(a.z, b.z)) / 3.0
-        }
+        Vvp21Weights::Luminance => ratio(ycocg(a).x, ycocg(b).x),
+        Vvp21Weights::Rgb => (ratio(a.x, b.x) + ratio(a.y, b.y) + ratio(a.z, b.z)) / 3.0,
     }
 }
 
@@ -247,7 +269,7 @@ pub fn metrics(layout: &[Sh9Rgb], reference: &[Sh9Rgb]) -> Metrics {
     let mut per_ep: Vec<f64> = layout
         .iter()
         .zip(reference)
-        .map(|(a, b)| 100.0 * vvp21_cost(a, b, CostMode::Chrominance))
+        .map(|(a, b)| 100.0 * vvp21_cost(a, b, Vvp21Weights::Chrominance))
         .collect();
     per_ep.sort_by(f64::total_cmp);
     let dirs = directions_26();
@@ -270,9 +292,9 @@ pub fn metrics(layout: &[Sh9Rgb], reference: &[Sh9Rgb]) -> Metrics {
     Metrics {
         eps: n,
         display_percent: display.percent(display_mean),
-        vvp21_percent: mean(CostMode::Chrominance),
-        vvp21_luminance_percent: mean(CostMode::Luminance),
-        vvp21_rgb_percent: mean(CostMode::Rgb),
+        vvp21_percent: mean(Vvp21Weights::Chrominance),
+        vvp21_luminance_percent: mean(Vvp21Weights::Luminance),
+        vvp21_rgb_percent: mean(Vvp21Weights::Rgb),
         relative_rmse: if den > 0.0 { (num / den).sqrt() } else { 0.0 },
         p95_percent: per_ep[((n as f64 * 0.95).ceil() as usize).clamp(1, n) - 1],
         max_percent: per_ep[n - 1],
@@ -400,6 +422,36 @@ mod tests {
     }
 
     #[test]
+    fn every_cost_mode_is_its_own_cost() {
+        let reference = vec![grey(1.0); 3];
+        let mut tinted = grey(0.5);
+        tinted.coeffs[0][0] = 0.9;
+        let costs: Vec<f64> = [
+            CostMode::Display,
+            CostMode::Chrominance,
+            CostMode::Luminance,
+            CostMode::Rgb,
+        ]
+        .iter()
+        .map(|m| EpCost::new(*m, &reference).cost(&tinted, &reference[0]))
+        .collect();
+        // Four modes, four different figures: none stands in for another.
+        for i in 0..4 {
+            for j in 0..i {
+                assert!(costs[i] != costs[j], "{costs:?}");
+            }
+        }
+        assert_eq!(CostMode::Display.vvp21(), None);
+        assert_eq!(
+            costs[3],
+            vvp21_cost(&tinted, &reference[0], Vvp21Weights::Rgb)
+        );
+        assert_eq!("rgb".parse::<CostMode>().unwrap(), CostMode::Rgb);
+        let e = "grey".parse::<CostMode>().unwrap_err().to_string();
+        assert!(e.contains("\"grey\"") && e.contains("display"), "{e}");
+    }
+
+    #[test]
     fn display_error_has_the_analytic_value_and_is_bounded() {
         // Constant fields: the reference maps to x = 1 (T = 1/2), twice it to x = 2 (T = 2/3).
         let reference = vec![grey(1.0); 4];
@@ -450,7 +502,7 @@ mod tests {
         let mut last = 0.0;
         for k in 1..5 {
             let a = sh(base * (1.0 + 0.2 * k as f32));
-            let c = vvp21_cost(&a, &r, CostMode::Chrominance);
+            let c = vvp21_cost(&a, &r, Vvp21Weights::Chrominance);
             assert!(c > last && c <= 1.0, "k {k}: {c} after {last}");
             last = c;
         }
