@@ -399,6 +399,14 @@ fn uris_stay_in_the_scene_folder_and_never_read_forever() {
     let e = import::load(&p).unwrap_err();
     assert_eq!(e.part, Part::Buffer(0));
     assert!(e.to_string().contains("outside the scene's folder"), "{e}");
+    assert!(
+        e.outside_folder,
+        "typed, so that a caller can say how to allow it"
+    );
+    assert!(
+        !e.to_string().contains("--"),
+        "no command-line flag in the library: {e}"
+    );
     let allow = import::ImportOptions {
         allow_outside_folder: true,
     };

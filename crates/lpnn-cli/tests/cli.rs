@@ -1011,3 +1011,28 @@ fn every_cause_is_printed_once_in_order() {
     );
     assert!(!e.contains("Caused by"), "{e}");
 }
+
+#[test]
+fn a_uri_outside_the_folder_is_refused_with_the_flag_that_allows_it() {
+    // The library's message names no flag; the binary adds the one that reads the file.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("in")).unwrap();
+    std::fs::write(dir.path().join("outside.bin"), b"abcd").unwrap();
+    let scene = dir.path().join("in/s.gltf");
+    std::fs::write(
+        &scene,
+        r#"{"asset":{"version":"2.0"},"buffers":[{"uri":"../outside.bin","byteLength":4}],"scenes":[{"nodes":[]}],"scene":0}"#,
+    )
+    .unwrap();
+    let r = lpnn()
+        .args(["-q", "features", "--scene"])
+        .arg(&scene)
+        .arg("--out")
+        .arg(dir.path().join("c.json"))
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(e.contains("outside the scene's folder"), "{e}");
+    assert_eq!(e.matches("--allow-outside-uris").count(), 1, "{e}");
+}

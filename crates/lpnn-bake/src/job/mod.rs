@@ -289,7 +289,7 @@ pub fn prepare<'a>(
         skipped.push("features: no method of this run scores candidates".to_string());
     }
     if !job.evaluate && !needs.eval_points {
-        skipped.push("evaluation points: --no-eval, and the method needs none".to_string());
+        skipped.push("evaluation points: not asked for, and the method needs none".to_string());
     }
     if !scene.has_emission() {
         skipped.push("emitter sampling: no surface emits".to_string());

@@ -49,4 +49,7 @@ pub struct ImportError {
     pub file: PathBuf,
     pub part: Part,
     pub message: String,
+    /// A URI named a file outside the scene's folder, which
+    /// [`super::ImportOptions::allow_outside_folder`] would read.
+    pub outside_folder: bool,
 }

@@ -72,6 +72,7 @@ impl Ctx {
             file: self.file.clone(),
             part,
             message,
+            outside_folder: false,
         }
     }
 
@@ -241,6 +242,7 @@ pub fn load_with(path: &Path, options: ImportOptions) -> Result<Scene, ImportErr
         file: file.clone(),
         part,
         message,
+        outside_folder: false,
     };
     let bytes = lpnn_core::files::read_input(path, lpnn_core::files::MAX_INPUT_BYTES)
         .map_err(|e| fail(Part::File, lpnn_core::error::chain(&e)))?;
@@ -255,6 +257,7 @@ pub fn load_slice(bytes: &[u8], path: &Path, options: ImportOptions) -> Result<S
         file: file.clone(),
         part,
         message,
+        outside_folder: false,
     };
     check_glb(bytes).map_err(|m| fail(Part::File, m))?;
     let gltf = gltf::Gltf::from_slice_without_validation(bytes)
@@ -513,14 +516,17 @@ fn read_uri(
     if !ctx.options.allow_outside_folder {
         let folder = std::fs::canonicalize(base).map_err(cannot)?;
         if !real.starts_with(&folder) {
-            return Err(ctx.err(
-                part,
-                format!(
-                    "URI {uri:?} names {}, outside the scene's folder {}: refused (ImportOptions::allow_outside_folder reads it; lpnn's --allow-outside-uris)",
-                    real.display(),
-                    folder.display()
-                ),
-            ));
+            return Err(ImportError {
+                outside_folder: true,
+                ..ctx.err(
+                    part,
+                    format!(
+                        "URI {uri:?} names {}, outside the scene's folder {}: refused",
+                        real.display(),
+                        folder.display()
+                    ),
+                )
+            });
         }
     }
     let meta = std::fs::metadata(&real).map_err(cannot)?;
