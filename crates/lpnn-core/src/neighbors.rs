@@ -19,15 +19,15 @@
 //! A uniform grid of about one point per cell (sized from the bounding box's volume), searched
 //! in growing shells of cells, skipping slabs and cells beyond the k-th found: linear in the
 //! candidates where they fill their bounding box, as the chain's lattices and most of their
-//! free subsets do (101,614 lattice points: about 30 ms on 2 cores). A sparse subset (a few
-//! small rooms far apart in a large box) puts more points in each cell and costs more per
-//! query. Non-finite positions give an unspecified order but no panic; the answer does not
-//! depend on the number of threads.
+//! free subsets do. A sparse subset (a few small rooms far apart in a large box) puts more
+//! points in each cell and costs more per query. Non-finite positions give an unspecified
+//! order but no panic; the answer does not depend on the number of threads.
 
 use rayon::prelude::*;
 
-/// Cell width over the mean spacing (about one point a cell). Measured on a 101,614-point
-/// lattice, 2 threads: 0.7 took 90 ms, 1.0 30 ms, 1.25 and 1.5 45 ms (more points per cell).
+/// Cell width over the mean spacing (about one point a cell). On a 101,614-point lattice,
+/// 0.7 took 3 times as long as 1.0 (more shells per query), 1.25 and 1.5 1.5 times (more points
+/// per cell).
 const CELL_SCALE: f64 = 1.0;
 
 /// Squared distance with the trainer's operation order.

@@ -34,8 +34,8 @@ pub fn pool_size(keep: usize, n: usize) -> usize {
 /// `input.cost` at every candidate of `input`; returns kept indices into `input`, ascending, or
 /// `None` where it does not apply, and the caller keeps its unpolished selection: pools no
 /// larger than `keep`, budgets under 4, and pools that span no volume (a lattice one layer
-/// thick: greedy's local updates need cells, and without them every removal rebuilds; 1,564
-/// coplanar candidates took 9.6 s before this check). Deterministic: greedy's order is.
+/// thick: greedy's local updates need cells, and without them every removal rebuilds, which
+/// is quadratic). Deterministic: greedy's order is.
 pub fn polish(
     input: &PlacementInput,
     pool: &[u32],
