@@ -1,4 +1,4 @@
-//! Selection and the greedy decimation. Targets: selection of 250 candidates in 0.05 ms and of
+//! Selection, the greedy decimation and the default placement at scale. Targets: selection of 250 candidates in 0.05 ms and of
 //! 100k in 10 ms; greedy from 264 to 53 probes with 128 EPs in 1 s (measured from the shadow
 //! room's 9-cell lattice, a few more than 264), and from 2,000 candidates in a minute. Baseline
 //! in the same run: random placement at the same budget (the cost of merely choosing).
@@ -114,5 +114,65 @@ fn greedy(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, selection, greedy);
+/// The default placement (scores, spread selection, polish) at 10k and 100k free candidates of
+/// a generated flat under a daylit sky (16 directions a probe: the bake's noise does not change
+/// the polish's work), at R_t 0.9. Baseline in the same run: the same scores and selection
+/// without the polish; at 10k also the polish with eager updates, as it was before lazy ones
+/// (at 100k that one takes minutes an iteration; `scripts/placement_scale.sh` measures it).
+fn polish(c: &mut Criterion) {
+    use lpnn_bake::job::{BakeJob, JobTarget, level::SceneSource, level::SkySource};
+    use lpnn_core::placement::greedy::Updates;
+    let l = (0..)
+        .map(lpnn_tests::procedural::level)
+        .find(|l| l.kind == lpnn_tests::procedural::Kind::Flat && l.open && !l.night)
+        .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("flat.glb");
+    l.gltf.write(&path).unwrap();
+    let source = SceneSource {
+        sky: SkySource::Constant(l.sky.map(f64::from)),
+        ..SceneSource::new(&path)
+    };
+    let quiet = Progress::quiet();
+    let level = source
+        .load(lpnn_bake::backend::open::Choice::Cpu, &quiet)
+        .unwrap();
+    let tracer = level.tracer();
+    let polished = lpnn_score::Lpnn::builtin(Default::default(), 2).unwrap();
+    let unpolished = lpnn_score::Lpnn::builtin(Default::default(), 2)
+        .unwrap()
+        .with_polish(false);
+    let mut eager = lpnn_score::Lpnn::builtin(Default::default(), 2).unwrap();
+    eager.polish_updates = Some(Updates::Eager {
+        rebuild_every: usize::MAX,
+    });
+    let mut g = c.benchmark_group("placement");
+    g.sample_size(10);
+    // Lattice resolutions that leave about 10k and 100k free candidates.
+    for resolution in [45u32, 92] {
+        let mut job = BakeJob::default().with_probe_samples(16);
+        job.chain.density = Density::Resolution(resolution);
+        job.target = JobTarget::Rt(0.9);
+        let needs = lpnn_bake::job::needs_of(&[&polished], job.target);
+        let p = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &quiet).unwrap();
+        let label = format!("{}k", (p.positions.len() as f64 / 1000.0).round());
+        let place = |m: &dyn PlacementMethod| {
+            lpnn_bake::job::place(&p, m, job.target, CostMode::Display, 0).unwrap()
+        };
+        g.bench_function(BenchmarkId::new("lpnn+polish", &label), |b| {
+            b.iter(|| place(&polished))
+        });
+        g.bench_function(BenchmarkId::new("unpolished_baseline", &label), |b| {
+            b.iter(|| place(&unpolished))
+        });
+        if p.positions.len() < 30_000 {
+            g.bench_function(BenchmarkId::new("eager_polish", &label), |b| {
+                b.iter(|| place(&eager))
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, selection, greedy, polish);
 criterion_main!(benches);

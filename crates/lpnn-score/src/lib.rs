@@ -29,7 +29,8 @@ pub mod model;
 pub mod runtime;
 
 use glam::DVec3;
-use lpnn_core::placement::polish::{polish, pool_size};
+use lpnn_core::placement::greedy::Updates;
+use lpnn_core::placement::polish::{polish, polish_with, pool_size};
 use lpnn_core::placement::{
     Dense, Geometric, Needs, Placement, PlacementError, PlacementInput, PlacementMethod, Random,
     Target, Uniform, finish, greedy::Greedy,
@@ -54,6 +55,10 @@ pub struct Lpnn {
     pub model: Model,
     pub rule: SelectRule,
     pub polish: bool,
+    /// How the polish's decimation keeps its estimates: `None` (the default) as
+    /// [`polish`] chooses by the pool's size; `Some` to compare (`benches/`, the scaling
+    /// table: the eager polish as it was before lazy updates).
+    pub polish_updates: Option<Updates>,
 }
 
 impl Lpnn {
@@ -64,6 +69,7 @@ impl Lpnn {
             model,
             rule,
             polish: true,
+            polish_updates: None,
         }
     }
 
@@ -91,7 +97,11 @@ impl Lpnn {
         if self.polish {
             let n = input.positions.len();
             let pool = select(self.rule, scores, input.positions, pool_size(count, n));
-            if let Some(kept) = polish(input, &pool, count)? {
+            let kept = match self.polish_updates {
+                None => polish(input, &pool, count)?,
+                Some(u) => polish_with(input, &pool, count, u)?,
+            };
+            if let Some(kept) = kept {
                 return Ok((kept, true));
             }
         }

@@ -10,15 +10,25 @@
 //!   perturbation agrees. For an interior v its cells inside the hole are exactly the global
 //!   re-triangulation. For a hull vertex, EPs left outside take the nearest point of the
 //!   link's hull: a local estimate, used for ranking only.
-//! - Estimates sit in a priority queue with lazy updates: after a removal only the link of
-//!   the removed probe is re-estimated, since nothing else changed.
-//! - Removals are committed locally the same way (the link vertices gain the edges of the
-//!   link's tetrahedralization), with an exact rebuild every 16 removals and
-//!   after every removal under an error target (whose stopping rule needs the exact cost).
+//! - Estimates sit in a priority queue: after a removal only the link of the removed probe is
+//!   out of date, since nothing else changed. [`Greedy`] re-estimates it at once
+//!   ([`Updates::Eager`]); the polish marks it stale and re-estimates a candidate only when
+//!   it reaches the top of the queue ([`Updates::Lazy`]).
+//! - Removals are committed locally the same way. [`Greedy`]'s link vertices gain every edge
+//!   of the link's tetrahedralization (a superset of their true links), with an exact rebuild
+//!   every 16 removals and after every removal under an error target (whose stopping rule
+//!   needs the exact cost). The polish's gain only the edges of the cells that fill the hole,
+//!   which keeps the links exact, and never rebuilds.
 //!   The layout's reported error is always measured afresh on the final tetrahedralization.
+//!
+//! Lazy updates and exact links, measured on a generated flat at R_t 0.9 (the README's scaling
+//! table): at 158k candidates the polish took 0.11x of the eager polish's time, with display
+//! error and relative RMSE 1.003x and 1.002x of its at the same evaluation points. Lazy
+//! refreshes made 1.7 estimates a removal where eager ones made about 19.
 
 use super::{Placement, PlacementError, PlacementInput, PlacementMethod, Target, finish};
 use crate::sh::Sh9Rgb;
+use crate::tetra::predicates::in_sphere;
 use crate::tetra::{Kind, Tetrahedralization};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -32,6 +42,10 @@ pub struct Greedy;
 /// Local removals between exact rebuilds (an error target rebuilds after every removal).
 pub const REBUILD_EVERY: usize = 16;
 
+/// [`Updates::Lazy`]: how many stale estimates from the top of the queue are refreshed
+/// together (in parallel) before the next removal.
+pub const REFRESH_BATCH: usize = 16;
+
 struct State {
     /// Active candidate ids, ascending (the tetrahedralization's input order).
     ids: Vec<u32>,
@@ -44,7 +58,33 @@ struct State {
     /// Per candidate: its link (neighbouring active candidates), ascending; empty when the
     /// triangulation is degenerate (then estimates rebuild).
     link: Vec<Vec<u32>>,
-    total: f64,
+    /// Whether a local removal adds to the links only the edges of the cells that fill its
+    /// hole ([`Updates::Lazy`]), so that they stay the true links; otherwise (the teacher, as
+    /// it has always been) every edge of the link's tetrahedralization, a superset.
+    exact_links: bool,
+    /// [`Updates::Lazy`]: per candidate, how much the costs of the EPs it serves have risen
+    /// since its estimate (a bound on how far the estimate may have fallen).
+    rise: Vec<f64>,
+}
+
+/// How decimation keeps its estimates of what each removal costs up to date.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Updates {
+    /// Re-estimate every candidate a removal touches at once (in parallel), with an exact
+    /// rebuild every `rebuild_every` local removals (at least 1; `usize::MAX`: only where a
+    /// removal's link is degenerate), links a superset of the true ones between rebuilds.
+    /// [`Greedy`], the teacher, with [`REBUILD_EVERY`]; the polish before lazy updates with
+    /// `usize::MAX`.
+    Eager { rebuild_every: usize },
+    /// Eager re-estimates, no rebuilds, and exact links (each removal adds only the edges of
+    /// the cells that fill its hole): smaller links, so cheaper estimates. The polish of small
+    /// pools ([`super::polish`]).
+    EagerExact,
+    /// Mark the touched candidates stale, requeue them at their estimate less how much their
+    /// EPs' costs have risen since, and re-estimate one only when it reaches the top of the
+    /// queue (lazy greedy), a batch at a time ([`REFRESH_BATCH`]); most are touched again
+    /// before they reach it. Exact links, no rebuilds. The polish of large pools.
+    Lazy,
 }
 
 fn interpolate(w: &[(u32, f64); 4], sh: &[Sh9Rgb]) -> Sh9Rgb {
@@ -71,8 +111,8 @@ impl State {
             .collect();
         let ep_cost: Vec<f64> = ep_weights
             .par_iter()
-            .zip(input.reference.par_iter())
-            .map(|(w, r)| input.cost.cost(&interpolate(w, input.sh), r))
+            .enumerate()
+            .map(|(e, w)| cost_at(input, w, e))
             .collect();
         let n = active.len();
         let mut users = vec![Vec::new(); n];
@@ -103,15 +143,20 @@ impl State {
                 l.dedup();
             }
         }
-        let total = ep_cost.iter().sum::<f64>() / ep_cost.len().max(1) as f64;
         Ok(State {
             ids,
             ep_weights,
             ep_cost,
             users,
             link,
-            total,
+            exact_links: false,
+            rise: vec![0.0; n],
         })
+    }
+
+    /// The mean EP cost (fraction).
+    fn total(&self) -> f64 {
+        self.ep_cost.iter().sum::<f64>() / self.ep_cost.len().max(1) as f64
     }
 
     /// New weights of the EPs that use `v`, were `v` removed: from the Delaunay of `v`'s link
@@ -157,12 +202,7 @@ impl State {
         let change: f64 = users
             .iter()
             .zip(&weights)
-            .map(|(e, w)| {
-                input
-                    .cost
-                    .cost(&interpolate(w, input.sh), &input.reference[*e as usize])
-                    - self.ep_cost[*e as usize]
-            })
+            .map(|(e, w)| cost_at(input, w, *e as usize) - self.ep_cost[*e as usize])
             .sum();
         change / self.ep_cost.len() as f64
     }
@@ -177,7 +217,9 @@ impl State {
             .filter(|u| *u != v)
             .collect();
         let users = std::mem::take(&mut self.users[v as usize]);
-        self.ids.retain(|i| *i != v);
+        if let Ok(at) = self.ids.binary_search(&v) {
+            self.ids.remove(at);
+        }
         let mut dirty: Vec<u32> = link.clone();
         for u in &link {
             self.link[*u as usize].retain(|x| *x != v);
@@ -187,14 +229,23 @@ impl State {
             return dirty;
         };
         if let Kind::Volume(d) = &t.kind {
+            let at = input.positions[v as usize].to_array();
             for (_, c) in d.finite_cells() {
-                for a in c.vertices {
-                    for b in c.vertices {
+                let ids = c
+                    .vertices
+                    .map(|a| link[t.unique_to_input[a as usize] as usize]);
+                // Exact links: only the cells that fill the hole, those whose circumsphere held
+                // v (perturbed as the global tetrahedralization is, by candidate order). The
+                // others lie outside it, and their edges would grow links past the true ones.
+                if self.exact_links
+                    && !in_sphere(c.vertices.map(|a| &d.points[a as usize]), ids, &at, v)
+                {
+                    continue;
+                }
+                for (ka, a) in c.vertices.iter().enumerate() {
+                    for (kb, b) in c.vertices.iter().enumerate() {
                         if a != b {
-                            let (ca, cb) = (
-                                link[t.unique_to_input[a as usize] as usize],
-                                link[t.unique_to_input[b as usize] as usize],
-                            );
+                            let (ca, cb) = (ids[ka], ids[kb]);
                             let l = &mut self.link[ca as usize];
                             if let Err(pos) = l.binary_search(&cb) {
                                 l.insert(pos, cb);
@@ -209,9 +260,14 @@ impl State {
             let w = t.weights(input.eps[e as usize], &mut hint);
             let w: [(u32, f64); 4] =
                 std::array::from_fn(|k| (link[w.indices[k] as usize], w.weights[k]));
-            self.ep_cost[e as usize] = input
-                .cost
-                .cost(&interpolate(&w, input.sh), &input.reference[e as usize]);
+            let new = cost_at(input, &w, e as usize);
+            let risen = (new - self.ep_cost[e as usize]).max(0.0);
+            self.ep_cost[e as usize] = new;
+            for (u, x) in w {
+                if x > 0.0 {
+                    self.rise[u as usize] += risen;
+                }
+            }
             // Drop the EP from its old vertices, add it to the new ones.
             for (u, x) in self.ep_weights[e as usize] {
                 if u != v && x > 0.0 {
@@ -227,11 +283,17 @@ impl State {
             }
             self.ep_weights[e as usize] = w;
         }
-        self.total = self.ep_cost.iter().sum::<f64>() / self.ep_cost.len().max(1) as f64;
         dirty.sort_unstable();
         dirty.dedup();
         dirty
     }
+}
+
+/// The cost of EP `ep` at weights `w`.
+fn cost_at(input: &PlacementInput, w: &[(u32, f64); 4], ep: usize) -> f64 {
+    input
+        .cost
+        .cost(&interpolate(w, input.sh), &input.reference[ep])
 }
 
 /// A total order on f64 for the heap (NaN last).
@@ -270,17 +332,22 @@ impl PlacementMethod for Greedy {
     }
 
     fn place(&self, input: &PlacementInput, target: Target) -> Result<Placement, PlacementError> {
-        decimate(input, target, REBUILD_EVERY)
+        decimate(
+            input,
+            target,
+            Updates::Eager {
+                rebuild_every: REBUILD_EVERY,
+            },
+        )
     }
 }
 
-/// [`Greedy`]'s decimation with an exact rebuild every `rebuild_every` local removals (at
-/// least 1; `usize::MAX`: only where a removal's link is degenerate): [`Greedy`] rebuilds every
-/// [`REBUILD_EVERY`], the polish of a scored pool ([`super::polish`]) only where it must.
+/// [`Greedy`]'s decimation, its estimates kept up to date as `updates` says: [`Greedy`]
+/// eagerly, the polish of a scored pool ([`super::polish`]) lazily.
 pub fn decimate(
     input: &PlacementInput,
     target: Target,
-    rebuild_every: usize,
+    updates: Updates,
 ) -> Result<Placement, PlacementError> {
     let t0 = Instant::now();
     let n = input.positions.len();
@@ -295,13 +362,21 @@ pub fn decimate(
         Target::MaxError { percent, min } => (min.clamp(1, n), Some(percent)),
     };
     let min_keep = min_keep.max(4.min(n));
+    let (rebuild_every, lazy, exact_links) = match updates {
+        Updates::Eager { rebuild_every } => (rebuild_every.max(1), false, false),
+        Updates::EagerExact => (usize::MAX, false, true),
+        Updates::Lazy => (usize::MAX, true, true),
+    };
     let mut active = vec![true; n];
     let mut state = State::build(input, &active)?;
+    state.exact_links = exact_links;
     let mut estimate: Vec<f64> = (0..n as u32)
         .into_par_iter()
         .map(|v| state.delta(input, v))
         .collect();
     let mut version = vec![0u32; n];
+    // Lazy updates: estimates a removal has made out of date, refreshed when popped.
+    let mut stale = vec![false; n];
     let mut heap: BinaryHeap<Reverse<(Key, u32, u32)>> = (0..n as u32)
         .map(|v| Reverse((Key(estimate[v as usize]), v, 0)))
         .collect();
@@ -318,6 +393,35 @@ pub fn decimate(
         if !active[v as usize] || ver != version[v as usize] {
             continue;
         }
+        if stale[v as usize] {
+            // Refresh the stale estimates at the top of the queue, up to REFRESH_BATCH, in
+            // parallel. The batch is cut by the queue alone, never by the threads, so the
+            // result does not depend on their number.
+            let mut batch = vec![v];
+            while batch.len() < REFRESH_BATCH {
+                match heap.peek() {
+                    Some(Reverse((_, u, uv)))
+                        if !active[*u as usize] || *uv != version[*u as usize] =>
+                    {
+                        heap.pop();
+                    }
+                    Some(Reverse((_, u, _))) if stale[*u as usize] => {
+                        batch.push(*u);
+                        heap.pop();
+                    }
+                    _ => break,
+                }
+            }
+            let fresh: Vec<f64> = batch.par_iter().map(|u| state.delta(input, *u)).collect();
+            for (u, d) in batch.into_iter().zip(fresh) {
+                stale[u as usize] = false;
+                state.rise[u as usize] = 0.0;
+                estimate[u as usize] = d;
+                version[u as usize] += 1;
+                heap.push(Reverse((Key(d), u, version[u as usize])));
+            }
+            continue;
+        }
         active[v as usize] = false;
         removed.push(v);
         count -= 1;
@@ -326,7 +430,7 @@ pub fn decimate(
         input.progress.check()?;
         since_rebuild += 1;
         let dirty: Vec<u32> = if max_cost.is_none()
-            && since_rebuild < rebuild_every.max(1)
+            && since_rebuild < rebuild_every
             && !state.link[v as usize].is_empty()
         {
             state.remove_local(input, v)
@@ -334,13 +438,14 @@ pub fn decimate(
             let link = state.link[v as usize].clone();
             let next = State::build(input, &active)?;
             if let Some(m) = max_cost
-                && input.cost.percent(next.total) > m
+                && input.cost.percent(next.total()) > m
             {
                 active[v as usize] = true;
                 removed.pop();
                 break;
             }
             state = next;
+            state.exact_links = exact_links;
             since_rebuild = 0;
             if link.is_empty() {
                 (0..n as u32).filter(|i| active[*i as usize]).collect()
@@ -349,6 +454,20 @@ pub fn decimate(
             }
         };
         let dirty: Vec<u32> = dirty.into_iter().filter(|i| active[*i as usize]).collect();
+        if lazy {
+            // Requeued at the estimate less what its EPs' costs rose since it was made: an
+            // estimate falls as its neighbourhood worsens, and one left high would come up too
+            // late for its refresh.
+            let eps = state.ep_cost.len() as f64;
+            for u in dirty {
+                let u = u as usize;
+                stale[u] = true;
+                version[u] += 1;
+                let key = estimate[u] - state.rise[u] / eps;
+                heap.push(Reverse((Key(key), u as u32, version[u])));
+            }
+            continue;
+        }
         let fresh: Vec<f64> = dirty.par_iter().map(|u| state.delta(input, *u)).collect();
         for (u, d) in dirty.into_iter().zip(fresh) {
             estimate[u as usize] = d;
@@ -371,7 +490,7 @@ pub fn decimate(
     if let Some(target) = max_cost {
         // Exact: under an error target every removal rebuilt the state, and a refused one
         // left the state of the kept set.
-        let driving = input.cost.percent(state.total);
+        let driving = input.cost.percent(state.total());
         out.details = Some(serde_json::json!({
             "max_error_percent": target,
             "driving_error_percent": driving,
@@ -380,4 +499,133 @@ pub fn decimate(
         }));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::{CostMode, EpCost};
+    use crate::placement::fixture::Cube;
+
+    /// A 7 x 7 x 7 lattice lit by waves with a step (no layout of a few probes is exact), as a
+    /// decimation input whose EPs are its own candidates (what the polish gives greedy).
+    fn lit_cube() -> Cube {
+        Cube::new(7).lit(|p| {
+            let mut s = Sh9Rgb::ZERO;
+            let (x, y, z) = (p.x as f32, p.y as f32, p.z as f32);
+            let v = 1.0 + (1.3 * x).sin() * (0.9 * z).cos() + if x >= 4.0 { 2.0 } else { 0.0 };
+            s.coeffs[0] = [v, v * 0.5 + 0.2 * (y * 0.7).sin(), 0.6];
+            s.coeffs[1] = [0.3 * (y * 1.1).cos(), 0.0, 0.05 * z];
+            s
+        })
+    }
+
+    fn with_eps<'a>(cube: &'a Cube, positions: &'a [DVec3]) -> PlacementInput<'a> {
+        PlacementInput {
+            positions,
+            eps: positions,
+            reference: &cube.sh,
+            cost: EpCost::new(CostMode::Display, &cube.sh),
+            ..cube.input(&[])
+        }
+    }
+
+    /// Links after local removals, against a fresh build of what is left: exact with exact
+    /// links, on a lattice (every point cospherical with others: the perturbation decides)
+    /// and on the same points jittered.
+    #[test]
+    fn exact_links_stay_the_true_links_through_local_removals() {
+        let cube = lit_cube();
+        let jittered: Vec<DVec3> = cube
+            .positions
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let h = |k: u64| ((i as u64 * 2654435761 + k * 40503) % 1000) as f64 / 1000.0;
+                *p + 0.3 * DVec3::new(h(1) - 0.5, h(2) - 0.5, h(3) - 0.5)
+            })
+            .collect();
+        for positions in [&cube.positions, &jittered] {
+            let input = with_eps(&cube, positions);
+            let n = positions.len();
+            let mut active = vec![true; n];
+            let mut state = State::build(&input, &active).unwrap();
+            state.exact_links = true;
+            let mut removed = 0;
+            // Interior and hull vertices alike, in a scattered order.
+            for v in (0..n as u32).map(|i| (i * 97) % n as u32) {
+                if removed == n / 2 || state.link[v as usize].is_empty() {
+                    continue;
+                }
+                state.remove_local(&input, v);
+                active[v as usize] = false;
+                removed += 1;
+            }
+            assert!(removed > n / 3, "{removed} of {n} removed locally");
+            let fresh = State::build(&input, &active).unwrap();
+            for v in (0..n).filter(|v| active[*v]) {
+                assert_eq!(state.link[v], fresh.link[v], "link of {v}");
+            }
+            // Without exact links they grow past the true ones (why the flag exists).
+            let mut loose = State::build(&input, &vec![true; n]).unwrap();
+            let mut grew = false;
+            for v in (0..n as u32).map(|i| (i * 97) % n as u32).take(n / 3) {
+                if !loose.link[v as usize].is_empty() {
+                    loose.remove_local(&input, v);
+                }
+            }
+            let mut act = vec![true; n];
+            (0..n as u32)
+                .map(|i| (i * 97) % n as u32)
+                .take(n / 3)
+                .for_each(|v| act[v as usize] = false);
+            let truth = State::build(&input, &act).unwrap();
+            for v in (0..n).filter(|v| act[*v]) {
+                assert!(truth.link[v].iter().all(|u| loose.link[v].contains(u)));
+                grew |= loose.link[v].len() > truth.link[v].len();
+            }
+            assert!(grew, "superset links grew");
+        }
+    }
+
+    /// The polish's updates against the eager ones it had: exact links choose the same, lazy
+    /// updates keep the budget at a cost not far off (this deep decimation, 343 to 40, is
+    /// their worst case: 1.14x; the polish removes at most two thirds), and both give the same
+    /// bits on 1, 2 and 3 threads.
+    #[test]
+    fn the_polish_updates_decimate_about_as_well_as_eager_ones_on_any_thread_count() {
+        let cube = lit_cube();
+        let input = with_eps(&cube, &cube.positions);
+        let keep = 40;
+        let run = |updates: Updates| decimate(&input, Target::Count(keep), updates).unwrap();
+        let cost = |kept: &[u32]| {
+            let p: Vec<DVec3> = kept.iter().map(|i| cube.positions[*i as usize]).collect();
+            let s: Vec<Sh9Rgb> = kept.iter().map(|i| cube.sh[*i as usize]).collect();
+            crate::tetra::cost_at(&p, &s, &cube.positions, &cube.sh, &input.cost, 0).unwrap()
+        };
+        let lazy = run(Updates::Lazy);
+        let eager = run(Updates::Eager {
+            rebuild_every: usize::MAX,
+        });
+        let exact = run(Updates::EagerExact);
+        assert_eq!(exact.kept, eager.kept);
+        assert_eq!(lazy.kept.len(), keep);
+        let (l, e) = (cost(&lazy.kept), cost(&eager.kept));
+        assert!(l <= 1.2 * e, "lazy {l} vs eager {e}");
+        assert!(
+            lazy.kept != eager.kept,
+            "lazy updates choose for themselves"
+        );
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            for (updates, first) in [(Updates::Lazy, &lazy), (Updates::EagerExact, &exact)] {
+                let again = pool.install(|| run(updates));
+                assert_eq!(again.kept, first.kept, "{updates:?}, {threads} threads");
+                assert_eq!(again.order, first.order, "{updates:?}, {threads} threads");
+            }
+        }
+    }
 }

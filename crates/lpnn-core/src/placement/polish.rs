@@ -17,10 +17,15 @@
 //! 0.5 a pool of 1.6 times did worse than 1.3 times, the candidates-as-EPs objective choosing
 //! worse than the scores there.
 
-use super::greedy::decimate;
+use super::greedy::{Updates, decimate};
 use super::{PlacementError, PlacementInput, Target};
 use crate::eval::EpCost;
 use crate::tetra::{Kind, Tetrahedralization};
+
+/// Pools larger than this are polished with lazy updates ([`Updates::Lazy`]), smaller ones
+/// eagerly with exact links ([`Updates::EagerExact`]), which there costs little (a pool of
+/// 4,096 is about 13.6k candidates at R_t 0.9) and chooses as the eager polish always did.
+pub const LAZY_FROM: usize = 4096;
 
 /// How many candidates the scores keep before decimation to `keep` of `n`: `keep + min(2 keep,
 /// 0.3 (n - keep))`, at least `keep`, at most `n`.
@@ -40,6 +45,22 @@ pub fn polish(
     input: &PlacementInput,
     pool: &[u32],
     keep: usize,
+) -> Result<Option<Vec<u32>>, PlacementError> {
+    let updates = match pool.len() <= LAZY_FROM {
+        true => Updates::EagerExact,
+        false => Updates::Lazy,
+    };
+    polish_with(input, pool, keep, updates)
+}
+
+/// [`polish`] with its decimation's estimates kept up to date as `updates` says
+/// ([`Updates::Eager`] without rebuilds is the polish as it was before lazy updates and exact
+/// links, kept for comparison).
+pub fn polish_with(
+    input: &PlacementInput,
+    pool: &[u32],
+    keep: usize,
+    updates: Updates,
 ) -> Result<Option<Vec<u32>>, PlacementError> {
     if pool.len() <= keep || keep < 4 {
         return Ok(None);
@@ -71,7 +92,7 @@ pub fn polish(
     // tetrahedralization of the pool and the weights of every EP, two thirds of the polish's
     // time at 3,000 candidates, and on the 25 validation levels the errors came out the same
     // (to 0.02%) without them. A removal whose link is degenerate still rebuilds.
-    let out = decimate(&sub, Target::Count(keep), usize::MAX)?;
+    let out = decimate(&sub, Target::Count(keep), updates)?;
     let mut kept: Vec<u32> = out.kept.iter().map(|k| pool[*k as usize]).collect();
     kept.sort_unstable();
     Ok(Some(kept))
@@ -144,6 +165,30 @@ mod tests {
         assert_eq!(polish(&input, &pool, 30).unwrap(), Some(kept));
         assert_eq!(polish(&input, &pool, 3).unwrap(), None);
         assert_eq!(polish(&input, &pool[..20], 20).unwrap(), None);
+    }
+
+    #[test]
+    fn a_pool_past_lazy_from_is_polished_lazily_and_still_beats_its_prefix() {
+        let cube = Cube::new(17).lit(|p| {
+            let mut s = Sh9Rgb::ZERO;
+            let v = 1.0 + (0.7 * p.x as f32).sin() * (0.4 * p.z as f32).cos();
+            s.coeffs[0] = [v, 0.5 * v, 0.3 + 0.02 * p.y as f32];
+            s
+        });
+        let (pos, sh) = (&cube.positions, &cube.sh);
+        let n = pos.len() as u32;
+        assert!(n as usize > LAZY_FROM);
+        let cost = EpCost::new(CostMode::Display, sh);
+        let input = cube.input(&[]);
+        let pool: Vec<u32> = (0..n).rev().collect();
+        let kept = polish(&input, &pool, 400).unwrap().expect("polished");
+        assert_eq!(kept.len(), 400);
+        let prefix: Vec<u32> = pool[..400].to_vec();
+        let (e_kept, e_prefix) = (
+            error_at_candidates(pos, sh, &kept, &cost),
+            error_at_candidates(pos, sh, &prefix, &cost),
+        );
+        assert!(e_kept < 0.5 * e_prefix, "{e_kept} vs {e_prefix}");
     }
 
     #[test]

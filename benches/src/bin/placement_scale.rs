@@ -1,0 +1,129 @@
+//! The default placement at scale: bakes a generated level once at a lattice resolution and
+//! places its free candidates with each method named, printing one tab-separated row per
+//! method (candidates, kept, placement seconds, peak memory during the placement (with the
+//! bake's data it starts from), display error, relative RMSE at
+//! the bake's own evaluation points). `scripts/placement_scale.sh` runs it over the sizes of the
+//! README's scaling table.
+//!
+//! `placement_scale LEVEL RESOLUTION SAMPLES RT METHOD...`, LEVEL one of `flat` (the first
+//! procedural flat with windows to a daylit sky) or `corridors`; METHOD one of `lpnn+polish`, `lpnn`,
+//! `lpnn+polish-eager` (the polish as it was before lazy updates), `greedy`, `uniform`.
+
+use lpnn_bake::backend::CpuBackend;
+use lpnn_bake::job::{BakeJob, JobTarget, level::SceneSource, level::SkySource, place, prepare};
+use lpnn_core::candidates::Density;
+use lpnn_core::eval::CostMode;
+use lpnn_core::placement::PlacementMethod;
+use lpnn_core::progress::Progress;
+use std::time::Instant;
+
+/// Resets the peak resident memory to what is resident now (Linux: `clear_refs` 5), so that
+/// the next reading is the peak of what runs in between, with the data it started from.
+fn reset_peak() {
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+}
+
+fn peak_rss_mb() -> f64 {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    if a.len() < 6 {
+        eprintln!("usage: placement_scale LEVEL RESOLUTION SAMPLES RT METHOD...");
+        std::process::exit(2);
+    }
+    let (level, res, samples, rt) = (
+        a[1].as_str(),
+        a[2].parse::<u32>().unwrap(),
+        a[3].parse::<u32>().unwrap(),
+        a[4].parse::<f64>().unwrap(),
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("level.glb");
+    let sky = match level {
+        "flat" => {
+            // The first procedural flat that windows open to a daylit sky.
+            let l = (0..)
+                .map(lpnn_tests::procedural::level)
+                .find(|l| l.kind == lpnn_tests::procedural::Kind::Flat && l.open && !l.night)
+                .unwrap();
+            l.gltf.write(&path).unwrap();
+            SkySource::Constant(l.sky.map(f64::from))
+        }
+        "corridors" => {
+            lpnn_tests::levels::corridors(6, 4).write(&path).unwrap();
+            SkySource::None
+        }
+        other => panic!("unknown level {other}"),
+    };
+    let source = SceneSource {
+        sky,
+        ..SceneSource::new(&path)
+    };
+    let progress = Progress::quiet();
+    let lvl = source
+        .load(lpnn_bake::backend::open::Choice::Cpu, &progress)
+        .unwrap();
+    let tracer = lvl.tracer();
+    let mut job = BakeJob::default().with_probe_samples(samples);
+    job.chain.density = Density::Resolution(res);
+    job.target = JobTarget::Rt(rt);
+    let methods: Vec<Box<dyn PlacementMethod>> = a[5..]
+        .iter()
+        .map(|m| -> Box<dyn PlacementMethod> {
+            match m.as_str() {
+                "lpnn+polish" => {
+                    Box::new(lpnn_score::Lpnn::builtin(Default::default(), 2).unwrap())
+                }
+                "lpnn" => Box::new(
+                    lpnn_score::Lpnn::builtin(Default::default(), 2)
+                        .unwrap()
+                        .with_polish(false),
+                ),
+                "lpnn+polish-eager" => {
+                    let mut m = lpnn_score::Lpnn::builtin(Default::default(), 2).unwrap();
+                    m.polish_updates = Some(lpnn_core::placement::greedy::Updates::Eager {
+                        rebuild_every: usize::MAX,
+                    });
+                    Box::new(m)
+                }
+                "greedy" => Box::new(lpnn_core::placement::greedy::Greedy),
+                "uniform" => Box::new(lpnn_core::placement::Uniform),
+                other => panic!("unknown method {other}"),
+            }
+        })
+        .collect();
+    let refs: Vec<&dyn PlacementMethod> = methods.iter().map(|m| m.as_ref()).collect();
+    let needs = lpnn_bake::job::needs_of(&refs, job.target);
+    let t0 = Instant::now();
+    let p = prepare(&tracer, &CpuBackend, &job, needs, &progress).unwrap();
+    eprintln!(
+        "{level} resolution {res}: {} free candidates, prepared in {:.1} s (radiance {:.1} s)",
+        p.positions.len(),
+        t0.elapsed().as_secs_f64(),
+        p.set.timings.radiance_s
+    );
+    println!("level\tmethod\tfree\tkept\tplacement_s\tpeak_mb\tdisplay_percent\trelative_rmse");
+    for (i, m) in refs.iter().enumerate() {
+        reset_peak();
+        let out = place(&p, *m, job.target, CostMode::Display, job.seed).unwrap();
+        let prov = &out.layout.provenance;
+        let r = prov.metrics.expect("evaluated").layout;
+        println!(
+            "{level}\t{}\t{}\t{}\t{:.3}\t{:.0}\t{:.4}\t{:.5}",
+            a[5 + i],
+            p.positions.len(),
+            out.layout.probes.len(),
+            prov.timings.placement_s,
+            peak_rss_mb(),
+            r.display_percent,
+            r.relative_rmse
+        );
+    }
+}
