@@ -5,7 +5,7 @@
 //! the bake's own evaluation points). `scripts/placement_scale.sh` runs it over the sizes of the
 //! README's scaling table.
 //!
-//! `placement_scale LEVEL RESOLUTION SAMPLES RT METHOD...`, LEVEL one of `flat` (the first
+//! `placement_scale LEVEL RESOLUTION SAMPLES (RT | max:PERCENT) METHOD...`, LEVEL one of `flat` (the first
 //! procedural flat with windows to a daylit sky) or `corridors`; METHOD one of `lpnn+polish`, `lpnn`,
 //! `lpnn+polish-eager` (the polish as it was before lazy updates), `greedy`, `uniform`.
 
@@ -38,12 +38,16 @@ fn main() {
         eprintln!("usage: placement_scale LEVEL RESOLUTION SAMPLES RT METHOD...");
         std::process::exit(2);
     }
-    let (level, res, samples, rt) = (
+    let (level, res, samples) = (
         a[1].as_str(),
         a[2].parse::<u32>().unwrap(),
         a[3].parse::<u32>().unwrap(),
-        a[4].parse::<f64>().unwrap(),
     );
+    // `max:E`: the maximum display error E percent instead of R_t.
+    let target = match a[4].strip_prefix("max:") {
+        Some(e) => JobTarget::MaxError(e.parse().unwrap()),
+        None => JobTarget::Rt(a[4].parse().unwrap()),
+    };
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("level.glb");
     let sky = match level {
@@ -73,7 +77,7 @@ fn main() {
     let tracer = lvl.tracer();
     let mut job = BakeJob::default().with_probe_samples(samples);
     job.chain.density = Density::Resolution(res);
-    job.target = JobTarget::Rt(rt);
+    job.target = target;
     let methods: Vec<Box<dyn PlacementMethod>> = a[5..]
         .iter()
         .map(|m| -> Box<dyn PlacementMethod> {

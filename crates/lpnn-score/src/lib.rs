@@ -109,8 +109,8 @@ impl Lpnn {
     }
 
     /// The smallest count, in the model's order (the selection without the polish), whose cost
-    /// at the driving EPs is at most `percent` (bisection over counts: the error falls as
-    /// probes are added), with its cost (when even every candidate misses it, every candidate
+    /// at the driving EPs is at most `percent` (doubling, then bisection over counts: the error
+    /// falls as probes are added), with its cost (when even every candidate misses it, every candidate
     /// and that cost). The polish comes once, after the search: polishing every step would
     /// cost a dozen polishes.
     fn search(
@@ -127,12 +127,24 @@ impl Lpnn {
         let cost_at = |count: usize| -> Result<f64, PlacementError> {
             driving_cost(input, &select(self.rule, scores, input.positions, count))
         };
-        let (mut lo, mut hi) = (min.clamp(1, n), n);
-        let at_lo = cost_at(lo)?;
-        if at_lo <= percent {
-            return Ok((lo, at_lo));
+        let first = min.clamp(1, n);
+        let at_first = cost_at(first)?;
+        if at_first <= percent {
+            return Ok((first, at_first));
         }
-        let mut at_hi = cost_at(hi)?;
+        // Doubling first, to an upper bound, so that no step tetrahedralizes more than twice
+        // the answer's count (bisecting from every candidate made the first steps the
+        // dearest); then bisection from the minimum, as before, where the error is not
+        // monotone in the count.
+        let mut hi = first;
+        let mut at_hi = loop {
+            hi = (2 * hi).min(n);
+            let c = cost_at(hi)?;
+            if c <= percent || hi == n {
+                break c;
+            }
+        };
+        let mut lo = first;
         // Invariant: cost(lo) > percent; hi is the answer if nothing smaller is.
         while hi - lo > 1 {
             let mid = lo + (hi - lo) / 2;
