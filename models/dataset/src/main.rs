@@ -86,13 +86,18 @@ pub struct Baking {
 
 impl Baking {
     /// The job on lattice `chain` with these EPs, the display error as the cost.
-    pub fn job(&self, chain: ChainSettings, seed: u64, evaluate: bool) -> BakeJob {
+    pub fn job(&self, mut chain: ChainSettings, seed: u64, evaluate: bool) -> BakeJob {
+        // Every level the generator draws is baked, as when the dataset was made: a few have
+        // their only light inside a wall, so that nothing is lit, and `lpnn bake` would refuse
+        // them (zero probes; every method's error is 0 there).
+        chain.allow_unlit = true;
         BakeJob {
             chain,
             target: JobTarget::Rt(0.5),
             eval: EvalSettings {
                 eps: self.eps,
                 ref_samples: self.samples * 4,
+                allow_unlit: true,
                 ..EvalSettings::default()
             },
             evaluate,

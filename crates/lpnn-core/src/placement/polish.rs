@@ -189,6 +189,15 @@ mod tests {
             error_at_candidates(pos, sh, &prefix, &cost),
         );
         assert!(e_kept < 0.5 * e_prefix, "{e_kept} vs {e_prefix}");
+        // Lazy refreshes come in batches cut by the queue, never by the threads.
+        for threads in [1, 3] {
+            let pool_of = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let again = pool_of.install(|| polish(&input, &pool, 400).unwrap());
+            assert_eq!(again.as_ref(), Some(&kept), "{threads} threads");
+        }
     }
 
     #[test]
