@@ -58,13 +58,6 @@ struct State {
     /// Per candidate: its link (neighbouring active candidates), ascending; empty when the
     /// triangulation is degenerate (then estimates rebuild).
     link: Vec<Vec<u32>>,
-    /// Whether a local removal adds to the links only the edges of the cells that fill its
-    /// hole ([`Updates::Lazy`]), so that they stay the true links; otherwise (the teacher, as
-    /// it has always been) every edge of the link's tetrahedralization, a superset.
-    exact_links: bool,
-    /// [`Updates::Lazy`]: per candidate, how much the costs of the EPs it serves have risen
-    /// since its estimate (a bound on how far the estimate may have fallen).
-    rise: Vec<f64>,
 }
 
 /// How decimation keeps its estimates of what each removal costs up to date.
@@ -149,8 +142,6 @@ impl State {
             ep_cost,
             users,
             link,
-            exact_links: false,
-            rise: vec![0.0; n],
         })
     }
 
@@ -208,10 +199,19 @@ impl State {
     }
 
     /// Removes `v` locally: its EPs take their weights from the Delaunay tetrahedralization of
-    /// its link, and the link vertices gain that tetrahedralization's edges as neighbours (a
-    /// superset of their true links, which gives the same cells inside each hole). Returns the
-    /// candidates whose estimates changed.
-    fn remove_local(&mut self, input: &PlacementInput, v: u32) -> Vec<u32> {
+    /// its link, and the link vertices gain that tetrahedralization's edges as neighbours.
+    /// With `exact_links` only the edges of the cells that fill the hole, so that the links
+    /// stay the true ones; otherwise (the teacher, as it has always been) every edge, a
+    /// superset, which gives the same cells inside each hole. Where `rise` is given (lazy
+    /// updates: per candidate, how much the costs of the EPs it serves have risen since its
+    /// estimate), the EPs' new costs add to it. Returns the candidates whose estimates changed.
+    fn remove_local(
+        &mut self,
+        input: &PlacementInput,
+        v: u32,
+        exact_links: bool,
+        mut rise: Option<&mut [f64]>,
+    ) -> Vec<u32> {
         let link: Vec<u32> = std::mem::take(&mut self.link[v as usize])
             .into_iter()
             .filter(|u| *u != v)
@@ -237,8 +237,7 @@ impl State {
                 // Exact links: only the cells that fill the hole, those whose circumsphere held
                 // v (perturbed as the global tetrahedralization is, by candidate order). The
                 // others lie outside it, and their edges would grow links past the true ones.
-                if self.exact_links
-                    && !in_sphere(c.vertices.map(|a| &d.points[a as usize]), ids, &at, v)
+                if exact_links && !in_sphere(c.vertices.map(|a| &d.points[a as usize]), ids, &at, v)
                 {
                     continue;
                 }
@@ -261,13 +260,15 @@ impl State {
             let w: [(u32, f64); 4] =
                 std::array::from_fn(|k| (link[w.indices[k] as usize], w.weights[k]));
             let new = cost_at(input, &w, e as usize);
-            let risen = (new - self.ep_cost[e as usize]).max(0.0);
-            self.ep_cost[e as usize] = new;
-            for (u, x) in w {
-                if x > 0.0 {
-                    self.rise[u as usize] += risen;
+            if let Some(rise) = rise.as_deref_mut() {
+                let risen = (new - self.ep_cost[e as usize]).max(0.0);
+                for (u, x) in w {
+                    if x > 0.0 {
+                        rise[u as usize] += risen;
+                    }
                 }
             }
+            self.ep_cost[e as usize] = new;
             // Drop the EP from its old vertices, add it to the new ones.
             for (u, x) in self.ep_weights[e as usize] {
                 if u != v && x > 0.0 {
@@ -369,14 +370,16 @@ pub fn decimate(
     };
     let mut active = vec![true; n];
     let mut state = State::build(input, &active)?;
-    state.exact_links = exact_links;
     let mut estimate: Vec<f64> = (0..n as u32)
         .into_par_iter()
         .map(|v| state.delta(input, v))
         .collect();
     let mut version = vec![0u32; n];
-    // Lazy updates: estimates a removal has made out of date, refreshed when popped.
+    // Lazy updates: estimates a removal has made out of date, refreshed when popped, and how
+    // much their EPs' costs have risen since they were made (kept across rebuilds, which
+    // refresh no estimate).
     let mut stale = vec![false; n];
+    let mut rise = if lazy { vec![0.0; n] } else { Vec::new() };
     let mut heap: BinaryHeap<Reverse<(Key, u32, u32)>> = (0..n as u32)
         .map(|v| Reverse((Key(estimate[v as usize]), v, 0)))
         .collect();
@@ -415,7 +418,7 @@ pub fn decimate(
             let fresh: Vec<f64> = batch.par_iter().map(|u| state.delta(input, *u)).collect();
             for (u, d) in batch.into_iter().zip(fresh) {
                 stale[u as usize] = false;
-                state.rise[u as usize] = 0.0;
+                rise[u as usize] = 0.0;
                 estimate[u as usize] = d;
                 version[u as usize] += 1;
                 heap.push(Reverse((Key(d), u, version[u as usize])));
@@ -433,7 +436,7 @@ pub fn decimate(
             && since_rebuild < rebuild_every
             && !state.link[v as usize].is_empty()
         {
-            state.remove_local(input, v)
+            state.remove_local(input, v, exact_links, lazy.then_some(&mut rise[..]))
         } else {
             let link = state.link[v as usize].clone();
             let next = State::build(input, &active)?;
@@ -445,7 +448,6 @@ pub fn decimate(
                 break;
             }
             state = next;
-            state.exact_links = exact_links;
             since_rebuild = 0;
             if link.is_empty() {
                 (0..n as u32).filter(|i| active[*i as usize]).collect()
@@ -463,7 +465,7 @@ pub fn decimate(
                 let u = u as usize;
                 stale[u] = true;
                 version[u] += 1;
-                let key = estimate[u] - state.rise[u] / eps;
+                let key = estimate[u] - rise[u] / eps;
                 heap.push(Reverse((Key(key), u as u32, version[u])));
             }
             continue;
@@ -550,14 +552,13 @@ mod tests {
             let n = positions.len();
             let mut active = vec![true; n];
             let mut state = State::build(&input, &active).unwrap();
-            state.exact_links = true;
             let mut removed = 0;
             // Interior and hull vertices alike, in a scattered order.
             for v in (0..n as u32).map(|i| (i * 97) % n as u32) {
                 if removed == n / 2 || state.link[v as usize].is_empty() {
                     continue;
                 }
-                state.remove_local(&input, v);
+                state.remove_local(&input, v, true, None);
                 active[v as usize] = false;
                 removed += 1;
             }
@@ -571,7 +572,7 @@ mod tests {
             let mut grew = false;
             for v in (0..n as u32).map(|i| (i * 97) % n as u32).take(n / 3) {
                 if !loose.link[v as usize].is_empty() {
-                    loose.remove_local(&input, v);
+                    loose.remove_local(&input, v, false, None);
                 }
             }
             let mut act = vec![true; n];
