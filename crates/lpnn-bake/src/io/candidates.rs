@@ -163,24 +163,12 @@ pub fn candidates_files(
 
 /// Reads the free candidates of an `lpnn features` file as probes.
 pub fn read_candidates(path: &Path) -> Result<ProbeFile, ReadError> {
-    let bytes =
-        lpnn_core::files::read_input(path, lpnn_core::files::MAX_INPUT_BYTES).map_err(|e| {
-            ReadError {
-                path: path.to_path_buf(),
-                part: "file".into(),
-                message: lpnn_core::error::chain(&e),
-            }
-        })?;
-    parse_candidates(path, &bytes)
+    parse_candidates(path, &super::probe_file::read_bytes(path)?)
 }
 
 /// [`read_candidates`] on bytes already read from `path`.
 pub(super) fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, ReadError> {
-    let fail = |part: &str, message: String| ReadError {
-        path: path.to_path_buf(),
-        part: part.to_string(),
-        message,
-    };
+    let fail = |part: &str, message: String| ReadError::new(path, part, message);
     let format = super::probe_file::format_of(path, bytes)?;
     if format.as_deref() != Some(FORMAT) {
         return Err(fail(

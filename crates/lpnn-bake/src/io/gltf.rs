@@ -94,12 +94,8 @@ pub fn gltf_with_layout(
     options: crate::scene::import::ImportOptions,
 ) -> Result<Vec<u8>, ReadError> {
     use base64::Engine;
-    let fail = |part: &str, message: String| ReadError {
-        path: scene.to_path_buf(),
-        part: part.into(),
-        message,
-    };
-    let bytes = std::fs::read(scene).map_err(|e| fail("file", format!("cannot read: {e}")))?;
+    let fail = |part: &str, message: String| ReadError::new(scene, part, message);
+    let bytes = super::probe_file::read_bytes(scene)?;
     let layout: serde_json::Value =
         serde_json::from_slice(layout_json).map_err(|e| fail("layout", e.to_string()))?;
     let (json_bytes, bin) = if bytes.starts_with(b"glTF") {

@@ -59,6 +59,23 @@ pub struct ReadError {
     pub message: String,
 }
 
+impl ReadError {
+    pub fn new(path: &Path, part: &str, message: impl Into<String>) -> ReadError {
+        ReadError {
+            path: path.to_path_buf(),
+            part: part.to_string(),
+            message: message.into(),
+        }
+    }
+}
+
+/// The bytes of the input file at `path`, read as [`lpnn_core::files::read_input`] reads
+/// every input (a regular file, within its size), or why not (part "file").
+pub(super) fn read_bytes(path: &Path) -> Result<Vec<u8>, ReadError> {
+    lpnn_core::files::read_input(path, lpnn_core::files::MAX_INPUT_BYTES)
+        .map_err(|e| ReadError::new(path, "file", lpnn_core::error::chain(&e)))
+}
+
 /// The `format` a JSON file names (`None` when it names none), without reading the rest of it
 /// into memory.
 pub(super) fn format_of(path: &Path, bytes: &[u8]) -> Result<Option<String>, ReadError> {
@@ -66,11 +83,8 @@ pub(super) fn format_of(path: &Path, bytes: &[u8]) -> Result<Option<String>, Rea
     struct Header {
         format: Option<serde_json::Value>,
     }
-    let h: Header = serde_json::from_slice(bytes).map_err(|e| ReadError {
-        path: path.to_path_buf(),
-        part: "file".into(),
-        message: format!("not JSON: {e}"),
-    })?;
+    let h: Header = serde_json::from_slice(bytes)
+        .map_err(|e| ReadError::new(path, "file", format!("not JSON: {e}")))?;
     Ok(h.format.map(|f| match f {
         serde_json::Value::String(s) => s,
         other => other.to_string(),

@@ -10,14 +10,7 @@ pub fn read_probes(
     path: &Path,
     scene_bounds: (glam::DVec3, glam::DVec3),
 ) -> Result<ProbeFile, ReadError> {
-    let fail = |part: &str, message: String| ReadError {
-        path: path.to_path_buf(),
-        part: part.to_string(),
-        message,
-    };
-    let bytes = lpnn_core::files::read_input(path, lpnn_core::files::MAX_INPUT_BYTES)
-        .map_err(|e| fail("file", lpnn_core::error::chain(&e)))?;
-    parse_probes(path, &bytes, scene_bounds)
+    parse_probes(path, &super::probe_file::read_bytes(path)?, scene_bounds)
 }
 
 /// [`read_probes`] on bytes already read from `path` (the fuzz target `eval_probes` enters
@@ -27,11 +20,7 @@ pub fn parse_probes(
     bytes: &[u8],
     scene_bounds: (glam::DVec3, glam::DVec3),
 ) -> Result<ProbeFile, ReadError> {
-    let fail = |part: &str, message: String| ReadError {
-        path: path.to_path_buf(),
-        part: part.to_string(),
-        message,
-    };
+    let fail = |part: &str, message: String| ReadError::new(path, part, message);
     let format = super::probe_file::format_of(path, bytes)?;
     if format.as_deref() != Some(lpnn_core::layout::FORMAT) {
         return parse_candidates(path, bytes);
