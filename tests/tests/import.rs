@@ -407,6 +407,11 @@ fn uris_stay_in_the_scene_folder_and_never_read_forever() {
         !e.to_string().contains("--"),
         "no command-line flag in the library: {e}"
     );
+    // Found through the transparent wrappers a job returns it in.
+    use lpnn_bake::job::{error::is_outside_folder, level::LevelError};
+    assert!(is_outside_folder(&e));
+    let wrapped = lpnn_bake::RunError::Level(LevelError::Import(import::load(&p).unwrap_err()));
+    assert!(is_outside_folder(&wrapped));
     let allow = import::ImportOptions {
         allow_outside_folder: true,
     };
@@ -418,6 +423,7 @@ fn uris_stay_in_the_scene_folder_and_never_read_forever() {
     // A device is not a buffer, even when allowed: it would be read forever.
     let e = import::load_with(&with_uri("/dev/urandom"), allow).unwrap_err();
     assert!(e.to_string().contains("not a regular file"), "{e}");
+    assert!(!is_outside_folder(&e), "refused for another reason");
     // Nor through a link inside the folder.
     #[cfg(unix)]
     {

@@ -83,16 +83,7 @@ fn render(e: &anyhow::Error) -> String {
         matches!(c.downcast_ref::<ModelError>(), Some(ModelError::Runtime(_)))
             || c.is::<lpnn_score::runtime::RuntimeError>()
     };
-    use lpnn_bake::{job::level::LevelError, scene::import::error::ImportError};
-    // Transparent wrappers hide the import error from the chain: look inside them.
-    let outside = |c: &(dyn std::error::Error + 'static)| {
-        let import = match c.downcast_ref::<lpnn_bake::RunError>() {
-            Some(lpnn_bake::RunError::Level(LevelError::Import(i))) => Some(i),
-            _ => c.downcast_ref::<ImportError>(),
-        };
-        import.is_some_and(|i| i.outside_folder)
-    };
-    if e.chain().any(outside) {
+    if e.chain().any(lpnn_bake::job::error::is_outside_folder) {
         out.push_str("--allow-outside-uris reads it.\n");
     }
     if e.chain().any(no_runtime) {

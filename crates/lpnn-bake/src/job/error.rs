@@ -58,3 +58,19 @@ pub enum RunError {
     #[error("{}: preview writes PNG; name the file .png", .0.display())]
     NotPng(PathBuf),
 }
+
+/// Whether `e` is an import refused because a URI names a file outside the scene's folder
+/// ([`crate::scene::import::ImportOptions::allow_outside_folder`] would read it), for a caller
+/// to say how to allow it. It looks inside the transparent wrappers ([`RunError`],
+/// [`LevelError`]), which forward their source past the import error.
+pub fn is_outside_folder(e: &(dyn std::error::Error + 'static)) -> bool {
+    use crate::scene::import::error::ImportError;
+    let import = match e.downcast_ref::<RunError>() {
+        Some(RunError::Level(LevelError::Import(i))) => Some(i),
+        _ => match e.downcast_ref::<LevelError>() {
+            Some(LevelError::Import(i)) => Some(i),
+            _ => e.downcast_ref::<ImportError>(),
+        },
+    };
+    import.is_some_and(|i| i.outside_folder)
+}
