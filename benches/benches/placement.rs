@@ -120,19 +120,10 @@ fn greedy(c: &mut Criterion) {
 /// without the polish; at 10k also the polish with eager updates, as it was before lazy ones
 /// (at 100k that one takes minutes an iteration; `scripts/placement_scale.sh` measures it).
 fn polish(c: &mut Criterion) {
-    use lpnn_bake::job::{BakeJob, JobTarget, level::SceneSource, level::SkySource};
+    use lpnn_bake::job::{BakeJob, JobTarget};
     use lpnn_core::placement::greedy::Updates;
-    let l = (0..)
-        .map(lpnn_tests::procedural::level)
-        .find(|l| l.kind == lpnn_tests::procedural::Kind::Flat && l.open && !l.night)
-        .unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("flat.glb");
-    l.gltf.write(&path).unwrap();
-    let source = SceneSource {
-        sky: SkySource::Constant(l.sky.map(f64::from)),
-        ..SceneSource::new(&path)
-    };
+    let source = lpnn_benches::daylit_flat(dir.path());
     let quiet = Progress::quiet();
     let level = source
         .load(lpnn_bake::backend::open::Choice::Cpu, &quiet)

@@ -30,6 +30,21 @@ pub fn atrium(triangles: usize) -> Scene {
     import::load(&p).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// The first procedural flat whose windows open to a daylit sky, written as `flat.glb` in
+/// `dir`, as a scene source with its sky (the level of the placement-at-scale measurements).
+pub fn daylit_flat(dir: &Path) -> lpnn_bake::job::level::SceneSource {
+    let l = (0..)
+        .map(lpnn_tests::procedural::level)
+        .find(|l| l.kind == lpnn_tests::procedural::Kind::Flat && l.open && !l.night)
+        .expect("a daylit flat");
+    let path = dir.join("flat.glb");
+    l.gltf.write(&path).expect("write");
+    lpnn_bake::job::level::SceneSource {
+        sky: lpnn_bake::job::level::SkySource::Constant(l.sky.map(f64::from)),
+        ..lpnn_bake::job::level::SceneSource::new(&path)
+    }
+}
+
 /// `n` incoherent rays: origins uniform in the scene's bounds, directions uniform on the sphere.
 pub fn incoherent_rays(scene: &Scene, n: usize, seed: u64) -> Vec<(Vec3, Vec3)> {
     let mut rng = stream(seed, 99, 0);

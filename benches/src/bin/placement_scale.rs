@@ -10,7 +10,7 @@
 //! `lpnn+polish-eager` (the polish as it was before lazy updates), `greedy`, `uniform`.
 
 use lpnn_bake::backend::CpuBackend;
-use lpnn_bake::job::{BakeJob, JobTarget, level::SceneSource, level::SkySource, place, prepare};
+use lpnn_bake::job::{BakeJob, JobTarget, level::SceneSource, place, prepare};
 use lpnn_core::candidates::Density;
 use lpnn_core::eval::CostMode;
 use lpnn_core::placement::PlacementMethod;
@@ -49,26 +49,14 @@ fn main() {
         None => JobTarget::Rt(a[4].parse().unwrap()),
     };
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("level.glb");
-    let sky = match level {
-        "flat" => {
-            // The first procedural flat that windows open to a daylit sky.
-            let l = (0..)
-                .map(lpnn_tests::procedural::level)
-                .find(|l| l.kind == lpnn_tests::procedural::Kind::Flat && l.open && !l.night)
-                .unwrap();
-            l.gltf.write(&path).unwrap();
-            SkySource::Constant(l.sky.map(f64::from))
-        }
+    let source = match level {
+        "flat" => lpnn_benches::daylit_flat(dir.path()),
         "corridors" => {
+            let path = dir.path().join("corridors.glb");
             lpnn_tests::levels::corridors(6, 4).write(&path).unwrap();
-            SkySource::None
+            SceneSource::new(&path)
         }
         other => panic!("unknown level {other}"),
-    };
-    let source = SceneSource {
-        sky,
-        ..SceneSource::new(&path)
     };
     let progress = Progress::quiet();
     let lvl = source
