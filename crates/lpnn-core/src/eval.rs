@@ -135,10 +135,7 @@ pub fn display_cost(layout: &Sh9Rgb, reference: &Sh9Rgb, exposure: f32) -> f64 {
     let k = 1.0 / exposure;
     let mut sum = 0.0f64;
     for w in irradiance_weights_26() {
-        let (a, b) = (
-            irradiance_with(layout, w) * k,
-            irradiance_with(reference, w) * k,
-        );
+        let (a, b) = (layout.weighted_sum(w) * k, reference.weighted_sum(w) * k);
         for c in 0..3 {
             let e = tone_map(a[c]) - tone_map(b[c]);
             sum += (e * e) as f64;
@@ -147,28 +144,12 @@ pub fn display_cost(layout: &Sh9Rgb, reference: &Sh9Rgb, exposure: f32) -> f64 {
     sum / (3 * 26) as f64
 }
 
-/// Per direction of [`directions_26`], the weight of each SH coefficient in the irradiance
-/// there (`basis(d)[i]` times the cosine lobe's band weight), computed once: the same products
-/// [`Sh9Rgb::irradiance`] forms, so that the same sums give the same bits.
-pub fn irradiance_weights_26() -> &'static [[f32; 9]; 26] {
+/// Per direction of [`directions_26`], the irradiance weights of the SH coefficients there
+/// ([`crate::sh::lobe_weights`]), computed once: the same weights [`Sh9Rgb::irradiance`] forms,
+/// so that the display cost has the same bits as through it.
+fn irradiance_weights_26() -> &'static [[f32; 9]; 26] {
     static W: std::sync::OnceLock<[[f32; 9]; 26]> = std::sync::OnceLock::new();
-    W.get_or_init(|| {
-        directions_26().map(|d| {
-            let y = crate::sh::basis(d);
-            std::array::from_fn(|i| y[i] * crate::sh::COSINE_LOBE[crate::sh::band(i)])
-        })
-    })
-}
-
-/// `sh`'s irradiance in the direction whose weights are `w` (a row of
-/// [`irradiance_weights_26`]), summed in [`Sh9Rgb::irradiance`]'s order.
-#[inline]
-fn irradiance_with(sh: &Sh9Rgb, w: &[f32; 9]) -> Vec3 {
-    let mut out = Vec3::ZERO;
-    for (c, wi) in sh.coeffs.iter().zip(w) {
-        out += Vec3::from_array(*c) * *wi;
-    }
-    out
+    W.get_or_init(|| directions_26().map(|d| crate::sh::lobe_weights(d, crate::sh::COSINE_LOBE)))
 }
 
 /// A per-EP cost with what it needs besides the two SH (the display error's exposure), so that

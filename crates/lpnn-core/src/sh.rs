@@ -67,6 +67,14 @@ pub const fn band(i: usize) -> usize {
     }
 }
 
+/// The weight of each coefficient in the value at `d` of SH convolved with a lobe of these
+/// band weights (`basis(d)[i]` times `band_weight[band(i)]`; [`COSINE_LOBE`] for irradiance):
+/// what [`Sh9Rgb::weighted_sum`] takes.
+pub fn lobe_weights(d: Vec3, band_weight: [f32; 3]) -> [f32; SH_COEFFS] {
+    let y = basis(d);
+    std::array::from_fn(|i| y[i] * band_weight[band(i)])
+}
+
 /// RGB radiance in real L2 SH (see the module doc for basis and layout).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Sh9Rgb {
@@ -117,11 +125,17 @@ impl Sh9Rgb {
     }
 
     fn eval_weighted(&self, d: Vec3, band_weight: [f32; 3]) -> Vec3 {
-        let y = basis(d);
+        self.weighted_sum(&lobe_weights(d, band_weight))
+    }
+
+    /// `sum_i w[i] * coefficient i` (RGB), in coefficient order: with `w` the basis at a
+    /// direction times a lobe's band weights, the value there (callers that reuse one
+    /// direction's weights get the same bits as [`Sh9Rgb::irradiance`]).
+    #[inline]
+    pub fn weighted_sum(&self, w: &[f32; SH_COEFFS]) -> Vec3 {
         let mut out = Vec3::ZERO;
-        for (i, (c, yi)) in self.coeffs.iter().zip(y).enumerate() {
-            let w = yi * band_weight[band(i)];
-            out += Vec3::from_array(*c) * w;
+        for (c, wi) in self.coeffs.iter().zip(w) {
+            out += Vec3::from_array(*c) * *wi;
         }
         out
     }
