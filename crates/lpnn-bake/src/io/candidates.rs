@@ -163,13 +163,19 @@ pub fn candidates_files(
 
 /// Reads the free candidates of an `lpnn features` file as probes.
 pub fn read_candidates(path: &Path) -> Result<ProbeFile, ReadError> {
-    parse_candidates(path, &super::probe_file::read_bytes(path)?)
+    let bytes = super::probe_file::read_bytes(path)?;
+    let format = super::probe_file::format_of(path, &bytes)?;
+    parse_candidates(path, &bytes, format)
 }
 
-/// [`read_candidates`] on bytes already read from `path`.
-pub(super) fn parse_candidates(path: &Path, bytes: &[u8]) -> Result<ProbeFile, ReadError> {
+/// [`read_candidates`] on bytes already read from `path`, whose `format` the caller has read
+/// ([`super::probe_file::format_of`]).
+pub(super) fn parse_candidates(
+    path: &Path,
+    bytes: &[u8],
+    format: Option<String>,
+) -> Result<ProbeFile, ReadError> {
     let fail = |part: &str, message: String| ReadError::new(path, part, message);
-    let format = super::probe_file::format_of(path, bytes)?;
     if format.as_deref() != Some(FORMAT) {
         return Err(fail(
             "format",

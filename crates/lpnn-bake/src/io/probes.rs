@@ -23,7 +23,7 @@ pub fn parse_probes(
     let fail = |part: &str, message: String| ReadError::new(path, part, message);
     let format = super::probe_file::format_of(path, bytes)?;
     if format.as_deref() != Some(lpnn_core::layout::FORMAT) {
-        return parse_candidates(path, bytes);
+        return parse_candidates(path, bytes, format);
     }
     let layout = lpnn_core::layout::Layout::from_json(bytes)
         .map_err(|e| fail("layout", lpnn_core::error::chain(&e)))?;
