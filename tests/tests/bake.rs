@@ -406,6 +406,55 @@ fn traversal_kernels_and_batches_agree_exactly() {
     }
 }
 
+/// The wide builder's tree gives the hits of the tree bakes used before it (binary binned SAH
+/// collapsed by obvhs), bit for bit: the traversal's answers depend on the triangles alone, not
+/// on how a tree holds them. Walls lying on box faces (corridors), a large atrium, a real scene.
+#[test]
+fn the_wide_tree_and_the_collapsed_tree_give_the_same_hits() {
+    use lpnn_bake::bvh::Builder;
+    use lpnn_core::ray::Ray;
+    for scene in [
+        load(&levels::corridors(3, 8)),
+        load(&levels::atrium(300_000)),
+        import::load(&shared_scene("cornell_box.glb")).unwrap(),
+    ] {
+        let wide = SceneBvh::build_by(&scene, Builder::Wide);
+        let collapsed = SceneBvh::build_by(&scene, Builder::Collapsed);
+        let mut rng = lpnn_core::rng::stream(11, 0, 0);
+        let (lo, hi) = (scene.bounds_min, scene.bounds_max);
+        let rays: Vec<Ray> = (0..20_000)
+            .map(|i| {
+                use rand::Rng;
+                let o = lo + (hi - lo) * Vec3::new(rng.random(), rng.random(), rng.random());
+                // Half of them axis-parallel: they graze the walls' boxes.
+                let dir = if i % 2 == 0 {
+                    lpnn_core::sphere::random_unit_vector(&mut rng)
+                } else {
+                    [Vec3::X, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_X][i / 2 % 4]
+                };
+                Ray {
+                    origin: o,
+                    dir,
+                    t_max: if i % 3 == 0 { 2.0 } else { f32::INFINITY },
+                }
+            })
+            .collect();
+        let (mut a, mut b) = (vec![None; rays.len()], vec![None; rays.len()]);
+        wide.closest_hits(&rays, &mut a);
+        collapsed.closest_hits(&rays, &mut b);
+        let (mut oa, mut ob) = (vec![false; rays.len()], vec![false; rays.len()]);
+        wide.occluded_many(&rays, &mut oa);
+        collapsed.occluded_many(&rays, &mut ob);
+        let mut n_hits = 0;
+        for (i, r) in rays.iter().enumerate() {
+            assert_eq!(a[i], b[i], "ray {i}: {r:?}");
+            assert_eq!(oa[i], ob[i], "ray {i}: occlusion");
+            n_hits += a[i].is_some() as usize;
+        }
+        assert!(n_hits > 1_000, "{n_hits}");
+    }
+}
+
 #[test]
 fn candidates_inside_solid_blocks_are_left_out() {
     let mut g = Gltf::new();

@@ -15,9 +15,11 @@
 //! halves of a large range can be built on two threads. Every leaf holds one primitive;
 //! obvhs's converter collapses subtrees into CWBVH leaves of up to 3.
 
+use glam::{Vec3A, Vec4};
 use obvhs::aabb::Aabb;
 use obvhs::bvh2::Bvh2;
 use obvhs::bvh2::node::Bvh2Node;
+use rayon::prelude::*;
 
 const BINS: usize = 16;
 
@@ -27,169 +29,416 @@ const PARALLEL_MIN: usize = 16_384;
 /// Parallel splits nest at most this deep (the call stack stays shallow whatever the tree).
 const PARALLEL_DEPTH: u32 = 16;
 
+/// Ranges of at least this many primitives are binned by several threads at once, in pieces of
+/// [`BIN_PIECE`]: counts and box unions are exact whatever the order they are combined in, so
+/// the bins (and the tree) do not depend on the number of threads.
+const PARALLEL_BINNING: usize = 131_072;
+const BIN_PIECE: usize = 32_768;
+
+/// Ranges of at most this many primitives are split by sorting their centres on each axis and
+/// trying every split (exact, and cheaper than filling and sweeping the bins).
+const SMALL: usize = 8;
+
+/// A primitive's box with its index in the `w` of `lo` (as bits). Partitioning moves these
+/// 32-byte records themselves rather than indices into the boxes, so every pass over a range
+/// reads memory in order: at a million primitives the gathers through an index array were
+/// most of the build.
+#[derive(Clone, Copy)]
+#[repr(C)]
+pub(super) struct PrimRef {
+    lo: Vec4,
+    hi: Vec4,
+}
+
+impl PrimRef {
+    /// The records of `aabbs`, in order.
+    pub(super) fn of(aabbs: &[Aabb]) -> Vec<PrimRef> {
+        aabbs
+            .par_iter()
+            .enumerate()
+            .map(|(i, a)| PrimRef {
+                lo: a.min.extend(f32::from_bits(i as u32)),
+                hi: a.max.extend(0.0),
+            })
+            .collect()
+    }
+
+    pub(super) fn index(&self) -> u32 {
+        self.lo.w.to_bits()
+    }
+
+    /// Twice the centre (the bins only need an affine image of it); `w` is meaningless.
+    #[inline(always)]
+    fn centre2(&self) -> Vec4 {
+        self.lo + self.hi
+    }
+}
+
+/// A range's box and the box of its doubled centres, accumulated as records go by.
+#[derive(Clone, Copy)]
+pub(super) struct Extent {
+    pub(super) lo: Vec4,
+    pub(super) hi: Vec4,
+    clo: Vec4,
+    chi: Vec4,
+}
+
+impl Extent {
+    const EMPTY: Extent = Extent {
+        lo: Vec4::splat(f32::INFINITY),
+        hi: Vec4::splat(f32::NEG_INFINITY),
+        clo: Vec4::splat(f32::INFINITY),
+        chi: Vec4::splat(f32::NEG_INFINITY),
+    };
+
+    #[inline(always)]
+    fn add(&mut self, r: &PrimRef) {
+        self.lo = self.lo.min(r.lo);
+        self.hi = self.hi.max(r.hi);
+        let c = r.centre2();
+        self.clo = self.clo.min(c);
+        self.chi = self.chi.max(c);
+    }
+
+    fn union(self, o: Extent) -> Extent {
+        Extent {
+            lo: self.lo.min(o.lo),
+            hi: self.hi.max(o.hi),
+            clo: self.clo.min(o.clo),
+            chi: self.chi.max(o.chi),
+        }
+    }
+
+    pub(super) fn of(refs: &[PrimRef]) -> Extent {
+        let fold = |e: Extent, r: &PrimRef| {
+            let mut e = e;
+            e.add(r);
+            e
+        };
+        if refs.len() >= PARALLEL_BINNING {
+            refs.par_chunks(BIN_PIECE)
+                .map(|c| c.iter().fold(Extent::EMPTY, fold))
+                .reduce(|| Extent::EMPTY, Extent::union)
+        } else {
+            refs.iter().fold(Extent::EMPTY, fold)
+        }
+    }
+
+    pub(super) fn aabb(&self) -> Aabb {
+        Aabb::new(Vec3A::from_vec4(self.lo), Vec3A::from_vec4(self.hi))
+    }
+}
+
+pub(super) fn half_area(lo: Vec4, hi: Vec4) -> f32 {
+    let d = hi - lo;
+    (d.x + d.y) * d.z + d.x * d.y
+}
+
+/// Maps doubled centres to bins, all three axes at once.
+#[derive(Clone, Copy)]
+struct Binner {
+    origin: Vec4,
+    scale: Vec4,
+}
+
+impl Binner {
+    fn new(e: &Extent) -> Binner {
+        let extent = e.chi - e.clo;
+        let s = |x: f32| if x > 0.0 { BINS as f32 / x } else { 0.0 };
+        Binner {
+            origin: e.clo,
+            scale: Vec4::new(s(extent.x), s(extent.y), s(extent.z), 0.0),
+        }
+    }
+
+    /// The bin on each axis.
+    #[inline(always)]
+    fn bins(&self, r: &PrimRef) -> [usize; 3] {
+        let b = ((r.centre2() - self.origin) * self.scale).min(Vec4::splat((BINS - 1) as f32));
+        // Truncation of values in [0, BINS - 1]; SSE2 is part of x86_64, so no detection.
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{__m128, _mm_cvttps_epi32, _mm_storeu_si128};
+            let mut out = [0u32; 4];
+            // SAFETY: SSE2 is always present on x86_64; the store writes 16 bytes to `out`.
+            unsafe {
+                let v = _mm_cvttps_epi32(__m128::from(b));
+                _mm_storeu_si128(out.as_mut_ptr().cast(), v);
+            }
+            [out[0] as usize, out[1] as usize, out[2] as usize]
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            [b.x as usize, b.y as usize, b.z as usize]
+        }
+    }
+}
+
+/// Per axis and bin: how many centres fall in it and the union of their boxes.
+#[derive(Clone, Copy)]
+struct Bins {
+    count: [[u32; BINS]; 3],
+    lo: [[Vec4; BINS]; 3],
+    hi: [[Vec4; BINS]; 3],
+}
+
+impl Bins {
+    const EMPTY: Bins = Bins {
+        count: [[0; BINS]; 3],
+        lo: [[Vec4::splat(f32::INFINITY); BINS]; 3],
+        hi: [[Vec4::splat(f32::NEG_INFINITY); BINS]; 3],
+    };
+
+    fn fill(&mut self, binner: &Binner, refs: &[PrimRef]) {
+        for r in refs {
+            for (axis, b) in binner.bins(r).into_iter().enumerate() {
+                self.count[axis][b] += 1;
+                self.lo[axis][b] = self.lo[axis][b].min(r.lo);
+                self.hi[axis][b] = self.hi[axis][b].max(r.hi);
+            }
+        }
+    }
+
+    fn union(mut self, o: &Bins) -> Bins {
+        for a in 0..3 {
+            for b in 0..BINS {
+                self.count[a][b] += o.count[a][b];
+                self.lo[a][b] = self.lo[a][b].min(o.lo[a][b]);
+                self.hi[a][b] = self.hi[a][b].max(o.hi[a][b]);
+            }
+        }
+        self
+    }
+
+    /// Two tables, for the even and the odd records, so that neighbours (which often share
+    /// a bin) do not wait for each other's stores.
+    fn of(binner: &Binner, refs: &[PrimRef]) -> Bins {
+        let serial = |refs: &[PrimRef]| {
+            let mut even = Bins::EMPTY;
+            let mut odd = Bins::EMPTY;
+            let mut pairs = refs.chunks_exact(2);
+            for p in &mut pairs {
+                even.fill(binner, &p[..1]);
+                odd.fill(binner, &p[1..]);
+            }
+            even.fill(binner, pairs.remainder());
+            even.union(&odd)
+        };
+        if refs.len() >= PARALLEL_BINNING {
+            refs.par_chunks(BIN_PIECE)
+                .map(serial)
+                .reduce(|| Bins::EMPTY, |a, b| a.union(&b))
+        } else {
+            serial(refs)
+        }
+    }
+
+    /// The cheapest split by the surface area heuristic: `(axis, last bin of the left side)`.
+    /// Ties go to the lower axis, then the lower bin.
+    fn best(&self, n: usize, binner: &Binner) -> Option<(usize, usize)> {
+        let mut best: Option<(f32, usize, usize)> = None;
+        for axis in 0..3 {
+            if binner.scale[axis] == 0.0 {
+                continue;
+            }
+            let (count, lo, hi) = (&self.count[axis], &self.lo[axis], &self.hi[axis]);
+            let mut right_cost = [0.0f32; BINS];
+            let (mut alo, mut ahi, mut c) = (lo[BINS - 1], hi[BINS - 1], 0usize);
+            for b in (1..BINS).rev() {
+                alo = alo.min(lo[b]);
+                ahi = ahi.max(hi[b]);
+                c += count[b] as usize;
+                right_cost[b] = if c > 0 {
+                    half_area(alo, ahi) * c as f32
+                } else {
+                    0.0
+                };
+            }
+            let (mut alo, mut ahi, mut c) = (lo[0], hi[0], 0usize);
+            for b in 0..BINS - 1 {
+                alo = alo.min(lo[b]);
+                ahi = ahi.max(hi[b]);
+                c += count[b] as usize;
+                if c == 0 || c == n {
+                    continue;
+                }
+                let cost = half_area(alo, ahi) * c as f32 + right_cost[b + 1];
+                if best.is_none_or(|(bc, _, _)| cost < bc) {
+                    best = Some((cost, axis, b));
+                }
+            }
+        }
+        best.map(|(_, axis, last)| (axis, last))
+    }
+}
+
 /// The BVH2 over the given primitive bounds.
 pub fn build(aabbs: &[Aabb]) -> Bvh2 {
     let n = aabbs.len();
     if n == 0 {
         return Bvh2::default();
     }
-    let centres: Vec<_> = aabbs.iter().map(|a| a.center()).collect();
-    let mut order: Vec<u32> = (0..n as u32).collect();
+    let mut refs = PrimRef::of(aabbs);
+    let extent = Extent::of(&refs);
     let mut nodes = vec![Bvh2Node::default(); 2 * n - 1];
     let (root, block) = nodes.split_at_mut(1);
-    let input = Input {
-        aabbs,
-        centres: &centres,
-    };
-    root[0] = input.subtree(&mut order, 0, block, 1, 0);
+    root[0] = subtree(&mut refs, extent, 0, block, 1, 0);
     Bvh2 {
         nodes,
-        primitive_indices: order,
+        primitive_indices: refs.par_iter().map(PrimRef::index).collect(),
         ..Default::default()
     }
 }
 
-struct Input<'a> {
-    aabbs: &'a [Aabb],
-    centres: &'a [glam::Vec3A],
+/// Builds the subtree over `refs` (the primitives at positions `base..`, whose extent is
+/// `extent`) and returns its root. Its other `2m - 2` nodes fill `block`, node `block_start`
+/// onward: the root's children, then the left child's block, then the right child's.
+fn subtree(
+    refs: &mut [PrimRef],
+    extent: Extent,
+    base: usize,
+    block: &mut [Bvh2Node],
+    block_start: usize,
+    depth: u32,
+) -> Bvh2Node {
+    if refs.len() < PARALLEL_MIN || depth >= PARALLEL_DEPTH {
+        return serial(refs, extent, base, block, block_start);
+    }
+    let Some((mid, le, re)) = split(refs, &extent) else {
+        unreachable!("a range of {} primitives splits", refs.len())
+    };
+    let (left, right) = refs.split_at_mut(mid);
+    let (pair, rest) = block.split_at_mut(2);
+    let (left_block, right_block) = rest.split_at_mut(2 * mid - 2);
+    let right_start = block_start + 2 + 2 * mid - 2;
+    let (l, r) = rayon::join(
+        || subtree(left, le, base, left_block, block_start + 2, depth + 1),
+        || subtree(right, re, base + mid, right_block, right_start, depth + 1),
+    );
+    pair[0] = l;
+    pair[1] = r;
+    Bvh2Node::new(extent.aabb(), 0, block_start as u32)
 }
 
-impl Input<'_> {
-    /// Builds the subtree over `order` (the primitives at positions `base..`) and returns its
-    /// root. Its other `2m - 2` nodes fill `block`, node `block_start` onward: the root's
-    /// children, then the left child's block, then the right child's.
-    fn subtree(
-        &self,
-        order: &mut [u32],
-        base: usize,
-        block: &mut [Bvh2Node],
-        block_start: usize,
-        depth: u32,
-    ) -> Bvh2Node {
-        if order.len() < PARALLEL_MIN || depth >= PARALLEL_DEPTH {
-            return self.serial(order, base, block, block_start);
-        }
-        let (bounds, Some(mid)) = self.split(order) else {
-            unreachable!("a range of {} primitives splits", order.len())
+/// [`subtree`] on one thread, with an explicit stack (no recursion).
+fn serial(
+    refs: &mut [PrimRef],
+    extent: Extent,
+    base: usize,
+    block: &mut [Bvh2Node],
+    block_start: usize,
+) -> Bvh2Node {
+    let mut root = Bvh2Node::default();
+    // (range of `refs`, its extent, the node's slot in `block` or None for the root, the local
+    // start of the range's block).
+    let mut stack = vec![(0, refs.len(), extent, None, 0)];
+    while let Some((start, end, extent, slot, first)) = stack.pop() {
+        let node = match split(&mut refs[start..end], &extent) {
+            None => Bvh2Node::new(extent.aabb(), 1, (base + start) as u32),
+            Some((mid, le, re)) => {
+                let right_first = first + 2 + 2 * mid - 2;
+                stack.push((start, start + mid, le, Some(first), first + 2));
+                stack.push((start + mid, end, re, Some(first + 1), right_first));
+                Bvh2Node::new(extent.aabb(), 0, (block_start + first) as u32)
+            }
         };
-        let (left, right) = order.split_at_mut(mid);
-        let (pair, rest) = block.split_at_mut(2);
-        let (left_block, right_block) = rest.split_at_mut(2 * mid - 2);
-        let right_start = block_start + 2 + 2 * mid - 2;
-        let (l, r) = rayon::join(
-            || self.subtree(left, base, left_block, block_start + 2, depth + 1),
-            || self.subtree(right, base + mid, right_block, right_start, depth + 1),
-        );
-        pair[0] = l;
-        pair[1] = r;
-        Bvh2Node::new(bounds, 0, block_start as u32)
+        match slot {
+            None => root = node,
+            Some(i) => block[i] = node,
+        }
     }
+    root
+}
 
-    /// [`Self::subtree`] on one thread, with an explicit stack (no recursion).
-    fn serial(
-        &self,
-        order: &mut [u32],
-        base: usize,
-        block: &mut [Bvh2Node],
-        block_start: usize,
-    ) -> Bvh2Node {
-        let mut root = Bvh2Node::default();
-        // (range of `order`, the node's slot in `block` or None for the root, the local start
-        // of the range's block).
-        let mut stack = vec![(0, order.len(), None, 0)];
-        while let Some((start, end, slot, first)) = stack.pop() {
-            let (bounds, mid) = self.split(&mut order[start..end]);
-            let node = match mid {
-                None => Bvh2Node::new(bounds, 1, (base + start) as u32),
-                Some(mid) => {
-                    let right_first = first + 2 + 2 * mid - 2;
-                    stack.push((start, start + mid, Some(first), first + 2));
-                    stack.push((start + mid, end, Some(first + 1), right_first));
-                    Bvh2Node::new(bounds, 0, (block_start + first) as u32)
-                }
-            };
-            match slot {
-                None => root = node,
-                Some(i) => block[i] = node,
-            }
-        }
-        root
+/// Where the primitives of `refs` split, unless there is only one: `refs` is partitioned so
+/// that the left side is `..mid`, and both sides' extents are returned with it.
+pub(super) fn split(refs: &mut [PrimRef], extent: &Extent) -> Option<(usize, Extent, Extent)> {
+    let n = refs.len();
+    if n == 1 {
+        return None;
     }
+    if n <= SMALL {
+        return Some(split_small(refs));
+    }
+    let binner = Binner::new(extent);
+    let Some((axis, last)) = Bins::of(&binner, refs).best(n, &binner) else {
+        // All centres coincide: split the range in half.
+        let (l, r) = refs.split_at(n / 2);
+        return Some((n / 2, Extent::of(l), Extent::of(r)));
+    };
+    let (mut le, mut re) = (Extent::EMPTY, Extent::EMPTY);
+    let left_of = |r: &PrimRef| binner.bins(r)[axis] <= last;
+    let (mut l, mut r) = (0, n);
+    loop {
+        while l < r && left_of(&refs[l]) {
+            le.add(&refs[l]);
+            l += 1;
+        }
+        while l < r && !left_of(&refs[r - 1]) {
+            r -= 1;
+            re.add(&refs[r]);
+        }
+        if l >= r {
+            break;
+        }
+        // refs[l] goes right and refs[r - 1] left.
+        refs.swap(l, r - 1);
+        le.add(&refs[l]);
+        l += 1;
+        r -= 1;
+        re.add(&refs[r]);
+    }
+    Some((l, le, re))
+}
 
-    /// The bounds of the primitives in `order` and, unless there is only one, where they split:
-    /// `order` is partitioned so that the left side is `..mid`.
-    fn split(&self, order: &mut [u32]) -> (Aabb, Option<usize>) {
-        let (aabbs, centres) = (self.aabbs, self.centres);
-        let mut bounds = Aabb::empty();
-        let mut cbounds = Aabb::empty();
-        for &i in order.iter() {
-            bounds = bounds.union(&aabbs[i as usize]);
-            cbounds.extend(centres[i as usize]);
+/// [`split`] of a small range: along each axis, the centres in order (ties by position), every
+/// split point costed by the surface area heuristic; ties go to the lower axis, then the lower
+/// point.
+fn split_small(refs: &mut [PrimRef]) -> (usize, Extent, Extent) {
+    let n = refs.len();
+    let mut best: Option<(f32, usize, [u8; SMALL])> = None;
+    for axis in 0..3 {
+        let mut order = [0u8; SMALL];
+        for (i, o) in order.iter_mut().enumerate().take(n) {
+            *o = i as u8;
         }
-        let n = order.len();
-        if n == 1 {
-            return (bounds, None);
-        }
-        let extent = cbounds.diagonal();
-        let bin_of = |i: u32, axis: usize| {
-            let t = (centres[i as usize][axis] - cbounds.min[axis]) / extent[axis];
-            ((t * BINS as f32) as usize).min(BINS - 1)
-        };
-        // Best (cost, axis, last bin of the left side).
-        let mut best: Option<(f32, usize, usize)> = None;
-        for axis in 0..3 {
-            if extent[axis] <= 0.0 || extent[axis].is_nan() {
-                continue;
-            }
-            let mut count = [0usize; BINS];
-            let mut bin_bounds = [Aabb::empty(); BINS];
-            for &i in order.iter() {
-                let b = bin_of(i, axis);
-                count[b] += 1;
-                bin_bounds[b] = bin_bounds[b].union(&aabbs[i as usize]);
-            }
-            let mut right_cost = [0.0f32; BINS];
-            let (mut acc, mut c) = (Aabb::empty(), 0usize);
-            for b in (1..BINS).rev() {
-                acc = acc.union(&bin_bounds[b]);
-                c += count[b];
-                right_cost[b] = if c > 0 {
-                    acc.half_area() * c as f32
-                } else {
-                    0.0
-                };
-            }
-            let (mut acc, mut c) = (Aabb::empty(), 0usize);
-            for b in 0..BINS - 1 {
-                acc = acc.union(&bin_bounds[b]);
-                c += count[b];
-                if c == 0 || c == n {
-                    continue;
-                }
-                let cost = acc.half_area() * c as f32 + right_cost[b + 1];
-                if best.is_none_or(|(bc, _, _)| cost < bc) {
-                    best = Some((cost, axis, b));
-                }
+        let key = |i: u8| refs[i as usize].centre2()[axis];
+        // Insertion sort: stable, and at most 8 items.
+        for i in 1..n {
+            let mut j = i;
+            while j > 0 && key(order[j - 1]) > key(order[j]) {
+                order.swap(j - 1, j);
+                j -= 1;
             }
         }
-        let mid = match best {
-            Some((_, axis, last)) => {
-                let (mut l, mut r) = (0, n);
-                while l < r {
-                    if bin_of(order[l], axis) <= last {
-                        l += 1;
-                    } else {
-                        r -= 1;
-                        order.swap(l, r);
-                    }
-                }
-                l
+        let mut right = [0.0f32; SMALL];
+        let mut acc = Extent::EMPTY;
+        for k in (1..n).rev() {
+            acc.add(&refs[order[k] as usize]);
+            right[k] = half_area(acc.lo, acc.hi) * (n - k) as f32;
+        }
+        let mut acc = Extent::EMPTY;
+        for k in 0..n - 1 {
+            acc.add(&refs[order[k] as usize]);
+            let cost = half_area(acc.lo, acc.hi) * (k + 1) as f32 + right[k + 1];
+            if best.is_none_or(|(bc, _, _)| cost < bc) {
+                best = Some((cost, k + 1, order));
             }
-            // All centres coincide: split the range in half.
-            None => n / 2,
-        };
-        (bounds, Some(mid))
+        }
     }
+    let (_, mid, order) = best.expect("a range of 2 or more primitives has a split");
+    let mut sorted = [refs[0]; SMALL];
+    for (s, &o) in sorted.iter_mut().zip(&order[..n]) {
+        *s = refs[o as usize];
+    }
+    refs.copy_from_slice(&sorted[..n]);
+    let (l, r) = refs.split_at(mid);
+    let ext = |refs: &[PrimRef]| {
+        let mut e = Extent::EMPTY;
+        refs.iter().for_each(|r| e.add(r));
+        e
+    };
+    (mid, ext(l), ext(r))
 }
 
 #[cfg(test)]

@@ -1,24 +1,35 @@
 //! The scene's BVH: obvhs's compressed wide BVH (CWBVH, 8-wide) over the recentred triangles,
-//! traversed on the CPU by our own kernel ([`traverse`], which says why). The binary tree it is
-//! converted from comes from our binned-SAH builder ([`binned_sah`], which says why) rather than
-//! obvhs's PLOC.
+//! built top down by our own builder ([`wide`], which says why) and traversed on the CPU by our
+//! own kernel ([`traverse`], which says why). The GPU backend traverses a binary tree instead,
+//! from our binned-SAH builder ([`binned_sah`], which says why it is not obvhs's PLOC).
 //!
 //! Triangles are stored in BVH leaf order so leaves index them directly; each carries its index
 //! in the scene. Rays start at `t = 0`: callers offset
 //! their origins by [`SceneBvh::epsilon`] along the surface normal to avoid self-hits.
 
 use crate::scene::Scene;
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 use lpnn_core::ray::{Hit, Ray, RayQuery};
+use obvhs::aabb::Aabb;
 use obvhs::cwbvh::CwBvh;
 use obvhs::triangle::Triangle;
 use traverse::{Kernel, LANES, PreparedTriangle, TraversalRay, Tree, TriangleHit};
 
 pub mod binned_sah;
 pub mod traverse;
+pub mod wide;
 
-/// Stacks up to this long live on the thread's stack; deeper trees allocate one per query.
-const INLINE_STACK: usize = 256;
+/// How the wide tree is built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Builder {
+    /// Top down, eight children at a time ([`wide`]): what bakes use.
+    #[default]
+    Wide,
+    /// A binary binned-SAH tree collapsed by obvhs's `bvh2_to_cwbvh` (Ylitie et al. 2017): the
+    /// tree bakes used before [`Builder::Wide`], kept as the reference that tests and the
+    /// comparison with Embree measure the wide builder against.
+    Collapsed,
+}
 
 /// A built BVH over a scene's triangles.
 pub struct SceneBvh {
@@ -48,26 +59,45 @@ pub fn obvhs_triangles(scene: &Scene) -> Vec<Triangle> {
 impl SceneBvh {
     /// Builds the BVH. The importer refuses scenes beyond [`crate::scene::MAX_TRIANGLES`].
     pub fn build(scene: &Scene) -> SceneBvh {
-        Self::build_with(scene, false)
+        Self::build_with(scene, Builder::Wide, false)
+    }
+
+    /// Builds the BVH with the given builder (tests and benchmarks compare them).
+    pub fn build_by(scene: &Scene, builder: Builder) -> SceneBvh {
+        Self::build_with(scene, builder, false)
     }
 
     /// Builds the BVH and keeps the binary tree it is converted from (32 bytes a node, about
-    /// two nodes a triangle), which the GPU backend then uploads instead of building it again. Runs that stay on the CPU use [`SceneBvh::build`].
+    /// two nodes a triangle), which the GPU backend then uploads. Runs that stay on the CPU use
+    /// [`SceneBvh::build`].
     pub fn build_keeping_binary(scene: &Scene) -> SceneBvh {
-        Self::build_with(scene, true)
+        Self::build_with(scene, Builder::Wide, true)
     }
 
-    fn build_with(scene: &Scene, keep_binary: bool) -> SceneBvh {
-        let tris = obvhs_triangles(scene);
-        let aabbs: Vec<_> = tris.iter().map(|t| t.aabb()).collect();
-        let bvh2 = binned_sah::build(&aabbs);
-        let bvh = obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(&bvh2, 3, true, false);
+    fn build_with(scene: &Scene, builder: Builder, keep_binary: bool) -> SceneBvh {
+        use rayon::prelude::*;
+        let aabbs: Vec<Aabb> = scene
+            .positions
+            .par_iter()
+            .map(|t| {
+                let [a, b, c] = t.map(Vec3A::from);
+                Aabb::new(a.min(b).min(c), a.max(b).max(c))
+            })
+            .collect();
+        let binary =
+            (keep_binary || builder == Builder::Collapsed).then(|| binned_sah::build(&aabbs));
+        let bvh = match (builder, &binary) {
+            (Builder::Collapsed, Some(bvh2)) => {
+                obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(bvh2, 3, true, false)
+            }
+            _ => wide::build(&aabbs),
+        };
         let tris: Vec<_> = bvh
             .primitive_indices
-            .iter()
-            .map(|i| {
-                let t = &tris[*i as usize];
-                PreparedTriangle::new(t.v0, t.v1, t.v2, *i)
+            .par_iter()
+            .map(|&i| {
+                let [a, b, c] = scene.positions[i as usize].map(Vec3A::from);
+                PreparedTriangle::new(a, b, c, i)
             })
             .collect();
         let extent = (scene.bounds_max - scene.bounds_min).max_element();
@@ -78,7 +108,7 @@ impl SceneBvh {
             tris,
             kernel: Kernel::Auto,
             epsilon: 1e-5 * extent.max(1.0),
-            binary: keep_binary.then_some(bvh2),
+            binary: binary.filter(|_| keep_binary),
         }
     }
 
@@ -108,18 +138,22 @@ impl SceneBvh {
         }
     }
 
-    /// Runs `f` with a traversal stack `lanes` rays deep.
+    /// Runs `f` with a traversal stack `lanes` rays deep: the thread's own, kept between
+    /// queries (zeroing a fresh one cost about 3% of a single ray's traversal). Its contents are
+    /// never read before the traversal writes them.
     #[inline(always)]
     fn with_stack<R>(&self, lanes: usize, f: impl FnOnce(&mut [(u32, f32)]) -> R) -> R {
-        let len = self.stack_len * lanes;
-        // Zeroing the stack costs as much as a small scene's traversal: no more than needed.
-        if len <= 64 {
-            f(&mut [(0u32, 0.0f32); 64][..len])
-        } else if len <= INLINE_STACK {
-            f(&mut [(0u32, 0.0f32); INLINE_STACK][..len])
-        } else {
-            f(&mut vec![(0u32, 0.0f32); len])
+        thread_local! {
+            static STACK: std::cell::Cell<Vec<(u32, f32)>> = const { std::cell::Cell::new(Vec::new()) };
         }
+        let len = self.stack_len * lanes;
+        let mut stack = STACK.take();
+        if stack.len() < len {
+            stack.resize(len, (0, 0.0));
+        }
+        let r = f(&mut stack[..len]);
+        STACK.set(stack);
+        r
     }
 
     /// The hit in the scene's terms.
@@ -166,27 +200,27 @@ impl RayQuery for SceneBvh {
 
     fn closest_hits(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
         assert_eq!(rays.len(), hits.len(), "one hit per ray");
-        let mut stack = vec![(0u32, 0.0f32); self.stack_len * LANES];
-        let mut found = [None; BATCH];
-        for (rays, hits) in rays.chunks(BATCH).zip(hits.chunks_mut(BATCH)) {
-            let (prepared, t_max) = prepare(rays);
-            let found = &mut found[..rays.len()];
-            self.tree()
-                .closest_batch(&prepared, &t_max, &mut stack, found);
-            for ((h, f), r) in hits.iter_mut().zip(found.iter()).zip(rays) {
-                *h = f.map(|f| self.scene_hit(f, r.dir));
+        self.with_stack(LANES, |stack| {
+            let mut found = [None; BATCH];
+            for (rays, hits) in rays.chunks(BATCH).zip(hits.chunks_mut(BATCH)) {
+                let (prepared, t_max) = prepare(rays);
+                let found = &mut found[..rays.len()];
+                self.tree().closest_batch(&prepared, &t_max, stack, found);
+                for ((h, f), r) in hits.iter_mut().zip(found.iter()).zip(rays) {
+                    *h = f.map(|f| self.scene_hit(f, r.dir));
+                }
             }
-        }
+        })
     }
 
     fn occluded_many(&self, rays: &[Ray], blocked: &mut [bool]) {
         assert_eq!(rays.len(), blocked.len(), "one answer per ray");
-        let mut stack = vec![(0u32, 0.0f32); self.stack_len * LANES];
-        for (rays, blocked) in rays.chunks(BATCH).zip(blocked.chunks_mut(BATCH)) {
-            let (prepared, t_max) = prepare(rays);
-            self.tree()
-                .any_batch(&prepared, &t_max, &mut stack, blocked);
-        }
+        self.with_stack(LANES, |stack| {
+            for (rays, blocked) in rays.chunks(BATCH).zip(blocked.chunks_mut(BATCH)) {
+                let (prepared, t_max) = prepare(rays);
+                self.tree().any_batch(&prepared, &t_max, stack, blocked);
+            }
+        })
     }
 }
 

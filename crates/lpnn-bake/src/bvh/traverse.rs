@@ -20,7 +20,8 @@
 //!
 //! The node test uses plain multiplies, adds, minima and maxima (no fused multiply-add), so the
 //! AVX2 kernel and the portable one compute the same distances and visit the same nodes. Ties in
-//! `t` go to the lower triangle index, so the hit does not depend on the order of visits.
+//! `t` go to the lower triangle index in the scene, so the hit depends neither on the order of
+//! visits nor on the tree.
 
 use glam::{Vec3, Vec3A};
 use obvhs::cwbvh::CwBvh;
@@ -132,7 +133,14 @@ fn planes<'a>(node: &'a CwBvhNode, ray: &TraversalRay) -> ([&'a [u8; 8]; 6], Vec
     ([nx, ny, nz, fx, fy, fz], scale, offset)
 }
 
-/// Tests the eight children of a node: a bit per hit child slot, and the entry distances.
+/// Relative widening of every box's span along the ray: entries are moved closer and exits
+/// farther by this share. The planes' distances are rounded, and so is the triangle test's `t`;
+/// without it a triangle lying on its box's face (walls, floors) could be skipped when another
+/// hit at the same `t` was found first, and which one wins would depend on the tree.
+const SLACK: f32 = 1.0 / 65536.0;
+
+/// Tests the eight children of a node: a bit per hit child slot, and the entry distances
+/// (moved closer by [`SLACK`]).
 trait NodeTest {
     fn hits(node: &CwBvhNode, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]) -> u32;
 }
@@ -147,10 +155,12 @@ impl NodeTest for Portable {
         for i in 0..8 {
             let tn = (nx[i] as f32 * s.x + o.x)
                 .max(ny[i] as f32 * s.y + o.y)
-                .max((nz[i] as f32 * s.z + o.z).max(0.0));
+                .max((nz[i] as f32 * s.z + o.z).max(0.0))
+                * (1.0 - SLACK);
             let tf = (fx[i] as f32 * s.x + o.x)
                 .min(fy[i] as f32 * s.y + o.y)
-                .min((fz[i] as f32 * s.z + o.z).min(t_max));
+                .min((fz[i] as f32 * s.z + o.z).min(t_max))
+                * (1.0 + SLACK);
             t_near[i] = tn;
             mask |= ((tn <= tf && node.child_meta[i] != 0) as u32) << i;
         }
@@ -187,13 +197,19 @@ fn avx2_hits(node: &CwBvhNode, ray: &TraversalRay, t_max: f32, t_near: &mut [f32
         let t = |b: &[u8; 8], s: f32, o: f32| {
             _mm256_add_ps(_mm256_mul_ps(q(b), _mm256_set1_ps(s)), _mm256_set1_ps(o))
         };
-        let tn = _mm256_max_ps(
-            _mm256_max_ps(t(nx, s.x, o.x), t(ny, s.y, o.y)),
-            _mm256_max_ps(t(nz, s.z, o.z), _mm256_setzero_ps()),
+        let tn = _mm256_mul_ps(
+            _mm256_max_ps(
+                _mm256_max_ps(t(nx, s.x, o.x), t(ny, s.y, o.y)),
+                _mm256_max_ps(t(nz, s.z, o.z), _mm256_setzero_ps()),
+            ),
+            _mm256_set1_ps(1.0 - SLACK),
         );
-        let tf = _mm256_min_ps(
-            _mm256_min_ps(t(fx, s.x, o.x), t(fy, s.y, o.y)),
-            _mm256_min_ps(t(fz, s.z, o.z), _mm256_set1_ps(t_max)),
+        let tf = _mm256_mul_ps(
+            _mm256_min_ps(
+                _mm256_min_ps(t(fx, s.x, o.x), t(fy, s.y, o.y)),
+                _mm256_min_ps(t(fz, s.z, o.z), _mm256_set1_ps(t_max)),
+            ),
+            _mm256_set1_ps(1.0 + SLACK),
         );
         _mm256_storeu_ps(t_near.as_mut_ptr(), tn);
         let hit = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32;
@@ -323,10 +339,15 @@ impl Lane {
                     continue;
                 };
                 let triangle = (first + k) as u32;
+                // A tie (an edge shared by two triangles) goes to the lower scene index, so
+                // the hit is the same whatever tree holds the triangles.
                 let closer = if ANY {
                     t < t_max
                 } else {
-                    t < self.best.t || (t == self.best.t && triangle < self.best.triangle)
+                    t < self.best.t
+                        || (t == self.best.t
+                            && (self.best.triangle == u32::MAX
+                                || tri.original < tris[self.best.triangle as usize].original))
                 };
                 if closer {
                     self.best = TriangleHit { t, triangle, u, v };
