@@ -4,7 +4,8 @@
 # ray_contender.rs: SceneBvh and its traversal, what `lpnn bake` traces with) interleaved and
 # prints the medians of each side's best variant and their ratios. Scenes: cornell_box.glb, a
 # generated 100k-triangle atrium and the generated 1M-triangle atrium; incoherent rays and
-# probe rays (shared origins); 1 and 2 threads. Writes docs/rays.md.
+# probe rays (shared origins); 1 and 2 threads. Writes the tables of docs/rays.md, below its
+# marker line; what is above the marker (the history of changes, end-to-end bakes) is kept.
 # Needs Embree's side (its build.sh installs libembree-dev, g++ and numpy if missing).
 #
 #   scripts/rays_vs_embree.sh [ROUNDS]   (default 3)
@@ -20,8 +21,17 @@ cp ../shared/scenes/cornell_box.glb "$work/cornell_box.glb"
 "$contender" --write-atrium 100000 "$work/atrium_100k.glb"
 "$contender" --write-atrium 1000000 "$work/atrium_1m.glb"
 out=docs/rays.md
+marker='<!-- Below: written by scripts/rays_vs_embree.sh. -->'
 {
-    echo "# CPU rays against Embree 3.13.5"
+    if grep -qF "$marker" "$out" 2>/dev/null; then
+        awk -v m="$marker" '{ print } $0 == m { exit }' "$out"
+    else
+        echo "# CPU rays against Embree 3.13.5"
+        echo
+        echo "$marker"
+    fi
+    echo
+    echo "## The latest run"
     echo
     echo "\`scripts/rays_vs_embree.sh\` ($(date -u +%F), $(nproc) cores, $rounds rounds, medians of"
     echo "each side's best variant; ratio = lpnn's speed over Embree's, for the build Embree's time"
@@ -34,7 +44,7 @@ out=docs/rays.md
             [ "$kind" = probes ] && extra=(--probes 2000)
             python3 "$peer/genrays.py" "$work/$s.tri" "$work/$s.$kind.rays" 2000000 1 "${extra[@]}" >/dev/null
             echo
-            echo "## $s, $kind rays"
+            echo "### $s, $kind rays"
             echo
             echo '```'
             bash "$peer/compare.sh" "$work/$s.tri" "$work/$s.$kind.rays" 5 2 "$rounds" -- "$contender"

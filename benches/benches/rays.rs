@@ -2,13 +2,11 @@
 //! cornell_box.glb and the generated 1M-triangle atrium:
 //! - `SceneBvh` ray by ray (`closest_hit`, `occluded`) and batched (`closest_hits`,
 //!   `occluded_many`, 256 rays per call as the integrator sends them);
-//! - baselines in the same run: the tree bakes used before the wide builder (binary binned SAH
-//!   collapsed by obvhs, `Builder::Collapsed`) traversed by `SceneBvh` and by obvhs's own CWBVH
-//!   traversal, and the tree of obvhs's PLOC builder;
-//! - the build itself (`build/`): the wide builder against the collapsed one.
+//! - baselines in the same run: obvhs's own CWBVH traversal over the same tree, and over the
+//!   tree of obvhs's PLOC builder.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use lpnn_bake::bvh::{Builder, SceneBvh, binned_sah};
+use lpnn_bake::bvh::{SceneBvh, binned_sah};
 use lpnn_bake::scene::Scene;
 use lpnn_benches::{atrium, incoherent_queries, shared_scene};
 use lpnn_core::ray::{Ray, RayQuery};
@@ -44,10 +42,9 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene) {
     let bvh = SceneBvh::build(scene);
     let tris = lpnn_bake::bvh::obvhs_triangles(scene);
     let aabbs: Vec<_> = tris.iter().map(|t| t.aabb()).collect();
-    let collapsed_bvh = SceneBvh::build_by(scene, Builder::Collapsed);
-    let collapsed =
+    let same_tree =
         obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(&binned_sah::build(&aabbs), 3, true, false);
-    let collapsed_tris = leaf_ordered(&collapsed, &tris);
+    let same_tree_tris = leaf_ordered(&same_tree, &tris);
     let ploc = obvhs::cwbvh::builder::build_cwbvh_from_tris(
         &tris,
         obvhs::BvhBuildParams::medium_build(),
@@ -80,25 +77,9 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene) {
                 .sum::<usize>()
         })
     });
-    g.bench_function(
-        BenchmarkId::new("closest_hit", "ray_by_ray_collapsed_tree"),
-        |b| {
-            b.iter(|| {
-                closest
-                    .par_iter()
-                    .filter(|r| {
-                        collapsed_bvh
-                            .closest_hit(r.origin, r.dir, r.t_max)
-                            .is_some()
-                    })
-                    .count()
-            })
-        },
-    );
-    g.bench_function(
-        BenchmarkId::new("closest_hit", "obvhs_collapsed_tree"),
-        |b| b.iter(|| obvhs_closest(&collapsed, &collapsed_tris, &closest)),
-    );
+    g.bench_function(BenchmarkId::new("closest_hit", "obvhs_same_tree"), |b| {
+        b.iter(|| obvhs_closest(&same_tree, &same_tree_tris, &closest))
+    });
     g.bench_function(BenchmarkId::new("closest_hit", "obvhs_ploc"), |b| {
         b.iter(|| obvhs_closest(&ploc, &ploc_tris, &closest))
     });
@@ -122,13 +103,6 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene) {
                 .sum::<usize>()
         })
     });
-    g.finish();
-    let mut g = c.benchmark_group(format!("build/{label}"));
-    g.throughput(Throughput::Elements(scene.positions.len() as u64));
-    g.sample_size(10);
-    for (name, builder) in [("wide", Builder::Wide), ("collapsed", Builder::Collapsed)] {
-        g.bench_function(name, |b| b.iter(|| SceneBvh::build_by(scene, builder)));
-    }
     g.finish();
 }
 

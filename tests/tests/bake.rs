@@ -406,50 +406,117 @@ fn traversal_kernels_and_batches_agree_exactly() {
     }
 }
 
-/// The wide builder's tree gives the hits of the tree bakes used before it (binary binned SAH
-/// collapsed by obvhs), bit for bit: the traversal's answers depend on the triangles alone, not
-/// on how a tree holds them. Walls lying on box faces (corridors), a large atrium, a real scene.
+/// The traversal finds exactly the hit that testing every triangle finds (same triangle, same
+/// `t`, `u`, `v`): no box a ray touches is skipped, even where walls lie on box faces or the
+/// hit is a few centimetres from the origin.
 #[test]
-fn the_wide_tree_and_the_collapsed_tree_give_the_same_hits() {
-    use lpnn_bake::bvh::Builder;
+fn traversal_finds_the_brute_force_hit_exactly() {
+    use lpnn_bake::bvh::traverse::{PreparedTriangle, TraversalRay, brute_force};
+    for (scene, n) in [
+        (load(&levels::corridors(2, 6)), 20_000),
+        (load(&levels::atrium(20_000)), 5_000),
+        (
+            import::load(&shared_scene("cornell_box.glb")).unwrap(),
+            20_000,
+        ),
+    ] {
+        let bvh = SceneBvh::build(&scene);
+        let all: Vec<_> = scene
+            .positions
+            .iter()
+            .enumerate()
+            .map(|(i, t)| PreparedTriangle::new(t[0].into(), t[1].into(), t[2].into(), i as u32))
+            .collect();
+        let mut rng = lpnn_core::rng::stream(12, 0, 0);
+        let (lo, hi) = (scene.bounds_min, scene.bounds_max);
+        let reach = lo.abs().max(hi.abs()).max_element();
+        let mut n_hits = 0;
+        for i in 0..n {
+            use rand::Rng;
+            let o = lo + (hi - lo) * Vec3::new(rng.random(), rng.random(), rng.random());
+            let dir = if i % 2 == 0 {
+                lpnn_core::sphere::random_unit_vector(&mut rng)
+            } else {
+                [Vec3::X, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_X][i / 2 % 4]
+            };
+            let ray = TraversalRay::new(o.into(), dir.into(), reach);
+            let want = brute_force(&all, &ray, f32::INFINITY).map(|h| (h.t, h.triangle, h.u, h.v));
+            let got = bvh
+                .closest_hit(o, dir, f32::INFINITY)
+                .map(|h| (h.t, h.triangle, h.u, h.v));
+            assert_eq!(got, want, "ray {i} from {o} along {dir}");
+            n_hits += got.is_some() as usize;
+        }
+        assert!(n_hits > n / 4, "{n_hits}");
+    }
+}
+
+/// The traversal's answers depend on the triangles alone, not on how a tree holds them: the
+/// bake's tree and obvhs's PLOC tree (very different boxes) give the same hits bit for bit,
+/// through the same kernel. Walls lying on box faces (corridors), a large atrium, a real scene.
+#[test]
+fn two_different_trees_give_the_same_hits() {
+    use lpnn_bake::bvh::traverse::{Kernel, PreparedTriangle, TraversalRay, Tree, stack_len};
     use lpnn_core::ray::Ray;
     for scene in [
         load(&levels::corridors(3, 8)),
         load(&levels::atrium(300_000)),
         import::load(&shared_scene("cornell_box.glb")).unwrap(),
     ] {
-        let wide = SceneBvh::build_by(&scene, Builder::Wide);
-        let collapsed = SceneBvh::build_by(&scene, Builder::Collapsed);
-        let mut rng = lpnn_core::rng::stream(11, 0, 0);
-        let (lo, hi) = (scene.bounds_min, scene.bounds_max);
-        let rays: Vec<Ray> = (0..20_000)
-            .map(|i| {
-                use rand::Rng;
-                let o = lo + (hi - lo) * Vec3::new(rng.random(), rng.random(), rng.random());
-                // Half of them axis-parallel: they graze the walls' boxes.
-                let dir = if i % 2 == 0 {
-                    lpnn_core::sphere::random_unit_vector(&mut rng)
-                } else {
-                    [Vec3::X, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_X][i / 2 % 4]
-                };
-                Ray {
-                    origin: o,
-                    dir,
-                    t_max: if i % 3 == 0 { 2.0 } else { f32::INFINITY },
-                }
+        let bvh = SceneBvh::build(&scene);
+        let tris = lpnn_bake::bvh::obvhs_triangles(&scene);
+        let ploc = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            &tris,
+            obvhs::BvhBuildParams::medium_build(),
+            &mut std::time::Duration::default(),
+        );
+        let prepared: Vec<_> = ploc
+            .primitive_indices
+            .iter()
+            .map(|&i| {
+                let t = &tris[i as usize];
+                PreparedTriangle::new(t.v0, t.v1, t.v2, i)
             })
             .collect();
-        let (mut a, mut b) = (vec![None; rays.len()], vec![None; rays.len()]);
-        wide.closest_hits(&rays, &mut a);
-        collapsed.closest_hits(&rays, &mut b);
-        let (mut oa, mut ob) = (vec![false; rays.len()], vec![false; rays.len()]);
-        wide.occluded_many(&rays, &mut oa);
-        collapsed.occluded_many(&rays, &mut ob);
+        let other = Tree {
+            bvh: &ploc,
+            triangles: &prepared,
+            kernel: Kernel::Auto,
+            interleave: false,
+        };
+        let mut stack = vec![(0u32, 0.0f32); stack_len(&ploc)];
+        let mut rng = lpnn_core::rng::stream(11, 0, 0);
+        let (lo, hi) = (scene.bounds_min, scene.bounds_max);
         let mut n_hits = 0;
-        for (i, r) in rays.iter().enumerate() {
-            assert_eq!(a[i], b[i], "ray {i}: {r:?}");
-            assert_eq!(oa[i], ob[i], "ray {i}: occlusion");
-            n_hits += a[i].is_some() as usize;
+        for i in 0..20_000 {
+            use rand::Rng;
+            let o = lo + (hi - lo) * Vec3::new(rng.random(), rng.random(), rng.random());
+            // Half of them axis-parallel: they graze the walls' boxes.
+            let dir = if i % 2 == 0 {
+                lpnn_core::sphere::random_unit_vector(&mut rng)
+            } else {
+                [Vec3::X, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_X][i / 2 % 4]
+            };
+            let r = Ray {
+                origin: o,
+                dir,
+                t_max: if i % 3 == 0 { 2.0 } else { f32::INFINITY },
+            };
+            let reach = lo.abs().max(hi.abs()).max_element();
+            let ray = TraversalRay::new(o.into(), dir.into(), reach);
+            let theirs = other
+                .closest(&ray, r.t_max, &mut stack)
+                .map(|h| (h.t, prepared[h.triangle as usize].original, h.u, h.v));
+            let ours = bvh
+                .closest_hit(o, dir, r.t_max)
+                .map(|h| (h.t, h.triangle, h.u, h.v));
+            assert_eq!(ours, theirs, "ray {i}: {r:?}");
+            assert_eq!(
+                bvh.occluded(o, dir, r.t_max),
+                other.any(&ray, r.t_max, &mut stack),
+                "ray {i}: occlusion"
+            );
+            n_hits += ours.is_some() as usize;
         }
         assert!(n_hits > 1_000, "{n_hits}");
     }

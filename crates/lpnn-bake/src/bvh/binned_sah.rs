@@ -7,10 +7,13 @@
 //! here on a 40 x 12 x 30 m room whose walls are tiled into 4,800 triangles, with 50k
 //! incoherent rays from inside: PLOC 1.5 M rays/s, this builder 7.4 M rays/s; on the generated
 //! 915k-triangle atrium, 0.17 against 2.1 M rays/s. The top-down sweep over 16 centroid bins
-//! per axis is Wald's (2007) standard method.
+//! per axis is Wald's (2007) standard method; ranges of up to 8 primitives are split exactly
+//! (every split along each axis, in centre order). Partitioning moves 32-byte records that
+//! carry the boxes rather than an index array into them, so each pass reads memory in order;
+//! the three axes are binned in one pass, and large ranges by several threads at once.
 //!
 //! The result is deterministic and independent of the number of threads: ties are broken by
-//! axis then bin, and every subtree writes a block of nodes whose place follows from its
+//! axis then bin, bins are counts and box unions (exact in any order), and every subtree writes a block of nodes whose place follows from its
 //! primitive count alone (a full binary tree over `m` primitives has `2m - 1` nodes), so the two
 //! halves of a large range can be built on two threads. Every leaf holds one primitive;
 //! obvhs's converter collapses subtrees into CWBVH leaves of up to 3.
@@ -45,14 +48,14 @@ const SMALL: usize = 8;
 /// most of the build.
 #[derive(Clone, Copy)]
 #[repr(C)]
-pub(super) struct PrimRef {
+struct PrimRef {
     lo: Vec4,
     hi: Vec4,
 }
 
 impl PrimRef {
     /// The records of `aabbs`, in order.
-    pub(super) fn of(aabbs: &[Aabb]) -> Vec<PrimRef> {
+    fn of(aabbs: &[Aabb]) -> Vec<PrimRef> {
         aabbs
             .par_iter()
             .enumerate()
@@ -63,7 +66,7 @@ impl PrimRef {
             .collect()
     }
 
-    pub(super) fn index(&self) -> u32 {
+    fn index(&self) -> u32 {
         self.lo.w.to_bits()
     }
 
@@ -76,9 +79,9 @@ impl PrimRef {
 
 /// A range's box and the box of its doubled centres, accumulated as records go by.
 #[derive(Clone, Copy)]
-pub(super) struct Extent {
-    pub(super) lo: Vec4,
-    pub(super) hi: Vec4,
+struct Extent {
+    lo: Vec4,
+    hi: Vec4,
     clo: Vec4,
     chi: Vec4,
 }
@@ -109,7 +112,7 @@ impl Extent {
         }
     }
 
-    pub(super) fn of(refs: &[PrimRef]) -> Extent {
+    fn of(refs: &[PrimRef]) -> Extent {
         let fold = |e: Extent, r: &PrimRef| {
             let mut e = e;
             e.add(r);
@@ -124,12 +127,12 @@ impl Extent {
         }
     }
 
-    pub(super) fn aabb(&self) -> Aabb {
+    fn aabb(&self) -> Aabb {
         Aabb::new(Vec3A::from_vec4(self.lo), Vec3A::from_vec4(self.hi))
     }
 }
 
-pub(super) fn half_area(lo: Vec4, hi: Vec4) -> f32 {
+fn half_area(lo: Vec4, hi: Vec4) -> f32 {
     let d = hi - lo;
     (d.x + d.y) * d.z + d.x * d.y
 }
@@ -352,7 +355,7 @@ fn serial(
 
 /// Where the primitives of `refs` split, unless there is only one: `refs` is partitioned so
 /// that the left side is `..mid`, and both sides' extents are returned with it.
-pub(super) fn split(refs: &mut [PrimRef], extent: &Extent) -> Option<(usize, Extent, Extent)> {
+fn split(refs: &mut [PrimRef], extent: &Extent) -> Option<(usize, Extent, Extent)> {
     let n = refs.len();
     if n == 1 {
         return None;

@@ -1,7 +1,14 @@
 //! The scene's BVH: obvhs's compressed wide BVH (CWBVH, 8-wide) over the recentred triangles,
-//! built top down by our own builder ([`wide`], which says why) and traversed on the CPU by our
-//! own kernel ([`traverse`], which says why). The GPU backend traverses a binary tree instead,
-//! from our binned-SAH builder ([`binned_sah`], which says why it is not obvhs's PLOC).
+//! traversed on the CPU by our own kernel ([`traverse`], which says why). The binary tree it is
+//! collapsed from (obvhs's `bvh2_to_cwbvh`, the cost-optimal collapse of Ylitie et al. 2017)
+//! comes from our binned-SAH builder ([`binned_sah`], which says why) rather than obvhs's PLOC;
+//! the GPU backend traverses that binary tree.
+//!
+//! Tried and not kept (`docs/rays.md`): building the 8-wide tree top down, splitting the child
+//! with the largest area until there are eight (as Embree does). It built the 1M-triangle atrium
+//! 1.4 (one thread) to 2 times (two) faster, with no collapse and no single-primitive leaves, but
+//! its trees traversed up to 10% slower than the collapsed ones on `cornell_box.glb`; a bake
+//! spends far more on rays than on its tree.
 //!
 //! Triangles are stored in BVH leaf order so leaves index them directly; each carries its index
 //! in the scene. Rays start at `t = 0`: callers offset
@@ -17,19 +24,6 @@ use traverse::{Kernel, LANES, PreparedTriangle, TraversalRay, Tree, TriangleHit}
 
 pub mod binned_sah;
 pub mod traverse;
-pub mod wide;
-
-/// How the wide tree is built.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Builder {
-    /// Top down, eight children at a time ([`wide`]): what bakes use.
-    #[default]
-    Wide,
-    /// A binary binned-SAH tree collapsed by obvhs's `bvh2_to_cwbvh` (Ylitie et al. 2017): the
-    /// tree bakes used before [`Builder::Wide`], kept as the reference that tests and the
-    /// comparison with Embree measure the wide builder against.
-    Collapsed,
-}
 
 /// A built BVH over a scene's triangles.
 pub struct SceneBvh {
@@ -39,6 +33,8 @@ pub struct SceneBvh {
     kernel: Kernel,
     interleave: bool,
     epsilon: f32,
+    /// The largest coordinate magnitude of the triangles (see [`TraversalRay::new`]).
+    reach: f32,
     /// The binary tree the wide one came from, kept only when a GPU will upload it.
     binary: Option<obvhs::bvh2::Bvh2>,
 }
@@ -59,22 +55,17 @@ pub fn obvhs_triangles(scene: &Scene) -> Vec<Triangle> {
 impl SceneBvh {
     /// Builds the BVH. The importer refuses scenes beyond [`crate::scene::MAX_TRIANGLES`].
     pub fn build(scene: &Scene) -> SceneBvh {
-        Self::build_with(scene, Builder::Wide, false)
-    }
-
-    /// Builds the BVH with the given builder (tests and benchmarks compare them).
-    pub fn build_by(scene: &Scene, builder: Builder) -> SceneBvh {
-        Self::build_with(scene, builder, false)
+        Self::build_with(scene, false)
     }
 
     /// Builds the BVH and keeps the binary tree it is converted from (32 bytes a node, about
     /// two nodes a triangle), which the GPU backend then uploads. Runs that stay on the CPU use
     /// [`SceneBvh::build`].
     pub fn build_keeping_binary(scene: &Scene) -> SceneBvh {
-        Self::build_with(scene, Builder::Wide, true)
+        Self::build_with(scene, true)
     }
 
-    fn build_with(scene: &Scene, builder: Builder, keep_binary: bool) -> SceneBvh {
+    fn build_with(scene: &Scene, keep_binary: bool) -> SceneBvh {
         use rayon::prelude::*;
         let aabbs: Vec<Aabb> = scene
             .positions
@@ -84,14 +75,10 @@ impl SceneBvh {
                 Aabb::new(a.min(b).min(c), a.max(b).max(c))
             })
             .collect();
-        let binary =
-            (keep_binary || builder == Builder::Collapsed).then(|| binned_sah::build(&aabbs));
-        let bvh = match (builder, &binary) {
-            (Builder::Collapsed, Some(bvh2)) => {
-                obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(bvh2, 3, true, false)
-            }
-            _ => wide::build(&aabbs),
-        };
+        let bvh2 = binned_sah::build(&aabbs);
+        // obvhs's octant ordering of the children is a quarter of the collapse, but without it
+        // rays traversed 3 to 4% slower on `cornell_box.glb` (occlusion does not sort).
+        let bvh = obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(&bvh2, 3, true, false);
         let tris: Vec<_> = bvh
             .primitive_indices
             .par_iter()
@@ -108,7 +95,17 @@ impl SceneBvh {
             tris,
             kernel: Kernel::Auto,
             epsilon: 1e-5 * extent.max(1.0),
-            binary: binary.filter(|_| keep_binary),
+            // An empty scene's bounds are infinite; it has no boxes to widen.
+            reach: Some(
+                scene
+                    .bounds_min
+                    .abs()
+                    .max(scene.bounds_max.abs())
+                    .max_element(),
+            )
+            .filter(|r| r.is_finite())
+            .unwrap_or(0.0),
+            binary: keep_binary.then_some(bvh2),
         }
     }
 
@@ -188,13 +185,13 @@ const BATCH: usize = 256;
 
 impl RayQuery for SceneBvh {
     fn closest_hit(&self, origin: Vec3, dir: Vec3, t_max: f32) -> Option<Hit> {
-        let ray = TraversalRay::new(origin.into(), dir.into());
+        let ray = TraversalRay::new(origin.into(), dir.into(), self.reach);
         let hit = self.with_stack(1, |s| self.tree().closest(&ray, t_max, s))?;
         Some(self.scene_hit(hit, dir))
     }
 
     fn occluded(&self, origin: Vec3, dir: Vec3, t_max: f32) -> bool {
-        let ray = TraversalRay::new(origin.into(), dir.into());
+        let ray = TraversalRay::new(origin.into(), dir.into(), self.reach);
         self.with_stack(1, |s| self.tree().any(&ray, t_max, s))
     }
 
@@ -203,7 +200,7 @@ impl RayQuery for SceneBvh {
         self.with_stack(LANES, |stack| {
             let mut found = [None; BATCH];
             for (rays, hits) in rays.chunks(BATCH).zip(hits.chunks_mut(BATCH)) {
-                let (prepared, t_max) = prepare(rays);
+                let (prepared, t_max) = prepare(rays, self.reach);
                 let found = &mut found[..rays.len()];
                 self.tree().closest_batch(&prepared, &t_max, stack, found);
                 for ((h, f), r) in hits.iter_mut().zip(found.iter()).zip(rays) {
@@ -217,7 +214,7 @@ impl RayQuery for SceneBvh {
         assert_eq!(rays.len(), blocked.len(), "one answer per ray");
         self.with_stack(LANES, |stack| {
             for (rays, blocked) in rays.chunks(BATCH).zip(blocked.chunks_mut(BATCH)) {
-                let (prepared, t_max) = prepare(rays);
+                let (prepared, t_max) = prepare(rays, self.reach);
                 self.tree().any_batch(&prepared, &t_max, stack, blocked);
             }
         })
@@ -225,8 +222,11 @@ impl RayQuery for SceneBvh {
 }
 
 /// Prepared rays and their limits.
-fn prepare(rays: &[Ray]) -> (Vec<TraversalRay>, Vec<f32>) {
+fn prepare(rays: &[Ray], reach: f32) -> (Vec<TraversalRay>, Vec<f32>) {
     rays.iter()
-        .map(|r| (TraversalRay::new(r.origin.into(), r.dir.into()), r.t_max))
+        .map(|r| {
+            let ray = TraversalRay::new(r.origin.into(), r.dir.into(), reach);
+            (ray, r.t_max)
+        })
         .unzip()
 }

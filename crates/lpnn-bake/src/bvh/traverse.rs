@@ -18,10 +18,16 @@
 //! prefetching every hit child rather than only the entry each lane visits next measured best;
 //! transparent huge pages for the 40 MB of triangles gained nothing.
 //!
-//! The node test uses plain multiplies, adds, minima and maxima (no fused multiply-add), so the
-//! AVX2 kernel and the portable one compute the same distances and visit the same nodes. Ties in
-//! `t` go to the lower triangle index in the scene, so the hit depends neither on the order of
-//! visits nor on the tree.
+//! Boxes are widened by a bound on the rounding of their planes' distances (see
+//! [`TraversalRay::new`]), so no box a ray touches is skipped: every traversal
+//! finds exactly the hit that testing every triangle finds, and ties in `t` go to the lower
+//! triangle index in the scene. The hit then depends neither on the order of visits nor on the
+//! tree, nor on the kernel: the AVX2 one computes distances with fused multiply-adds, the
+//! portable one without, and the two may visit slightly different nodes but find the same hits
+//! bit for bit (the triangle test is the same code in both, with no fused operations).
+//! The widening, folded into each node's offsets, cost nothing measurable against Embree and
+//! about 4% of a bake's radiance stage; without it the atrium's rays found, now and then, a
+//! slightly farther triangle than the nearest (`docs/rays.md`).
 
 use glam::{Vec3, Vec3A};
 use obvhs::cwbvh::CwBvh;
@@ -75,6 +81,36 @@ impl PreparedTriangle {
     }
 }
 
+/// The closest hit of `ray` among all `triangles`, each tested (ties to the lower scene index):
+/// what every traversal must find, bit for bit. For tests; linear in the triangles.
+pub fn brute_force(
+    triangles: &[PreparedTriangle],
+    ray: &TraversalRay,
+    t_max: f32,
+) -> Option<TriangleHit> {
+    let mut best: Option<TriangleHit> = None;
+    for (k, tri) in triangles.iter().enumerate() {
+        let Some((t, u, v)) = tri.intersect(ray.origin, ray.dir) else {
+            continue;
+        };
+        let closer = match best {
+            None => t <= t_max,
+            Some(b) => {
+                t < b.t || (t == b.t && tri.original < triangles[b.triangle as usize].original)
+            }
+        };
+        if closer {
+            best = Some(TriangleHit {
+                t,
+                triangle: k as u32,
+                u,
+                v,
+            });
+        }
+    }
+    best
+}
+
 /// A ray with what every node test needs precomputed.
 #[derive(Clone, Copy, Debug)]
 pub struct TraversalRay {
@@ -82,12 +118,25 @@ pub struct TraversalRay {
     dir: Vec3A,
     /// Reciprocal direction, large but finite along axis-parallel directions.
     inv_dir: Vec3A,
+    /// Per axis, how much every plane's distance along the ray is widened by: taken from near
+    /// planes, added to far ones (see [`TraversalRay::new`]).
+    pad: Vec3A,
     /// Per axis: the near planes are the children's maxima (the direction is negative).
     negative: [bool; 3],
 }
 
 impl TraversalRay {
-    pub fn new(origin: Vec3A, dir: Vec3A) -> TraversalRay {
+    /// The ray from `origin` along `dir` through a tree whose boxes lie within `reach` of the
+    /// origin of coordinates (per axis).
+    ///
+    /// Every box is widened so that no box the ray touches is skipped. A plane's distance is
+    /// two rounded terms summed, `q * (2^e / d) + (p - o) / d`, so near the ray's origin it
+    /// can be off by far more than its own size (about `2^-23 (reach + |o|) / |d|` per axis);
+    /// and the triangle test's `t` is rounded too, so a triangle lying on its box's face
+    /// (walls, floors) could be pruned when another hit at the same `t` was found first. The
+    /// pad, `2^-16 (reach + |o|) / |d|` per axis, covers both: no plane of the tree is farther
+    /// than `(reach + |o|) / |d|` along that axis, so it is at least `2^-16` of any distance.
+    pub fn new(origin: Vec3A, dir: Vec3A, reach: f32) -> TraversalRay {
         let inv = |x: f32| {
             if x.abs() <= f32::EPSILON {
                 f32::EPSILON.recip().copysign(x)
@@ -96,10 +145,12 @@ impl TraversalRay {
             }
         };
         let inv_dir = Vec3A::new(inv(dir.x), inv(dir.y), inv(dir.z));
+        let scale = (reach + origin.abs().max_element()) * (1.0 / 65536.0);
         TraversalRay {
             origin,
             dir,
             inv_dir,
+            pad: inv_dir.abs() * scale,
             // From the reciprocal, so that -0.0 counts as negative in both.
             negative: [inv_dir.x < 0.0, inv_dir.y < 0.0, inv_dir.z < 0.0],
         }
@@ -115,7 +166,8 @@ pub struct TriangleHit {
     pub v: f32,
 }
 
-/// A child's planes as near and far per axis for this ray, and the node's dequantization.
+/// A node's child planes for this ray, near and far per axis, and how they turn into
+/// distances: `q * scale + offset`.
 #[inline(always)]
 fn planes<'a>(node: &'a CwBvhNode, ray: &TraversalRay) -> ([&'a [u8; 8]; 6], Vec3A, Vec3A) {
     let pick = |neg: bool, lo: &'a [u8; 8], hi: &'a [u8; 8]| if neg { (hi, lo) } else { (lo, hi) };
@@ -133,14 +185,8 @@ fn planes<'a>(node: &'a CwBvhNode, ray: &TraversalRay) -> ([&'a [u8; 8]; 6], Vec
     ([nx, ny, nz, fx, fy, fz], scale, offset)
 }
 
-/// Relative widening of every box's span along the ray: entries are moved closer and exits
-/// farther by this share. The planes' distances are rounded, and so is the triangle test's `t`;
-/// without it a triangle lying on its box's face (walls, floors) could be skipped when another
-/// hit at the same `t` was found first, and which one wins would depend on the tree.
-const SLACK: f32 = 1.0 / 65536.0;
-
-/// Tests the eight children of a node: a bit per hit child slot, and the entry distances
-/// (moved closer by [`SLACK`]).
+/// Tests the eight children of a node, widened by the ray's pad: a bit per hit child slot, and
+/// the entry distances.
 trait NodeTest {
     fn hits(node: &CwBvhNode, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]) -> u32;
 }
@@ -151,16 +197,15 @@ impl NodeTest for Portable {
     #[inline(always)]
     fn hits(node: &CwBvhNode, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]) -> u32 {
         let ([nx, ny, nz, fx, fy, fz], s, o) = planes(node, ray);
+        let (lo, hi) = (o - ray.pad, o + ray.pad);
         let mut mask = 0;
         for i in 0..8 {
-            let tn = (nx[i] as f32 * s.x + o.x)
-                .max(ny[i] as f32 * s.y + o.y)
-                .max((nz[i] as f32 * s.z + o.z).max(0.0))
-                * (1.0 - SLACK);
-            let tf = (fx[i] as f32 * s.x + o.x)
-                .min(fy[i] as f32 * s.y + o.y)
-                .min((fz[i] as f32 * s.z + o.z).min(t_max))
-                * (1.0 + SLACK);
+            let tn = (nx[i] as f32 * s.x + lo.x)
+                .max(ny[i] as f32 * s.y + lo.y)
+                .max((nz[i] as f32 * s.z + lo.z).max(0.0));
+            let tf = (fx[i] as f32 * s.x + hi.x)
+                .min(fy[i] as f32 * s.y + hi.y)
+                .min((fz[i] as f32 * s.z + hi.z).min(t_max));
             t_near[i] = tn;
             mask |= ((tn <= tf && node.child_meta[i] != 0) as u32) << i;
         }
@@ -175,18 +220,20 @@ struct Avx2;
 impl NodeTest for Avx2 {
     #[inline(always)]
     fn hits(node: &CwBvhNode, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]) -> u32 {
-        // SAFETY: this kernel is only instantiated inside `#[target_feature(enable = "avx2")]`
-        // entry points, which are only called after `is_x86_feature_detected!("avx2")`.
+        // SAFETY: this kernel is only instantiated inside `#[target_feature(enable =
+        // "avx2,fma")]` entry points, which are only called after both are detected.
         unsafe { avx2_hits(node, ray, t_max, t_near) }
     }
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 #[inline]
 fn avx2_hits(node: &CwBvhNode, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]) -> u32 {
     use std::arch::x86_64::*;
     let ([nx, ny, nz, fx, fy, fz], s, o) = planes(node, ray);
+    // The pad goes into the offsets: the same number of broadcasts, one add more per axis.
+    let (lo, hi) = (o - ray.pad, o + ray.pad);
     // SAFETY: every load reads 8 bytes from an `[u8; 8]`; the store writes 8 floats to `[f32; 8]`.
     unsafe {
         let q = |b: &[u8; 8]| {
@@ -195,21 +242,15 @@ fn avx2_hits(node: &CwBvhNode, ray: &TraversalRay, t_max: f32, t_near: &mut [f32
             )))
         };
         let t = |b: &[u8; 8], s: f32, o: f32| {
-            _mm256_add_ps(_mm256_mul_ps(q(b), _mm256_set1_ps(s)), _mm256_set1_ps(o))
+            _mm256_fmadd_ps(q(b), _mm256_set1_ps(s), _mm256_set1_ps(o))
         };
-        let tn = _mm256_mul_ps(
-            _mm256_max_ps(
-                _mm256_max_ps(t(nx, s.x, o.x), t(ny, s.y, o.y)),
-                _mm256_max_ps(t(nz, s.z, o.z), _mm256_setzero_ps()),
-            ),
-            _mm256_set1_ps(1.0 - SLACK),
+        let tn = _mm256_max_ps(
+            _mm256_max_ps(t(nx, s.x, lo.x), t(ny, s.y, lo.y)),
+            _mm256_max_ps(t(nz, s.z, lo.z), _mm256_setzero_ps()),
         );
-        let tf = _mm256_mul_ps(
-            _mm256_min_ps(
-                _mm256_min_ps(t(fx, s.x, o.x), t(fy, s.y, o.y)),
-                _mm256_min_ps(t(fz, s.z, o.z), _mm256_set1_ps(t_max)),
-            ),
-            _mm256_set1_ps(1.0 + SLACK),
+        let tf = _mm256_min_ps(
+            _mm256_min_ps(t(fx, s.x, hi.x), t(fy, s.y, hi.y)),
+            _mm256_min_ps(t(fz, s.z, hi.z), _mm256_set1_ps(t_max)),
         );
         _mm256_storeu_ps(t_near.as_mut_ptr(), tn);
         let hit = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32;
@@ -409,7 +450,7 @@ pub fn stack_len(bvh: &CwBvh) -> usize {
 /// Which node-test kernel runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kernel {
-    /// AVX2 where the CPU has it, else portable.
+    /// AVX2 and FMA where the CPU has them, else portable.
     Auto,
     /// Scalar code on every CPU (what other architectures run; tests compare the two).
     Portable,
@@ -419,7 +460,9 @@ impl Kernel {
     fn avx2(self) -> bool {
         #[cfg(target_arch = "x86_64")]
         {
-            self == Kernel::Auto && std::is_x86_feature_detected!("avx2")
+            self == Kernel::Auto
+                && std::is_x86_feature_detected!("avx2")
+                && std::is_x86_feature_detected!("fma")
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
@@ -513,14 +556,14 @@ impl Tree<'_> {
         }
         #[cfg(target_arch = "x86_64")]
         if self.kernel.avx2() {
-            // SAFETY: the CPU has AVX2.
+            // SAFETY: the CPU has AVX2 and FMA.
             return unsafe { self.batch_avx2::<ANY>(rays, t_max, stack, out) };
         }
         self.run::<Portable, ANY>(rays, t_max, stack, out)
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     fn batch_avx2<const ANY: bool>(
         &self,
         rays: &[TraversalRay],
