@@ -148,7 +148,7 @@ fn polish(c: &mut Criterion) {
         let p = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &quiet).unwrap();
         let label = format!("{}k", (p.positions.len() as f64 / 1000.0).round());
         let place = |m: &dyn PlacementMethod| {
-            lpnn_bake::job::place(&p, m, job.target, CostMode::Display, 0).unwrap()
+            lpnn_bake::job::place(&tracer, &p, m, job.target, CostMode::Display, 0).unwrap()
         };
         g.bench_function(BenchmarkId::new("lpnn+polish", &label), |b| {
             b.iter(|| place(&polished))

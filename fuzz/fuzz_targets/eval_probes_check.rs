@@ -3,8 +3,12 @@
 //! probes whose interpolation at fixed evaluation points has finite figures; never a panic.
 
 use glam::DVec3;
+use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::io::parse_probes;
 use lpnn_bake::job::eval_points::{EvalPoints, evaluate};
+use lpnn_bake::scene::Scene;
+use lpnn_bake::trace::radiance::Tracer;
+use lpnn_bake::trace::sky::Sky;
 use lpnn_core::sh::Sh9Rgb;
 
 pub fn check(data: &[u8]) {
@@ -19,7 +23,12 @@ pub fn check(data: &[u8]) {
         reference: vec![sh; 8],
         rebake: vec![sh; 8],
     };
-    if let Ok(r) = evaluate(&p.positions, &p.sh, &eps, 0) {
+    // No geometry: nothing hides a probe.
+    let scene = Scene::default();
+    let bvh = SceneBvh::build(&scene);
+    let tracer = Tracer::new(&scene, &bvh, &Sky::None);
+    if let Ok(r) = evaluate(&tracer, &p.positions, &p.sh, &eps, 0) {
+        assert_eq!(r.leaks.map(|l| l.mean_share), Some(0.0));
         assert!(r.layout.display_percent.is_finite());
         assert!(r.layout.relative_rmse.is_finite());
         assert!(r.layout.vvp21_percent.is_finite());

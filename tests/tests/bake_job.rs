@@ -321,20 +321,16 @@ fn greedy_beats_random_and_uniform_on_a_shared_scene() {
         eval_points: true,
         ..Default::default()
     };
-    let p = lpnn_bake::job::prepare(
-        &Tracer::new(&scene, &bvh, &Sky::None),
-        &CpuBackend,
-        &j.job,
-        needs,
-        &Progress::quiet(),
-    )
-    .unwrap();
+    let tracer = Tracer::new(&scene, &bvh, &Sky::None);
+    let p =
+        lpnn_bake::job::prepare(&tracer, &CpuBackend, &j.job, needs, &Progress::quiet()).unwrap();
     let err = |m: &str, budget: usize| {
         let method = MethodSpec::parse(m, None, SelectRule::Spread)
             .unwrap()
             .build(1)
             .unwrap();
         let out = lpnn_bake::job::place(
+            &tracer,
             &p,
             method.as_ref(),
             JobTarget::Budget(budget),
@@ -487,7 +483,7 @@ fn evaluating_a_layout_reproduces_its_bakes_report() {
         &Progress::quiet(),
     )
     .unwrap();
-    let out = place(&p, &Uniform, j.target, j.cost, j.seed).unwrap();
+    let out = place(&tracer, &p, &Uniform, j.target, j.cost, j.seed).unwrap();
     let half = DVec3::splat(p.set.lattice.spacing as f64 * 0.5);
     let probes = lpnn_bake::io::ProbeFile {
         positions: out

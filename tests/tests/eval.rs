@@ -68,7 +68,7 @@ fn error_is_zero_for_the_reference_and_grows_as_probes_go() {
     assert_eq!(eps.positions.len(), 96);
 
     // The reference itself as a layout: interpolation at the EPs returns it exactly.
-    let r = evaluate(&eps.positions, &eps.reference, &eps, 0).unwrap();
+    let r = evaluate(&tracer, &eps.positions, &eps.reference, &eps, 0).unwrap();
     assert_eq!(r.layout.vvp21_percent, 0.0);
     assert_eq!(r.layout.relative_rmse, 0.0);
     assert!(
@@ -90,7 +90,7 @@ fn error_is_zero_for_the_reference_and_grows_as_probes_go() {
             .collect();
         let pos: Vec<DVec3> = keep.iter().map(|i| set.world_position(*i)).collect();
         let sh: Vec<_> = keep.iter().map(|i| set.sh[*i]).collect();
-        let r = evaluate(&pos, &sh, &eps, 0).unwrap();
+        let r = evaluate(&tracer, &pos, &sh, &eps, 0).unwrap();
         errors.push((
             stride,
             keep.len(),
@@ -105,4 +105,65 @@ fn error_is_zero_for_the_reference_and_grows_as_probes_go() {
         );
     }
     assert!(errors[3].3 > errors[0].3, "{errors:?}");
+}
+
+/// Leaks: EPs beside a thin wall read probes on its other side, and say so; EPs whose
+/// tetrahedra stay on their own side, or a room without the wall, hide nothing.
+#[test]
+fn hidden_weight_is_measured_where_interpolation_crosses_a_wall() {
+    use lpnn_bake::job::eval_points::leaks;
+    use lpnn_core::tetra::Tetrahedralization;
+    let room = |wall: bool| {
+        let mut g = Gltf::new();
+        let white = g.material([0.6; 3], [0.0; 3], None, false);
+        let mut m = MeshData::default();
+        m.cuboid(
+            Vec3::new(-4.0, 0.0, -2.0),
+            Vec3::new(4.0, 3.0, 2.0),
+            true,
+            2,
+        );
+        if wall {
+            // 0.1 m thick, floor to ceiling, wall to wall.
+            m.cuboid(
+                Vec3::new(-0.05, 0.0, -2.0),
+                Vec3::new(0.05, 3.0, 2.0),
+                false,
+                2,
+            );
+        }
+        m.add_to(&mut g, white);
+        g
+    };
+    // Probes on a 4 x 2 x 2 lattice, x in {-3, -1, 1, 3}: the middle cells straddle the wall.
+    let probes: Vec<DVec3> = [-3.0, -1.0, 1.0, 3.0]
+        .iter()
+        .flat_map(|&x| {
+            [0.5, 2.5]
+                .iter()
+                .flat_map(move |&y| [-1.5, 1.5].map(|z| DVec3::new(x, y, z)))
+        })
+        .collect();
+    let tetra = Tetrahedralization::new(&probes, 0).unwrap();
+    // Beside the wall (between x = -1 and 1), and far from it (between -3 and -1).
+    let near: Vec<DVec3> = (0..16)
+        .map(|i| DVec3::new(-0.5, 0.7 + 0.1 * i as f64, -1.0 + 0.1 * i as f64))
+        .collect();
+    let far: Vec<DVec3> = near.iter().map(|p| DVec3::new(-2.0, p.y, p.z)).collect();
+    let dir = tempfile::tempdir().unwrap();
+    for wall in [true, false] {
+        let scene = import::load(&write(dir.path(), "room.glb", &room(wall))).unwrap();
+        let bvh = SceneBvh::build(&scene);
+        let tracer = Tracer::new(&scene, &bvh, &Sky::None);
+        let at_wall = leaks(&tracer, &tetra, &probes, &near);
+        let away = leaks(&tracer, &tetra, &probes, &far);
+        assert_eq!(away.mean_share, 0.0, "wall {wall}: {away:?}");
+        if wall {
+            // At x = -0.5 the corners at x = 1 carry a quarter of the weight, all hidden.
+            assert!((0.15..0.35).contains(&at_wall.mean_share), "{at_wall:?}");
+            assert!(at_wall.p95_share > 0.0 && at_wall.above_half == 0.0);
+        } else {
+            assert_eq!(at_wall.mean_share, 0.0, "{at_wall:?}");
+        }
+    }
 }

@@ -51,17 +51,11 @@ fn the_shipped_model_beats_random_on_unseen_levels() {
             features: true,
             ..Default::default()
         };
-        let p = prepare(
-            &Tracer::new(&scene, &bvh, &sky),
-            &CpuBackend,
-            &job,
-            needs,
-            &Progress::quiet(),
-        )
-        .unwrap();
+        let tracer = Tracer::new(&scene, &bvh, &sky);
+        let p = prepare(&tracer, &CpuBackend, &job, needs, &Progress::quiet()).unwrap();
         let budget = JobTarget::Rt(0.75);
         let err = |m: &dyn PlacementMethod| {
-            let r = place(&p, m, budget, CostMode::Display, seed)
+            let r = place(&tracer, &p, m, budget, CostMode::Display, seed)
                 .unwrap()
                 .report
                 .unwrap();

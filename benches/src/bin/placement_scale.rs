@@ -104,7 +104,7 @@ fn main() {
     println!("level\tmethod\tfree\tkept\tplacement_s\tpeak_mb\tdisplay_percent\trelative_rmse");
     for (i, m) in refs.iter().enumerate() {
         reset_peak();
-        let out = place(&p, *m, job.target, CostMode::Display, job.seed).unwrap();
+        let out = place(&tracer, &p, *m, job.target, CostMode::Display, job.seed).unwrap();
         let prov = &out.layout.provenance;
         let r = prov.metrics.expect("evaluated").layout;
         println!(

@@ -26,6 +26,9 @@
 //!   The luminance mode and the relative RMSE do not have this weakness.
 //! - The **noise floor**: the same metrics between the reference and an independent re-bake of
 //!   the EPs with another seed. An error below it cannot be told from Monte Carlo noise.
+//! - **Leaks** ([`Leaks`]): per EP, the share of its interpolation weight that falls on probes
+//!   geometry hides from it (light interpolated through a wall); the mean, the 95th percentile
+//!   and the share of EPs above one half.
 
 use crate::sh::Sh9Rgb;
 use glam::{DVec3, Vec3};
@@ -308,6 +311,52 @@ pub fn metrics(layout: &[Sh9Rgb], reference: &[Sh9Rgb]) -> Metrics {
     }
 }
 
+/// How much of a layout's interpolation leans on probes the EPs cannot see: light from the
+/// other side of a wall. An EP's *hidden share* is the part of its interpolation weight (of
+/// the tetrahedron's corners that interpolate it) on probes whose segment to the EP crosses
+/// geometry, from 0 (it sees every probe it reads) to 1.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Leaks {
+    /// Mean hidden share over the EPs (0 to 1).
+    pub mean_share: f64,
+    /// 95th percentile of the hidden share.
+    pub p95_share: f64,
+    /// Share of the EPs whose hidden share is above one half.
+    pub above_half: f64,
+}
+
+impl Leaks {
+    /// The summary of per-EP hidden shares (all zero for none).
+    pub fn of(shares: &[f64]) -> Leaks {
+        let n = shares.len();
+        if n == 0 {
+            return Leaks::default();
+        }
+        let mut sorted = shares.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        Leaks {
+            mean_share: shares.iter().sum::<f64>() / n as f64,
+            p95_share: sorted[((n as f64 * 0.95).ceil() as usize).clamp(1, n) - 1],
+            above_half: shares.iter().filter(|s| **s > 0.5).count() as f64 / n as f64,
+        }
+    }
+}
+
+/// One EP's hidden share: of `weights` (one per probe it reads), the part on probes for which
+/// `hidden` holds. Only positive weights count; an EP that reads no weight hides nothing.
+pub fn hidden_share(weights: &[(u32, f64)], hidden: impl Fn(u32) -> bool) -> f64 {
+    // Folded from +0.0: an empty f64 `sum` is -0.0, which would print as "-0.0%".
+    let total = weights.iter().fold(0.0, |a, (_, w)| a + w.max(0.0));
+    if total <= 0.0 {
+        return 0.0;
+    }
+    let behind = weights
+        .iter()
+        .filter(|(i, w)| *w > 0.0 && hidden(*i))
+        .fold(0.0, |a, (_, w)| a + w);
+    behind / total
+}
+
 /// A layout's metrics with the noise floor they must be read against.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Report {
@@ -315,6 +364,9 @@ pub struct Report {
     pub noise_floor: Metrics,
     /// The layout's display error is below the noise floor's: the difference means nothing.
     pub below_noise_floor: bool,
+    /// Light through walls, where it was measured (absent from files written before it was).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub leaks: Option<Leaks>,
 }
 
 impl Report {
@@ -323,6 +375,15 @@ impl Report {
             below_noise_floor: layout.display_percent <= noise_floor.display_percent,
             layout,
             noise_floor,
+            leaks: None,
+        }
+    }
+
+    /// The report with its leaks measured.
+    pub fn with_leaks(self, leaks: Leaks) -> Report {
+        Report {
+            leaks: Some(leaks),
+            ..self
         }
     }
 }
@@ -349,7 +410,17 @@ impl std::fmt::Display for Report {
             n.relative_rmse,
             l.p95_percent,
             l.max_percent,
-        )
+        )?;
+        if let Some(k) = &self.leaks {
+            write!(
+                f,
+                "; hidden weight (leaks) mean {:.1}%, p95 {:.1}%, {:.1}% of EPs above half",
+                100.0 * k.mean_share,
+                100.0 * k.p95_share,
+                100.0 * k.above_half
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -414,6 +485,29 @@ pub fn best_candidate_eps(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hidden_shares_and_their_summary() {
+        let w = [(0, 0.5), (1, 0.25), (2, 0.25), (0, 0.0)];
+        assert_eq!(hidden_share(&w, |_| false), 0.0);
+        assert_eq!(hidden_share(&w, |i| i == 1), 0.25);
+        // A zero weight repeating probe 0 does not count twice.
+        assert_eq!(hidden_share(&w, |i| i == 0), 0.5);
+        assert_eq!(hidden_share(&w, |_| true), 1.0);
+        assert!(hidden_share(&[], |_| true).is_sign_positive());
+        let shares: Vec<f64> = (0..100).map(|i| if i < 90 { 0.0 } else { 0.75 }).collect();
+        let k = Leaks::of(&shares);
+        assert!((k.mean_share - 0.075).abs() < 1e-12);
+        assert_eq!((k.p95_share, k.above_half), (0.75, 0.1));
+        assert_eq!(Leaks::of(&[]), Leaks::default());
+        let line = Report::new(Metrics::default(), Metrics::default())
+            .with_leaks(k)
+            .to_string();
+        assert!(
+            line.ends_with("leaks) mean 7.5%, p95 75.0%, 10.0% of EPs above half"),
+            "{line}"
+        );
+    }
 
     fn sh(c: Vec3) -> Sh9Rgb {
         let mut s = Sh9Rgb::ZERO;

@@ -215,20 +215,22 @@ fn generate(a: GenerateArgs) -> Result<()> {
             features: true,
             triangles: false,
         };
-        let p = prepare(
-            &Tracer::new(&b.scene, &b.bvh, &b.sky),
-            &CpuBackend,
-            &job,
-            needs,
-            &Progress::quiet(),
-        )
-        .with_context(|| format!("level {i} (seed {seed})"))?;
+        let tracer = Tracer::new(&b.scene, &b.bvh, &b.sky);
+        let p = prepare(&tracer, &CpuBackend, &job, needs, &Progress::quiet())
+            .with_context(|| format!("level {i} (seed {seed})"))?;
         let n = p.positions.len();
         if n < 16 {
             eprintln!("level {i}: {n} free candidates, skipped");
             continue;
         }
-        let out = place(&p, &Greedy, JobTarget::Budget(4), CostMode::Display, seed)?;
+        let out = place(
+            &tracer,
+            &p,
+            &Greedy,
+            JobTarget::Budget(4),
+            CostMode::Display,
+            seed,
+        )?;
         let order = &out.placement.order;
         if order.len() != n {
             bail!(

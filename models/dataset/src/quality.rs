@@ -140,6 +140,7 @@ const NOISE: [Metric; 4] = [
 fn measure(
     name: &str,
     group: &'static str,
+    tracer: &Tracer,
     p: &Prepared,
     methods: &[(&str, Box<dyn PlacementMethod>)],
     seed: u64,
@@ -155,7 +156,7 @@ fn measure(
         seed,
         bake_s: 0.0,
     };
-    study(p, &s, |placed| {
+    study(tracer, p, &s, |placed| {
         let Some(r) = placed.output.report.as_ref() else {
             return Err(lpnn_bake::job::JobError::NoEvalPoints);
         };
@@ -267,14 +268,15 @@ pub fn run(a: QualityArgs) -> Result<()> {
         let j = a
             .baking
             .job(chain(b.spacing, a.baking.samples, seed), seed, true);
-        let p = prepare_measured(&Tracer::new(&b.scene, &b.bvh, &b.sky), &j, ref_samples)?;
+        let tracer = Tracer::new(&b.scene, &b.bvh, &b.sky);
+        let p = prepare_measured(&tracer, &j, ref_samples)?;
         let name = format!("level {} ({})", e["index"], b.level.kind.name());
         let group = if a.split == "test" {
             "test levels"
         } else {
             "validation levels"
         };
-        measure(&name, group, &p, &methods, seed, &mut cells)?;
+        measure(&name, group, &tracer, &p, &methods, seed, &mut cells)?;
         eprintln!("{name}: {} free candidates", p.positions.len());
     }
     if let Some(dir) = &a.scenes {
@@ -301,9 +303,10 @@ pub fn run(a: QualityArgs) -> Result<()> {
             let mut c = chain(1.0, a.baking.samples, 0);
             c.density = Density::Resolution(12);
             let j = a.baking.job(c, 0, true);
-            let p = prepare_measured(&Tracer::new(&scene, &bvh, &Sky::None), &j, ref_samples)?;
+            let tracer = Tracer::new(&scene, &bvh, &Sky::None);
+            let p = prepare_measured(&tracer, &j, ref_samples)?;
             let name = f.file_name().unwrap().to_string_lossy().into_owned();
-            measure(&name, "shared scenes", &p, &methods, 0, &mut cells)?;
+            measure(&name, "shared scenes", &tracer, &p, &methods, 0, &mut cells)?;
             eprintln!("{name}: {} free candidates", p.positions.len());
         }
     }

@@ -15,6 +15,7 @@ use crate::job::{
     BakeJob, BakeOutput, JobError, JobTarget, Prepared, SweepPoint, needs_of, place, prepare,
     sample_sweep,
 };
+use crate::trace::Tracer;
 use glam::DVec3;
 use lpnn_core::candidates::ClassCounts;
 use lpnn_core::eval::CostMode;
@@ -57,6 +58,7 @@ pub struct Study<'a, 'm> {
 /// at R_t 0), measures each at `p`'s evaluation points, and hands each result to `each` in
 /// method order, then R_t order.
 pub fn study<'m>(
+    tracer: &Tracer,
     p: &Prepared,
     s: &Study<'_, 'm>,
     mut each: impl FnMut(Placed<'m>) -> Result<(), JobError>,
@@ -72,7 +74,7 @@ pub fn study<'m>(
                 Budgets::Rt => JobTarget::Rt(rt),
                 Budgets::AtLeastMinProbes => JobTarget::Budget(keep_count(rt, n)?.max(MIN_PROBES)),
             };
-            let output = place(p, m, target, cost, seed)?;
+            let output = place(tracer, p, m, target, cost, seed)?;
             let Some(r) = output.report.as_ref() else {
                 return Err(JobError::NoEvalPoints);
             };
@@ -253,7 +255,7 @@ pub fn compare(
         seed: job.seed,
         bake_s,
     };
-    study(&p, &s, |placed| {
+    study(&tracer, &p, &s, |placed| {
         let name = placed.method.name();
         let caption = format!(
             "{scene_name}: {name}, R_t {}, {} probes; display error {:.2}%",

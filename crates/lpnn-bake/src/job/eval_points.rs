@@ -8,10 +8,11 @@ use crate::chain::{ChainError, bake_batched};
 use crate::trace::radiance::{RadianceSettings, Tracer};
 use glam::DVec3;
 use lpnn_core::candidates::CandidateClass;
-use lpnn_core::eval::{Report, best_candidate_eps, metrics};
+use lpnn_core::eval::{Leaks, Report, best_candidate_eps, hidden_share, metrics};
 use lpnn_core::progress::Progress;
+use lpnn_core::ray::RayQuery;
 use lpnn_core::sh::Sh9Rgb;
-use lpnn_core::tetra::TetraError;
+use lpnn_core::tetra::{TetraError, Tetrahedralization};
 
 /// Random streams of EPs start here, apart from the candidates' (indexed from 0).
 const EP_STREAMS: u64 = 1 << 40;
@@ -145,13 +146,40 @@ pub fn bake_eval_points(
     })
 }
 
-/// The layout's report at the EPs.
+/// The layout's report at the EPs, leaks included.
 pub fn evaluate(
+    tracer: &Tracer,
     positions: &[DVec3],
     sh: &[Sh9Rgb],
     eps: &EvalPoints,
     seed: u64,
 ) -> Result<Report, TetraError> {
-    let at = lpnn_core::tetra::interpolate_at(positions, sh, &eps.positions, seed)?;
-    Ok(Report::new(metrics(&at, &eps.reference), eps.noise_floor()))
+    let tetra = Tetrahedralization::new(positions, seed)?;
+    let at = tetra.interpolate(sh, &eps.positions);
+    let report = Report::new(metrics(&at, &eps.reference), eps.noise_floor());
+    Ok(report.with_leaks(leaks(tracer, &tetra, positions, &eps.positions)))
+}
+
+/// Light through walls at the EPs `at` ([`Leaks`]): for each EP, the part of its interpolation
+/// weight on probes whose segment to it crosses geometry. The segment's ends are left out by
+/// the BVH's self-hit offset (probes and EPs both lie in free space).
+pub fn leaks(tracer: &Tracer, tetra: &Tetrahedralization, probes: &[DVec3], at: &[DVec3]) -> Leaks {
+    use rayon::prelude::*;
+    let (scene, bvh) = (tracer.scene, tracer.bvh);
+    let eps = bvh.epsilon();
+    let weights = tetra.weights_batch(at);
+    let shares: Vec<f64> = at
+        .par_iter()
+        .zip(&weights)
+        .map(|(q, w)| {
+            let o = scene.to_local(*q);
+            let read: Vec<(u32, f64)> = w.indices.iter().copied().zip(w.weights).collect();
+            hidden_share(&read, |i| {
+                let to = scene.to_local(probes[i as usize]) - o;
+                let d = to.length();
+                d > 2.0 * eps && bvh.occluded(o, to / d, d - eps)
+            })
+        })
+        .collect();
+    Leaks::of(&shares)
 }

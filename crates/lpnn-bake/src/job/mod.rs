@@ -383,6 +383,7 @@ pub fn lattice_eval_points(
 
 /// Places one method at one target on prepared candidates and measures it.
 pub fn place(
+    tracer: &Tracer,
     p: &Prepared,
     m: &dyn PlacementMethod,
     target: JobTarget,
@@ -442,7 +443,8 @@ pub fn place(
     let tetrahedralize_s = tt.elapsed().as_secs_f64();
     let report = p.eval.as_ref().map(|e| {
         let at = tetra.interpolate(&kept_sh, &e.positions);
-        Report::new(metrics(&at, &e.reference), e.noise_floor())
+        let leaks = crate::job::eval_points::leaks(tracer, &tetra, &kept_pos, &e.positions);
+        Report::new(metrics(&at, &e.reference), e.noise_floor()).with_leaks(leaks)
     });
     if let Some(r) = &report {
         check_report(r)?;
@@ -565,7 +567,7 @@ pub fn bake_layout(
         needs_of(&[method], job.target),
         progress,
     )?;
-    place(&p, method, job.target, job.cost, job.seed)
+    place(tracer, &p, method, job.target, job.cost, job.seed)
 }
 
 /// A layout measured by [`evaluate_probes`]: its EPs and its report at them; `Display` is the
@@ -617,6 +619,16 @@ impl std::fmt::Display for ProbeEvaluation {
         ] {
             writeln!(f, "{name:<28}{x:>12.4}{y:>14.4}")?;
         }
+        if let Some(k) = &self.report.leaks {
+            // The noise floor has no probes to hide: the layout's column only.
+            for (name, x) in [
+                ("hidden weight mean %", k.mean_share),
+                ("hidden weight p95 %", k.p95_share),
+                ("EPs over half hidden %", k.above_half),
+            ] {
+                writeln!(f, "{name:<28}{:>12.4}", 100.0 * x)?;
+            }
+        }
         if self.report.below_noise_floor {
             writeln!(
                 f,
@@ -666,8 +678,13 @@ pub fn evaluate_probes(
             sources: crate::chain::light_sources(tracer.scene, tracer.sky),
         });
     }
-    let report =
-        crate::job::eval_points::evaluate(&probes.positions, &probes.sh, &eps, settings.seed)?;
+    let report = crate::job::eval_points::evaluate(
+        tracer,
+        &probes.positions,
+        &probes.sh,
+        &eps,
+        settings.seed,
+    )?;
     check_report(&report)?;
     Ok(ProbeEvaluation {
         eps,

@@ -280,6 +280,9 @@ pub fn sweep_plot(rows: &[SweepRow], noise: f64, png: bool, scene: &str) -> Resu
             noise_display_percent: noise,
             noise_vvp21_percent: 0.0,
             noise_relative_rmse: 0.0,
+            hidden_mean_percent: 0.0,
+            hidden_p95_percent: 0.0,
+            hidden_above_half_percent: 0.0,
         })
         .collect();
     both(

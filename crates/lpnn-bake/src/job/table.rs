@@ -28,6 +28,11 @@ pub struct Row {
     pub noise_display_percent: f64,
     pub noise_vvp21_percent: f64,
     pub noise_relative_rmse: f64,
+    /// Leaks ([`lpnn_core::eval::Leaks`]), percent: the mean and 95th percentile of the EPs'
+    /// hidden weight, and the share of EPs with more than half their weight hidden.
+    pub hidden_mean_percent: f64,
+    pub hidden_p95_percent: f64,
+    pub hidden_above_half_percent: f64,
 }
 
 impl Row {
@@ -50,6 +55,8 @@ impl Row {
                 )
         });
         let (l, n) = (&r.layout, &r.noise_floor);
+        // Placement always measures leaks where it measures the error.
+        let k = r.leaks.unwrap_or_default();
         Row {
             method: method.to_string(),
             rt,
@@ -67,12 +74,15 @@ impl Row {
             noise_display_percent: n.display_percent,
             noise_vvp21_percent: n.vvp21_percent,
             noise_relative_rmse: n.relative_rmse,
+            hidden_mean_percent: 100.0 * k.mean_share,
+            hidden_p95_percent: 100.0 * k.p95_share,
+            hidden_above_half_percent: 100.0 * k.above_half,
         }
     }
 }
 
-/// The table as `lpnn compare` prints it: a row per method and R_t, the count notes, the noise
-/// floor.
+/// The table as `lpnn compare` prints it: a row per method and R_t (with the mean hidden
+/// weight, the leaks), the count notes, the noise floor.
 pub struct Table<'a>(pub &'a [Row]);
 
 impl std::fmt::Display for Table<'_> {
@@ -80,7 +90,7 @@ impl std::fmt::Display for Table<'_> {
         let rows = self.0;
         writeln!(
             f,
-            "{:<15} {:>5} {:>7} {:>12} {:>9} {:>10} {:>12} {:>10} {:>10}",
+            "{:<15} {:>5} {:>7} {:>12} {:>9} {:>10} {:>12} {:>10} {:>10} {:>9}",
             "method",
             "R_t",
             "probes",
@@ -89,12 +99,13 @@ impl std::fmt::Display for Table<'_> {
             "display %",
             "VVP21 chr %",
             "VVP21 rgb %",
-            "rel RMSE"
+            "rel RMSE",
+            "hidden %"
         )?;
         for r in rows {
             writeln!(
                 f,
-                "{:<15} {:>5.2} {:>7} {:>12.4} {:>9.2} {:>10.3} {:>12.3} {:>10.3} {:>10.4}",
+                "{:<15} {:>5.2} {:>7} {:>12.4} {:>9.2} {:>10.3} {:>12.3} {:>10.3} {:>10.4} {:>9.2}",
                 r.method,
                 r.rt,
                 r.probes,
@@ -104,6 +115,7 @@ impl std::fmt::Display for Table<'_> {
                 r.vvp21_percent,
                 r.vvp21_rgb_percent,
                 r.relative_rmse,
+                r.hidden_mean_percent,
             )?;
         }
         for n in count_notes(rows) {
@@ -174,11 +186,11 @@ fn count_notes(rows: &[Row]) -> Vec<String> {
 
 pub fn csv(rows: &[Row]) -> String {
     let mut s = String::from(
-        "method,rt,probes,target,placement_s,total_s,display_percent,vvp21_percent,vvp21_rgb_percent,relative_rmse,p95_percent,max_percent,noise_display_percent,noise_vvp21_percent,noise_relative_rmse\n",
+        "method,rt,probes,target,placement_s,total_s,display_percent,vvp21_percent,vvp21_rgb_percent,relative_rmse,p95_percent,max_percent,noise_display_percent,noise_vvp21_percent,noise_relative_rmse,hidden_mean_percent,hidden_p95_percent,hidden_above_half_percent\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.method,
             r.rt,
             r.probes,
@@ -193,7 +205,10 @@ pub fn csv(rows: &[Row]) -> String {
             r.max_percent,
             r.noise_display_percent,
             r.noise_vvp21_percent,
-            r.noise_relative_rmse
+            r.noise_relative_rmse,
+            r.hidden_mean_percent,
+            r.hidden_p95_percent,
+            r.hidden_above_half_percent
         ));
     }
     s
