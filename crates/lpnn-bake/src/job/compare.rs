@@ -263,9 +263,19 @@ pub fn compare(
             placed.output.layout.probes.len(),
             placed.row.display_percent
         );
+        // Where light is read through walls: EPs with more than half their weight hidden.
+        let leaking: Vec<DVec3> = p.eval.as_ref().map_or(Vec::new(), |e| {
+            e.positions
+                .iter()
+                .zip(&placed.output.hidden)
+                .filter(|(_, h)| **h > 0.5)
+                .map(|(q, _)| *q)
+                .collect()
+        });
         match plots::top_down(
             &triangles,
             &placed.output.layout,
+            &leaking,
             settings.png.then_some(caption.as_str()),
         ) {
             Ok(picture) => files.push((

@@ -160,16 +160,25 @@ pub fn evaluate(
     Ok(report.with_leaks(leaks(tracer, &tetra, positions, &eps.positions)))
 }
 
-/// Light through walls at the EPs `at` ([`Leaks`]): for each EP, the part of its interpolation
-/// weight on probes whose segment to it crosses geometry. The segment's ends are left out by
-/// the BVH's self-hit offset (probes and EPs both lie in free space).
+/// Light through walls at the EPs `at` ([`Leaks`]), from their [`hidden_shares`].
 pub fn leaks(tracer: &Tracer, tetra: &Tetrahedralization, probes: &[DVec3], at: &[DVec3]) -> Leaks {
+    Leaks::of(&hidden_shares(tracer, tetra, probes, at))
+}
+
+/// For each EP of `at`, the part of its interpolation weight on probes whose segment to it
+/// crosses geometry ([`hidden_share`]). The segment's ends are left out by the BVH's self-hit
+/// offset (probes and EPs both lie in free space).
+pub fn hidden_shares(
+    tracer: &Tracer,
+    tetra: &Tetrahedralization,
+    probes: &[DVec3],
+    at: &[DVec3],
+) -> Vec<f64> {
     use rayon::prelude::*;
     let (scene, bvh) = (tracer.scene, tracer.bvh);
     let eps = bvh.epsilon();
     let weights = tetra.weights_batch(at);
-    let shares: Vec<f64> = at
-        .par_iter()
+    at.par_iter()
         .zip(&weights)
         .map(|(q, w)| {
             let o = scene.to_local(*q);
@@ -180,6 +189,5 @@ pub fn leaks(tracer: &Tracer, tetra: &Tetrahedralization, probes: &[DVec3], at: 
                 d > 2.0 * eps && bvh.occluded(o, to / d, d - eps)
             })
         })
-        .collect();
-    Leaks::of(&shares)
+        .collect()
 }

@@ -149,6 +149,8 @@ pub enum JobError {
 pub struct BakeOutput {
     pub layout: Layout,
     pub report: Option<Report>,
+    /// Each measuring EP's hidden weight (the leaks' per-point figures; empty without EPs).
+    pub hidden: Vec<f64>,
     /// The method's own result (kept indices into the free candidates, scores, order).
     pub placement: Placement,
 }
@@ -441,9 +443,11 @@ pub fn place(
     let kept_sh: Vec<_> = placement.kept.iter().map(|i| p.sh[*i as usize]).collect();
     let tetra = Tetrahedralization::new(&kept_pos, seed)?;
     let tetrahedralize_s = tt.elapsed().as_secs_f64();
+    let mut hidden = Vec::new();
     let report = p.eval.as_ref().map(|e| {
         let at = tetra.interpolate(&kept_sh, &e.positions);
-        let leaks = crate::job::eval_points::leaks(tracer, &tetra, &kept_pos, &e.positions);
+        hidden = crate::job::eval_points::hidden_shares(tracer, &tetra, &kept_pos, &e.positions);
+        let leaks = lpnn_core::eval::Leaks::of(&hidden);
         Report::new(metrics(&at, &e.reference), e.noise_floor()).with_leaks(leaks)
     });
     if let Some(r) = &report {
@@ -487,6 +491,7 @@ pub fn place(
     };
     let layout = Layout::new(&kept_pos, &kept_sh, &placement.scores, &tetra, provenance);
     Ok(BakeOutput {
+        hidden,
         layout,
         report,
         placement,

@@ -298,11 +298,13 @@ pub fn sweep_plot(rows: &[SweepRow], noise: f64, png: bool, scene: &str) -> Resu
 }
 
 /// A top-down (x right, z down) PNG of a layout: scene triangles in grey, probes coloured by
-/// score (blue low, red high), the scene's footprint scaled to fill the picture with its aspect
-/// kept, and, when a font is registered, a caption and a colour key.
+/// score (blue low, red high), the points in `leaking` (EPs that read light through walls) as
+/// black crosses, the scene's footprint scaled to fill the picture with its aspect kept, and,
+/// when a font is registered, a caption and a colour key.
 pub fn top_down(
     triangles: &[[glam::DVec3; 3]],
     layout: &Layout,
+    leaking: &[glam::DVec3],
     caption: Option<&str>,
 ) -> Result<Vec<u8>> {
     let err = |e| PlotError(format!("{e:?}"));
@@ -363,6 +365,16 @@ pub fn top_down(
             ))
             .map_err(err)?;
         }
+        for q in leaking {
+            let (x, y) = to(q.x, q.z);
+            for d in [(-4, -4, 4, 4), (-4, 4, 4, -4)] {
+                root.draw(&PathElement::new(
+                    [(x + d.0, y + d.1), (x + d.2, y + d.3)],
+                    BLACK.stroke_width(2),
+                ))
+                .map_err(err)?;
+            }
+        }
         if let Some(c) = caption {
             let font = ("sans-serif", 16).into_font();
             root.draw(&Text::new(c.to_string(), (10, 8), font.clone()))
@@ -383,8 +395,16 @@ pub fn top_down(
                 font.clone(),
             ))
             .map_err(err)?;
-            root.draw(&Text::new(format!("{smax:.3}"), (366, y), font))
+            root.draw(&Text::new(format!("{smax:.3}"), (366, y), font.clone()))
                 .map_err(err)?;
+            if !leaking.is_empty() {
+                root.draw(&Text::new(
+                    format!("x: {} EPs over half hidden", leaking.len()),
+                    (430, y),
+                    font,
+                ))
+                .map_err(err)?;
+            }
         }
         root.present().map_err(err)?;
     }
