@@ -41,7 +41,7 @@ fn leaf_ordered(bvh: &CwBvh, tris: &[Triangle]) -> Vec<Triangle> {
 fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene) {
     let bvh = SceneBvh::build(scene);
     let tris = lpnn_bake::bvh::obvhs_triangles(scene);
-    let aabbs: Vec<_> = tris.iter().map(|t| t.aabb()).collect();
+    let aabbs = lpnn_bake::bvh::triangle_aabbs(scene);
     let same_tree =
         obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(&binned_sah::build(&aabbs), 3, true, false);
     let same_tree_tris = leaf_ordered(&same_tree, &tris);

@@ -406,6 +406,19 @@ fn traversal_kernels_and_batches_agree_exactly() {
     }
 }
 
+/// Ray `i` of the exactness tests: from a uniform point of the scene's bounds, every other one
+/// axis-parallel (those graze walls lying on their boxes' faces), the rest uniform.
+fn grazing_ray(scene: &Scene, rng: &mut impl rand::Rng, i: usize) -> (Vec3, Vec3) {
+    let (lo, hi) = (scene.bounds_min, scene.bounds_max);
+    let o = lo + (hi - lo) * Vec3::new(rng.random(), rng.random(), rng.random());
+    let dir = if i.is_multiple_of(2) {
+        lpnn_core::sphere::random_unit_vector(rng)
+    } else {
+        [Vec3::X, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_X][i / 2 % 4]
+    };
+    (o, dir)
+}
+
 /// The traversal finds exactly the hit that testing every triangle finds (same triangle, same
 /// `t`, `u`, `v`): no box a ray touches is skipped, even where walls lie on box faces or the
 /// hit is a few centimetres from the origin.
@@ -428,18 +441,10 @@ fn traversal_finds_the_brute_force_hit_exactly() {
             .map(|(i, t)| PreparedTriangle::new(t[0].into(), t[1].into(), t[2].into(), i as u32))
             .collect();
         let mut rng = lpnn_core::rng::stream(12, 0, 0);
-        let (lo, hi) = (scene.bounds_min, scene.bounds_max);
-        let reach = lo.abs().max(hi.abs()).max_element();
         let mut n_hits = 0;
         for i in 0..n {
-            use rand::Rng;
-            let o = lo + (hi - lo) * Vec3::new(rng.random(), rng.random(), rng.random());
-            let dir = if i % 2 == 0 {
-                lpnn_core::sphere::random_unit_vector(&mut rng)
-            } else {
-                [Vec3::X, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_X][i / 2 % 4]
-            };
-            let ray = TraversalRay::new(o.into(), dir.into(), reach);
+            let (o, dir) = grazing_ray(&scene, &mut rng, i);
+            let ray = TraversalRay::new(o.into(), dir.into(), bvh.reach());
             let want = brute_force(&all, &ray, f32::INFINITY).map(|h| (h.t, h.triangle, h.u, h.v));
             let got = bvh
                 .closest_hit(o, dir, f32::INFINITY)
@@ -486,24 +491,15 @@ fn two_different_trees_give_the_same_hits() {
         };
         let mut stack = vec![(0u32, 0.0f32); stack_len(&ploc)];
         let mut rng = lpnn_core::rng::stream(11, 0, 0);
-        let (lo, hi) = (scene.bounds_min, scene.bounds_max);
         let mut n_hits = 0;
         for i in 0..20_000 {
-            use rand::Rng;
-            let o = lo + (hi - lo) * Vec3::new(rng.random(), rng.random(), rng.random());
-            // Half of them axis-parallel: they graze the walls' boxes.
-            let dir = if i % 2 == 0 {
-                lpnn_core::sphere::random_unit_vector(&mut rng)
-            } else {
-                [Vec3::X, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_X][i / 2 % 4]
-            };
+            let (o, dir) = grazing_ray(&scene, &mut rng, i);
             let r = Ray {
                 origin: o,
                 dir,
                 t_max: if i % 3 == 0 { 2.0 } else { f32::INFINITY },
             };
-            let reach = lo.abs().max(hi.abs()).max_element();
-            let ray = TraversalRay::new(o.into(), dir.into(), reach);
+            let ray = TraversalRay::new(o.into(), dir.into(), bvh.reach());
             let theirs = other
                 .closest(&ray, r.t_max, &mut stack)
                 .map(|h| (h.t, prepared[h.triangle as usize].original, h.u, h.v));

@@ -111,7 +111,8 @@ fn error_is_zero_for_the_reference_and_grows_as_probes_go() {
 /// tetrahedra stay on their own side, or a room without the wall, hide nothing.
 #[test]
 fn hidden_weight_is_measured_where_interpolation_crosses_a_wall() {
-    use lpnn_bake::job::eval_points::leaks;
+    use lpnn_bake::job::eval_points::hidden_shares;
+    use lpnn_core::eval::Leaks;
     use lpnn_core::tetra::Tetrahedralization;
     let room = |wall: bool| {
         let mut g = Gltf::new();
@@ -155,8 +156,8 @@ fn hidden_weight_is_measured_where_interpolation_crosses_a_wall() {
         let scene = import::load(&write(dir.path(), "room.glb", &room(wall))).unwrap();
         let bvh = SceneBvh::build(&scene);
         let tracer = Tracer::new(&scene, &bvh, &Sky::None);
-        let at_wall = leaks(&tracer, &tetra, &probes, &near);
-        let away = leaks(&tracer, &tetra, &probes, &far);
+        let at_wall = Leaks::of(&hidden_shares(&tracer, &tetra, &probes, &near));
+        let away = Leaks::of(&hidden_shares(&tracer, &tetra, &probes, &far));
         assert_eq!(away.mean_share, 0.0, "wall {wall}: {away:?}");
         if wall {
             // At x = -0.5 the corners at x = 1 carry a quarter of the weight, all hidden.

@@ -260,6 +260,12 @@ impl Metrics {
     }
 }
 
+/// The 95th percentile of sorted, non-empty figures (the smallest that 95% do not exceed).
+fn p95(sorted: &[f64]) -> f64 {
+    let n = sorted.len();
+    sorted[((n as f64 * 0.95).ceil() as usize).clamp(1, n) - 1]
+}
+
 /// Compares SH at the EPs (`layout[i]` against `reference[i]`).
 pub fn metrics(layout: &[Sh9Rgb], reference: &[Sh9Rgb]) -> Metrics {
     assert_eq!(layout.len(), reference.len(), "one reference per EP");
@@ -306,7 +312,7 @@ pub fn metrics(layout: &[Sh9Rgb], reference: &[Sh9Rgb]) -> Metrics {
         vvp21_luminance_percent: mean(Vvp21Weights::Luminance),
         vvp21_rgb_percent: mean(Vvp21Weights::Rgb),
         relative_rmse: if den > 0.0 { (num / den).sqrt() } else { 0.0 },
-        p95_percent: per_ep[((n as f64 * 0.95).ceil() as usize).clamp(1, n) - 1],
+        p95_percent: p95(&per_ep),
         max_percent: per_ep[n - 1],
     }
 }
@@ -336,9 +342,15 @@ impl Leaks {
         sorted.sort_by(f64::total_cmp);
         Leaks {
             mean_share: shares.iter().sum::<f64>() / n as f64,
-            p95_share: sorted[((n as f64 * 0.95).ceil() as usize).clamp(1, n) - 1],
-            above_half: shares.iter().filter(|s| **s > 0.5).count() as f64 / n as f64,
+            p95_share: p95(&sorted),
+            above_half: shares.iter().filter(|s| Leaks::over_half(**s)).count() as f64 / n as f64,
         }
+    }
+
+    /// Whether an EP with this hidden share reads more than half its light through walls (the
+    /// points [`Leaks::above_half`] counts).
+    pub fn over_half(share: f64) -> bool {
+        share > 0.5
     }
 }
 

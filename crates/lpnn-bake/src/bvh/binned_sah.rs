@@ -13,9 +13,10 @@
 //! the three axes are binned in one pass, and large ranges by several threads at once.
 //!
 //! The result is deterministic and independent of the number of threads: ties are broken by
-//! axis then bin, bins are counts and box unions (exact in any order), and every subtree writes a block of nodes whose place follows from its
-//! primitive count alone (a full binary tree over `m` primitives has `2m - 1` nodes), so the two
-//! halves of a large range can be built on two threads. Every leaf holds one primitive;
+//! axis then bin, bins are counts and box unions (exact in any order), and every subtree
+//! writes a block of nodes whose place follows from its primitive count alone (a full binary
+//! tree over `m` primitives has `2m - 1` nodes), so the two halves of a large range can be
+//! built on two threads. Every leaf holds one primitive;
 //! obvhs's converter collapses subtrees into CWBVH leaves of up to 3.
 
 use glam::{Vec3A, Vec4};
@@ -113,8 +114,7 @@ impl Extent {
     }
 
     fn of(refs: &[PrimRef]) -> Extent {
-        let fold = |e: Extent, r: &PrimRef| {
-            let mut e = e;
+        let fold = |mut e: Extent, r: &PrimRef| {
             e.add(r);
             e
         };
@@ -436,12 +436,7 @@ fn split_small(refs: &mut [PrimRef]) -> (usize, Extent, Extent) {
     }
     refs.copy_from_slice(&sorted[..n]);
     let (l, r) = refs.split_at(mid);
-    let ext = |refs: &[PrimRef]| {
-        let mut e = Extent::EMPTY;
-        refs.iter().for_each(|r| e.add(r));
-        e
-    };
-    (mid, ext(l), ext(r))
+    (mid, Extent::of(l), Extent::of(r))
 }
 
 #[cfg(test)]

@@ -33,7 +33,7 @@ pub struct SceneBvh {
     kernel: Kernel,
     interleave: bool,
     epsilon: f32,
-    /// The largest coordinate magnitude of the triangles (see [`TraversalRay::new`]).
+    /// See [`SceneBvh::reach`].
     reach: f32,
     /// The binary tree the wide one came from, kept only when a GPU will upload it.
     binary: Option<obvhs::bvh2::Bvh2>,
@@ -52,6 +52,31 @@ pub fn obvhs_triangles(scene: &Scene) -> Vec<Triangle> {
         .collect()
 }
 
+/// The bounds of the scene's triangles, in scene order (local frame): what the binned-SAH
+/// builder takes, for the CPU's tree and the GPU's alike.
+pub fn triangle_aabbs(scene: &Scene) -> Vec<Aabb> {
+    use rayon::prelude::*;
+    scene
+        .positions
+        .par_iter()
+        .map(|t| {
+            let [a, b, c] = t.map(Vec3A::from);
+            Aabb::new(a.min(b).min(c), a.max(b).max(c))
+        })
+        .collect()
+}
+
+/// The largest coordinate magnitude of the scene's bounds (see [`TraversalRay::new`]); 0 for an
+/// empty scene, whose bounds are infinite and which has no boxes to widen.
+fn reach(scene: &Scene) -> f32 {
+    let r = scene
+        .bounds_min
+        .abs()
+        .max(scene.bounds_max.abs())
+        .max_element();
+    if r.is_finite() { r } else { 0.0 }
+}
+
 impl SceneBvh {
     /// Builds the BVH. The importer refuses scenes beyond [`crate::scene::MAX_TRIANGLES`].
     pub fn build(scene: &Scene) -> SceneBvh {
@@ -67,15 +92,7 @@ impl SceneBvh {
 
     fn build_with(scene: &Scene, keep_binary: bool) -> SceneBvh {
         use rayon::prelude::*;
-        let aabbs: Vec<Aabb> = scene
-            .positions
-            .par_iter()
-            .map(|t| {
-                let [a, b, c] = t.map(Vec3A::from);
-                Aabb::new(a.min(b).min(c), a.max(b).max(c))
-            })
-            .collect();
-        let bvh2 = binned_sah::build(&aabbs);
+        let bvh2 = binned_sah::build(&triangle_aabbs(scene));
         // obvhs's octant ordering of the children is a quarter of the collapse, but without it
         // rays traversed 3 to 4% slower on `cornell_box.glb` (occlusion does not sort).
         let bvh = obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(&bvh2, 3, true, false);
@@ -95,16 +112,7 @@ impl SceneBvh {
             tris,
             kernel: Kernel::Auto,
             epsilon: 1e-5 * extent.max(1.0),
-            // An empty scene's bounds are infinite; it has no boxes to widen.
-            reach: Some(
-                scene
-                    .bounds_min
-                    .abs()
-                    .max(scene.bounds_max.abs())
-                    .max_element(),
-            )
-            .filter(|r| r.is_finite())
-            .unwrap_or(0.0),
+            reach: reach(scene),
             binary: keep_binary.then_some(bvh2),
         }
     }
@@ -171,6 +179,12 @@ impl SceneBvh {
     #[cfg_attr(not(feature = "gpu"), allow(dead_code))]
     pub(crate) fn wide_tree(&self) -> (&CwBvh, &[PreparedTriangle]) {
         (&self.bvh, &self.tris)
+    }
+
+    /// What [`TraversalRay::new`] takes for this tree: the largest coordinate magnitude of
+    /// its triangles.
+    pub fn reach(&self) -> f32 {
+        self.reach
     }
 
     /// Offset for ray origins leaving a surface, metres (scaled with the scene's size).

@@ -88,27 +88,21 @@ pub fn brute_force(
     ray: &TraversalRay,
     t_max: f32,
 ) -> Option<TriangleHit> {
-    let mut best: Option<TriangleHit> = None;
+    let mut best = TriangleHit::none(t_max);
     for (k, tri) in triangles.iter().enumerate() {
         let Some((t, u, v)) = tri.intersect(ray.origin, ray.dir) else {
             continue;
         };
-        let closer = match best {
-            None => t <= t_max,
-            Some(b) => {
-                t < b.t || (t == b.t && tri.original < triangles[b.triangle as usize].original)
-            }
-        };
-        if closer {
-            best = Some(TriangleHit {
+        if best.beaten_by(t, tri.original, triangles) {
+            best = TriangleHit {
                 t,
                 triangle: k as u32,
                 u,
                 v,
-            });
+            };
         }
     }
-    best
+    best.found()
 }
 
 /// A ray with what every node test needs precomputed.
@@ -164,6 +158,35 @@ pub struct TriangleHit {
     pub triangle: u32,
     pub u: f32,
     pub v: f32,
+}
+
+impl TriangleHit {
+    /// No hit yet: `triangle` is `u32::MAX` and `t` the limit, `t_max`.
+    const fn none(t_max: f32) -> TriangleHit {
+        TriangleHit {
+            t: t_max,
+            triangle: u32::MAX,
+            u: 0.0,
+            v: 0.0,
+        }
+    }
+
+    /// The hit, unless there is none.
+    fn found(self) -> Option<TriangleHit> {
+        (self.triangle != u32::MAX).then_some(self)
+    }
+
+    /// Whether a crossing at `t` of the triangle with scene index `original` is the closer
+    /// hit (`self`'s triangle indexes `triangles`). Within the limit, a first hit may lie on
+    /// it; a tie (an edge shared by two triangles) goes to the lower scene index, so the hit
+    /// is the same whatever tree holds the triangles.
+    #[inline(always)]
+    fn beaten_by(&self, t: f32, original: u32, triangles: &[PreparedTriangle]) -> bool {
+        t < self.t
+            || (t == self.t
+                && (self.triangle == u32::MAX
+                    || original < triangles[self.triangle as usize].original))
+    }
 }
 
 /// A node's child planes for this ray, near and far per axis, and how they turn into
@@ -320,12 +343,7 @@ struct Lane {
 impl Lane {
     const IDLE: Lane = Lane {
         ray: usize::MAX,
-        best: TriangleHit {
-            t: 0.0,
-            triangle: u32::MAX,
-            u: 0.0,
-            v: 0.0,
-        },
+        best: TriangleHit::none(0.0),
         sp: 0,
         next: None,
     };
@@ -333,19 +351,14 @@ impl Lane {
     fn start(ray: usize, t_max: f32) -> Lane {
         Lane {
             ray,
-            best: TriangleHit {
-                t: t_max,
-                triangle: u32::MAX,
-                u: 0.0,
-                v: 0.0,
-            },
+            best: TriangleHit::none(t_max),
             sp: 0,
             next: Some((0, 0.0)),
         }
     }
 
     fn hit(&self) -> Option<TriangleHit> {
-        (self.best.triangle != u32::MAX).then_some(self.best)
+        self.best.found()
     }
 
     /// Visits one stack entry. Returns true when the traversal is over: the stack is empty,
@@ -380,15 +393,10 @@ impl Lane {
                     continue;
                 };
                 let triangle = (first + k) as u32;
-                // A tie (an edge shared by two triangles) goes to the lower scene index, so
-                // the hit is the same whatever tree holds the triangles.
                 let closer = if ANY {
                     t < t_max
                 } else {
-                    t < self.best.t
-                        || (t == self.best.t
-                            && (self.best.triangle == u32::MAX
-                                || tri.original < tris[self.best.triangle as usize].original))
+                    self.best.beaten_by(t, tri.original, tris)
                 };
                 if closer {
                     self.best = TriangleHit { t, triangle, u, v };

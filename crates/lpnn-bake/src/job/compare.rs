@@ -268,7 +268,7 @@ pub fn compare(
             e.positions
                 .iter()
                 .zip(&placed.output.hidden)
-                .filter(|(_, h)| **h > 0.5)
+                .filter(|(_, h)| lpnn_core::eval::Leaks::over_half(**h))
                 .map(|(q, _)| *q)
                 .collect()
         });

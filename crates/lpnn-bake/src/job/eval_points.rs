@@ -155,14 +155,22 @@ pub fn evaluate(
     seed: u64,
 ) -> Result<Report, TetraError> {
     let tetra = Tetrahedralization::new(positions, seed)?;
-    let at = tetra.interpolate(sh, &eps.positions);
-    let report = Report::new(metrics(&at, &eps.reference), eps.noise_floor());
-    Ok(report.with_leaks(leaks(tracer, &tetra, positions, &eps.positions)))
+    Ok(measure(tracer, &tetra, positions, sh, eps).0)
 }
 
-/// Light through walls at the EPs `at` ([`Leaks`]), from their [`hidden_shares`].
-pub fn leaks(tracer: &Tracer, tetra: &Tetrahedralization, probes: &[DVec3], at: &[DVec3]) -> Leaks {
-    Leaks::of(&hidden_shares(tracer, tetra, probes, at))
+/// The report at the EPs of probes (`positions`, `sh`) already tetrahedralized, leaks
+/// included, and each EP's hidden weight ([`hidden_shares`]).
+pub fn measure(
+    tracer: &Tracer,
+    tetra: &Tetrahedralization,
+    positions: &[DVec3],
+    sh: &[Sh9Rgb],
+    eps: &EvalPoints,
+) -> (Report, Vec<f64>) {
+    let at = tetra.interpolate(sh, &eps.positions);
+    let hidden = hidden_shares(tracer, tetra, positions, &eps.positions);
+    let report = Report::new(metrics(&at, &eps.reference), eps.noise_floor());
+    (report.with_leaks(Leaks::of(&hidden)), hidden)
 }
 
 /// For each EP of `at`, the part of its interpolation weight on probes whose segment to it
@@ -182,7 +190,7 @@ pub fn hidden_shares(
         .zip(&weights)
         .map(|(q, w)| {
             let o = scene.to_local(*q);
-            let read: Vec<(u32, f64)> = w.indices.iter().copied().zip(w.weights).collect();
+            let read: [(u32, f64); 4] = std::array::from_fn(|k| (w.indices[k], w.weights[k]));
             hidden_share(&read, |i| {
                 let to = scene.to_local(probes[i as usize]) - o;
                 let d = to.length();

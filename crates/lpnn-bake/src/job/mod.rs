@@ -443,13 +443,13 @@ pub fn place(
     let kept_sh: Vec<_> = placement.kept.iter().map(|i| p.sh[*i as usize]).collect();
     let tetra = Tetrahedralization::new(&kept_pos, seed)?;
     let tetrahedralize_s = tt.elapsed().as_secs_f64();
-    let mut hidden = Vec::new();
-    let report = p.eval.as_ref().map(|e| {
-        let at = tetra.interpolate(&kept_sh, &e.positions);
-        hidden = crate::job::eval_points::hidden_shares(tracer, &tetra, &kept_pos, &e.positions);
-        let leaks = lpnn_core::eval::Leaks::of(&hidden);
-        Report::new(metrics(&at, &e.reference), e.noise_floor()).with_leaks(leaks)
-    });
+    let (report, hidden) = match &p.eval {
+        Some(e) => {
+            let (r, h) = crate::job::eval_points::measure(tracer, &tetra, &kept_pos, &kept_sh, e);
+            (Some(r), h)
+        }
+        None => (None, Vec::new()),
+    };
     if let Some(r) = &report {
         check_report(r)?;
     }

@@ -144,8 +144,7 @@ impl SceneArrays {
         let bvh2 = match tracer.bvh.binary() {
             Some(b) => b,
             None => {
-                let aabbs: Vec<_> = tris.iter().map(|t| t.aabb()).collect();
-                built = binned_sah::build(&aabbs);
+                built = binned_sah::build(&crate::bvh::triangle_aabbs(scene));
                 &built
             }
         };
