@@ -278,3 +278,159 @@ pub fn shadow_room() -> Gltf {
     );
     g
 }
+
+impl MeshData {
+    /// Adds the mesh to `g` on a root node named `name` with `material`.
+    pub fn add_named(&self, g: &mut Gltf, material: usize, name: &str) -> usize {
+        let m = g.mesh(&self.positions, Some(&self.indices), Some(material), 4);
+        let n = g.node(json!({"mesh": m, "name": name}));
+        g.root(n);
+        n
+    }
+
+    /// A table: a `top` x `top` m top 0.05 m thick at `height`, on four 0.06 m legs, standing
+    /// at `at` (the centre of its footprint, on the floor).
+    pub fn table(&mut self, at: Vec3, top: f32, height: f32) {
+        let h = top / 2.0;
+        self.cuboid(
+            at + Vec3::new(-h, height - 0.05, -h),
+            at + Vec3::new(h, height, h),
+            false,
+            1,
+        );
+        for (sx, sz) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)] {
+            let c = at + Vec3::new(sx * (h - 0.05), 0.0, sz * (h - 0.05));
+            self.cuboid(
+                c - Vec3::new(0.03, 0.0, 0.03),
+                c + Vec3::new(0.03, height - 0.05, 0.03),
+                false,
+                1,
+            );
+        }
+    }
+}
+
+/// Lamp colours, one per room or storey, different enough that light through a wall shows.
+const LAMPS: [[f32; 3]; 4] = [
+    [1.0, 0.25, 0.15],
+    [0.2, 0.45, 1.0],
+    [0.3, 1.0, 0.35],
+    [1.0, 0.85, 0.3],
+];
+
+/// Thin walls between rooms lit differently: `rooms` rooms of 6 x `height` x 6 m in a row along +x,
+/// each shut off from the next by a solid wall `wall` m thick (0.1 to 0.2 m is what leaks in
+/// engines), one table per room, and each room's own point light (red, blue, green, amber in
+/// turn) at 2.2 m. Every face is cut `n` x `n`, so the triangle count is set by `n`
+/// (about `(20 + 50 rooms) n²`).
+pub fn thin_walls(rooms: u32, wall: f32, height: f32, n: u32) -> Gltf {
+    let rooms = rooms.max(1);
+    let (room, h) = (6.0f32, height);
+    let mut g = Gltf::new();
+    let white = g.material([0.7, 0.7, 0.7], [0.0; 3], None, false);
+    let wood = g.material([0.45, 0.3, 0.15], [0.0; 3], None, false);
+    let length = rooms as f32 * room + (rooms - 1) as f32 * wall;
+    let mut shell = MeshData::default();
+    shell.cuboid(Vec3::ZERO, Vec3::new(length, h, room), true, 4 * n);
+    for k in 1..rooms {
+        let x = k as f32 * room + (k - 1) as f32 * wall;
+        shell.cuboid(
+            Vec3::new(x, 0.0, 0.0),
+            Vec3::new(x + wall, h, room),
+            false,
+            4 * n,
+        );
+    }
+    shell.add_to(&mut g, white);
+    let mut tables = MeshData::default();
+    for k in 0..rooms {
+        let x0 = k as f32 * (room + wall);
+        tables.table(Vec3::new(x0 + 2.0, 0.0, 3.5), 1.2, 0.75);
+        let c = LAMPS[k as usize % LAMPS.len()];
+        g.light(
+            json!({"type": "point", "color": c, "intensity": 300.0}),
+            json!({"translation": [x0 + room / 2.0 + 0.7, 2.2, room / 2.0 - 0.8]}),
+        );
+    }
+    tables.add_to(&mut g, wood);
+    g
+}
+
+/// A multi-storey building: `storeys` storeys of `height` m in a closed 20 x 12 m shell, each floor a
+/// 0.2 m slab with a 4 x 4 m stairwell opening at one end (the storeys see each other only
+/// through it), two tables and two point lights per storey in the storey's colour. Every face
+/// is cut `n` x `n`. With `navmesh`, a node named `NavMesh` holds an open mesh 2 cm above every
+/// floor (the stairwell openings left out): what `--reach mesh=NavMesh` reads.
+pub fn storeys(storeys: u32, height: f32, n: u32, navmesh: bool) -> Gltf {
+    let storeys = storeys.max(1);
+    let (w, d, h, slab) = (20.0f32, 12.0f32, height, 0.2f32);
+    let well = (w - 4.0, d - 4.0); // the opening's min corner in x, z
+    let mut g = Gltf::new();
+    let white = g.material([0.7, 0.68, 0.65], [0.0; 3], None, false);
+    let wood = g.material([0.45, 0.3, 0.15], [0.0; 3], None, false);
+    let nav = g.material([0.0, 1.0, 0.0], [0.0; 3], None, true);
+    let top = storeys as f32 * h;
+    let mut shell = MeshData::default();
+    shell.cuboid(Vec3::ZERO, Vec3::new(w, top, d), true, 4 * n);
+    let mut walk = MeshData::default();
+    let mut props = MeshData::default();
+    for k in 0..storeys {
+        let y = k as f32 * h;
+        // The floor of storey k > 0: a slab around the opening, in two cuboids.
+        let floor = if k == 0 { 0.0 } else { y };
+        if k > 0 {
+            shell.cuboid(
+                Vec3::new(0.0, y - slab, 0.0),
+                Vec3::new(well.0, y, d),
+                false,
+                2 * n,
+            );
+            shell.cuboid(
+                Vec3::new(well.0, y - slab, 0.0),
+                Vec3::new(w, y, well.1),
+                false,
+                n,
+            );
+        }
+        let lift = Vec3::new(0.0, floor + 0.02, 0.0);
+        walk.quad(
+            lift,
+            Vec3::new(0.0, 0.0, d),
+            Vec3::new(well.0, 0.0, 0.0),
+            2 * n,
+            n,
+        );
+        if k == 0 {
+            walk.quad(
+                lift + Vec3::new(well.0, 0.0, 0.0),
+                Vec3::new(0.0, 0.0, d),
+                Vec3::new(w - well.0, 0.0, 0.0),
+                n,
+                n,
+            );
+        } else {
+            walk.quad(
+                lift + Vec3::new(well.0, 0.0, 0.0),
+                Vec3::new(0.0, 0.0, well.1),
+                Vec3::new(w - well.0, 0.0, 0.0),
+                n,
+                n,
+            );
+        }
+        let c = LAMPS[k as usize % LAMPS.len()];
+        for x in [4.0f32, 11.0] {
+            g.light(
+                json!({"type": "point", "color": c, "intensity": 400.0}),
+                json!({"translation": [x, floor + h - 0.6, d / 2.0]}),
+            );
+        }
+        props.table(Vec3::new(3.0, floor, 3.0), 1.2, 0.75);
+        props.table(Vec3::new(9.0, floor, 8.0), 1.6, 0.75);
+    }
+    shell.add_to(&mut g, white);
+    props.add_to(&mut g, wood);
+    if navmesh {
+        walk.add_named(&mut g, nav, "NavMesh");
+    }
+    g
+}

@@ -306,6 +306,20 @@ fn layouts_validate_against_the_schema() {
         bad["probes"][0]["sh"] = json!([0.0]);
         assert!(!validator.is_valid(&bad));
     }
+    // A layout of a reach region records it, and validates.
+    let mut j = job("uniform", JobTarget::Rt(0.5));
+    j.job.chain.reach = lpnn_core::reach::Reach::Walkable(lpnn_core::reach::Band {
+        low: 0.1,
+        high: 1.0,
+    });
+    let out = run(&scene, &bvh, &j).unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.layout.to_json()).unwrap();
+    assert_eq!(v["provenance"]["reach"]["mode"], "walkable");
+    let errors: Vec<String> = validator.iter_errors(&v).map(|e| e.to_string()).collect();
+    assert!(errors.is_empty(), "walkable: {errors:?}");
+    let mut bad = v.clone();
+    bad["provenance"]["reach"]["mode"] = json!("anywhere");
+    assert!(!validator.is_valid(&bad));
 }
 
 #[test]

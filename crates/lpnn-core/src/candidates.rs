@@ -140,6 +140,9 @@ pub enum CandidateClass {
     /// `I / d²`, holds only within centimetres of the lamp, and a probe there lights everything
     /// interpolated from it. Left out.
     AtLight,
+    /// Free, but outside the region the run's reach names (`lpnn_core::reach`): never baked
+    /// or placed.
+    Unreachable,
 }
 
 /// How many candidates fell in each class.
@@ -154,6 +157,14 @@ pub struct ClassCounts {
     /// Absent from files written before the class existed.
     #[serde(default)]
     pub at_light: usize,
+    /// Absent from files written before the class existed, and from runs of the whole
+    /// volume (where it is always 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub unreachable: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 impl ClassCounts {
@@ -165,6 +176,7 @@ impl ClassCounts {
             inside_geometry: count(CandidateClass::InsideGeometry),
             enclosed: count(CandidateClass::Enclosed),
             at_light: count(CandidateClass::AtLight),
+            unreachable: count(CandidateClass::Unreachable),
         }
     }
 }

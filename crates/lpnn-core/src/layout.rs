@@ -107,6 +107,10 @@ pub struct Provenance {
     pub seed: u64,
     pub candidates: usize,
     pub free_candidates: usize,
+    /// Where the player goes, when not the whole volume: the region and the free candidates
+    /// it left out (`free_candidates` counts those inside only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reach: Option<crate::reach::ReachRecord>,
     pub samples: u32,
     pub bounces: u32,
     pub timings: StageTimes,

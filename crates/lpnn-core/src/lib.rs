@@ -35,6 +35,7 @@ pub mod neighbors;
 pub mod placement;
 pub mod progress;
 pub mod ray;
+pub mod reach;
 pub mod rng;
 pub mod sampler;
 pub mod select;

@@ -14,6 +14,7 @@
 //! ```
 
 pub mod classify;
+pub mod reach;
 
 use crate::backend::BakeBackend;
 use crate::chain::classify::{ClassifySettings, at_lights, classify};
@@ -45,6 +46,9 @@ pub struct ChainSettings {
     /// Bake a scene whose free candidates all receive no light (refused by default: every
     /// probe would be zero and every error would read 0%).
     pub allow_unlit: bool,
+    /// Which free candidates count ([`lpnn_core::reach`]); those outside are
+    /// [`CandidateClass::Unreachable`], never baked.
+    pub reach: lpnn_core::reach::Reach,
 }
 
 impl Default for ChainSettings {
@@ -58,6 +62,7 @@ impl Default for ChainSettings {
             features: FeatureParams::default(),
             skip_features: false,
             allow_unlit: false,
+            reach: lpnn_core::reach::Reach::Volume,
         }
     }
 }
@@ -85,6 +90,9 @@ impl ChainSettings {
                 )));
             }
         }
+        self.reach
+            .check()
+            .map_err(|e| ChainError::Reach(e.into()))?;
         let c = self.classify.light_clearance;
         if !(c.is_finite() && c >= 0.0) {
             return Err(ChainError::LightClearance(c));
@@ -163,6 +171,12 @@ pub enum ChainError {
         .position.x, .position.y, .position.z
     )]
     NotFinite { index: usize, position: DVec3 },
+    #[error("reach")]
+    Reach(#[from] reach::ReachError),
+    #[error(
+        "no free candidate of the {free} lies in the reach region ({reach}); check the region, or use a finer spacing"
+    )]
+    NothingReachable { free: usize, reach: String },
     #[error(transparent)]
     Backend(#[from] crate::backend::BakeError),
     #[error(transparent)]
@@ -361,6 +375,8 @@ pub fn bake_candidates(
     };
     let lattice = Lattice::new(lo, hi, settings.density)?;
     let points = lattice.positions();
+    // The region is checked (a band, a walkable surface, the region mesh) before any ray.
+    let region = reach::Region::new(scene, tracer.bvh, settings.reach)?;
 
     let t = Instant::now();
     progress.check()?;
@@ -384,17 +400,31 @@ pub fn bake_candidates(
             *c = CandidateClass::AtLight;
         }
     }
+    // Outside the reach is decided on what would be baked: those are never baked.
+    if !settings.reach.is_volume() {
+        let open: Vec<usize> = (0..points.len())
+            .filter(|i| matches!(classes[*i], CandidateClass::Free | CandidateClass::Enclosed))
+            .collect();
+        let at: Vec<Vec3> = open.iter().map(|i| points[*i]).collect();
+        let inside = region.candidates(&at, lattice.spacing);
+        for (i, inside) in open.iter().zip(&inside) {
+            if !inside {
+                classes[*i] = CandidateClass::Unreachable;
+            }
+        }
+        if !inside.iter().any(|b| *b) {
+            return Err(ChainError::NothingReachable {
+                free: open.len(),
+                reach: settings.reach.to_string(),
+            });
+        }
+    }
     drop(bar);
     let classify_s = t.elapsed().as_secs_f64();
 
     // Suspected pockets are baked with the free candidates and decided after.
     let baked_ids: Vec<usize> = (0..points.len())
-        .filter(|i| {
-            !matches!(
-                classes[*i],
-                CandidateClass::InsideGeometry | CandidateClass::AtLight
-            )
-        })
+        .filter(|i| matches!(classes[*i], CandidateClass::Free | CandidateClass::Enclosed))
         .collect();
     let free_points: Vec<Vec3> = baked_ids.iter().map(|i| points[*i]).collect();
     let t = Instant::now();

@@ -324,6 +324,17 @@ impl std::fmt::Display for BakeRun {
             out.layout.tetrahedra.len(),
             out.layout.kind
         )?;
+        if let Some(r) = &p.reach {
+            writeln!(
+                f,
+                "reach {}: {} free candidates outside it left out",
+                match &r.node {
+                    Some(n) => format!("mesh={n}"),
+                    None => r.reach.to_string(),
+                },
+                r.unreachable_candidates
+            )?;
+        }
         write!(
             f,
             "import {:.2}s, bvh {:.2}s, classify {:.2}s, radiance {:.2}s, features {:.2}s, eval points {:.2}s, placement {:.3}s, tetrahedra {:.3}s, total {:.2}s",

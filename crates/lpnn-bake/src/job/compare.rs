@@ -255,6 +255,12 @@ pub fn compare(
         seed: job.seed,
         bake_s,
     };
+    // The reach region, where it is not the whole volume: its free candidates.
+    let region: Vec<DVec3> = if p.chain.reach.is_volume() {
+        Vec::new()
+    } else {
+        p.positions.clone()
+    };
     study(&tracer, &p, &s, |placed| {
         let name = placed.method.name();
         let caption = format!(
@@ -274,6 +280,7 @@ pub fn compare(
         });
         match plots::top_down(
             &triangles,
+            &region,
             &placed.output.layout,
             &leaking,
             settings.png.then_some(caption.as_str()),

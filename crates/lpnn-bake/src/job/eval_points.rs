@@ -34,6 +34,9 @@ pub struct EvalSettings {
     /// Measure even where every reference is zero (no light reaches the EPs: refused by
     /// default, since every error would read 0%).
     pub allow_unlit: bool,
+    /// Where EPs may lie besides free space ([`lpnn_core::reach`]): the error is the error
+    /// where the player is.
+    pub reach: lpnn_core::reach::Reach,
 }
 
 /// The most evaluation points a run takes (2^20; each bakes a reference and a re-bake, and
@@ -65,6 +68,9 @@ impl EvalSettings {
                 max: MAX_EPS,
             });
         }
+        self.reach
+            .check()
+            .map_err(|e| crate::chain::ChainError::Reach(e.into()))?;
         crate::chain::check_samples(self.ref_samples, "reference")?;
         crate::chain::check_bounces(self.bounces)
     }
@@ -80,6 +86,7 @@ impl Default for EvalSettings {
             seed: 0,
             classify: ClassifySettings::default(),
             allow_unlit: false,
+            reach: lpnn_core::reach::Reach::Volume,
         }
     }
 }
@@ -100,7 +107,8 @@ impl EvalPoints {
     }
 }
 
-/// Places EPs in the free space of the world box `[lo, hi]` and bakes them twice.
+/// Places EPs in the free space of the world box `[lo, hi]`, within the settings' reach, and
+/// bakes them twice.
 pub fn bake_eval_points(
     tracer: &Tracer,
     backend: &dyn BakeBackend,
@@ -112,6 +120,7 @@ pub fn bake_eval_points(
     progress.check()?;
     let scene = tracer.scene;
     let bvh: &SceneBvh = tracer.bvh;
+    let region = crate::chain::reach::Region::new(scene, bvh, settings.reach)?;
     let positions = best_candidate_eps(
         lo,
         hi,
@@ -119,8 +128,11 @@ pub fn bake_eval_points(
         settings.candidates,
         settings.seed,
         |p, id| {
-            classify_point(bvh, scene.to_local(p), &settings.classify, EP_STREAMS + id)
-                == CandidateClass::Free
+            // The region's two rays before the classification's 64.
+            let p = scene.to_local(p);
+            region.contains(p)
+                && classify_point(bvh, p, &settings.classify, EP_STREAMS + id)
+                    == CandidateClass::Free
         },
     );
     let local: Vec<_> = positions.iter().map(|p| scene.to_local(*p)).collect();

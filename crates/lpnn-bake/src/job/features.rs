@@ -101,6 +101,13 @@ impl std::fmt::Display for FeaturesRun {
             c.enclosed,
             c.at_light
         )?;
+        if c.unreachable > 0 {
+            writeln!(
+                f,
+                "{} free candidates lie outside the reach region (left out, not baked)",
+                c.unreachable
+            )?;
+        }
         if s.skipped_point_line_primitives + s.skipped_degenerate_triangles > 0 {
             writeln!(
                 f,

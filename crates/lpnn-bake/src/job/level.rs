@@ -42,6 +42,9 @@ pub struct SceneSource {
     pub import: ImportOptions,
     /// Bake a scene with no light at all instead of refusing it.
     pub allow_unlit: bool,
+    /// The name of the nodes whose mesh marks the reach region (`--reach mesh=NAME`): taken
+    /// out of the geometry at load ([`Scene::take_region`]).
+    pub region: Option<String>,
 }
 
 /// Why a level cannot be loaded.
@@ -60,6 +63,8 @@ pub enum LevelError {
         #[source]
         source: ChainError,
     },
+    #[error(transparent)]
+    Region(#[from] crate::scene::RegionError),
     #[error(transparent)]
     Cancelled(#[from] lpnn_core::progress::Cancelled),
 }
@@ -152,7 +157,10 @@ impl SceneSource {
         let t0 = Instant::now();
         let stage = progress.start("import", None);
         let sky = self.load_sky()?;
-        let scene = load_with(&self.scene, self.import)?;
+        let mut scene = load_with(&self.scene, self.import)?;
+        if let Some(name) = &self.region {
+            scene.take_region(name)?;
+        }
         drop(stage);
         check_lit(&scene, &sky, self.allow_unlit).map_err(|source| LevelError::Unlit {
             scene: self.scene.clone(),

@@ -355,8 +355,8 @@ pub fn prepare<'a>(
     })
 }
 
-/// EPs with `settings` (their seed `seed`, the chain's bounces) in the box of `set`'s lattice
-/// (half a spacing past its outer candidates), baked: what [`prepare`] measures and drives
+/// EPs with `settings` (their seed `seed`, the chain's bounces and reach) in the box of `set`'s
+/// lattice (half a spacing past its outer candidates), baked: what [`prepare`] measures and drives
 /// methods with, public so that a study can measure at references of its own sample count.
 pub fn lattice_eval_points(
     tracer: &Tracer,
@@ -373,6 +373,7 @@ pub fn lattice_eval_points(
     let es = EvalSettings {
         seed,
         bounces: chain.radiance.bounces,
+        reach: chain.reach,
         ..*settings
     };
     es.check()?;
@@ -467,6 +468,11 @@ pub fn place(
         seed,
         candidates: set.counts.total,
         free_candidates: set.counts.free,
+        reach: (!p.chain.reach.is_volume()).then(|| lpnn_core::reach::ReachRecord {
+            reach: p.chain.reach,
+            node: tracer.scene.region.as_ref().map(|r| r.name.clone()),
+            unreachable_candidates: set.counts.unreachable,
+        }),
         samples: p.chain.radiance.samples,
         bounces: p.chain.radiance.bounces,
         timings: StageTimes {

@@ -12,6 +12,7 @@ use crate::job::level::{SceneSource, SkySource};
 use crate::scene::import::ImportOptions;
 use glam::DVec3;
 use lpnn_core::candidates::Density;
+use lpnn_core::reach::ReachSpec;
 use std::path::PathBuf;
 
 /// The `samples` limit, as clap's range takes it.
@@ -79,6 +80,19 @@ pub struct SceneOptions {
     /// Read buffer and image URIs that leave the scene's folder (refused by default).
     #[cfg_attr(feature = "clap", arg(long))]
     pub allow_outside_uris: bool,
+    /// Where the player goes: `volume` (all free space), `walkable[=H0,H1]` (H0 to H1 m above
+    /// surfaces facing up within 45 degrees; default 0.1,2.5) or `mesh=NODE` (the inside of a
+    /// closed mesh, or the band above an open one such as a navigation mesh; the node is not
+    /// geometry). Candidates outside are not baked, and the error is measured inside.
+    #[cfg_attr(feature = "clap", arg(long, default_value = "volume", value_parser = parse_reach))]
+    pub reach: ReachSpec,
+}
+
+/// A `--reach` value, or what it should look like.
+#[cfg(feature = "clap")]
+fn parse_reach(s: &str) -> Result<ReachSpec, String> {
+    s.parse()
+        .map_err(|e: lpnn_core::reach::ReachError| e.to_string())
 }
 
 /// A seed: any whole number from 0 to 2^64 - 1, said so when it is not one.
@@ -105,6 +119,7 @@ impl SceneOptions {
                 allow_outside_folder: self.allow_outside_uris,
             },
             allow_unlit: self.allow_unlit,
+            region: self.reach.node.clone(),
         })
     }
 }
@@ -148,6 +163,7 @@ impl LatticeOptions {
         settings.radiance.samples = self.samples;
         settings.radiance.bounces = scene.bounces.unwrap_or(2);
         settings.allow_unlit = scene.allow_unlit;
+        settings.reach = scene.reach.reach;
         settings.density = match (self.spacing, self.resolution) {
             (Some(sp), _) => Density::Spacing(sp),
             (None, r) => Density::Resolution(r.unwrap_or(16)),
@@ -201,6 +217,7 @@ impl EvalOptions {
             eps: self.eps,
             ref_samples: self.ref_samples.unwrap_or(base.ref_samples),
             allow_unlit: scene.allow_unlit,
+            reach: scene.reach.reach,
             ..base
         };
         settings.check().map_err(|source| OptionError::Eval {

@@ -297,16 +297,45 @@ pub fn sweep_plot(rows: &[SweepRow], noise: f64, png: bool, scene: &str) -> Resu
     )
 }
 
-/// A top-down (x right, z down) PNG of a layout: scene triangles in grey, probes coloured by
-/// score (blue low, red high), the points in `leaking` (EPs that read light through walls) as
-/// black crosses, the scene's footprint scaled to fill the picture with its aspect kept, and,
-/// when a font is registered, a caption and a colour key.
+/// A top-down (x right, z down) PNG of a layout: scene triangles in grey, the `region`'s
+/// candidates (the free candidates of a reach other than the whole volume; empty for it) as
+/// pale green squares, probes coloured by score (blue low, red high), the points in `leaking`
+/// (EPs that read light through walls) as black crosses, the scene's footprint scaled to fill
+/// the picture with its aspect kept, and, when a font is registered, a caption and a colour
+/// key.
 pub fn top_down(
     triangles: &[[glam::DVec3; 3]],
+    region: &[glam::DVec3],
     layout: &Layout,
     leaking: &[glam::DVec3],
     caption: Option<&str>,
 ) -> Result<Vec<u8>> {
+    plan(View::TopDown, triangles, region, layout, leaking, caption)
+}
+
+/// Which way a [`plan`] looks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum View {
+    /// From above: x right, z down.
+    TopDown,
+    /// From the front (looking along −z): x right, y up. Shows a height band.
+    Side,
+}
+
+/// [`top_down`], or the same picture seen from the side ([`View::Side`]).
+pub fn plan(
+    view: View,
+    triangles: &[[glam::DVec3; 3]],
+    region: &[glam::DVec3],
+    layout: &Layout,
+    leaking: &[glam::DVec3],
+    caption: Option<&str>,
+) -> Result<Vec<u8>> {
+    // Picture coordinates: right, down.
+    let flat = |p: glam::DVec3| match view {
+        View::TopDown => glam::DVec2::new(p.x, p.z),
+        View::Side => glam::DVec2::new(p.x, -p.y),
+    };
     let err = |e| PlotError(format!("{e:?}"));
     let (w, h) = (640u32, 640u32);
     let mut rgb = vec![0u8; (w * h * 3) as usize];
@@ -317,13 +346,14 @@ pub fn top_down(
         let mut hi = glam::DVec2::splat(f64::NEG_INFINITY);
         for t in triangles {
             for p in t {
-                lo = lo.min(glam::DVec2::new(p.x, p.z));
-                hi = hi.max(glam::DVec2::new(p.x, p.z));
+                lo = lo.min(flat(*p));
+                hi = hi.max(flat(*p));
             }
         }
+        let probe = |p: &lpnn_core::layout::Probe| flat(glam::DVec3::from_array(p.position));
         for p in &layout.probes {
-            lo = lo.min(glam::DVec2::new(p.position[0], p.position[2]));
-            hi = hi.max(glam::DVec2::new(p.position[0], p.position[2]));
+            lo = lo.min(probe(p));
+            hi = hi.max(probe(p));
         }
         // Room for the caption above and the key below.
         let (top, bottom, side) = (34.0, 34.0, 10.0);
@@ -334,16 +364,25 @@ pub fn top_down(
             side + (aw - size.x * scale) / 2.0,
             top + (ah - size.y * scale) / 2.0,
         );
-        let to = |x: f64, z: f64| -> (i32, i32) {
+        let to = |q: glam::DVec2| -> (i32, i32) {
             (
-                ((x - lo.x) * scale + off.x) as i32,
-                ((z - lo.y) * scale + off.y) as i32,
+                ((q.x - lo.x) * scale + off.x) as i32,
+                ((q.y - lo.y) * scale + off.y) as i32,
             )
         };
         let grey = RGBAColor(90, 90, 90, 0.08);
         for t in triangles {
-            let pts: Vec<(i32, i32)> = t.iter().map(|p| to(p.x, p.z)).collect();
+            let pts: Vec<(i32, i32)> = t.iter().map(|p| to(flat(*p))).collect();
             root.draw(&Polygon::new(pts, grey.filled())).map_err(err)?;
+        }
+        let pale = RGBColor(150, 215, 150);
+        for q in region {
+            let (x, y) = to(flat(*q));
+            root.draw(&Rectangle::new(
+                [(x - 2, y - 2), (x + 2, y + 2)],
+                pale.filled(),
+            ))
+            .map_err(err)?;
         }
         let (smin, smax) = layout
             .probes
@@ -358,15 +397,11 @@ pub fn top_down(
             } else {
                 1.0
             };
-            root.draw(&Circle::new(
-                to(p.position[0], p.position[2]),
-                3,
-                colour(t).filled(),
-            ))
-            .map_err(err)?;
+            root.draw(&Circle::new(to(probe(p)), 3, colour(t).filled()))
+                .map_err(err)?;
         }
         for q in leaking {
-            let (x, y) = to(q.x, q.z);
+            let (x, y) = to(flat(*q));
             for d in [(-4, -4, 4, 4), (-4, 4, 4, -4)] {
                 root.draw(&PathElement::new(
                     [(x + d.0, y + d.1), (x + d.2, y + d.3)],

@@ -37,10 +37,84 @@ pub struct Scene {
     pub textures: Vec<Texture>,
     pub lights: Vec<Light>,
     pub camera: Option<Camera>,
+    /// Per triangle: the glTF node whose mesh it came from (an index into `node_names`).
+    pub triangle_node: Vec<u32>,
+    /// Every glTF node's name, by node index (`None` where unnamed).
+    pub node_names: Vec<Option<String>>,
+    /// The mesh that marks the reach region ([`Scene::take_region`]), kept out of the geometry.
+    pub region: Option<RegionMesh>,
     /// Local-frame bounds of the triangles.
     pub bounds_min: Vec3,
     pub bounds_max: Vec3,
     pub stats: ImportStats,
+    /// Nodes by index: whether each has a mesh (for [`Scene::take_region`]'s errors).
+    pub node_has_mesh: Vec<bool>,
+}
+
+/// The triangles of the nodes that mark a reach region (`lpnn_core::reach::Reach::Mesh`),
+/// local frame like the scene's.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RegionMesh {
+    /// The nodes' name.
+    pub name: String,
+    /// The glTF node indices it came from.
+    pub nodes: Vec<usize>,
+    pub triangles: Vec<[Vec3; 3]>,
+    /// Whether every edge is shared by exactly two triangles (vertices welded at 0.1 mm): then
+    /// the region is its inside, else the band above it.
+    pub closed: bool,
+}
+
+impl RegionMesh {
+    /// Whether `triangles` close a volume: every edge, its ends welded on a 0.1 mm grid, used by
+    /// exactly two triangles.
+    pub fn is_closed(triangles: &[[Vec3; 3]]) -> bool {
+        use std::collections::HashMap;
+        let key = |p: Vec3| (p * 1e4).round().as_ivec3().to_array();
+        let mut edges: HashMap<([i32; 3], [i32; 3]), u32> = HashMap::new();
+        for t in triangles {
+            for k in 0..3 {
+                let (a, b) = (key(t[k]), key(t[(k + 1) % 3]));
+                *edges
+                    .entry(if a < b { (a, b) } else { (b, a) })
+                    .or_default() += 1;
+            }
+        }
+        !edges.is_empty() && edges.values().all(|n| *n == 2)
+    }
+}
+
+/// A region node that cannot mark a region.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RegionError {
+    #[error(
+        "{}: no node is named {name:?} (the reach region); the named nodes are: {}",
+        .file.display(),
+        if .names.is_empty() { "none".to_string() } else { .names.join(", ") }
+    )]
+    Missing {
+        file: PathBuf,
+        name: String,
+        names: Vec<String>,
+    },
+    #[error("{}: node {node} {name:?} (the reach region) has no mesh", .file.display())]
+    NotAMesh {
+        file: PathBuf,
+        node: usize,
+        name: String,
+    },
+    #[error(
+        "{}: node {node} {name:?} (the reach region) has no triangles (points, lines or only degenerate faces)",
+        .file.display()
+    )]
+    Empty {
+        file: PathBuf,
+        node: usize,
+        name: String,
+    },
+    #[error("{}: every triangle belongs to the region {name:?}; no geometry is left to bake", .file.display())]
+    NothingElse { file: PathBuf, name: String },
 }
 
 /// What import met and left out.
@@ -252,6 +326,80 @@ impl Scene {
     }
 
     /// Number of triangles.
+    /// Moves the triangles of every node named `name` out of the geometry into
+    /// [`Scene::region`] and shrinks the bounds to what is left: a node that marks a region is
+    /// not geometry. Refuses a name no node has (listing the names there are), a node without
+    /// a mesh or without triangles, and a scene that would be left with no geometry.
+    pub fn take_region(&mut self, name: &str) -> Result<(), RegionError> {
+        let file = self.source.clone();
+        let nodes: Vec<usize> = (0..self.node_names.len())
+            .filter(|i| self.node_names[*i].as_deref() == Some(name))
+            .collect();
+        if nodes.is_empty() {
+            let mut names: Vec<String> = self.node_names.iter().flatten().cloned().collect();
+            names.sort();
+            names.dedup();
+            return Err(RegionError::Missing {
+                file,
+                name: name.to_string(),
+                names: names.into_iter().map(|n| format!("{n:?}")).collect(),
+            });
+        }
+        let err_node = |node: usize| (file.clone(), node, name.to_string());
+        if let Some(&n) = nodes
+            .iter()
+            .find(|n| !self.node_has_mesh.get(**n).copied().unwrap_or(false))
+        {
+            let (file, node, name) = err_node(n);
+            return Err(RegionError::NotAMesh { file, node, name });
+        }
+        let is_region: Vec<bool> = self
+            .triangle_node
+            .iter()
+            .map(|n| nodes.contains(&(*n as usize)))
+            .collect();
+        for &n in &nodes {
+            if !self.triangle_node.iter().any(|t| *t as usize == n) {
+                let (file, node, name) = err_node(n);
+                return Err(RegionError::Empty { file, node, name });
+            }
+        }
+        if is_region.iter().all(|r| *r) {
+            return Err(RegionError::NothingElse {
+                file,
+                name: name.to_string(),
+            });
+        }
+        let triangles: Vec<[Vec3; 3]> = (self.positions.iter().zip(&is_region))
+            .filter(|(_, r)| **r)
+            .map(|(t, _)| *t)
+            .collect();
+        fn keep_others<T>(v: &mut Vec<T>, is_region: &[bool]) {
+            let mut r = is_region.iter();
+            v.retain(|_| !r.next().copied().unwrap_or(false));
+        }
+        keep_others(&mut self.positions, &is_region);
+        keep_others(&mut self.material, &is_region);
+        keep_others(&mut self.uv, &is_region);
+        keep_others(&mut self.triangle_node, &is_region);
+        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for p in self.positions.iter().flatten() {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+        }
+        self.bounds_min = lo;
+        self.bounds_max = hi;
+        self.stats.triangles = self.positions.len();
+        let closed = RegionMesh::is_closed(&triangles);
+        self.region = Some(RegionMesh {
+            name: name.to_string(),
+            nodes,
+            triangles,
+            closed,
+        });
+        Ok(())
+    }
+
     pub fn triangle_count(&self) -> usize {
         self.positions.len()
     }

@@ -294,6 +294,7 @@ pub fn load_slice(bytes: &[u8], path: &Path, options: ImportOptions) -> Result<S
         doc: &doc,
         base,
         world: Vec::new(),
+        triangle_node: Vec::new(),
         material: Vec::new(),
         uv: Vec::new(),
         lights: Vec::new(),
@@ -751,6 +752,7 @@ struct Builder<'a> {
     doc: &'a gltf::Document,
     base: &'a Path,
     world: Vec<[DVec3; 3]>,
+    triangle_node: Vec<u32>,
     material: Vec<u32>,
     uv: Vec<[[Vec2; 3]; 2]>,
     lights: Vec<(
@@ -900,7 +902,7 @@ impl Builder<'_> {
         self.stats.nodes += 1;
         if let Some(mesh) = node.mesh() {
             for prim in mesh.primitives() {
-                self.primitive(&mesh, &prim, &world)?;
+                self.primitive(&mesh, &prim, &world, node.index() as u32)?;
             }
         }
         if let Some(light) = node.light() {
@@ -973,6 +975,7 @@ impl Builder<'_> {
         mesh: &gltf::Mesh,
         prim: &gltf::Primitive,
         world: &DMat4,
+        node: u32,
     ) -> Result<(), ImportError> {
         let part = Part::Primitive {
             mesh: mesh.index(),
@@ -1080,6 +1083,7 @@ impl Builder<'_> {
                 None => [Vec2::ZERO; 3],
             });
             self.world.push(p);
+            self.triangle_node.push(node);
             self.material.push(material);
             self.uv.push(uv);
         }
@@ -1087,6 +1091,12 @@ impl Builder<'_> {
     }
 
     fn finish(self, materials: Vec<Material>, file: PathBuf) -> Result<Scene, ImportError> {
+        let node_names = self
+            .doc
+            .nodes()
+            .map(|n| n.name().map(str::to_owned))
+            .collect();
+        let node_has_mesh = self.doc.nodes().map(|n| n.mesh().is_some()).collect();
         if self.world.is_empty() {
             return Err(self.ctx.err(Part::Scene, "has no triangles".into()));
         }
@@ -1157,6 +1167,10 @@ impl Builder<'_> {
             bounds_max: (hi - origin).as_vec3(),
             positions,
             material: self.material,
+            triangle_node: self.triangle_node,
+            node_names,
+            node_has_mesh,
+            region: None,
             uv: self.uv,
             materials,
             textures: self.textures,

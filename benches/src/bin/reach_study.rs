@@ -1,0 +1,190 @@
+//! Where the player goes, measured (`--reach`): each generated level is baked twice on the same
+//! lattice, over the whole volume and over a reach region, and both are placed at the same
+//! probe count (a quarter and a twelfth of the region's free candidates) by `lpnn+polish` and `greedy`. Both
+//! layouts are measured at the same EPs, those in the region, so the error is the error where
+//! the player is. One tab-separated row per level, reach and method: free candidates, bake
+//! seconds (classification, radiance, features), probes, display error, relative RMSE and the
+//! mean hidden weight (leaks). `scripts/reach_study.sh` runs it for `docs/reach.md`.
+//!
+//! `reach_study [--quick] [--write DIR]`: `--quick` takes small levels (a smoke run), `--write`
+//! leaves the generated GLBs in DIR.
+
+use lpnn_bake::backend::CpuBackend;
+use lpnn_bake::job::level::SceneSource;
+use lpnn_bake::job::{BakeJob, JobTarget, Prepared, needs_of, place, prepare};
+use lpnn_core::candidates::Density;
+use lpnn_core::eval::CostMode;
+use lpnn_core::placement::PlacementMethod;
+use lpnn_core::progress::Progress;
+use lpnn_core::reach::{Band, Reach};
+use std::path::Path;
+
+struct Case {
+    name: &'static str,
+    gltf: lpnn_tests::Gltf,
+    spacing: f32,
+    /// Reaches measured against the volume, with the region node each needs.
+    reaches: Vec<(Reach, Option<&'static str>)>,
+}
+
+fn cases(quick: bool) -> Vec<Case> {
+    use lpnn_tests::levels::{atrium, storeys, thin_walls};
+    let walkable = (Reach::Walkable(Band::default()), None);
+    let nav = (Reach::Mesh(Band::default()), Some("NavMesh"));
+    if quick {
+        return vec![Case {
+            name: "thin_walls_small",
+            gltf: thin_walls(2, 0.1, 3.0, 2),
+            spacing: 0.6,
+            reaches: vec![walkable],
+        }];
+    }
+    vec![
+        Case {
+            name: "thin_walls_3m",
+            gltf: thin_walls(4, 0.15, 3.0, 12),
+            spacing: 0.5,
+            reaches: vec![walkable],
+        },
+        Case {
+            name: "thin_walls_5m",
+            gltf: thin_walls(4, 0.15, 5.0, 12),
+            spacing: 0.5,
+            reaches: vec![walkable],
+        },
+        Case {
+            name: "storeys_4m",
+            gltf: storeys(3, 4.0, 20, true),
+            spacing: 0.7,
+            reaches: vec![walkable, nav],
+        },
+        Case {
+            name: "atrium",
+            gltf: atrium(100_000),
+            spacing: 1.2,
+            reaches: vec![walkable],
+        },
+    ]
+}
+
+/// `DIR/LEVEL_REACH.png` and `DIR/LEVEL_REACH_side.png`: the region's candidates and the
+/// probes seen from above and from the side.
+fn picture(
+    dir: &Path,
+    level: &str,
+    reach: &str,
+    scene: &lpnn_bake::scene::Scene,
+    p: &Prepared,
+    out: &lpnn_bake::job::BakeOutput,
+) {
+    use lpnn_bake::job::plots;
+    let triangles: Vec<[glam::DVec3; 3]> = scene
+        .positions
+        .iter()
+        .map(|t| t.map(|q| scene.to_world(q)))
+        .collect();
+    let caption = format!(
+        "{level}, {reach}: {} probes, {} candidates (green)",
+        out.layout.probes.len(),
+        p.positions.len(),
+    );
+    let font = plots::register_font();
+    let stem = format!(
+        "{level}_{}",
+        reach.split(['=', ',']).next().unwrap_or(reach)
+    );
+    for (view, suffix) in [(plots::View::TopDown, ""), (plots::View::Side, "_side")] {
+        let png = plots::plan(
+            view,
+            &triangles,
+            &p.positions,
+            &out.layout,
+            &[],
+            font.then_some(caption.as_str()),
+        )
+        .unwrap();
+        std::fs::write(dir.join(format!("{stem}{suffix}.png")), png).unwrap();
+    }
+}
+
+fn bake_time(p: &Prepared) -> f64 {
+    let t = &p.set.timings;
+    t.classify_s + t.radiance_s + t.features_s
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    let keep = args
+        .iter()
+        .position(|a| a == "--write")
+        .map(|i| std::path::PathBuf::from(&args[i + 1]));
+    let tmp = tempfile::tempdir().unwrap();
+    let dir: &Path = keep.as_deref().unwrap_or(tmp.path());
+    std::fs::create_dir_all(dir).unwrap();
+    let progress = Progress::quiet();
+    let lpnn = lpnn_score::Lpnn::builtin(Default::default(), 2).unwrap();
+    let greedy = lpnn_core::placement::greedy::Greedy;
+    let methods: [(&str, &dyn PlacementMethod); 2] = [("lpnn+polish", &lpnn), ("greedy", &greedy)];
+    let refs: Vec<&dyn PlacementMethod> = methods.iter().map(|m| m.1).collect();
+    println!(
+        "level\ttriangles\treach\tmethod\tfree\tbake_s\tprobes\tdisplay_percent\trelative_rmse\thidden_mean"
+    );
+    for case in cases(quick) {
+        let path = dir.join(format!("{}.glb", case.name));
+        case.gltf.write(&path).unwrap();
+        for (reach, node) in &case.reaches {
+            let source = SceneSource {
+                region: node.map(str::to_string),
+                ..SceneSource::new(&path)
+            };
+            let level = source
+                .load(lpnn_bake::backend::open::Choice::Cpu, &progress)
+                .unwrap_or_else(|e| panic!("{}: {e}", case.name));
+            let tracer = level.tracer();
+            let mut job = BakeJob::default();
+            job.chain.density = Density::Spacing(case.spacing);
+            let needs = needs_of(&refs, JobTarget::Budget(8));
+            let mut volume = prepare(&tracer, &CpuBackend, &job, needs, &progress).unwrap();
+            job.chain.reach = *reach;
+            let region = prepare(&tracer, &CpuBackend, &job, needs, &progress).unwrap();
+            // Both measured where the player is: the region's EPs.
+            volume.eval = region.eval.clone();
+            for share in [4, 12] {
+                let budget = (region.positions.len() / share).max(8);
+                let reach_name = match node {
+                    Some(n) => format!("mesh={n}"),
+                    None => reach.to_string(),
+                };
+                for (p, label) in [(&volume, "volume"), (&region, reach_name.as_str())] {
+                    for (name, m) in methods {
+                        let out = place(
+                            &tracer,
+                            p,
+                            m,
+                            JobTarget::Budget(budget),
+                            CostMode::Display,
+                            0,
+                        )
+                        .unwrap();
+                        let r = out.report.expect("evaluated");
+                        if name == "lpnn+polish" && label != "volume" && share == 4 {
+                            picture(dir, case.name, label, &level.scene, p, &out);
+                        }
+                        println!(
+                            "{}\t{}\t{label}\t{name}\t{}\t{:.2}\t{}\t{:.3}\t{:.4}\t{:.4}",
+                            case.name,
+                            level.scene.positions.len(),
+                            p.positions.len(),
+                            bake_time(p),
+                            out.layout.probes.len(),
+                            r.layout.display_percent,
+                            r.layout.relative_rmse,
+                            r.leaks.map_or(f64::NAN, |l| l.mean_share),
+                        );
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,71 @@
+//! `--reach` through the binary: the region recorded in the layout, bad values refused before
+//! any work with the file and the part named, and an old output kept.
+
+mod common;
+
+use common::{assert_ok, lpnn, read_json};
+use lpnn_tests::levels;
+
+fn bake(scene: &std::path::Path, out: &std::path::Path, reach: &str) -> std::process::Output {
+    lpnn()
+        .args([
+            "-q",
+            "bake",
+            "--method",
+            "uniform",
+            "--samples",
+            "16",
+            "--eps=16",
+        ])
+        .args(["--spacing", "1.0", "--reach", reach, "--scene"])
+        .arg(scene)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn reach_is_recorded_and_bad_regions_are_refused_keeping_the_old_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("storeys.glb");
+    levels::storeys(2, 3.0, 2, true).write(&scene).unwrap();
+    let out = dir.path().join("layout.json");
+
+    let r = bake(&scene, &out, "mesh=NavMesh");
+    assert_ok(&r);
+    let reach = read_json(&out)["provenance"]["reach"].clone();
+    assert_eq!(reach["mode"], "mesh");
+    assert_eq!(reach["node"], "NavMesh");
+    assert!(reach["unreachable_candidates"].as_u64().unwrap() > 0);
+    let kept = std::fs::read(&out).unwrap();
+
+    for (value, want) in [
+        ("walkable=2,1", "height band 2..1 m"),
+        ("walkable=1", "expected `volume`, `walkable`"),
+        ("mesh=Nav", "no node is named \"Nav\""),
+        ("mesh=Nav", "\"NavMesh\""),
+        ("mesh=Nav", "storeys.glb"),
+    ] {
+        let r = bake(&scene, &out, value);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(!r.status.success() && err.contains(want), "{value}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert_eq!(
+            std::fs::read(&out).unwrap(),
+            kept,
+            "{value} kept the old file"
+        );
+    }
+
+    let r = bake(&scene, &out, "walkable");
+    assert_ok(&r);
+    let reach = read_json(&out)["provenance"]["reach"].clone();
+    assert_eq!(reach["mode"], "walkable");
+    assert_eq!(reach["low"], 0.1);
+    assert!(reach.get("node").is_none());
+    // The whole volume writes no reach at all (files as before).
+    let r = bake(&scene, &out, "volume");
+    assert_ok(&r);
+    assert!(read_json(&out)["provenance"].get("reach").is_none());
+}
