@@ -102,6 +102,7 @@ fn greedy(c: &mut Criterion) {
             cost: EpCost::new(CostMode::Display, &s.reference),
             seed: 0,
             progress: lpnn_core::progress::Progress::quiet(),
+            leak: None,
         };
         let label = format!("{}_to_{keep}", s.positions.len());
         g.bench_function(BenchmarkId::new("greedy", &label), |b| {

@@ -77,6 +77,7 @@ fn input<'a>(p: &'a Prepared, cost: &'a EpCost) -> PlacementInput<'a> {
         cost: *cost,
         seed: 0,
         progress: lpnn_core::progress::Progress::quiet(),
+        leak: None,
     }
 }
 

@@ -113,6 +113,7 @@ impl Lattice {
             cost: EpCost::new(CostMode::Display, &[]),
             seed: 0,
             progress: lpnn_core::progress::Progress::quiet(),
+            leak: None,
         }
     }
 }

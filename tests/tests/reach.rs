@@ -69,7 +69,7 @@ fn chain(reach: Reach) -> ChainSettings {
 }
 
 #[test]
-fn walkable_keeps_the_band_and_one_cell_around_it_and_bakes_nothing_else() {
+fn walkable_keeps_the_cells_that_meet_the_band_and_bakes_nothing_else() {
     let dir = tempfile::tempdir().unwrap();
     let level = load(&write(dir.path(), "hall.glb", &hall(false)), None).unwrap();
     let tracer = level.tracer();
@@ -88,7 +88,8 @@ fn walkable_keeps_the_band_and_one_cell_around_it_and_bakes_nothing_else() {
         "only free candidates become unreachable"
     );
     // Lattice heights 0.25, 0.75, ... 7.75 m above the floor: the band (to 2 m) holds four
-    // layers, and the layer at 2.25 m is kept as the band's upper neighbour.
+    // layers, and the layer at 2.25 m is kept too, its cell reaching down to 2 m; the cell of
+    // the layer at 2.75 m starts at 2.5 m.
     for i in 0..walk.classes.len() {
         let y = walk.world_position(i).y;
         let class = walk.classes[i];
@@ -96,7 +97,7 @@ fn walkable_keeps_the_band_and_one_cell_around_it_and_bakes_nothing_else() {
             assert_eq!(class, volume.classes[i]);
             continue;
         }
-        let want = if y <= band.high as f64 + 0.5 {
+        let want = if y <= band.high as f64 + 0.25 + 1e-6 {
             CandidateClass::Free
         } else {
             CandidateClass::Unreachable
@@ -140,11 +141,12 @@ fn the_layout_records_its_reach_and_its_error_is_measured_in_the_band() {
     assert_eq!(r.reach, Reach::Walkable(band));
     assert!(r.unreachable_candidates > 0);
     assert_eq!(p.free_candidates + r.unreachable_candidates, p.candidates);
-    // Every probe within a cell of the band, and the report made at points inside it: the
-    // probes' heights say where the placement was; the EPs are checked through the library.
+    // Every probe within half a cell of the band, and the report made at points inside it:
+    // the probes' heights say where the placement was; the EPs are checked through the
+    // library.
     for probe in &out.layout.probes {
         let y = probe.position[1];
-        assert!(y <= band.high as f64 + 0.5 + 1e-6, "probe at {y}");
+        assert!(y <= band.high as f64 + 0.25 + 1e-6, "probe at {y}");
     }
     let json = out.layout.to_json();
     let back = lpnn_core::layout::Layout::from_json(&json).unwrap();
@@ -196,8 +198,11 @@ fn a_closed_region_mesh_marks_its_inside_and_is_not_geometry() {
         &Progress::quiet(),
     )
     .unwrap();
-    // Inside the zone, or one cell (0.5 m) from it.
-    let (lo, hi) = (DVec3::new(-3.5, -0.5, -1.5), DVec3::new(-0.5, 2.5, 1.5));
+    // Inside the zone, or their cell meets it: within half a cell (0.25 m) of it.
+    let (lo, hi) = (
+        DVec3::new(-3.25, -0.25, -1.25),
+        DVec3::new(-0.75, 2.25, 1.25),
+    );
     for i in set.free() {
         let p = set.world_position(i);
         assert!(p.cmpge(lo).all() && p.cmple(hi).all(), "{p} kept");
@@ -234,11 +239,11 @@ fn an_open_navigation_mesh_marks_the_band_above_it_on_every_storey() {
     .unwrap();
     assert!(set.counts.unreachable > 0);
     // Storeys of 3 m with floors at 0 and 3 m: every kept candidate lies within the band (to
-    // 2.52 m above a floor) or one cell past it.
+    // 2.52 m above a floor) or half a cell past it.
     for i in set.free() {
         let y = set.world_position(i).y;
         let above = if y >= 3.0 { y - 3.0 } else { y };
-        assert!(above <= 2.52 + 0.5 + 1e-6, "candidate at {y} m");
+        assert!(above <= 2.52 + 0.25 + 1e-6, "candidate at {y} m");
     }
     let upper = set
         .free()
@@ -345,5 +350,42 @@ fn bad_regions_are_clear_errors_before_any_bake() {
     assert!(
         why.contains("no surface faces up") && why.contains("ceiling.glb"),
         "{why}"
+    );
+}
+
+/// Greedy pricing leaks ([`lpnn_core::placement::Leak`]) reads less light through the thin
+/// walls of two differently lit rooms than greedy on its cost alone, at the same count and
+/// the same EPs, and weight 0 is greedy as it was.
+#[test]
+fn pricing_leaks_lowers_the_hidden_weight_through_thin_walls() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(dir.path(), "thin.glb", &levels::thin_walls(2, 0.1, 3.0, 2));
+    let level = load(&path, None).unwrap();
+    let tracer = level.tracer();
+    let mut job = BakeJob::default().with_probe_samples(64);
+    job.chain.density = Density::Spacing(0.6);
+    job.eval.eps = 128;
+    let greedy = lpnn_core::placement::greedy::Greedy;
+    let needs = lpnn_bake::job::needs_of(&[&greedy], JobTarget::Budget(8));
+    let q = Progress::quiet();
+    let mut p = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &q).unwrap();
+    let target = JobTarget::Budget(p.positions.len() / 12);
+    let place = |p: &lpnn_bake::job::Prepared| {
+        let out =
+            lpnn_bake::job::place(&tracer, p, &greedy, target, Default::default(), 0).unwrap();
+        (
+            out.placement.kept,
+            out.report.unwrap().leaks.unwrap().mean_share,
+        )
+    };
+    let (plain, plain_hidden) = place(&p);
+    p.leak_weight = 0.0;
+    assert_eq!(place(&p).0, plain, "weight 0 is the plain cost");
+    p.leak_weight = 1.0;
+    let (priced, priced_hidden) = place(&p);
+    assert_ne!(priced, plain);
+    assert!(
+        priced_hidden < 0.9 * plain_hidden,
+        "hidden weight {priced_hidden} priced, {plain_hidden} not"
     );
 }

@@ -1,13 +1,15 @@
 //! Where the player goes, measured (`--reach`): each generated level is baked twice on the same
 //! lattice, over the whole volume and over a reach region, and both are placed at the same
-//! probe count (a quarter and a twelfth of the region's free candidates) by `lpnn+polish` and `greedy`. Both
-//! layouts are measured at the same EPs, those in the region, so the error is the error where
-//! the player is. One tab-separated row per level, reach and method: free candidates, bake
+//! probe count (a quarter and a twelfth of the region's free candidates) by `lpnn+polish` and
+//! `greedy`, and once more over the region with both pricing leaks (`lpnn_core::placement::Leak`,
+//! weight 1 unless told). Every layout is measured at the same EPs, those in the region, so the error is the
+//! error where the player is. One tab-separated row per level, reach and method: free candidates, bake
 //! seconds (classification, radiance, features), probes, display error, relative RMSE and the
 //! mean hidden weight (leaks). `scripts/reach_study.sh` runs it for `docs/reach.md`.
 //!
-//! `reach_study [--quick] [--write DIR]`: `--quick` takes small levels (a smoke run), `--write`
-//! leaves the generated GLBs in DIR.
+//! `reach_study [--quick] [--write DIR] [--leak-weight W]`: `--quick` takes small levels (a
+//! smoke run), `--write` leaves the generated GLBs and pictures in DIR, `--leak-weight` prices
+//! leaks at W (default 1).
 
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::job::level::SceneSource;
@@ -119,6 +121,10 @@ fn main() {
         .iter()
         .position(|a| a == "--write")
         .map(|i| std::path::PathBuf::from(&args[i + 1]));
+    let leak_weight: f64 = args
+        .iter()
+        .position(|a| a == "--leak-weight")
+        .map_or(1.0, |i| args[i + 1].parse().unwrap());
     let tmp = tempfile::tempdir().unwrap();
     let dir: &Path = keep.as_deref().unwrap_or(tmp.path());
     std::fs::create_dir_all(dir).unwrap();
@@ -156,7 +162,15 @@ fn main() {
                     Some(n) => format!("mesh={n}"),
                     None => reach.to_string(),
                 };
-                for (p, label) in [(&volume, "volume"), (&region, reach_name.as_str())] {
+                // The region again, greedy and the polish pricing leaks ([`Leak`], weight 1).
+                let mut priced = prepare(&tracer, &CpuBackend, &job, needs, &progress).unwrap();
+                priced.leak_weight = leak_weight;
+                let priced_name = format!("{reach_name}, leak {leak_weight}");
+                for (p, label) in [
+                    (&volume, "volume"),
+                    (&region, reach_name.as_str()),
+                    (&priced, priced_name.as_str()),
+                ] {
                     for (name, m) in methods {
                         let out = place(
                             &tracer,
@@ -168,7 +182,7 @@ fn main() {
                         )
                         .unwrap();
                         let r = out.report.expect("evaluated");
-                        if name == "lpnn+polish" && label != "volume" && share == 4 {
+                        if name == "lpnn+polish" && label == reach_name && share == 4 {
                             picture(dir, case.name, label, &level.scene, p, &out);
                         }
                         println!(

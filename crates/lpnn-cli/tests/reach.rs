@@ -58,6 +58,50 @@ fn reach_is_recorded_and_bad_regions_are_refused_keeping_the_old_output() {
         );
     }
 
+    for weight in ["-1", "NaN", "inf"] {
+        let r = lpnn()
+            .args([
+                "-q",
+                "bake",
+                "--method",
+                "greedy",
+                "--samples",
+                "16",
+                "--eps=16",
+            ])
+            .args(["--spacing", "1.0", "--leak-weight", weight, "--scene"])
+            .arg(&scene)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(
+            !r.status.success() && err.contains("leak weight"),
+            "{weight}: {err}"
+        );
+        assert_eq!(std::fs::read(&out).unwrap(), kept);
+    }
+
+    let r = lpnn()
+        .args([
+            "-q",
+            "bake",
+            "--method",
+            "greedy",
+            "--samples",
+            "16",
+            "--eps=16",
+        ])
+        .args(["--spacing", "1.0", "--leak-weight", "0.5", "--scene"])
+        .arg(&scene)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_ok(&r);
+    assert_eq!(read_json(&out)["provenance"]["leak_weight"], 0.5);
+
     let r = bake(&scene, &out, "walkable");
     assert_ok(&r);
     let reach = read_json(&out)["provenance"]["reach"].clone();

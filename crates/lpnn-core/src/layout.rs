@@ -111,6 +111,10 @@ pub struct Provenance {
     /// it left out (`free_candidates` counts those inside only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reach: Option<crate::reach::ReachRecord>,
+    /// The price greedy and the polish put on leaks (`lpnn_core::placement::Leak`), when
+    /// asked for (`--leak-weight`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub leak_weight: Option<f64>,
     pub samples: u32,
     pub bounces: u32,
     pub timings: StageTimes,

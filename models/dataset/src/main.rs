@@ -103,6 +103,7 @@ impl Baking {
             evaluate,
             cost: CostMode::Display,
             seed,
+            leak_weight: 0.0,
         }
     }
 }

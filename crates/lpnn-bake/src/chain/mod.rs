@@ -46,8 +46,9 @@ pub struct ChainSettings {
     /// Bake a scene whose free candidates all receive no light (refused by default: every
     /// probe would be zero and every error would read 0%).
     pub allow_unlit: bool,
-    /// Which free candidates count ([`lpnn_core::reach`]); those outside are
-    /// [`CandidateClass::Unreachable`], never baked.
+    /// Which free candidates count ([`lpnn_core::reach`]); those whose lattice cell does not
+    /// meet the region are [`CandidateClass::Unreachable`], never baked
+    /// ([`reach::Region::candidates`]).
     pub reach: lpnn_core::reach::Reach,
 }
 

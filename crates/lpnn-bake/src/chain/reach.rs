@@ -112,15 +112,18 @@ impl<'a> Region<'a> {
         points.par_iter().map(|p| self.contains(*p)).collect()
     }
 
-    /// Which lattice points (of spacing `step`) the region keeps as candidates: those in it
-    /// and those one of whose six lattice neighbours is. Probes only inside the region would
-    /// leave its edges (the band's top and bottom, a balcony's rim) outside their
-    /// tetrahedra, read by extrapolation: measured on two generated rooms, a band-only
-    /// layout's error in the band was 1.4x the whole volume's at the same count.
+    /// Which lattice points (of spacing `step`) the region keeps as candidates: those whose
+    /// cell (the cube of side `step` around them) meets it, tested at the centre and at the
+    /// six face centres. Probes only at points inside the region would leave its edges (the
+    /// band's top and bottom, a balcony's rim) up to a cell outside their tetrahedra, read by
+    /// extrapolation: measured on two generated 3 m rooms at 0.6 m spacing, such a layout's
+    /// error in the band was 1.4x the whole volume's at the same count. With the cells that
+    /// meet it, nothing of the region is more than half a cell from a kept candidate.
     pub fn candidates(&self, points: &[Vec3], step: f32) -> Vec<bool> {
         if self.reach.is_volume() {
             return vec![true; points.len()];
         }
+        let step = 0.5 * step;
         let offsets = [
             Vec3::ZERO,
             Vec3::X,

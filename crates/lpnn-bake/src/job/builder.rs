@@ -82,6 +82,7 @@ impl<'a> Bake<'a> {
             evaluate: !o.no_eval,
             cost: o.cost,
             seed: o.scene.seed,
+            leak_weight: o.leak_weight()?,
             ..b.job
         };
         b.target = o.target.target();

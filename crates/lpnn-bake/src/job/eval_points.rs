@@ -186,8 +186,7 @@ pub fn measure(
 }
 
 /// For each EP of `at`, the part of its interpolation weight on probes whose segment to it
-/// crosses geometry ([`hidden_share`]). The segment's ends are left out by the BVH's self-hit
-/// offset (probes and EPs both lie in free space).
+/// crosses geometry ([`hidden_share`], [`blocked`]).
 pub fn hidden_shares(
     tracer: &Tracer,
     tetra: &Tetrahedralization,
@@ -195,19 +194,24 @@ pub fn hidden_shares(
     at: &[DVec3],
 ) -> Vec<f64> {
     use rayon::prelude::*;
-    let (scene, bvh) = (tracer.scene, tracer.bvh);
-    let eps = bvh.epsilon();
     let weights = tetra.weights_batch(at);
     at.par_iter()
         .zip(&weights)
         .map(|(q, w)| {
-            let o = scene.to_local(*q);
             let read: [(u32, f64); 4] = std::array::from_fn(|k| (w.indices[k], w.weights[k]));
-            hidden_share(&read, |i| {
-                let to = scene.to_local(probes[i as usize]) - o;
-                let d = to.length();
-                d > 2.0 * eps && bvh.occluded(o, to / d, d - eps)
-            })
+            hidden_share(&read, |i| blocked(tracer, *q, probes[i as usize]))
         })
         .collect()
+}
+
+/// Whether the segment between two points of free space (world metres) crosses geometry. Its
+/// ends are left out by the BVH's self-hit offset (probes and EPs both lie in free space), and
+/// points closer than two offsets see each other.
+pub fn blocked(tracer: &Tracer, a: DVec3, b: DVec3) -> bool {
+    let (scene, bvh) = (tracer.scene, tracer.bvh);
+    let eps = bvh.epsilon();
+    let o = scene.to_local(a);
+    let to = scene.to_local(b) - o;
+    let d = to.length();
+    d > 2.0 * eps && bvh.occluded(o, to / d, d - eps)
 }

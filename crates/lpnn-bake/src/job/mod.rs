@@ -74,6 +74,9 @@ pub struct BakeJob {
     /// uniform's 0.25), and VVP21's chrominance weights are rounding noise in grey scenes.
     pub cost: CostMode,
     pub seed: u64,
+    /// The price greedy and lpnn's polish put on light read through walls
+    /// ([`lpnn_core::placement::Leak`]); 0 (the default) leaves their cost as it is.
+    pub leak_weight: f64,
 }
 
 impl Default for BakeJob {
@@ -86,6 +89,7 @@ impl Default for BakeJob {
             evaluate: true,
             cost: CostMode::Display,
             seed: 0,
+            leak_weight: 0.0,
         }
     }
 }
@@ -254,6 +258,8 @@ pub struct Prepared<'a> {
     pub skipped: Vec<String>,
     /// The backend that baked it ([`BakeBackend::name`]).
     pub backend: String,
+    /// The price greedy and the polish put on leaks ([`lpnn_core::placement::Leak`]); 0: none.
+    pub leak_weight: f64,
 }
 
 /// What `methods` need at `target` together.
@@ -350,6 +356,7 @@ pub fn prepare<'a>(
         chain,
         eval_points_s: t.elapsed().as_secs_f64(),
         backend: backend.name(),
+        leak_weight: job.leak_weight,
         progress: *progress,
         skipped,
     })
@@ -412,6 +419,7 @@ pub fn place(
         return Err(JobError::TooFewProbes { count, free: n });
     }
     let set = &p.set;
+    let blocked = |a: DVec3, b: DVec3| crate::job::eval_points::blocked(tracer, a, b);
     let input = PlacementInput {
         positions: &p.positions,
         sh: &p.sh,
@@ -426,6 +434,10 @@ pub fn place(
         cost: EpCost::new(cost, p.train.as_ref().map_or(&[], |e| &e.reference)),
         seed,
         progress: p.progress,
+        leak: (p.leak_weight > 0.0).then_some(lpnn_core::placement::Leak {
+            weight: p.leak_weight,
+            blocked: &blocked,
+        }),
     };
     let placement = m.place(&input, t)?;
     // A method may keep fewer than asked (uniform's nearest sub-lattice).
@@ -473,6 +485,7 @@ pub fn place(
             node: tracer.scene.region.as_ref().map(|r| r.name.clone()),
             unreachable_candidates: set.counts.unreachable,
         }),
+        leak_weight: (p.leak_weight > 0.0).then_some(p.leak_weight),
         samples: p.chain.radiance.samples,
         bounces: p.chain.radiance.bounces,
         timings: StageTimes {

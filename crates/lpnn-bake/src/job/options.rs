@@ -35,6 +35,8 @@ pub enum OptionError {
         #[source]
         source: ChainError,
     },
+    #[error("leak weight {0}: expected a finite number of at least 0")]
+    LeakWeight(f64),
     #[error(transparent)]
     Chain(#[from] ChainError),
     #[error("evaluation points {eps}, reference samples {ref_samples}")]
@@ -287,6 +289,22 @@ pub struct BakeOptions {
     /// Skip the error at evaluation points (greedy needs them anyway).
     #[cfg_attr(feature = "clap", arg(long))]
     pub no_eval: bool,
+    /// The price greedy and lpnn's polish put on light read through walls: each evaluation
+    /// point's cost grows by this x its hidden weight x its cost read as black (0, the
+    /// default: their cost alone; 1: an EP that reads all its light through walls costs as
+    /// much as one that reads none).
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 0.0))]
+    pub leak_weight: f64,
+}
+
+impl BakeOptions {
+    /// The leak weight, checked: finite and at least 0.
+    pub fn leak_weight(&self) -> Result<f64, OptionError> {
+        match self.leak_weight {
+            w if w.is_finite() && w >= 0.0 => Ok(w),
+            w => Err(OptionError::LeakWeight(w)),
+        }
+    }
 }
 
 #[cfg(test)]

@@ -290,11 +290,19 @@ impl State {
     }
 }
 
-/// The cost of EP `ep` at weights `w`.
+/// The cost of EP `ep` at weights `w`, with the input's price on leaks, if any.
 fn cost_at(input: &PlacementInput, w: &[(u32, f64); 4], ep: usize) -> f64 {
-    input
-        .cost
-        .cost(&interpolate(w, input.sh), &input.reference[ep])
+    let reference = &input.reference[ep];
+    let cost = input.cost.cost(&interpolate(w, input.sh), reference);
+    let Some(leak) = &input.leak else {
+        return cost;
+    };
+    let at = input.eps[ep];
+    let hidden = crate::eval::hidden_share(w, |i| (leak.blocked)(at, input.positions[i as usize]));
+    if hidden == 0.0 {
+        return cost;
+    }
+    cost + leak.weight * hidden * input.cost.cost(&Sh9Rgb::ZERO, reference)
 }
 
 /// A total order on f64 for the heap (NaN last).

@@ -56,6 +56,23 @@ pub struct PlacementInput<'a> {
     /// Where slow methods (greedy, the polish) report their steps, and look for a
     /// cancellation between them.
     pub progress: crate::progress::Progress<'a>,
+    /// Make error-driven methods (greedy, the polish) see leaks ([`Leak`]); `None`: their
+    /// cost alone.
+    pub leak: Option<Leak<'a>>,
+}
+
+/// A price on light read through walls, added to each EP's cost by greedy and the polish:
+/// `weight` x the EP's hidden weight (the share of its interpolation weight on probes that
+/// `blocked` says geometry hides from it, [`crate::eval::hidden_share`]) x the cost of the EP
+/// read as black. So at weight 1 an EP that reads all its light through a wall costs what
+/// reading no light at all costs, in the cost's own units, whatever the scene's brightness.
+/// The display error already prices the leaks that show (an EP lit by the other room's lamp
+/// reads the wrong colour); this also prices those that happen not to show at that EP.
+#[derive(Clone, Copy)]
+pub struct Leak<'a> {
+    pub weight: f64,
+    /// Whether the segment between an EP and a probe (world metres) crosses geometry.
+    pub blocked: &'a (dyn Fn(DVec3, DVec3) -> bool + Sync),
 }
 
 /// How many probes to keep.
@@ -327,6 +344,7 @@ pub(crate) mod fixture {
                 cost: EpCost::new(CostMode::Display, &[]),
                 seed: 0,
                 progress: crate::progress::Progress::quiet(),
+                leak: None,
             }
         }
     }

@@ -87,6 +87,7 @@ pub fn polish_with(
         cost: EpCost::new(input.cost.mode, input.sh),
         seed: input.seed,
         progress: input.progress,
+        leak: input.leak,
     };
     // No periodic rebuilds (greedy's every REBUILD_EVERY removals): each costs a
     // tetrahedralization of the pool and the weights of every EP, two thirds of the polish's
