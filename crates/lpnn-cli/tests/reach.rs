@@ -32,8 +32,23 @@ fn reach_is_recorded_and_bad_regions_are_refused_keeping_the_old_output() {
     levels::storeys(2, 3.0, 2, true).write(&scene).unwrap();
     let out = dir.path().join("layout.json");
 
+    // `eval` measures a layout where it was placed unless told otherwise.
+    let eval = |extra: &[&str]| {
+        let r = lpnn()
+            .args(["eval", "--eps", "16", "--ref-samples", "16", "--scene"])
+            .arg(&scene)
+            .arg("--layout")
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert_ok(&r);
+        String::from_utf8_lossy(&r.stderr).into_owned()
+    };
     let r = bake(&scene, &out, "mesh=NavMesh");
     assert_ok(&r);
+    let err = eval(&[]);
+    assert!(err.contains("(mesh=NavMesh)"), "{err}");
     let reach = read_json(&out)["provenance"]["reach"].clone();
     assert_eq!(reach["mode"], "mesh");
     assert_eq!(reach["node"], "NavMesh");
@@ -108,6 +123,13 @@ fn reach_is_recorded_and_bad_regions_are_refused_keeping_the_old_output() {
     assert_eq!(reach["mode"], "walkable");
     assert_eq!(reach["low"], 0.1);
     assert!(reach.get("node").is_none());
+    let err = eval(&[]);
+    assert!(
+        err.contains("measured in the reach it was baked for (walkable=0.1,2.5)"),
+        "{err}"
+    );
+    let err = eval(&["--reach", "volume"]);
+    assert!(!err.contains("measured in the reach"), "{err}");
     // The whole volume writes no reach at all (files as before).
     let r = bake(&scene, &out, "volume");
     assert_ok(&r);

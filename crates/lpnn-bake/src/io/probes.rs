@@ -48,6 +48,22 @@ pub fn parse_probes(
     })
 }
 
+/// The reach a layout file records (`provenance.reach`), if it is a layout and records one;
+/// a file that cannot be read says so when it is read for its probes.
+pub fn recorded_reach(path: &Path) -> Option<lpnn_core::reach::ReachRecord> {
+    #[derive(serde::Deserialize)]
+    struct File {
+        provenance: Option<Provenance>,
+    }
+    #[derive(serde::Deserialize)]
+    struct Provenance {
+        reach: Option<lpnn_core::reach::ReachRecord>,
+    }
+    let bytes = super::probe_file::read_bytes(path).ok()?;
+    let file: File = serde_json::from_slice(&bytes).ok()?;
+    file.provenance?.reach
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -43,6 +43,28 @@ pub fn evaluate_file(
     eval: &EvalOptions,
     progress: &Progress,
 ) -> Result<ProbeEvaluation, RunError> {
+    // Without --reach, the layout is measured where it was placed: the reach it records.
+    let recorded = match &scene.reach {
+        Some(_) => None,
+        None => crate::io::probes::recorded_reach(layout),
+    };
+    let scene = &match &recorded {
+        Some(r) => SceneOptions {
+            reach: Some(lpnn_core::reach::ReachSpec {
+                reach: r.reach,
+                node: r.node.clone(),
+            }),
+            ..scene.clone()
+        },
+        None => scene.clone(),
+    };
+    if recorded.is_some() {
+        progress.warning(&format!(
+            "{}: measured in the reach it was baked for ({}); --reach volume measures the whole free space",
+            layout.display(),
+            scene.reach()
+        ));
+    }
     let level = scene.source()?.load(backend, progress)?;
     let s = &level.scene;
     let bounds = (s.to_world(s.bounds_min), s.to_world(s.bounds_max));

@@ -86,8 +86,9 @@ pub struct SceneOptions {
     /// surfaces facing up within 45 degrees; default 0.1,2.5) or `mesh=NODE` (the inside of a
     /// closed mesh, or the band above an open one such as a navigation mesh; the node is not
     /// geometry). Candidates outside are not baked, and the error is measured inside.
-    #[cfg_attr(feature = "clap", arg(long, default_value = "volume", value_parser = parse_reach))]
-    pub reach: ReachSpec,
+    /// Default: `volume`; for `eval`, the reach the layout was baked for.
+    #[cfg_attr(feature = "clap", arg(long, value_parser = parse_reach))]
+    pub reach: Option<ReachSpec>,
 }
 
 /// A `--reach` value, or what it should look like.
@@ -106,6 +107,11 @@ fn parse_seed(s: &str) -> Result<u64, String> {
 }
 
 impl SceneOptions {
+    /// The reach asked for (`volume` when none is).
+    pub fn reach(&self) -> ReachSpec {
+        self.reach.clone().unwrap_or_default()
+    }
+
     /// The scene, its sky and what the importer may read.
     pub fn source(&self) -> Result<SceneSource, OptionError> {
         let sky = match (&self.sky, &self.env) {
@@ -121,7 +127,7 @@ impl SceneOptions {
                 allow_outside_folder: self.allow_outside_uris,
             },
             allow_unlit: self.allow_unlit,
-            region: self.reach.node.clone(),
+            region: self.reach().node,
         })
     }
 }
@@ -165,7 +171,7 @@ impl LatticeOptions {
         settings.radiance.samples = self.samples;
         settings.radiance.bounces = scene.bounces.unwrap_or(2);
         settings.allow_unlit = scene.allow_unlit;
-        settings.reach = scene.reach.reach;
+        settings.reach = scene.reach().reach;
         settings.density = match (self.spacing, self.resolution) {
             (Some(sp), _) => Density::Spacing(sp),
             (None, r) => Density::Resolution(r.unwrap_or(16)),
@@ -219,7 +225,7 @@ impl EvalOptions {
             eps: self.eps,
             ref_samples: self.ref_samples.unwrap_or(base.ref_samples),
             allow_unlit: scene.allow_unlit,
-            reach: scene.reach.reach,
+            reach: scene.reach().reach,
             ..base
         };
         settings.check().map_err(|source| OptionError::Eval {
