@@ -67,8 +67,21 @@ PY
   rm -rf "$tmp"
 fi
 
+# The Khronos glTF Validator, which the tests run on every glTF lpnn writes (--gltf-out and
+# .glb layouts): Node.js from Debian where there is none, the validator from npm into .tools.
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq nodejs npm
+fi
+VALIDATOR_VERSION=2.0.0-dev.3.10
+VALIDATOR_DIR=.tools/gltf-validator
+if ! grep -qs "\"version\": \"$VALIDATOR_VERSION\"" "$VALIDATOR_DIR/node_modules/gltf-validator/package.json"; then
+  mkdir -p "$VALIDATOR_DIR"
+  npm install -q --no-audit --no-fund --save-exact --prefix "$VALIDATOR_DIR" "gltf-validator@$VALIDATOR_VERSION"
+fi
+
 # The trainer's Python environment, only when asked (the main job needs no Python).
 if [ "${1:-}" = "--train" ]; then
   bash models/train/setup.sh
 fi
-echo "setup: ok ($(rustc -V), onnxruntime $ORT_VERSION in $ORT_DIR)"
+echo "setup: ok ($(rustc -V), onnxruntime $ORT_VERSION in $ORT_DIR, glTF Validator $VALIDATOR_VERSION in $VALIDATOR_DIR)"

@@ -117,3 +117,36 @@ impl Lattice {
         }
     }
 }
+
+/// A layout of `n` probes as a bake writes one, for the file-format benchmarks: a jittered
+/// grid 1 m apart (seeded), SH and scores of every magnitude a bake gives, Delaunay tetrahedra.
+pub fn synthetic_layout(n: usize, seed: u64) -> lpnn_core::layout::Layout {
+    use rand::Rng;
+    let side = (n as f64).cbrt().ceil() as usize;
+    let mut r = lpnn_core::rng::stream(seed, 91, 0);
+    let positions: Vec<glam::DVec3> = (0..n)
+        .map(|i| {
+            let cell = glam::DVec3::new(
+                (i % side) as f64,
+                ((i / side) % side) as f64,
+                (i / (side * side)) as f64,
+            );
+            cell + glam::DVec3::new(r.random(), r.random(), r.random()) * 0.5
+        })
+        .collect();
+    let sh: Vec<lpnn_core::sh::Sh9Rgb> = (0..n)
+        .map(|_| {
+            let f: [f32; 27] = std::array::from_fn(|_| r.random::<f32>() * 4.0 - 1.0);
+            lpnn_core::sh::Sh9Rgb::from_flat(&f)
+        })
+        .collect();
+    let scores: Vec<f32> = (0..n).map(|_| r.random()).collect();
+    let t = lpnn_core::tetra::Tetrahedralization::new(&positions, seed).expect("distinct points");
+    let provenance = lpnn_core::layout::Provenance {
+        scene: "synthetic".into(),
+        method: "uniform".into(),
+        samples: 256,
+        ..Default::default()
+    };
+    lpnn_core::layout::Layout::new(&positions, &sh, &scores, &t, provenance)
+}

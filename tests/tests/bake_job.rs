@@ -230,30 +230,37 @@ fn gltf_output_still_loads_with_the_same_meshes() {
     assert!(out.report.is_none());
     use lpnn_bake::io::{GltfFormat, gltf_with_layout};
     let opts = import::ImportOptions::default();
-    let json = out.layout.to_json();
+    let json = &out.layout;
     // JSON glTF, self-contained: loads from another folder with the same meshes.
-    let text = gltf_with_layout(&src, &json, GltfFormat::Json, opts).unwrap();
+    let text = gltf_with_layout(&src, json, GltfFormat::Json, opts).unwrap();
     assert!(text.starts_with(b"{"), "a .gltf is JSON");
     let p = dir.path().join("with_layout.gltf");
     std::fs::write(&p, &text).unwrap();
     assert_eq!(import::load(&p).unwrap().positions, scene.positions);
-    // And from it, binary again (the data URI stays a data URI).
+    let layout_in = |p: &std::path::Path| lpnn_bake::io::read_layout(p).unwrap();
+    assert!(layout_in(&p) == out.layout, "the .gltf's layout reads back");
+    // And from it, binary again: its data URIs and the layout's arrays go into one binary chunk.
     let p2 = dir.path().join("again.glb");
     std::fs::write(
         &p2,
-        gltf_with_layout(&p, &json, GltfFormat::Glb, opts).unwrap(),
+        gltf_with_layout(&p, json, GltfFormat::Glb, opts).unwrap(),
     )
     .unwrap();
     assert_eq!(import::load(&p2).unwrap().positions, scene.positions);
+    assert!(
+        layout_in(&p2) == out.layout,
+        "the re-written .glb's layout reads back"
+    );
     // A .gltf with an external buffer, written elsewhere, embeds the buffer.
     let mixed = common::shared_scene("MixedLightingExample/MixedLightingExample.gltf");
-    let m = gltf_with_layout(&mixed, &json, GltfFormat::Glb, opts).unwrap();
+    let m = gltf_with_layout(&mixed, json, GltfFormat::Glb, opts).unwrap();
     let p3 = dir.path().join("mixed.glb");
     std::fs::write(&p3, &m).unwrap();
     let (a, b) = (import::load(&p3).unwrap(), import::load(&mixed).unwrap());
     assert_eq!(a.positions, b.positions);
     assert_eq!(a.textures, b.textures);
-    let bytes = gltf_with_layout(&src, &json, GltfFormat::Glb, opts).unwrap();
+    assert!(layout_in(&p3) == out.layout);
+    let bytes = gltf_with_layout(&src, json, GltfFormat::Glb, opts).unwrap();
     let p = dir.path().join("with_layout.glb");
     std::fs::write(&p, &bytes).unwrap();
     let again = import::load(&p).unwrap();
@@ -271,9 +278,24 @@ fn gltf_output_still_loads_with_the_same_meshes() {
         .to_string();
     let v: serde_json::Value = serde_json::from_str(&extras).unwrap();
     assert!(
-        Layout::from_json(&serde_json::to_vec(&v["lpnn"]).unwrap()).unwrap() == out.layout,
-        "the layout is in extras.lpnn"
+        v["lpnn"]["arrays"]["sh"].is_u64(),
+        "the arrays are accessors: {v}"
     );
+    assert!(
+        Layout::from_glb(&bytes).unwrap() == out.layout,
+        "the layout is in extras.lpnn and the binary chunk"
+    );
+    // What an engine's glTF loader reads: the accessors, through the gltf crate.
+    let sh = v["lpnn"]["arrays"]["sh"].as_u64().unwrap() as usize;
+    let a = g.document.accessors().nth(sh).unwrap();
+    assert_eq!(a.count(), 27 * out.layout.probes.len());
+    let view = a.view().unwrap();
+    let blob = g.blob.as_ref().unwrap();
+    let floats: Vec<f32> = blob[view.offset()..view.offset() + view.length()]
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    assert_eq!(floats[..27], out.layout.probes[0].sh[..]);
 }
 
 #[test]
@@ -300,6 +322,19 @@ fn layouts_validate_against_the_schema() {
             .map(|e| format!("{} at {}", e, e.instance_path))
             .collect();
         assert!(errors.is_empty(), "{method}: {errors:?}");
+        // The glTF form: extras.lpnn of a .glb layout, its arrays as accessors.
+        let glb = out.layout.to_glb();
+        let (head, _) = lpnn_core::layout::glb::split(&glb).unwrap();
+        let doc: serde_json::Value = serde_json::from_slice(head).unwrap();
+        let extras = lpnn_core::layout::glb::extras_of(&doc).unwrap();
+        let errors: Vec<String> = validator
+            .iter_errors(extras)
+            .map(|e| format!("{} at {}", e, e.instance_path))
+            .collect();
+        assert!(errors.is_empty(), "{method} (glTF): {errors:?}");
+        let mut both = extras.clone();
+        both["probes"] = v["probes"].clone();
+        assert!(!validator.is_valid(&both), "arrays and probes both");
         // The schema is not a formality: a broken layout fails it.
         let mut bad = v.clone();
         bad["tetrahedra"] = json!([{"vertices": [0, 1, 2], "neighbors": [-1, -1, -1, -1]}]);
@@ -596,10 +631,13 @@ fn gltf_output_embeds_buffers_up_to_their_byte_length() {
     // The copy keeps the mode of a read-only ../shared: a new file, not a write into it.
     std::fs::remove_file(&bin).unwrap();
     std::fs::write(&bin, &bytes).unwrap();
-    let layout = br#"{"format":"lpnn-layout"}"#;
+    let corners = [DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::Z];
+    let t = lpnn_core::tetra::Tetrahedralization::new(&corners, 1).unwrap();
+    let sh = [lpnn_core::sh::Sh9Rgb::default(); 4];
+    let layout = Layout::new(&corners, &sh, &[0.0; 4], &t, Default::default());
     let out = gltf_with_layout(
         &src,
-        layout,
+        &layout,
         GltfFormat::Json,
         import::ImportOptions::default(),
     )

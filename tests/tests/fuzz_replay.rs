@@ -113,7 +113,7 @@ fn import_gltf_corpus_and_mutations() {
 #[test]
 fn read_layout_corpus_and_mutations() {
     replay("read_layout", |data| {
-        if let Ok(l) = Layout::from_json(data) {
+        if let Ok(l) = Layout::read(data) {
             let _ = l.check_tetrahedra();
             let _ = l.sh();
         }

@@ -58,6 +58,19 @@ fn load(
     .load(Choice::Cpu, &Progress::quiet())
 }
 
+/// The candidates of `level` under `reach`, baked on the CPU at [`chain`]'s settings.
+fn candidates(
+    level: &lpnn_bake::job::level::Level,
+    reach: Reach,
+) -> Result<lpnn_bake::chain::CandidateSet, ChainError> {
+    bake_candidates(
+        &level.tracer(),
+        &CpuBackend,
+        &chain(reach),
+        &Progress::quiet(),
+    )
+}
+
 fn chain(reach: Reach) -> ChainSettings {
     let mut c = ChainSettings {
         density: Density::Spacing(0.5),
@@ -190,14 +203,7 @@ fn a_closed_region_mesh_marks_its_inside_and_is_not_geometry() {
         level.scene.positions.len() + region.triangles.len(),
         plain.scene.positions.len()
     );
-    let tracer = level.tracer();
-    let set = bake_candidates(
-        &tracer,
-        &CpuBackend,
-        &chain(Reach::Mesh(Band::default())),
-        &Progress::quiet(),
-    )
-    .unwrap();
+    let set = candidates(&level, Reach::Mesh(Band::default())).unwrap();
     // Inside the zone, or their cell meets it: within half a cell (0.25 m) of it.
     let (lo, hi) = (
         DVec3::new(-3.25, -0.25, -1.25),
@@ -229,14 +235,7 @@ fn an_open_navigation_mesh_marks_the_band_above_it_on_every_storey() {
     let path = write(dir.path(), "storeys.glb", &levels::storeys(2, 3.0, 2, true));
     let level = load(&path, Some("NavMesh")).unwrap();
     assert!(!level.scene.region.as_ref().unwrap().closed);
-    let tracer = level.tracer();
-    let set = bake_candidates(
-        &tracer,
-        &CpuBackend,
-        &chain(Reach::Mesh(Band::default())),
-        &Progress::quiet(),
-    )
-    .unwrap();
+    let set = candidates(&level, Reach::Mesh(Band::default())).unwrap();
     assert!(set.counts.unreachable > 0);
     // Storeys of 3 m with floors at 0 and 3 m: every kept candidate lies within the band (to
     // 2.52 m above a floor) or half a cell past it.
@@ -290,16 +289,9 @@ fn bad_regions_are_clear_errors_before_any_bake() {
 
     // A mesh reach without a region mesh, and bands that cannot be.
     let level = load(&path, None).unwrap();
-    let tracer = level.tracer();
-    let q = Progress::quiet();
-    let e = bake_candidates(
-        &tracer,
-        &CpuBackend,
-        &chain(Reach::Mesh(Band::default())),
-        &q,
-    )
-    .err()
-    .unwrap();
+    let e = candidates(&level, Reach::Mesh(Band::default()))
+        .err()
+        .unwrap();
     assert!(matches!(e, ChainError::Reach(_)), "{e}");
     for band in [
         Band {
@@ -336,15 +328,9 @@ fn bad_regions_are_clear_errors_before_any_bake() {
         json!({"translation": [0.0, 1.0, 0.0]}),
     );
     let level = load(&write(dir.path(), "ceiling.glb", &g), None).unwrap();
-    let tracer = level.tracer();
-    let e = bake_candidates(
-        &tracer,
-        &CpuBackend,
-        &chain(Reach::Walkable(Band::default())),
-        &q,
-    )
-    .err()
-    .unwrap();
+    let e = candidates(&level, Reach::Walkable(Band::default()))
+        .err()
+        .unwrap();
     assert!(e.to_string().contains("reach"), "{e}");
     let why = std::error::Error::source(&e).unwrap().to_string();
     assert!(

@@ -13,11 +13,12 @@ pub struct BakeArgs {
     options: BakeOptions,
     #[command(flatten)]
     method: MethodOptions,
-    /// The layout (JSON).
+    /// The layout: binary glTF for .glb (its arrays as accessors, read by `eval` as JSON is),
+    /// JSON otherwise.
     #[arg(long, default_value = "layout.json")]
     out: PathBuf,
-    /// Also write the scene with the layout in `extras.lpnn` of its scene object: binary glTF
-    /// for .glb, self-contained JSON glTF for .gltf.
+    /// Also write the scene with the layout in `extras.lpnn` of its scene object (its arrays as
+    /// accessors in the binary buffer): binary glTF for .glb, self-contained JSON glTF for .gltf.
     #[arg(long)]
     gltf_out: Option<PathBuf>,
 }
@@ -45,7 +46,7 @@ pub fn run(a: BakeArgs, progress: Progress) -> Result<()> {
     let b = lpnn_bake::Bake::from_options(&a.options)?.method(method);
     let run = b.observer(progress.observer()).run();
     let run = run.map_err(crate::unlit_hint(&source.scene))?;
-    files.write(run.output.layout.to_json(), &source.scene, source.import)?;
+    files.write(&run.output.layout, &source.scene, source.import)?;
     let also = a.gltf_out.map(|g| format!(" and {}", g.display()));
     errln!(
         "{run}\nwrote {}{}",

@@ -875,7 +875,7 @@ fn gltf_out_writes_what_its_extension_names() {
     assert_ok(&r);
     let text = std::fs::read(dir.path().join("level.gltf")).unwrap();
     let doc: serde_json::Value = serde_json::from_slice(&text).expect("a .gltf is JSON glTF");
-    assert!(doc["scenes"][0]["extras"]["lpnn"]["probes"].is_array());
+    assert!(doc["scenes"][0]["extras"]["lpnn"]["arrays"]["sh"].is_u64());
     assert!(
         doc["buffers"][0]["uri"]
             .as_str()

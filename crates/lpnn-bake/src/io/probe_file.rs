@@ -76,6 +76,19 @@ pub(super) fn read_bytes(path: &Path) -> Result<Vec<u8>, ReadError> {
         .map_err(|e| ReadError::new(path, "file", lpnn_core::error::chain(&e)))
 }
 
+/// Whether `bytes` are a glTF file, binary (its magic) or JSON (an `asset` and no `format`):
+/// where a layout may lie in the extras of a scene.
+pub(super) fn is_gltf(bytes: &[u8]) -> bool {
+    #[derive(serde::Deserialize)]
+    struct Header {
+        format: Option<serde::de::IgnoredAny>,
+        asset: Option<serde::de::IgnoredAny>,
+    }
+    bytes.starts_with(&lpnn_core::layout::glb::MAGIC)
+        || serde_json::from_slice::<Header>(bytes)
+            .is_ok_and(|h| h.format.is_none() && h.asset.is_some())
+}
+
 /// The `format` a JSON file names (`None` when it names none), without reading the rest of it
 /// into memory.
 pub(super) fn format_of(path: &Path, bytes: &[u8]) -> Result<Option<String>, ReadError> {

@@ -2,6 +2,7 @@
 
 use super::candidates::parse_candidates;
 use super::probe_file::{ProbeFile, ReadError};
+use lpnn_core::layout::Layout;
 use std::path::Path;
 
 /// Reads the probes of a layout (`lpnn bake`) or the free candidates of a candidates file
@@ -21,12 +22,13 @@ pub fn parse_probes(
     scene_bounds: (glam::DVec3, glam::DVec3),
 ) -> Result<ProbeFile, ReadError> {
     let fail = |part: &str, message: String| ReadError::new(path, part, message);
-    let format = super::probe_file::format_of(path, bytes)?;
-    if format.as_deref() != Some(lpnn_core::layout::FORMAT) {
-        return parse_candidates(path, bytes, format);
+    if !super::probe_file::is_gltf(bytes) {
+        let format = super::probe_file::format_of(path, bytes)?;
+        if format.as_deref() != Some(lpnn_core::layout::FORMAT) {
+            return parse_candidates(path, bytes, format);
+        }
     }
-    let layout = lpnn_core::layout::Layout::from_json(bytes)
-        .map_err(|e| fail("layout", lpnn_core::error::chain(&e)))?;
+    let layout = parse_layout(path, bytes)?;
     // Measure what the engine will load: the file's own tetrahedra, checked to be exactly the
     // ones the probes define.
     layout
@@ -48,6 +50,21 @@ pub fn parse_probes(
     })
 }
 
+/// Reads the layout at `path` in any of its forms: JSON, a `.glb` layout file, or a scene
+/// written with `--gltf-out` (binary or JSON glTF), checked as [`Layout::from_json`] checks.
+pub fn read_layout(path: &Path) -> Result<Layout, ReadError> {
+    parse_layout(path, &super::probe_file::read_bytes(path)?)
+}
+
+/// [`read_layout`] on bytes already read from `path`.
+pub fn parse_layout(path: &Path, bytes: &[u8]) -> Result<Layout, ReadError> {
+    if super::probe_file::is_gltf(bytes) {
+        return super::gltf::layout_in_gltf(path, bytes);
+    }
+    Layout::from_json(bytes)
+        .map_err(|e| ReadError::new(path, "layout", lpnn_core::error::chain(&e)))
+}
+
 /// The reach a layout file records (`provenance.reach`), if it is a layout and records one;
 /// a file that cannot be read says so when it is read for its probes.
 pub fn recorded_reach(path: &Path) -> Option<lpnn_core::reach::ReachRecord> {
@@ -60,6 +77,9 @@ pub fn recorded_reach(path: &Path) -> Option<lpnn_core::reach::ReachRecord> {
         reach: Option<lpnn_core::reach::ReachRecord>,
     }
     let bytes = super::probe_file::read_bytes(path).ok()?;
+    if super::probe_file::is_gltf(&bytes) {
+        return parse_layout(path, &bytes).ok()?.provenance.reach;
+    }
     let file: File = serde_json::from_slice(&bytes).ok()?;
     file.provenance?.reach
 }

@@ -13,6 +13,8 @@ use crate::tetra::delaunay3::INFINITE;
 use crate::tetra::{Kind, Tetrahedralization};
 use serde::{Deserialize, Serialize};
 
+pub mod glb;
+
 /// The format name and version this code writes.
 pub const FORMAT: &str = "lpnn-layout";
 pub const VERSION: u32 = 1;
@@ -171,6 +173,10 @@ pub enum LayoutError {
     Tetrahedron(usize, String),
     #[error("{0}")]
     Structure(String),
+    /// A binary glTF layout whose container or accessors are wrong: the part (`GLB`,
+    /// `extras.lpnn.arrays.sh: accessors[5]`) and why.
+    #[error("{part}: {message}")]
+    Binary { part: String, message: String },
 }
 
 /// The farthest a probe may lie from the origin in a file that is read, metres (what the glTF
@@ -261,7 +267,23 @@ impl Layout {
 
     /// Reads and checks a layout.
     pub fn from_json(bytes: &[u8]) -> Result<Layout, LayoutError> {
-        let l: Layout = serde_json::from_slice(bytes)?;
+        serde_json::from_slice::<Layout>(bytes)?.checked()
+    }
+
+    /// Reads and checks a layout in either form: JSON, or binary glTF (a `.glb` layout file
+    /// or a scene written with `--gltf-out`, see [`glb`]).
+    pub fn read(bytes: &[u8]) -> Result<Layout, LayoutError> {
+        if bytes.starts_with(&glb::MAGIC) {
+            Layout::from_glb(bytes)
+        } else {
+            Layout::from_json(bytes)
+        }
+    }
+
+    /// The checks every layout read from a file passes: format and version, 27 finite SH
+    /// floats per probe within range, the bake's settings in range, indices in range.
+    fn checked(self) -> Result<Layout, LayoutError> {
+        let l = self;
         if l.format != FORMAT || l.version != VERSION {
             return Err(LayoutError::Version(l.format, l.version));
         }

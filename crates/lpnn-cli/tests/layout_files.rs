@@ -1,0 +1,201 @@
+//! Layouts in binary glTF (#23, large outputs): `--out layout.glb` and `--gltf-out` hold the
+//! probes, SH and tetrahedra as accessors in the binary buffer; the Khronos glTF Validator
+//! reports no error on them; `eval` and the library read them as they read JSON.
+
+mod common;
+
+use common::{assert_ok, lpnn, scene};
+use std::path::{Path, PathBuf};
+
+/// The Khronos glTF Validator's verdict on `file` (scripts/gltf_validate.mjs): no error and
+/// no warning.
+fn validate(file: &Path) {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    assert!(
+        root.join(".tools/gltf-validator/node_modules/gltf-validator")
+            .is_dir(),
+        "the glTF Validator is not installed: run scripts/setup.sh"
+    );
+    let r = std::process::Command::new("node")
+        .arg(root.join("scripts/gltf_validate.mjs"))
+        .arg(file)
+        .output()
+        .expect("node (scripts/setup.sh installs it)");
+    let line = String::from_utf8_lossy(&r.stdout);
+    let v: serde_json::Value = serde_json::from_str(line.trim()).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e}: {line} {}",
+            file.display(),
+            String::from_utf8_lossy(&r.stderr)
+        )
+    });
+    assert_eq!(v["errors"], 0, "{}: {v}", file.display());
+    assert_eq!(v["warnings"], 0, "{}: {v}", file.display());
+    assert!(r.status.success(), "{}: {v}", file.display());
+}
+
+fn bake(scene: &Path, extra: &[&str]) {
+    let r = lpnn()
+        .args([
+            "-q",
+            "bake",
+            "--method",
+            "uniform",
+            "--samples",
+            "16",
+            "--eps",
+            "16",
+        ])
+        .args(["--rt", "0.8", "--seed", "3", "--scene"])
+        .arg(scene)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert_ok(&r);
+}
+
+/// The layout at `path`, read by the library, without its timings (two runs differ there).
+fn layout(path: &Path) -> lpnn_core::layout::Layout {
+    let mut l = lpnn_bake::io::read_layout(path).unwrap_or_else(|e| panic!("{e}"));
+    l.provenance.timings = Default::default();
+    l
+}
+
+fn eval(scene: &Path, layout: &Path) -> serde_json::Value {
+    let r = lpnn()
+        .args([
+            "-q",
+            "eval",
+            "--eps",
+            "16",
+            "--ref-samples",
+            "16",
+            "--json",
+            "--scene",
+        ])
+        .arg(scene)
+        .arg("--layout")
+        .arg(layout)
+        .output()
+        .unwrap();
+    assert_ok(&r);
+    let mut v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    // The file's name and the time differ; the error does not.
+    let m = v.as_object_mut().unwrap();
+    assert!(
+        m.remove("layout").is_some() && m.remove("seconds").is_some(),
+        "{m:?}"
+    );
+    v
+}
+
+#[test]
+fn binary_layouts_validate_and_read_back_as_the_json_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name);
+    let cornell = scene("cornell_box.glb");
+    bake(
+        &cornell,
+        &["--out", &s(&d("a.json")), "--gltf-out", &s(&d("a.glb"))],
+    );
+    bake(
+        &cornell,
+        &["--out", &s(&d("b.glb")), "--gltf-out", &s(&d("b.gltf"))],
+    );
+    let json = layout(&d("a.json"));
+    assert!(json.tetrahedra.len() > 10, "a volume layout");
+    for f in ["a.glb", "b.glb", "b.gltf"] {
+        validate(&d(f));
+        assert!(layout(&d(f)) == json, "{f} holds the layout of a.json");
+    }
+    // The .glb layout is several times smaller than its JSON.
+    let size = |f: &str| std::fs::metadata(d(f)).unwrap().len();
+    assert!(
+        size("b.glb") * 2 < size("a.json"),
+        "{} {}",
+        size("b.glb"),
+        size("a.json")
+    );
+    // `eval` measures every form alike.
+    let want = eval(&cornell, &d("a.json"));
+    for f in ["a.glb", "b.glb", "b.gltf"] {
+        assert_eq!(eval(&cornell, &d(f)), want, "{f}");
+    }
+    // A scene without a binary chunk (a .gltf with its buffer and images in files): they and
+    // the layout's arrays become the GLB's one binary chunk, and the scene loads the same.
+    let mixed = scene("MixedLightingExample/MixedLightingExample.gltf");
+    bake(
+        &mixed,
+        &["--out", &s(&d("m.json")), "--gltf-out", &s(&d("m.glb"))],
+    );
+    validate(&d("m.glb"));
+    assert!(layout(&d("m.glb")) == layout(&d("m.json")));
+    let (a, b) = (
+        lpnn_bake::scene::import::load(&d("m.glb")).unwrap(),
+        lpnn_bake::scene::import::load(&mixed).unwrap(),
+    );
+    assert_eq!(a.positions, b.positions);
+    assert_eq!(a.textures, b.textures);
+    // meshopt-compressed views and their fallback buffer keep pointing at their bytes.
+    let meshopt = scene("cornell_box.meshopt.glb");
+    bake(
+        &meshopt,
+        &["--out", &s(&d("o.json")), "--gltf-out", &s(&d("o.glb"))],
+    );
+    validate(&d("o.glb"));
+    assert!(layout(&d("o.glb")) == layout(&d("o.json")));
+    let (a, b) = (
+        lpnn_bake::scene::import::load(&d("o.glb")).unwrap(),
+        lpnn_bake::scene::import::load(&meshopt).unwrap(),
+    );
+    assert_eq!(a.positions, b.positions);
+}
+
+#[test]
+fn a_damaged_binary_layout_is_refused_with_the_part_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name);
+    let cornell = scene("cornell_box.glb");
+    bake(&cornell, &["--out", &s(&d("l.glb"))]);
+    let bytes = std::fs::read(d("l.glb")).unwrap();
+    let cut = d("cut.glb");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    // An accessor that points past its buffer.
+    let (json, bin) = lpnn_core::layout::glb::split(&bytes).unwrap();
+    let mut doc: serde_json::Value = serde_json::from_slice(json).unwrap();
+    let sh = doc["scenes"][0]["extras"]["lpnn"]["arrays"]["sh"]
+        .as_u64()
+        .unwrap() as usize;
+    doc["accessors"][sh]["byteOffset"] = serde_json::json!(1 << 28);
+    let far = d("far.glb");
+    std::fs::write(
+        &far,
+        lpnn_core::layout::glb::join(&serde_json::to_vec(&doc).unwrap(), bin),
+    )
+    .unwrap();
+    // A glTF without a layout.
+    for (file, words) in [
+        (&cut, "GLB"),
+        (&far, &format!("extras.lpnn.arrays.sh: accessors[{sh}]")[..]),
+        (&cornell, "no extras.lpnn"),
+    ] {
+        let r = lpnn()
+            .args(["-q", "eval", "--eps", "16", "--scene"])
+            .arg(&cornell)
+            .arg("--layout")
+            .arg(file)
+            .output()
+            .unwrap();
+        assert!(!r.status.success());
+        let e = String::from_utf8_lossy(&r.stderr);
+        assert!(
+            e.contains(&*file.to_string_lossy()) && e.contains(words),
+            "{e}"
+        );
+        assert!(!e.contains("panicked"), "{e}");
+    }
+}
+
+fn s(p: &Path) -> String {
+    p.to_string_lossy().into_owned()
+}
