@@ -236,6 +236,13 @@ fn scene_runs(label: &str, scene: &Path, lattice: &[&str], into: &mut BTreeMap<S
         "--out".into(),
         "{dir}/preview.png".into(),
     ]);
+    // Every glTF written is valid glTF, whatever its bytes.
+    for e in std::fs::read_dir(d).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "glb" || x == "gltf") {
+            common::validate_gltf(&p);
+        }
+    }
     outputs(d, label, into);
 }
 

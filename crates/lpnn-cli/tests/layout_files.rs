@@ -4,35 +4,8 @@
 
 mod common;
 
-use common::{assert_ok, lpnn, scene};
-use std::path::{Path, PathBuf};
-
-/// The Khronos glTF Validator's verdict on `file` (scripts/gltf_validate.mjs): no error and
-/// no warning.
-fn validate(file: &Path) {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    assert!(
-        root.join(".tools/gltf-validator/node_modules/gltf-validator")
-            .is_dir(),
-        "the glTF Validator is not installed: run scripts/setup.sh"
-    );
-    let r = std::process::Command::new("node")
-        .arg(root.join("scripts/gltf_validate.mjs"))
-        .arg(file)
-        .output()
-        .expect("node (scripts/setup.sh installs it)");
-    let line = String::from_utf8_lossy(&r.stdout);
-    let v: serde_json::Value = serde_json::from_str(line.trim()).unwrap_or_else(|e| {
-        panic!(
-            "{}: {e}: {line} {}",
-            file.display(),
-            String::from_utf8_lossy(&r.stderr)
-        )
-    });
-    assert_eq!(v["errors"], 0, "{}: {v}", file.display());
-    assert_eq!(v["warnings"], 0, "{}: {v}", file.display());
-    assert!(r.status.success(), "{}: {v}", file.display());
-}
+use common::{assert_ok, lpnn, scene, validate_gltf};
+use std::path::Path;
 
 fn bake(scene: &Path, extra: &[&str]) {
     let r = lpnn()
@@ -105,7 +78,7 @@ fn binary_layouts_validate_and_read_back_as_the_json_one() {
     let json = layout(&d("a.json"));
     assert!(json.tetrahedra.len() > 10, "a volume layout");
     for f in ["a.glb", "b.glb", "b.gltf"] {
-        validate(&d(f));
+        validate_gltf(&d(f));
         assert!(layout(&d(f)) == json, "{f} holds the layout of a.json");
     }
     // The .glb layout is several times smaller than its JSON.
@@ -128,7 +101,7 @@ fn binary_layouts_validate_and_read_back_as_the_json_one() {
         &mixed,
         &["--out", &s(&d("m.json")), "--gltf-out", &s(&d("m.glb"))],
     );
-    validate(&d("m.glb"));
+    validate_gltf(&d("m.glb"));
     assert!(layout(&d("m.glb")) == layout(&d("m.json")));
     let (a, b) = (
         lpnn_bake::scene::import::load(&d("m.glb")).unwrap(),
@@ -142,7 +115,7 @@ fn binary_layouts_validate_and_read_back_as_the_json_one() {
         &meshopt,
         &["--out", &s(&d("o.json")), "--gltf-out", &s(&d("o.glb"))],
     );
-    validate(&d("o.glb"));
+    validate_gltf(&d("o.glb"));
     assert!(layout(&d("o.glb")) == layout(&d("o.json")));
     let (a, b) = (
         lpnn_bake::scene::import::load(&d("o.glb")).unwrap(),

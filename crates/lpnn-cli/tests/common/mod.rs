@@ -24,3 +24,30 @@ pub fn scene(name: &str) -> PathBuf {
         .join("../../../shared/scenes")
         .join(name)
 }
+
+/// The Khronos glTF Validator's verdict on `file` (scripts/gltf_validate.mjs): no error and
+/// no warning.
+pub fn validate_gltf(file: &Path) {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    assert!(
+        root.join(".tools/gltf-validator/node_modules/gltf-validator")
+            .is_dir(),
+        "the glTF Validator is not installed: run scripts/setup.sh"
+    );
+    let r = std::process::Command::new("node")
+        .arg(root.join("scripts/gltf_validate.mjs"))
+        .arg(file)
+        .output()
+        .expect("node (scripts/setup.sh installs it)");
+    let line = String::from_utf8_lossy(&r.stdout);
+    let v: serde_json::Value = serde_json::from_str(line.trim()).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e}: {line} {}",
+            file.display(),
+            String::from_utf8_lossy(&r.stderr)
+        )
+    });
+    assert_eq!(v["errors"], 0, "{}: {v}", file.display());
+    assert_eq!(v["warnings"], 0, "{}: {v}", file.display());
+    assert!(r.status.success(), "{}: {v}", file.display());
+}
