@@ -237,12 +237,13 @@ fn scene_runs(label: &str, scene: &Path, lattice: &[&str], into: &mut BTreeMap<S
         "{dir}/preview.png".into(),
     ]);
     // Every glTF written is valid glTF, whatever its bytes.
-    for e in std::fs::read_dir(d).unwrap() {
-        let p = e.unwrap().path();
-        if p.extension().is_some_and(|x| x == "glb" || x == "gltf") {
-            common::validate_gltf(&p);
-        }
-    }
+    let gltf: Vec<_> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "glb" || x == "gltf"))
+        .collect();
+    assert_eq!(gltf.len(), 7, "{gltf:?}");
+    common::validate_gltf(&gltf);
     outputs(d, label, into);
 }
 

@@ -77,8 +77,8 @@ fn binary_layouts_validate_and_read_back_as_the_json_one() {
     );
     let json = layout(&d("a.json"));
     assert!(json.tetrahedra.len() > 10, "a volume layout");
+    validate_gltf(&[d("a.glb"), d("b.glb"), d("b.gltf")]);
     for f in ["a.glb", "b.glb", "b.gltf"] {
-        validate_gltf(&d(f));
         assert!(layout(&d(f)) == json, "{f} holds the layout of a.json");
     }
     // The .glb layout is several times smaller than its JSON.
@@ -101,7 +101,7 @@ fn binary_layouts_validate_and_read_back_as_the_json_one() {
         &mixed,
         &["--out", &s(&d("m.json")), "--gltf-out", &s(&d("m.glb"))],
     );
-    validate_gltf(&d("m.glb"));
+    validate_gltf(&[d("m.glb")]);
     assert!(layout(&d("m.glb")) == layout(&d("m.json")));
     let (a, b) = (
         lpnn_bake::scene::import::load(&d("m.glb")).unwrap(),
@@ -115,7 +115,7 @@ fn binary_layouts_validate_and_read_back_as_the_json_one() {
         &meshopt,
         &["--out", &s(&d("o.json")), "--gltf-out", &s(&d("o.glb"))],
     );
-    validate_gltf(&d("o.glb"));
+    validate_gltf(&[d("o.glb")]);
     assert!(layout(&d("o.glb")) == layout(&d("o.json")));
     let (a, b) = (
         lpnn_bake::scene::import::load(&d("o.glb")).unwrap(),

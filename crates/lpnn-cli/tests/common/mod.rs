@@ -25,29 +25,33 @@ pub fn scene(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// The Khronos glTF Validator's verdict on `file` (scripts/gltf_validate.mjs): no error and
-/// no warning.
-pub fn validate_gltf(file: &Path) {
+/// The Khronos glTF Validator's verdict on each of `files` (scripts/gltf_validate.mjs, one
+/// run for all): no error and no warning.
+pub fn validate_gltf(files: &[PathBuf]) {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     assert!(
         root.join(".tools/gltf-validator/node_modules/gltf-validator")
             .is_dir(),
         "the glTF Validator is not installed: run scripts/setup.sh"
     );
-    let r = std::process::Command::new("node")
+    let r = Command::new("node")
         .arg(root.join("scripts/gltf_validate.mjs"))
-        .arg(file)
+        .args(files)
         .output()
         .expect("node (scripts/setup.sh installs it)");
-    let line = String::from_utf8_lossy(&r.stdout);
-    let v: serde_json::Value = serde_json::from_str(line.trim()).unwrap_or_else(|e| {
-        panic!(
-            "{}: {e}: {line} {}",
-            file.display(),
-            String::from_utf8_lossy(&r.stderr)
-        )
-    });
-    assert_eq!(v["errors"], 0, "{}: {v}", file.display());
-    assert_eq!(v["warnings"], 0, "{}: {v}", file.display());
-    assert!(r.status.success(), "{}: {v}", file.display());
+    let out = String::from_utf8_lossy(&r.stdout);
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(
+        lines.len(),
+        files.len(),
+        "one verdict per file: {out} {}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    for line in lines {
+        let v: serde_json::Value =
+            serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}"));
+        assert_eq!(v["errors"], 0, "{v}");
+        assert_eq!(v["warnings"], 0, "{v}");
+    }
+    assert!(r.status.success(), "{out}");
 }
