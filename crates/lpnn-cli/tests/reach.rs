@@ -7,17 +7,29 @@ use common::{assert_ok, lpnn, read_json};
 use lpnn_tests::levels;
 
 fn bake(scene: &std::path::Path, out: &std::path::Path, reach: &str) -> std::process::Output {
+    bake_with(scene, out, "uniform", &["--reach", reach])
+}
+
+/// A quick bake of `scene` into `out` by `method` with `extra` options.
+fn bake_with(
+    scene: &std::path::Path,
+    out: &std::path::Path,
+    method: &str,
+    extra: &[&str],
+) -> std::process::Output {
     lpnn()
         .args([
             "-q",
             "bake",
             "--method",
-            "uniform",
+            method,
             "--samples",
             "16",
             "--eps=16",
         ])
-        .args(["--spacing", "1.0", "--reach", reach, "--scene"])
+        .args(["--spacing", "1.0"])
+        .args(extra)
+        .arg("--scene")
         .arg(scene)
         .arg("--out")
         .arg(out)
@@ -74,22 +86,7 @@ fn reach_is_recorded_and_bad_regions_are_refused_keeping_the_old_output() {
     }
 
     for weight in ["-1", "NaN", "inf"] {
-        let r = lpnn()
-            .args([
-                "-q",
-                "bake",
-                "--method",
-                "greedy",
-                "--samples",
-                "16",
-                "--eps=16",
-            ])
-            .args(["--spacing", "1.0", "--leak-weight", weight, "--scene"])
-            .arg(&scene)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
+        let r = bake_with(&scene, &out, "greedy", &["--leak-weight", weight]);
         let err = String::from_utf8_lossy(&r.stderr);
         assert!(
             !r.status.success() && err.contains("leak weight"),
@@ -98,22 +95,7 @@ fn reach_is_recorded_and_bad_regions_are_refused_keeping_the_old_output() {
         assert_eq!(std::fs::read(&out).unwrap(), kept);
     }
 
-    let r = lpnn()
-        .args([
-            "-q",
-            "bake",
-            "--method",
-            "greedy",
-            "--samples",
-            "16",
-            "--eps=16",
-        ])
-        .args(["--spacing", "1.0", "--leak-weight", "0.5", "--scene"])
-        .arg(&scene)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let r = bake_with(&scene, &out, "greedy", &["--leak-weight", "0.5"]);
     assert_ok(&r);
     assert_eq!(read_json(&out)["provenance"]["leak_weight"], 0.5);
 

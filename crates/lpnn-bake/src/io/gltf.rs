@@ -1,6 +1,6 @@
 //! The scene with its layout in `extras.lpnn`, and `lpnn bake`'s files written together.
 
-use super::probe_file::ReadError;
+use super::probe_file::{ReadError, data_uri};
 use super::write::{OutputError, Outputs};
 use lpnn_core::layout::{Layout, glb};
 use std::path::{Path, PathBuf};
@@ -137,7 +137,7 @@ pub fn gltf_with_layout(
             .is_some_and(|b| b.get("uri").is_none());
     let bin = if bin_is_first { bin } else { None };
     let map = doc.as_object_mut().expect("checked above");
-    let lpnn = match format {
+    let (lpnn, data) = match format {
         GltfFormat::Json => {
             embed_as_data_uris(map, bin.as_deref(), scene, options)?;
             let buffer = map
@@ -160,7 +160,6 @@ pub fn gltf_with_layout(
             (lpnn, Some(data))
         }
     };
-    let (lpnn, data) = lpnn;
     let target = doc["scenes"][index].as_object_mut().expect("checked above");
     let extras = target
         .entry("extras")
@@ -208,20 +207,12 @@ fn resource(
     options: crate::scene::import::ImportOptions,
 ) -> Result<Option<Vec<u8>>, ReadError> {
     use crate::scene::import::{Limit, error::Part};
-    use base64::Engine;
     let Some(uri) = item.get("uri").and_then(|u| u.as_str()) else {
         return Ok(None);
     };
     let part = format!("{kind}[{i}]");
-    if let Some(rest) = uri.strip_prefix("data:") {
-        let payload = rest
-            .split_once(";base64,")
-            .map(|(_, p)| p)
-            .ok_or_else(|| ReadError::new(scene, &part, "a data URI that is not base64"))?;
-        let data = base64::engine::general_purpose::STANDARD
-            .decode(payload)
-            .map_err(|e| ReadError::new(scene, &part, format!("data URI: {e}")))?;
-        return Ok(Some(data));
+    if let Some(data) = data_uri(scene, &part, uri) {
+        return data.map(Some);
     }
     let (limit, which) = match kind {
         "buffers" => (
@@ -391,7 +382,6 @@ fn pack_into_bin(
 /// binary (its arrays in the binary chunk) or JSON (its arrays in a data-URI buffer), or why
 /// not. Buffers in other files are not read: lpnn writes none.
 pub fn layout_in_gltf(path: &Path, bytes: &[u8]) -> Result<Layout, ReadError> {
-    use base64::Engine;
     let fail = |part: &str, message: String| ReadError::new(path, part, message);
     let layout_error =
         |e: lpnn_core::layout::LayoutError| fail("layout", lpnn_core::error::chain(&e));
@@ -409,24 +399,12 @@ pub fn layout_in_gltf(path: &Path, bytes: &[u8]) -> Result<Layout, ReadError> {
                 .into(),
         )
     })?;
-    let b64 = base64::engine::general_purpose::STANDARD;
     let mut decoded = Vec::new();
     for (i, b) in doc["buffers"].as_array().into_iter().flatten().enumerate() {
         let data = match b.get("uri").and_then(|u| u.as_str()) {
             None if i == 0 => bin.map(<[u8]>::to_vec),
-            Some(u) if u.starts_with("data:") => {
-                let payload = u.split_once(";base64,").map(|(_, p)| p).ok_or_else(|| {
-                    fail(
-                        &format!("buffers[{i}]"),
-                        "a data URI that is not base64".into(),
-                    )
-                })?;
-                Some(
-                    b64.decode(payload)
-                        .map_err(|e| fail(&format!("buffers[{i}]"), format!("data URI: {e}")))?,
-                )
-            }
-            _ => None,
+            Some(u) => data_uri(path, &format!("buffers[{i}]"), u).transpose()?,
+            None => None,
         };
         decoded.push(data);
     }

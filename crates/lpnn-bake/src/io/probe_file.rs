@@ -71,35 +71,65 @@ impl ReadError {
 
 /// The bytes of the input file at `path`, read as [`lpnn_core::files::read_input`] reads
 /// every input (a regular file, within its size), or why not (part "file").
-pub(super) fn read_bytes(path: &Path) -> Result<Vec<u8>, ReadError> {
+pub(crate) fn read_bytes(path: &Path) -> Result<Vec<u8>, ReadError> {
     lpnn_core::files::read_input(path, lpnn_core::files::MAX_INPUT_BYTES)
         .map_err(|e| ReadError::new(path, "file", lpnn_core::error::chain(&e)))
 }
 
-/// Whether `bytes` are a glTF file, binary (its magic) or JSON (an `asset` and no `format`):
-/// where a layout may lie in the extras of a scene.
-pub(super) fn is_gltf(bytes: &[u8]) -> bool {
-    #[derive(serde::Deserialize)]
-    struct Header {
-        format: Option<serde::de::IgnoredAny>,
-        asset: Option<serde::de::IgnoredAny>,
-    }
-    bytes.starts_with(&lpnn_core::layout::glb::MAGIC)
-        || serde_json::from_slice::<Header>(bytes)
-            .is_ok_and(|h| h.format.is_none() && h.asset.is_some())
+/// What a probe file is, from one look at its header.
+pub(super) enum FileKind {
+    /// A glTF file, binary (its magic) or JSON (an `asset` and no `format`): its layout, if
+    /// any, lies in the extras of its default scene.
+    Gltf,
+    /// A JSON file naming `format` (`None` when it names none): a layout or a candidates file.
+    Json(Option<String>),
 }
 
-/// The `format` a JSON file names (`None` when it names none), without reading the rest of it
-/// into memory.
-pub(super) fn format_of(path: &Path, bytes: &[u8]) -> Result<Option<String>, ReadError> {
+/// What `bytes` (read from `path`) are, parsing their JSON once without keeping the rest of it
+/// in memory; bytes that are neither GLB nor JSON are an error (part "file").
+pub(super) fn kind_of(path: &Path, bytes: &[u8]) -> Result<FileKind, ReadError> {
+    if bytes.starts_with(&lpnn_core::layout::glb::MAGIC) {
+        return Ok(FileKind::Gltf);
+    }
+    json_kind(path, bytes)
+}
+
+/// [`kind_of`] for a JSON file: bytes that are not JSON (a GLB too) are an error.
+fn json_kind(path: &Path, bytes: &[u8]) -> Result<FileKind, ReadError> {
     #[derive(serde::Deserialize)]
     struct Header {
         format: Option<serde_json::Value>,
+        asset: Option<serde::de::IgnoredAny>,
     }
     let h: Header = serde_json::from_slice(bytes)
         .map_err(|e| ReadError::new(path, "file", format!("not JSON: {e}")))?;
-    Ok(h.format.map(|f| match f {
-        serde_json::Value::String(s) => s,
-        other => other.to_string(),
-    }))
+    Ok(match (h.format, h.asset) {
+        (None, Some(_)) => FileKind::Gltf,
+        (format, _) => FileKind::Json(format.map(|f| match f {
+            serde_json::Value::String(s) => s,
+            other => other.to_string(),
+        })),
+    })
+}
+
+/// The `format` a JSON file names (`None` when it names none, a JSON glTF among them),
+/// without reading the rest of it into memory.
+pub(super) fn format_of(path: &Path, bytes: &[u8]) -> Result<Option<String>, ReadError> {
+    Ok(match json_kind(path, bytes)? {
+        FileKind::Gltf => None,
+        FileKind::Json(format) => format,
+    })
+}
+
+/// The bytes of a base64 data URI (`data:MIME;base64,...`, the only kind glTF writers use),
+/// or why not, naming `part` of the file at `path`; `None` for a URI that is not a data URI.
+pub(super) fn data_uri(path: &Path, part: &str, uri: &str) -> Option<Result<Vec<u8>, ReadError>> {
+    use base64::Engine;
+    let rest = uri.strip_prefix("data:")?;
+    Some(match rest.split_once(";base64,") {
+        None => Err(ReadError::new(path, part, "a data URI that is not base64")),
+        Some((_, payload)) => base64::engine::general_purpose::STANDARD
+            .decode(payload)
+            .map_err(|e| ReadError::new(path, part, format!("data URI: {e}"))),
+    })
 }

@@ -1,7 +1,7 @@
 //! The probes of a layout or a candidates file, for `lpnn eval`.
 
 use super::candidates::parse_candidates;
-use super::probe_file::{ProbeFile, ReadError};
+use super::probe_file::{FileKind, ProbeFile, ReadError, kind_of};
 use lpnn_core::layout::Layout;
 use std::path::Path;
 
@@ -22,13 +22,12 @@ pub fn parse_probes(
     scene_bounds: (glam::DVec3, glam::DVec3),
 ) -> Result<ProbeFile, ReadError> {
     let fail = |part: &str, message: String| ReadError::new(path, part, message);
-    if !super::probe_file::is_gltf(bytes) {
-        let format = super::probe_file::format_of(path, bytes)?;
-        if format.as_deref() != Some(lpnn_core::layout::FORMAT) {
+    let layout = match kind_of(path, bytes)? {
+        FileKind::Json(format) if format.as_deref() != Some(lpnn_core::layout::FORMAT) => {
             return parse_candidates(path, bytes, format);
         }
-    }
-    let layout = parse_layout(path, bytes)?;
+        kind => layout_of(path, bytes, kind)?,
+    };
     // Measure what the engine will load: the file's own tetrahedra, checked to be exactly the
     // ones the probes define.
     layout
@@ -58,30 +57,45 @@ pub fn read_layout(path: &Path) -> Result<Layout, ReadError> {
 
 /// [`read_layout`] on bytes already read from `path`.
 pub fn parse_layout(path: &Path, bytes: &[u8]) -> Result<Layout, ReadError> {
-    if super::probe_file::is_gltf(bytes) {
-        return super::gltf::layout_in_gltf(path, bytes);
-    }
-    Layout::from_json(bytes)
-        .map_err(|e| ReadError::new(path, "layout", lpnn_core::error::chain(&e)))
+    layout_of(path, bytes, kind_of(path, bytes)?)
 }
 
-/// The reach a layout file records (`provenance.reach`), if it is a layout and records one;
-/// a file that cannot be read says so when it is read for its probes.
-pub fn recorded_reach(path: &Path) -> Option<lpnn_core::reach::ReachRecord> {
+/// The layout in `bytes`, a file of `kind`.
+fn layout_of(path: &Path, bytes: &[u8], kind: FileKind) -> Result<Layout, ReadError> {
+    match kind {
+        FileKind::Gltf => super::gltf::layout_in_gltf(path, bytes),
+        FileKind::Json(_) => Layout::from_json(bytes)
+            .map_err(|e| ReadError::new(path, "layout", lpnn_core::error::chain(&e))),
+    }
+}
+
+/// The reach the layout in `bytes` records (`provenance.reach`), if they are a layout and it
+/// records one; bytes that cannot be read say so when they are read for their probes. Only
+/// the JSON is parsed: a glTF's binary chunk is not decoded.
+pub fn recorded_reach(bytes: &[u8]) -> Option<lpnn_core::reach::ReachRecord> {
     #[derive(serde::Deserialize)]
     struct File {
         provenance: Option<Provenance>,
+        asset: Option<serde::de::IgnoredAny>,
     }
     #[derive(serde::Deserialize)]
     struct Provenance {
         reach: Option<lpnn_core::reach::ReachRecord>,
     }
-    let bytes = super::probe_file::read_bytes(path).ok()?;
-    if super::probe_file::is_gltf(&bytes) {
-        return parse_layout(path, &bytes).ok()?.provenance.reach;
+    let json = match bytes.starts_with(&lpnn_core::layout::glb::MAGIC) {
+        true => lpnn_core::layout::glb::split(bytes).ok()?.0,
+        false => bytes,
+    };
+    let file: File = serde_json::from_slice(json).ok()?;
+    if file.asset.is_none() {
+        return file.provenance?.reach;
     }
-    let file: File = serde_json::from_slice(&bytes).ok()?;
-    file.provenance?.reach
+    // A glTF: the layout's provenance lies in its default scene's extras.
+    let doc: serde_json::Value = serde_json::from_slice(json).ok()?;
+    let p = lpnn_core::layout::glb::extras_of(&doc)?
+        .get("provenance")?
+        .clone();
+    serde_json::from_value::<Provenance>(p).ok()?.reach
 }
 
 #[cfg(test)]

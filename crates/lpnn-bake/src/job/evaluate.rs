@@ -1,7 +1,7 @@
 //! `lpnn eval`: a layout file (or a candidates file) measured in its scene.
 
 use crate::backend::open::Choice;
-use crate::io::read_probes;
+use crate::io::parse_probes;
 use crate::job::error::RunError;
 use crate::job::eval_points::EvalSettings;
 use crate::job::level::warn_fell_back;
@@ -44,9 +44,12 @@ pub fn evaluate_file(
     progress: &Progress,
 ) -> Result<ProbeEvaluation, RunError> {
     // Without --reach, the layout is measured where it was placed: the reach it records.
-    let recorded = match &scene.reach {
-        Some(_) => None,
-        None => crate::io::probes::recorded_reach(layout),
+    // Read once: for the reach here, for the probes once the scene is loaded (whose errors, if
+    // any, come first).
+    let bytes = crate::io::probe_file::read_bytes(layout);
+    let recorded = match (&scene.reach, &bytes) {
+        (None, Ok(bytes)) => crate::io::probes::recorded_reach(bytes),
+        _ => None,
     };
     let scene = &match &recorded {
         Some(r) => SceneOptions {
@@ -68,7 +71,7 @@ pub fn evaluate_file(
     let level = scene.source()?.load(backend, progress)?;
     let s = &level.scene;
     let bounds = (s.to_world(s.bounds_min), s.to_world(s.bounds_max));
-    let probes = read_probes(layout, bounds)?;
+    let probes = parse_probes(layout, &bytes?, bounds)?;
     for why in probes.mismatches(&scene.scene, bounds) {
         progress.warning(&format!(
             "{}: {why}; is it this scene's layout?",
