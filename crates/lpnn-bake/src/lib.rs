@@ -12,6 +12,7 @@
 //! 5. [`chain`]: candidates classified, baked to SH and turned into features.
 //! 6. [`io`]: the file formats, and outputs checked before the work and written all-or-nothing.
 //! 7. [`job`]: the whole job (what `lpnn bake` does) with its evaluation points.
+//! 8. [`tiles`]: the job split into tiles for a farm (Slurm, Kubernetes), and merged.
 //!
 //! What `lpnn bake --scene level.glb --resolution 5 --samples 32 --eps 32 --rt 0.75` does,
 //! with the same layout, bit for bit ([`Bake`]'s defaults are the command's):
@@ -47,6 +48,7 @@ pub mod bvh;
 pub mod chain;
 pub mod io;
 pub mod job;
+pub mod tiles;
 
 pub use job::builder::{Bake, BakeRun};
 pub use job::error::RunError;

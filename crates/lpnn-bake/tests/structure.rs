@@ -1,5 +1,5 @@
 //! The crate reads in the order its data flows: every file's `crate::` and `super::` paths go to
-//! its own stage or an earlier one (scene, bvh, trace, backend, chain, io, job), and no two
+//! its own stage or an earlier one (scene, bvh, trace, backend, chain, io, job, tiles), and no two
 //! files reach each other, directly or round a longer circle. Paths are read from the source
 //! text (outside comments and the unit tests at a file's end), so a new import against the flow
 //! fails here.
@@ -8,7 +8,9 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// The stages, in the order data flows through them.
-const STAGES: [&str; 7] = ["scene", "bvh", "trace", "backend", "chain", "io", "job"];
+const STAGES: [&str; 8] = [
+    "scene", "bvh", "trace", "backend", "chain", "io", "job", "tiles",
+];
 
 fn src() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("src")

@@ -4,6 +4,7 @@ mod streams;
 mod bake;
 mod bars;
 mod compare;
+mod tiles;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -42,6 +43,10 @@ enum Command {
     /// Path-trace a small picture of the scene, to check what was imported.
     #[command(allow_negative_numbers = true)]
     Preview(lpnn_bake::job::preview::PreviewJob),
+    /// A bake split into tiles for a farm (Slurm array jobs, Kubernetes Indexed Jobs): plan,
+    /// bake each tile, merge.
+    #[command(subcommand)]
+    Tiles(tiles::TilesCommand),
     /// Error of a layout at evaluation points against a reference bake, with the noise floor.
     #[command(allow_negative_numbers = true)]
     Eval {
@@ -148,6 +153,7 @@ fn run() -> Result<()> {
     match cli.command {
         Command::Bake(a) => bake::run(a, progress),
         Command::Compare(a) => compare::run(a, progress),
+        Command::Tiles(c) => tiles::run(c, progress),
         Command::Features(a) => {
             let done = a.run(&progress).map_err(unlit_hint(&a.scene.scene))?;
             errln!(

@@ -121,6 +121,102 @@ impl Lattice {
     pub fn positions(&self) -> Vec<Vec3> {
         (0..self.len()).map(|i| self.position(i)).collect()
     }
+
+    /// The lattice of the points of `cells` (a box within this one, not empty): the same
+    /// spacing, its origin at the box's first point. Its positions can differ from this
+    /// lattice's in the last bit (`origin + lo s` is rounded once more); the bake takes
+    /// positions from the whole lattice ([`Lattice::position`] at [`Lattice::index`] of
+    /// [`CellBox::outer`]), so that a tile's candidates are the whole bake's, bit for bit.
+    pub fn window(&self, cells: &CellBox) -> Lattice {
+        Lattice {
+            origin: self.origin + UVec3::from_array(cells.lo).as_vec3() * self.spacing,
+            spacing: self.spacing,
+            dims: cells.dims().max(UVec3::ONE),
+        }
+    }
+}
+
+/// A box of a lattice's points, half-open in lattice coordinates (`lo <= c < hi` on each
+/// axis): the core or the halo of one tile of a tiled bake (`lpnn_bake::tiles`). Empty when
+/// `lo >= hi` on an axis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct CellBox {
+    pub lo: [u32; 3],
+    pub hi: [u32; 3],
+}
+
+impl CellBox {
+    /// Every point of a lattice of `dims`.
+    pub fn whole(dims: UVec3) -> CellBox {
+        CellBox {
+            lo: [0; 3],
+            hi: dims.to_array(),
+        }
+    }
+
+    /// Points along each axis (0 where empty).
+    pub fn dims(&self) -> UVec3 {
+        UVec3::from_array(self.hi).saturating_sub(UVec3::from_array(self.lo))
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        let d = self.dims();
+        d.x as usize * d.y as usize * d.z as usize
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Whether lattice coordinates `c` lie in the box.
+    pub fn contains(&self, c: UVec3) -> bool {
+        (0..3).all(|k| self.lo[k] <= c[k] && c[k] < self.hi[k])
+    }
+
+    /// Whether the box lies within a lattice of `dims`.
+    pub fn within(&self, dims: UVec3) -> bool {
+        (0..3).all(|k| self.hi[k] <= dims[k])
+    }
+
+    /// The box grown by `cells` on every side, clipped to a lattice of `dims`.
+    pub fn grown(&self, cells: u32, dims: UVec3) -> CellBox {
+        CellBox {
+            lo: self.lo.map(|x| x.saturating_sub(cells)),
+            hi: [0, 1, 2].map(|k| self.hi[k].saturating_add(cells).min(dims[k])),
+        }
+    }
+
+    /// Lattice coordinates of the box's point `c` (coordinates within the box).
+    pub fn outer(&self, c: UVec3) -> UVec3 {
+        UVec3::from_array(self.lo) + c
+    }
+
+    /// Lattice steps from `c` to the nearest face of the box, or 0 outside it: how far a
+    /// point lies from the box's border, in cells (`x - lo` or `hi - 1 - x`, the least over
+    /// the axes that the box does not span whole in a lattice of `dims`; `u32::MAX` when it
+    /// spans every axis whole).
+    pub fn depth(&self, c: UVec3, dims: UVec3) -> u32 {
+        if !self.contains(c) {
+            return 0;
+        }
+        (0..3)
+            .flat_map(|k| {
+                let low = (self.lo[k] > 0).then(|| c[k] - self.lo[k]);
+                let high = (self.hi[k] < dims[k]).then(|| self.hi[k] - 1 - c[k]);
+                [low, high]
+            })
+            .flatten()
+            .min()
+            .unwrap_or(u32::MAX)
+    }
+}
+
+/// `a`..`b`, for messages: `[0, 0, 0]..[8, 8, 4]`.
+impl std::fmt::Display for CellBox {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:?}..{:?}", self.lo, self.hi)
+    }
 }
 
 /// What the classification found at a candidate.
@@ -192,6 +288,41 @@ mod tests {
         assert!((l.origin - Vec3::new(0.25, 0.25, 0.275)).length() < 1e-6);
         assert_eq!(l.coords(l.index(UVec3::new(3, 1, 0))), UVec3::new(3, 1, 0));
         assert!((l.position(l.len() - 1) - Vec3::new(1.75, 0.75, 0.275)).length() < 1e-5);
+    }
+
+    #[test]
+    fn cell_boxes_grow_clip_and_measure_depth() {
+        let dims = UVec3::new(10, 4, 1);
+        let core = CellBox {
+            lo: [5, 0, 0],
+            hi: [10, 2, 1],
+        };
+        assert_eq!(core.len(), 10);
+        assert!(core.within(dims));
+        let halo = core.grown(2, dims);
+        assert_eq!(
+            halo,
+            CellBox {
+                lo: [3, 0, 0],
+                hi: [10, 4, 1]
+            }
+        );
+        assert!(halo.contains(UVec3::new(3, 3, 0)) && !halo.contains(UVec3::new(2, 0, 0)));
+        // Depth counts only the faces inside the lattice: x = 5 and y = 1.
+        assert_eq!(core.depth(UVec3::new(5, 0, 0), dims), 0);
+        assert_eq!(core.depth(UVec3::new(7, 0, 0), dims), 1);
+        assert_eq!(core.depth(UVec3::new(9, 0, 0), dims), 1);
+        assert_eq!(core.depth(UVec3::new(4, 0, 0), dims), 0);
+        assert_eq!(CellBox::whole(dims).depth(UVec3::ZERO, dims), u32::MAX);
+        assert_eq!(core.outer(UVec3::new(1, 1, 0)), UVec3::new(6, 1, 0));
+        assert!(
+            CellBox {
+                lo: [2, 0, 0],
+                hi: [2, 1, 1]
+            }
+            .is_empty()
+        );
+        assert_eq!(core.to_string(), "[5, 0, 0]..[10, 2, 1]");
     }
 
     #[test]

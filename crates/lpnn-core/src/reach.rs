@@ -187,6 +187,20 @@ impl fmt::Display for ReachSpec {
     }
 }
 
+/// As its `--reach` text (`walkable=0.1,2.5`, `mesh=Nav`), which reads back the same.
+impl Serialize for ReachSpec {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for ReachSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<ReachSpec, D::Error> {
+        let text = String::deserialize(d)?;
+        text.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 /// What a layout records of its reach (`provenance.reach`; absent for the whole volume).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ReachRecord {

@@ -262,7 +262,7 @@ impl PlacementMethod for Lpnn {
 
 /// The method as a user names it (the `lpnn` binary's `--method`, `--model`, `--select`,
 /// `--no-polish`); [`MethodOptions::spec`] checks it.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "clap", derive(clap::Args))]
 pub struct MethodOptions {
     /// Placement method: lpnn (the paper's network), greedy, uniform, random, geometric, dense.

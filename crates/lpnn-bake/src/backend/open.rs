@@ -44,7 +44,8 @@ pub enum OpenError {
 }
 
 /// Where to bake.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Choice {
     /// A hardware GPU when there is one, the CPU otherwise or when the GPU fails.

@@ -79,13 +79,26 @@ pub fn classify(
     settings: &ClassifySettings,
     tick: Tick,
 ) -> Result<Vec<CandidateClass>, BakeError> {
+    classify_streams(tracer, backend, points, &|k| k as u64, settings, tick)
+}
+
+/// [`classify`] with point `k` drawing from random stream `stream(k)` (a tile's candidates
+/// draw from their index in the whole lattice, so that they classify as in a whole bake).
+pub fn classify_streams(
+    tracer: &Tracer,
+    backend: &dyn BakeBackend,
+    points: &[Vec3],
+    stream: &(dyn Fn(usize) -> u64 + Sync),
+    settings: &ClassifySettings,
+    tick: Tick,
+) -> Result<Vec<CandidateClass>, BakeError> {
     let n = settings.rays.max(1) as usize;
     let mut out = Vec::with_capacity(points.len());
     for (b, chunk) in points.chunks(BLOCK).enumerate() {
         let rays: Vec<Ray> = chunk
             .par_iter()
             .enumerate()
-            .flat_map_iter(|(k, p)| rays_of(*p, settings, (b * BLOCK + k) as u64))
+            .flat_map_iter(|(k, p)| rays_of(*p, settings, stream(b * BLOCK + k)))
             .collect();
         let hits = backend.closest_hits(tracer, &rays)?;
         out.extend(hits.chunks(n).map(|h| decide(h, settings)));

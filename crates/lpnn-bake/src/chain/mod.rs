@@ -17,12 +17,12 @@ pub mod classify;
 pub mod reach;
 
 use crate::backend::BakeBackend;
-use crate::chain::classify::{ClassifySettings, at_lights, classify};
+use crate::chain::classify::{ClassifySettings, at_lights, classify_streams};
 use crate::scene::Scene;
 use crate::trace::radiance::{RadianceSettings, Tracer};
 use crate::trace::sky::Sky;
 use glam::{DVec3, Vec3};
-use lpnn_core::candidates::{CandidateClass, ClassCounts, Density, Lattice, LatticeError};
+use lpnn_core::candidates::{CandidateClass, CellBox, ClassCounts, Density, Lattice, LatticeError};
 use lpnn_core::features::{FeatureParams, FeatureRays, FeatureVector};
 use lpnn_core::field::{FieldError, ShField};
 use lpnn_core::progress::Progress;
@@ -50,6 +50,12 @@ pub struct ChainSettings {
     /// meet the region are [`CandidateClass::Unreachable`], never baked
     /// ([`reach::Region::candidates`]).
     pub reach: lpnn_core::reach::Reach,
+    /// Bake only these points of the lattice (one tile of a tiled bake, its halo included):
+    /// each is classified, baked and given features from the same random streams as in the
+    /// whole lattice's bake (streams are named by the index in the whole lattice), so its SH
+    /// is the whole bake's, bit for bit; features read the SH field within the box only.
+    /// `None`: the whole lattice.
+    pub window: Option<CellBox>,
 }
 
 impl Default for ChainSettings {
@@ -64,6 +70,7 @@ impl Default for ChainSettings {
             skip_features: false,
             allow_unlit: false,
             reach: lpnn_core::reach::Reach::Volume,
+            window: None,
         }
     }
 }
@@ -174,6 +181,8 @@ pub enum ChainError {
     NotFinite { index: usize, position: DVec3 },
     #[error("reach")]
     Reach(#[from] reach::ReachError),
+    #[error("the window {window} of the lattice is empty or reaches past its {dims} points")]
+    Window { window: CellBox, dims: glam::UVec3 },
     #[error(
         "no free candidate of the {free} lies in the reach region ({reach}); check the region, or use a finer spacing"
     )]
@@ -267,8 +276,12 @@ pub struct Timings {
 /// The candidates with their lighting.
 #[derive(Clone, Debug)]
 pub struct CandidateSet {
-    /// The lattice, in the scene's local (recentred) frame.
+    /// The lattice of the candidates baked, in the scene's local (recentred) frame: the
+    /// window's points ([`ChainSettings::window`]), or the whole lattice.
     pub lattice: Lattice,
+    /// The whole lattice, and the box of it that `lattice` covers.
+    pub whole: Lattice,
+    pub window: CellBox,
     /// World position of the local frame's origin.
     pub origin: DVec3,
     pub classes: Vec<CandidateClass>,
@@ -288,9 +301,14 @@ impl CandidateSet {
             .collect()
     }
 
-    /// World position of candidate `i`.
+    /// Index in the whole lattice of candidate `i` (its random streams' name).
+    pub fn whole_index(&self, i: usize) -> usize {
+        self.whole.index(self.window.outer(self.lattice.coords(i)))
+    }
+
+    /// World position of candidate `i` (the whole lattice's, bit for bit).
     pub fn world_position(&self, i: usize) -> DVec3 {
-        self.origin + self.lattice.position(i).as_dvec3()
+        self.origin + self.whole.position(self.whole_index(i)).as_dvec3()
     }
 }
 
@@ -309,11 +327,27 @@ pub fn candidate_features(
     params: &FeatureParams,
     tick: crate::backend::Tick,
 ) -> Result<Vec<FeatureVector>, crate::backend::BakeError> {
+    candidate_features_streams(tracer, backend, field, points, ids, &|i| i, params, tick)
+}
+
+/// [`candidate_features`] with candidate `i` drawing from random stream `stream(i)` (a
+/// tile's candidates: their index in the whole lattice).
+#[allow(clippy::too_many_arguments)]
+pub fn candidate_features_streams(
+    tracer: &Tracer,
+    backend: &dyn BakeBackend,
+    field: &ShField,
+    points: &[Vec3],
+    ids: &[usize],
+    stream: &(dyn Fn(usize) -> usize + Sync),
+    params: &FeatureParams,
+    tick: crate::backend::Tick,
+) -> Result<Vec<FeatureVector>, crate::backend::BakeError> {
     let mut out = Vec::with_capacity(ids.len());
     for chunk in ids.chunks(FEATURE_BLOCK) {
         let rays: Vec<FeatureRays> = chunk
             .par_iter()
-            .map(|i| FeatureRays::new(*i, points[*i], params))
+            .map(|i| FeatureRays::new(stream(*i), points[*i], params))
             .collect();
         let hits = backend.feature_hits(tracer, &rays)?;
         out.par_extend(
@@ -354,15 +388,9 @@ pub fn bake_batched(
     Ok(out)
 }
 
-/// Runs the chain on `scene`.
-pub fn bake_candidates(
-    tracer: &Tracer,
-    backend: &dyn BakeBackend,
-    settings: &ChainSettings,
-    progress: &Progress,
-) -> Result<CandidateSet, ChainError> {
-    settings.check()?;
-    let scene = tracer.scene;
+/// The candidate lattice of `scene` under `settings` (its bounds, or the user's box within
+/// them), in the scene's local frame; a window bakes part of it.
+pub fn whole_lattice(scene: &Scene, settings: &ChainSettings) -> Result<Lattice, ChainError> {
     let (lo, hi) = match settings.bounds {
         Some((a, b)) => {
             let (lo, hi) = (scene.to_local(a), scene.to_local(b));
@@ -374,8 +402,32 @@ pub fn bake_candidates(
         }
         None => (scene.bounds_min, scene.bounds_max),
     };
-    let lattice = Lattice::new(lo, hi, settings.density)?;
-    let points = lattice.positions();
+    Ok(Lattice::new(lo, hi, settings.density)?)
+}
+
+/// Runs the chain on `scene`.
+pub fn bake_candidates(
+    tracer: &Tracer,
+    backend: &dyn BakeBackend,
+    settings: &ChainSettings,
+    progress: &Progress,
+) -> Result<CandidateSet, ChainError> {
+    settings.check()?;
+    let scene = tracer.scene;
+    let whole = whole_lattice(scene, settings)?;
+    let window = settings.window.unwrap_or(CellBox::whole(whole.dims));
+    if window.is_empty() || !window.within(whole.dims) {
+        return Err(ChainError::Window {
+            window,
+            dims: whole.dims,
+        });
+    }
+    let lattice = whole.window(&window);
+    // Positions and random streams are the whole lattice's.
+    let whole_index = |i: usize| whole.index(window.outer(lattice.coords(i)));
+    let points: Vec<Vec3> = (0..lattice.len())
+        .map(|i| whole.position(whole_index(i)))
+        .collect();
     // The region is checked (a band, a walkable surface, the region mesh) before any ray.
     let region = reach::Region::new(scene, tracer.bvh, settings.reach)?;
 
@@ -388,7 +440,8 @@ pub fn bake_candidates(
     if cs.enclosed_radius == 0.0 {
         cs.enclosed_radius = 3.0 * lattice.spacing;
     }
-    let mut classes = classify(tracer, backend, &points, &cs, &|n| bar.tick(n))?;
+    let stream = |k: usize| whole_index(k) as u64;
+    let mut classes = classify_streams(tracer, backend, &points, &stream, &cs, &|n| bar.tick(n))?;
     // At a light is decided on what is not already inside geometry, before baking: those are
     // never baked.
     let near = at_lights(
@@ -431,8 +484,8 @@ pub fn bake_candidates(
     let t = Instant::now();
     progress.check()?;
     let bar = progress.start("radiance", Some(baked_ids.len() as u64));
-    // Each probe's random stream is named by its lattice index.
-    let ids: Vec<u64> = baked_ids.iter().map(|i| *i as u64).collect();
+    // Each probe's random stream is named by its index in the whole lattice.
+    let ids: Vec<u64> = baked_ids.iter().map(|i| whole_index(*i) as u64).collect();
     let baked = bake_batched(
         backend,
         tracer,
@@ -451,7 +504,7 @@ pub fn bake_candidates(
         .find(|i| sh[**i].coeffs.iter().flatten().any(|c| !c.is_finite()))
     {
         return Err(ChainError::NotFinite {
-            index,
+            index: whole_index(index),
             position: scene.to_world(points[index]),
         });
     }
@@ -505,12 +558,13 @@ pub fn bake_candidates(
         }),
     );
     let todo: &[usize] = if settings.skip_features { &[] } else { &free };
-    let feats = candidate_features(
+    let feats = candidate_features_streams(
         tracer,
         backend,
         &field,
         &points,
         todo,
+        &whole_index,
         &settings.features,
         &|n| bar.tick(n),
     )?;
@@ -521,6 +575,8 @@ pub fn bake_candidates(
     }
     Ok(CandidateSet {
         lattice,
+        whole,
+        window,
         origin: scene.origin,
         counts: ClassCounts::from_classes(&classes),
         classes,

@@ -155,18 +155,7 @@ impl SceneSource {
     /// the binary tree is kept for the upload rather than built twice).
     pub fn load(&self, backend: Choice, progress: &Progress) -> Result<Level, LevelError> {
         let t0 = Instant::now();
-        let stage = progress.start("import", None);
-        let sky = self.load_sky()?;
-        let mut scene = load_with(&self.scene, self.import)?;
-        if let Some(name) = &self.region {
-            scene.take_region(name)?;
-        }
-        drop(stage);
-        check_lit(&scene, &sky, self.allow_unlit).map_err(|source| LevelError::Unlit {
-            scene: self.scene.clone(),
-            source,
-        })?;
-        warn_scale(&scene, &self.scene, progress);
+        let (scene, sky) = self.import(progress)?;
         let import_s = t0.elapsed().as_secs_f64();
         progress.check()?;
         let t1 = Instant::now();
@@ -180,6 +169,24 @@ impl SceneSource {
             import_s,
             bvh_s: t1.elapsed().as_secs_f64(),
         })
+    }
+
+    /// What [`SceneSource::load`] does before the BVH: the scene imported (its region nodes
+    /// taken out), its sky, both checked.
+    pub fn import(&self, progress: &Progress) -> Result<(Scene, Sky), LevelError> {
+        let stage = progress.start("import", None);
+        let sky = self.load_sky()?;
+        let mut scene = load_with(&self.scene, self.import)?;
+        if let Some(name) = &self.region {
+            scene.take_region(name)?;
+        }
+        drop(stage);
+        check_lit(&scene, &sky, self.allow_unlit).map_err(|source| LevelError::Unlit {
+            scene: self.scene.clone(),
+            source,
+        })?;
+        warn_scale(&scene, &self.scene, progress);
+        Ok((scene, sky))
     }
 }
 

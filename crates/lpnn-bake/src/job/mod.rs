@@ -157,6 +157,9 @@ pub struct BakeOutput {
     pub hidden: Vec<f64>,
     /// The method's own result (kept indices into the free candidates, scores, order).
     pub placement: Placement,
+    /// Each probe's index in the whole candidate lattice, in the layout's order (a tile's
+    /// probes are told from its halo's by it).
+    pub lattice_index: Vec<usize>,
 }
 
 impl BakeOutput {
@@ -237,6 +240,8 @@ pub fn is_unlit(e: &(dyn std::error::Error + 'static)) -> bool {
 /// Everything methods are placed from: the baked candidates and the EPs, made once.
 pub struct Prepared<'a> {
     pub set: crate::chain::CandidateSet,
+    /// The free candidates' indices in `set`, ascending.
+    pub free: Vec<usize>,
     /// Free candidates: world positions, SH, lattice coordinates.
     pub positions: Vec<DVec3>,
     pub sh: Vec<lpnn_core::sh::Sh9Rgb>,
@@ -344,6 +349,7 @@ pub fn prepare<'a>(
         Vec::new()
     };
     Ok(Prepared {
+        free,
         set,
         positions,
         sh,
@@ -377,6 +383,20 @@ pub fn lattice_eval_points(
     let half = DVec3::splat(set.lattice.spacing as f64 * 0.5);
     let lo = set.world_position(0) - half;
     let hi = set.world_position(set.classes.len() - 1) + half;
+    box_eval_points(tracer, backend, (lo, hi), chain, settings, seed, progress)
+}
+
+/// [`lattice_eval_points`] in the world box `lo..hi` (metres): a tiled bake's merge measures
+/// the whole lattice's box, as a single bake does.
+pub fn box_eval_points(
+    tracer: &Tracer,
+    backend: &dyn BakeBackend,
+    (lo, hi): (DVec3, DVec3),
+    chain: &ChainSettings,
+    settings: &EvalSettings,
+    seed: u64,
+    progress: &Progress,
+) -> Result<crate::job::eval_points::EvalPoints, JobError> {
     let es = EvalSettings {
         seed,
         bounces: chain.radiance.bounces,
@@ -509,7 +529,13 @@ pub fn place(
         skipped: p.skipped.clone(),
     };
     let layout = Layout::new(&kept_pos, &kept_sh, &placement.scores, &tetra, provenance);
+    let lattice_index = placement
+        .kept
+        .iter()
+        .map(|i| set.whole_index(p.free[*i as usize]))
+        .collect();
     Ok(BakeOutput {
+        lattice_index,
         hidden,
         layout,
         report,

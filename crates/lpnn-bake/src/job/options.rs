@@ -49,7 +49,7 @@ pub enum OptionError {
 }
 
 /// The level and its light.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "clap", derive(clap::Args))]
 pub struct SceneOptions {
     /// The level, glTF 2.0 (.gltf or .glb). Axes and units are glTF's: +Y up, metres.
@@ -133,7 +133,7 @@ impl SceneOptions {
 }
 
 /// The candidate lattice and its bake.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "clap", derive(clap::Args))]
 pub struct LatticeOptions {
     /// Candidate spacing, metres.
@@ -192,7 +192,7 @@ impl LatticeOptions {
 }
 
 /// The evaluation points that measure a layout.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "clap", derive(clap::Args))]
 pub struct EvalOptions {
     /// Evaluation points (EPs).
@@ -238,7 +238,7 @@ impl EvalOptions {
 }
 
 /// Where the bake runs.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "clap", derive(clap::Args))]
 pub struct BackendOptions {
     /// Baking backend. `auto` leaves out software adapters such as lavapipe, which are slower
@@ -248,7 +248,7 @@ pub struct BackendOptions {
 }
 
 /// How many probes to keep (at most one of the three; none: R_t 0.5).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "clap", derive(clap::Args))]
 pub struct TargetOptions {
     /// Share of the free candidates to remove, in [0, 1): keeps round((1 - R_t) N) [default: 0.5].
@@ -275,7 +275,7 @@ impl TargetOptions {
 }
 
 /// Everything `lpnn bake` takes besides the method and the output files.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "clap", derive(clap::Args))]
 pub struct BakeOptions {
     #[cfg_attr(feature = "clap", command(flatten))]

@@ -1,0 +1,211 @@
+//! A tile's file: what one task of a tiled bake hands to the merge.
+//!
+//! Little-endian: the 8 bytes `LPNNTILE`, a u32 version (1), a u32 header length, the header
+//! (JSON, [`TileHeader`]), then the payload: per probe its world position (3 f64, metres), its
+//! SH (27 f32: 9 real SH coefficients, Sloan's order and normalization, each RGB, as
+//! `lpnn_core::sh` holds them), its score (f32) and its index in the whole lattice (u64). The
+//! header records the payload's length and SHA-256, the plan's hash and the tile's index: a
+//! cut, damaged or foreign file is refused by name, never merged.
+
+use crate::tiles::TileError;
+use lpnn_core::candidates::{CellBox, ClassCounts};
+use lpnn_core::layout::StageTimes;
+use lpnn_core::sh::Sh9Rgb;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+
+const MAGIC: &[u8; 8] = b"LPNNTILE";
+/// The file version this code writes and reads.
+pub const TILE_VERSION: u32 = 1;
+/// Bytes per probe in the payload.
+const PROBE_BYTES: usize = 3 * 8 + 27 * 4 + 4 + 8;
+
+/// What a tile's file says about it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TileHeader {
+    /// The plan it was baked for ([`crate::tiles::TilePlan::hash`]).
+    pub plan_hash: String,
+    pub index: u32,
+    pub core: CellBox,
+    pub halo: CellBox,
+    /// The method's name and the backend that baked it.
+    pub method: String,
+    pub backend: String,
+    /// The classes of the core's candidates (the merged layout's counts add them up).
+    pub core_counts: ClassCounts,
+    /// Free candidates of the halo box (core included), what the tile placed from.
+    pub halo_free: usize,
+    pub probes: usize,
+    /// Why the tile keeps no probe, when it keeps none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub empty: Option<String>,
+    /// The tile's stages, seconds.
+    pub timings: StageTimes,
+    /// Peak resident memory of the task, bytes (Linux: `VmHWM`; 0 where unknown).
+    pub peak_rss_bytes: u64,
+    /// Stages left out, with their reasons.
+    pub skipped: Vec<String>,
+    pub payload_bytes: u64,
+    pub payload_sha256: String,
+}
+
+/// A tile's probes (core only, ascending lattice index) and its header.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TileFile {
+    pub header: TileHeader,
+    /// World positions, metres.
+    pub positions: Vec<glam::DVec3>,
+    pub sh: Vec<Sh9Rgb>,
+    pub scores: Vec<f32>,
+    pub lattice_index: Vec<u64>,
+}
+
+/// The file name of tile `index` in an output folder.
+pub fn tile_name(index: u32) -> String {
+    format!("tile-{index:05}.lpnn-tile")
+}
+
+/// The path of tile `index` in `dir`.
+pub fn tile_path(dir: &Path, index: u32) -> PathBuf {
+    dir.join(tile_name(index))
+}
+
+impl TileFile {
+    /// The file's bytes; the header's payload length and hash are set here.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let n = self.positions.len();
+        let mut payload = Vec::with_capacity(n * PROBE_BYTES);
+        for p in &self.positions {
+            for c in p.to_array() {
+                payload.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+        for s in &self.sh {
+            for c in s.coeffs.iter().flatten() {
+                payload.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+        for s in &self.scores {
+            payload.extend_from_slice(&s.to_le_bytes());
+        }
+        for i in &self.lattice_index {
+            payload.extend_from_slice(&i.to_le_bytes());
+        }
+        let header = TileHeader {
+            probes: n,
+            payload_bytes: payload.len() as u64,
+            payload_sha256: crate::tiles::plan::hex(&Sha256::digest(&payload)),
+            ..self.header.clone()
+        };
+        let json = serde_json::to_vec(&header).expect("a tile header serializes");
+        let mut out = Vec::with_capacity(16 + json.len() + payload.len());
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&TILE_VERSION.to_le_bytes());
+        out.extend_from_slice(&(json.len() as u32).to_le_bytes());
+        out.extend_from_slice(&json);
+        out.extend_from_slice(&payload);
+        out
+    }
+
+    /// Reads a tile file's bytes (`path` names it in errors): a wrong magic or version, a
+    /// cut file, a payload that does not hash to its header's, or arrays of the wrong length
+    /// are refused.
+    pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<TileFile, TileError> {
+        let header = Self::header_of(path, bytes)?;
+        let bad = |why: String| TileError::TileFile {
+            path: path.to_path_buf(),
+            why,
+        };
+        let start = 16 + u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+        let payload = &bytes[start..];
+        if payload.len() as u64 != header.payload_bytes {
+            return Err(bad(format!(
+                "cut short: {} payload bytes of the {} its header records (a task stopped while writing, or a damaged copy)",
+                payload.len(),
+                header.payload_bytes
+            )));
+        }
+        if crate::tiles::plan::hex(&Sha256::digest(payload)) != header.payload_sha256 {
+            return Err(bad("its payload does not match its SHA-256: damaged".into()));
+        }
+        let n = header.probes;
+        if n.checked_mul(PROBE_BYTES) != Some(payload.len()) {
+            return Err(bad(format!(
+                "{} payload bytes do not hold {n} probes of {PROBE_BYTES} bytes",
+                payload.len()
+            )));
+        }
+        let f64s = |at: usize, k: usize| {
+            f64::from_le_bytes(payload[at + 8 * k..at + 8 * k + 8].try_into().unwrap())
+        };
+        let f32s = |at: usize, k: usize| {
+            f32::from_le_bytes(payload[at + 4 * k..at + 4 * k + 4].try_into().unwrap())
+        };
+        let positions = (0..n)
+            .map(|i| glam::DVec3::new(f64s(0, 3 * i), f64s(0, 3 * i + 1), f64s(0, 3 * i + 2)))
+            .collect();
+        let sh_at = 24 * n;
+        let sh = (0..n)
+            .map(|i| {
+                let mut s = Sh9Rgb::ZERO;
+                for (c, rgb) in s.coeffs.iter_mut().enumerate() {
+                    for (ch, v) in rgb.iter_mut().enumerate() {
+                        *v = f32s(sh_at, 27 * i + 3 * c + ch);
+                    }
+                }
+                s
+            })
+            .collect();
+        let scores_at = sh_at + 108 * n;
+        let scores = (0..n).map(|i| f32s(scores_at, i)).collect();
+        let index_at = scores_at + 4 * n;
+        let lattice_index = (0..n)
+            .map(|i| {
+                u64::from_le_bytes(
+                    payload[index_at + 8 * i..index_at + 8 * i + 8]
+                        .try_into()
+                        .unwrap(),
+                )
+            })
+            .collect();
+        Ok(TileFile {
+            header,
+            positions,
+            sh,
+            scores,
+            lattice_index,
+        })
+    }
+
+    /// The header alone (what `tiles status` reads), the container checked.
+    pub fn header_of(path: &Path, bytes: &[u8]) -> Result<TileHeader, TileError> {
+        let bad = |why: String| TileError::TileFile {
+            path: path.to_path_buf(),
+            why,
+        };
+        if bytes.len() < 16 || &bytes[..8] != MAGIC {
+            return Err(bad(format!(
+                "not a tile file (it does not begin with {:?}; {} bytes)",
+                std::str::from_utf8(MAGIC).unwrap(),
+                bytes.len()
+            )));
+        }
+        let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
+        if version != TILE_VERSION {
+            return Err(bad(format!(
+                "tile file version {version}, not {TILE_VERSION}"
+            )));
+        }
+        let len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+        let json = bytes.get(16..16 + len).ok_or_else(|| {
+            bad(format!(
+                "cut short: {} bytes, its header alone takes {}",
+                bytes.len(),
+                16 + len
+            ))
+        })?;
+        serde_json::from_slice(json)
+            .map_err(|e| bad(format!("its header is not a tile header ({e})")))
+    }
+}

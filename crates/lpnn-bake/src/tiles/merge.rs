@@ -1,0 +1,252 @@
+//! The tiles of a plan made one layout (`lpnn tiles merge`), and which are done (`lpnn tiles
+//! status`).
+
+use crate::job::eval_points::measure;
+use crate::job::{JobError, box_eval_points};
+use crate::tiles::bake::{done, lock_path};
+use crate::tiles::file::{TileFile, TileHeader, tile_path};
+use crate::tiles::{TileError, TilePlan};
+use glam::DVec3;
+use lpnn_core::candidates::ClassCounts;
+use lpnn_core::eval::Report;
+use lpnn_core::layout::{Layout, Provenance, StageTimes};
+use lpnn_core::progress::Progress;
+use lpnn_core::tetra::Tetrahedralization;
+use std::path::Path;
+use std::time::Instant;
+
+/// Where a tile stands.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TileState {
+    /// Its file is whole and of this plan.
+    Done(Box<TileHeader>),
+    /// No file yet; `running` when a task holds its lock now.
+    Missing { running: bool },
+    /// A file that the merge cannot take (of another plan, cut short, damaged), and why.
+    Stale(String),
+}
+
+/// Each tile's state, in tile order.
+pub fn status(plan: &TilePlan, dir: &Path) -> Vec<TileState> {
+    plan.tiles
+        .iter()
+        .map(|t| match done(plan, dir, t.index) {
+            Ok(h) => TileState::Done(Box::new(h)),
+            Err(why) if why == "missing" => TileState::Missing {
+                running: held(dir, t.index),
+            },
+            Err(why) => TileState::Stale(why),
+        })
+        .collect()
+}
+
+/// Whether a task holds tile `index`'s lock now.
+fn held(dir: &Path, index: u32) -> bool {
+    let Ok(f) = std::fs::File::open(lock_path(dir, index)) else {
+        return false;
+    };
+    matches!(f.try_lock_shared(), Err(std::fs::TryLockError::WouldBlock))
+}
+
+/// What [`merge`] takes besides the plan and the folder.
+#[derive(Clone, Debug, Default)]
+pub struct MergeOptions<'a> {
+    /// Measure the merged layout over the whole world (the plan's evaluation settings, the
+    /// EPs a single bake of the plan's settings measures at).
+    pub eval: bool,
+    /// The scene at another path than the plan's (with `eval`).
+    pub scene: Option<&'a Path>,
+}
+
+/// The merged layout, its report (with `eval`) and the tiles' headers.
+pub struct Merged {
+    pub layout: Layout,
+    pub report: Option<Report>,
+    pub tiles: Vec<TileHeader>,
+    /// Seconds the merge took (reading, tetrahedra, evaluation).
+    pub seconds: f64,
+}
+
+/// Merges `plan`'s tiles from `dir`: every tile must be done (the missing and stale ones are
+/// listed otherwise); the probes in tile order, one tetrahedralization.
+pub fn merge(
+    plan: &TilePlan,
+    dir: &Path,
+    options: &MergeOptions,
+    progress: &Progress,
+) -> Result<Merged, TileError> {
+    let t0 = Instant::now();
+    let (mut missing, mut stale) = (Vec::new(), Vec::new());
+    for (t, s) in plan.tiles.iter().zip(status(plan, dir)) {
+        match s {
+            TileState::Done(_) => {}
+            TileState::Missing { .. } => missing.push(t.index),
+            TileState::Stale(why) => stale.push((t.index, why)),
+        }
+    }
+    if !missing.is_empty() || !stale.is_empty() {
+        return Err(TileError::NotReady { missing, stale });
+    }
+    let (mut positions, mut sh, mut scores) = (Vec::new(), Vec::new(), Vec::new());
+    let mut headers = Vec::new();
+    for t in &plan.tiles {
+        let path = tile_path(dir, t.index);
+        let bytes = std::fs::read(&path).map_err(|source| TileError::Read {
+            path: path.clone(),
+            source,
+        })?;
+        let f = TileFile::from_bytes(&path, &bytes)?;
+        positions.extend(f.positions);
+        sh.extend(f.sh);
+        scores.extend(f.scores);
+        headers.push(f.header);
+    }
+    let o = plan.options(options.scene);
+    let free: usize = headers.iter().map(|h| h.core_counts.free).sum();
+    if positions.len() < lpnn_core::placement::MIN_PROBES {
+        return Err(JobError::TooFewProbes {
+            count: positions.len(),
+            free,
+        }
+        .into());
+    }
+    let tt = Instant::now();
+    let tetra = Tetrahedralization::new(&positions, o.scene.seed).map_err(JobError::from)?;
+    let tetrahedralize_s = tt.elapsed().as_secs_f64();
+    let report = match options.eval {
+        false => None,
+        true => Some(evaluate(
+            plan,
+            &o,
+            options.scene,
+            &tetra,
+            &positions,
+            &sh,
+            progress,
+        )?),
+    };
+    let layout = Layout::new(
+        &positions,
+        &sh,
+        &scores,
+        &tetra,
+        provenance(plan, &headers, report, tetrahedralize_s, t0),
+    );
+    Ok(Merged {
+        layout,
+        report,
+        tiles: headers,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// The merged layout's error at the EPs a single bake of the plan measures at: the whole
+/// lattice's box, the plan's seed and settings.
+fn evaluate(
+    plan: &TilePlan,
+    o: &crate::job::options::BakeOptions,
+    scene: Option<&Path>,
+    tetra: &Tetrahedralization,
+    positions: &[DVec3],
+    sh: &[lpnn_core::sh::Sh9Rgb],
+    progress: &Progress,
+) -> Result<Report, TileError> {
+    plan.check_inputs(scene)?;
+    let chain = o.lattice.chain(&o.scene)?.with_seed(o.scene.seed);
+    let settings = o.eval.settings(chain.radiance.samples, &o.scene)?;
+    let level = o.scene.source()?.load(o.backend.backend, progress)?;
+    let opened = level.open(o.backend.backend, progress)?;
+    let tracer = level.tracer();
+    let (l, origin) = (&plan.lattice, DVec3::from_array(plan.origin));
+    let half = DVec3::splat(l.spacing as f64 * 0.5);
+    let lo = origin + l.position(0).as_dvec3() - half;
+    let hi = origin + l.position(l.len() - 1).as_dvec3() + half;
+    let eps = box_eval_points(
+        &tracer,
+        opened.backend(),
+        (lo, hi),
+        &chain,
+        &settings,
+        o.scene.seed,
+        progress,
+    )?;
+    let (report, _) = measure(&tracer, tetra, positions, sh, &eps);
+    Ok(report)
+}
+
+/// The merged layout's provenance: the plan's settings, the counts of every tile's core
+/// added up, and under `method_details.tiles` the plan and each tile's counts and timings.
+fn provenance(
+    plan: &TilePlan,
+    headers: &[TileHeader],
+    report: Option<Report>,
+    tetrahedralize_s: f64,
+    t0: Instant,
+) -> Provenance {
+    let o = &plan.bake;
+    let mut counts = ClassCounts::default();
+    let mut t = StageTimes::default();
+    for h in headers {
+        let c = &h.core_counts;
+        counts.free += c.free;
+        counts.unreachable += c.unreachable;
+        let s = &h.timings;
+        t.import_s += s.import_s;
+        t.bvh_s += s.bvh_s;
+        t.classify_s += s.classify_s;
+        t.radiance_s += s.radiance_s;
+        t.features_s += s.features_s;
+        t.eval_points_s += s.eval_points_s;
+        t.placement_s += s.placement_s;
+        t.total_s += s.total_s;
+    }
+    t.tetrahedralize_s = tetrahedralize_s;
+    t.total_s += t0.elapsed().as_secs_f64();
+    let first = headers.first();
+    let mut skipped: Vec<String> = headers.iter().flat_map(|h| h.skipped.clone()).collect();
+    skipped.sort();
+    skipped.dedup();
+    let reach = o.scene.reach();
+    Provenance {
+        scene: o.scene.scene.display().to_string(),
+        method: first.map_or(String::new(), |h| h.method.clone()),
+        rt: o.target.rt.or(match o.target.max_error {
+            None => Some(0.5),
+            Some(_) => None,
+        }),
+        budget: None,
+        seed: o.scene.seed,
+        candidates: plan.lattice.len(),
+        free_candidates: counts.free,
+        reach: (!reach.reach.is_volume()).then(|| lpnn_core::reach::ReachRecord {
+            reach: reach.reach,
+            node: reach.node.clone(),
+            unreachable_candidates: counts.unreachable,
+        }),
+        leak_weight: (o.leak_weight > 0.0).then_some(o.leak_weight),
+        samples: o.lattice.samples,
+        bounces: o.scene.bounces.unwrap_or(2),
+        timings: t,
+        metrics: report,
+        method_details: Some(serde_json::json!({
+            "tiles": {
+                "plan_hash": plan.hash,
+                "counts": plan.counts,
+                "halo": plan.halo,
+                "tiles": headers.iter().map(|h| serde_json::json!({
+                    "index": h.index,
+                    "core": h.core,
+                    "halo": h.halo,
+                    "free_in_core": h.core_counts.free,
+                    "free_in_halo": h.halo_free,
+                    "probes": h.probes,
+                    "empty": h.empty,
+                    "timings": h.timings,
+                    "peak_rss_bytes": h.peak_rss_bytes,
+                })).collect::<Vec<_>>(),
+            }
+        })),
+        backend: first.map(|h| h.backend.clone()),
+        skipped,
+    }
+}
