@@ -24,6 +24,10 @@ pub enum FieldError {
 /// SH values on a lattice, some of them missing.
 pub struct ShField {
     lattice: Lattice,
+    /// Where lattice coordinates are measured from: the origin of the whole lattice and this
+    /// field's first point in it (0 unless the field is a window, [`ShField::in_window`]).
+    frame_origin: Vec3,
+    offset: Vec3,
     sh: Vec<Sh9Rgb>,
     valid: Vec<bool>,
     nearest_valid: Vec<u32>,
@@ -46,11 +50,24 @@ impl ShField {
         let valid: Vec<bool> = classes.iter().map(|c| *c == CandidateClass::Free).collect();
         let nearest_valid = flood_nearest(&lattice, &valid).ok_or(FieldError::NoFreeCandidate)?;
         Ok(ShField {
+            frame_origin: lattice.origin,
+            offset: Vec3::ZERO,
             lattice,
             sh,
             valid,
             nearest_valid,
         })
+    }
+
+    /// The field as a window whose first point is `lo` of a whole lattice with origin
+    /// `whole_origin` (the same spacing): positions are turned into lattice coordinates as the
+    /// whole lattice's field does, then shifted by `lo` (exact in f32), so that a tile's
+    /// samples are the whole field's, bit for bit, wherever all eight corners are in the
+    /// window.
+    pub fn in_window(mut self, whole_origin: Vec3, lo: UVec3) -> ShField {
+        self.frame_origin = whole_origin;
+        self.offset = lo.as_vec3();
+        self
     }
 
     /// The lattice the field lives on.
@@ -62,7 +79,7 @@ impl ShField {
     pub fn sample(&self, p: Vec3) -> Sh9Rgb {
         let l = &self.lattice;
         let max = (l.dims - UVec3::ONE).as_vec3();
-        let g = ((p - l.origin) / l.spacing).clamp(Vec3::ZERO, max);
+        let g = ((p - self.frame_origin) / l.spacing - self.offset).clamp(Vec3::ZERO, max);
         let base = g.floor().min((max - Vec3::ONE).max(Vec3::ZERO));
         let f = g - base;
         let b = base.as_uvec3();

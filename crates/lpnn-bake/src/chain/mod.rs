@@ -547,7 +547,8 @@ pub fn bake_candidates(
     let radiance_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let field = ShField::new(lattice, &classes, sh.clone())?;
+    let field = ShField::new(lattice, &classes, sh.clone())?
+        .in_window(whole.origin, glam::UVec3::from_array(window.lo));
     progress.check()?;
     let bar = progress.start(
         "features",
