@@ -11,10 +11,11 @@ SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 
 # System packages: a C/C++ compiler for meshoptimizer, Vulkan (lavapipe) for the GPU backend,
-# a font for the text of PNG plots.
+# a font for the text of PNG plots, Slurm and munge for the test of tiled bakes on a one-node
+# cluster (scripts/slurm_tiles_test.sh starts its own daemons; none is configured here).
 need=()
 # python3-pip fetches onnxruntime's wheel (the scorer's shared library comes from it).
-for pkg in build-essential pkg-config mesa-vulkan-drivers libvulkan1 ca-certificates curl fonts-dejavu-core python3 python3-pip; do
+for pkg in build-essential pkg-config mesa-vulkan-drivers libvulkan1 ca-certificates curl fonts-dejavu-core python3 python3-pip slurm-wlm munge; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
 done
 if [ ${#need[@]} -gt 0 ]; then
