@@ -16,82 +16,9 @@ set -euo pipefail
 if [ $# -ne 3 ]; then echo "usage: $0 LPNN SCENE WORK" >&2; exit 2; fi
 LPNN=$(realpath "$1"); SCENE=$(realpath "$2"); WORK=$(realpath -m "$3")
 here="$(cd "$(dirname "$0")/.." && pwd)"
-fail() { echo "slurm test: $*" >&2; exit 1; }
-for b in munged slurmctld slurmd sbatch scontrol squeue sinfo; do
-  command -v "$b" >/dev/null 2>&1 || [ -x "/usr/sbin/$b" ] ||
-    fail "$b is not installed: run 'bash scripts/setup.sh' (it installs Debian's slurm-wlm and munge)"
-done
-export PATH="$PATH:/usr/sbin"
-mkdir -p "$WORK"/{munge,run,state,spool,log}
-# munged wants its key private and its socket's folder open to all.
-chmod 700 "$WORK/munge"; chmod 755 "$WORK" "$WORK/run"
-
-pids=()
-stop() {
-  for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
-  for p in "${pids[@]}"; do
-    for _ in $(seq 50); do kill -0 "$p" 2>/dev/null || break; sleep 0.1; done
-    kill -9 "$p" 2>/dev/null || true
-  done
-}
-trap stop EXIT
-pid_of() { # the pid in file $1, waited for
-  for _ in $(seq 100); do [ -s "$1" ] && { cat "$1"; return; }; sleep 0.1; done
-  fail "$2 did not start (no $1); its log: $3"
-}
-
-# munge, with a key of its own and its socket here.
-head -c 1024 /dev/urandom > "$WORK/munge/key"; chmod 400 "$WORK/munge/key"
-munged --key-file="$WORK/munge/key" --socket="$WORK/run/munge.socket" --pid-file="$WORK/munge/pid" \
-  --log-file="$WORK/munge/log" --seed-file="$WORK/munge/seed" ||
-  fail "munged did not start: $(tail -n 3 "$WORK/munge/log" 2>/dev/null)"
-pids+=("$(pid_of "$WORK/munge/pid" munged "$WORK/munge/log")")
-
-# Ports of their own, so that another Slurm on this machine is not in the way.
-port=$((20000 + RANDOM % 20000))
-host=$(hostname -s)
-user=$(id -un)
-cat > "$WORK/slurm.conf" <<CONF
-ClusterName=lpnntest
-SlurmctldHost=$host
-SlurmUser=$user
-SlurmdUser=$user
-AuthType=auth/munge
-AuthInfo=socket=$WORK/run/munge.socket
-CredType=cred/munge
-ProctrackType=proctrack/linuxproc
-TaskPlugin=task/none
-SchedulerType=sched/backfill
-SelectType=select/cons_tres
-SelectTypeParameters=CR_Core
-StateSaveLocation=$WORK/state
-SlurmdSpoolDir=$WORK/spool
-SlurmctldPidFile=$WORK/slurmctld.pid
-SlurmdPidFile=$WORK/slurmd.pid
-SlurmctldLogFile=$WORK/log/slurmctld.log
-SlurmdLogFile=$WORK/log/slurmd.log
-SlurmctldPort=$port
-SlurmdPort=$((port + 1))
-ReturnToService=2
-MpiDefault=none
-JobAcctGatherType=jobacct_gather/none
-AccountingStorageType=accounting_storage/none
-SchedulerParameters=sched_interval=1
-NodeName=$host CPUs=$(nproc) State=UNKNOWN
-PartitionName=main Nodes=$host Default=YES MaxTime=INFINITE State=UP
-CONF
-export SLURM_CONF="$WORK/slurm.conf"
-slurmctld -f "$SLURM_CONF" || fail "slurmctld did not start: $(tail -n 5 "$WORK/log/slurmctld.log" 2>/dev/null)"
-pids+=("$(pid_of "$WORK/slurmctld.pid" slurmctld "$WORK/log/slurmctld.log")")
-slurmd -f "$SLURM_CONF" || fail "slurmd did not start: $(tail -n 5 "$WORK/log/slurmd.log" 2>/dev/null)"
-pids+=("$(pid_of "$WORK/slurmd.pid" slurmd "$WORK/log/slurmd.log")")
-for _ in $(seq 100); do
-  [ "$(sinfo -h -o %t 2>/dev/null)" = "idle" ] && break
-  sleep 0.2
-done
-[ "$(sinfo -h -o %t 2>/dev/null)" = "idle" ] ||
-  fail "the Slurm node is not idle ($(sinfo -h -o %t 2>&1)); logs in $WORK/log"
-echo "slurm: munged, slurmctld, slurmd up (pids ${pids[*]}), port $port"
+# shellcheck source=scripts/slurm_local.sh
+source "$here/scripts/slurm_local.sh"
+slurm_up "$WORK"
 
 cd "$WORK"
 # Tiles of about a second each: long enough to be killed mid-bake.

@@ -434,3 +434,145 @@ pub fn storeys(storeys: u32, height: f32, n: u32, navmesh: bool) -> Gltf {
     }
     g
 }
+
+/// A town: `blocks` x `blocks` city blocks of `block` m square between streets `street` m wide,
+/// on one ground plane, with a sun (a directional light, about 45 degrees high) for a sky to go
+/// with, and a street lamp (a warm point light 5 m up) at every crossing. Each block holds a
+/// building of 2 to 4 storeys of 3.5 m (set by its place, deterministically): façades of
+/// 0.2 m walls with a 1.2 x 1.5 m window in every 4 m bay of every storey, a floor slab per
+/// storey, a roof, and a wall across the middle with a door on each storey, so that every
+/// storey has two rooms lit through their windows. A town of 20 blocks of 40 m and 10 m
+/// streets is 1 km across and about 750k triangles.
+pub fn town(blocks: u32, block: f32, street: f32) -> Gltf {
+    let blocks = blocks.max(1);
+    let (storey, wall, bay) = (3.5f32, 0.2f32, 4.0f32);
+    let (win_w, sill, win_h) = (1.2f32, 0.9f32, 1.5f32);
+    let mut g = Gltf::new();
+    let ground_m = g.material([0.35, 0.35, 0.33], [0.0; 3], None, false);
+    let facade_m = g.material([0.7, 0.62, 0.55], [0.0; 3], None, false);
+    let inner_m = g.material([0.8, 0.8, 0.78], [0.0; 3], None, false);
+    let size = blocks as f32 * (block + street) + street;
+    let mut ground = MeshData::default();
+    let cells = (size / 10.0).ceil() as u32;
+    ground.quad(Vec3::ZERO, Vec3::Z * size, Vec3::X * size, cells, cells);
+    ground.add_to(&mut g, ground_m);
+    let (mut facade, mut inner) = (MeshData::default(), MeshData::default());
+    // A wall piece: the rectangle `o + s u + t v` as two faces `wall` apart along `n` (the
+    // outward normal), each facing away from the other.
+    let piece = |m: &mut MeshData, o: Vec3, u: Vec3, v: Vec3, n: Vec3| {
+        if u.length() < 1e-3 || v.length() < 1e-3 {
+            return;
+        }
+        // u × v points along n for the outer face.
+        let (a, b) = if u.cross(v).dot(n) > 0.0 {
+            (u, v)
+        } else {
+            (v, u)
+        };
+        m.quad(o, a, b, 1, 1);
+        m.quad(o - n * wall, b, a, 1, 1);
+    };
+    for bz in 0..blocks {
+        for bx in 0..blocks {
+            // 2 to 4 storeys, from the block's place.
+            let h = (bx.wrapping_mul(7) ^ bz.wrapping_mul(13)).wrapping_mul(2_654_435_761) >> 30;
+            let storeys = 2 + h % 3;
+            let top = storeys as f32 * storey;
+            let min = Vec3::new(
+                street + bx as f32 * (block + street),
+                0.0,
+                street + bz as f32 * (block + street),
+            );
+            let max = min + Vec3::new(block, top, block);
+            // Façades: per side, per storey, per bay, the wall around one window.
+            let sides = [
+                (min, Vec3::X, Vec3::NEG_Z),                          // z = min: faces -z
+                (Vec3::new(max.x, 0.0, max.z), Vec3::NEG_X, Vec3::Z), // z = max
+                (Vec3::new(min.x, 0.0, max.z), Vec3::NEG_Z, Vec3::NEG_X), // x = min
+                (Vec3::new(max.x, 0.0, min.z), Vec3::Z, Vec3::X),     // x = max
+            ];
+            let bays = (block / bay).floor().max(1.0) as u32;
+            let bw = block / bays as f32;
+            for (o, along, out) in sides {
+                for s in 0..storeys {
+                    let y = s as f32 * storey;
+                    for k in 0..bays {
+                        let base = o + along * (k as f32 * bw) + Vec3::Y * y;
+                        let side = (bw - win_w) / 2.0;
+                        let up = Vec3::Y;
+                        // Below the sill, above the lintel, left and right of the window.
+                        piece(&mut facade, base, along * bw, up * sill, out);
+                        piece(
+                            &mut facade,
+                            base + up * (sill + win_h),
+                            along * bw,
+                            up * (storey - sill - win_h),
+                            out,
+                        );
+                        piece(&mut facade, base + up * sill, along * side, up * win_h, out);
+                        piece(
+                            &mut facade,
+                            base + up * sill + along * (side + win_w),
+                            along * side,
+                            up * win_h,
+                            out,
+                        );
+                    }
+                }
+            }
+            // Floor slabs (the ground floor is the ground) and the roof, inside the walls.
+            for s in 1..=storeys {
+                let y = s as f32 * storey;
+                inner.cuboid(
+                    Vec3::new(min.x + wall, y - 0.2, min.z + wall),
+                    Vec3::new(max.x - wall, y, max.z - wall),
+                    false,
+                    1,
+                );
+            }
+            // The wall across the middle, a 1 m door in it on each storey.
+            let xm = (min.x + max.x) / 2.0;
+            for s in 0..storeys {
+                let y = s as f32 * storey;
+                let (z0, z1) = (min.z + wall, max.z - wall);
+                let door = (z0 + z1) / 2.0;
+                inner.cuboid(
+                    Vec3::new(xm - 0.1, y, z0),
+                    Vec3::new(xm + 0.1, y + storey - 0.2, door - 0.5),
+                    false,
+                    1,
+                );
+                inner.cuboid(
+                    Vec3::new(xm - 0.1, y, door + 0.5),
+                    Vec3::new(xm + 0.1, y + storey - 0.2, z1),
+                    false,
+                    1,
+                );
+                inner.cuboid(
+                    Vec3::new(xm - 0.1, y + 2.1, door - 0.5),
+                    Vec3::new(xm + 0.1, y + storey - 0.2, door + 0.5),
+                    false,
+                    1,
+                );
+            }
+        }
+    }
+    facade.add_to(&mut g, facade_m);
+    inner.add_to(&mut g, inner_m);
+    // The sun: down and to the side, about 45 degrees high (a node's -z is the light's way).
+    g.light(
+        json!({"type": "directional", "color": [1.0, 0.95, 0.85], "intensity": 3.0}),
+        json!({"rotation": [-0.3535534, 0.3535534, 0.1464466, 0.8535534]}),
+    );
+    for j in 0..=blocks {
+        for i in 0..=blocks {
+            let x = i as f32 * (block + street) + street / 2.0;
+            let z = j as f32 * (block + street) + street / 2.0;
+            g.light(
+                json!({"type": "point", "color": [1.0, 0.8, 0.55], "intensity": 400.0, "range": 40.0}),
+                json!({"translation": [x, 5.0, z]}),
+            );
+        }
+    }
+    g
+}

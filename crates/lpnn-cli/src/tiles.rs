@@ -228,14 +228,15 @@ fn merge(a: MergeArgs, progress: Progress) -> Result<()> {
     files.write(&merged.layout, &source.scene, source.import)?;
     let l = &merged.layout;
     errln!(
-        "{} tiles merged: {} probes, {} tetrahedra (kind {}), {} free candidates of {}; merge {:.2}s",
+        "{} tiles merged: {} probes, {} tetrahedra (kind {}), {} free candidates of {}; merge {:.2}s, peak memory {} MB",
         merged.tiles.len(),
         l.probes.len(),
         l.tetrahedra.len(),
         l.kind,
         l.provenance.free_candidates,
         l.provenance.candidates,
-        merged.seconds
+        merged.seconds,
+        lpnn_bake::tiles::bake::peak_rss_bytes() / 1_000_000
     );
     if let Some(r) = &merged.report {
         errln!("error at {r}");
@@ -253,7 +254,12 @@ fn status(a: StatusArgs) -> Result<()> {
         let line = match s {
             TileState::Done(h) => {
                 done += 1;
-                format!("done     {} probes, {:.2}s", h.probes, h.timings.total_s)
+                format!(
+                    "done     {} probes, {:.2}s, peak memory {} MB",
+                    h.probes,
+                    h.timings.total_s,
+                    h.peak_rss_bytes / 1_000_000
+                )
             }
             TileState::Missing { running: true } => "running".to_string(),
             TileState::Missing { running: false } => "missing".to_string(),
