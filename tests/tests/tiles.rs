@@ -65,3 +65,43 @@ fn a_window_bakes_as_the_whole_lattice_does() {
     let e = bake_candidates(&tracer, &CpuBackend, &chain, &q).unwrap_err();
     assert!(e.to_string().contains("reaches past"), "{e}");
 }
+
+#[test]
+fn the_town_has_streets_rooms_windows_a_sun_and_lamps() {
+    use lpnn_bake::chain::classify::{ClassifySettings, classify_point};
+    use lpnn_core::candidates::CandidateClass;
+    let dir = tempfile::tempdir().unwrap();
+    let path = common::write(
+        dir.path(),
+        "town.glb",
+        &lpnn_tests::levels::town(2, 40.0, 10.0),
+    );
+    let scene = import::load(&path).unwrap();
+    // A sun and a lamp at each of the 3 x 3 crossings.
+    assert_eq!(scene.lights.len(), 10);
+    let size = scene.bounds_max - scene.bounds_min;
+    assert!(
+        (size.x - 110.0).abs() < 0.1 && (size.z - 110.0).abs() < 0.1,
+        "{size}"
+    );
+    let bvh = SceneBvh::build(&scene);
+    let class = |p: glam::Vec3| {
+        let local = scene.to_local(p.as_dvec3());
+        classify_point(&bvh, local, &ClassifySettings::default(), 0)
+    };
+    // The street, a room on the ground floor and one upstairs are open space; so is the air
+    // just inside a window, seen from the street through it.
+    for p in [
+        glam::Vec3::new(5.0, 1.5, 30.0),
+        glam::Vec3::new(20.0, 1.5, 30.0),
+        glam::Vec3::new(40.0, 5.0, 20.0),
+    ] {
+        assert_eq!(class(p), CandidateClass::Free, "{p}");
+    }
+    // A window's middle is a hole: a ray from the street reaches the room; beside it, the
+    // wall stops it.
+    use lpnn_core::ray::RayQuery;
+    let from = |x: f32| scene.to_local(glam::DVec3::new(x as f64, 1.65, 5.0));
+    assert!(bvh.closest_hit(from(12.0), glam::Vec3::Z, 10.0).is_none());
+    assert!(bvh.closest_hit(from(13.5), glam::Vec3::Z, 10.0).is_some());
+}
