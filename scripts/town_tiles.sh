@@ -20,14 +20,13 @@ cd "$work"
 settings=(--scene "$work/town.glb" --sky 0.3,0.4,0.6 --spacing 2 --samples 64 --eps 1024 --rt 0.8)
 start=$(date +%s.%N)
 "$LPNN" -q tiles plan "${settings[@]}" --tiles 4,1,4 --out plan.json 2> plan.txt
-plan_s=$(echo "$(date +%s.%N) - $start" | bc)
-export PLAN="$work/plan.json" TILES="$work/tiles" OUT="$work/layout.glb" EVAL=1
+plan_s=$(awk -v a="$start" -v b="$(date +%s.%N)" 'BEGIN { print b - a }')
+export EVAL=1
 start=$(date +%s.%N)
-array=$(sbatch --parsable --wait --array=0-15 --requeue --export=ALL -o "$work/tile-%A_%a.out" \
-  "$root/deploy/slurm/tiles.sbatch")
-sbatch --wait --dependency="afterok:${array%%;*}" --export=ALL -o "$work/merge.out" \
-  "$root/deploy/slurm/merge.sbatch" >/dev/null
-farm_s=$(echo "$(date +%s.%N) - $start" | bc)
+cd "$work"  # the jobs' output files land here
+WAIT=1 bash "$root/deploy/slurm/submit.sh" plan.json tiles layout.glb 2 | tee submit.txt
+cp "$(ls -t "$work"/lpnn-merge-*.out | head -n 1)" "$work/merge.out"
+farm_s=$(awk -v a="$start" -v b="$(date +%s.%N)" 'BEGIN { print b - a }')
 slurm_down
 "$LPNN" tiles status --plan plan.json --in tiles > status.txt
 # The same world on one machine, for the overhead of the halos.

@@ -7,7 +7,9 @@
 //! (classification, radiance, features, placement). One tab-separated row per scene, split
 //! and R_t; `scripts/tile_seams.sh` runs it for `docs/tiles.md`.
 //!
-//! `tile_seams [--quick]`: `--quick` takes one small scene (a smoke run).
+//! `tile_seams [--quick] [--halo N] [--scene NAME] [--tiles X,Y,Z] [--rt R]`: `--quick` takes
+//! one small scene (a smoke run); `--halo` sets the halo (default: the plan's default);
+//! `--scene`, `--tiles` and `--rt` keep one scene, split or R_t.
 
 use glam::DVec3;
 use lpnn_bake::job::options::BakeOptions;
@@ -95,7 +97,20 @@ fn display(at: &[Sh9Rgb], reference: &[Sh9Rgb], keep: &[bool], want: bool) -> f6
 }
 
 fn main() {
-    let quick = std::env::args().any(|a| a == "--quick");
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    let value = |name: &str| {
+        args.iter()
+            .position(|a| a == name)
+            .and_then(|i| args.get(i + 1).cloned())
+    };
+    let halo: Option<u32> = value("--halo").map(|h| h.parse().expect("--halo: cells"));
+    let only_scene = value("--scene");
+    let only_tiles: Option<[u32; 3]> = value("--tiles").map(|t| {
+        let v: Vec<u32> = t.split(',').map(|x| x.parse().expect("--tiles X,Y,Z")).collect();
+        [v[0], v[1], v[2]]
+    });
+    let only_rt: Option<f64> = value("--rt").map(|r| r.parse().expect("--rt: a number"));
     let work = tempfile::tempdir().unwrap();
     let progress = Progress::quiet();
     let lpnn = lpnn_score::Lpnn::builtin(Default::default(), rayon::current_num_threads()).unwrap();
@@ -104,6 +119,9 @@ fn main() {
         "scene\ttriangles\ttiles\thalo\trt\tfree\tprobes\tsingle\tmerged\tratio\tborder_eps\tsingle_border\tmerged_border\tsingle_inner\tmerged_inner\tsingle_s\ttiles_s\toverhead\ttiles_total_s\tcandidates_per_tile"
     );
     for case in cases(work.path(), quick) {
+        if only_scene.as_ref().is_some_and(|s| s != case.name) {
+            continue;
+        }
         let mut o = BakeOptions::default();
         o.scene.scene = case.scene.clone();
         o.scene.sky = case.sky.map(|s| s.to_vec());
@@ -136,11 +154,17 @@ fn main() {
             + single.set.timings.radiance_s
             + single.set.timings.features_s;
         for counts in [[2, 1, 2], [4, 1, 4]] {
+            if only_tiles.is_some_and(|t| t != counts) {
+                continue;
+            }
             for rt in [0.5, 0.9] {
+                if only_rt.is_some_and(|r| r != rt) {
+                    continue;
+                }
                 o.target.rt = Some(rt);
                 let request = PlanRequest {
                     split: Split::Tiles(counts),
-                    halo: None,
+                    halo,
                     method: serde_json::json!({"method": "lpnn"}),
                     method_inputs: vec![],
                 };
