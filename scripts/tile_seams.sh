@@ -4,15 +4,21 @@
 # a single-machine layout of the same probe count at the same evaluation points. Puts the table
 # between the `seams` markers of docs/tiles.md.
 #
-#   bash scripts/tile_seams.sh            (--quick: one small scene)
+#   bash scripts/tile_seams.sh            (--quick: one small scene; SEAMS_TSV=FILE: the table
+#                                          of an earlier run's output instead of a new run)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --locked -q -p lpnn-benches --bin tile_seams
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 start=$(date +%s)
-target/release/tile_seams "$@" > "$work/seams.tsv"
-secs=$(($(date +%s) - start))
+if [ -n "${SEAMS_TSV:-}" ]; then
+  cp "$SEAMS_TSV" "$work/seams.tsv"
+  secs="${SEAMS_SECONDS:-?}"
+else
+  target/release/tile_seams "$@" > "$work/seams.tsv"
+  secs=$(($(date +%s) - start))
+fi
 python3 - "$work/seams.tsv" "$secs" "$(nproc)" > "$work/seams.md" <<'PY'
 import csv, sys
 rows = list(csv.DictReader(open(sys.argv[1]), delimiter="\t"))

@@ -107,7 +107,10 @@ fn main() {
     let halo: Option<u32> = value("--halo").map(|h| h.parse().expect("--halo: cells"));
     let only_scene = value("--scene");
     let only_tiles: Option<[u32; 3]> = value("--tiles").map(|t| {
-        let v: Vec<u32> = t.split(',').map(|x| x.parse().expect("--tiles X,Y,Z")).collect();
+        let v: Vec<u32> = t
+            .split(',')
+            .map(|x| x.parse().expect("--tiles X,Y,Z"))
+            .collect();
         [v[0], v[1], v[2]]
     });
     let only_rt: Option<f64> = value("--rt").map(|r| r.parse().expect("--rt: a number"));

@@ -63,6 +63,19 @@ fn merge(plan: &Path, dir: &Path, out: &Path, extra: &[&str]) -> Output {
         .unwrap()
 }
 
+/// What `tiles status` prints.
+fn status(plan: &Path, dir: &Path) -> String {
+    let r = lpnn()
+        .args(["tiles", "status", "--plan"])
+        .arg(plan)
+        .arg("--in")
+        .arg(dir)
+        .output()
+        .unwrap();
+    assert_ok(&r);
+    String::from_utf8_lossy(&r.stdout).into_owned()
+}
+
 fn err(r: &Output) -> String {
     assert!(!r.status.success(), "expected a failure");
     assert_ne!(r.status.code(), Some(101), "a panic");
@@ -117,15 +130,7 @@ fn merged_layouts_do_not_depend_on_tile_order_retries_or_threads() {
         before
     );
 
-    let status = lpnn()
-        .args(["tiles", "status", "--plan"])
-        .arg(&plan)
-        .arg("--in")
-        .arg(&b)
-        .output()
-        .unwrap();
-    assert_ok(&status);
-    assert!(String::from_utf8_lossy(&status.stdout).contains("4 of 4 tiles done"));
+    assert!(status(&plan, &b).contains("4 of 4 tiles done"));
 
     let (ma, mb) = (d.path().join("a.json"), d.path().join("b.glb"));
     assert_ok(&merge(&plan, &a, &ma, &["--eval"]));
@@ -281,15 +286,18 @@ fn bad_plans_tiles_and_indices_are_refused_and_nothing_written_is_damaged() {
     lock.lock().unwrap();
     let e = err(&tile(&plan, &t, 0, &["--force"]));
     assert!(e.contains("tile 0 is being baked by another task"), "{e}");
-    let status = lpnn()
-        .args(["tiles", "status", "--plan"])
-        .arg(&plan)
-        .arg("--in")
-        .arg(&t)
-        .output()
-        .unwrap();
-    assert_ok(&status);
     drop(lock);
+    // A tile with no file yet whose lock a task holds is running.
+    let u = d.path().join("u");
+    std::fs::create_dir_all(&u).unwrap();
+    let running = std::fs::File::create(u.join(".tile-00001.lock")).unwrap();
+    running.lock().unwrap();
+    let s = status(&plan, &u);
+    assert!(
+        s.contains("tile     1  running") && s.contains("tile     0  missing"),
+        "{s}"
+    );
+    drop(running);
     assert_eq!(std::fs::read(&tile0).unwrap(), good);
 
     // A full disk (a file-size limit) while a tile is written: an error naming the file,
@@ -333,14 +341,7 @@ fn bad_plans_tiles_and_indices_are_refused_and_nothing_written_is_damaged() {
         "{e}"
     );
     assert_eq!(std::fs::read(&out).unwrap(), b"keep", "the output is kept");
-    let status = lpnn()
-        .args(["tiles", "status", "--plan"])
-        .arg(&plan)
-        .arg("--in")
-        .arg(&t)
-        .output()
-        .unwrap();
-    let s = String::from_utf8_lossy(&status.stdout);
+    let s = status(&plan, &t);
     assert!(
         s.contains("2 of 4 tiles done") && s.contains("stale"),
         "{s}"
