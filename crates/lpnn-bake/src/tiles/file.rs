@@ -209,3 +209,73 @@ impl TileFile {
             .map_err(|e| bad(format!("its header is not a tile header ({e})")))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tile() -> TileFile {
+        let mut sh = Sh9Rgb::ZERO;
+        sh.coeffs[4] = [0.5, -1.0, 2.0];
+        TileFile {
+            header: TileHeader {
+                plan_hash: "ab".repeat(32),
+                index: 3,
+                core: CellBox {
+                    lo: [0; 3],
+                    hi: [2, 1, 2],
+                },
+                halo: CellBox {
+                    lo: [0; 3],
+                    hi: [4, 1, 4],
+                },
+                method: "greedy".into(),
+                backend: "cpu".into(),
+                core_counts: ClassCounts::default(),
+                halo_free: 16,
+                probes: 0,
+                empty: None,
+                timings: StageTimes::default(),
+                peak_rss_bytes: 0,
+                skipped: vec![],
+                payload_bytes: 0,
+                payload_sha256: String::new(),
+            },
+            positions: vec![glam::DVec3::new(1.0, 2.5, -3.25), glam::DVec3::splat(0.1)],
+            sh: vec![sh, Sh9Rgb::ZERO],
+            scores: vec![0.25, f32::MIN_POSITIVE],
+            lattice_index: vec![7, u64::MAX],
+        }
+    }
+
+    #[test]
+    fn tile_files_read_back_exactly_and_refuse_damage_by_name() {
+        let t = tile();
+        let bytes = t.to_bytes();
+        let p = Path::new("t/tile-00003.lpnn-tile");
+        let back = TileFile::from_bytes(p, &bytes).unwrap();
+        assert_eq!(back.positions, t.positions);
+        assert_eq!(back.sh, t.sh);
+        assert_eq!(back.scores, t.scores);
+        assert_eq!(back.lattice_index, t.lattice_index);
+        assert_eq!(back.header.probes, 2);
+        let why = |b: &[u8]| TileFile::from_bytes(p, b).unwrap_err().to_string();
+        assert!(why(&bytes[..bytes.len() - 1]).contains("cut short"));
+        assert!(why(&bytes[..20]).contains("cut short"));
+        let mut flipped = bytes.clone();
+        *flipped.last_mut().unwrap() ^= 1;
+        assert!(why(&flipped).contains("damaged"));
+        let mut other = bytes.clone();
+        other[8] = 9;
+        assert!(why(&other).contains("version 9"));
+        let e = why(b"{\"probes\": []}");
+        assert!(
+            e.starts_with("t/tile-00003.lpnn-tile: not a tile file"),
+            "{e}"
+        );
+        assert_eq!(
+            tile_path(Path::new("d"), 12),
+            Path::new("d/tile-00012.lpnn-tile")
+        );
+    }
+}
