@@ -264,6 +264,7 @@ impl PlacementMethod for Lpnn {
 /// `--no-polish`); [`MethodOptions::spec`] checks it.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "clap", derive(clap::Args))]
+#[serde(default)]
 pub struct MethodOptions {
     /// Placement method: lpnn (the paper's network), greedy, uniform, random, geometric, dense.
     #[cfg_attr(feature = "clap", arg(long, default_value = "lpnn", value_parser = clap::builder::PossibleValuesParser::new(METHODS)))]
