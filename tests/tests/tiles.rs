@@ -105,3 +105,56 @@ fn the_town_has_streets_rooms_windows_a_sun_and_lamps() {
     assert!(bvh.closest_hit(from(12.0), glam::Vec3::Z, 10.0).is_none());
     assert!(bvh.closest_hit(from(13.5), glam::Vec3::Z, 10.0).is_some());
 }
+
+#[test]
+fn a_merged_layout_validates_against_the_schema() {
+    use lpnn_bake::job::options::BakeOptions;
+    use lpnn_bake::tiles::{self, PlanRequest, Split, TileBake};
+    let schema: serde_json::Value =
+        serde_json::from_str(include_str!("../../docs/layout.schema.json")).unwrap();
+    let validator = jsonschema::validator_for(&schema).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let mut o = BakeOptions::default();
+    o.scene.scene = shared_scene("cornell_box.glb");
+    o.lattice.resolution = Some(8);
+    o.lattice.samples = 16;
+    o.eval.eps = 16;
+    o.target.rt = Some(0.6);
+    let q = Progress::quiet();
+    let request = PlanRequest {
+        split: Split::Tiles([2, 1, 2]),
+        halo: None,
+        method: serde_json::json!({"method": "greedy"}),
+        method_inputs: vec![],
+    };
+    let plan = tiles::plan(&o, &request, &q).unwrap();
+    let greedy = lpnn_core::placement::greedy::Greedy;
+    for t in &plan.tiles {
+        let how = TileBake {
+            dir: dir.path(),
+            scene: None,
+            force: false,
+        };
+        tiles::bake_tile(&plan, t.index.into(), &greedy, &how, &q).unwrap();
+    }
+    let options = tiles::MergeOptions {
+        eval: true,
+        scene: None,
+    };
+    let merged = tiles::merge(&plan, dir.path(), &options, &q).unwrap();
+    assert!(merged.report.is_some());
+    let v: serde_json::Value = serde_json::from_slice(&merged.layout.to_json()).unwrap();
+    let errors: Vec<String> = validator
+        .iter_errors(&v)
+        .map(|e| format!("{} at {}", e, e.instance_path))
+        .collect();
+    assert!(errors.is_empty(), "{errors:?}");
+    assert_eq!(v["provenance"]["method"], "greedy");
+    assert_eq!(
+        v["provenance"]["method_details"]["tiles"]["plan_hash"],
+        plan.hash.as_str()
+    );
+    let mut bad = v.clone();
+    bad["provenance"]["method_details"]["tiles"]["counts"] = serde_json::json!([2, 2]);
+    assert!(!validator.is_valid(&bad), "the schema checks the tiles");
+}
