@@ -9,26 +9,26 @@ use common::{assert_ok, lpnn, read_json, scene};
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-/// A small plan of cornell_box.glb: 10 cells, 16 directions, 2 x 2 x 1 tiles.
+/// `lpnn -q tiles plan ARGS --scene SCENE --out OUT`.
+fn plan_run(scene: &Path, args: &[&str], out: &Path) -> Output {
+    lpnn()
+        .args(["-q", "tiles", "plan"])
+        .args(args)
+        .arg("--scene")
+        .arg(scene)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+/// A small plan of `scene`: 10 cells, 16 directions, 2 x 2 tiles across the ground.
 fn plan(dir: &Path, scene: &Path, extra: &[&str]) -> PathBuf {
     let out = dir.join("plan.json");
-    let r = lpnn()
-        .args([
-            "-q",
-            "tiles",
-            "plan",
-            "--resolution",
-            "10",
-            "--samples",
-            "16",
-        ])
-        .args(["--eps", "32", "--rt", "0.7", "--tiles", "2,2,1", "--scene"])
-        .arg(scene)
-        .args(extra)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let mut args = vec!["--resolution", "10", "--samples", "16", "--eps", "32"];
+    args.extend(["--rt", "0.7", "--tiles", "2,1,2"]);
+    args.extend(extra);
+    let r = plan_run(scene, &args, &out);
     assert_ok(&r);
     assert_eq!(
         String::from_utf8_lossy(&r.stdout).trim(),
@@ -242,34 +242,11 @@ fn bad_plans_tiles_and_indices_are_refused_and_nothing_written_is_damaged() {
         .output()
         .unwrap();
     assert!(err(&bad).contains("JOB_COMPLETION_INDEX=\"two\" is not a tile index"));
-    // A budget cannot be split before the candidates are known.
-    let r = lpnn()
-        .args([
-            "-q", "tiles", "plan", "--budget", "40", "--tiles", "2,2,1", "--scene",
-        ])
-        .arg(&glb)
-        .arg("--out")
-        .arg(d.path().join("p2.json"))
-        .output()
-        .unwrap();
+    // A budget cannot be split before the candidates are known; more tiles than cells.
+    let p2 = d.path().join("p2.json");
+    let r = plan_run(&glb, &["--budget", "40", "--tiles", "2,1,2"], &p2);
     assert!(err(&r).contains("give --rt or --max-error"));
-    // More tiles than cells.
-    let r = lpnn()
-        .args([
-            "-q",
-            "tiles",
-            "plan",
-            "--resolution",
-            "4",
-            "--tiles",
-            "9,1,1",
-            "--scene",
-        ])
-        .arg(&glb)
-        .arg("--out")
-        .arg(d.path().join("p2.json"))
-        .output()
-        .unwrap();
+    let r = plan_run(&glb, &["--resolution", "4", "--tiles", "9,1,1"], &p2);
     assert!(err(&r).contains("9 tiles along x"));
 
     for i in 0..4 {
