@@ -633,3 +633,36 @@ fn wide_tree_kernel_matches_the_cpu_on_100k_rays() {
         "{hits} {ties} {bad}"
     );
 }
+
+/// A tile's window baked on the GPU is the whole GPU bake there, bit for bit (#23): the GPU
+/// draws each candidate's paths from the stream its whole-lattice index names, as the CPU does.
+#[test]
+fn a_window_on_the_gpu_bakes_as_the_whole_lattice_on_the_gpu() {
+    let test = "a_window_on_the_gpu_bakes_as_the_whole_lattice_on_the_gpu";
+    let Some(dev) = device(test) else {
+        return;
+    };
+    let scene = import::load(&shared_scene("cornell_box.glb")).unwrap();
+    let bvh = SceneBvh::build_keeping_binary(&scene);
+    let tracer = Tracer::new(&scene, &bvh, &Sky::None);
+    let gpu = GpuBackend::new(dev, &tracer).unwrap();
+    let mut cs = ChainSettings {
+        density: Density::Resolution(10),
+        ..ChainSettings::default()
+    };
+    cs.radiance.samples = 32;
+    let q = Progress::quiet();
+    let whole = bake_candidates(&tracer, &gpu, &cs, &q).unwrap();
+    let window = lpnn_core::candidates::CellBox {
+        lo: [2, 0, 3],
+        hi: [9, whole.lattice.dims.y, 10],
+    };
+    cs.window = Some(window);
+    let part = bake_candidates(&tracer, &gpu, &cs, &q).unwrap();
+    assert_eq!(part.lattice.len(), window.len());
+    for i in 0..part.lattice.len() {
+        let g = part.whole_index(i);
+        assert_eq!(part.classes[i], whole.classes[g], "candidate {g}");
+        assert_eq!(part.sh[i], whole.sh[g], "candidate {g}: SH");
+    }
+}
