@@ -7,8 +7,9 @@
 //! (classification, radiance, features, placement). One tab-separated row per scene, split
 //! and R_t; `scripts/tile_seams.sh` runs it for `docs/tiles.md`.
 //!
-//! `tile_seams [--quick] [--halo N] [--scene NAME] [--tiles X,Y,Z] [--rt R]`: `--quick` takes
-//! one small scene (a smoke run); `--halo` sets the halo (default: the plan's default);
+//! `tile_seams [--quick] [--halo N | --wider K] [--scene NAME] [--tiles X,Y,Z] [--rt R]`:
+//! `--quick` takes one small scene (a smoke run); `--halo` sets the halo (default: the plan's
+//! default), `--wider` adds K cells to the default;
 //! `--scene`, `--tiles` and `--rt` keep one scene, split or R_t.
 
 use glam::DVec3;
@@ -105,6 +106,7 @@ fn main() {
             .and_then(|i| args.get(i + 1).cloned())
     };
     let halo: Option<u32> = value("--halo").map(|h| h.parse().expect("--halo: cells"));
+    let wider: u32 = value("--wider").map_or(0, |k| k.parse().expect("--wider: cells"));
     let only_scene = value("--scene");
     let only_tiles: Option<[u32; 3]> = value("--tiles").map(|t| {
         let v: Vec<u32> = t
@@ -165,9 +167,14 @@ fn main() {
                     continue;
                 }
                 o.target.rt = Some(rt);
+                let f = &chain.features;
+                let default_halo = lpnn_bake::tiles::plan::default_halo(
+                    case.spacing,
+                    f.variance_radius.max(f.normal_radius),
+                );
                 let request = PlanRequest {
                     split: Split::Tiles(counts),
-                    halo,
+                    halo: Some(halo.unwrap_or(default_halo + wider)),
                     method: serde_json::json!({"method": "lpnn"}),
                     method_inputs: vec![],
                 };
