@@ -15,7 +15,7 @@ use lpnn_core::progress::Progress;
 fn tiled(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
     let scene = dir.path().join("town.glb");
-    lpnn_tests::levels::town(3, 40.0, 10.0)
+    lpnn_tests::levels::town(5, 40.0, 10.0)
         .write(&scene)
         .unwrap();
     let mut o = BakeOptions::default();

@@ -1,6 +1,6 @@
 //! A tile's bake is the single bake's where it matters (#23): the candidates of a window of
-//! the lattice classify and bake to the same SH, bit for bit, and those of a tile's core (a
-//! default halo from the window's border) get the same features.
+//! the lattice classify and bake to the same SH, bit for bit, and those of a tile's core (the
+//! features' reach from the window's border) get the same features.
 
 mod common;
 
@@ -10,7 +10,7 @@ use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::bvh::SceneBvh;
 use lpnn_bake::chain::{ChainSettings, bake_candidates};
 use lpnn_bake::scene::import;
-use lpnn_bake::tiles::plan::{default_halo, split};
+use lpnn_bake::tiles::plan::{feature_halo, split};
 use lpnn_bake::trace::radiance::Tracer;
 use lpnn_bake::trace::sky::Sky;
 use lpnn_core::candidates::Density;
@@ -30,7 +30,8 @@ fn a_window_bakes_as_the_whole_lattice_does() {
     let q = Progress::quiet();
     let whole = bake_candidates(&tracer, &CpuBackend, &chain, &q).unwrap();
     let f = &chain.features;
-    let halo = default_halo(
+    // The features' part of the halo only: the windows stay smaller than the lattice.
+    let halo = feature_halo(
         whole.lattice.spacing,
         f.variance_radius.max(f.normal_radius),
     );

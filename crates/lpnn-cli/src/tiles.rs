@@ -41,7 +41,8 @@ pub struct PlanArgs {
     /// At most this many metres of lattice per tile and axis.
     #[arg(long)]
     tile_size: Option<f64>,
-    /// Halo cells around each core (default: the features' reach plus a cell, at least 3).
+    /// Halo cells around each core (default: the features' reach plus a cell, at least 3, and
+    /// 3 more for placement).
     #[arg(long)]
     halo: Option<u32>,
     /// The plan file.

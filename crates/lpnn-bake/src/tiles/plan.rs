@@ -97,14 +97,26 @@ pub struct PlanRequest {
     pub method_inputs: Vec<PathBuf>,
 }
 
-/// The halo a lattice of `spacing` metres needs by default: the features of a candidate read
-/// the SH field up to `feature_reach` metres away (the variance and normal radii, 1 m by
-/// default) plus one cell for the trilinear lookup, and placement near a border needs the
-/// neighbours' neighbours (the spread selection's suppression radius and the polish's
-/// tetrahedra span two to three cells at R_t 0.5 to 0.9): at least 3 cells.
+/// Cells of a lattice of `spacing` metres that a candidate's features read around it: the SH
+/// field up to `feature_reach` metres away (the variance and normal radii, 1 m by default),
+/// plus one cell for the trilinear lookup. Core candidates this far from a halo's outer face
+/// get the single bake's features, bit for bit.
+pub fn feature_halo(spacing: f32, feature_reach: f32) -> u32 {
+    (feature_reach / spacing).ceil().max(0.0) as u32 + 1
+}
+
+/// Cells a default halo adds past the features' reach (at least 3 of that), for placement: the
+/// spread selection's suppression radius and the polish's tetrahedra span two to three cells
+/// at R_t 0.5 to 0.9, and the polish's evaluation points near the halo's outer face, served
+/// by probes the tile cannot see beyond it, pull probes towards that face. Measured
+/// (docs/tiles.md): with 3 more cells the merged layouts came within 1.05x of the single
+/// machine's in 15 of 16 rows against 14 without, at a halo overhead of 1.1x on the 1 km town.
+pub const PLACEMENT_CELLS: u32 = 3;
+
+/// The halo a lattice of `spacing` metres gets by default: [`feature_halo`], at least 3, plus
+/// [`PLACEMENT_CELLS`].
 pub fn default_halo(spacing: f32, feature_reach: f32) -> u32 {
-    let cells = (feature_reach / spacing).ceil().max(0.0) as u32 + 1;
-    cells.max(3)
+    feature_halo(spacing, feature_reach).max(3) + PLACEMENT_CELLS
 }
 
 /// Plans a tiled bake of `options` (the scene is imported to find its lattice; nothing is
@@ -422,7 +434,9 @@ mod tests {
                 hi: [8, 5, 3]
             }
         );
-        assert_eq!(default_halo(0.5, 1.0), 3);
-        assert_eq!(default_halo(0.25, 1.0), 5);
+        assert_eq!(feature_halo(0.5, 1.0), 3);
+        assert_eq!(default_halo(0.5, 1.0), 6);
+        assert_eq!(default_halo(2.0, 1.0), 6);
+        assert_eq!(default_halo(0.25, 1.0), 8);
     }
 }
