@@ -1,11 +1,11 @@
 //! A tiled bake against the single bake of the same world (the baseline, same run): a
-//! generated town of 3 x 3 blocks at 2 m spacing (45k candidates), the default method (lpnn and
-//! its polish),
+//! generated town of 5 x 5 blocks at 2 m spacing (118k candidates), the default method (lpnn
+//! and its polish),
 //! baked whole and as 2 x 2 tiles one after the other (`lpnn_bake::tiles::bake_tile`, each
 //! importing the scene and building its BVH as a farm's task does). Target: the tiles' sum at
-//! most 1.25x the single bake (the halo's overhead). Measured: 5.05 s against 4.33 s, 1.17x (a
-//! halo of 3 cells around cores of 40 x 7 x 40); `scripts/town_tiles.sh` measures it on the
-//! 1 km town through Slurm for docs/tiles.md: 1.04x.
+//! most 1.25x the single bake (the halo's overhead). Measured: 14.2 s against 12.7 s, 1.12x (the
+//! default halo, 6 cells, around cores of 65 x 7 x 65); `scripts/town_tiles.sh` measures it on
+//! the 1 km town through Slurm for docs/tiles.md: 1.09x.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use lpnn_bake::job::options::BakeOptions;

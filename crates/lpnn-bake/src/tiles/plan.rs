@@ -110,7 +110,8 @@ pub fn feature_halo(spacing: f32, feature_reach: f32) -> u32 {
 /// at R_t 0.5 to 0.9, and the polish's evaluation points near the halo's outer face, served
 /// by probes the tile cannot see beyond it, pull probes towards that face. Measured
 /// (docs/tiles.md): with 3 more cells the merged layouts came within 1.05x of the single
-/// machine's in 15 of 16 rows against 14 without, at a halo overhead of 1.1x on the 1 km town.
+/// machine's in 15 of 16 rows against 14 without, at a halo overhead of 1.09x on the 1 km town
+/// (1.04x without).
 pub const PLACEMENT_CELLS: u32 = 3;
 
 /// The halo a lattice of `spacing` metres gets by default: [`feature_halo`], at least 3, plus
