@@ -70,13 +70,8 @@ pub fn embed(
             .flat_map(|p| p.position.map(|x| x as f32))
             .collect();
         let (lo, hi) = min_max::<3>(&f32s);
-        let v = out.view(
-            &f32s
-                .iter()
-                .flat_map(|x| x.to_le_bytes())
-                .collect::<Vec<_>>(),
-        );
-        let a = out.accessor(v, FLOAT, n, "VEC3", Some((lo, hi)));
+        let bytes: Vec<u8> = f32s.iter().flat_map(|x| x.to_le_bytes()).collect();
+        let a = out.array(&bytes, FLOAT, n, "VEC3", Some((lo, hi)));
         arrays.insert("positions".into(), json!(a));
         let exact: Vec<u8> = layout
             .probes
@@ -90,21 +85,15 @@ pub fn embed(
             .iter()
             .flat_map(|p| p.sh.iter().flat_map(|c| c.to_le_bytes()))
             .collect();
-        let v = out.view(&sh);
-        arrays.insert(
-            "sh".into(),
-            json!(out.accessor(v, FLOAT, sh.len() / 4, "SCALAR", None)),
-        );
+        let a = out.array(&sh, FLOAT, sh.len() / 4, "SCALAR", None);
+        arrays.insert("sh".into(), json!(a));
         let scores: Vec<u8> = layout
             .probes
             .iter()
             .flat_map(|p| p.score.to_le_bytes())
             .collect();
-        let v = out.view(&scores);
-        arrays.insert(
-            "scores".into(),
-            json!(out.accessor(v, FLOAT, n, "SCALAR", None)),
-        );
+        let a = out.array(&scores, FLOAT, n, "SCALAR", None);
+        arrays.insert("scores".into(), json!(a));
     }
     let t = layout.tetrahedra.len();
     arrays.insert("tetrahedron_count".into(), json!(t));
@@ -115,22 +104,16 @@ pub fn embed(
             .flat_map(|t| t.vertices)
             .flat_map(u32::to_le_bytes)
             .collect();
-        let v = out.view(&verts);
-        arrays.insert(
-            "tetrahedra".into(),
-            json!(out.accessor(v, UNSIGNED_INT, t, "VEC4", None)),
-        );
+        let a = out.array(&verts, UNSIGNED_INT, t, "VEC4", None);
+        arrays.insert("tetrahedra".into(), json!(a));
         let neighbors: Vec<u8> = layout
             .tetrahedra
             .iter()
             .flat_map(|t| t.neighbors)
             .flat_map(|k| u32::try_from(k).unwrap_or(NO_NEIGHBOR).to_le_bytes())
             .collect();
-        let v = out.view(&neighbors);
-        arrays.insert(
-            "neighbors".into(),
-            json!(out.accessor(v, UNSIGNED_INT, t, "VEC4", None)),
-        );
+        let a = out.array(&neighbors, UNSIGNED_INT, t, "VEC4", None);
+        arrays.insert("neighbors".into(), json!(a));
     }
     let h = layout.hull.len();
     arrays.insert("hull_count".into(), json!(h));
@@ -141,11 +124,8 @@ pub fn embed(
             .flatten()
             .flat_map(|v| v.to_le_bytes())
             .collect();
-        let v = out.view(&faces);
-        arrays.insert(
-            "hull".into(),
-            json!(out.accessor(v, UNSIGNED_INT, h, "VEC3", None)),
-        );
+        let a = out.array(&faces, UNSIGNED_INT, h, "VEC3", None);
+        arrays.insert("hull".into(), json!(a));
     }
     // Everything but the three arrays, borrowed (a clone of the layout would copy them all).
     #[derive(serde::Serialize)]
@@ -444,14 +424,16 @@ impl Writer<'_> {
         )
     }
 
-    fn accessor(
+    /// `bytes` in a buffer view of their own, and an accessor of them.
+    fn array(
         &mut self,
-        view: usize,
+        bytes: &[u8],
         component: u32,
         count: usize,
         ty: &str,
         bounds: Option<([f32; 3], [f32; 3])>,
     ) -> usize {
+        let view = self.view(bytes);
         let mut a =
             json!({"bufferView": view, "componentType": component, "count": count, "type": ty});
         if let Some((lo, hi)) = bounds {
