@@ -526,9 +526,17 @@ fn feature_rays_on_the_gpu_give_the_cpus_features() {
         let free = set.free();
         let cpu: Vec<_> = free.iter().map(|i| set.features[*i].unwrap()).collect();
         let gpu = GpuBackend::new(device(test).unwrap(), &tracer).unwrap();
-        let on_gpu =
-            candidate_features(&tracer, &gpu, &field, &points, &free, &cs.features, &|_| {})
-                .unwrap();
+        let on_gpu = candidate_features(
+            &tracer,
+            &gpu,
+            &field,
+            &points,
+            &free,
+            &|i| i,
+            &cs.features,
+            &|_| {},
+        )
+        .unwrap();
         for (a, b) in cpu.iter().zip(&on_gpu) {
             for k in (0..25).chain(27..30) {
                 assert_eq!(

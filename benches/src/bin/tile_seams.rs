@@ -134,16 +134,11 @@ fn main() {
         o.lattice.samples = 128;
         o.eval.eps = 1024;
         // The single bake, once: its candidates, and the EPs every layout is measured at.
-        let chain = o.lattice.chain(&o.scene).unwrap();
         let job = BakeJob {
-            eval: o.eval.settings(chain.radiance.samples, &o.scene).unwrap(),
-            chain,
-            target: JobTarget::Rt(0.5),
             evaluate: true,
-            cost: o.cost,
-            seed: o.scene.seed,
-            leak_weight: 0.0,
+            ..o.job().unwrap()
         };
+        let chain = job.chain;
         let level = o
             .scene
             .source()

@@ -70,21 +70,10 @@ impl Default for ClassifySettings {
 /// Points classified per batch of rays handed to the backend.
 const BLOCK: usize = 4096;
 
-/// The class of every point (point i uses random stream i), its rays traced by `backend` in
-/// batches. Calls `tick` as points are done.
+/// The class of every point, point `k` drawing from random stream `stream(k)` (its index in
+/// the whole lattice, so that a tile's candidates classify as in a whole bake), its rays
+/// traced by `backend` in batches. Calls `tick` as points are done.
 pub fn classify(
-    tracer: &Tracer,
-    backend: &dyn BakeBackend,
-    points: &[Vec3],
-    settings: &ClassifySettings,
-    tick: Tick,
-) -> Result<Vec<CandidateClass>, BakeError> {
-    classify_streams(tracer, backend, points, &|k| k as u64, settings, tick)
-}
-
-/// [`classify`] with point `k` drawing from random stream `stream(k)` (a tile's candidates
-/// draw from their index in the whole lattice, so that they classify as in a whole bake).
-pub fn classify_streams(
     tracer: &Tracer,
     backend: &dyn BakeBackend,
     points: &[Vec3],

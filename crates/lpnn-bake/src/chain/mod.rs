@@ -17,7 +17,7 @@ pub mod classify;
 pub mod reach;
 
 use crate::backend::BakeBackend;
-use crate::chain::classify::{ClassifySettings, at_lights, classify_streams};
+use crate::chain::classify::{ClassifySettings, at_lights, classify};
 use crate::scene::Scene;
 use crate::trace::radiance::{RadianceSettings, Tracer};
 use crate::trace::sky::Sky;
@@ -315,25 +315,13 @@ impl CandidateSet {
 /// Candidates whose feature rays go to the backend in one batch.
 const FEATURE_BLOCK: usize = 4096;
 
-/// The features of candidates `ids` (at `points[id]`, random stream `id`) from `field`, their
-/// normal-variance and occlusion rays traced by `backend` in batches; the same vectors as
-/// [`lpnn_core::features::features`] on the CPU. Calls `tick` as candidates are done.
-pub fn candidate_features(
-    tracer: &Tracer,
-    backend: &dyn BakeBackend,
-    field: &ShField,
-    points: &[Vec3],
-    ids: &[usize],
-    params: &FeatureParams,
-    tick: crate::backend::Tick,
-) -> Result<Vec<FeatureVector>, crate::backend::BakeError> {
-    candidate_features_streams(tracer, backend, field, points, ids, &|i| i, params, tick)
-}
-
-/// [`candidate_features`] with candidate `i` drawing from random stream `stream(i)` (a
-/// tile's candidates: their index in the whole lattice).
+/// The features of candidates `ids` (at `points[id]`, random stream `stream(id)`: the index
+/// in the whole lattice, so that a tile's candidates get the whole bake's features) from
+/// `field`, their normal-variance and occlusion rays traced by `backend` in batches; the same
+/// vectors as [`lpnn_core::features::features`] on the CPU. Calls `tick` as candidates are
+/// done.
 #[allow(clippy::too_many_arguments)]
-pub fn candidate_features_streams(
+pub fn candidate_features(
     tracer: &Tracer,
     backend: &dyn BakeBackend,
     field: &ShField,
@@ -441,7 +429,7 @@ pub fn bake_candidates(
         cs.enclosed_radius = 3.0 * lattice.spacing;
     }
     let stream = |k: usize| whole_index(k) as u64;
-    let mut classes = classify_streams(tracer, backend, &points, &stream, &cs, &|n| bar.tick(n))?;
+    let mut classes = classify(tracer, backend, &points, &stream, &cs, &|n| bar.tick(n))?;
     // At a light is decided on what is not already inside geometry, before baking: those are
     // never baked.
     let near = at_lights(
@@ -559,7 +547,7 @@ pub fn bake_candidates(
         }),
     );
     let todo: &[usize] = if settings.skip_features { &[] } else { &free };
-    let feats = candidate_features_streams(
+    let feats = candidate_features(
         tracer,
         backend,
         &field,

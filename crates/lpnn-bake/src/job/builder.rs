@@ -21,7 +21,7 @@ use crate::backend::open::Choice;
 use crate::job::error::RunError;
 use crate::job::level::{SceneSource, SkySource};
 use crate::job::options::{BakeOptions, OptionError};
-use crate::job::{BakeJob, BakeOutput, JobTarget, bake_layout, check_method};
+use crate::job::{BakeJob, BakeOutput, JobTarget, bake_layout, check_method, default_target};
 use crate::scene::import::ImportOptions;
 use lpnn_core::candidates::Density;
 use lpnn_core::placement::PlacementMethod;
@@ -70,21 +70,12 @@ pub struct BakeRun {
 impl<'a> Bake<'a> {
     /// A bake as `options` describe it (the method is set apart, [`Bake::method`]).
     pub fn from_options(o: &BakeOptions) -> Result<Bake<'static>, OptionError> {
-        let chain = o.lattice.chain(&o.scene)?;
-        let eval = o.eval.settings(chain.radiance.samples, &o.scene)?;
+        let job = o.job()?;
         let mut b = Bake::new(&o.scene.scene)
             .source(o.scene.source()?)
             .backend(o.backend.backend)
-            .ref_samples(eval.ref_samples);
-        b.job = BakeJob {
-            eval,
-            chain,
-            evaluate: !o.no_eval,
-            cost: o.cost,
-            seed: o.scene.seed,
-            leak_weight: o.leak_weight()?,
-            ..b.job
-        };
+            .ref_samples(job.eval.ref_samples);
+        b.job = job;
         b.target = o.target.target();
         Ok(b)
     }
@@ -247,11 +238,7 @@ impl<'a> Bake<'a> {
                 default.as_ref()
             }
         };
-        let target = self.target.unwrap_or(if method.keeps_all() {
-            JobTarget::Rt(0.0)
-        } else {
-            JobTarget::Rt(0.5)
-        });
+        let target = self.target.unwrap_or(default_target(method));
         check_method(method, target).map_err(RunError::Bake)?;
         let samples = self.job.chain.radiance.samples;
         let mut job = BakeJob {

@@ -380,10 +380,19 @@ pub fn lattice_eval_points(
     seed: u64,
     progress: &Progress,
 ) -> Result<crate::job::eval_points::EvalPoints, JobError> {
-    let half = DVec3::splat(set.lattice.spacing as f64 * 0.5);
-    let lo = set.world_position(0) - half;
-    let hi = set.world_position(set.classes.len() - 1) + half;
-    box_eval_points(tracer, backend, (lo, hi), chain, settings, seed, progress)
+    let (first, last) = (
+        set.world_position(0),
+        set.world_position(set.classes.len() - 1),
+    );
+    let faces = cell_faces(first, last, set.lattice.spacing);
+    box_eval_points(tracer, backend, faces, chain, settings, seed, progress)
+}
+
+/// The world box of a lattice's cell faces: half a spacing past its `first` and `last`
+/// candidates (world metres), where the evaluation points of its bake lie.
+pub fn cell_faces(first: DVec3, last: DVec3, spacing: f32) -> (DVec3, DVec3) {
+    let half = DVec3::splat(spacing as f64 * 0.5);
+    (first - half, last + half)
 }
 
 /// [`lattice_eval_points`] in the world box `lo..hi` (metres): a tiled bake's merge measures
@@ -569,6 +578,15 @@ fn check_report(r: &Report) -> Result<(), JobError> {
         });
     }
     Ok(())
+}
+
+/// The target when none is given: every candidate for a method that keeps them all (R_t 0),
+/// half of them otherwise (R_t 0.5), as `lpnn bake` does.
+pub fn default_target(method: &dyn PlacementMethod) -> JobTarget {
+    match method.keeps_all() {
+        true => JobTarget::Rt(0.0),
+        false => JobTarget::Rt(0.5),
+    }
 }
 
 /// Refuses a target the method cannot honour, before anything is baked.

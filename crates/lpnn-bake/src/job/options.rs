@@ -6,9 +6,9 @@
 
 use crate::backend::open::Choice;
 use crate::chain::{ChainError, ChainSettings};
-use crate::job::JobTarget;
 use crate::job::eval_points::EvalSettings;
 use crate::job::level::{SceneSource, SkySource};
+use crate::job::{BakeJob, JobTarget};
 use crate::scene::import::ImportOptions;
 use glam::DVec3;
 use lpnn_core::candidates::Density;
@@ -304,6 +304,22 @@ pub struct BakeOptions {
 }
 
 impl BakeOptions {
+    /// The library's job for these options, checked: the chain, the evaluation points, the
+    /// cost, the seed and the leak weight. Its target is [`BakeJob::default`]'s: the caller's
+    /// is [`TargetOptions::target`], else [`crate::job::default_target`] of its method.
+    pub fn job(&self) -> Result<BakeJob, OptionError> {
+        let chain = self.lattice.chain(&self.scene)?;
+        Ok(BakeJob {
+            eval: self.eval.settings(chain.radiance.samples, &self.scene)?,
+            chain,
+            evaluate: !self.no_eval,
+            cost: self.cost,
+            seed: self.scene.seed,
+            leak_weight: self.leak_weight()?,
+            ..BakeJob::default()
+        })
+    }
+
     /// The leak weight, checked: finite and at least 0.
     pub fn leak_weight(&self) -> Result<f64, OptionError> {
         match self.leak_weight {

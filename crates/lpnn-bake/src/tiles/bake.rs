@@ -1,7 +1,7 @@
 //! One tile of a plan, baked: `lpnn tiles bake`.
 
 use crate::chain::{ChainError, whole_lattice};
-use crate::job::{BakeJob, JobError, JobTarget, check_method, needs_of, place, prepare};
+use crate::job::{BakeJob, JobError, check_method, default_target, needs_of, place, prepare};
 use crate::tiles::file::{TileFile, TileHeader, tile_path};
 use crate::tiles::{TileError, TilePlan};
 use lpnn_core::candidates::{CandidateClass, ClassCounts};
@@ -37,39 +37,56 @@ pub fn lock_path(dir: &Path, index: u32) -> PathBuf {
     dir.join(format!(".tile-{index:05}.lock"))
 }
 
+/// The error of a write to `path` that failed.
+fn write_error(path: &Path, source: std::io::Error) -> TileError {
+    crate::io::OutputError::Write(crate::io::WriteError {
+        path: path.to_path_buf(),
+        source,
+    })
+    .into()
+}
+
 /// Takes tile `index`'s lock in `dir` (an advisory lock the kernel drops when the process
 /// dies, so a killed task never leaves a tile locked), or says who holds it.
 pub(crate) fn lock(dir: &Path, index: u32) -> Result<std::fs::File, TileError> {
     let path = lock_path(dir, index);
-    let write = |source| {
-        crate::io::OutputError::Write(crate::io::WriteError {
-            path: path.clone(),
-            source,
-        })
-    };
     let f = std::fs::OpenOptions::new()
         .create(true)
         .truncate(false)
         .write(true)
         .open(&path)
-        .map_err(write)?;
+        .map_err(|e| write_error(&path, e))?;
     match f.try_lock() {
         Ok(()) => Ok(f),
         Err(std::fs::TryLockError::WouldBlock) => Err(TileError::Busy { index, lock: path }),
-        Err(std::fs::TryLockError::Error(e)) => Err(write(e).into()),
+        Err(std::fs::TryLockError::Error(e)) => Err(write_error(&path, e)),
     }
 }
 
-/// The tile's file in `dir` if it is whole and of `plan`.
-pub(crate) fn done(plan: &TilePlan, dir: &Path, index: u32) -> Result<TileHeader, String> {
+/// What a tile's file in a folder holds.
+pub(crate) enum TileRead {
+    /// Whole, of the plan and of the tile.
+    Done(Box<TileFile>),
+    Missing,
+    /// A file the merge cannot take, and why.
+    Stale(String),
+}
+
+/// Reads tile `index`'s file in `dir`, once: of another plan or another tile, cut short or
+/// damaged, it is stale.
+pub(crate) fn read_tile(plan: &TilePlan, dir: &Path, index: u32) -> TileRead {
     let path = tile_path(dir, index);
-    let bytes = std::fs::read(&path).map_err(|e| match e.kind() {
-        std::io::ErrorKind::NotFound => "missing".to_string(),
-        _ => format!("cannot read {} ({e})", path.display()),
-    })?;
-    let header = TileFile::header_of(&path, &bytes).map_err(|e| e.to_string())?;
+    let bytes = match std::fs::read(&path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return TileRead::Missing,
+        Err(e) => return TileRead::Stale(format!("cannot read {} ({e})", path.display())),
+    };
+    let header = match TileFile::header_of(&path, &bytes) {
+        Ok(h) => h,
+        Err(e) => return TileRead::Stale(e.to_string()),
+    };
     if header.plan_hash != plan.hash {
-        return Err(format!(
+        return TileRead::Stale(format!(
             "{} is of another plan ({}, not {})",
             path.display(),
             &header.plan_hash[..header.plan_hash.len().min(12)],
@@ -77,10 +94,12 @@ pub(crate) fn done(plan: &TilePlan, dir: &Path, index: u32) -> Result<TileHeader
         ));
     }
     if header.index != index {
-        return Err(format!("{} holds tile {}", path.display(), header.index));
+        return TileRead::Stale(format!("{} holds tile {}", path.display(), header.index));
     }
-    TileFile::from_bytes(&path, &bytes).map_err(|e| e.to_string())?;
-    Ok(header)
+    match TileFile::with_header(&path, &bytes, header) {
+        Ok(f) => TileRead::Done(Box::new(f)),
+        Err(e) => TileRead::Stale(e.to_string()),
+    }
 }
 
 /// Bakes tile `index` of `plan` with `method` (the plan's, as the caller built it from
@@ -94,40 +113,28 @@ pub fn bake_tile(
 ) -> Result<TileOutcome, TileError> {
     let t0 = Instant::now();
     let tile = *plan.tile(index)?;
-    std::fs::create_dir_all(how.dir).map_err(|source| {
-        crate::io::OutputError::Write(crate::io::WriteError {
-            path: how.dir.to_path_buf(),
-            source,
-        })
-    })?;
+    std::fs::create_dir_all(how.dir).map_err(|e| write_error(how.dir, e))?;
     let _lock = lock(how.dir, tile.index)?;
     let path = tile_path(how.dir, tile.index);
     if !how.force
-        && let Ok(header) = done(plan, how.dir, tile.index)
+        && let TileRead::Done(f) = read_tile(plan, how.dir, tile.index)
     {
-        return Ok(TileOutcome::AlreadyDone { path, header });
+        return Ok(TileOutcome::AlreadyDone {
+            path,
+            header: f.header,
+        });
     }
     plan.check_inputs(how.scene)?;
     let o = plan.options(how.scene);
-    let mut chain = o.lattice.chain(&o.scene)?;
-    chain.window = Some(tile.halo);
-    let eval = o.eval.settings(chain.radiance.samples, &o.scene)?;
-    let target = o.target.target().unwrap_or(if method.keeps_all() {
-        JobTarget::Rt(0.0)
-    } else {
-        JobTarget::Rt(0.5)
-    });
+    let target = o.target.target().unwrap_or(default_target(method));
     check_method(method, target)?;
     // The merge measures the whole; a tile's own error would be measured in its box only.
-    let job = BakeJob {
-        chain,
+    let mut job = BakeJob {
         target,
-        eval,
         evaluate: false,
-        cost: o.cost,
-        seed: o.scene.seed,
-        leak_weight: o.leak_weight()?,
+        ..o.job()?
     };
+    job.chain.window = Some(tile.halo);
     let level = o.scene.source()?.load(o.backend.backend, progress)?;
     let whole = whole_lattice(&level.scene, &job.chain)?;
     if whole != plan.lattice {
@@ -159,13 +166,8 @@ pub fn bake_tile(
         payload_bytes: 0,
         payload_sha256: String::new(),
     };
-    let mut file = TileFile {
-        header: header.clone(),
-        positions: Vec::new(),
-        sh: Vec::new(),
-        scores: Vec::new(),
-        lattice_index: Vec::new(),
-    };
+    let (mut positions, mut sh, mut scores, mut lattice_index) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let needs = needs_of(&[method], target);
     match prepare(&tracer, opened.backend(), &job, needs, progress) {
         // A tile inside solid ground, beyond the reach, or that no light reaches keeps no
@@ -189,11 +191,10 @@ pub fn bake_tile(
                 Err(e @ JobError::TooFewProbes { .. }) => header.empty = Some(e.to_string()),
                 Err(e) => return Err(e.into()),
                 Ok(out) => {
-                    let t = &out.layout.provenance.timings;
+                    // The bake's stages; the tile's own tetrahedra are not its output.
                     header.timings = StageTimes {
                         tetrahedralize_s: 0.0,
-                        total_s: 0.0,
-                        ..*t
+                        ..out.layout.provenance.timings
                     };
                     header.timings.import_s = level.import_s;
                     header.timings.bvh_s = level.bvh_s;
@@ -208,11 +209,10 @@ pub fn bake_tile(
                     kept.sort_unstable();
                     for (g, k) in kept {
                         let free = out.placement.kept[k] as usize;
-                        file.positions.push(p.positions[free]);
-                        file.sh.push(p.sh[free]);
-                        file.scores
-                            .push(out.placement.scores.get(k).copied().unwrap_or(0.0));
-                        file.lattice_index.push(g);
+                        positions.push(p.positions[free]);
+                        sh.push(p.sh[free]);
+                        scores.push(out.placement.scores.get(k).copied().unwrap_or(0.0));
+                        lattice_index.push(g);
                     }
                 }
             }
@@ -221,10 +221,15 @@ pub fn bake_tile(
     crate::job::level::warn_fell_back(&opened, progress);
     header.timings.total_s = t0.elapsed().as_secs_f64();
     header.peak_rss_bytes = peak_rss_bytes();
-    file.header = header;
-    let bytes = file.to_bytes();
+    let file = TileFile {
+        header,
+        positions,
+        sh,
+        scores,
+        lattice_index,
+    };
+    let (bytes, header) = file.encode();
     crate::io::write_atomic(&path, &bytes)?;
-    let header = TileFile::header_of(&path, &bytes)?;
     Ok(TileOutcome::Baked { path, header })
 }
 

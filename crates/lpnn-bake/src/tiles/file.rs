@@ -72,8 +72,14 @@ pub fn tile_path(dir: &Path, index: u32) -> PathBuf {
 }
 
 impl TileFile {
-    /// The file's bytes; the header's payload length and hash are set here.
+    /// The file's bytes.
     pub fn to_bytes(&self) -> Vec<u8> {
+        self.encode().0
+    }
+
+    /// The file's bytes and the header they hold: its probe count, payload length and hash
+    /// are set here.
+    pub fn encode(&self) -> (Vec<u8>, TileHeader) {
         let n = self.positions.len();
         let mut payload = Vec::with_capacity(n * PROBE_BYTES);
         for p in &self.positions {
@@ -105,14 +111,23 @@ impl TileFile {
         out.extend_from_slice(&(json.len() as u32).to_le_bytes());
         out.extend_from_slice(&json);
         out.extend_from_slice(&payload);
-        out
+        (out, header)
     }
 
     /// Reads a tile file's bytes (`path` names it in errors): a wrong magic or version, a
     /// cut file, a payload that does not hash to its header's, or arrays of the wrong length
     /// are refused.
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<TileFile, TileError> {
-        let header = Self::header_of(path, bytes)?;
+        Self::with_header(path, bytes, Self::header_of(path, bytes)?)
+    }
+
+    /// [`TileFile::from_bytes`] of a file whose `header` was read already
+    /// ([`TileFile::header_of`]).
+    pub(crate) fn with_header(
+        path: &Path,
+        bytes: &[u8],
+        header: TileHeader,
+    ) -> Result<TileFile, TileError> {
         let bad = |why: String| TileError::TileFile {
             path: path.to_path_buf(),
             why,

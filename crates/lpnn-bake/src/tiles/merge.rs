@@ -2,9 +2,9 @@
 //! status`).
 
 use crate::job::eval_points::measure;
-use crate::job::{JobError, box_eval_points};
-use crate::tiles::bake::{done, lock_path};
-use crate::tiles::file::{TileFile, TileHeader, tile_path};
+use crate::job::{JobError, box_eval_points, cell_faces};
+use crate::tiles::bake::{TileRead, lock_path, read_tile};
+use crate::tiles::file::TileHeader;
 use crate::tiles::{TileError, TilePlan};
 use glam::DVec3;
 use lpnn_core::candidates::ClassCounts;
@@ -30,12 +30,12 @@ pub enum TileState {
 pub fn status(plan: &TilePlan, dir: &Path) -> Vec<TileState> {
     plan.tiles
         .iter()
-        .map(|t| match done(plan, dir, t.index) {
-            Ok(h) => TileState::Done(Box::new(h)),
-            Err(why) if why == "missing" => TileState::Missing {
+        .map(|t| match read_tile(plan, dir, t.index) {
+            TileRead::Done(f) => TileState::Done(Box::new(f.header)),
+            TileRead::Missing => TileState::Missing {
                 running: held(dir, t.index),
             },
-            Err(why) => TileState::Stale(why),
+            TileRead::Stale(why) => TileState::Stale(why),
         })
         .collect()
 }
@@ -76,12 +76,13 @@ pub fn merge(
     progress: &Progress,
 ) -> Result<Merged, TileError> {
     let t0 = Instant::now();
-    let (mut missing, mut stale) = (Vec::new(), Vec::new());
-    for (t, s) in plan.tiles.iter().zip(status(plan, dir)) {
-        match s {
-            TileState::Done(_) => {}
-            TileState::Missing { .. } => missing.push(t.index),
-            TileState::Stale(why) => stale.push((t.index, why)),
+    // Every tile read once: the missing and stale ones listed, the others merged.
+    let (mut missing, mut stale, mut files) = (Vec::new(), Vec::new(), Vec::new());
+    for t in &plan.tiles {
+        match read_tile(plan, dir, t.index) {
+            TileRead::Done(f) => files.push(*f),
+            TileRead::Missing => missing.push(t.index),
+            TileRead::Stale(why) => stale.push((t.index, why)),
         }
     }
     if !missing.is_empty() || !stale.is_empty() {
@@ -89,13 +90,7 @@ pub fn merge(
     }
     let (mut positions, mut sh, mut scores) = (Vec::new(), Vec::new(), Vec::new());
     let mut headers = Vec::new();
-    for t in &plan.tiles {
-        let path = tile_path(dir, t.index);
-        let bytes = std::fs::read(&path).map_err(|source| TileError::Read {
-            path: path.clone(),
-            source,
-        })?;
-        let f = TileFile::from_bytes(&path, &bytes)?;
+    for f in files {
         positions.extend(f.positions);
         sh.extend(f.sh);
         scores.extend(f.scores);
@@ -152,22 +147,19 @@ fn evaluate(
     progress: &Progress,
 ) -> Result<Report, TileError> {
     plan.check_inputs(scene)?;
-    let chain = o.lattice.chain(&o.scene)?.with_seed(o.scene.seed);
-    let settings = o.eval.settings(chain.radiance.samples, &o.scene)?;
+    let job = o.job()?;
     let level = o.scene.source()?.load(o.backend.backend, progress)?;
     let opened = level.open(o.backend.backend, progress)?;
     let tracer = level.tracer();
     let (l, origin) = (&plan.lattice, DVec3::from_array(plan.origin));
-    let half = DVec3::splat(l.spacing as f64 * 0.5);
-    let lo = origin + l.position(0).as_dvec3() - half;
-    let hi = origin + l.position(l.len() - 1).as_dvec3() + half;
+    let at = |i: usize| origin + l.position(i).as_dvec3();
     let eps = box_eval_points(
         &tracer,
         opened.backend(),
-        (lo, hi),
-        &chain,
-        &settings,
-        o.scene.seed,
+        cell_faces(at(0), at(l.len() - 1), l.spacing),
+        &job.chain,
+        &job.eval,
+        job.seed,
         progress,
     )?;
     let (report, _) = measure(&tracer, tetra, positions, sh, &eps);

@@ -135,9 +135,8 @@ pub fn plan(
     if let Some(p) = &bake.scene.env {
         bake.scene.env = Some(absolute(p)?);
     }
-    let chain = bake.lattice.chain(&bake.scene)?;
-    bake.eval.settings(chain.radiance.samples, &bake.scene)?;
-    bake.leak_weight()?;
+    // Every option checked before the import, as a tile will check them.
+    let chain = bake.job()?.chain;
     let source = bake.scene.source()?;
     let (scene, _sky) = source.import(progress)?;
     let lattice = whole_lattice(&scene, &chain)?;
