@@ -95,33 +95,24 @@ fn binary_layouts_validate_and_read_back_as_the_json_one() {
         assert_eq!(eval(&cornell, &d(f)), want, "{f}");
     }
     // A scene without a binary chunk (a .gltf with its buffer and images in files): they and
-    // the layout's arrays become the GLB's one binary chunk, and the scene loads the same.
-    let mixed = scene("MixedLightingExample/MixedLightingExample.gltf");
-    bake(
-        &mixed,
-        &["--out", &s(&d("m.json")), "--gltf-out", &s(&d("m.glb"))],
-    );
-    validate_gltf(&[d("m.glb")]);
-    assert!(layout(&d("m.glb")) == layout(&d("m.json")));
-    let (a, b) = (
-        lpnn_bake::scene::import::load(&d("m.glb")).unwrap(),
-        lpnn_bake::scene::import::load(&mixed).unwrap(),
-    );
-    assert_eq!(a.positions, b.positions);
-    assert_eq!(a.textures, b.textures);
+    // the layout's arrays become the GLB's one binary chunk, and the scene loads the same;
     // meshopt-compressed views and their fallback buffer keep pointing at their bytes.
-    let meshopt = scene("cornell_box.meshopt.glb");
-    bake(
-        &meshopt,
-        &["--out", &s(&d("o.json")), "--gltf-out", &s(&d("o.glb"))],
-    );
-    validate_gltf(&[d("o.glb")]);
-    assert!(layout(&d("o.glb")) == layout(&d("o.json")));
-    let (a, b) = (
-        lpnn_bake::scene::import::load(&d("o.glb")).unwrap(),
-        lpnn_bake::scene::import::load(&meshopt).unwrap(),
-    );
-    assert_eq!(a.positions, b.positions);
+    for (name, stem) in [
+        ("MixedLightingExample/MixedLightingExample.gltf", "m"),
+        ("cornell_box.meshopt.glb", "o"),
+    ] {
+        let source = scene(name);
+        let (json, glb) = (d(&format!("{stem}.json")), d(&format!("{stem}.glb")));
+        bake(&source, &["--out", &s(&json), "--gltf-out", &s(&glb)]);
+        validate_gltf(std::slice::from_ref(&glb));
+        assert!(layout(&glb) == layout(&json), "{name}");
+        let (a, b) = (
+            lpnn_bake::scene::import::load(&glb).unwrap(),
+            lpnn_bake::scene::import::load(&source).unwrap(),
+        );
+        assert_eq!(a.positions, b.positions, "{name}");
+        assert_eq!(a.textures, b.textures, "{name}");
+    }
 }
 
 #[test]
