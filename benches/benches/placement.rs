@@ -103,6 +103,8 @@ fn greedy(c: &mut Criterion) {
             seed: 0,
             progress: lpnn_core::progress::Progress::quiet(),
             leak: None,
+            scenarios: &[],
+            scenario_cost: lpnn_core::placement::ScenarioCost::Mean,
         };
         let label = format!("{}_to_{keep}", s.positions.len());
         g.bench_function(BenchmarkId::new("greedy", &label), |b| {

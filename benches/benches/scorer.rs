@@ -78,6 +78,8 @@ fn input<'a>(p: &'a Prepared, cost: &'a EpCost) -> PlacementInput<'a> {
         seed: 0,
         progress: lpnn_core::progress::Progress::quiet(),
         leak: None,
+        scenarios: &[],
+        scenario_cost: lpnn_core::placement::ScenarioCost::Mean,
     }
 }
 

@@ -114,6 +114,8 @@ impl Lattice {
             seed: 0,
             progress: lpnn_core::progress::Progress::quiet(),
             leak: None,
+            scenarios: &[],
+            scenario_cost: lpnn_core::placement::ScenarioCost::Mean,
         }
     }
 }

@@ -22,15 +22,22 @@ pub fn check(data: &[u8]) {
         positions: (0..8).map(|i| DVec3::splat(i as f64 - 4.0)).collect(),
         reference: vec![sh; 8],
         rebake: vec![sh; 8],
+        more: Vec::new(),
+        place_s: 0.0,
     };
     // No geometry: nothing hides a probe.
     let scene = Scene::default();
     let bvh = SceneBvh::build(&scene);
     let tracer = Tracer::new(&scene, &bvh, &Sky::None);
-    if let Ok(r) = evaluate(&tracer, &p.positions, &p.sh, &eps, 0) {
-        assert_eq!(r.leaks.map(|l| l.mean_share), Some(0.0));
-        assert!(r.layout.display_percent.is_finite());
-        assert!(r.layout.relative_rmse.is_finite());
-        assert!(r.layout.vvp21_percent.is_finite());
+    // The probes' own SH, then each lighting scenario's a layout holds.
+    let lightings = std::iter::once(&p.sh).chain(p.scenarios.iter().map(|(_, _, sh)| sh));
+    for sh in lightings {
+        assert_eq!(sh.len(), p.positions.len());
+        if let Ok(r) = evaluate(&tracer, &p.positions, sh, &eps, 0) {
+            assert_eq!(r.leaks.map(|l| l.mean_share), Some(0.0));
+            assert!(r.layout.display_percent.is_finite());
+            assert!(r.layout.relative_rmse.is_finite());
+            assert!(r.layout.vvp21_percent.is_finite());
+        }
     }
 }

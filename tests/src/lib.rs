@@ -238,3 +238,4 @@ impl Gltf {
     }
 }
 pub mod procedural;
+pub mod scenarios;

@@ -549,6 +549,7 @@ fn evaluating_a_layout_reproduces_its_bakes_report() {
             p.set.world_position(p.set.classes.len() - 1) + half,
         ),
         scene: Some("shadow.glb".into()),
+        scenarios: Vec::new(),
     };
     let settings = EvalSettings {
         seed: j.seed,

@@ -59,6 +59,20 @@ pub struct Lpnn {
     /// [`polish`] chooses by the pool's size; `Some` to compare (`benches/`, the scaling
     /// table: the eager polish as it was before lazy updates).
     pub polish_updates: Option<Updates>,
+    /// How the scores of several lighting scenarios fold into one per candidate.
+    pub scenario_scores: ScenarioScores,
+}
+
+/// How a candidate's scores under several lighting scenarios (each scenario's features
+/// scored by the model) become the one that selects it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScenarioScores {
+    /// The largest: a candidate that matters in any scenario is kept.
+    #[default]
+    Max,
+    /// The mean over the scenarios.
+    Mean,
 }
 
 impl Lpnn {
@@ -70,6 +84,7 @@ impl Lpnn {
             rule,
             polish: true,
             polish_updates: None,
+            scenario_scores: ScenarioScores::default(),
         }
     }
 
@@ -160,18 +175,22 @@ impl Lpnn {
 }
 
 /// The cost of the probes `kept` at the driving EPs of `input`, as [`lpnn_core::eval::EpCost::percent`] reports
-/// it.
+/// it; under several scenarios the worst scenario's.
 fn driving_cost(input: &PlacementInput, kept: &[u32]) -> Result<f64, PlacementError> {
     let pos: Vec<DVec3> = kept.iter().map(|i| input.positions[*i as usize]).collect();
-    let sh: Vec<Sh9Rgb> = kept.iter().map(|i| input.sh[*i as usize]).collect();
-    Ok(cost_at(
-        &pos,
-        &sh,
-        input.eps,
-        input.reference,
-        &input.cost,
-        input.seed,
-    )?)
+    let mut worst = 0.0f64;
+    for l in input.lightings() {
+        let sh: Vec<Sh9Rgb> = kept.iter().map(|i| l.sh[*i as usize]).collect();
+        worst = worst.max(cost_at(
+            &pos,
+            &sh,
+            input.eps,
+            l.reference,
+            &l.cost,
+            input.seed,
+        )?);
+    }
+    Ok(worst)
 }
 
 impl PlacementMethod for Lpnn {
@@ -202,7 +221,7 @@ impl PlacementMethod for Lpnn {
         if n == 0 {
             return Err(PlacementError::NoCandidates);
         }
-        if input.features.len() != n {
+        if input.lightings().any(|l| l.features.len() != n) {
             return Err(PlacementError::NoFeatures);
         }
         let positions: Vec<[f32; 3]> = input
@@ -210,10 +229,26 @@ impl PlacementMethod for Lpnn {
             .iter()
             .map(|p| p.as_vec3().to_array())
             .collect();
-        let scores = self
+        let mut scores = self
             .model
             .score(input.features, &positions)
             .map_err(|e| PlacementError::Score(Box::new(e)))?;
+        for l in input.scenarios {
+            let more = self
+                .model
+                .score(l.features, &positions)
+                .map_err(|e| PlacementError::Score(Box::new(e)))?;
+            for (s, m) in scores.iter_mut().zip(more) {
+                *s = match self.scenario_scores {
+                    ScenarioScores::Max => s.max(m),
+                    ScenarioScores::Mean => *s + m,
+                };
+            }
+        }
+        if self.scenario_scores == ScenarioScores::Mean && !input.scenarios.is_empty() {
+            let k = (1 + input.scenarios.len()) as f32;
+            scores.iter_mut().for_each(|s| *s /= k);
+        }
         let inference_s = t0.elapsed().as_secs_f64();
         let (kept, polished, search) = match target {
             Target::Count(k) => {
@@ -256,6 +291,11 @@ impl PlacementMethod for Lpnn {
                 "max_error_search": search,
                 "inference_s": inference_s,
         }));
+        if !input.scenarios.is_empty()
+            && let Some(d) = out.details.as_mut()
+        {
+            d["scenario_scores"] = serde_json::json!(self.scenario_scores);
+        }
         Ok(out)
     }
 }

@@ -104,6 +104,7 @@ impl Baking {
             cost: CostMode::Display,
             seed,
             leak_weight: 0.0,
+            scenario_cost: Default::default(),
         }
     }
 }

@@ -192,6 +192,7 @@ mod tests {
             direction: Vec3::NEG_Y,
             intensity: Vec3::ONE,
             range: None,
+            node: None,
         }
     }
 

@@ -181,6 +181,14 @@ pub enum ChainError {
     NotFinite { index: usize, position: DVec3 },
     #[error("reach")]
     Reach(#[from] reach::ReachError),
+    #[error(
+        "scenario {name:?}: no light reached any of the {baked} candidates baked, so each of its probes would be zero; under it the scene has {sources}"
+    )]
+    ScenarioUnlit {
+        name: String,
+        baked: usize,
+        sources: String,
+    },
     #[error("the window {window} of the lattice is empty or reaches past its {dims} points")]
     Window { window: CellBox, dims: glam::UVec3 },
     #[error(
@@ -289,8 +297,21 @@ pub struct CandidateSet {
     pub sh: Vec<Sh9Rgb>,
     /// Features per candidate (`None` where not free).
     pub features: Vec<Option<FeatureVector>>,
+    /// The lighting scenarios past the first ([`bake_scenarios`]), each with its SH and
+    /// features for the same candidates; `sh` and `features` above are the first's. Empty for
+    /// a bake of one lighting.
+    pub more: Vec<Relit>,
+    /// Seconds of each scenario's radiance bake (their sum is `timings.radiance_s`).
+    pub scenario_radiance_s: Vec<f64>,
     pub counts: ClassCounts,
     pub timings: Timings,
+}
+
+/// Another lighting of a [`CandidateSet`]'s candidates.
+#[derive(Clone, Debug)]
+pub struct Relit {
+    pub sh: Vec<Sh9Rgb>,
+    pub features: Vec<Option<FeatureVector>>,
 }
 
 impl CandidateSet {
@@ -331,18 +352,41 @@ pub fn candidate_features(
     params: &FeatureParams,
     tick: crate::backend::Tick,
 ) -> Result<Vec<FeatureVector>, crate::backend::BakeError> {
-    let mut out = Vec::with_capacity(ids.len());
+    let mut all =
+        lit_candidate_features(tracer, backend, &[field], points, ids, stream, params, tick)?;
+    Ok(all.pop().unwrap_or_default())
+}
+
+/// [`candidate_features`] under several lightings, one SH field each: the rays are traced
+/// once (they see geometry only) and each field finishes its own vectors.
+#[allow(clippy::too_many_arguments)]
+pub fn lit_candidate_features(
+    tracer: &Tracer,
+    backend: &dyn BakeBackend,
+    fields: &[&ShField],
+    points: &[Vec3],
+    ids: &[usize],
+    stream: &(dyn Fn(usize) -> usize + Sync),
+    params: &FeatureParams,
+    tick: crate::backend::Tick,
+) -> Result<Vec<Vec<FeatureVector>>, crate::backend::BakeError> {
+    let mut out: Vec<Vec<FeatureVector>> = fields
+        .iter()
+        .map(|_| Vec::with_capacity(ids.len()))
+        .collect();
     for chunk in ids.chunks(FEATURE_BLOCK) {
         let rays: Vec<FeatureRays> = chunk
             .par_iter()
             .map(|i| FeatureRays::new(stream(*i), points[*i], params))
             .collect();
         let hits = backend.feature_hits(tracer, &rays)?;
-        out.par_extend(
-            rays.par_iter()
-                .zip(&hits)
-                .map(|(r, h)| r.finish(field, params, h)),
-        );
+        for (field, out) in fields.iter().zip(&mut out) {
+            out.par_extend(
+                rays.par_iter()
+                    .zip(&hits)
+                    .map(|(r, h)| r.finish(field, params, h)),
+            );
+        }
         tick(chunk.len() as u64);
     }
     Ok(out)
@@ -400,8 +444,31 @@ pub fn bake_candidates(
     settings: &ChainSettings,
     progress: &Progress,
 ) -> Result<CandidateSet, ChainError> {
+    bake_scenarios(&[tracer], &[], backend, settings, progress)
+}
+
+/// Runs the chain once for several lightings of one geometry (lighting scenarios,
+/// [`crate::trace::scenario`]): `tracers` share the scene's geometry and BVH and differ in
+/// lights, emission and sky; `names` name them in errors (empty for one lighting). The
+/// lattice, the classes, the feature rays are made once; radiance, SH fields and features once
+/// per lighting. A candidate is at a light if it is at any scenario's light, and a suspected
+/// pocket is free if any scenario lights it, so that every scenario has the same free
+/// candidates. The first tracer's SH and features are the set's `sh` and `features`, the
+/// others' its `more`.
+pub fn bake_scenarios(
+    tracers: &[&Tracer],
+    names: &[String],
+    backend: &dyn BakeBackend,
+    settings: &ChainSettings,
+    progress: &Progress,
+) -> Result<CandidateSet, ChainError> {
     settings.check()?;
+    let tracer = tracers[0];
     let scene = tracer.scene;
+    let lights: Vec<crate::scene::Light> = tracers
+        .iter()
+        .flat_map(|t| t.scene.lights.iter().copied())
+        .collect();
     let whole = whole_lattice(scene, settings)?;
     let window = settings.window.unwrap_or(CellBox::whole(whole.dims));
     if window.is_empty() || !window.within(whole.dims) {
@@ -432,11 +499,7 @@ pub fn bake_candidates(
     let mut classes = classify(tracer, backend, &points, &stream, &cs, &|n| bar.tick(n))?;
     // At a light is decided on what is not already inside geometry, before baking: those are
     // never baked.
-    let near = at_lights(
-        &lattice,
-        &scene.lights,
-        cs.light_clearance * lattice.spacing,
-    );
+    let near = at_lights(&lattice, &lights, cs.light_clearance * lattice.spacing);
     for (c, near) in classes.iter_mut().zip(near) {
         if near && *c != CandidateClass::InsideGeometry {
             *c = CandidateClass::AtLight;
@@ -471,35 +534,60 @@ pub fn bake_candidates(
     let free_points: Vec<Vec3> = baked_ids.iter().map(|i| points[*i]).collect();
     let t = Instant::now();
     progress.check()?;
-    let bar = progress.start("radiance", Some(baked_ids.len() as u64));
-    // Each probe's random stream is named by its index in the whole lattice.
+    let bar = progress.start("radiance", Some((baked_ids.len() * tracers.len()) as u64));
+    // Each probe's random stream is named by its index in the whole lattice (the same in
+    // every scenario: their noise is alike, and two equal scenarios bake equal bits).
     let ids: Vec<u64> = baked_ids.iter().map(|i| whole_index(*i) as u64).collect();
-    let baked = bake_batched(
-        backend,
-        tracer,
-        &free_points,
-        &ids,
-        &settings.radiance,
-        progress,
-        &bar,
-    )?;
-    let mut sh = vec![Sh9Rgb::ZERO; points.len()];
-    for (i, s) in baked_ids.iter().zip(baked) {
-        sh[*i] = s;
-    }
-    if let Some(&index) = baked_ids
-        .iter()
-        .find(|i| sh[**i].coeffs.iter().flatten().any(|c| !c.is_finite()))
-    {
-        return Err(ChainError::NotFinite {
-            index: whole_index(index),
-            position: scene.to_world(points[index]),
-        });
+    let mut scenario_radiance_s = Vec::with_capacity(tracers.len());
+    let mut lit_sh: Vec<Vec<Sh9Rgb>> = Vec::with_capacity(tracers.len());
+    for (k, tr) in tracers.iter().enumerate() {
+        let ts = Instant::now();
+        let baked = bake_batched(
+            backend,
+            tr,
+            &free_points,
+            &ids,
+            &settings.radiance,
+            progress,
+            &bar,
+        )?;
+        let mut sh = vec![Sh9Rgb::ZERO; points.len()];
+        for (i, s) in baked_ids.iter().zip(baked) {
+            sh[*i] = s;
+        }
+        if let Some(&index) = baked_ids
+            .iter()
+            .find(|i| sh[**i].coeffs.iter().flatten().any(|c| !c.is_finite()))
+        {
+            return Err(ChainError::NotFinite {
+                index: whole_index(index),
+                position: scene.to_world(points[index]),
+            });
+        }
+        // A scenario that reaches none of the candidates would place for nothing.
+        if tracers.len() > 1
+            && !settings.allow_unlit
+            && !baked_ids
+                .iter()
+                .any(|i| sh[*i].coeffs.iter().flatten().any(|c| *c != 0.0))
+        {
+            return Err(ChainError::ScenarioUnlit {
+                name: names.get(k).cloned().unwrap_or_else(|| k.to_string()),
+                baked: baked_ids.len(),
+                sources: light_sources(tr.scene, tr.sky),
+            });
+        }
+        lit_sh.push(sh);
+        scenario_radiance_s.push(ts.elapsed().as_secs_f64());
     }
     // A suspected pocket that no light reaches is enclosed; a lit one is free. In a scene where
     // nothing is lit at all, every candidate stays free (and the scene is refused unless
     // allowed).
-    let lit = |i: usize| sh[i].coeffs.iter().flatten().any(|c| *c != 0.0);
+    let lit = |i: usize| {
+        lit_sh
+            .iter()
+            .any(|sh| sh[i].coeffs.iter().flatten().any(|c| *c != 0.0))
+    };
     let any_lit = baked_ids.iter().any(|i| lit(*i));
     // Too few to place from says more than "unlit" (a lattice of one cell inside a wall).
     if baked_ids.len() < lpnn_core::placement::MIN_PROBES {
@@ -535,8 +623,13 @@ pub fn bake_candidates(
     let radiance_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let field = ShField::new(lattice, &classes, sh.clone())?
-        .in_window(whole.origin, glam::UVec3::from_array(window.lo));
+    let fields: Vec<ShField> = lit_sh
+        .iter()
+        .map(|sh| {
+            Ok(ShField::new(lattice, &classes, sh.clone())?
+                .in_window(whole.origin, glam::UVec3::from_array(window.lo)))
+        })
+        .collect::<Result<_, FieldError>>()?;
     progress.check()?;
     let bar = progress.start(
         "features",
@@ -547,10 +640,11 @@ pub fn bake_candidates(
         }),
     );
     let todo: &[usize] = if settings.skip_features { &[] } else { &free };
-    let feats = candidate_features(
+    let field_refs: Vec<&ShField> = fields.iter().collect();
+    let feats = lit_candidate_features(
         tracer,
         backend,
-        &field,
+        &field_refs,
         &points,
         todo,
         &whole_index,
@@ -558,10 +652,18 @@ pub fn bake_candidates(
         &|n| bar.tick(n),
     )?;
     drop(bar);
-    let mut features_out = vec![None; points.len()];
-    for (i, f) in todo.iter().zip(feats) {
-        features_out[*i] = Some(f);
-    }
+    let mut lit: Vec<Relit> = lit_sh
+        .into_iter()
+        .zip(feats)
+        .map(|(sh, f)| {
+            let mut features = vec![None; points.len()];
+            for (i, f) in todo.iter().zip(f) {
+                features[*i] = Some(f);
+            }
+            Relit { sh, features }
+        })
+        .collect();
+    let first = lit.remove(0);
     Ok(CandidateSet {
         lattice,
         whole,
@@ -569,8 +671,10 @@ pub fn bake_candidates(
         origin: scene.origin,
         counts: ClassCounts::from_classes(&classes),
         classes,
-        sh,
-        features: features_out,
+        sh: first.sh,
+        features: first.features,
+        more: lit,
+        scenario_radiance_s,
         timings: Timings {
             classify_s,
             radiance_s,

@@ -275,5 +275,6 @@ pub(super) fn parse_candidates(
         bounces,
         bounds,
         scene: Some(v.scene),
+        scenarios: Vec::new(),
     })
 }

@@ -13,6 +13,9 @@ pub struct ProbeFile {
     pub bounds: (glam::DVec3, glam::DVec3),
     /// The scene the file says it was baked from (its provenance), if it says.
     pub scene: Option<String>,
+    /// A layout's lighting scenarios: name, settings as recorded, SH per probe (`sh` above is
+    /// the first's). Empty for one lighting.
+    pub scenarios: Vec<(String, serde_json::Value, Vec<lpnn_core::sh::Sh9Rgb>)>,
 }
 
 impl ProbeFile {

@@ -46,6 +46,16 @@ pub fn parse_probes(
         bounces: layout.provenance.bounces,
         bounds: scene_bounds,
         scene: Some(layout.provenance.scene.clone()),
+        scenarios: layout
+            .scenarios
+            .iter()
+            .map(|s| {
+                let sh = layout
+                    .scenario_sh(&s.name)
+                    .map_err(|e| fail("layout", lpnn_core::error::chain(&e)))?;
+                Ok((s.name.clone(), s.settings.clone(), sh))
+            })
+            .collect::<Result<_, ReadError>>()?,
     })
 }
 

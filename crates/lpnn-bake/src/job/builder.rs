@@ -21,7 +21,7 @@ use crate::backend::open::Choice;
 use crate::job::error::RunError;
 use crate::job::level::{SceneSource, SkySource};
 use crate::job::options::{BakeOptions, OptionError};
-use crate::job::{BakeJob, BakeOutput, JobTarget, bake_layout, check_method, default_target};
+use crate::job::{BakeJob, BakeOutput, JobTarget, bake_layout_lit, check_method, default_target};
 use crate::scene::import::ImportOptions;
 use lpnn_core::candidates::Density;
 use lpnn_core::placement::PlacementMethod;
@@ -259,9 +259,17 @@ impl<'a> Bake<'a> {
         }
         .load(self.backend, &progress)?;
         let opened = level.open(self.backend, &progress)?;
-        let tracer = level.tracer();
-        let mut output = bake_layout(&tracer, opened.backend(), &job, method, &progress)
-            .map_err(RunError::Bake)?;
+        let tracers = level.tracers();
+        let refs: Vec<&crate::trace::Tracer> = tracers.iter().collect();
+        let mut output = bake_layout_lit(
+            &refs,
+            &level.scenario_records(),
+            opened.backend(),
+            &job,
+            method,
+            &progress,
+        )
+        .map_err(RunError::Bake)?;
         crate::job::level::warn_fell_back(&opened, &progress);
         let t = &mut output.layout.provenance.timings;
         t.import_s = level.import_s;
@@ -336,8 +344,17 @@ impl std::fmt::Display for BakeRun {
             t.tetrahedralize_s,
             t.total_s
         )?;
-        if let Some(r) = &out.report {
-            write!(f, "\nerror at {r}")?;
+        if out.scenario_reports.is_empty() {
+            if let Some(r) = &out.report {
+                write!(f, "\nerror at {r}")?;
+            }
+        } else {
+            for (s, r) in out.layout.scenarios.iter().zip(&out.scenario_reports) {
+                write!(f, "\nscenario {:?}: error at {r}", s.name)?;
+            }
+            if let Some(r) = &out.report {
+                write!(f, "\nworst scenario: error at {r}")?;
+            }
         }
         if let JobTarget::MaxError(target) = self.target
             && let Some(outcome) = out.max_error(target, self.cost)

@@ -12,7 +12,7 @@ use crate::job::options::{BackendOptions, EvalOptions, LatticeOptions, SceneOpti
 use crate::job::plots::{self};
 use crate::job::table::{self, Row, Table};
 use crate::job::{
-    BakeJob, BakeOutput, JobError, JobTarget, Prepared, SweepPoint, needs_of, place, prepare,
+    BakeJob, BakeOutput, JobError, JobTarget, Prepared, SweepPoint, needs_of, place, prepare_lit,
     sample_sweep,
 };
 use crate::trace::Tracer;
@@ -139,6 +139,10 @@ pub struct CompareOptions {
     /// Greedy's objective: display (the headline), rgb, luminance or chrominance.
     #[cfg_attr(feature = "clap", arg(long, default_value = "display"))]
     pub cost: CostMode,
+    /// Under `--scenarios`: how greedy and lpnn's polish fold the scenarios' costs, `mean`
+    /// or `worst`.
+    #[cfg_attr(feature = "clap", arg(long, default_value = "mean"))]
+    pub scenario_cost: lpnn_core::placement::ScenarioCost,
 }
 
 impl CompareOptions {
@@ -170,6 +174,7 @@ impl CompareOptions {
             chain,
             cost: self.cost,
             seed: self.scene.seed,
+            scenario_cost: self.scenario_cost,
             ..Default::default()
         };
         let done = compare(&level, opened.backend(), &job, methods, settings, progress)?;
@@ -227,9 +232,19 @@ pub fn compare(
         evaluate: true,
         ..job.clone()
     };
+    let tracers = level.tracers();
+    let refs: Vec<&Tracer> = tracers.iter().collect();
     let tracer = level.tracer();
     let needs = needs_of(methods, JobTarget::Rt(0.5));
-    let p = prepare(&tracer, backend, &job, needs, progress)?;
+    let p = prepare_lit(
+        &refs,
+        &level.scenario_records(),
+        backend,
+        &job,
+        needs,
+        progress,
+    )?;
+    let names: Vec<String> = p.scenarios.iter().map(|(n, _)| n.clone()).collect();
     let bake_s = p.set.timings.classify_s
         + p.set.timings.radiance_s
         + p.set.timings.features_s
@@ -291,11 +306,35 @@ pub fn compare(
             )),
             Err(e) => plot_error = plot_error.take().or(Some(e)),
         }
+        // Under scenarios the method's row is its worst scenario's; then one row per scenario.
+        let extra: Vec<Row> = names
+            .iter()
+            .zip(&placed.output.scenario_reports)
+            .map(|(sc, r)| placed.row.renamed(&format!("{name} @ {sc}"), r))
+            .collect();
         rows.push(placed.row);
+        rows.extend(extra);
         Ok(())
     })?;
     if let Some(e) = plot_error {
         return Err(e.into());
+    }
+    // Each method placed for one scenario alone, then used in every scenario: its worst
+    // scenario's row ("greedy for day"), then one per scenario ("greedy for day @ night").
+    for (k, alone_name) in names.iter().enumerate() {
+        let alone = p.alone(k);
+        study(&tracer, &alone, &s, |placed| {
+            let name = format!("{} for {alone_name}", placed.method.name());
+            let reports =
+                p.measure_in_scenarios(&tracer, &placed.output.placement.kept, job.seed)?;
+            let worst =
+                crate::job::worst_report(&reports, job.cost).ok_or(JobError::NoEvalPoints)?;
+            rows.push(placed.row.renamed(&name, &worst));
+            for (sc, r) in names.iter().zip(&reports) {
+                rows.push(placed.row.renamed(&format!("{name} @ {sc}"), r));
+            }
+            Ok(())
+        })?;
     }
     let pictures = files.len();
     let sweep = sample_sweep(&tracer, backend, &p, &settings.samples_sweep, job.seed)?;
@@ -313,7 +352,14 @@ pub fn compare(
         "compare.json".into(),
         serde_json::to_vec_pretty(&json).expect("the comparison serialises"),
     ));
-    let mut drawn = plots::plots(&rows, settings.png, &scene_name)?;
+    // Under scenarios the plots show each method's worst scenario (the per-scenario rows are
+    // in the tables).
+    let plotted: Vec<Row> = rows
+        .iter()
+        .filter(|r| !r.method.contains(" @ "))
+        .cloned()
+        .collect();
+    let mut drawn = plots::plots(&plotted, settings.png, &scene_name)?;
     if !sweep.is_empty() {
         let noise = p
             .eval

@@ -98,9 +98,44 @@ pub struct EvalPoints {
     pub positions: Vec<DVec3>,
     pub reference: Vec<Sh9Rgb>,
     pub rebake: Vec<Sh9Rgb>,
+    /// The lighting scenarios past the first ([`bake_lit_eval_points`]): their reference and
+    /// re-bake at the same points; `reference` and `rebake` above are the first's.
+    pub more: Vec<EpLighting>,
+    /// Seconds spent placing them (shared by every scenario; the rest is their bakes).
+    pub place_s: f64,
+}
+
+/// The EPs' bakes under another lighting.
+#[derive(Clone, Debug)]
+pub struct EpLighting {
+    pub reference: Vec<Sh9Rgb>,
+    pub rebake: Vec<Sh9Rgb>,
 }
 
 impl EvalPoints {
+    /// The EPs under scenario `k` (0 the first): themselves, with that scenario's bakes.
+    pub fn scenario(&self, k: usize) -> EvalPoints {
+        let (reference, rebake) = match k {
+            0 => (self.reference.clone(), self.rebake.clone()),
+            _ => (
+                self.more[k - 1].reference.clone(),
+                self.more[k - 1].rebake.clone(),
+            ),
+        };
+        EvalPoints {
+            positions: self.positions.clone(),
+            reference,
+            rebake,
+            more: Vec::new(),
+            place_s: self.place_s,
+        }
+    }
+
+    /// How many lightings they are baked under.
+    pub fn scenarios(&self) -> usize {
+        1 + self.more.len()
+    }
+
     /// The error of the second bake against the reference: what Monte Carlo noise alone costs.
     pub fn noise_floor(&self) -> lpnn_core::eval::Metrics {
         metrics(&self.rebake, &self.reference)
@@ -117,7 +152,23 @@ pub fn bake_eval_points(
     settings: &EvalSettings,
     progress: &Progress,
 ) -> Result<EvalPoints, ChainError> {
+    bake_lit_eval_points(&[tracer], backend, lo, hi, settings, progress)
+}
+
+/// [`bake_eval_points`] under several lightings of one geometry (scenarios): the points are
+/// placed once (by the first tracer's geometry, which all share), and each lighting bakes
+/// its reference and re-bake there from the same random streams.
+pub fn bake_lit_eval_points(
+    tracers: &[&Tracer],
+    backend: &dyn BakeBackend,
+    lo: DVec3,
+    hi: DVec3,
+    settings: &EvalSettings,
+    progress: &Progress,
+) -> Result<EvalPoints, ChainError> {
+    let tracer = tracers[0];
     progress.check()?;
+    let t = std::time::Instant::now();
     let scene = tracer.scene;
     let bvh: &SceneBvh = tracer.bvh;
     let region = crate::chain::reach::Region::new(scene, bvh, settings.reach)?;
@@ -136,25 +187,39 @@ pub fn bake_eval_points(
         },
     );
     let local: Vec<_> = positions.iter().map(|p| scene.to_local(*p)).collect();
+    let place_s = t.elapsed().as_secs_f64();
     let rs = RadianceSettings {
         samples: settings.ref_samples,
         bounces: settings.bounces,
         seed: settings.seed,
     };
     let ids: Vec<u64> = (0..local.len() as u64).map(|i| EP_STREAMS + i).collect();
-    let bar = progress.start("reference", Some(local.len() as u64));
-    let reference = bake_batched(backend, tracer, &local, &ids, &rs, progress, &bar)?;
-    drop(bar);
-    let ids: Vec<u64> = (0..local.len() as u64)
+    let rebake_ids: Vec<u64> = (0..local.len() as u64)
         .map(|i| REBAKE_STREAMS + i)
         .collect();
-    let bar = progress.start("noise", Some(local.len() as u64));
-    let rebake = bake_batched(backend, tracer, &local, &ids, &rs, progress, &bar)?;
+    let n = (local.len() * tracers.len()) as u64;
+    let bar = progress.start("reference", Some(n));
+    let mut references = Vec::with_capacity(tracers.len());
+    for tr in tracers {
+        references.push(bake_batched(
+            backend, tr, &local, &ids, &rs, progress, &bar,
+        )?);
+    }
     drop(bar);
+    let bar = progress.start("noise", Some(n));
+    let mut lit = Vec::with_capacity(tracers.len());
+    for (tr, reference) in tracers.iter().zip(references) {
+        let rebake = bake_batched(backend, tr, &local, &rebake_ids, &rs, progress, &bar)?;
+        lit.push(EpLighting { reference, rebake });
+    }
+    drop(bar);
+    let first = lit.remove(0);
     Ok(EvalPoints {
         positions,
-        reference,
-        rebake,
+        reference: first.reference,
+        rebake: first.rebake,
+        more: lit,
+        place_s,
     })
 }
 

@@ -2,11 +2,11 @@
 
 use crate::backend::open::Choice;
 use crate::io::parse_probes;
+use crate::job::ProbeEvaluation;
 use crate::job::error::RunError;
 use crate::job::eval_points::EvalSettings;
 use crate::job::level::warn_fell_back;
 use crate::job::options::{BackendOptions, EvalOptions, SceneOptions};
-use crate::job::{ProbeEvaluation, evaluate_probes};
 use lpnn_core::progress::Progress;
 use std::path::{Path, PathBuf};
 
@@ -68,10 +68,11 @@ pub fn evaluate_file(
             scene.reach()
         ));
     }
-    let level = scene.source()?.load(backend, progress)?;
+    let mut level = scene.source()?.load(backend, progress)?;
     let s = &level.scene;
     let bounds = (s.to_world(s.bounds_min), s.to_world(s.bounds_max));
     let probes = parse_probes(layout, &bytes?, bounds)?;
+    let names = scenarios_to_measure(&mut level, &probes, scene.scenarios.as_deref(), layout)?;
     for why in probes.mismatches(&scene.scene, bounds) {
         progress.warning(&format!(
             "{}: {why}; is it this scene's layout?",
@@ -84,8 +85,11 @@ pub fn evaluate_file(
         ..eval.settings(probes.samples, scene)?
     };
     let opened = level.open(backend, progress)?;
-    let done = evaluate_probes(
-        &level.tracer(),
+    let tracers = level.tracers();
+    let refs: Vec<&crate::trace::Tracer> = tracers.iter().collect();
+    let done = crate::job::evaluate_probes_lit(
+        &refs,
+        &names,
         opened.backend(),
         &probes,
         &settings,
@@ -93,4 +97,66 @@ pub fn evaluate_file(
     )?;
     warn_fell_back(&opened, progress);
     Ok(done)
+}
+
+/// The lighting scenarios a layout is measured under, set on `level` in the layout's order:
+/// those of `--scenarios` (`given`), which must hold every scenario the layout has, or else the
+/// settings the layout recorded. Returns their names (empty for a layout of one lighting).
+fn scenarios_to_measure(
+    level: &mut crate::job::level::Level,
+    probes: &crate::io::ProbeFile,
+    given: Option<&Path>,
+    layout: &Path,
+) -> Result<Vec<String>, RunError> {
+    use crate::trace::scenario::{ScenarioError, ScenarioSpec, Scenarios};
+    let names: Vec<String> = probes.scenarios.iter().map(|(n, _, _)| n.clone()).collect();
+    let fail = |message: String| {
+        RunError::Level(crate::job::level::LevelError::Scenario(
+            ScenarioError::Read {
+                path: layout.to_path_buf(),
+                message,
+            },
+        ))
+    };
+    if names.is_empty() {
+        if given.is_some() {
+            return Err(fail(
+                "the layout holds one lighting; --scenarios measures a layout baked for scenarios (bake it with --scenarios)".into(),
+            ));
+        }
+        return Ok(names);
+    }
+    let lit = match given {
+        // Loaded with the level, in the file's order: put them in the layout's.
+        Some(path) => {
+            let mut by_name = std::mem::take(&mut level.lit);
+            let mut out = Vec::new();
+            for n in &names {
+                let Some(k) = by_name.iter().position(|l| &l.spec.name == n) else {
+                    return Err(fail(format!(
+                        "scenario {n:?} of the layout is not in {}",
+                        path.display()
+                    )));
+                };
+                out.push(by_name.swap_remove(k));
+            }
+            out
+        }
+        None => {
+            let specs = probes
+                .scenarios
+                .iter()
+                .enumerate()
+                .map(|(k, (_, settings, _))| {
+                    serde_json::from_value::<ScenarioSpec>(settings.clone())
+                        .map_err(|e| fail(format!("scenarios[{k}].settings: {e}")))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            Scenarios::new(layout, specs)
+                .and_then(|s| s.resolve(&level.scene, &level.sky))
+                .map_err(|e| RunError::Level(e.into()))?
+        }
+    };
+    level.lit = lit;
+    Ok(names)
 }

@@ -45,6 +45,8 @@ pub struct SceneSource {
     /// The name of the nodes whose mesh marks the reach region (`--reach mesh=NAME`): taken
     /// out of the geometry at load ([`Scene::take_region`]).
     pub region: Option<String>,
+    /// A lighting scenarios file ([`crate::trace::scenario`]): the level is baked under each.
+    pub scenarios: Option<PathBuf>,
 }
 
 /// Why a level cannot be loaded.
@@ -66,6 +68,8 @@ pub enum LevelError {
     #[error(transparent)]
     Region(#[from] crate::scene::RegionError),
     #[error(transparent)]
+    Scenario(#[from] crate::trace::scenario::ScenarioError),
+    #[error(transparent)]
     Cancelled(#[from] lpnn_core::progress::Cancelled),
 }
 
@@ -74,6 +78,8 @@ pub struct Level {
     pub scene: Scene,
     pub sky: Sky,
     pub bvh: SceneBvh,
+    /// Its lighting scenarios, resolved (empty without a scenarios file: the scene as it is).
+    pub lit: Vec<crate::trace::scenario::Lit>,
     /// Import and sky, seconds.
     pub import_s: f64,
     pub bvh_s: f64,
@@ -91,6 +97,31 @@ impl Level {
 
     pub fn tracer(&self) -> crate::trace::Tracer<'_> {
         crate::trace::Tracer::new(&self.scene, &self.bvh, &self.sky)
+    }
+
+    /// One tracer per lighting scenario (sharing the BVH), or the scene's own without
+    /// scenarios.
+    pub fn tracers(&self) -> Vec<crate::trace::Tracer<'_>> {
+        match self.lit.is_empty() {
+            true => vec![self.tracer()],
+            false => self
+                .lit
+                .iter()
+                .map(|l| crate::trace::Tracer::new(&l.scene, &self.bvh, &l.sky))
+                .collect(),
+        }
+    }
+
+    /// Each scenario's name and settings as the layout records them (empty without
+    /// scenarios).
+    pub fn scenario_records(&self) -> Vec<(String, serde_json::Value)> {
+        self.lit
+            .iter()
+            .map(|l| {
+                let settings = serde_json::to_value(&l.spec).expect("a scenario serialises");
+                (l.spec.name.clone(), settings)
+            })
+            .collect()
     }
 }
 
@@ -117,6 +148,12 @@ impl SceneSource {
         let mut v = files_read(&self.scene);
         if let SkySource::Env(p) = &self.sky {
             v.push(p.clone());
+        }
+        if let Some(p) = &self.scenarios {
+            match crate::trace::scenario::Scenarios::read(p) {
+                Ok(s) => v.extend(s.files_read()),
+                Err(_) => v.push(p.clone()),
+            }
         }
         v
     }
@@ -155,7 +192,17 @@ impl SceneSource {
     /// the binary tree is kept for the upload rather than built twice).
     pub fn load(&self, backend: Choice, progress: &Progress) -> Result<Level, LevelError> {
         let t0 = Instant::now();
+        // A scenarios file's syntax is checked before the scene is read, its names after.
+        let scenarios = self
+            .scenarios
+            .as_ref()
+            .map(|p| crate::trace::scenario::Scenarios::read(p))
+            .transpose()?;
         let (scene, sky) = self.import(progress)?;
+        let lit = match &scenarios {
+            Some(s) => s.resolve(&scene, &sky)?,
+            None => Vec::new(),
+        };
         let import_s = t0.elapsed().as_secs_f64();
         progress.check()?;
         let t1 = Instant::now();
@@ -166,6 +213,7 @@ impl SceneSource {
             scene,
             sky,
             bvh,
+            lit,
             import_s,
             bvh_s: t1.elapsed().as_secs_f64(),
         })
@@ -181,10 +229,14 @@ impl SceneSource {
             scene.take_region(name)?;
         }
         drop(stage);
-        check_lit(&scene, &sky, self.allow_unlit).map_err(|source| LevelError::Unlit {
-            scene: self.scene.clone(),
-            source,
-        })?;
+        // With scenarios each is checked for light instead (the scene's own light may be none:
+        // every scenario adds its sun).
+        check_lit(&scene, &sky, self.allow_unlit || self.scenarios.is_some()).map_err(
+            |source| LevelError::Unlit {
+                scene: self.scene.clone(),
+                source,
+            },
+        )?;
         warn_scale(&scene, &self.scene, progress);
         Ok((scene, sky))
     }

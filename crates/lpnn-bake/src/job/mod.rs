@@ -30,14 +30,15 @@ pub mod table;
 
 use crate::backend::BakeBackend;
 use crate::chain::{ChainError, ChainSettings, bake_candidates};
-use crate::job::eval_points::{EvalSettings, bake_eval_points};
+use crate::job::eval_points::EvalSettings;
 use crate::trace::radiance::Tracer;
 use glam::DVec3;
 use lpnn_core::eval::{CostMode, EpCost, Report, metrics};
 use lpnn_core::features::FeatureVector;
 use lpnn_core::layout::{Layout, Provenance, StageTimes};
 use lpnn_core::placement::{
-    MIN_PROBES, Needs, Placement, PlacementError, PlacementInput, PlacementMethod, Target,
+    Lighting, MIN_PROBES, Needs, Placement, PlacementError, PlacementInput, PlacementMethod,
+    ScenarioCost, Target,
 };
 use lpnn_core::progress::Progress;
 use lpnn_core::select::{SelectError, check_budget, keep_count};
@@ -77,6 +78,8 @@ pub struct BakeJob {
     /// The price greedy and lpnn's polish put on light read through walls
     /// ([`lpnn_core::placement::Leak`]); 0 (the default) leaves their cost as it is.
     pub leak_weight: f64,
+    /// How greedy and the polish fold several scenarios' costs (lighting scenarios only).
+    pub scenario_cost: ScenarioCost,
 }
 
 impl Default for BakeJob {
@@ -90,6 +93,7 @@ impl Default for BakeJob {
             cost: CostMode::Display,
             seed: 0,
             leak_weight: 0.0,
+            scenario_cost: ScenarioCost::default(),
         }
     }
 }
@@ -160,6 +164,9 @@ pub struct BakeOutput {
     /// Each probe's index in the whole candidate lattice, in the layout's order (a tile's
     /// probes are told from its halo's by it).
     pub lattice_index: Vec<usize>,
+    /// Under several lighting scenarios, each scenario's report in order (`report` is then the
+    /// worst's); empty for one lighting or without EPs.
+    pub scenario_reports: Vec<Report>,
 }
 
 impl BakeOutput {
@@ -257,6 +264,8 @@ pub struct Prepared<'a> {
     pub scene: String,
     pub chain: ChainSettings,
     pub eval_points_s: f64,
+    /// Of `eval_points_s`, the seconds spent placing the EPs (shared by every scenario).
+    pub eps_place_s: f64,
     /// How placement reports its progress (as the bake did).
     pub progress: Progress<'a>,
     /// Stages left out, with their reasons (the layout's `provenance.skipped`).
@@ -265,6 +274,103 @@ pub struct Prepared<'a> {
     pub backend: String,
     /// The price greedy and the polish put on leaks ([`lpnn_core::placement::Leak`]); 0: none.
     pub leak_weight: f64,
+    /// The lighting scenarios past the first: the free candidates' SH and features under each
+    /// (`sh` and `features` above are the first's). Empty for one lighting.
+    pub more: Vec<PreparedLighting>,
+    /// Every scenario's name and settings, in order (empty for one lighting).
+    pub scenarios: Vec<(String, serde_json::Value)>,
+    /// How greedy and the polish fold the scenarios' costs.
+    pub scenario_cost: ScenarioCost,
+}
+
+impl<'a> Prepared<'a> {
+    /// The same candidates and EPs under scenario `k` alone (0 the first), as if baked for it
+    /// only: what a layout placed for one scenario is placed from.
+    pub fn alone(&self, k: usize) -> Prepared<'a> {
+        let (sh, features) = match k {
+            0 => (self.sh.clone(), self.features.clone()),
+            _ => (
+                self.more[k - 1].sh.clone(),
+                self.more[k - 1].features.clone(),
+            ),
+        };
+        Prepared {
+            set: self.set.clone(),
+            free: self.free.clone(),
+            positions: self.positions.clone(),
+            sh,
+            coords: self.coords.clone(),
+            features,
+            eval: self.eval.as_ref().map(|e| e.scenario(k)),
+            train: self.train.as_ref().map(|e| e.scenario(k)),
+            triangles: self.triangles.clone(),
+            scene: self.scene.clone(),
+            chain: self.chain,
+            eval_points_s: self.eval_points_s,
+            eps_place_s: self.eps_place_s,
+            progress: self.progress,
+            skipped: self.skipped.clone(),
+            backend: self.backend.clone(),
+            leak_weight: self.leak_weight,
+            more: Vec::new(),
+            scenarios: Vec::new(),
+            scenario_cost: self.scenario_cost,
+        }
+    }
+
+    /// The reports, one per scenario in order, of the free candidates `kept` (indices into
+    /// them) as probes at the measuring EPs, each scenario's SH at them; empty without EPs.
+    pub fn measure_in_scenarios(
+        &self,
+        tracer: &Tracer,
+        kept: &[u32],
+        seed: u64,
+    ) -> Result<Vec<Report>, JobError> {
+        let Some(e) = &self.eval else {
+            return Ok(Vec::new());
+        };
+        let pos: Vec<DVec3> = kept.iter().map(|i| self.positions[*i as usize]).collect();
+        let tetra = Tetrahedralization::new(&pos, seed)?;
+        let mut out = Vec::new();
+        for k in 0..e.scenarios() {
+            let sh: Vec<_> = match k {
+                0 => kept.iter().map(|i| self.sh[*i as usize]).collect(),
+                _ => kept
+                    .iter()
+                    .map(|i| self.more[k - 1].sh[*i as usize])
+                    .collect(),
+            };
+            let lit = e.scenario(k);
+            let r = match k {
+                0 => crate::job::eval_points::measure(tracer, &tetra, &pos, &sh, &lit).0,
+                _ => {
+                    let at = tetra.interpolate(&sh, &lit.positions);
+                    let mut r = Report::new(metrics(&at, &lit.reference), lit.noise_floor());
+                    r.leaks = out.first().and_then(|f: &Report| f.leaks);
+                    r
+                }
+            };
+            check_report(&r)?;
+            out.push(r);
+        }
+        Ok(out)
+    }
+}
+
+/// The report of the worst of `reports` by `cost` (the first of equals).
+pub fn worst_report(reports: &[Report], cost: CostMode) -> Option<Report> {
+    reports.iter().copied().reduce(
+        |a, b| match b.layout.percent(cost) > a.layout.percent(cost) {
+            true => b,
+            false => a,
+        },
+    )
+}
+
+/// The free candidates under another lighting scenario.
+pub struct PreparedLighting {
+    pub sh: Vec<lpnn_core::sh::Sh9Rgb>,
+    pub features: Vec<FeatureVector>,
 }
 
 /// What `methods` need at `target` together.
@@ -289,13 +395,30 @@ pub fn prepare<'a>(
     needs: Needs,
     progress: &Progress<'a>,
 ) -> Result<Prepared<'a>, JobError> {
-    let (scene, sky) = (tracer.scene, tracer.sky);
+    prepare_lit(&[tracer], &[], backend, job, needs, progress)
+}
+
+/// [`prepare`] under several lighting scenarios of one geometry: `tracers` one per scenario
+/// (sharing the scene's geometry and BVH), `scenarios` their names and settings (empty for
+/// one lighting). The candidates, their classes, the feature rays and the EPs' positions are
+/// made once; radiance, features and references once per scenario.
+pub fn prepare_lit<'a>(
+    tracers: &[&Tracer],
+    scenarios: &[(String, serde_json::Value)],
+    backend: &dyn BakeBackend,
+    job: &BakeJob,
+    needs: Needs,
+    progress: &Progress<'a>,
+) -> Result<Prepared<'a>, JobError> {
+    let tracer = tracers[0];
+    let scene = tracer.scene;
     if job.evaluate || needs.eval_points {
         job.eval.check()?;
     }
     let mut chain = job.chain.with_seed(job.seed);
     chain.skip_features |= !needs.features;
-    let set = bake_candidates(tracer, backend, &chain, progress)?;
+    let names: Vec<String> = scenarios.iter().map(|(n, _)| n.clone()).collect();
+    let set = crate::chain::bake_scenarios(tracers, &names, backend, &chain, progress)?;
     // What the scene or the methods do not need, said in the provenance.
     let mut skipped = Vec::new();
     if !needs.features {
@@ -304,10 +427,10 @@ pub fn prepare<'a>(
     if !job.evaluate && !needs.eval_points {
         skipped.push("evaluation points: not asked for, and the method needs none".to_string());
     }
-    if !scene.has_emission() {
+    if tracers.iter().all(|t| !t.scene.has_emission()) {
         skipped.push("emitter sampling: no surface emits".to_string());
     }
-    if sky.is_black() {
+    if tracers.iter().all(|t| t.sky.is_black()) {
         skipped.push("sky lookups: the sky is black".to_string());
     }
     if scene.textures.is_empty() {
@@ -317,18 +440,33 @@ pub fn prepare<'a>(
     let positions: Vec<DVec3> = free.iter().map(|i| set.world_position(*i)).collect();
     let sh: Vec<_> = free.iter().map(|i| set.sh[*i]).collect();
     let coords: Vec<_> = free.iter().map(|i| set.lattice.coords(*i)).collect();
-    let features: Vec<FeatureVector> = if needs.features {
-        free.iter()
-            .map(|i| set.features[*i].expect("free candidates have features"))
-            .collect()
-    } else {
-        Vec::new()
+    let features_of = |f: &[Option<FeatureVector>]| -> Vec<FeatureVector> {
+        match needs.features {
+            true => free
+                .iter()
+                .map(|i| f[*i].expect("free candidates have features"))
+                .collect(),
+            false => Vec::new(),
+        }
     };
+    let features = features_of(&set.features);
+    let more: Vec<PreparedLighting> = set
+        .more
+        .iter()
+        .map(|r| PreparedLighting {
+            sh: free.iter().map(|i| r.sh[*i]).collect(),
+            features: features_of(&r.features),
+        })
+        .collect();
     // Greedy is driven by EPs of its own; the error is measured at an independent set, so that
     // a method is never scored on the points it optimised.
     let t = Instant::now();
-    let bake_eps =
-        |seed: u64| lattice_eval_points(tracer, backend, &set, &chain, &job.eval, seed, progress);
+    let bake_eps = |seed: u64| {
+        let first = set.world_position(0);
+        let last = set.world_position(set.classes.len() - 1);
+        let faces = cell_faces(first, last, set.lattice.spacing);
+        lit_box_eval_points(tracers, backend, faces, &chain, &job.eval, seed, progress)
+    };
     let eval = if job.evaluate {
         Some(bake_eps(job.seed)?)
     } else {
@@ -348,6 +486,10 @@ pub fn prepare<'a>(
     } else {
         Vec::new()
     };
+    let eps_place_s = [&eval, &train]
+        .iter()
+        .filter_map(|e| e.as_ref().map(|e| e.place_s))
+        .sum();
     Ok(Prepared {
         free,
         set,
@@ -361,10 +503,14 @@ pub fn prepare<'a>(
         scene: scene.source.display().to_string(),
         chain,
         eval_points_s: t.elapsed().as_secs_f64(),
+        eps_place_s,
         backend: backend.name(),
         leak_weight: job.leak_weight,
         progress: *progress,
         skipped,
+        more,
+        scenarios: scenarios.to_vec(),
+        scenario_cost: job.scenario_cost,
     })
 }
 
@@ -400,6 +546,19 @@ pub fn cell_faces(first: DVec3, last: DVec3, spacing: f32) -> (DVec3, DVec3) {
 pub fn box_eval_points(
     tracer: &Tracer,
     backend: &dyn BakeBackend,
+    faces: (DVec3, DVec3),
+    chain: &ChainSettings,
+    settings: &EvalSettings,
+    seed: u64,
+    progress: &Progress,
+) -> Result<crate::job::eval_points::EvalPoints, JobError> {
+    lit_box_eval_points(&[tracer], backend, faces, chain, settings, seed, progress)
+}
+
+/// [`box_eval_points`] under several lighting scenarios (one tracer each).
+pub fn lit_box_eval_points(
+    tracers: &[&Tracer],
+    backend: &dyn BakeBackend,
     (lo, hi): (DVec3, DVec3),
     chain: &ChainSettings,
     settings: &EvalSettings,
@@ -413,7 +572,8 @@ pub fn box_eval_points(
         ..*settings
     };
     es.check()?;
-    let eps = bake_eval_points(tracer, backend, lo, hi, &es, progress)?;
+    let eps =
+        crate::job::eval_points::bake_lit_eval_points(tracers, backend, lo, hi, &es, progress)?;
     if eps.positions.is_empty() {
         return Err(JobError::NoEvalPoints);
     }
@@ -449,6 +609,20 @@ pub fn place(
     }
     let set = &p.set;
     let blocked = |a: DVec3, b: DVec3| crate::job::eval_points::blocked(tracer, a, b);
+    let scenarios: Vec<Lighting> = p
+        .more
+        .iter()
+        .enumerate()
+        .map(|(k, l)| {
+            let reference = p.train.as_ref().map_or(&[][..], |e| &e.more[k].reference);
+            Lighting {
+                sh: &l.sh,
+                features: &l.features,
+                reference,
+                cost: EpCost::new(cost, reference),
+            }
+        })
+        .collect();
     let input = PlacementInput {
         positions: &p.positions,
         sh: &p.sh,
@@ -467,6 +641,8 @@ pub fn place(
             weight: p.leak_weight,
             blocked: &blocked,
         }),
+        scenarios: &scenarios,
+        scenario_cost: p.scenario_cost,
     };
     let placement = m.place(&input, t)?;
     // A method may keep fewer than asked (uniform's nearest sub-lattice).
@@ -495,6 +671,29 @@ pub fn place(
     if let Some(r) = &report {
         check_report(r)?;
     }
+    // Each further scenario's SH at the kept probes and its report (the leaks are geometry's:
+    // the same EPs read the same probes in every scenario).
+    let more_sh: Vec<Vec<lpnn_core::sh::Sh9Rgb>> = p
+        .more
+        .iter()
+        .map(|l| placement.kept.iter().map(|i| l.sh[*i as usize]).collect())
+        .collect();
+    let mut scenario_reports: Vec<Report> = Vec::new();
+    if let (Some(e), Some(first)) = (&p.eval, &report)
+        && !p.more.is_empty()
+    {
+        scenario_reports.push(*first);
+        for (k, sh) in more_sh.iter().enumerate() {
+            let at = tetra.interpolate(sh, &e.positions);
+            let lit = e.scenario(k + 1);
+            let mut r = Report::new(metrics(&at, &lit.reference), lit.noise_floor());
+            r.leaks = first.leaks;
+            check_report(&r)?;
+            scenario_reports.push(r);
+        }
+    }
+    // With several scenarios the headline report is the worst scenario's (by the job's cost).
+    let report = worst_report(&scenario_reports, cost).or(report);
     let provenance = Provenance {
         scene: p.scene.clone(),
         method: method_name.to_string(),
@@ -537,7 +736,24 @@ pub fn place(
         backend: Some(p.backend.clone()),
         skipped: p.skipped.clone(),
     };
-    let layout = Layout::new(&kept_pos, &kept_sh, &placement.scores, &tetra, provenance);
+    let mut all_sh = vec![kept_sh];
+    all_sh.extend(more_sh);
+    let layout = Layout::new(&kept_pos, &all_sh[0], &placement.scores, &tetra, provenance)
+        .with_scenarios(
+            p.scenarios
+                .iter()
+                .zip(all_sh)
+                .enumerate()
+                .map(|(k, ((name, settings), sh))| {
+                    (
+                        name.clone(),
+                        settings.clone(),
+                        sh,
+                        scenario_reports.get(k).copied(),
+                    )
+                })
+                .collect(),
+        );
     let lattice_index = placement
         .kept
         .iter()
@@ -549,6 +765,7 @@ pub fn place(
         layout,
         report,
         placement,
+        scenario_reports,
     })
 }
 
@@ -626,23 +843,40 @@ pub fn bake_layout(
     method: &dyn PlacementMethod,
     progress: &Progress,
 ) -> Result<BakeOutput, JobError> {
+    bake_layout_lit(&[tracer], &[], backend, job, method, progress)
+}
+
+/// [`bake_layout`] under several lighting scenarios ([`prepare_lit`]): one set of probes,
+/// placed for all of them, each scenario's SH in the layout.
+pub fn bake_layout_lit(
+    tracers: &[&Tracer],
+    scenarios: &[(String, serde_json::Value)],
+    backend: &dyn BakeBackend,
+    job: &BakeJob,
+    method: &dyn PlacementMethod,
+    progress: &Progress,
+) -> Result<BakeOutput, JobError> {
     // Fail on a bad target before baking anything.
     check_method(method, job.target)?;
-    let p = prepare(
-        tracer,
+    let p = prepare_lit(
+        tracers,
+        scenarios,
         backend,
         job,
         needs_of(&[method], job.target),
         progress,
     )?;
-    place(tracer, &p, method, job.target, job.cost, job.seed)
+    place(tracers[0], &p, method, job.target, job.cost, job.seed)
 }
 
 /// A layout measured by [`evaluate_probes`]: its EPs and its report at them; `Display` is the
 /// table `lpnn eval` prints.
 pub struct ProbeEvaluation {
     pub eps: crate::job::eval_points::EvalPoints,
+    /// The report; under several lighting scenarios the worst scenario's (display error).
     pub report: Report,
+    /// Each scenario's name and report, in the layout's order (empty for one lighting).
+    pub scenarios: Vec<(String, Report)>,
     pub probes: usize,
     pub ref_samples: u32,
     pub bounces: u32,
@@ -650,7 +884,6 @@ pub struct ProbeEvaluation {
 
 impl std::fmt::Display for ProbeEvaluation {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let (l, n) = (&self.report.layout, &self.report.noise_floor);
         writeln!(
             f,
             "{} probes, {} EPs, reference {} samples x {} bounces",
@@ -659,6 +892,30 @@ impl std::fmt::Display for ProbeEvaluation {
             self.ref_samples,
             self.bounces
         )?;
+        if self.scenarios.is_empty() {
+            return report_table(f, &self.report);
+        }
+        for (name, r) in &self.scenarios {
+            writeln!(f, "scenario {name:?}")?;
+            report_table(f, r)?;
+        }
+        let worst = self
+            .scenarios
+            .iter()
+            .find(|(_, r)| r == &self.report)
+            .map_or("", |(n, _)| n.as_str());
+        writeln!(
+            f,
+            "worst scenario: {worst:?}, display error {:.4}%",
+            self.report.layout.display_percent
+        )
+    }
+}
+
+/// The metric table `lpnn eval` prints for one report.
+fn report_table(f: &mut std::fmt::Formatter<'_>, report: &Report) -> std::fmt::Result {
+    {
+        let (l, n) = (&report.layout, &report.noise_floor);
         writeln!(f, "{:<28}{:>12}{:>14}", "metric", "layout", "noise floor")?;
         for (name, x, y) in [
             (
@@ -687,7 +944,7 @@ impl std::fmt::Display for ProbeEvaluation {
         ] {
             writeln!(f, "{name:<28}{x:>12.4}{y:>14.4}")?;
         }
-        if let Some(k) = &self.report.leaks {
+        if let Some(k) = &report.leaks {
             // The noise floor has no probes to hide: the layout's column only.
             for (name, x) in [
                 ("hidden weight mean %", k.mean_share),
@@ -697,7 +954,7 @@ impl std::fmt::Display for ProbeEvaluation {
                 writeln!(f, "{name:<28}{:>12.4}", 100.0 * x)?;
             }
         }
-        if self.report.below_noise_floor {
+        if report.below_noise_floor {
             writeln!(
                 f,
                 "the layout's error is below the noise floor: it cannot be told from Monte Carlo noise"
@@ -710,14 +967,23 @@ impl std::fmt::Display for ProbeEvaluation {
 impl ProbeEvaluation {
     /// `lpnn eval --json`: the layout's name, counts, the report and the seconds it took.
     pub fn to_json(&self, layout: &std::path::Path, seconds: f64) -> serde_json::Value {
-        serde_json::json!({
+        let mut v = serde_json::json!({
             "layout": layout.display().to_string(),
             "probes": self.probes,
             "eps": self.eps.positions.len(),
             "ref_samples": self.ref_samples,
             "report": self.report,
             "seconds": seconds,
-        })
+        });
+        // Under lighting scenarios `report` is the worst's, and each scenario has its own.
+        if !self.scenarios.is_empty() {
+            v["scenarios"] = self
+                .scenarios
+                .iter()
+                .map(|(name, report)| serde_json::json!({"name": name, "report": report}))
+                .collect();
+        }
+        v
     }
 }
 
@@ -730,23 +996,47 @@ pub fn evaluate_probes(
     settings: &EvalSettings,
     progress: &Progress,
 ) -> Result<ProbeEvaluation, JobError> {
+    evaluate_probes_lit(&[tracer], &[], backend, probes, settings, progress)
+}
+
+/// [`evaluate_probes`] under several lighting scenarios: `tracers` one per scenario, `names`
+/// theirs (empty for one lighting), the probes' SH under each in `probes.scenarios` (the same
+/// names, in the same order). The EPs are placed once and baked under every scenario.
+pub fn evaluate_probes_lit(
+    tracers: &[&Tracer],
+    names: &[String],
+    backend: &dyn BakeBackend,
+    probes: &crate::io::ProbeFile,
+    settings: &EvalSettings,
+    progress: &Progress,
+) -> Result<ProbeEvaluation, JobError> {
     settings.check()?;
+    let tracer = tracers[0];
     let (lo, hi) = probes.bounds;
-    let eps = bake_eval_points(tracer, backend, lo, hi, settings, progress)?;
+    let eps = crate::job::eval_points::bake_lit_eval_points(
+        tracers, backend, lo, hi, settings, progress,
+    )?;
     if eps.positions.is_empty() {
         return Err(JobError::NoEvalPoints);
     }
-    if !settings.allow_unlit
-        && eps
-            .reference
-            .iter()
-            .all(|s| s.coeffs.iter().flatten().all(|c| *c == 0.0))
-    {
-        return Err(JobError::UnlitEvalPoints {
-            sources: crate::chain::light_sources(tracer.scene, tracer.sky),
-        });
+    for (k, tr) in tracers.iter().enumerate() {
+        let lit = eps.scenario(k);
+        if !settings.allow_unlit
+            && lit
+                .reference
+                .iter()
+                .all(|s| s.coeffs.iter().flatten().all(|c| *c == 0.0))
+        {
+            let sources = crate::chain::light_sources(tr.scene, tr.sky);
+            return Err(JobError::UnlitEvalPoints {
+                sources: match names.get(k) {
+                    Some(n) => format!("{sources} (scenario {n:?})"),
+                    None => sources,
+                },
+            });
+        }
     }
-    let report = crate::job::eval_points::evaluate(
+    let mut report = crate::job::eval_points::evaluate(
         tracer,
         &probes.positions,
         &probes.sh,
@@ -754,9 +1044,25 @@ pub fn evaluate_probes(
         settings.seed,
     )?;
     check_report(&report)?;
+    let mut scenarios = Vec::new();
+    if !names.is_empty() {
+        let tetra = Tetrahedralization::new(&probes.positions, settings.seed)?;
+        for (k, name) in names.iter().enumerate() {
+            let lit = eps.scenario(k);
+            let sh = &probes.scenarios[k].2;
+            let at = tetra.interpolate(sh, &lit.positions);
+            let mut r = Report::new(metrics(&at, &lit.reference), lit.noise_floor());
+            r.leaks = report.leaks;
+            check_report(&r)?;
+            scenarios.push((name.clone(), r));
+        }
+        let all: Vec<Report> = scenarios.iter().map(|(_, r)| *r).collect();
+        report = worst_report(&all, CostMode::Display).unwrap_or(report);
+    }
     Ok(ProbeEvaluation {
         eps,
         report,
+        scenarios,
         probes: probes.positions.len(),
         ref_samples: settings.ref_samples,
         bounces: settings.bounces,

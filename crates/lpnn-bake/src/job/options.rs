@@ -89,6 +89,11 @@ pub struct SceneOptions {
     /// Default: `volume`; for `eval`, the reach the layout was baked for.
     #[cfg_attr(feature = "clap", arg(long, value_parser = parse_reach))]
     pub reach: Option<ReachSpec>,
+    /// Lighting scenarios, a JSON file (see the README): one set of probes placed for all of
+    /// them, each scenario's SH in the layout. Default: the scene's own lighting.
+    #[cfg_attr(feature = "clap", arg(long))]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenarios: Option<PathBuf>,
 }
 
 /// A `--reach` value, or what it should look like.
@@ -128,6 +133,7 @@ impl SceneOptions {
             },
             allow_unlit: self.allow_unlit,
             region: self.reach().node,
+            scenarios: self.scenarios.clone(),
         })
     }
 }
@@ -301,6 +307,15 @@ pub struct BakeOptions {
     /// much as one that reads none).
     #[cfg_attr(feature = "clap", arg(long, default_value_t = 0.0))]
     pub leak_weight: f64,
+    /// Under `--scenarios`: how greedy and lpnn's polish fold the scenarios' costs at each
+    /// evaluation point, `mean` or `worst`.
+    #[cfg_attr(feature = "clap", arg(long, default_value = "mean"))]
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub scenario_cost: lpnn_core::placement::ScenarioCost,
+}
+
+fn is_default<T: Default + PartialEq>(x: &T) -> bool {
+    *x == T::default()
 }
 
 impl BakeOptions {
@@ -316,6 +331,7 @@ impl BakeOptions {
             cost: self.cost,
             seed: self.scene.seed,
             leak_weight: self.leak_weight()?,
+            scenario_cost: self.scenario_cost,
             ..BakeJob::default()
         })
     }

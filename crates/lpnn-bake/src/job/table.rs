@@ -37,6 +37,24 @@ pub struct Row {
 
 impl Row {
     /// The row of one method's report.
+    /// The same placement's row under another name, with the figures of `r` (its error in
+    /// one lighting scenario).
+    pub fn renamed(&self, method: &str, r: &lpnn_core::eval::Report) -> Row {
+        let details = self
+            .count_reason
+            .as_ref()
+            .map(|c| serde_json::json!({ "count_reason": c }));
+        Row::new(
+            method,
+            self.rt,
+            (self.probes, self.target),
+            details.as_ref(),
+            self.placement_s,
+            self.total_s,
+            r,
+        )
+    }
+
     pub fn new(
         method: &str,
         rt: f64,

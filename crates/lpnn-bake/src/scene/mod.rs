@@ -254,6 +254,9 @@ pub struct Light {
     pub intensity: Vec3,
     /// Distance at which the light's influence ends (smooth window), metres.
     pub range: Option<f32>,
+    /// The glTF node that carries it (an index into [`Scene::node_names`]); `None` for a
+    /// light that no node of the file carries (a scenario's added sun).
+    pub node: Option<usize>,
 }
 
 /// The light's type.
@@ -470,6 +473,7 @@ mod tests {
             direction: Vec3::NEG_Y,
             intensity: Vec3::splat(100.0),
             range: Some(10.0),
+            node: None,
         };
         let (e, wi, d) = l.incident(Vec3::new(0.0, -2.0, 0.0)).unwrap();
         assert!((e.x - 25.0 * (1.0 - 0.2f32.powi(4))).abs() < 1e-3);

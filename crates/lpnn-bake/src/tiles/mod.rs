@@ -65,6 +65,11 @@ pub enum TileError {
         "a budget ({0} probes) cannot be shared between tiles before their candidates are known: give --rt or --max-error"
     )]
     Budget(usize),
+    #[error(
+        "--scenarios {}: a tiled bake places for one lighting; bake lighting scenarios with lpnn bake",
+        .0.display()
+    )]
+    Scenarios(std::path::PathBuf),
     #[error("{0}")]
     Split(String),
     #[error("{}: {why}", path.display())]

@@ -127,6 +127,9 @@ pub fn plan(
     request: &PlanRequest,
     progress: &Progress,
 ) -> Result<TilePlan, TileError> {
+    if let Some(f) = &options.scene.scenarios {
+        return Err(TileError::Scenarios(f.clone()));
+    }
     if let Some(b) = options.target.budget {
         return Err(TileError::Budget(b));
     }

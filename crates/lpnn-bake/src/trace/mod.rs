@@ -4,6 +4,7 @@
 pub mod emitters;
 pub mod preview;
 pub mod radiance;
+pub mod scenario;
 pub mod sky;
 
 pub use radiance::Tracer;

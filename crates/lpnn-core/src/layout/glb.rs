@@ -30,6 +30,7 @@
 //! | `tetrahedra` | VEC4, UNSIGNED_INT | four probe indices each, positively oriented |
 //! | `neighbors` | VEC4, UNSIGNED_INT | across the face opposite vertex k; 4294967295 on the hull |
 //! | `hull` | VEC3, UNSIGNED_INT | hull triangles, counter-clockwise from outside |
+//! | `scenario_sh` | a list: per scenario, SCALAR, FLOAT, 27 per probe | each lighting scenario's SH (version 2; absent for one lighting) |
 //!
 //! `probe_count`, `tetrahedron_count` and `hull_count` say how many; glTF forbids empty
 //! accessors, so the key of an empty array is absent. glTF has no f64 accessor: the exact
@@ -94,6 +95,17 @@ pub fn embed(
             .collect();
         let a = out.array(&scores, FLOAT, n, "SCALAR", None);
         arrays.insert("scores".into(), json!(a));
+        if !layout.scenarios.is_empty() {
+            let at: Vec<usize> = layout
+                .scenarios
+                .iter()
+                .map(|sc| {
+                    let b: Vec<u8> = sc.sh.iter().flat_map(|c| c.to_le_bytes()).collect();
+                    out.array(&b, FLOAT, b.len() / 4, "SCALAR", None)
+                })
+                .collect();
+            arrays.insert("scenario_sh".into(), json!(at));
+        }
     }
     let t = layout.tetrahedra.len();
     arrays.insert("tetrahedron_count".into(), json!(t));
@@ -135,13 +147,28 @@ pub fn embed(
         conventions: &'a super::Conventions,
         kind: super::LayoutKind,
         provenance: &'a super::Provenance,
+        #[serde(skip_serializing_if = "Vec::is_empty")]
+        scenarios: Vec<super::Scenario>,
     }
+    // The scenarios without their SH, which the accessors hold.
+    let scenarios = layout
+        .scenarios
+        .iter()
+        .map(|sc| super::Scenario {
+            name: sc.name.clone(),
+            settings: sc.settings.clone(),
+            positions_sha256: sc.positions_sha256.clone(),
+            sh: Vec::new(),
+            metrics: sc.metrics,
+        })
+        .collect();
     let mut header = serde_json::to_value(Head {
         format: &layout.format,
         version: layout.version,
         conventions: &layout.conventions,
         kind: layout.kind,
         provenance: &layout.provenance,
+        scenarios,
     })
     .expect("a layout serialises");
     let obj = header.as_object_mut().expect("a layout is an object");
@@ -266,6 +293,34 @@ pub fn extract(
         .chunks_exact(3)
         .map(|f| f.try_into().unwrap())
         .collect();
+    if !layout.scenarios.is_empty() && n > 0 {
+        let key = "extras.lpnn.arrays.scenario_sh";
+        let at: Vec<usize> = arrays
+            .get("scenario_sh")
+            .and_then(Value::as_array)
+            .map(|v| {
+                v.iter()
+                    .filter_map(|x| x.as_u64().map(|x| x as usize))
+                    .collect()
+            })
+            .unwrap_or_default();
+        if at.len() != layout.scenarios.len() {
+            return Err(fail(
+                key,
+                format!(
+                    "{} accessor indices for {} scenarios",
+                    at.len(),
+                    layout.scenarios.len()
+                ),
+            ));
+        }
+        for (k, (sc, index)) in layout.scenarios.iter_mut().zip(at).enumerate() {
+            sc.sh = f32s(
+                read.accessor(index, (FLOAT, "SCALAR"), 27 * n)
+                    .map_err(|m| fail(&format!("{key}[{k}]: accessors[{index}]"), m))?,
+            );
+        }
+    }
     layout.checked()
 }
 

@@ -15,9 +15,12 @@ use serde::{Deserialize, Serialize};
 
 pub mod glb;
 
-/// The format name and version this code writes.
+/// The format name and the newest version this code writes and reads.
 pub const FORMAT: &str = "lpnn-layout";
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
+/// The version of a layout of one lighting: version 2 adds `scenarios` and nothing else, so
+/// a layout without them is written as version 1, which every reader of version 1 reads.
+pub const VERSION_ONE_LIGHTING: u32 = 1;
 
 /// Conventions stated in every file.
 /// What the probes span, and so how a point is interpolated: tetrahedra (`volume`), or the
@@ -157,6 +160,46 @@ pub struct Layout {
     pub tetrahedra: Vec<Tetrahedron>,
     pub hull: Vec<[u32; 3]>,
     pub provenance: Provenance,
+    /// Lighting scenarios (version 2): the same probes' SH under each, in probe order, for an
+    /// engine to blend. The probes' own `sh` is the first scenario's, so a reader of version 1
+    /// gets a valid layout of it. Empty for a layout of one lighting.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub scenarios: Vec<Scenario>,
+}
+
+/// One lighting scenario's SH for a layout's probes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scenario {
+    pub name: String,
+    /// The scenario as its file gave it (lights, sky, emission, sun).
+    pub settings: serde_json::Value,
+    /// SHA-256, lowercase hex, of the positions it was baked for ([`positions_sha256`]): an
+    /// engine blends only scenarios whose hash is its layout's.
+    pub positions_sha256: String,
+    /// 27 floats per probe (`conventions.sh_layout`), in probe order. In a binary layout an
+    /// accessor holds them instead (`arrays.scenario_sh`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sh: Vec<f32>,
+    /// The layout's error under this scenario, when evaluated.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "keys_sorted"
+    )]
+    pub metrics: Option<crate::eval::Report>,
+}
+
+/// SHA-256, lowercase hex, of probe positions: x, y, z of each probe in order, as f64
+/// little-endian.
+pub fn positions_sha256(positions: &[[f64; 3]]) -> String {
+    use sha2::Digest;
+    let mut h = sha2::Sha256::new();
+    for p in positions {
+        for x in p {
+            h.update(x.to_le_bytes());
+        }
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// A layout that cannot be read.
@@ -165,7 +208,7 @@ pub struct Layout {
 pub enum LayoutError {
     #[error("not a layout")]
     Json(#[from] serde_json::Error),
-    #[error("format {0:?} version {1} is not lpnn-layout version 1")]
+    #[error("format {0:?} version {1} is not lpnn-layout version 1 or 2")]
     Version(String, u32),
     #[error("probes[{0}]: {1}")]
     Probe(usize, String),
@@ -255,14 +298,84 @@ impl Layout {
         debug_assert!(!hull.iter().flatten().any(|v: &u32| *v == INFINITE));
         Layout {
             format: FORMAT.into(),
-            version: VERSION,
+            version: VERSION_ONE_LIGHTING,
             conventions: Conventions::default(),
             kind,
             probes,
             tetrahedra,
             hull,
             provenance,
+            scenarios: Vec::new(),
         }
+    }
+
+    /// The same layout with the SH of several lighting scenarios, `(name, settings, SH per
+    /// probe, report)` each, the first's also the probes' own (version 2). One scenario or
+    /// none leaves it a layout of one lighting.
+    pub fn with_scenarios(
+        mut self,
+        scenarios: Vec<(
+            String,
+            serde_json::Value,
+            Vec<Sh9Rgb>,
+            Option<crate::eval::Report>,
+        )>,
+    ) -> Layout {
+        if scenarios.len() < 2 {
+            return self;
+        }
+        let positions: Vec<[f64; 3]> = self.probes.iter().map(|p| p.position).collect();
+        let hash = positions_sha256(&positions);
+        for (p, s) in self.probes.iter_mut().zip(&scenarios[0].2) {
+            p.sh = s.to_flat().to_vec();
+        }
+        self.scenarios = scenarios
+            .into_iter()
+            .map(|(name, settings, sh, metrics)| Scenario {
+                name,
+                settings,
+                positions_sha256: hash.clone(),
+                sh: sh.iter().flat_map(|s| s.to_flat()).collect(),
+                metrics,
+            })
+            .collect();
+        self.version = VERSION;
+        self
+    }
+
+    /// The SH of the scenario named `name` (of the probes' own SH for a layout of one
+    /// lighting, whatever the name), per probe.
+    pub fn scenario_sh(&self, name: &str) -> Result<Vec<Sh9Rgb>, LayoutError> {
+        if self.scenarios.is_empty() {
+            return self.sh();
+        }
+        let Some(s) = self.scenarios.iter().find(|s| s.name == name) else {
+            return Err(LayoutError::Structure(format!(
+                "no scenario is named {name:?}; the layout's scenarios are: {}",
+                self.scenarios
+                    .iter()
+                    .map(|s| s.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        };
+        Ok(s.sh
+            .chunks_exact(27)
+            .map(|c| Sh9Rgb::from_flat(c.try_into().expect("27 floats")))
+            .collect())
+    }
+
+    /// The probes' SH blended between scenarios: `sum w_k SH_k` over `weights` (scenario name,
+    /// weight), what an engine does between two bakes (weights 0 and 1 give the scenarios'
+    /// own SH). The weights are used as given (they need not sum to 1).
+    pub fn blend(&self, weights: &[(&str, f32)]) -> Result<Vec<Sh9Rgb>, LayoutError> {
+        let mut out = vec![Sh9Rgb::ZERO; self.probes.len()];
+        for (name, w) in weights {
+            for (o, s) in out.iter_mut().zip(self.scenario_sh(name)?) {
+                o.lerp_add(&s, *w);
+            }
+        }
+        Ok(out)
     }
 
     /// Reads and checks a layout.
@@ -284,10 +397,48 @@ impl Layout {
     /// floats per probe within range, the bake's settings in range, indices in range.
     fn checked(self) -> Result<Layout, LayoutError> {
         let l = self;
-        if l.format != FORMAT || l.version != VERSION {
+        if l.format != FORMAT || !(VERSION_ONE_LIGHTING..=VERSION).contains(&l.version) {
             return Err(LayoutError::Version(l.format, l.version));
         }
         let n = l.probes.len();
+        if !l.scenarios.is_empty() {
+            if l.version < VERSION {
+                return Err(LayoutError::Structure(format!(
+                    "scenarios are a version {VERSION} field; this file says version {}",
+                    l.version
+                )));
+            }
+            let positions: Vec<[f64; 3]> = l.probes.iter().map(|p| p.position).collect();
+            let hash = positions_sha256(&positions);
+            for (i, s) in l.scenarios.iter().enumerate() {
+                let part =
+                    |m: String| LayoutError::Structure(format!("scenarios[{i}] {:?}: {m}", s.name));
+                if l.scenarios[..i].iter().any(|o| o.name == s.name) {
+                    return Err(part("the name is used twice".into()));
+                }
+                if s.positions_sha256 != hash {
+                    return Err(part(format!(
+                        "positions_sha256 is {}, but this layout's positions hash to {hash}: the scenario belongs to other probes and cannot be blended with these",
+                        s.positions_sha256
+                    )));
+                }
+                if s.sh.len() != 27 * n {
+                    return Err(part(format!(
+                        "sh has {} floats, expected 27 x {n} probes",
+                        s.sh.len()
+                    )));
+                }
+                if let Some(k) =
+                    s.sh.chunks_exact(27)
+                        .position(|c| check_probe(&[0.0; 3], c).is_some())
+                {
+                    return Err(part(format!(
+                        "sh of probe {k}: {}",
+                        check_probe(&[0.0; 3], &s.sh[27 * k..27 * k + 27]).unwrap_or_default()
+                    )));
+                }
+            }
+        }
         for (i, p) in l.probes.iter().enumerate() {
             if p.sh.len() != 27 {
                 return Err(LayoutError::Probe(

@@ -26,7 +26,9 @@
 //! error and relative RMSE 1.003x and 1.002x of its at the same evaluation points. Lazy
 //! refreshes made 1.7 estimates a removal where eager ones made about 19.
 
-use super::{Placement, PlacementError, PlacementInput, PlacementMethod, Target, finish};
+use super::{
+    Placement, PlacementError, PlacementInput, PlacementMethod, ScenarioCost, Target, finish,
+};
 use crate::sh::Sh9Rgb;
 use crate::tetra::predicates::in_sphere;
 use crate::tetra::{Kind, Tetrahedralization};
@@ -290,19 +292,57 @@ impl State {
     }
 }
 
-/// The cost of EP `ep` at weights `w`, with the input's price on leaks, if any.
+/// The cost of EP `ep` at weights `w`, with the input's price on leaks, if any; under
+/// several lighting scenarios, their costs folded as `input.scenario_cost` says.
 fn cost_at(input: &PlacementInput, w: &[(u32, f64); 4], ep: usize) -> f64 {
-    let reference = &input.reference[ep];
-    let cost = input.cost.cost(&interpolate(w, input.sh), reference);
-    let Some(leak) = &input.leak else {
-        return cost;
+    // The share of the EP's weight read through walls: the same in every scenario.
+    let hidden = input.leak.as_ref().map_or(0.0, |leak| {
+        let at = input.eps[ep];
+        crate::eval::hidden_share(w, |i| (leak.blocked)(at, input.positions[i as usize]))
+    });
+    let weight = input.leak.as_ref().map_or(0.0, |l| l.weight);
+    let lit_cost = |sh: &[Sh9Rgb], reference: &[Sh9Rgb], cost: &crate::eval::EpCost| {
+        let reference = &reference[ep];
+        let c = cost.cost(&interpolate(w, sh), reference);
+        match hidden == 0.0 {
+            true => c,
+            false => c + weight * hidden * cost.cost(&Sh9Rgb::ZERO, reference),
+        }
     };
-    let at = input.eps[ep];
-    let hidden = crate::eval::hidden_share(w, |i| (leak.blocked)(at, input.positions[i as usize]));
-    if hidden == 0.0 {
-        return cost;
+    let first = lit_cost(input.sh, input.reference, &input.cost);
+    if input.scenarios.is_empty() {
+        return first;
     }
-    cost + leak.weight * hidden * input.cost.cost(&Sh9Rgb::ZERO, reference)
+    let rest = input
+        .scenarios
+        .iter()
+        .map(|l| lit_cost(l.sh, l.reference, &l.cost));
+    match input.scenario_cost {
+        ScenarioCost::Mean => (first + rest.sum::<f64>()) / (1 + input.scenarios.len()) as f64,
+        ScenarioCost::Worst => rest.fold(first, f64::max),
+    }
+}
+
+/// The figure an error target bounds, at the EPs' current weights: the reported percentage of
+/// the mean cost, and under several scenarios the worst scenario's.
+fn driving_percent(input: &PlacementInput, state: &State) -> f64 {
+    if input.scenarios.is_empty() {
+        return input.cost.percent(state.total());
+    }
+    let n = state.ep_weights.len().max(1) as f64;
+    input
+        .lightings()
+        .map(|l| {
+            let mean = state
+                .ep_weights
+                .par_iter()
+                .enumerate()
+                .map(|(e, w)| l.cost.cost(&interpolate(w, l.sh), &l.reference[e]))
+                .sum::<f64>()
+                / n;
+            l.cost.percent(mean)
+        })
+        .fold(0.0, f64::max)
 }
 
 /// A total order on f64 for the heap (NaN last).
@@ -449,7 +489,7 @@ pub fn decimate(
             let link = state.link[v as usize].clone();
             let next = State::build(input, &active)?;
             if let Some(m) = max_cost
-                && input.cost.percent(next.total()) > m
+                && driving_percent(input, &next) > m
             {
                 active[v as usize] = true;
                 removed.pop();
@@ -500,7 +540,7 @@ pub fn decimate(
     if let Some(target) = max_cost {
         // Exact: under an error target every removal rebuilt the state, and a refused one
         // left the state of the kept set.
-        let driving = input.cost.percent(state.total());
+        let driving = driving_percent(input, &state);
         out.details = Some(serde_json::json!({
             "max_error_percent": target,
             "driving_error_percent": driving,

@@ -59,6 +59,68 @@ pub struct PlacementInput<'a> {
     /// Make error-driven methods (greedy, the polish) see leaks ([`Leak`]); `None`: their
     /// cost alone.
     pub leak: Option<Leak<'a>>,
+    /// Lighting scenarios past the first (whose lighting is `sh`, `features`, `reference` and
+    /// `cost` above): one set of probes is placed for all of them. Empty: one lighting.
+    pub scenarios: &'a [Lighting<'a>],
+    /// How error-driven methods fold the scenarios' costs at an EP.
+    pub scenario_cost: ScenarioCost,
+}
+
+/// Another lighting scenario of the same candidates and EPs: its SH at the candidates, their
+/// features, its reference at the EPs and its cost (with its own exposure).
+#[derive(Clone, Copy)]
+pub struct Lighting<'a> {
+    pub sh: &'a [Sh9Rgb],
+    pub features: &'a [crate::features::FeatureVector],
+    pub reference: &'a [Sh9Rgb],
+    pub cost: EpCost,
+}
+
+/// How greedy and the polish fold the scenarios' costs at one EP into the cost they minimise
+/// (each scenario's cost is in its own exposure's units, so a dim night counts as much as a
+/// bright day).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScenarioCost {
+    /// The mean over the scenarios: the reported figure of the fold is then the scenarios'
+    /// root mean square display error.
+    #[default]
+    Mean,
+    /// The largest of the scenarios' costs at each EP.
+    Worst,
+}
+
+impl std::fmt::Display for ScenarioCost {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ScenarioCost::Mean => "mean",
+            ScenarioCost::Worst => "worst",
+        })
+    }
+}
+
+impl std::str::FromStr for ScenarioCost {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "mean" => Ok(ScenarioCost::Mean),
+            "worst" => Ok(ScenarioCost::Worst),
+            _ => Err(format!("{s:?} is not a scenario cost: mean or worst")),
+        }
+    }
+}
+
+impl<'a> PlacementInput<'a> {
+    /// Every lighting, the first included, in order.
+    pub fn lightings(&self) -> impl Iterator<Item = Lighting<'a>> + '_ {
+        std::iter::once(Lighting {
+            sh: self.sh,
+            features: self.features,
+            reference: self.reference,
+            cost: self.cost,
+        })
+        .chain(self.scenarios.iter().copied())
+    }
 }
 
 /// A price on light read through walls, added to each EP's cost by greedy and the polish:
@@ -345,6 +407,8 @@ pub(crate) mod fixture {
                 seed: 0,
                 progress: crate::progress::Progress::quiet(),
                 leak: None,
+                scenarios: &[],
+                scenario_cost: ScenarioCost::Mean,
             }
         }
     }

@@ -18,7 +18,7 @@
 //! worse than the scores there.
 
 use super::greedy::{Updates, decimate};
-use super::{PlacementError, PlacementInput, Target};
+use super::{Lighting, PlacementError, PlacementInput, Target};
 use crate::eval::EpCost;
 use crate::tetra::{Kind, Tetrahedralization};
 
@@ -73,6 +73,23 @@ pub fn polish_with(
         return Ok(None);
     }
     let sh: Vec<_> = pool.iter().map(|i| input.sh[*i as usize]).collect();
+    // Each further scenario: its SH on the pool, its own SH at every candidate the reference.
+    let pool_sh: Vec<Vec<_>> = input
+        .scenarios
+        .iter()
+        .map(|l| pool.iter().map(|i| l.sh[*i as usize]).collect())
+        .collect();
+    let scenarios: Vec<Lighting> = input
+        .scenarios
+        .iter()
+        .zip(&pool_sh)
+        .map(|(l, sh)| Lighting {
+            sh,
+            features: &[],
+            reference: l.sh,
+            cost: EpCost::new(input.cost.mode, l.sh),
+        })
+        .collect();
     let sub = PlacementInput {
         positions: &positions,
         sh: &sh,
@@ -88,6 +105,8 @@ pub fn polish_with(
         seed: input.seed,
         progress: input.progress,
         leak: input.leak,
+        scenarios: &scenarios,
+        scenario_cost: input.scenario_cost,
     };
     // No periodic rebuilds (greedy's every REBUILD_EVERY removals): each costs a
     // tetrahedralization of the pool and the weights of every EP, two thirds of the polish's

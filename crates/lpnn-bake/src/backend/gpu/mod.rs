@@ -47,7 +47,7 @@ use lpnn_core::sphere::fibonacci_point;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use upload::{GpuProbe, RadianceParams, SceneArrays};
+use upload::{GpuProbe, LightArrays, RadianceParams, SceneArrays};
 use wgpu::util::DeviceExt;
 
 pub use error::GpuError;
@@ -409,16 +409,47 @@ struct Uploaded {
     tris: wgpu::Buffer,
     tri_uv: wgpu::Buffer,
     tri_material: wgpu::Buffer,
-    materials: wgpu::Buffer,
     textures: wgpu::Buffer,
+    base: RadianceParams,
+    /// What the scene was, to refuse another one.
+    triangles: usize,
+}
+
+/// A lighting's buffers on the device, and the arrays they hold (a bake whose tracer lights
+/// the scene otherwise, another scenario, uploads its own in their place).
+struct UploadedLight {
+    arrays: LightArrays,
+    materials: wgpu::Buffer,
     lights: wgpu::Buffer,
     emitters: wgpu::Buffer,
     area_pdf: wgpu::Buffer,
     sky: wgpu::Buffer,
-    base: RadianceParams,
-    /// What the scene was, to refuse another one.
-    triangles: usize,
-    light_count: usize,
+}
+
+impl UploadedLight {
+    fn new(d: &GpuDevice, a: LightArrays) -> Result<UploadedLight, GpuError> {
+        Ok(UploadedLight {
+            materials: d.storage("materials", &a.materials)?,
+            lights: d.storage("lights", &a.lights)?,
+            emitters: d.storage("emitters", &a.emitters)?,
+            area_pdf: d.storage("emitter densities", &a.area_pdf)?,
+            sky: d.storage("sky", &a.sky)?,
+            arrays: a,
+        })
+    }
+
+    /// The parameters that say what the buffers hold.
+    fn params(&self, base: RadianceParams) -> RadianceParams {
+        let a = &self.arrays;
+        RadianceParams {
+            lights: a.lights.len() as u32,
+            emitters: a.emitters.len() as u32,
+            sky_kind: a.sky_kind,
+            sky_constant: a.sky_constant,
+            sky_size: a.sky_size,
+            ..base
+        }
+    }
 }
 
 /// The GPU backend for one scene: its geometry, BVH, materials, textures, lights, emitters and
@@ -427,6 +458,8 @@ struct Uploaded {
 pub struct GpuBackend {
     device: GpuDevice,
     scene: Uploaded,
+    /// The lighting last baked (the scene's own until a scenario's replaces it).
+    light: std::sync::Mutex<std::sync::Arc<UploadedLight>>,
 }
 
 impl GpuBackend {
@@ -439,27 +472,32 @@ impl GpuBackend {
             tris: d.storage("triangles", &a.tris)?,
             tri_uv: d.storage("texture coordinates", &a.tri_uv)?,
             tri_material: d.storage("triangle materials", &a.tri_material)?,
-            materials: d.storage("materials", &a.materials)?,
             textures: d.storage("textures", &a.textures)?,
-            lights: d.storage("lights", &a.lights)?,
-            emitters: d.storage("emitters", &a.emitters)?,
-            area_pdf: d.storage("emitter densities", &a.area_pdf)?,
-            sky: d.storage("sky", &a.sky)?,
             base: RadianceParams {
-                lights: a.lights.len() as u32,
-                emitters: a.emitters.len() as u32,
-                sky_kind: a.sky_kind,
-                sky_constant: a.sky_constant,
                 eps: a.eps,
-                sky_size: a.sky_size,
                 textures: (a.textures.len() > 256) as u32,
                 ..RadianceParams::default()
             },
             triangles: a.tris.len(),
-            light_count: a.lights.len(),
         };
+        let light = UploadedLight::new(d, a.lighting)?;
         device.check()?;
-        Ok(GpuBackend { device, scene })
+        Ok(GpuBackend {
+            device,
+            scene,
+            light: std::sync::Mutex::new(std::sync::Arc::new(light)),
+        })
+    }
+
+    /// The buffers of the lighting `tracer` traces: those uploaded last when it is the same,
+    /// else its own, uploaded now (a scenario's lights, emission and sky; the geometry stays).
+    fn lighting(&self, tracer: &Tracer) -> Result<std::sync::Arc<UploadedLight>, GpuError> {
+        let arrays = LightArrays::new(tracer);
+        let mut held = self.light.lock().unwrap_or_else(|p| p.into_inner());
+        if held.arrays != arrays {
+            *held = std::sync::Arc::new(UploadedLight::new(&self.device, arrays)?);
+        }
+        Ok(held.clone())
     }
 
     /// The adapter this backend runs on.
@@ -475,9 +513,6 @@ impl GpuBackend {
     fn same_scene(&self, tracer: &Tracer) -> Result<(), GpuError> {
         if tracer.scene.triangle_count() != self.scene.triangles {
             return Err(GpuError::SceneMismatch("triangle count"));
-        }
-        if tracer.scene.lights.len() != self.scene.light_count {
-            return Err(GpuError::SceneMismatch("light count"));
         }
         Ok(())
     }
@@ -526,6 +561,7 @@ impl GpuBackend {
         tick: Tick,
     ) -> Result<Vec<Sh9Rgb>, GpuError> {
         self.same_scene(tracer)?;
+        let light = self.lighting(tracer)?;
         let n = settings.samples.max(1) as usize;
         let fib: Vec<[f32; 4]> = (0..n)
             .map(|i| {
@@ -567,7 +603,7 @@ impl GpuBackend {
                 samples: n as u32,
                 bounces: settings.bounces,
                 seed: [settings.seed as u32, (settings.seed >> 32) as u32],
-                ..self.scene.base
+                ..light.params(self.scene.base)
             };
             let params = d
                 .device
@@ -592,12 +628,12 @@ impl GpuBackend {
                     &s.tris,
                     &s.tri_uv,
                     &s.tri_material,
-                    &s.materials,
+                    &light.materials,
                     &s.textures,
-                    &s.lights,
-                    &s.emitters,
-                    &s.area_pdf,
-                    &s.sky,
+                    &light.lights,
+                    &light.emitters,
+                    &light.area_pdf,
+                    &light.sky,
                     &probe_buf,
                     &fib,
                     &sh,

@@ -112,9 +112,18 @@ pub struct SceneArrays {
     /// leaf slot of every scene triangle as bits, four per texel.
     pub tri_uv: Vec<[f32; 4]>,
     pub tri_material: Vec<u32>,
-    pub materials: Vec<GpuMaterial>,
     /// The sRGB table, per-texture headers, then packed RGBA8 texels.
     pub textures: Vec<u32>,
+    pub lighting: LightArrays,
+    pub eps: f32,
+}
+
+/// What a lighting scenario changes: materials (their emission), lights, the emitter table and
+/// the sky. The geometry's arrays stay uploaded while these are replaced
+/// ([`crate::trace::scenario`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LightArrays {
+    pub materials: Vec<GpuMaterial>,
     pub lights: Vec<GpuLight>,
     /// (triangle, cumulative probability as f32 bits) per emitter.
     pub emitters: Vec<[u32; 2]>,
@@ -123,7 +132,6 @@ pub struct SceneArrays {
     pub sky_kind: u32,
     pub sky_constant: [f32; 3],
     pub sky_size: [u32; 2],
-    pub eps: f32,
 }
 
 fn wrap_code(w: Wrap) -> u32 {
@@ -202,6 +210,50 @@ impl SceneArrays {
             }
             tri_uv.push(t);
         }
+        let mut textures: Vec<u32> = crate::scene::srgb_lut()
+            .iter()
+            .map(|v| v.to_bits())
+            .collect();
+        let mut offset = 256 + 4 * scene.textures.len();
+        for t in &scene.textures {
+            textures.extend([
+                offset as u32,
+                t.width,
+                t.height,
+                wrap_code(t.wrap[0]) | (wrap_code(t.wrap[1]) << 4),
+            ]);
+            offset += t.srgb.len();
+        }
+        if offset > u32::MAX as usize {
+            return Err(GpuError::TooLarge {
+                what: "textures",
+                bytes: offset as u64 * 4,
+                limit: u32::MAX as u64,
+            });
+        }
+        for t in &scene.textures {
+            textures.extend(
+                t.srgb
+                    .iter()
+                    .map(|c| c[0] as u32 | (c[1] as u32) << 8 | (c[2] as u32) << 16),
+            );
+        }
+        Ok(SceneArrays {
+            nodes,
+            tris: leaf_tris,
+            tri_uv,
+            tri_material: scene.material.clone(),
+            textures,
+            lighting: LightArrays::new(tracer),
+            eps: tracer.bvh.epsilon(),
+        })
+    }
+}
+
+impl LightArrays {
+    /// The lighting `tracer` traces.
+    pub fn new(tracer: &Tracer) -> LightArrays {
+        let scene = tracer.scene;
         let tex_ref = |t: &Option<crate::scene::TextureRef>| match t {
             Some(t) => (
                 t.texture as i32,
@@ -237,34 +289,6 @@ impl SceneArrays {
                 }
             })
             .collect();
-        let mut textures: Vec<u32> = crate::scene::srgb_lut()
-            .iter()
-            .map(|v| v.to_bits())
-            .collect();
-        let mut offset = 256 + 4 * scene.textures.len();
-        for t in &scene.textures {
-            textures.extend([
-                offset as u32,
-                t.width,
-                t.height,
-                wrap_code(t.wrap[0]) | (wrap_code(t.wrap[1]) << 4),
-            ]);
-            offset += t.srgb.len();
-        }
-        if offset > u32::MAX as usize {
-            return Err(GpuError::TooLarge {
-                what: "textures",
-                bytes: offset as u64 * 4,
-                limit: u32::MAX as u64,
-            });
-        }
-        for t in &scene.textures {
-            textures.extend(
-                t.srgb
-                    .iter()
-                    .map(|c| c[0] as u32 | (c[1] as u32) << 8 | (c[2] as u32) << 16),
-            );
-        }
         let lights = scene
             .lights
             .iter()
@@ -311,13 +335,8 @@ impl SceneArrays {
                 texels.iter().map(|t| [t.x, t.y, t.z, 0.0]).collect(),
             ),
         };
-        Ok(SceneArrays {
-            nodes,
-            tris: leaf_tris,
-            tri_uv,
-            tri_material: scene.material.clone(),
+        LightArrays {
             materials,
-            textures,
             lights,
             emitters,
             area_pdf: area_pdf.to_vec(),
@@ -325,8 +344,7 @@ impl SceneArrays {
             sky_kind,
             sky_constant,
             sky_size,
-            eps: tracer.bvh.epsilon(),
-        })
+        }
     }
 }
 

@@ -761,6 +761,7 @@ struct Builder<'a> {
         DVec3,
         Vec3,
         Option<f32>,
+        usize,
     )>,
     camera: Option<(DVec3, DVec3, DVec3, f32)>,
     stats: ImportStats,
@@ -949,8 +950,14 @@ impl Builder<'_> {
                     ),
                 ));
             }
-            self.lights
-                .push((light.kind(), pos, dir, intensity, light.range()));
+            self.lights.push((
+                light.kind(),
+                pos,
+                dir,
+                intensity,
+                light.range(),
+                node.index(),
+            ));
         }
         if let (None, Some(cam)) = (&self.camera, node.camera())
             && let gltf::camera::Projection::Perspective(p) = cam.projection()
@@ -1132,7 +1139,7 @@ impl Builder<'_> {
         let lights = self
             .lights
             .iter()
-            .map(|(kind, pos, dir, intensity, range)| Light {
+            .map(|(kind, pos, dir, intensity, range, node)| Light {
                 kind: match kind {
                     gltf::khr_lights_punctual::Kind::Point => LightKind::Point,
                     gltf::khr_lights_punctual::Kind::Directional => LightKind::Directional,
@@ -1148,6 +1155,7 @@ impl Builder<'_> {
                 direction: dir.as_vec3(),
                 intensity: *intensity,
                 range: *range,
+                node: Some(*node),
             })
             .collect::<Vec<_>>();
         let camera = self.camera.map(|(p, f, u, yfov)| Camera {

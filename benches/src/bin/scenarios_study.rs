@@ -1,0 +1,278 @@
+//! Lighting scenarios, measured (#24): each case is one geometry under two lightings (generated
+//! day and night pairs, the shared scenes under two lightings, a generated 120k-triangle town
+//! by day and by night), baked once for both, and placed at the same probe count four ways per
+//! method: for both scenarios jointly (greedy and the polish folding the scenarios' costs by
+//! their mean, then by their worst; lpnn's scores folded by their maximum, then their mean),
+//! and for each scenario alone. Every layout is measured in both scenarios at the same EPs.
+//! Also the bake's time for both scenarios against the bake of the first alone.
+//!
+//! One tab-separated row per case, R_t, method and variant on stdout (`kind` `place`), and one
+//! per case for the time (`kind` `time`). `scripts/scenarios_study.sh` runs it for
+//! `docs/scenarios.md`.
+//!
+//! `scenarios_study [--quick] [--case NAME]`: `--quick` takes one small case (a smoke run).
+
+use lpnn_bake::backend::CpuBackend;
+use lpnn_bake::job::level::{Level, SceneSource, SkySource};
+use lpnn_bake::job::{BakeJob, JobTarget, Prepared, needs_of, place, prepare_lit};
+use lpnn_core::candidates::Density;
+use lpnn_core::eval::CostMode;
+use lpnn_core::placement::{PlacementMethod, ScenarioCost};
+use lpnn_core::progress::Progress;
+use lpnn_score::{Lpnn, ScenarioScores};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+struct Case {
+    name: String,
+    scene: PathBuf,
+    sky: [f64; 3],
+    density: Density,
+    scenarios: serde_json::Value,
+    /// Greedy too (slow on the largest case).
+    greedy: bool,
+}
+
+fn shared(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/scenes")
+        .join(name)
+}
+
+fn cases(dir: &Path, quick: bool) -> Vec<Case> {
+    let mut out = Vec::new();
+    let seeds: &[u64] = if quick { &[3] } else { &[3, 21, 40, 77] };
+    for &seed in seeds {
+        let dn = lpnn_tests::scenarios::day_night(seed);
+        let scene = dir.join(format!("daynight_{}.glb", dn.seed));
+        dn.level.gltf.write(&scene).unwrap();
+        let size = dn.level.size.as_dvec3();
+        out.push(Case {
+            name: format!("day/night {} ({})", dn.seed, dn.level.kind.name()),
+            scene,
+            sky: dn.level.sky.map(f64::from),
+            density: Density::Spacing(lpnn_tests::procedural::lattice_spacing(size, dn.seed)),
+            scenarios: dn.scenarios,
+            greedy: true,
+        });
+    }
+    if quick {
+        return out;
+    }
+    // The open side of the box is +z: a low sun through it, a blue sky, its ceiling lamp off.
+    out.push(Case {
+        name: "cornell_box: lamp / sun".into(),
+        scene: shared("cornell_box.glb"),
+        sky: [0.0; 3],
+        density: Density::Spacing(0.14),
+        scenarios: json!({"scenarios": [
+            {"name": "lamp"},
+            {"name": "sun", "emissive": {"*": 0}, "sky": [0.4, 0.5, 0.7],
+             "sun": {"direction": [0.3, -0.5, -1.0], "illuminance": 20}}
+        ]}),
+        greedy: true,
+    });
+    // Noon (the file's sun, a bright sky) and evening (a low warm sun from the other side, a
+    // dim orange sky).
+    out.push(Case {
+        name: "MixedLightingExample: noon / evening".into(),
+        scene: shared("MixedLightingExample/MixedLightingExample.gltf"),
+        sky: [0.0; 3],
+        density: Density::Resolution(16),
+        scenarios: json!({"scenarios": [
+            {"name": "noon", "sky": [120.0, 130.0, 150.0]},
+            {"name": "evening", "exclude": ["Sun"], "sky": [12.0, 7.0, 4.0],
+             "sun": {"direction": [-0.9, -0.25, 0.35], "color": [1.0, 0.55, 0.3], "illuminance": 900}}
+        ]}),
+        greedy: true,
+    });
+    let mut town = lpnn_tests::levels::town(8, 40.0, 10.0);
+    lpnn_tests::scenarios::name_lights(&mut town);
+    let scene = dir.join("town.glb");
+    town.write(&scene).unwrap();
+    out.push(Case {
+        name: "town 8x8 (day / night)".into(),
+        scene,
+        sky: [0.0; 3],
+        density: Density::Spacing(4.0),
+        scenarios: json!({"scenarios": [
+            {"name": "day", "lights": ["sun"], "sky": [0.6, 0.75, 1.0]},
+            {"name": "night", "exclude": ["sun"], "sky": [0.0, 0.0, 0.0]}
+        ]}),
+        greedy: false,
+    });
+    out
+}
+
+fn load(case: &Case, dir: &Path, progress: &Progress) -> Level {
+    let file = dir.join("scenarios.json");
+    std::fs::write(&file, serde_json::to_vec(&case.scenarios).unwrap()).unwrap();
+    let source = SceneSource {
+        sky: match case.sky == [0.0; 3] {
+            true => SkySource::None,
+            false => SkySource::Constant(case.sky),
+        },
+        scenarios: Some(file),
+        ..SceneSource::new(&case.scene)
+    };
+    source
+        .load(lpnn_bake::backend::open::Choice::Cpu, progress)
+        .unwrap_or_else(|e| panic!("{}: {}", case.name, lpnn_core::error::chain(&e)))
+}
+
+fn bake_s(p: &Prepared) -> f64 {
+    let t = &p.set.timings;
+    t.classify_s + t.radiance_s + t.features_s + p.eval_points_s
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    let only = args
+        .iter()
+        .position(|a| a == "--case")
+        .map(|i| args[i + 1].clone());
+    let tmp = tempfile::tempdir().unwrap();
+    let progress = Progress::quiet();
+    let lpnn_max = Lpnn::builtin(Default::default(), 2).unwrap();
+    let lpnn_mean = Lpnn {
+        scenario_scores: ScenarioScores::Mean,
+        ..Lpnn::builtin(Default::default(), 2).unwrap()
+    };
+    let greedy = lpnn_core::placement::greedy::Greedy;
+    println!(
+        "kind\tcase\ttriangles\tfree\trt\tmethod\tvariant\tprobes\tdisplay_a\tdisplay_b\trmse_a\trmse_b\tnoise_a\tnoise_b\tseconds"
+    );
+    for case in cases(tmp.path(), quick) {
+        if only
+            .as_ref()
+            .is_some_and(|o| !case.name.starts_with(o.as_str()))
+        {
+            continue;
+        }
+        let level = load(&case, tmp.path(), &progress);
+        let tracers = level.tracers();
+        let refs: Vec<&lpnn_bake::trace::Tracer> = tracers.iter().collect();
+        let mut job = BakeJob::default();
+        job.chain.density = case.density;
+        job.eval.eps = 1024;
+        let methods: Vec<&dyn PlacementMethod> = vec![&lpnn_max, &greedy];
+        let needs = needs_of(&methods, JobTarget::Rt(0.5));
+        let records = level.scenario_records();
+        // The first scenario alone, then both: what the second costs.
+        let t = Instant::now();
+        let one = prepare_lit(
+            &refs[..1],
+            &records[..1],
+            &CpuBackend,
+            &job,
+            needs,
+            &progress,
+        )
+        .unwrap();
+        let one_s = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let mut p = prepare_lit(&refs, &records, &CpuBackend, &job, needs, &progress).unwrap();
+        let both_s = t.elapsed().as_secs_f64();
+        let tri = level.scene.positions.len();
+        let free = p.positions.len();
+        // Per scenario: its radiance and its two EP reference bakes (placing the EPs is
+        // shared), from the single bake.
+        let per_scenario = one.set.timings.radiance_s + one.eval_points_s - one.eps_place_s;
+        println!(
+            "time\t{}\t{tri}\t{free}\t\t\t\t\t{one_s:.3}\t{both_s:.3}\t{:.3}\t{:.3}\t\t\t{:.3}",
+            case.name,
+            per_scenario,
+            both_s / (one_s + per_scenario),
+            bake_s(&p),
+        );
+        drop(one);
+        let noise: Vec<f64> = (0..2)
+            .map(|k| {
+                p.eval
+                    .as_ref()
+                    .unwrap()
+                    .scenario(k)
+                    .noise_floor()
+                    .display_percent
+            })
+            .collect();
+        let names: Vec<String> = records.iter().map(|(n, _)| n.clone()).collect();
+        for rt in [0.75, 0.9] {
+            let row = |method: &str,
+                       variant: &str,
+                       reports: &[lpnn_core::eval::Report],
+                       probes: usize,
+                       s: f64| {
+                println!(
+                    "place\t{}\t{tri}\t{free}\t{rt}\t{method}\t{variant}\t{probes}\t{:.3}\t{:.3}\t{:.4}\t{:.4}\t{:.3}\t{:.3}\t{s:.2}",
+                    case.name,
+                    reports[0].layout.display_percent,
+                    reports[1].layout.display_percent,
+                    reports[0].layout.relative_rmse,
+                    reports[1].layout.relative_rmse,
+                    noise[0],
+                    noise[1],
+                );
+            };
+            let mut variants: Vec<(&str, &str, &dyn PlacementMethod, ScenarioCost)> = vec![
+                (
+                    "lpnn+polish",
+                    "joint (cost mean, scores max)",
+                    &lpnn_max,
+                    ScenarioCost::Mean,
+                ),
+                (
+                    "lpnn+polish",
+                    "joint (cost worst, scores max)",
+                    &lpnn_max,
+                    ScenarioCost::Worst,
+                ),
+                (
+                    "lpnn+polish",
+                    "joint (cost mean, scores mean)",
+                    &lpnn_mean,
+                    ScenarioCost::Mean,
+                ),
+            ];
+            if case.greedy {
+                variants.push(("greedy", "joint (cost mean)", &greedy, ScenarioCost::Mean));
+                variants.push(("greedy", "joint (cost worst)", &greedy, ScenarioCost::Worst));
+            }
+            for (method, variant, m, fold) in variants {
+                p.scenario_cost = fold;
+                let out = place(refs[0], &p, m, JobTarget::Rt(rt), CostMode::Display, 0).unwrap();
+                row(
+                    method,
+                    variant,
+                    &out.scenario_reports,
+                    out.layout.probes.len(),
+                    out.placement.seconds,
+                );
+            }
+            p.scenario_cost = ScenarioCost::Mean;
+            let alone_methods: Vec<(&str, &dyn PlacementMethod)> = match case.greedy {
+                true => vec![("lpnn+polish", &lpnn_max), ("greedy", &greedy)],
+                false => vec![("lpnn+polish", &lpnn_max)],
+            };
+            for (method, m) in alone_methods {
+                for (k, name) in names.iter().enumerate() {
+                    let alone = p.alone(k);
+                    let out =
+                        place(refs[0], &alone, m, JobTarget::Rt(rt), CostMode::Display, 0).unwrap();
+                    let reports = p
+                        .measure_in_scenarios(refs[0], &out.placement.kept, 0)
+                        .unwrap();
+                    row(
+                        method,
+                        &format!("for {name} alone"),
+                        &reports,
+                        out.layout.probes.len(),
+                        out.placement.seconds,
+                    );
+                }
+            }
+        }
+    }
+}
