@@ -674,3 +674,72 @@ fn a_window_on_the_gpu_bakes_as_the_whole_lattice_on_the_gpu() {
         assert_eq!(part.sh[i], whole.sh[g], "candidate {g}: SH");
     }
 }
+
+/// Lighting scenarios on the GPU (#24): one backend, its geometry uploaded once and each
+/// scenario's lights, emission and sky in turn, bakes each scenario's SH bit for bit as a
+/// backend opened for that lighting alone; and the day and the night it bakes are near the
+/// CPU's.
+#[test]
+fn scenarios_bake_on_one_upload_as_each_lighting_alone() {
+    use lpnn_bake::backend::open::Choice;
+    use lpnn_bake::chain::bake_scenarios;
+    use lpnn_bake::job::level::{SceneSource, SkySource};
+    use lpnn_core::candidates::CandidateClass;
+    let test = "scenarios_bake_on_one_upload_as_each_lighting_alone";
+    let Some(dev) = device(test) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let dn = lpnn_tests::scenarios::day_night(3);
+    let scene = dir.path().join("level.glb");
+    dn.level.gltf.write(&scene).unwrap();
+    let file = dir.path().join("scenarios.json");
+    std::fs::write(&file, serde_json::to_vec(&dn.scenarios).unwrap()).unwrap();
+    let q = Progress::quiet();
+    let level = SceneSource {
+        sky: SkySource::Constant(dn.level.sky.map(f64::from)),
+        scenarios: Some(file),
+        ..SceneSource::new(&scene)
+    }
+    .load(Choice::Gpu, &q)
+    .unwrap();
+    let tracers = level.tracers();
+    let refs: Vec<&Tracer> = tracers.iter().collect();
+    let names = vec!["day".to_string(), "night".to_string()];
+    let mut cs = ChainSettings {
+        density: Density::Resolution(14),
+        ..ChainSettings::default()
+    };
+    cs.radiance.samples = 32;
+    let gpu = GpuBackend::new(dev, &tracers[0]).unwrap();
+    let both = bake_scenarios(&refs, &names, &gpu, &cs, &q).unwrap();
+    // Back to the day after the night: the lighting is uploaded again, and bakes the same.
+    let again = bake_scenarios(&refs, &names, &gpu, &cs, &q).unwrap();
+    assert_eq!(both.sh, again.sh);
+    assert_eq!(both.more[0].sh, again.more[0].sh);
+    for (k, tracer) in tracers.iter().enumerate() {
+        let own = GpuBackend::new(GpuDevice::open(AdapterChoice::Any).unwrap(), tracer).unwrap();
+        let alone = bake_candidates(tracer, &own, &cs, &q).unwrap();
+        let joint = match k {
+            0 => &both.sh,
+            _ => &both.more[0].sh,
+        };
+        let mut compared = 0;
+        for i in 0..alone.classes.len() {
+            // The day alone has no lamp to keep candidates from; compare where both bake.
+            if alone.classes[i] == CandidateClass::Free && both.classes[i] == CandidateClass::Free {
+                assert_eq!(joint[i], alone.sh[i], "{}: candidate {i}", names[k]);
+                compared += 1;
+            }
+        }
+        assert!(compared > 50, "{compared} compared");
+    }
+    assert_ne!(both.sh, both.more[0].sh, "day and night differ");
+    // Near the CPU's: the mean DC term within 3% in each scenario.
+    let cpu = bake_scenarios(&refs, &names, &CpuBackend, &cs, &q).unwrap();
+    let dc = |s: &[Sh9Rgb]| s.iter().map(|x| x.coeffs[0][1] as f64).sum::<f64>();
+    for (g, c) in [(&both.sh, &cpu.sh), (&both.more[0].sh, &cpu.more[0].sh)] {
+        let (g, c) = (dc(g), dc(c));
+        assert!((g - c).abs() <= 0.03 * c.abs(), "GPU {g} vs CPU {c}");
+    }
+}

@@ -160,26 +160,39 @@ fn main() {
         let methods: Vec<&dyn PlacementMethod> = vec![&lpnn_max, &greedy];
         let needs = needs_of(&methods, JobTarget::Rt(0.5));
         let records = level.scenario_records();
-        // The first scenario alone, then both: what the second costs.
-        let t = Instant::now();
-        let one = prepare_lit(
-            &refs[..1],
-            &records[..1],
-            &CpuBackend,
-            &job,
-            needs,
-            &progress,
-        )
-        .unwrap();
-        let one_s = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let mut p = prepare_lit(&refs, &records, &CpuBackend, &job, needs, &progress).unwrap();
-        let both_s = t.elapsed().as_secs_f64();
+        // The first scenario alone, then both: what the second costs. Twice each, in turn,
+        // the faster of each kept (the machine's other load varies).
+        let (mut one_s, mut both_s, mut per_scenario) = (f64::INFINITY, f64::INFINITY, 0.0);
+        let mut kept = None;
+        for _ in 0..2 {
+            let t = Instant::now();
+            let one = prepare_lit(
+                &refs[..1],
+                &records[..1],
+                &CpuBackend,
+                &job,
+                needs,
+                &progress,
+            )
+            .unwrap();
+            let s = t.elapsed().as_secs_f64();
+            if s < one_s {
+                one_s = s;
+                // Per scenario: its radiance and its two EP reference bakes (placing the EPs
+                // is shared), from the single bake.
+                per_scenario = one.set.timings.radiance_s + one.eval_points_s - one.eps_place_s;
+            }
+            drop(one);
+            let t = Instant::now();
+            let both = prepare_lit(&refs, &records, &CpuBackend, &job, needs, &progress).unwrap();
+            both_s = both_s.min(t.elapsed().as_secs_f64());
+            kept = Some(both);
+        }
+        let mut p = kept.unwrap();
         let tri = level.scene.positions.len();
         let free = p.positions.len();
-        // Per scenario: its radiance and its two EP reference bakes (placing the EPs is
-        // shared), from the single bake.
-        let per_scenario = one.set.timings.radiance_s + one.eval_points_s - one.eps_place_s;
+        // Columns reused: display_a/b the seconds of one and of both scenarios, rmse_a the
+        // seconds a scenario's own bakes take, rmse_b both against one plus those.
         println!(
             "time\t{}\t{tri}\t{free}\t\t\t\t\t{one_s:.3}\t{both_s:.3}\t{:.3}\t{:.3}\t\t\t{:.3}",
             case.name,
@@ -187,7 +200,6 @@ fn main() {
             both_s / (one_s + per_scenario),
             bake_s(&p),
         );
-        drop(one);
         let noise: Vec<f64> = (0..2)
             .map(|k| {
                 p.eval
