@@ -310,3 +310,90 @@ fn bad_scenarios_are_refused_before_any_work_naming_the_file_and_the_part() {
         &["both sky and env"],
     );
 }
+
+/// `--max-error` bounds the worst scenario: greedy's and lpnn's layouts under an error target
+/// keep every scenario's error at their driving points within it, and record the worst as
+/// their driving error.
+#[test]
+fn a_maximum_error_bounds_the_worst_scenario() {
+    use lpnn_bake::backend::CpuBackend;
+    use lpnn_bake::job::{BakeJob, JobTarget, needs_of, place, prepare_lit};
+    use lpnn_core::eval::{CostMode, EpCost};
+    use lpnn_core::progress::Progress;
+    let dir = tempfile::tempdir().unwrap();
+    let dn = day_night(3);
+    let scene = write(dir.path(), "level.glb", &dn.level.gltf);
+    let file = write_json(dir.path(), "dn.json", &dn.scenarios);
+    let q = Progress::quiet();
+    let level = SceneSource {
+        sky: SkySource::Constant(dn.level.sky.map(f64::from)),
+        scenarios: Some(file),
+        ..SceneSource::new(&scene)
+    }
+    .load(lpnn_bake::backend::open::Choice::Cpu, &q)
+    .unwrap();
+    let tracers = level.tracers();
+    let refs: Vec<&lpnn_bake::trace::Tracer> = tracers.iter().collect();
+    let mut job = BakeJob::default().with_probe_samples(64);
+    job.chain.density = lpnn_core::candidates::Density::Resolution(16);
+    job.eval.eps = 64;
+    let target = JobTarget::MaxError(18.0);
+    let greedy = Greedy;
+    let lpnn = lpnn();
+    for m in [&greedy as &dyn PlacementMethod, lpnn.as_ref()] {
+        let needs = needs_of(&[m], target);
+        let p = prepare_lit(
+            &refs,
+            &level.scenario_records(),
+            &CpuBackend,
+            &job,
+            needs,
+            &q,
+        )
+        .unwrap();
+        let out = place(refs[0], &p, m, target, CostMode::Display, 0).unwrap();
+        let train = p.train.as_ref().unwrap();
+        let pos: Vec<DVec3> = out
+            .placement
+            .kept
+            .iter()
+            .map(|i| p.positions[*i as usize])
+            .collect();
+        let worst = (0..2)
+            .map(|k| {
+                let lit = train.scenario(k);
+                let sh: Vec<_> = out
+                    .placement
+                    .kept
+                    .iter()
+                    .map(|i| match k {
+                        0 => p.sh[*i as usize],
+                        _ => p.more[0].sh[*i as usize],
+                    })
+                    .collect();
+                let cost = EpCost::new(CostMode::Display, &lit.reference);
+                lpnn_core::tetra::cost_at(&pos, &sh, &lit.positions, &lit.reference, &cost, 0)
+                    .unwrap()
+            })
+            .fold(0.0, f64::max);
+        let d = out.placement.details.as_ref().unwrap();
+        let d = d
+            .get("max_error_search")
+            .filter(|v| !v.is_null())
+            .unwrap_or(d);
+        let driving = d["driving_error_percent"].as_f64().unwrap();
+        assert!(
+            (driving - worst).abs() < 1e-9,
+            "{}: {driving} vs {worst}",
+            m.name()
+        );
+        assert!(worst <= 18.0, "{}: {worst}", m.name());
+        // The bound is one that removes probes, and not all of them.
+        let (kept, free) = (out.placement.kept.len(), p.positions.len());
+        assert!(
+            4 < kept && kept < free / 2,
+            "{}: {kept} of {free}",
+            m.name()
+        );
+    }
+}

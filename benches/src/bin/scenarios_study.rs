@@ -10,7 +10,9 @@
 //! per case for the time (`kind` `time`). `scripts/scenarios_study.sh` runs it for
 //! `docs/scenarios.md`.
 //!
-//! `scenarios_study [--quick] [--case NAME]`: `--quick` takes one small case (a smoke run).
+//! `scenarios_study [--quick] [--case NAME] [--time-only]`: `--quick` takes one small case (a
+//! smoke run), `--case` the cases whose name starts with NAME, `--time-only` the time rows
+//! alone.
 
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::job::level::{Level, SceneSource, SkySource};
@@ -65,7 +67,7 @@ fn cases(dir: &Path, quick: bool) -> Vec<Case> {
         name: "cornell_box: lamp / sun".into(),
         scene: shared("cornell_box.glb"),
         sky: [0.0; 3],
-        density: Density::Spacing(0.14),
+        density: Density::Spacing(0.2),
         scenarios: json!({"scenarios": [
             {"name": "lamp"},
             {"name": "sun", "emissive": {"*": 0}, "sky": [0.4, 0.5, 0.7],
@@ -129,17 +131,23 @@ fn bake_s(p: &Prepared) -> f64 {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
+    let time_only = args.iter().any(|a| a == "--time-only");
     let only = args
         .iter()
         .position(|a| a == "--case")
         .map(|i| args[i + 1].clone());
     let tmp = tempfile::tempdir().unwrap();
     let progress = Progress::quiet();
-    let lpnn_max = Lpnn::builtin(Default::default(), 2).unwrap();
+    let lpnn_max = Lpnn {
+        scenario_scores: ScenarioScores::Max,
+        ..Lpnn::builtin(Default::default(), 2).unwrap()
+    };
     let lpnn_mean = Lpnn {
         scenario_scores: ScenarioScores::Mean,
         ..Lpnn::builtin(Default::default(), 2).unwrap()
     };
+    // The default.
+    let lpnn_pools = Lpnn::builtin(Default::default(), 2).unwrap();
     let greedy = lpnn_core::placement::greedy::Greedy;
     println!(
         "kind\tcase\ttriangles\tfree\trt\tmethod\tvariant\tprobes\tdisplay_a\tdisplay_b\trmse_a\trmse_b\tnoise_a\tnoise_b\tseconds"
@@ -157,7 +165,7 @@ fn main() {
         let mut job = BakeJob::default();
         job.chain.density = case.density;
         job.eval.eps = 1024;
-        let methods: Vec<&dyn PlacementMethod> = vec![&lpnn_max, &greedy];
+        let methods: Vec<&dyn PlacementMethod> = vec![&lpnn_pools, &greedy];
         let needs = needs_of(&methods, JobTarget::Rt(0.5));
         let records = level.scenario_records();
         // The first scenario alone, then both: what the second costs. Twice each, in turn,
@@ -211,7 +219,8 @@ fn main() {
             })
             .collect();
         let names: Vec<String> = records.iter().map(|(n, _)| n.clone()).collect();
-        for rt in [0.75, 0.9] {
+        let rts: &[f64] = if time_only { &[] } else { &[0.75, 0.9] };
+        for &rt in rts {
             let row = |method: &str,
                        variant: &str,
                        reports: &[lpnn_core::eval::Report],
@@ -247,6 +256,12 @@ fn main() {
                     &lpnn_mean,
                     ScenarioCost::Mean,
                 ),
+                (
+                    "lpnn+polish",
+                    "joint (cost mean, pools joined)",
+                    &lpnn_pools,
+                    ScenarioCost::Mean,
+                ),
             ];
             if case.greedy {
                 variants.push(("greedy", "joint (cost mean)", &greedy, ScenarioCost::Mean));
@@ -265,8 +280,8 @@ fn main() {
             }
             p.scenario_cost = ScenarioCost::Mean;
             let alone_methods: Vec<(&str, &dyn PlacementMethod)> = match case.greedy {
-                true => vec![("lpnn+polish", &lpnn_max), ("greedy", &greedy)],
-                false => vec![("lpnn+polish", &lpnn_max)],
+                true => vec![("lpnn+polish", &lpnn_pools), ("greedy", &greedy)],
+                false => vec![("lpnn+polish", &lpnn_pools)],
             };
             for (method, m) in alone_methods {
                 for (k, name) in names.iter().enumerate() {

@@ -6,7 +6,8 @@
 //! 1. [`scene`]: the scene in memory and its glTF import ([`scene::import`]).
 //! 2. [`bvh`]: the binned-SAH tree and the CPU traversal.
 //! 3. [`trace`]: the radiance integrator ([`trace::Tracer`]), emissive triangles as lights, the
-//!    sky, the preview camera.
+//!    sky, lighting scenarios ([`trace::scenario`]: one geometry lit several ways), the preview
+//!    camera.
 //! 4. [`backend`]: where probes are baked, behind the [`backend::BakeBackend`] trait: the CPU,
 //!    the GPU (cargo feature `gpu`), the fallback, and [`backend::open`], which picks one.
 //! 5. [`chain`]: candidates classified, baked to SH and turned into features.

@@ -69,10 +69,15 @@ pub struct Lpnn {
 #[serde(rename_all = "snake_case")]
 pub enum ScenarioScores {
     /// The largest: a candidate that matters in any scenario is kept.
-    #[default]
     Max,
     /// The mean over the scenarios.
     Mean,
+    /// The polish's pool is every scenario's own pool (each selected by that scenario's
+    /// scores) together, and the polish chooses among them for all; without the polish, the
+    /// maximum. The default: measured in `docs/scenarios.md`, it came closest to each
+    /// scenario's own layout.
+    #[default]
+    Pools,
 }
 
 impl Lpnn {
@@ -107,11 +112,25 @@ impl Lpnn {
         &self,
         input: &PlacementInput,
         scores: &[f32],
+        per_scenario: &[Vec<f32>],
         count: usize,
     ) -> Result<(Vec<u32>, bool), PlacementError> {
         if self.polish {
             let n = input.positions.len();
-            let pool = select(self.rule, scores, input.positions, pool_size(count, n));
+            let size = pool_size(count, n);
+            let pool = match self.scenario_scores == ScenarioScores::Pools && per_scenario.len() > 1
+            {
+                true => {
+                    let mut pool: Vec<u32> = per_scenario
+                        .iter()
+                        .flat_map(|s| select(self.rule, s, input.positions, size))
+                        .collect();
+                    pool.sort_unstable();
+                    pool.dedup();
+                    pool
+                }
+                false => select(self.rule, scores, input.positions, size),
+            };
             let kept = match self.polish_updates {
                 None => polish(input, &pool, count)?,
                 Some(u) => polish_with(input, &pool, count, u)?,
@@ -229,30 +248,31 @@ impl PlacementMethod for Lpnn {
             .iter()
             .map(|p| p.as_vec3().to_array())
             .collect();
-        let mut scores = self
-            .model
-            .score(input.features, &positions)
-            .map_err(|e| PlacementError::Score(Box::new(e)))?;
-        for l in input.scenarios {
-            let more = self
-                .model
-                .score(l.features, &positions)
-                .map_err(|e| PlacementError::Score(Box::new(e)))?;
+        let per_scenario: Vec<Vec<f32>> = input
+            .lightings()
+            .map(|l| {
+                self.model
+                    .score(l.features, &positions)
+                    .map_err(|e| PlacementError::Score(Box::new(e)))
+            })
+            .collect::<Result<_, _>>()?;
+        let mut scores = per_scenario[0].clone();
+        for more in &per_scenario[1..] {
             for (s, m) in scores.iter_mut().zip(more) {
                 *s = match self.scenario_scores {
-                    ScenarioScores::Max => s.max(m),
+                    ScenarioScores::Max | ScenarioScores::Pools => s.max(*m),
                     ScenarioScores::Mean => *s + m,
                 };
             }
         }
-        if self.scenario_scores == ScenarioScores::Mean && !input.scenarios.is_empty() {
-            let k = (1 + input.scenarios.len()) as f32;
+        if self.scenario_scores == ScenarioScores::Mean && per_scenario.len() > 1 {
+            let k = per_scenario.len() as f32;
             scores.iter_mut().for_each(|s| *s /= k);
         }
         let inference_s = t0.elapsed().as_secs_f64();
         let (kept, polished, search) = match target {
             Target::Count(k) => {
-                let (kept, polished) = self.kept(input, &scores, k.clamp(1, n))?;
+                let (kept, polished) = self.kept(input, &scores, &per_scenario, k.clamp(1, n))?;
                 (kept, polished, None)
             }
             Target::MaxError { percent, min } => {
@@ -260,7 +280,7 @@ impl PlacementMethod for Lpnn {
                 // The polished set is kept unless it is worse at the driving EPs than the
                 // unpolished one the search found (the polish minimises the error at the
                 // candidates, not at those EPs), so the target the search met stays met.
-                let (kept, driving, polished) = match self.kept(input, &scores, k)? {
+                let (kept, driving, polished) = match self.kept(input, &scores, &per_scenario, k)? {
                     (p, true) => match driving_cost(input, &p)? {
                         c if c <= plain_cost => (p, c, true),
                         _ => (

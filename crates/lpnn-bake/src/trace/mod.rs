@@ -1,5 +1,6 @@
 //! The traced scene: the radiance integrator ([`radiance::Tracer`]) over the BVH, the
-//! emitters it samples, the sky rays leave to, and a path-traced preview camera.
+//! emitters it samples, the sky rays leave to, the lighting scenarios that relight one
+//! geometry ([`scenario`]), and a path-traced preview camera.
 
 pub mod emitters;
 pub mod preview;
