@@ -725,9 +725,10 @@ fn scenarios_bake_on_one_upload_as_each_lighting_alone() {
             _ => &both.more[0].sh,
         };
         let mut compared = 0;
-        for i in 0..alone.classes.len() {
-            // The day alone has no lamp to keep candidates from; compare where both bake.
-            if alone.classes[i] == CandidateClass::Free && both.classes[i] == CandidateClass::Free {
+        // The day alone has no lamp to keep candidates from; compare where both bake.
+        let free = |c: &CandidateClass| *c == CandidateClass::Free;
+        for (i, (a, b)) in alone.classes.iter().zip(&both.classes).enumerate() {
+            if free(a) && free(b) {
                 assert_eq!(joint[i], alone.sh[i], "{}: candidate {i}", names[k]);
                 compared += 1;
             }

@@ -18,7 +18,10 @@ fn lpnn() -> Box<dyn PlacementMethod> {
     Box::new(lpnn_score::Lpnn::builtin(lpnn_core::select::SelectRule::Spread, 2).unwrap())
 }
 
-fn methods() -> Vec<(&'static str, fn() -> Box<dyn PlacementMethod>)> {
+/// A method, made afresh for each bake.
+type MakeMethod = fn() -> Box<dyn PlacementMethod>;
+
+fn methods() -> Vec<(&'static str, MakeMethod)> {
     vec![("greedy", || Box::new(Greedy)), ("lpnn+polish", lpnn)]
 }
 
