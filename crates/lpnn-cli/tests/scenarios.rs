@@ -203,6 +203,25 @@ fn scenarios_are_baked_stored_measured_and_bad_files_refused_keeping_the_old_out
     assert!(!r.status.success());
     assert!(String::from_utf8_lossy(&r.stderr).contains("missing.json"));
 
+    // Commands of one lighting refuse the option rather than ignore it.
+    for (cmd, out) in [("features", "c.json"), ("preview", "p.png")] {
+        let r = lpnn()
+            .args([cmd, "--scene"])
+            .arg(&scene)
+            .arg("--scenarios")
+            .arg(&file)
+            .arg("--out")
+            .arg(dir.path().join(out))
+            .output()
+            .unwrap();
+        assert!(!r.status.success(), "{cmd}");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(
+            err.contains("--scenarios") && err.contains(cmd),
+            "{cmd}: {err}"
+        );
+    }
+
     // A tiled bake places for one lighting: refused, naming the option.
     let r = lpnn()
         .args(["tiles", "plan", "--tiles", "2,1,1", "--scene"])

@@ -48,6 +48,7 @@ impl FeaturesOptions {
     pub fn run(&self, progress: &Progress) -> Result<FeaturesRun, RunError> {
         let (npy, backend) = (self.npy(), self.backend.backend);
         let files = [self.out.clone(), npy.clone()];
+        self.scene.one_lighting("features")?;
         let source = self.scene.source()?;
         let mut outputs = Outputs::check(&source.files_read(), &files, &[])?;
         let settings = self.lattice.chain(&self.scene)?;

@@ -26,6 +26,10 @@ pub enum OptionError {
     #[error("sky {0:?}: expected 3 finite comma-separated numbers (R,G,B)")]
     Sky(Vec<f64>),
     #[error(
+        "--scenarios: {0} bakes the scene's own lighting; lighting scenarios are for bake, compare and eval"
+    )]
+    ScenariosUnsupported(&'static str),
+    #[error(
         "bounds {0:?}: expected 6 finite comma-separated numbers (minx,miny,minz,maxx,maxy,maxz)"
     )]
     Bounds(Vec<f64>),
@@ -112,6 +116,14 @@ fn parse_seed(s: &str) -> Result<u64, String> {
 }
 
 impl SceneOptions {
+    /// Refuses `--scenarios` for a command (`what`) that bakes one lighting.
+    pub fn one_lighting(&self, what: &'static str) -> Result<(), OptionError> {
+        match self.scenarios {
+            Some(_) => Err(OptionError::ScenariosUnsupported(what)),
+            None => Ok(()),
+        }
+    }
+
     /// The reach asked for (`volume` when none is).
     pub fn reach(&self) -> ReachSpec {
         self.reach.clone().unwrap_or_default()

@@ -31,6 +31,7 @@ impl PreviewJob {
         {
             return Err(RunError::NotPng(self.out.clone()));
         }
+        self.scene.one_lighting("preview")?;
         let source = self.scene.source()?;
         let mut outputs =
             Outputs::check(&source.files_read(), std::slice::from_ref(&self.out), &[])?;
