@@ -20,6 +20,18 @@ pub struct DayNight {
     pub scenarios: Value,
 }
 
+impl DayNight {
+    /// Writes the level (`level.glb`) and its scenarios (`scenarios.json`) into `dir`, and
+    /// returns their paths.
+    pub fn write(&self, dir: &std::path::Path) -> (std::path::PathBuf, std::path::PathBuf) {
+        let (scene, file) = (dir.join("level.glb"), dir.join("scenarios.json"));
+        self.level.gltf.write(&scene).expect("write the level");
+        let json = serde_json::to_vec_pretty(&self.scenarios).expect("JSON");
+        std::fs::write(&file, json).expect("write the scenarios");
+        (scene, file)
+    }
+}
+
 /// Names every light node by its light's type (`sun`, or `lamp_N` in order) and every emissive
 /// material `panel_N`; returns how many of each (suns, lamps, panels).
 pub fn name_lights(g: &mut Gltf) -> (usize, usize, usize) {

@@ -691,10 +691,7 @@ fn scenarios_bake_on_one_upload_as_each_lighting_alone() {
     };
     let dir = tempfile::tempdir().unwrap();
     let dn = lpnn_tests::scenarios::day_night(3);
-    let scene = dir.path().join("level.glb");
-    dn.level.gltf.write(&scene).unwrap();
-    let file = dir.path().join("scenarios.json");
-    std::fs::write(&file, serde_json::to_vec(&dn.scenarios).unwrap()).unwrap();
+    let (scene, file) = dn.write(dir.path());
     let q = Progress::quiet();
     let level = SceneSource {
         sky: SkySource::Constant(dn.level.sky.map(f64::from)),

@@ -194,8 +194,7 @@ fn scenario_order_moves_no_probe_and_blends_give_each_scenario() {
 fn scenario_layouts_round_trip_and_refuse_a_stale_scenario() {
     let dir = tempfile::tempdir().unwrap();
     let dn = day_night(3);
-    let scene = write(dir.path(), "level.glb", &dn.level.gltf);
-    let file = write_json(dir.path(), "dn.json", &dn.scenarios);
+    let (scene, file) = dn.write(dir.path());
     let run = bake(&scene, dn.level.sky, Some(&file), Box::new(Greedy)).unwrap();
     let layout = run.output.layout;
     assert_eq!(Layout::read(&layout.to_json()).unwrap(), layout);
@@ -325,8 +324,7 @@ fn a_maximum_error_bounds_the_worst_scenario() {
     use lpnn_core::progress::Progress;
     let dir = tempfile::tempdir().unwrap();
     let dn = day_night(3);
-    let scene = write(dir.path(), "level.glb", &dn.level.gltf);
-    let file = write_json(dir.path(), "dn.json", &dn.scenarios);
+    let (scene, file) = dn.write(dir.path());
     let q = Progress::quiet();
     let level = SceneSource {
         sky: SkySource::Constant(dn.level.sky.map(f64::from)),

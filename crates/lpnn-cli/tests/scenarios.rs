@@ -35,10 +35,7 @@ fn bake(scene: &Path, scenarios: &Path, out: &Path, extra: &[&str]) -> std::proc
 fn scenarios_are_baked_stored_measured_and_bad_files_refused_keeping_the_old_output() {
     let dir = tempfile::tempdir().unwrap();
     let dn = lpnn_tests::scenarios::day_night(3);
-    let scene = dir.path().join("level.glb");
-    dn.level.gltf.write(&scene).unwrap();
-    let file = dir.path().join("scenarios.json");
-    std::fs::write(&file, serde_json::to_vec(&dn.scenarios).unwrap()).unwrap();
+    let (scene, file) = dn.write(dir.path());
     let (json, glb, gltf) = (
         dir.path().join("layout.json"),
         dir.path().join("layout.glb"),
