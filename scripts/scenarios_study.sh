@@ -5,7 +5,8 @@
 # jointly (each fold of the scenarios' costs and scores) and for each scenario alone, and
 # measures every layout in both scenarios at the same evaluation points. Then the time rows
 # again on their own (`--time-only`), so that no placement runs beside them. Puts the tables
-# between the `scenarios` and `scenario-times` markers of docs/scenarios.md.
+# between the `scenarios` and `scenario-times` markers of docs/scenarios.md, and lpnn's rows
+# between the `scenario-summary` markers of the README.
 #
 #   bash scripts/scenarios_study.sh      (SCENARIOS_TSV=FILE: the tables of an earlier run's output)
 set -euo pipefail
@@ -28,4 +29,5 @@ fi
 python3 scripts/scenarios_tables.py "$work/study.tsv" "$secs" "$(nproc)" "$work"
 python3 scripts/splice.py scenarios "$work/scenarios.md" docs/scenarios.md
 python3 scripts/splice.py scenario-times "$work/times.md" docs/scenarios.md
+python3 scripts/splice.py scenario-summary "$work/summary.md" README.md
 cat "$work/scenarios.md" "$work/times.md"

@@ -41,6 +41,15 @@ lines = [
     "| case | R_t | method | probes | A | B | A: joint / alone | B: joint / alone | vs alone A, B | worse scenario: joint / the other's | lower by |",
     "| --- | ---: | --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: |",
 ]
+summary = [
+    "Measured by `scripts/scenarios_study.sh` (lpnn+polish, the default; greedy and every fold in",
+    "[`docs/scenarios.md`](docs/scenarios.md)): display error %, one layout placed for both",
+    "scenarios (*joint*) against the same method's layout placed for each scenario alone, at the",
+    "same count and the same 1024 evaluation points.",
+    "",
+    "| case | R_t | probes | A / B | A: joint / alone | B: joint / alone | worse scenario: joint / placed for the other |",
+    "| --- | ---: | ---: | --- | ---: | ---: | ---: |",
+]
 goal_rows = 0
 met_alone = 0
 met_other = 0
@@ -74,6 +83,11 @@ for r in place:
     goal_rows += 1
     met_alone += ra <= 1.05 and rb <= 1.05
     met_other += lower >= 0.10
+    if m == "lpnn+polish":
+        summary.append(
+            f"| {case} | {rt} | {r['probes']} | {a} / {b} | {ja:.2f} / {aa:.2f} ({ra:.2f}x) | {jb:.2f} / {bb:.2f} ({rb:.2f}x) | "
+            f"{worse}: {joint_w:.2f} / {other:.2f} ({100 * lower:.0f}% lower) |"
+        )
     lines.append(
         f"| {case} | {rt} | {m} | {r['probes']} | {a} | {b} | {ja:.2f} / {aa:.2f} | {jb:.2f} / {bb:.2f} | "
         f"{ra:.3f}x, {rb:.3f}x | {worse}: {joint_w:.2f} / {other:.2f} | {100 * lower:.0f}% |"
@@ -97,19 +111,21 @@ for r in place:
         f"{max(da, db):.2f} | {f(r['rmse_a']):.3f}, {f(r['rmse_b']):.3f} | {f(r['noise_a']):.2f}, {f(r['noise_b']):.2f} | {r['seconds']} |"
     )
 open(f"{out}/scenarios.md", "w").write("\n".join(lines) + "\n")
+open(f"{out}/summary.md", "w").write("\n".join(summary) + "\n")
 
 t = [
-    "The bake of both scenarios against the bake of the first alone, the faster of two runs each",
-    "(classification, radiance, features, both sets of evaluation points; one process, nothing",
-    "beside it). *own bakes*: what a scenario adds by itself, its radiance and its two reference",
-    "bakes, timed in the single bake. Goal: both at most 1.10x of one plus its own bakes.",
+    "The bake of both scenarios against each alone, the faster of two runs each (classification,",
+    "radiance, features, both sets of evaluation points; one process, nothing beside it).",
+    "*shared*: a bake alone less its scenario's own bakes (its radiance and its two reference",
+    "bakes), the least over the scenarios; *bound*: shared once plus every scenario's own bakes.",
+    "Goal: both at most 1.10x the bound.",
     "",
-    "| case | triangles | free candidates | one scenario s | two scenarios s | own bakes s | two / (one + own) |",
-    "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    "| case | triangles | free candidates | A alone s | B alone s | shared s | bound s | both s | both / bound |",
+    "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
 ]
 for r in times:
     t.append(
-        f"| {r['case']} | {int(r['triangles']):,} | {int(r['free']):,} | {f(r['display_a']):.2f} | {f(r['display_b']):.2f} | "
-        f"{f(r['rmse_a']):.2f} | {f(r['rmse_b']):.3f}x |"
+        f"| {r['case']} | {int(r['triangles']):,} | {int(r['free']):,} | {f(r['display_a']):.2f} | {f(r['noise_a']):.2f} | "
+        f"{f(r['noise_b']):.2f} | {f(r['rmse_a']):.2f} | {f(r['display_b']):.2f} | {f(r['rmse_b']):.3f}x |"
     )
 open(f"{out}/times.md", "w").write("\n".join(t) + "\n")

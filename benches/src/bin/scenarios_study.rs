@@ -168,29 +168,32 @@ fn main() {
         let methods: Vec<&dyn PlacementMethod> = vec![&lpnn_pools, &greedy];
         let needs = needs_of(&methods, JobTarget::Rt(0.5));
         let records = level.scenario_records();
-        // The first scenario alone, then both: what the second costs. Twice each, in turn,
-        // the faster of each kept (the machine's other load varies).
-        let (mut one_s, mut both_s, mut per_scenario) = (f64::INFINITY, f64::INFINITY, 0.0);
+        // Each scenario alone, then both, in turn, twice; the faster of each run kept (the
+        // machine's other load varies). A scenario's own bakes are its radiance and its two
+        // EP reference bakes (placing the EPs is shared), timed in its bake alone.
+        let n = refs.len();
+        let (mut alone_s, mut own_s, mut both_s) =
+            (vec![f64::INFINITY; n], vec![0.0; n], f64::INFINITY);
         let mut kept = None;
-        for _ in 0..2 {
-            let t = Instant::now();
-            let one = prepare_lit(
-                &refs[..1],
-                &records[..1],
-                &CpuBackend,
-                &job,
-                needs,
-                &progress,
-            )
-            .unwrap();
-            let s = t.elapsed().as_secs_f64();
-            if s < one_s {
-                one_s = s;
-                // Per scenario: its radiance and its two EP reference bakes (placing the EPs
-                // is shared), from the single bake.
-                per_scenario = one.set.timings.radiance_s + one.eval_points_s - one.eps_place_s;
+        let rounds = if time_only { 2 } else { 1 };
+        for _ in 0..rounds {
+            for k in 0..n {
+                let t = Instant::now();
+                let one = prepare_lit(
+                    &refs[k..k + 1],
+                    &records[k..k + 1],
+                    &CpuBackend,
+                    &job,
+                    needs,
+                    &progress,
+                )
+                .unwrap();
+                let s = t.elapsed().as_secs_f64();
+                if s < alone_s[k] {
+                    alone_s[k] = s;
+                    own_s[k] = one.set.timings.radiance_s + one.eval_points_s - one.eps_place_s;
+                }
             }
-            drop(one);
             let t = Instant::now();
             let both = prepare_lit(&refs, &records, &CpuBackend, &job, needs, &progress).unwrap();
             both_s = both_s.min(t.elapsed().as_secs_f64());
@@ -199,13 +202,21 @@ fn main() {
         let mut p = kept.unwrap();
         let tri = level.scene.positions.len();
         let free = p.positions.len();
-        // Columns reused: display_a/b the seconds of one and of both scenarios, rmse_a the
-        // seconds a scenario's own bakes take, rmse_b both against one plus those.
+        // What the scenarios share (the rest of a bake alone, the least of them), plus each
+        // scenario's own bakes: what both should cost.
+        let shared = (0..n)
+            .map(|k| alone_s[k] - own_s[k])
+            .fold(f64::INFINITY, f64::min);
+        let bound = shared + own_s.iter().sum::<f64>();
+        // Columns reused: display_a/b the seconds of the first scenario alone and of both,
+        // rmse_a the bound (shared stages once, each scenario's own bakes), rmse_b both
+        // against it, noise_a/b the second scenario alone and the shared stages.
         println!(
-            "time\t{}\t{tri}\t{free}\t\t\t\t\t{one_s:.3}\t{both_s:.3}\t{:.3}\t{:.3}\t\t\t{:.3}",
+            "time\t{}\t{tri}\t{free}\t\t\t\t\t{:.3}\t{both_s:.3}\t{bound:.3}\t{:.3}\t{:.3}\t{shared:.3}\t{:.3}",
             case.name,
-            per_scenario,
-            both_s / (one_s + per_scenario),
+            alone_s[0],
+            both_s / bound,
+            alone_s[1],
             bake_s(&p),
         );
         let noise: Vec<f64> = (0..2)
