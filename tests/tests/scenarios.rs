@@ -200,6 +200,10 @@ fn scenario_layouts_round_trip_and_refuse_a_stale_scenario() {
     assert_eq!(Layout::read(&layout.to_json()).unwrap(), layout);
     assert_eq!(Layout::read(&layout.to_glb()).unwrap(), layout);
     layout.check_tetrahedra().unwrap();
+    assert_eq!(
+        layout.provenance.scenario_cost,
+        Some(lpnn_core::placement::ScenarioCost::Mean)
+    );
     // Settings are recorded as the file gave them.
     assert_eq!(layout.scenarios[0].settings["lights"], json!(["sun"]));
 

@@ -714,6 +714,7 @@ pub fn place(
             unreachable_candidates: set.counts.unreachable,
         }),
         leak_weight: (p.leak_weight > 0.0).then_some(p.leak_weight),
+        scenario_cost: (!p.more.is_empty()).then_some(p.scenario_cost),
         samples: p.chain.radiance.samples,
         bounces: p.chain.radiance.bounces,
         timings: StageTimes {

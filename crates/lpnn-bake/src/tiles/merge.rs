@@ -216,6 +216,7 @@ fn provenance(
             unreachable_candidates: counts.unreachable,
         }),
         leak_weight: (o.leak_weight > 0.0).then_some(o.leak_weight),
+        scenario_cost: None,
         samples: o.lattice.samples,
         bounces: o.scene.bounces.unwrap_or(2),
         timings: t,

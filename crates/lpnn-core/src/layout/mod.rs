@@ -120,6 +120,10 @@ pub struct Provenance {
     /// asked for (`--leak-weight`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub leak_weight: Option<f64>,
+    /// Under lighting scenarios, how greedy and the polish folded their costs
+    /// (`--scenario-cost`); absent for one lighting.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenario_cost: Option<crate::placement::ScenarioCost>,
     pub samples: u32,
     pub bounces: u32,
     pub timings: StageTimes,
