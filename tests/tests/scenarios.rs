@@ -304,6 +304,12 @@ fn bad_scenarios_are_refused_before_any_work_naming_the_file_and_the_part() {
         &["line 1", "ligths"],
     );
     refused("empty.json", r#"{"scenarios": []}"#, &["empty"]);
+    let many: Vec<serde_json::Value> = (0..65).map(|i| json!({"name": format!("s{i}")})).collect();
+    refused(
+        "many.json",
+        &json!({ "scenarios": many }).to_string(),
+        &["65 scenarios: at most 64"],
+    );
     refused("notjson.json", "scenarios = []", &["line 1", "JSON"]);
     refused(
         "sun.json",

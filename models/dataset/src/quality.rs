@@ -204,7 +204,7 @@ fn prepare_measured(tracer: &Tracer, job: &BakeJob, ref_samples: u32) -> Result<
         ..job.eval
     };
     p.eval = Some(lattice_eval_points(
-        tracer,
+        &[tracer],
         &CpuBackend,
         &p.set,
         &p.chain,

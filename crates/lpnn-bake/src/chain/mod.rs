@@ -301,8 +301,6 @@ pub struct CandidateSet {
     /// features for the same candidates; `sh` and `features` above are the first's. Empty for
     /// a bake of one lighting.
     pub more: Vec<Relit>,
-    /// Seconds of each scenario's radiance bake (their sum is `timings.radiance_s`).
-    pub scenario_radiance_s: Vec<f64>,
     pub counts: ClassCounts,
     pub timings: Timings,
 }
@@ -538,10 +536,8 @@ pub fn bake_scenarios(
     // Each probe's random stream is named by its index in the whole lattice (the same in
     // every scenario: their noise is alike, and two equal scenarios bake equal bits).
     let ids: Vec<u64> = baked_ids.iter().map(|i| whole_index(*i) as u64).collect();
-    let mut scenario_radiance_s = Vec::with_capacity(tracers.len());
     let mut lit_sh: Vec<Vec<Sh9Rgb>> = Vec::with_capacity(tracers.len());
     for (k, tr) in tracers.iter().enumerate() {
-        let ts = Instant::now();
         let baked = bake_batched(
             backend,
             tr,
@@ -578,7 +574,6 @@ pub fn bake_scenarios(
             });
         }
         lit_sh.push(sh);
-        scenario_radiance_s.push(ts.elapsed().as_secs_f64());
     }
     // A suspected pocket that no light reaches is enclosed; a lit one is free. In a scene where
     // nothing is lit at all, every candidate stays free (and the scene is refused unless
@@ -674,7 +669,6 @@ pub fn bake_scenarios(
         sh: first.sh,
         features: first.features,
         more: lit,
-        scenario_radiance_s,
         timings: Timings {
             classify_s,
             radiance_s,

@@ -461,12 +461,8 @@ pub fn prepare_lit<'a>(
     // Greedy is driven by EPs of its own; the error is measured at an independent set, so that
     // a method is never scored on the points it optimised.
     let t = Instant::now();
-    let bake_eps = |seed: u64| {
-        let first = set.world_position(0);
-        let last = set.world_position(set.classes.len() - 1);
-        let faces = cell_faces(first, last, set.lattice.spacing);
-        lit_box_eval_points(tracers, backend, faces, &chain, &job.eval, seed, progress)
-    };
+    let bake_eps =
+        |seed: u64| lattice_eval_points(tracers, backend, &set, &chain, &job.eval, seed, progress);
     let eval = if job.evaluate {
         Some(bake_eps(job.seed)?)
     } else {
@@ -515,10 +511,11 @@ pub fn prepare_lit<'a>(
 }
 
 /// EPs with `settings` (their seed `seed`, the chain's bounces and reach) in the box of `set`'s
-/// lattice (half a spacing past its outer candidates), baked: what [`prepare`] measures and drives
-/// methods with, public so that a study can measure at references of its own sample count.
+/// lattice (half a spacing past its outer candidates), baked under each of `tracers`' lightings:
+/// what [`prepare`] measures and drives methods with, public so that a study can measure at
+/// references of its own sample count.
 pub fn lattice_eval_points(
-    tracer: &Tracer,
+    tracers: &[&Tracer],
     backend: &dyn BakeBackend,
     set: &crate::chain::CandidateSet,
     chain: &ChainSettings,
@@ -531,7 +528,7 @@ pub fn lattice_eval_points(
         set.world_position(set.classes.len() - 1),
     );
     let faces = cell_faces(first, last, set.lattice.spacing);
-    box_eval_points(tracer, backend, faces, chain, settings, seed, progress)
+    lit_box_eval_points(tracers, backend, faces, chain, settings, seed, progress)
 }
 
 /// The world box of a lattice's cell faces: half a spacing past its `first` and `last`

@@ -215,11 +215,6 @@ impl Scenarios {
         Ok(s)
     }
 
-    /// The scenarios' names, in file order.
-    pub fn names(&self) -> Vec<String> {
-        self.specs.iter().map(|s| s.name.clone()).collect()
-    }
-
     fn err(&self, index: usize, message: String) -> ScenarioError {
         ScenarioError::Scenario {
             path: self.path.clone(),
