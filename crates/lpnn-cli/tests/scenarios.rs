@@ -233,3 +233,70 @@ fn scenarios_are_baked_stored_measured_and_bad_files_refused_keeping_the_old_out
     assert!(String::from_utf8_lossy(&r.stderr).contains("--scenarios"));
     assert!(!dir.path().join("plan.json").exists());
 }
+
+/// A scenario's environment map is found beside its scenarios file, recorded with its path
+/// made absolute, and `eval` bakes it again from the layout alone.
+#[test]
+fn a_scenario_sky_map_is_read_beside_the_file_and_recorded_for_eval() {
+    let dir = tempfile::tempdir().unwrap();
+    let dn = lpnn_tests::scenarios::day_night(3);
+    let (scene, _) = dn.write(dir.path());
+    let lighting = dir.path().join("lighting");
+    std::fs::create_dir(&lighting).unwrap();
+    exr::prelude::write_rgb_file(lighting.join("overcast.exr"), 8, 4, |_, y| {
+        let v = if y < 2 { 2.0f32 } else { 0.2 };
+        (v, v, 1.1 * v)
+    })
+    .unwrap();
+    let file = lighting.join("scenarios.json");
+    std::fs::write(
+        &file,
+        r#"{"scenarios": [{"name": "overcast", "env": "overcast.exr", "lights": []},
+                          {"name": "night", "exclude": ["sun"], "sky": [0, 0, 0]}]}"#,
+    )
+    .unwrap();
+    let out = dir.path().join("layout.json");
+    assert_ok(&bake(&scene, &file, &out, &[]));
+    let l = read_json(&out);
+    let env = l["scenarios"][0]["settings"]["env"].as_str().unwrap();
+    assert!(
+        Path::new(env).is_absolute() && env.ends_with("overcast.exr"),
+        "{env}"
+    );
+    let r = lpnn()
+        .current_dir(&lighting)
+        .args([
+            "eval",
+            "--json",
+            "--eps",
+            "32",
+            "--ref-samples",
+            "32",
+            "--scene",
+        ])
+        .arg(&scene)
+        .arg("--layout")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_ok(&r);
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let names: Vec<&str> = v["scenarios"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["overcast", "night"]);
+    let overcast = &v["scenarios"][0]["report"]["layout"];
+    assert!(overcast["display_percent"].as_f64().unwrap() > 0.0);
+    // A map that is not there is named with the scenario.
+    std::fs::remove_file(lighting.join("overcast.exr")).unwrap();
+    let r = bake(&scene, &file, &out, &[]);
+    assert!(!r.status.success());
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("scenarios[0] \"overcast\"") && err.contains("overcast.exr"),
+        "{err}"
+    );
+}
