@@ -708,6 +708,9 @@ fn scenarios_bake_on_one_upload_as_each_lighting_alone() {
         ..ChainSettings::default()
     };
     cs.radiance.samples = 32;
+    // The backend tells lightings apart by the tracers' hash of them.
+    assert_ne!(tracers[0].lighting(), tracers[1].lighting());
+    assert_eq!(level.tracers()[1].lighting(), tracers[1].lighting());
     let gpu = GpuBackend::new(dev, &tracers[0]).unwrap();
     let both = bake_scenarios(&refs, &names, &gpu, &cs, &q).unwrap();
     // Back to the day after the night: the lighting is uploaded again, and bakes the same.

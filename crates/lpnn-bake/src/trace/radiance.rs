@@ -57,17 +57,28 @@ pub struct Tracer<'a> {
     pub bvh: &'a SceneBvh,
     pub sky: &'a Sky,
     emitters: Emitters,
+    /// A hash of what lights the scene (materials, lights, sky, the emitters sampled), made
+    /// once: a backend that holds a lighting uploaded tells by it whether a tracer's is the
+    /// same (lighting scenarios relight one geometry) without comparing the arrays each bake.
+    lighting: u64,
 }
 
 impl<'a> Tracer<'a> {
     /// A tracer that samples the scene's emissive triangles directly.
     pub fn new(scene: &'a Scene, bvh: &'a SceneBvh, sky: &'a Sky) -> Tracer<'a> {
+        let emitters = Emitters::new(scene);
         Tracer {
+            lighting: lighting_hash(scene, sky, &emitters),
             scene,
             bvh,
             sky,
-            emitters: Emitters::new(scene),
+            emitters,
         }
+    }
+
+    /// See the field: equal for tracers that light the scene alike.
+    pub fn lighting(&self) -> u64 {
+        self.lighting
     }
 
     /// The emitters it samples (empty when it does not).
@@ -79,8 +90,41 @@ impl<'a> Tracer<'a> {
     /// need every path to carry the same value, as in the white furnace).
     pub fn without_emitter_sampling(mut self) -> Self {
         self.emitters = Emitters::default();
+        self.lighting = lighting_hash(self.scene, self.sky, &self.emitters);
         self
     }
+}
+
+/// [`Tracer::lighting`]: the materials, lights and sky as their bits, and the emitter table.
+fn lighting_hash(scene: &Scene, sky: &Sky, emitters: &Emitters) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    let bits = |h: &mut std::collections::hash_map::DefaultHasher, v: &[f32]| {
+        v.iter().for_each(|x| x.to_bits().hash(h))
+    };
+    // Debug text covers every field (textures by index); materials and lights are few.
+    format!("{:?}{:?}", scene.materials, scene.lights).hash(&mut h);
+    match sky {
+        Sky::None => 0u8.hash(&mut h),
+        Sky::Constant(c) => {
+            1u8.hash(&mut h);
+            bits(&mut h, &c.to_array());
+        }
+        Sky::Equirect {
+            width,
+            height,
+            texels,
+        } => {
+            2u8.hash(&mut h);
+            (width, height).hash(&mut h);
+            texels.iter().for_each(|t| bits(&mut h, &t.to_array()));
+        }
+    }
+    let (tris, cdf, pdf) = emitters.table();
+    tris.hash(&mut h);
+    cdf.iter().for_each(|c| c.to_bits().hash(&mut h));
+    bits(&mut h, pdf);
+    h.finish()
 }
 
 /// The random rotation of probe `index`'s direction set. The GPU backend takes the same

@@ -418,6 +418,8 @@ struct Uploaded {
 /// A lighting's buffers on the device, and the arrays they hold (a bake whose tracer lights
 /// the scene otherwise, another scenario, uploads its own in their place).
 struct UploadedLight {
+    /// [`Tracer::lighting`] of the tracer it was made from.
+    id: u64,
     arrays: LightArrays,
     materials: wgpu::Buffer,
     lights: wgpu::Buffer,
@@ -427,8 +429,9 @@ struct UploadedLight {
 }
 
 impl UploadedLight {
-    fn new(d: &GpuDevice, a: LightArrays) -> Result<UploadedLight, GpuError> {
+    fn new(d: &GpuDevice, id: u64, a: LightArrays) -> Result<UploadedLight, GpuError> {
         Ok(UploadedLight {
+            id,
             materials: d.storage("materials", &a.materials)?,
             lights: d.storage("lights", &a.lights)?,
             emitters: d.storage("emitters", &a.emitters)?,
@@ -480,7 +483,7 @@ impl GpuBackend {
             },
             triangles: a.tris.len(),
         };
-        let light = UploadedLight::new(d, a.lighting)?;
+        let light = UploadedLight::new(d, tracer.lighting(), a.lighting)?;
         device.check()?;
         Ok(GpuBackend {
             device,
@@ -489,13 +492,15 @@ impl GpuBackend {
         })
     }
 
-    /// The buffers of the lighting `tracer` traces: those uploaded last when it is the same,
-    /// else its own, uploaded now (a scenario's lights, emission and sky; the geometry stays).
+    /// The buffers of the lighting `tracer` traces: those uploaded last when it is the same
+    /// ([`Tracer::lighting`]), else its own, uploaded now (a scenario's lights, emission and
+    /// sky; the geometry stays).
     fn lighting(&self, tracer: &Tracer) -> Result<std::sync::Arc<UploadedLight>, GpuError> {
-        let arrays = LightArrays::new(tracer);
         let mut held = self.light.lock().unwrap_or_else(|p| p.into_inner());
-        if held.arrays != arrays {
-            *held = std::sync::Arc::new(UploadedLight::new(&self.device, arrays)?);
+        if held.id != tracer.lighting() {
+            let arrays = LightArrays::new(tracer);
+            *held =
+                std::sync::Arc::new(UploadedLight::new(&self.device, tracer.lighting(), arrays)?);
         }
         Ok(held.clone())
     }
