@@ -113,19 +113,21 @@ pub struct EpLighting {
 }
 
 impl EvalPoints {
+    /// Scenario `k`'s reference and re-bake (0 the first).
+    pub fn bakes(&self, k: usize) -> (&[Sh9Rgb], &[Sh9Rgb]) {
+        match k {
+            0 => (&self.reference, &self.rebake),
+            _ => (&self.more[k - 1].reference, &self.more[k - 1].rebake),
+        }
+    }
+
     /// The EPs under scenario `k` (0 the first): themselves, with that scenario's bakes.
     pub fn scenario(&self, k: usize) -> EvalPoints {
-        let (reference, rebake) = match k {
-            0 => (self.reference.clone(), self.rebake.clone()),
-            _ => (
-                self.more[k - 1].reference.clone(),
-                self.more[k - 1].rebake.clone(),
-            ),
-        };
+        let (reference, rebake) = self.bakes(k);
         EvalPoints {
             positions: self.positions.clone(),
-            reference,
-            rebake,
+            reference: reference.to_vec(),
+            rebake: rebake.to_vec(),
             more: Vec::new(),
             place_s: self.place_s,
         }
@@ -244,10 +246,32 @@ pub fn measure(
     sh: &[Sh9Rgb],
     eps: &EvalPoints,
 ) -> (Report, Vec<f64>) {
-    let at = tetra.interpolate(sh, &eps.positions);
+    let (mut reports, hidden) = measure_lit(tracer, tetra, positions, &[sh], eps);
+    (reports.remove(0), hidden)
+}
+
+/// [`measure`] under each lighting the EPs are baked for: `sh[k]` the probes' SH under
+/// scenario `k`, against its reference and noise floor. The leaks are geometry's, traced once
+/// and the same in every report.
+pub fn measure_lit(
+    tracer: &Tracer,
+    tetra: &Tetrahedralization,
+    positions: &[DVec3],
+    sh: &[&[Sh9Rgb]],
+    eps: &EvalPoints,
+) -> (Vec<Report>, Vec<f64>) {
     let hidden = hidden_shares(tracer, tetra, positions, &eps.positions);
-    let report = Report::new(metrics(&at, &eps.reference), eps.noise_floor());
-    (report.with_leaks(Leaks::of(&hidden)), hidden)
+    let leaks = Leaks::of(&hidden);
+    let reports = sh
+        .iter()
+        .enumerate()
+        .map(|(k, sh)| {
+            let at = tetra.interpolate(sh, &eps.positions);
+            let (reference, rebake) = eps.bakes(k);
+            Report::new(metrics(&at, reference), metrics(rebake, reference)).with_leaks(leaks)
+        })
+        .collect();
+    (reports, hidden)
 }
 
 /// For each EP of `at`, the part of its interpolation weight on probes whose segment to it

@@ -284,21 +284,26 @@ pub struct Prepared<'a> {
 }
 
 impl<'a> Prepared<'a> {
+    /// The free candidates' SH under scenario `k` (0 the first).
+    pub fn lighting_sh(&self, k: usize) -> &[lpnn_core::sh::Sh9Rgb] {
+        match k {
+            0 => &self.sh,
+            _ => &self.more[k - 1].sh,
+        }
+    }
+
     /// The same candidates and EPs under scenario `k` alone (0 the first), as if baked for it
     /// only: what a layout placed for one scenario is placed from.
     pub fn alone(&self, k: usize) -> Prepared<'a> {
-        let (sh, features) = match k {
-            0 => (self.sh.clone(), self.features.clone()),
-            _ => (
-                self.more[k - 1].sh.clone(),
-                self.more[k - 1].features.clone(),
-            ),
+        let features = match k {
+            0 => self.features.clone(),
+            _ => self.more[k - 1].features.clone(),
         };
         Prepared {
             set: self.set.clone(),
             free: self.free.clone(),
             positions: self.positions.clone(),
-            sh,
+            sh: self.lighting_sh(k).to_vec(),
             coords: self.coords.clone(),
             features,
             eval: self.eval.as_ref().map(|e| e.scenario(k)),
@@ -318,6 +323,16 @@ impl<'a> Prepared<'a> {
         }
     }
 
+    /// Each scenario's SH at the free candidates `kept` (indices into them), in order.
+    fn kept_sh(&self, kept: &[u32]) -> Vec<Vec<lpnn_core::sh::Sh9Rgb>> {
+        (0..=self.more.len())
+            .map(|k| {
+                let sh = self.lighting_sh(k);
+                kept.iter().map(|i| sh[*i as usize]).collect()
+            })
+            .collect()
+    }
+
     /// The reports, one per scenario in order, of the free candidates `kept` (indices into
     /// them) as probes at the measuring EPs, each scenario's SH at them; empty without EPs.
     pub fn measure_in_scenarios(
@@ -331,29 +346,11 @@ impl<'a> Prepared<'a> {
         };
         let pos: Vec<DVec3> = kept.iter().map(|i| self.positions[*i as usize]).collect();
         let tetra = Tetrahedralization::new(&pos, seed)?;
-        let mut out = Vec::new();
-        for k in 0..e.scenarios() {
-            let sh: Vec<_> = match k {
-                0 => kept.iter().map(|i| self.sh[*i as usize]).collect(),
-                _ => kept
-                    .iter()
-                    .map(|i| self.more[k - 1].sh[*i as usize])
-                    .collect(),
-            };
-            let lit = e.scenario(k);
-            let r = match k {
-                0 => crate::job::eval_points::measure(tracer, &tetra, &pos, &sh, &lit).0,
-                _ => {
-                    let at = tetra.interpolate(&sh, &lit.positions);
-                    let mut r = Report::new(metrics(&at, &lit.reference), lit.noise_floor());
-                    r.leaks = out.first().and_then(|f: &Report| f.leaks);
-                    r
-                }
-            };
-            check_report(&r)?;
-            out.push(r);
-        }
-        Ok(out)
+        let sh = self.kept_sh(kept);
+        let refs: Vec<&[lpnn_core::sh::Sh9Rgb]> = sh.iter().map(Vec::as_slice).collect();
+        let (reports, _) = crate::job::eval_points::measure_lit(tracer, &tetra, &pos, &refs, e);
+        reports.iter().try_for_each(check_report)?;
+        Ok(reports)
     }
 }
 
@@ -655,42 +652,24 @@ pub fn place(
         .iter()
         .map(|i| p.positions[*i as usize])
         .collect();
-    let kept_sh: Vec<_> = placement.kept.iter().map(|i| p.sh[*i as usize]).collect();
+    // Each scenario's SH at the kept probes (the first's alone for one lighting).
+    let all_sh = p.kept_sh(&placement.kept);
     let tetra = Tetrahedralization::new(&kept_pos, seed)?;
     let tetrahedralize_s = tt.elapsed().as_secs_f64();
-    let (report, hidden) = match &p.eval {
+    let (reports, hidden) = match &p.eval {
         Some(e) => {
-            let (r, h) = crate::job::eval_points::measure(tracer, &tetra, &kept_pos, &kept_sh, e);
-            (Some(r), h)
+            let refs: Vec<&[lpnn_core::sh::Sh9Rgb]> = all_sh.iter().map(Vec::as_slice).collect();
+            crate::job::eval_points::measure_lit(tracer, &tetra, &kept_pos, &refs, e)
         }
-        None => (None, Vec::new()),
+        None => (Vec::new(), Vec::new()),
     };
-    if let Some(r) = &report {
-        check_report(r)?;
-    }
-    // Each further scenario's SH at the kept probes and its report (the leaks are geometry's:
-    // the same EPs read the same probes in every scenario).
-    let more_sh: Vec<Vec<lpnn_core::sh::Sh9Rgb>> = p
-        .more
-        .iter()
-        .map(|l| placement.kept.iter().map(|i| l.sh[*i as usize]).collect())
-        .collect();
-    let mut scenario_reports: Vec<Report> = Vec::new();
-    if let (Some(e), Some(first)) = (&p.eval, &report)
-        && !p.more.is_empty()
-    {
-        scenario_reports.push(*first);
-        for (k, sh) in more_sh.iter().enumerate() {
-            let at = tetra.interpolate(sh, &e.positions);
-            let lit = e.scenario(k + 1);
-            let mut r = Report::new(metrics(&at, &lit.reference), lit.noise_floor());
-            r.leaks = first.leaks;
-            check_report(&r)?;
-            scenario_reports.push(r);
-        }
-    }
+    reports.iter().try_for_each(check_report)?;
     // With several scenarios the headline report is the worst scenario's (by the job's cost).
-    let report = worst_report(&scenario_reports, cost).or(report);
+    let report = worst_report(&reports, cost);
+    let scenario_reports = match p.more.is_empty() {
+        true => Vec::new(),
+        false => reports,
+    };
     let provenance = Provenance {
         scene: p.scene.clone(),
         method: method_name.to_string(),
@@ -734,8 +713,6 @@ pub fn place(
         backend: Some(p.backend.clone()),
         skipped: p.skipped.clone(),
     };
-    let mut all_sh = vec![kept_sh];
-    all_sh.extend(more_sh);
     let layout = Layout::new(&kept_pos, &all_sh[0], &placement.scores, &tetra, provenance)
         .with_scenarios(
             p.scenarios
@@ -912,54 +889,52 @@ impl std::fmt::Display for ProbeEvaluation {
 
 /// The metric table `lpnn eval` prints for one report.
 fn report_table(f: &mut std::fmt::Formatter<'_>, report: &Report) -> std::fmt::Result {
-    {
-        let (l, n) = (&report.layout, &report.noise_floor);
-        writeln!(f, "{:<28}{:>12}{:>14}", "metric", "layout", "noise floor")?;
-        for (name, x, y) in [
-            (
-                "display error % (headline)",
-                l.display_percent,
-                n.display_percent,
-            ),
-            (
-                "VVP21 cost (chrominance) %",
-                l.vvp21_percent,
-                n.vvp21_percent,
-            ),
-            (
-                "VVP21 cost (luminance) %",
-                l.vvp21_luminance_percent,
-                n.vvp21_luminance_percent,
-            ),
-            (
-                "VVP21 cost (RGB) %",
-                l.vvp21_rgb_percent,
-                n.vvp21_rgb_percent,
-            ),
-            ("relative RMSE", l.relative_rmse, n.relative_rmse),
-            ("per-EP cost p95 %", l.p95_percent, n.p95_percent),
-            ("per-EP cost max %", l.max_percent, n.max_percent),
-        ] {
-            writeln!(f, "{name:<28}{x:>12.4}{y:>14.4}")?;
-        }
-        if let Some(k) = &report.leaks {
-            // The noise floor has no probes to hide: the layout's column only.
-            for (name, x) in [
-                ("hidden weight mean %", k.mean_share),
-                ("hidden weight p95 %", k.p95_share),
-                ("EPs over half hidden %", k.above_half),
-            ] {
-                writeln!(f, "{name:<28}{:>12.4}", 100.0 * x)?;
-            }
-        }
-        if report.below_noise_floor {
-            writeln!(
-                f,
-                "the layout's error is below the noise floor: it cannot be told from Monte Carlo noise"
-            )?;
-        }
-        Ok(())
+    let (l, n) = (&report.layout, &report.noise_floor);
+    writeln!(f, "{:<28}{:>12}{:>14}", "metric", "layout", "noise floor")?;
+    for (name, x, y) in [
+        (
+            "display error % (headline)",
+            l.display_percent,
+            n.display_percent,
+        ),
+        (
+            "VVP21 cost (chrominance) %",
+            l.vvp21_percent,
+            n.vvp21_percent,
+        ),
+        (
+            "VVP21 cost (luminance) %",
+            l.vvp21_luminance_percent,
+            n.vvp21_luminance_percent,
+        ),
+        (
+            "VVP21 cost (RGB) %",
+            l.vvp21_rgb_percent,
+            n.vvp21_rgb_percent,
+        ),
+        ("relative RMSE", l.relative_rmse, n.relative_rmse),
+        ("per-EP cost p95 %", l.p95_percent, n.p95_percent),
+        ("per-EP cost max %", l.max_percent, n.max_percent),
+    ] {
+        writeln!(f, "{name:<28}{x:>12.4}{y:>14.4}")?;
     }
+    if let Some(k) = &report.leaks {
+        // The noise floor has no probes to hide: the layout's column only.
+        for (name, x) in [
+            ("hidden weight mean %", k.mean_share),
+            ("hidden weight p95 %", k.p95_share),
+            ("EPs over half hidden %", k.above_half),
+        ] {
+            writeln!(f, "{name:<28}{:>12.4}", 100.0 * x)?;
+        }
+    }
+    if report.below_noise_floor {
+        writeln!(
+            f,
+            "the layout's error is below the noise floor: it cannot be told from Monte Carlo noise"
+        )?;
+    }
+    Ok(())
 }
 
 impl ProbeEvaluation {
@@ -1018,10 +993,9 @@ pub fn evaluate_probes_lit(
         return Err(JobError::NoEvalPoints);
     }
     for (k, tr) in tracers.iter().enumerate() {
-        let lit = eps.scenario(k);
+        let (reference, _) = eps.bakes(k);
         if !settings.allow_unlit
-            && lit
-                .reference
+            && reference
                 .iter()
                 .all(|s| s.coeffs.iter().flatten().all(|c| *c == 0.0))
         {
@@ -1034,29 +1008,24 @@ pub fn evaluate_probes_lit(
             });
         }
     }
-    let mut report = crate::job::eval_points::evaluate(
-        tracer,
-        &probes.positions,
-        &probes.sh,
-        &eps,
-        settings.seed,
-    )?;
-    check_report(&report)?;
-    let mut scenarios = Vec::new();
-    if !names.is_empty() {
-        let tetra = Tetrahedralization::new(&probes.positions, settings.seed)?;
-        for (k, name) in names.iter().enumerate() {
-            let lit = eps.scenario(k);
-            let sh = &probes.scenarios[k].2;
-            let at = tetra.interpolate(sh, &lit.positions);
-            let mut r = Report::new(metrics(&at, &lit.reference), lit.noise_floor());
-            r.leaks = report.leaks;
-            check_report(&r)?;
-            scenarios.push((name.clone(), r));
-        }
-        let all: Vec<Report> = scenarios.iter().map(|(_, r)| *r).collect();
-        report = worst_report(&all, CostMode::Display).unwrap_or(report);
-    }
+    // The probes' own SH, or each scenario's (the first's are the probes' own).
+    let sh: Vec<&[lpnn_core::sh::Sh9Rgb]> = match names.is_empty() {
+        true => vec![&probes.sh],
+        false => probes
+            .scenarios
+            .iter()
+            .map(|(_, _, sh)| sh.as_slice())
+            .collect(),
+    };
+    let tetra = Tetrahedralization::new(&probes.positions, settings.seed)?;
+    let (reports, _) =
+        crate::job::eval_points::measure_lit(tracer, &tetra, &probes.positions, &sh, &eps);
+    reports.iter().try_for_each(check_report)?;
+    let report = worst_report(&reports, CostMode::Display).ok_or(JobError::NoEvalPoints)?;
+    let scenarios = match names.is_empty() {
+        true => Vec::new(),
+        false => names.iter().cloned().zip(reports).collect(),
+    };
     Ok(ProbeEvaluation {
         eps,
         report,
