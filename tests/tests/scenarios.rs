@@ -317,6 +317,11 @@ fn bad_scenarios_are_refused_before_any_work_naming_the_file_and_the_part() {
         &["sun: direction"],
     );
     refused(
+        "negativesky.json",
+        r#"{"scenarios": [{"name": "x", "sky": [1, -1, 1]}]}"#,
+        &["scenarios[0] \"x\"", "sky (1, -1, 1)", "negative"],
+    );
+    refused(
         "bothskies.json",
         r#"{"scenarios": [{"name": "x", "sky": [1, 1, 1], "env": "sky.exr"}]}"#,
         &["both sky and env"],

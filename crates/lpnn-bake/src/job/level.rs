@@ -6,11 +6,10 @@
 use crate::backend::open::{Choice, OpenError, Opened, open, scene_bvh};
 use crate::bvh::SceneBvh;
 use crate::chain::{ChainError, check_lit};
+use crate::scene::Scene;
 use crate::scene::import::error::ImportError;
 use crate::scene::import::{ImportOptions, files_read, load_with};
-use crate::scene::{MAX_RADIANCE, Scene};
 use crate::trace::sky::{Sky, SkyError};
-use glam::Vec3;
 use lpnn_core::progress::Progress;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -159,30 +158,12 @@ impl SceneSource {
     }
 
     /// The sky, checked: a constant one finite, not negative, and at most
-    /// [`MAX_RADIANCE`] (radiance is summed and squared in f32).
+    /// [`crate::scene::MAX_RADIANCE`] ([`Sky::constant`]).
     pub fn load_sky(&self) -> Result<Sky, LevelError> {
         match &self.sky {
             SkySource::None => Ok(Sky::None),
             SkySource::Constant(rgb) => {
-                let why = if rgb.iter().any(|x| !x.is_finite()) {
-                    Some("radiance must be finite")
-                } else if rgb.iter().any(|x| *x < 0.0) {
-                    Some("radiance cannot be negative")
-                } else if rgb.iter().any(|x| *x > MAX_RADIANCE as f64) {
-                    Some(
-                        "radiance above 1e15 overflows the bake's f32 sums; scale the scene's light units down",
-                    )
-                } else {
-                    None
-                };
-                match why {
-                    Some(why) => Err(LevelError::SkyRadiance { rgb: *rgb, why }),
-                    None => Ok(Sky::Constant(Vec3::new(
-                        rgb[0] as f32,
-                        rgb[1] as f32,
-                        rgb[2] as f32,
-                    ))),
-                }
+                Sky::constant(*rgb).map_err(|why| LevelError::SkyRadiance { rgb: *rgb, why })
             }
             SkySource::Env(p) => Ok(Sky::from_exr(p)?),
         }
@@ -265,6 +246,7 @@ fn warn_scale(scene: &Scene, path: &Path, progress: &Progress) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use glam::Vec3;
 
     #[test]
     fn a_constant_sky_is_checked() {

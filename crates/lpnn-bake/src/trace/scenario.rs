@@ -304,12 +304,7 @@ impl Scenarios {
                 .as_ref()
                 .is_none_or(|v| v.iter().any(|p| matches(p, name)))
                 && !spec.exclude.iter().any(|p| matches(p, name));
-            let k: f64 = spec
-                .scale
-                .iter()
-                .filter(|(p, _)| matches(p, name))
-                .map(|(_, x)| *x)
-                .product();
+            let k = factor_of(&spec.scale, name);
             let intensity = l.intensity.as_dvec3() * k;
             if intensity.max_element() > MAX_RADIANCE as f64 {
                 return Err(err(format!(
@@ -326,12 +321,7 @@ impl Scenarios {
             }
         }
         for (m, name) in lit.materials.iter_mut().zip(&materials) {
-            let k: f64 = spec
-                .emissive
-                .iter()
-                .filter(|(p, _)| matches(p, name))
-                .map(|(_, x)| *x)
-                .product();
+            let k = factor_of(&spec.emissive, name);
             let e = m.emissive.as_dvec3() * k;
             if e.max_element() > MAX_RADIANCE as f64 {
                 return Err(err(format!(
@@ -378,20 +368,10 @@ impl Scenarios {
             (Some(_), Some(_)) => {
                 return Err(err("gives both sky and env: one sky per scenario".into()));
             }
-            (Some(rgb), None) => {
-                if let Some(x) = rgb
-                    .iter()
-                    .find(|x| !(x.is_finite() && **x >= 0.0 && **x <= MAX_RADIANCE as f64))
-                {
-                    return Err(err(format!(
-                        "sky: {x} must be finite, at least 0 and at most {MAX_RADIANCE:e}"
-                    )));
-                }
-                Sky::Constant(Vec3::new(rgb[0] as f32, rgb[1] as f32, rgb[2] as f32))
-            }
+            (Some(rgb), None) => Sky::constant(*rgb)
+                .map_err(|why| err(format!("sky ({}, {}, {}): {why}", rgb[0], rgb[1], rgb[2])))?,
             (None, Some(env)) => {
-                let at = self.path.parent().unwrap_or(Path::new(".")).join(env);
-                Sky::from_exr(&at).map_err(|source| ScenarioError::Sky {
+                Sky::from_exr(&self.beside(env)).map_err(|source| ScenarioError::Sky {
                     path: self.path.clone(),
                     index: i,
                     name: spec.name.clone(),
@@ -410,7 +390,7 @@ impl Scenarios {
         // again by `lpnn eval` from wherever it runs).
         let mut spec = spec.clone();
         if let Some(env) = &spec.env {
-            let at = self.path.parent().unwrap_or(Path::new(".")).join(env);
+            let at = self.beside(env);
             spec.env = Some(std::path::absolute(&at).unwrap_or(at));
         }
         Ok(Lit {
@@ -423,15 +403,28 @@ impl Scenarios {
     /// Every file the scenarios read besides the scene (their environment maps), for the
     /// checks that no output overwrites an input.
     pub fn files_read(&self) -> Vec<PathBuf> {
-        let dir = self.path.parent().unwrap_or(Path::new("."));
         let mut v = vec![self.path.clone()];
         v.extend(
             self.specs
                 .iter()
-                .filter_map(|s| s.env.as_ref().map(|e| dir.join(e))),
+                .filter_map(|s| s.env.as_ref().map(|e| self.beside(e))),
         );
         v
     }
+
+    /// A path the file gives, relative to the file's folder (absolute ones stay).
+    fn beside(&self, p: &Path) -> PathBuf {
+        self.path.parent().unwrap_or(Path::new(".")).join(p)
+    }
+}
+
+/// The factor of every pattern of `factors` that matches `name`, multiplied (1 when none does).
+fn factor_of(factors: &BTreeMap<String, f64>, name: &str) -> f64 {
+    factors
+        .iter()
+        .filter(|(p, _)| matches(p, name))
+        .map(|(_, x)| *x)
+        .product()
 }
 
 fn unit(kind: LightKind) -> &'static str {

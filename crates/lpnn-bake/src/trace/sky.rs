@@ -36,6 +36,29 @@ pub struct SkyError {
 pub const MAX_SKY_PIXELS: usize = 1 << 27;
 
 impl Sky {
+    /// A constant sky of linear RGB radiance `rgb`, or why it cannot be one: not finite,
+    /// negative, or above [`crate::scene::MAX_RADIANCE`] (radiance is summed and squared in
+    /// f32). Given in f64, so that a value beyond f32's range is refused as too bright rather
+    /// than read as infinite.
+    pub fn constant(rgb: [f64; 3]) -> Result<Sky, &'static str> {
+        if rgb.iter().any(|x| !x.is_finite()) {
+            return Err("radiance must be finite");
+        }
+        if rgb.iter().any(|x| *x < 0.0) {
+            return Err("radiance cannot be negative");
+        }
+        if rgb.iter().any(|x| *x > crate::scene::MAX_RADIANCE as f64) {
+            return Err(
+                "radiance above 1e15 overflows the bake's f32 sums; scale the scene's light units down",
+            );
+        }
+        Ok(Sky::Constant(Vec3::new(
+            rgb[0] as f32,
+            rgb[1] as f32,
+            rgb[2] as f32,
+        )))
+    }
+
     /// Reads an equirectangular OpenEXR file (its first RGB(A) layer): a regular file of at
     /// most [`MAX_SKY_PIXELS`] pixels, each finite, non-negative and at most
     /// [`crate::scene::MAX_RADIANCE`].

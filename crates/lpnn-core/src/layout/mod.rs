@@ -432,14 +432,12 @@ impl Layout {
                         s.sh.len()
                     )));
                 }
-                if let Some(k) =
-                    s.sh.chunks_exact(27)
-                        .position(|c| check_probe(&[0.0; 3], c).is_some())
+                let bad = s.sh.chunks_exact(27).enumerate();
+                if let Some((k, why)) = bad
+                    .filter_map(|(k, c)| check_probe(&[0.0; 3], c).map(|why| (k, why)))
+                    .next()
                 {
-                    return Err(part(format!(
-                        "sh of probe {k}: {}",
-                        check_probe(&[0.0; 3], &s.sh[27 * k..27 * k + 27]).unwrap_or_default()
-                    )));
+                    return Err(part(format!("sh of probe {k}: {why}")));
                 }
             }
         }

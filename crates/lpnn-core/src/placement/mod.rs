@@ -90,15 +90,6 @@ pub enum ScenarioCost {
     Worst,
 }
 
-impl std::fmt::Display for ScenarioCost {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            ScenarioCost::Mean => "mean",
-            ScenarioCost::Worst => "worst",
-        })
-    }
-}
-
 impl std::str::FromStr for ScenarioCost {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
