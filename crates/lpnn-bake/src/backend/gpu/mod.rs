@@ -420,7 +420,8 @@ struct Uploaded {
 struct UploadedLight {
     /// [`Tracer::lighting`] of the tracer it was made from.
     id: u64,
-    arrays: LightArrays,
+    /// The kernel's parameters that say what the buffers hold (counts, sky kind and size).
+    params: RadianceParams,
     materials: wgpu::Buffer,
     lights: wgpu::Buffer,
     emitters: wgpu::Buffer,
@@ -429,29 +430,30 @@ struct UploadedLight {
 }
 
 impl UploadedLight {
-    fn new(d: &GpuDevice, id: u64, a: LightArrays) -> Result<UploadedLight, GpuError> {
+    /// Uploads `a` (of the tracer whose [`Tracer::lighting`] is `id`); `base` is the scene's
+    /// parameters, which it completes.
+    fn new(
+        d: &GpuDevice,
+        id: u64,
+        a: &LightArrays,
+        base: RadianceParams,
+    ) -> Result<UploadedLight, GpuError> {
         Ok(UploadedLight {
             id,
+            params: RadianceParams {
+                lights: a.lights.len() as u32,
+                emitters: a.emitters.len() as u32,
+                sky_kind: a.sky_kind,
+                sky_constant: a.sky_constant,
+                sky_size: a.sky_size,
+                ..base
+            },
             materials: d.storage("materials", &a.materials)?,
             lights: d.storage("lights", &a.lights)?,
             emitters: d.storage("emitters", &a.emitters)?,
             area_pdf: d.storage("emitter densities", &a.area_pdf)?,
             sky: d.storage("sky", &a.sky)?,
-            arrays: a,
         })
-    }
-
-    /// The parameters that say what the buffers hold.
-    fn params(&self, base: RadianceParams) -> RadianceParams {
-        let a = &self.arrays;
-        RadianceParams {
-            lights: a.lights.len() as u32,
-            emitters: a.emitters.len() as u32,
-            sky_kind: a.sky_kind,
-            sky_constant: a.sky_constant,
-            sky_size: a.sky_size,
-            ..base
-        }
     }
 }
 
@@ -483,7 +485,7 @@ impl GpuBackend {
             },
             triangles: a.tris.len(),
         };
-        let light = UploadedLight::new(d, tracer.lighting(), a.lighting)?;
+        let light = UploadedLight::new(d, tracer.lighting(), &a.lighting, scene.base)?;
         device.check()?;
         Ok(GpuBackend {
             device,
@@ -499,8 +501,9 @@ impl GpuBackend {
         let mut held = self.light.lock().unwrap_or_else(|p| p.into_inner());
         if held.id != tracer.lighting() {
             let arrays = LightArrays::new(tracer);
-            *held =
-                std::sync::Arc::new(UploadedLight::new(&self.device, tracer.lighting(), arrays)?);
+            let light =
+                UploadedLight::new(&self.device, tracer.lighting(), &arrays, self.scene.base)?;
+            *held = std::sync::Arc::new(light);
         }
         Ok(held.clone())
     }
@@ -608,7 +611,7 @@ impl GpuBackend {
                 samples: n as u32,
                 bounces: settings.bounces,
                 seed: [settings.seed as u32, (settings.seed >> 32) as u32],
-                ..light.params(self.scene.base)
+                ..light.params
             };
             let params = d
                 .device

@@ -121,7 +121,7 @@ pub struct SceneArrays {
 /// What a lighting scenario changes: materials (their emission), lights, the emitter table and
 /// the sky. The geometry's arrays stay uploaded while these are replaced
 /// ([`crate::trace::scenario`]).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct LightArrays {
     pub materials: Vec<GpuMaterial>,
     pub lights: Vec<GpuLight>,
