@@ -68,3 +68,21 @@ pub fn level_scene(
     };
     (load(&level.gltf), sky)
 }
+
+/// A day/night level (`lpnn_tests::scenarios::day_night`) written into `dir` and loaded with
+/// its two scenarios and its sky, its BVH built for `backend`.
+pub fn day_night_level(
+    dn: &lpnn_tests::scenarios::DayNight,
+    dir: &Path,
+    backend: lpnn_bake::backend::open::Choice,
+) -> lpnn_bake::job::level::Level {
+    use lpnn_bake::job::level::{SceneSource, SkySource};
+    let (scene, file) = dn.write(dir);
+    SceneSource {
+        sky: SkySource::Constant(dn.level.sky.map(f64::from)),
+        scenarios: Some(file),
+        ..SceneSource::new(&scene)
+    }
+    .load(backend, &lpnn_core::progress::Progress::quiet())
+    .unwrap()
+}

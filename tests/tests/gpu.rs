@@ -683,23 +683,18 @@ fn a_window_on_the_gpu_bakes_as_the_whole_lattice_on_the_gpu() {
 fn scenarios_bake_on_one_upload_as_each_lighting_alone() {
     use lpnn_bake::backend::open::Choice;
     use lpnn_bake::chain::bake_scenarios;
-    use lpnn_bake::job::level::{SceneSource, SkySource};
     use lpnn_core::candidates::CandidateClass;
     let test = "scenarios_bake_on_one_upload_as_each_lighting_alone";
     let Some(dev) = device(test) else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
-    let dn = lpnn_tests::scenarios::day_night(3);
-    let (scene, file) = dn.write(dir.path());
     let q = Progress::quiet();
-    let level = SceneSource {
-        sky: SkySource::Constant(dn.level.sky.map(f64::from)),
-        scenarios: Some(file),
-        ..SceneSource::new(&scene)
-    }
-    .load(Choice::Gpu, &q)
-    .unwrap();
+    let level = common::day_night_level(
+        &lpnn_tests::scenarios::day_night(3),
+        dir.path(),
+        Choice::Gpu,
+    );
     let tracers = level.tracers();
     let refs: Vec<&Tracer> = tracers.iter().collect();
     let names = vec!["day".to_string(), "night".to_string()];

@@ -338,16 +338,12 @@ fn a_maximum_error_bounds_the_worst_scenario() {
     use lpnn_core::eval::{CostMode, EpCost};
     use lpnn_core::progress::Progress;
     let dir = tempfile::tempdir().unwrap();
-    let dn = day_night(3);
-    let (scene, file) = dn.write(dir.path());
     let q = Progress::quiet();
-    let level = SceneSource {
-        sky: SkySource::Constant(dn.level.sky.map(f64::from)),
-        scenarios: Some(file),
-        ..SceneSource::new(&scene)
-    }
-    .load(lpnn_bake::backend::open::Choice::Cpu, &q)
-    .unwrap();
+    let level = common::day_night_level(
+        &day_night(3),
+        dir.path(),
+        lpnn_bake::backend::open::Choice::Cpu,
+    );
     let tracers = level.tracers();
     let refs: Vec<&lpnn_bake::trace::Tracer> = tracers.iter().collect();
     let mut job = BakeJob::default().with_probe_samples(64);

@@ -31,6 +31,29 @@ fn bake(scene: &Path, scenarios: &Path, out: &Path, extra: &[&str]) -> std::proc
         .unwrap()
 }
 
+/// `lpnn eval --json` of `layout` in `scene` with `extra` options, run in folder `cwd`.
+fn eval_json(scene: &Path, layout: &Path, extra: &[&str], cwd: &Path) -> serde_json::Value {
+    let r = lpnn()
+        .current_dir(cwd)
+        .args([
+            "eval",
+            "--json",
+            "--eps",
+            "32",
+            "--ref-samples",
+            "32",
+            "--scene",
+        ])
+        .arg(scene)
+        .arg("--layout")
+        .arg(layout)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert_ok(&r);
+    serde_json::from_slice(&r.stdout).unwrap()
+}
+
 #[test]
 fn scenarios_are_baked_stored_measured_and_bad_files_refused_keeping_the_old_output() {
     let dir = tempfile::tempdir().unwrap();
@@ -78,26 +101,14 @@ fn scenarios_are_baked_stored_measured_and_bad_files_refused_keeping_the_old_out
     validate_gltf(&[glb.clone(), gltf.clone()]);
 
     // eval bakes every scenario the layout recorded; all three forms read the same.
+    let sky = dn.level.sky.map(|x| x.to_string()).join(",");
     let eval = |layout: &Path, extra: &[&str]| {
-        let r = lpnn()
-            .args([
-                "eval",
-                "--json",
-                "--eps",
-                "32",
-                "--ref-samples",
-                "32",
-                "--scene",
-            ])
-            .arg(&scene)
-            .args(["--sky", &dn.level.sky.map(|x| x.to_string()).join(",")])
-            .arg("--layout")
-            .arg(layout)
-            .args(extra)
-            .output()
-            .unwrap();
-        assert_ok(&r);
-        let mut v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+        let mut v = eval_json(
+            &scene,
+            layout,
+            &[&["--sky", &sky], extra].concat(),
+            dir.path(),
+        );
         v["seconds"] = serde_json::Value::Null;
         v["layout"] = serde_json::Value::Null;
         v
@@ -263,24 +274,7 @@ fn a_scenario_sky_map_is_read_beside_the_file_and_recorded_for_eval() {
         Path::new(env).is_absolute() && env.ends_with("overcast.exr"),
         "{env}"
     );
-    let r = lpnn()
-        .current_dir(&lighting)
-        .args([
-            "eval",
-            "--json",
-            "--eps",
-            "32",
-            "--ref-samples",
-            "32",
-            "--scene",
-        ])
-        .arg(&scene)
-        .arg("--layout")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert_ok(&r);
-    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let v = eval_json(&scene, &out, &[], &lighting);
     let names: Vec<&str> = v["scenarios"]
         .as_array()
         .unwrap()
