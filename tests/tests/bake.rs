@@ -461,6 +461,7 @@ fn traversal_finds_the_brute_force_hit_exactly() {
 /// through the same kernel. Walls lying on box faces (corridors), a large atrium, a real scene.
 #[test]
 fn two_different_trees_give_the_same_hits() {
+    use lpnn_bake::bvh::float8::WideTree;
     use lpnn_bake::bvh::traverse::{Kernel, PreparedTriangle, TraversalRay, Tree, stack_len};
     use lpnn_core::ray::Ray;
     for scene in [
@@ -483,9 +484,9 @@ fn two_different_trees_give_the_same_hits() {
                 PreparedTriangle::new(t.v0, t.v1, t.v2, i)
             })
             .collect();
+        let wide = WideTree::new(&ploc, &prepared);
         let other = Tree {
-            bvh: &ploc,
-            triangles: &prepared,
+            tree: &wide,
             kernel: Kernel::Auto,
             interleave: false,
         };
@@ -502,7 +503,7 @@ fn two_different_trees_give_the_same_hits() {
             let ray = TraversalRay::new(o.into(), dir.into(), bvh.reach());
             let theirs = other
                 .closest(&ray, r.t_max, &mut stack)
-                .map(|h| (h.t, prepared[h.triangle as usize].original, h.u, h.v));
+                .map(|h| (h.t, h.triangle, h.u, h.v));
             let ours = bvh
                 .closest_hit(o, dir, r.t_max)
                 .map(|h| (h.t, h.triangle, h.u, h.v));

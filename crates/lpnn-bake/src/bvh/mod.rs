@@ -15,6 +15,7 @@
 //! their origins by [`SceneBvh::epsilon`] along the surface normal to avoid self-hits.
 
 use crate::scene::Scene;
+use float8::WideTree;
 use glam::{Vec3, Vec3A};
 use lpnn_core::ray::{Hit, Ray, RayQuery};
 use obvhs::aabb::Aabb;
@@ -23,12 +24,14 @@ use obvhs::triangle::Triangle;
 use traverse::{Kernel, LANES, PreparedTriangle, TraversalRay, Tree, TriangleHit};
 
 pub mod binned_sah;
+pub mod float8;
 pub mod traverse;
 
 /// A built BVH over a scene's triangles.
 pub struct SceneBvh {
+    /// The compressed tree the float one is flattened from (the GPU's wide-tree kernel reads it).
     bvh: CwBvh,
-    tris: Vec<PreparedTriangle>,
+    wide: WideTree,
     stack_len: usize,
     kernel: Kernel,
     interleave: bool,
@@ -105,11 +108,12 @@ impl SceneBvh {
             })
             .collect();
         let extent = (scene.bounds_max - scene.bounds_min).max_element();
+        let wide = WideTree::new(&bvh, &tris);
         SceneBvh {
             stack_len: traverse::stack_len(&bvh),
-            interleave: traverse::interleaves(&bvh, tris.len()),
+            interleave: traverse::interleaves(&wide),
             bvh,
-            tris,
+            wide,
             kernel: Kernel::Auto,
             epsilon: 1e-5 * extent.max(1.0),
             reach: reach(scene),
@@ -136,8 +140,7 @@ impl SceneBvh {
 
     fn tree(&self) -> Tree<'_> {
         Tree {
-            bvh: &self.bvh,
-            triangles: &self.tris,
+            tree: &self.wide,
             kernel: self.kernel,
             interleave: self.interleave,
         }
@@ -163,11 +166,11 @@ impl SceneBvh {
 
     /// The hit in the scene's terms.
     fn scene_hit(&self, hit: TriangleHit, dir: Vec3) -> Hit {
-        let tri = &self.tris[hit.triangle as usize];
+        let tri = self.wide.leaves.of_hit(&hit);
         let normal = tri.e1.cross(tri.e2).normalize_or_zero();
         Hit {
             t: hit.t,
-            triangle: tri.original,
+            triangle: hit.triangle,
             u: hit.u,
             v: hit.v,
             normal,
@@ -177,8 +180,8 @@ impl SceneBvh {
 
     /// The wide tree and its triangles in leaf order (for the GPU's wide-tree measurement).
     #[cfg_attr(not(feature = "gpu"), allow(dead_code))]
-    pub(crate) fn wide_tree(&self) -> (&CwBvh, &[PreparedTriangle]) {
-        (&self.bvh, &self.tris)
+    pub(crate) fn wide_tree(&self) -> (&CwBvh, Vec<PreparedTriangle>) {
+        (&self.bvh, self.wide.triangles())
     }
 
     /// What [`TraversalRay::new`] takes for this tree: the largest coordinate magnitude of

@@ -29,12 +29,9 @@
 //! about 4% of a bake's radiance stage; without it the atrium's rays found, now and then, a
 //! slightly farther triangle than the nearest (`docs/rays.md`).
 
+use super::float8::{LEAF, LeafTriangles, Node8, WideTree};
 use glam::{Vec3, Vec3A};
 use obvhs::cwbvh::CwBvh;
-use obvhs::cwbvh::node::CwBvhNode;
-
-/// Stack references with this bit are leaves: `(first triangle << 2) | count`.
-const LEAF: u32 = 1 << 31;
 
 /// The most triangles a tree can index: leaves pack the first triangle into 29 bits.
 pub use crate::scene::MAX_TRIANGLES;
@@ -62,6 +59,7 @@ impl PreparedTriangle {
     }
 
     /// `(t, u, v)` of the crossing with `t > 0`, edges included; `u`, `v` weigh vertices 1, 2.
+    /// The tree's leaves run the same test four lanes wide ([`LeafTriangles::intersect`]).
     #[inline(always)]
     fn intersect(&self, o: Vec3A, d: Vec3A) -> Option<(f32, f32, f32)> {
         let (v0, e1, e2) = (
@@ -93,12 +91,14 @@ pub fn brute_force(
         let Some((t, u, v)) = tri.intersect(ray.origin, ray.dir) else {
             continue;
         };
-        if best.beaten_by(t, tri.original, triangles) {
+        if best.beaten_by(t, tri.original) {
             best = TriangleHit {
                 t,
-                triangle: k as u32,
+                triangle: tri.original,
                 u,
                 v,
+                leaf: 0,
+                lane: k as u32,
             };
         }
     }
@@ -112,11 +112,15 @@ pub struct TraversalRay {
     dir: Vec3A,
     /// Reciprocal direction, large but finite along axis-parallel directions.
     inv_dir: Vec3A,
-    /// Per axis, how much every plane's distance along the ray is widened by: taken from near
-    /// planes, added to far ones (see [`TraversalRay::new`]).
-    pad: Vec3A,
-    /// Per axis: the near planes are the children's maxima (the direction is negative).
-    negative: [bool; 3],
+    /// Per axis, the term a near plane's distance adds to `plane * inv_dir`: `-origin *
+    /// inv_dir`, less the pad (see [`TraversalRay::new`]).
+    near_offset: Vec3A,
+    /// The same for far planes, plus the pad.
+    far_offset: Vec3A,
+    /// Per axis, the row of [`Node8::planes`] that holds the near planes (the maxima when the
+    /// direction is negative), and the far ones.
+    near_row: [u8; 3],
+    far_row: [u8; 3],
 }
 
 impl TraversalRay {
@@ -124,12 +128,12 @@ impl TraversalRay {
     /// origin of coordinates (per axis).
     ///
     /// Every box is widened so that no box the ray touches is skipped. A plane's distance is
-    /// two rounded terms summed, `q * (2^e / d) + (p - o) / d`, so near the ray's origin it
-    /// can be off by far more than its own size (about `2^-23 (reach + |o|) / |d|` per axis);
-    /// and the triangle test's `t` is rounded too, so a triangle lying on its box's face
-    /// (walls, floors) could be pruned when another hit at the same `t` was found first. The
-    /// pad, `2^-16 (reach + |o|) / |d|` per axis, covers both: no plane of the tree is farther
-    /// than `(reach + |o|) / |d|` along that axis, so it is at least `2^-16` of any distance.
+    /// rounded (`plane * (1 / d) - o / d`, each term rounded, or one multiply-add), off by up
+    /// to about `2^-22 (reach + |o|) / |d|` per axis; and the triangle test's `t` is rounded
+    /// too, so a triangle lying on its box's face (walls, floors) could be pruned when another
+    /// hit at the same `t` was found first. The pad, `2^-16 (reach + |o|) / |d|` per axis,
+    /// covers both: no plane of the tree is farther than `(reach + |o|) / |d|` along that axis,
+    /// so it is at least `2^-16` of any distance.
     pub fn new(origin: Vec3A, dir: Vec3A, reach: f32) -> TraversalRay {
         let inv = |x: f32| {
             if x.abs() <= f32::EPSILON {
@@ -140,24 +144,35 @@ impl TraversalRay {
         };
         let inv_dir = Vec3A::new(inv(dir.x), inv(dir.y), inv(dir.z));
         let scale = (reach + origin.abs().max_element()) * (1.0 / 65536.0);
+        let pad = inv_dir.abs() * scale;
+        let start = -origin * inv_dir;
+        // From the reciprocal, so that -0.0 counts as negative in both.
+        let neg = |x: f32| (x < 0.0) as u8;
+        let near_row = [neg(inv_dir.x), 2 + neg(inv_dir.y), 4 + neg(inv_dir.z)];
         TraversalRay {
             origin,
             dir,
             inv_dir,
-            pad: inv_dir.abs() * scale,
-            // From the reciprocal, so that -0.0 counts as negative in both.
-            negative: [inv_dir.x < 0.0, inv_dir.y < 0.0, inv_dir.z < 0.0],
+            near_offset: start - pad,
+            far_offset: start + pad,
+            near_row,
+            far_row: near_row.map(|r| r ^ 1),
         }
     }
 }
 
-/// The closest hit of a traversal, in the BVH's triangle order.
+/// The closest hit of a traversal.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TriangleHit {
     pub t: f32,
+    /// The triangle's index in the scene.
     pub triangle: u32,
     pub u: f32,
     pub v: f32,
+    /// Where the tree holds it: its leaf's reference and its lane there ([`brute_force`]: 0
+    /// and the index in the slice it was given).
+    pub leaf: u32,
+    pub lane: u32,
 }
 
 impl TriangleHit {
@@ -168,6 +183,8 @@ impl TriangleHit {
             triangle: u32::MAX,
             u: 0.0,
             v: 0.0,
+            leaf: 0,
+            lane: 0,
         }
     }
 
@@ -177,60 +194,40 @@ impl TriangleHit {
     }
 
     /// Whether a crossing at `t` of the triangle with scene index `original` is the closer
-    /// hit (`self`'s triangle indexes `triangles`). Within the limit, a first hit may lie on
-    /// it; a tie (an edge shared by two triangles) goes to the lower scene index, so the hit
-    /// is the same whatever tree holds the triangles.
+    /// hit. Within the limit, a first hit may lie on it; a tie (an edge shared by two
+    /// triangles) goes to the lower scene index, so the hit is the same whatever tree holds
+    /// the triangles.
     #[inline(always)]
-    fn beaten_by(&self, t: f32, original: u32, triangles: &[PreparedTriangle]) -> bool {
-        t < self.t
-            || (t == self.t
-                && (self.triangle == u32::MAX
-                    || original < triangles[self.triangle as usize].original))
+    fn beaten_by(&self, t: f32, original: u32) -> bool {
+        t < self.t || (t == self.t && (self.triangle == u32::MAX || original < self.triangle))
     }
-}
-
-/// A node's child planes for this ray, near and far per axis, and how they turn into
-/// distances: `q * scale + offset`.
-#[inline(always)]
-fn planes<'a>(node: &'a CwBvhNode, ray: &TraversalRay) -> ([&'a [u8; 8]; 6], Vec3A, Vec3A) {
-    let pick = |neg: bool, lo: &'a [u8; 8], hi: &'a [u8; 8]| if neg { (hi, lo) } else { (lo, hi) };
-    let (nx, fx) = pick(ray.negative[0], &node.child_min_x, &node.child_max_x);
-    let (ny, fy) = pick(ray.negative[1], &node.child_min_y, &node.child_max_y);
-    let (nz, fz) = pick(ray.negative[2], &node.child_min_z, &node.child_max_z);
-    // Child plane = p + q * 2^e; its distance = q * (2^e / d) + (p - o) / d.
-    let extent = Vec3A::new(
-        f32::from_bits((node.e[0] as u32) << 23),
-        f32::from_bits((node.e[1] as u32) << 23),
-        f32::from_bits((node.e[2] as u32) << 23),
-    );
-    let scale = extent * ray.inv_dir;
-    let offset = (Vec3A::from(node.p) - ray.origin) * ray.inv_dir;
-    ([nx, ny, nz, fx, fy, fz], scale, offset)
 }
 
 /// Tests the eight children of a node, widened by the ray's pad: a bit per hit child slot, and
 /// the entry distances.
 trait NodeTest {
-    fn hits(node: &CwBvhNode, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]) -> u32;
+    fn hits(node: &Node8, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]) -> u32;
 }
 
 struct Portable;
 
 impl NodeTest for Portable {
     #[inline(always)]
-    fn hits(node: &CwBvhNode, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]) -> u32 {
-        let ([nx, ny, nz, fx, fy, fz], s, o) = planes(node, ray);
-        let (lo, hi) = (o - ray.pad, o + ray.pad);
+    fn hits(node: &Node8, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]) -> u32 {
+        let p = &node.planes;
+        let [nx, ny, nz] = ray.near_row.map(|r| &p[r as usize]);
+        let [fx, fy, fz] = ray.far_row.map(|r| &p[r as usize]);
+        let (s, lo, hi) = (ray.inv_dir, ray.near_offset, ray.far_offset);
         let mut mask = 0;
         for i in 0..8 {
-            let tn = (nx[i] as f32 * s.x + lo.x)
-                .max(ny[i] as f32 * s.y + lo.y)
-                .max((nz[i] as f32 * s.z + lo.z).max(0.0));
-            let tf = (fx[i] as f32 * s.x + hi.x)
-                .min(fy[i] as f32 * s.y + hi.y)
-                .min((fz[i] as f32 * s.z + hi.z).min(t_max));
+            let tn = (nx[i] * s.x + lo.x)
+                .max(ny[i] * s.y + lo.y)
+                .max((nz[i] * s.z + lo.z).max(0.0));
+            let tf = (fx[i] * s.x + hi.x)
+                .min(fy[i] * s.y + hi.y)
+                .min((fz[i] * s.z + hi.z).min(t_max));
             t_near[i] = tn;
-            mask |= ((tn <= tf && node.child_meta[i] != 0) as u32) << i;
+            mask |= ((tn <= tf) as u32) << i;
         }
         mask
     }
@@ -242,7 +239,7 @@ struct Avx2;
 #[cfg(target_arch = "x86_64")]
 impl NodeTest for Avx2 {
     #[inline(always)]
-    fn hits(node: &CwBvhNode, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]) -> u32 {
+    fn hits(node: &Node8, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]) -> u32 {
         // SAFETY: this kernel is only instantiated inside `#[target_feature(enable =
         // "avx2,fma")]` entry points, which are only called after both are detected.
         unsafe { avx2_hits(node, ray, t_max, t_near) }
@@ -252,21 +249,19 @@ impl NodeTest for Avx2 {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-fn avx2_hits(node: &CwBvhNode, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]) -> u32 {
+fn avx2_hits(node: &Node8, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]) -> u32 {
     use std::arch::x86_64::*;
-    let ([nx, ny, nz, fx, fy, fz], s, o) = planes(node, ray);
-    // The pad goes into the offsets: the same number of broadcasts, one add more per axis.
-    let (lo, hi) = (o - ray.pad, o + ray.pad);
-    // SAFETY: every load reads 8 bytes from an `[u8; 8]`; the store writes 8 floats to `[f32; 8]`.
+    let p = &node.planes;
+    let (s, lo, hi) = (ray.inv_dir, ray.near_offset, ray.far_offset);
+    // SAFETY: every load reads a 32-byte-aligned `[f32; 8]` row (nodes are 64-byte aligned);
+    // the store writes 8 floats to `[f32; 8]`.
     unsafe {
-        let q = |b: &[u8; 8]| {
-            _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(
-                b.as_ptr() as *const __m128i
-            )))
+        let t = |row: u8, s: f32, o: f32| {
+            let plane = _mm256_load_ps(p.get_unchecked(row as usize).as_ptr());
+            _mm256_fmadd_ps(plane, _mm256_set1_ps(s), _mm256_set1_ps(o))
         };
-        let t = |b: &[u8; 8], s: f32, o: f32| {
-            _mm256_fmadd_ps(q(b), _mm256_set1_ps(s), _mm256_set1_ps(o))
-        };
+        let [nx, ny, nz] = ray.near_row;
+        let [fx, fy, fz] = ray.far_row;
         let tn = _mm256_max_ps(
             _mm256_max_ps(t(nx, s.x, lo.x), t(ny, s.y, lo.y)),
             _mm256_max_ps(t(nz, s.z, lo.z), _mm256_setzero_ps()),
@@ -276,58 +271,153 @@ fn avx2_hits(node: &CwBvhNode, ray: &TraversalRay, t_max: f32, t_near: &mut [f32
             _mm256_min_ps(t(fz, s.z, hi.z), _mm256_set1_ps(t_max)),
         );
         _mm256_storeu_ps(t_near.as_mut_ptr(), tn);
-        let hit = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32;
-        let meta = _mm_loadl_epi64(node.child_meta.as_ptr() as *const __m128i);
-        let empty = _mm_movemask_epi8(_mm_cmpeq_epi8(meta, _mm_setzero_si128())) as u32;
-        hit & !empty & 0xff
+        _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32
     }
-}
-
-/// The stack reference of child slot `i` of `node` (an internal node index, or a leaf).
-#[inline(always)]
-fn child_ref(node: &CwBvhNode, i: u32) -> u32 {
-    let meta = node.child_meta[i as usize] as u32;
-    let imask = node.imask as u32;
-    let inner = node.child_base_idx + (imask & ((1 << i) - 1)).count_ones();
-    let leaf = LEAF | ((node.primitive_base_idx + (meta & 31)) << 2) | (meta >> 5).count_ones();
-    // A select, not a branch: leaf and inner children mix unpredictably.
-    if imask & (1 << i) != 0 { inner } else { leaf }
 }
 
 /// Asks for the memory of a stack entry early: hit siblings load while the nearest is visited.
 #[inline(always)]
-fn prefetch(nodes: &[CwBvhNode], tris: &[PreparedTriangle], r: u32) {
+fn prefetch(nodes: &[Node8], tris: &LeafTriangles, r: u32) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        let (p, bytes) = if r & LEAF != 0 {
-            let first = ((r & !LEAF) >> 2) as usize;
-            (
-                tris.as_ptr().wrapping_add(first) as *const i8,
-                (r & 3) as usize * size_of::<PreparedTriangle>(),
-            )
+        let (p, lines) = if r & LEAF != 0 {
+            let (p, bytes) = tris.leaf_bytes(r);
+            // A 3-triangle leaf (120 bytes) can start anywhere in a line and span three.
+            (p, (p as usize % 64 + bytes).div_ceil(64))
         } else {
-            (
-                nodes.as_ptr().wrapping_add(r as usize) as *const i8,
-                size_of::<CwBvhNode>(),
-            )
+            // The planes (192 bytes) and the references: four lines.
+            (nodes.as_ptr().wrapping_add(r as usize) as *const i8, 4)
         };
         // SAFETY: prefetching is a hint and never faults, whatever the address.
         unsafe {
-            // First and last line; a 3-triangle leaf (120 bytes) can span a third between.
-            _mm_prefetch::<_MM_HINT_T0>(p);
-            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(bytes - 1));
-            if bytes > 64 {
-                _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64));
+            for l in 0..lines {
+                _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64 * l));
             }
         }
     }
 }
 
+/// The triangles of leaf `r` against the ray: updates `best` with a closer hit (with `ANY`, any
+/// hit before `t_max`); true when `ANY` found one.
+#[inline(always)]
+fn test_leaf<const ANY: bool>(
+    leaves: &LeafTriangles,
+    r: u32,
+    ray: &TraversalRay,
+    t_max: f32,
+    best: &mut TriangleHit,
+) -> bool {
+    let x = leaves.intersect(r, ray.origin, ray.dir);
+    let mut mask = x.mask;
+    while mask != 0 {
+        let lane = mask.trailing_zeros() as usize;
+        mask &= mask - 1;
+        let t = x.t[lane];
+        if ANY {
+            if t < t_max {
+                best.triangle = leaves.original(r, lane);
+                return true;
+            }
+            continue;
+        }
+        // The lane's scene index is read only for a hit that is at least as near.
+        if t <= best.t {
+            let original = leaves.original(r, lane);
+            if best.beaten_by(t, original) {
+                *best = TriangleHit {
+                    t,
+                    triangle: original,
+                    u: x.u[lane],
+                    v: x.v[lane],
+                    leaf: r,
+                    lane: lane as u32,
+                };
+            }
+        }
+    }
+    false
+}
+
+/// Visits internal node `r`: pushes its hit children but the nearest, which it returns (any of
+/// them with `ANY`); `None` when none is hit. With `PREFETCH`, asks for every hit child's memory.
+#[inline(always)]
+fn visit_node<K: NodeTest, const ANY: bool, const PREFETCH: bool>(
+    nodes: &[Node8],
+    tris: &LeafTriangles,
+    r: u32,
+    ray: &TraversalRay,
+    t_best: f32,
+    stack: &mut [(u32, f32)],
+    sp: &mut usize,
+) -> Option<u32> {
+    let node = &nodes[r as usize];
+    let mut t_near = [0.0f32; 8];
+    let mut mask = K::hits(node, ray, t_best, &mut t_near);
+    if mask == 0 {
+        return None;
+    }
+    let i = mask.trailing_zeros() as usize;
+    mask &= mask - 1;
+    let first = (node.child[i], t_near[i]);
+    if mask == 0 {
+        // One child hit (the common case): no stack, no sort.
+        if PREFETCH {
+            prefetch(nodes, tris, first.0);
+        }
+        return Some(first.0);
+    }
+    let j = mask.trailing_zeros() as usize;
+    mask &= mask - 1;
+    let second = (node.child[j], t_near[j]);
+    if PREFETCH {
+        prefetch(nodes, tris, first.0);
+        prefetch(nodes, tris, second.0);
+    }
+    if mask == 0 {
+        let (near, far) = if !ANY && second.1 < first.1 {
+            (second, first)
+        } else {
+            (first, second)
+        };
+        stack[*sp] = far;
+        *sp += 1;
+        return Some(near.0);
+    }
+    // Three or more: push them all, farthest at the bottom of the run (insertion sort; three
+    // or four on average), and take the nearest from the top.
+    let base = *sp;
+    let (near, far) = if second.1 < first.1 {
+        (second, first)
+    } else {
+        (first, second)
+    };
+    stack[base] = far;
+    stack[base + 1] = near;
+    let mut n = base + 2;
+    while mask != 0 {
+        let k = mask.trailing_zeros() as usize;
+        mask &= mask - 1;
+        let item = (node.child[k], t_near[k]);
+        if PREFETCH {
+            prefetch(nodes, tris, item.0);
+        }
+        let mut m = n;
+        while !ANY && m > base && stack[m - 1].1 < item.1 {
+            stack[m] = stack[m - 1];
+            m -= 1;
+        }
+        stack[m] = item;
+        n += 1;
+    }
+    *sp = n - 1;
+    Some(stack[n - 1].0)
+}
+
 /// Rays a batched query traverses in turn (8 measured best, against 4 and 16).
 pub const LANES: usize = 8;
 
-/// One ray's traversal in progress.
+/// One ray's traversal in progress, for the interleaved batches.
 #[derive(Clone, Copy)]
 struct Lane {
     /// The ray's index in the batch; `usize::MAX` when the lane is idle.
@@ -336,8 +426,8 @@ struct Lane {
     best: TriangleHit,
     /// Entries on this lane's stack.
     sp: usize,
-    /// The entry to visit next, before the stack.
-    next: Option<(u32, f32)>,
+    /// The reference to visit next, before the stack.
+    next: Option<u32>,
 }
 
 impl Lane {
@@ -353,12 +443,8 @@ impl Lane {
             ray,
             best: TriangleHit::none(t_max),
             sp: 0,
-            next: Some((0, 0.0)),
+            next: Some(0),
         }
-    }
-
-    fn hit(&self) -> Option<TriangleHit> {
-        self.best.found()
     }
 
     /// Visits one stack entry. Returns true when the traversal is over: the stack is empty,
@@ -366,74 +452,70 @@ impl Lane {
     #[inline(always)]
     fn step<K: NodeTest, const ANY: bool>(
         &mut self,
-        nodes: &[CwBvhNode],
-        tris: &[PreparedTriangle],
+        nodes: &[Node8],
+        tris: &LeafTriangles,
         ray: &TraversalRay,
         t_max: f32,
         stack: &mut [(u32, f32)],
     ) -> bool {
         // Entries beyond the closest hit cost no memory: skip them within the turn.
-        let r = loop {
-            let Some((r, t_entry)) = self.next.take().or_else(|| {
-                (self.sp > 0).then(|| {
-                    self.sp -= 1;
-                    stack[self.sp]
-                })
-            }) else {
-                return true;
-            };
-            if t_entry <= self.best.t {
-                break r;
-            }
+        let r = match self.next.take() {
+            Some(r) => r,
+            None => loop {
+                if self.sp == 0 {
+                    return true;
+                }
+                self.sp -= 1;
+                let (r, t_entry) = stack[self.sp];
+                if t_entry <= self.best.t {
+                    break r;
+                }
+            },
         };
         if r & LEAF != 0 {
-            let first = ((r & !LEAF) >> 2) as usize;
-            for (k, tri) in tris[first..first + (r & 3) as usize].iter().enumerate() {
-                let Some((t, u, v)) = tri.intersect(ray.origin, ray.dir) else {
-                    continue;
-                };
-                let triangle = (first + k) as u32;
-                let closer = if ANY {
-                    t < t_max
-                } else {
-                    self.best.beaten_by(t, tri.original, tris)
-                };
-                if closer {
-                    self.best = TriangleHit { t, triangle, u, v };
-                    if ANY {
-                        return true;
-                    }
-                }
-            }
-            return false;
+            return test_leaf::<ANY>(tris, r, ray, t_max, &mut self.best);
         }
-        let node = &nodes[r as usize];
-        let mut t_near = [0.0f32; 8];
-        let mut mask = K::hits(node, ray, self.best.t, &mut t_near);
-        // The hit children, nearest first (insertion sort; two or three on average).
-        let mut kids = [(0u32, 0.0f32); 8];
-        let mut n = 0;
-        while mask != 0 {
-            let i = mask.trailing_zeros();
-            mask &= mask - 1;
-            let item = (child_ref(node, i), t_near[i as usize]);
-            prefetch(nodes, tris, item.0);
-            let mut j = n;
-            while !ANY && j > 0 && kids[j - 1].1 > item.1 {
-                kids[j] = kids[j - 1];
-                j -= 1;
-            }
-            kids[j] = item;
-            n += 1;
-        }
-        if n > 0 {
-            for k in kids[1..n].iter().rev() {
-                stack[self.sp] = *k;
-                self.sp += 1;
-            }
-            self.next = Some(kids[0]);
-        }
+        self.next =
+            visit_node::<K, ANY, true>(nodes, tris, r, ray, self.best.t, stack, &mut self.sp);
         false
+    }
+}
+
+/// One ray from the root to its answer: the closest hit (with `ANY`, the first before
+/// `t_max`), `triangle == u32::MAX` for none.
+#[inline(always)]
+fn trace_one<K: NodeTest, const ANY: bool, const PREFETCH: bool>(
+    nodes: &[Node8],
+    tris: &LeafTriangles,
+    ray: &TraversalRay,
+    t_max: f32,
+    stack: &mut [(u32, f32)],
+) -> TriangleHit {
+    let mut best = TriangleHit::none(t_max);
+    let mut sp = 0;
+    let mut r = 0u32;
+    loop {
+        let next = if r & LEAF == 0 {
+            visit_node::<K, ANY, PREFETCH>(nodes, tris, r, ray, best.t, stack, &mut sp)
+        } else {
+            if test_leaf::<ANY>(tris, r, ray, t_max, &mut best) {
+                return best;
+            }
+            None
+        };
+        r = match next {
+            Some(r) => r,
+            None => loop {
+                if sp == 0 {
+                    return best;
+                }
+                sp -= 1;
+                let (r, t_entry) = stack[sp];
+                if t_entry <= best.t {
+                    break r;
+                }
+            },
+        };
     }
 }
 
@@ -443,7 +525,10 @@ pub fn stack_len(bvh: &CwBvh) -> usize {
         let node = &bvh.nodes[n];
         (0..8u32)
             .filter(|i| node.imask & (1 << i) != 0)
-            .map(|i| depth(bvh, child_ref(node, i) as usize))
+            .map(|i| {
+                let below = (node.imask as u32 & ((1 << i) - 1)).count_ones();
+                depth(bvh, (node.child_base_idx + below) as usize)
+            })
             .max()
             .unwrap_or(0)
             + 1
@@ -479,11 +564,10 @@ impl Kernel {
     }
 }
 
-/// A tree to traverse: obvhs's nodes and the triangles in their leaf order.
+/// A tree to traverse, and how.
 #[derive(Clone, Copy)]
 pub struct Tree<'a> {
-    pub bvh: &'a CwBvh,
-    pub triangles: &'a [PreparedTriangle],
+    pub tree: &'a WideTree,
     pub kernel: Kernel,
     /// Whether batches interleave rays; see [`interleaves`].
     pub interleave: bool,
@@ -491,12 +575,10 @@ pub struct Tree<'a> {
 
 /// Whether interleaving rays pays for a tree: only when it is well beyond the per-core cache.
 /// Measured on the generated atrium (2 cores with 4 MiB of L2 each): one ray at a time is
-/// faster up to 100k triangles (5.9 against 5.1 M closest hits per second), even at 200k
-/// (about 9 MiB), and slower from 300k on (4.0 against 4.4 M).
-pub fn interleaves(bvh: &CwBvh, triangles: usize) -> bool {
-    let bytes =
-        bvh.nodes.len() * size_of::<CwBvhNode>() + triangles * size_of::<PreparedTriangle>();
-    bytes > 8 << 20
+/// faster up to 100k triangles, even at 200k, and slower from 300k on.
+pub fn interleaves(tree: &WideTree) -> bool {
+    let bytes = tree.nodes.len() * size_of::<Node8>() + tree.leaves.bytes();
+    bytes > 16 << 20
 }
 
 impl Tree<'_> {
@@ -557,7 +639,7 @@ impl Tree<'_> {
         out: impl FnMut(usize, Option<TriangleHit>),
     ) {
         assert_eq!(rays.len(), t_max.len(), "one t_max per ray");
-        if self.bvh.nodes.is_empty() {
+        if self.tree.nodes.is_empty() {
             let mut out = out;
             (0..rays.len()).for_each(|i| out(i, None));
             return;
@@ -582,8 +664,8 @@ impl Tree<'_> {
         self.run::<Avx2, ANY>(rays, t_max, stack, out)
     }
 
-    /// Traverses up to [`LANES`] rays in turn, one stack entry each per turn; a single ray
-    /// runs alone in one lane.
+    /// Traverses up to [`LANES`] rays in turn, one stack entry each per turn, on trees that
+    /// interleave; otherwise, and for a single ray, one ray after another.
     #[inline(always)]
     fn run<K: NodeTest, const ANY: bool>(
         &self,
@@ -592,12 +674,15 @@ impl Tree<'_> {
         stack: &mut [(u32, f32)],
         mut out: impl FnMut(usize, Option<TriangleHit>),
     ) {
-        let (nodes, tris) = (&self.bvh.nodes[..], self.triangles);
+        let (nodes, tris) = (&self.tree.nodes[..], &self.tree.leaves);
         if rays.len() == 1 || !self.interleave {
             for (i, ray) in rays.iter().enumerate() {
-                let mut lane = Lane::start(i, t_max[i]);
-                while !lane.step::<K, ANY>(nodes, tris, ray, t_max[i], stack) {}
-                out(i, lane.hit());
+                let hit = if self.interleave {
+                    trace_one::<K, ANY, true>(nodes, tris, ray, t_max[i], stack)
+                } else {
+                    trace_one::<K, ANY, false>(nodes, tris, ray, t_max[i], stack)
+                };
+                out(i, hit.found());
             }
             return;
         }
@@ -617,7 +702,7 @@ impl Tree<'_> {
                 }
                 let stack = &mut stack[l * depth..(l + 1) * depth];
                 if lane.step::<K, ANY>(nodes, tris, &rays[i], t_max[i], stack) {
-                    out(i, lane.hit());
+                    out(i, lane.best.found());
                     if fed < rays.len() {
                         *lane = Lane::start(fed, t_max[fed]);
                         fed += 1;

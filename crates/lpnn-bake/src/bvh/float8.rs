@@ -1,0 +1,275 @@
+//! The CPU's tree: obvhs's 8-wide tree (the cost-optimal collapse of Ylitie et al. 2017) with
+//! every child box stored as plain `f32` planes, as Embree's BVH8 stores them.
+//!
+//! Why not traverse obvhs's compressed nodes (`CwBvhNode`, 80 bytes) directly: each of their
+//! planes is an 8-bit offset from the node's corner, so every node test first widens 48 bytes
+//! to floats (six conversions, six multiply-adds on per-node scales) before the six plane
+//! distances Embree computes with six multiply-adds alone; and the quantized boxes are larger
+//! than the children's own, so rays visit more of them. Measured against Embree on the same
+//! rays, that per-node work was most of the gap (`docs/rays.md`). A node here is 256 bytes
+//! (four cache lines against one and a quarter), which the large scenes pay for in memory
+//! traffic, and the same tree shape.
+//!
+//! The boxes are the exact bounds of the triangles below each child (recomputed from them,
+//! not widened from the compressed planes). Empty slots hold an inverted box (`+inf` below,
+//! `-inf` above) that no ray enters, so the node test needs no mask of used slots.
+//!
+//! A leaf's triangles (one to three) are stored as columns ([`LeafTriangles`]), so that one
+//! four-wide Möller-Trumbore test takes them all at once, as Embree's `Triangle4` does, instead
+//! of one shuffled cross product after another. Each column is as long as the leaf, not four,
+//! so the columns take exactly the memory the rows took (40 bytes a triangle).
+
+use super::traverse::{PreparedTriangle, TriangleHit};
+use glam::{Vec3, Vec3A, Vec4};
+use obvhs::cwbvh::CwBvh;
+
+/// Child references with this bit are leaves: `(first triangle << 2) | count`, 1 to 3.
+pub const LEAF: u32 = 1 << 31;
+
+/// An 8-wide node: six planes per child slot and the slots' references.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+pub struct Node8 {
+    /// Per slot: min x, max x, min y, max y, min z, max z (local frame, metres), in that row
+    /// order, so that a ray picks its near and far rows per axis by index.
+    pub planes: [[f32; 8]; 6],
+    /// Per slot: an internal node's index, or a leaf (see [`LEAF`]); 0 for an empty slot.
+    pub child: [u32; 8],
+}
+
+impl Node8 {
+    const EMPTY: Node8 = Node8 {
+        planes: [
+            [f32::INFINITY; 8],
+            [f32::NEG_INFINITY; 8],
+            [f32::INFINITY; 8],
+            [f32::NEG_INFINITY; 8],
+            [f32::INFINITY; 8],
+            [f32::NEG_INFINITY; 8],
+        ],
+        child: [0; 8],
+    };
+}
+
+/// The triangles of a leaf reference.
+#[inline(always)]
+pub fn leaf_range(r: u32) -> std::ops::Range<usize> {
+    let first = ((r & !LEAF) >> 2) as usize;
+    first..first + (r & 3) as usize
+}
+
+/// Words a triangle takes in [`LeafTriangles`]: nine coordinates and its scene index.
+const WORDS: usize = 10;
+
+/// The triangles of every leaf, in leaf order, each leaf as ten columns as long as the leaf:
+/// `v0.x`, `v0.y`, `v0.z`, `e1.x` .. `e2.z` (the vertex and the two edges leaving it, local
+/// frame, metres) and the scene indices (as `f32` bits). A leaf of `c` triangles starting at
+/// triangle `first` takes words `10 first .. 10 (first + c)`; three words of padding at the end
+/// let every column be read four lanes wide.
+pub struct LeafTriangles {
+    words: Vec<f32>,
+}
+
+/// The four-wide test of a leaf: a bit per lane that crosses the ray with `t > 0`, and every
+/// lane's `t`, `u`, `v`.
+pub struct LeafCrossings {
+    pub mask: u32,
+    pub t: [f32; 4],
+    pub u: [f32; 4],
+    pub v: [f32; 4],
+}
+
+impl LeafTriangles {
+    /// Column `k` of leaf `r`, four lanes (those past the leaf's count belong to the next).
+    #[inline(always)]
+    fn column(&self, r: u32, k: usize) -> Vec4 {
+        let range = leaf_range(r);
+        let at = WORDS * range.start + k * range.len();
+        // SAFETY: `at + 4 <= words.len()`: the leaf's last column starts at most 4 words from
+        // its end, and three words of padding follow the last leaf.
+        unsafe { Vec4::from_slice(self.words.get_unchecked(at..at + 4)) }
+    }
+
+    /// Möller-Trumbore on every triangle of leaf `r` at once. Lane by lane the same operations
+    /// in the same order as [`PreparedTriangle::intersect`] (no fused ones), so the same bits.
+    #[inline(always)]
+    pub fn intersect(&self, r: u32, o: Vec3A, d: Vec3A) -> LeafCrossings {
+        let c = |k| self.column(r, k);
+        let (v0x, v0y, v0z) = (c(0), c(1), c(2));
+        let (e1x, e1y, e1z) = (c(3), c(4), c(5));
+        let (e2x, e2y, e2z) = (c(6), c(7), c(8));
+        let s = |x: f32| Vec4::splat(x);
+        let (dx, dy, dz) = (s(d.x), s(d.y), s(d.z));
+        // p = d x e2
+        let px = dy * e2z - dz * e2y;
+        let py = dz * e2x - dx * e2z;
+        let pz = dx * e2y - dy * e2x;
+        let inv = Vec4::ONE / ((e1x * px + e1y * py) + e1z * pz);
+        let (sx, sy, sz) = (s(o.x) - v0x, s(o.y) - v0y, s(o.z) - v0z);
+        let u = ((sx * px + sy * py) + sz * pz) * inv;
+        // q = s x e1
+        let qx = sy * e1z - sz * e1y;
+        let qy = sz * e1x - sx * e1z;
+        let qz = sx * e1y - sy * e1x;
+        let v = ((dx * qx + dy * qy) + dz * qz) * inv;
+        let t = ((e2x * qx + e2y * qy) + e2z * qz) * inv;
+        // NaN from a ray in a triangle's plane fails every comparison.
+        let hit = u.cmpge(Vec4::ZERO)
+            & v.cmpge(Vec4::ZERO)
+            & (u + v).cmple(Vec4::ONE)
+            & t.cmpgt(Vec4::ZERO);
+        let lanes = (1u32 << leaf_range(r).len()) - 1;
+        LeafCrossings {
+            mask: hit.bitmask() & lanes,
+            t: t.to_array(),
+            u: u.to_array(),
+            v: v.to_array(),
+        }
+    }
+
+    /// The scene index of lane `lane` of leaf `r`.
+    #[inline(always)]
+    pub fn original(&self, r: u32, lane: usize) -> u32 {
+        let range = leaf_range(r);
+        self.words[WORDS * range.start + 9 * range.len() + lane].to_bits()
+    }
+
+    /// Lane `lane` of leaf `r` as a row.
+    pub fn triangle(&self, r: u32, lane: usize) -> PreparedTriangle {
+        let range = leaf_range(r);
+        let w = |k: usize| self.words[WORDS * range.start + k * range.len() + lane];
+        PreparedTriangle {
+            v0: Vec3::new(w(0), w(1), w(2)),
+            e1: Vec3::new(w(3), w(4), w(5)),
+            e2: Vec3::new(w(6), w(7), w(8)),
+            original: w(9).to_bits(),
+        }
+    }
+
+    /// The hit's triangle as a row.
+    pub fn of_hit(&self, hit: &TriangleHit) -> PreparedTriangle {
+        self.triangle(hit.leaf, hit.lane as usize)
+    }
+
+    /// Where leaf `r`'s words start, and how many bytes they take.
+    #[inline(always)]
+    pub fn leaf_bytes(&self, r: u32) -> (*const i8, usize) {
+        let range = leaf_range(r);
+        let p = self.words.as_ptr().wrapping_add(WORDS * range.start) as *const i8;
+        (p, WORDS * range.len() * size_of::<f32>())
+    }
+
+    /// Bytes, for the memory accounts.
+    pub fn bytes(&self) -> usize {
+        self.words.len() * size_of::<f32>()
+    }
+}
+
+/// The CPU's tree: float nodes and their leaves' triangles.
+pub struct WideTree {
+    pub nodes: Vec<Node8>,
+    pub leaves: LeafTriangles,
+}
+
+impl WideTree {
+    /// The nodes of `bvh` with float boxes, in the same order (node 0 is the root), over
+    /// `triangles` in its leaf order. An empty tree gives no nodes.
+    pub fn new(bvh: &CwBvh, triangles: &[PreparedTriangle]) -> WideTree {
+        let mut nodes = vec![Node8::EMPTY; bvh.nodes.len()];
+        let mut words = vec![0.0; WORDS * triangles.len() + 3];
+        if !bvh.nodes.is_empty() {
+            fill(bvh, triangles, 0, &mut nodes, &mut words);
+        }
+        WideTree {
+            nodes,
+            leaves: LeafTriangles { words },
+        }
+    }
+
+    /// Every triangle as a row, in leaf order (what the GPU's wide-tree kernel uploads).
+    pub fn triangles(&self) -> Vec<PreparedTriangle> {
+        let mut out = vec![];
+        for n in &self.nodes {
+            for &r in n.child.iter().filter(|&&r| r & LEAF != 0) {
+                let first = leaf_range(r).start;
+                if out.len() < first + leaf_range(r).len() {
+                    out.resize(first + leaf_range(r).len(), None);
+                }
+                for lane in 0..leaf_range(r).len() {
+                    out[first + lane] = Some(self.leaves.triangle(r, lane));
+                }
+            }
+        }
+        out.into_iter()
+            .map(|t| t.expect("every triangle is in a leaf"))
+            .collect()
+    }
+}
+
+/// Writes leaf `r`'s triangles as columns.
+fn write_leaf(triangles: &[PreparedTriangle], r: u32, words: &mut [f32]) {
+    let range = leaf_range(r);
+    let (base, c) = (WORDS * range.start, range.len());
+    for (lane, t) in triangles[range].iter().enumerate() {
+        let row = [
+            t.v0.x,
+            t.v0.y,
+            t.v0.z,
+            t.e1.x,
+            t.e1.y,
+            t.e1.z,
+            t.e2.x,
+            t.e2.y,
+            t.e2.z,
+            f32::from_bits(t.original),
+        ];
+        for (k, w) in row.into_iter().enumerate() {
+            words[base + k * c + lane] = w;
+        }
+    }
+}
+
+/// Fills node `n`, those below it and their leaves; returns the bounds of all they hold.
+fn fill(
+    bvh: &CwBvh,
+    triangles: &[PreparedTriangle],
+    n: usize,
+    out: &mut [Node8],
+    words: &mut [f32],
+) -> (Vec3A, Vec3A) {
+    let node = &bvh.nodes[n];
+    let mut flat = Node8::EMPTY;
+    let mut all = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
+    for i in 0..8 {
+        let meta = node.child_meta[i] as u32;
+        if meta == 0 {
+            continue;
+        }
+        let imask = node.imask as u32;
+        let (r, (lo, hi)) = if imask & (1 << i) != 0 {
+            let c = node.child_base_idx + (imask & ((1 << i) - 1)).count_ones();
+            (c, fill(bvh, triangles, c as usize, out, words))
+        } else {
+            let first = node.primitive_base_idx + (meta & 31);
+            let r = LEAF | (first << 2) | (meta >> 5).count_ones();
+            write_leaf(triangles, r, words);
+            let b = triangles[leaf_range(r)].iter().fold(
+                (Vec3A::INFINITY, Vec3A::NEG_INFINITY),
+                |(lo, hi), t| {
+                    let v0 = Vec3A::from(t.v0);
+                    let (v1, v2) = (v0 + Vec3A::from(t.e1), v0 + Vec3A::from(t.e2));
+                    (lo.min(v0).min(v1).min(v2), hi.max(v0).max(v1).max(v2))
+                },
+            );
+            (r, b)
+        };
+        for axis in 0..3 {
+            flat.planes[2 * axis][i] = lo[axis];
+            flat.planes[2 * axis + 1][i] = hi[axis];
+        }
+        flat.child[i] = r;
+        all = (all.0.min(lo), all.1.max(hi));
+    }
+    out[n] = flat;
+    all
+}
