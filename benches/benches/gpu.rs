@@ -46,7 +46,7 @@ fn rays(c: &mut Criterion) {
         })
     });
     if let Some(dev) = device() {
-        // The CPU's wide tree on the same device: the layout the issue asks to measure.
+        // obvhs's compressed wide tree of the same binary tree, on the same device.
         {
             let wide =
                 lpnn_bake::backend::gpu::cwbvh::CwbvhTracer::new(&dev, &bvh).expect("upload");

@@ -461,7 +461,7 @@ fn traversal_finds_the_brute_force_hit_exactly() {
 /// through the same kernel. Walls lying on box faces (corridors), a large atrium, a real scene.
 #[test]
 fn two_different_trees_give_the_same_hits() {
-    use lpnn_bake::bvh::float8::WideTree;
+    use lpnn_bake::bvh::collapse::WideTree;
     use lpnn_bake::bvh::traverse::{Kernel, PreparedTriangle, TraversalRay, Tree, stack_len};
     use lpnn_core::ray::Ray;
     for scene in [
@@ -471,26 +471,24 @@ fn two_different_trees_give_the_same_hits() {
     ] {
         let bvh = SceneBvh::build(&scene);
         let tris = lpnn_bake::bvh::obvhs_triangles(&scene);
-        let ploc = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+        let ploc = obvhs::bvh2::builder::build_bvh2_from_tris(
             &tris,
-            obvhs::BvhBuildParams::medium_build(),
+            obvhs::BvhBuildParams {
+                max_prims_per_leaf: 1,
+                ..obvhs::BvhBuildParams::medium_build()
+            },
             &mut std::time::Duration::default(),
         );
-        let prepared: Vec<_> = ploc
-            .primitive_indices
-            .iter()
-            .map(|&i| {
-                let t = &tris[i as usize];
-                PreparedTriangle::new(t.v0, t.v1, t.v2, i)
-            })
-            .collect();
-        let wide = WideTree::new(&ploc, &prepared);
+        let wide = WideTree::new(&ploc, |i| {
+            let t = &tris[i as usize];
+            PreparedTriangle::new(t.v0, t.v1, t.v2, i)
+        });
         let other = Tree {
             tree: &wide,
             kernel: Kernel::Auto,
             interleave: false,
         };
-        let mut stack = vec![(0u32, 0.0f32); stack_len(&ploc)];
+        let mut stack = vec![(0u32, 0.0f32); stack_len(&wide.nodes)];
         let mut rng = lpnn_core::rng::stream(11, 0, 0);
         let mut n_hits = 0;
         for i in 0..20_000 {

@@ -605,7 +605,7 @@ fn bounced_paths_match_the_cpu_sample_by_sample() {
 }
 
 /// The wide-tree kernel (measured against the BVH2 one in the `gpu` bench) finds the CPU's
-/// closest hits: it traverses the CPU's own tree with the same node test.
+/// closest hits: it traverses obvhs's compressed collapse of the same binary tree.
 #[test]
 fn wide_tree_kernel_matches_the_cpu_on_100k_rays() {
     use lpnn_bake::backend::gpu::cwbvh::CwbvhTracer;
@@ -613,7 +613,7 @@ fn wide_tree_kernel_matches_the_cpu_on_100k_rays() {
         return;
     };
     let (scene, _) = level(11);
-    let bvh = SceneBvh::build(&scene);
+    let bvh = SceneBvh::build_keeping_binary(&scene);
     let wide = CwbvhTracer::new(&dev, &bvh).unwrap();
     let rays = parity_rays(&scene);
     let got = wide.trace_closest(&rays).unwrap();

@@ -1,30 +1,71 @@
-//! The CPU's tree: obvhs's 8-wide tree (the cost-optimal collapse of Ylitie et al. 2017) with
-//! every child box stored as plain `f32` planes, as Embree's BVH8 stores them.
+//! The CPU's tree: 8-wide nodes ([`super::collapse`] of the binary tree) with every child box
+//! stored as plain `f32` planes, as Embree's BVH8 stores them.
 //!
-//! Why not traverse obvhs's compressed nodes (`CwBvhNode`, 80 bytes) directly: each of their
-//! planes is an 8-bit offset from the node's corner, so every node test first widens 48 bytes
-//! to floats (six conversions, six multiply-adds on per-node scales) before the six plane
-//! distances Embree computes with six multiply-adds alone; and the quantized boxes are larger
-//! than the children's own, so rays visit more of them. Measured against Embree on the same
-//! rays, that per-node work was most of the gap (`docs/rays.md`). A node here is 256 bytes
-//! (four cache lines against one and a quarter), which the large scenes pay for in memory
-//! traffic, and the same tree shape.
+//! Why not obvhs's compressed nodes (`CwBvhNode`, 80 bytes), which this kernel traversed
+//! before: each of their planes is an 8-bit offset from the node's corner, so every node test
+//! first widened 48 bytes to floats (six conversions, six multiply-adds on per-node scales)
+//! before the six plane distances Embree computes with six multiply-adds alone; and the
+//! quantized boxes are larger than the children's own, so rays visited more of them. Measured
+//! against Embree on the same rays, that per-node work was most of the gap (`docs/rays.md`).
+//! A node here is 256 bytes (four cache lines against one and a quarter).
 //!
-//! The boxes are the exact bounds of the triangles below each child (recomputed from them,
-//! not widened from the compressed planes). Empty slots hold an inverted box (`+inf` below,
-//! `-inf` above) that no ray enters, so the node test needs no mask of used slots.
+//! The boxes are the binary tree's, the exact bounds of the triangles below each child. Empty
+//! slots hold an inverted box (`+inf` below, `-inf` above) that no ray enters, so the node test
+//! needs no mask of used slots.
 //!
-//! A leaf's triangles (one to three) are stored as columns ([`LeafTriangles`]), so that one
+//! A leaf's triangles (one to four) are stored as columns ([`LeafTriangles`]), so that one
 //! four-wide Möller-Trumbore test takes them all at once, as Embree's `Triangle4` does, instead
 //! of one shuffled cross product after another. Each column is as long as the leaf, not four,
-//! so the columns take exactly the memory the rows took (40 bytes a triangle).
+//! so the columns take exactly the memory rows would (40 bytes a triangle).
 
-use super::traverse::{PreparedTriangle, TriangleHit};
 use glam::{Vec3, Vec3A, Vec4};
-use obvhs::cwbvh::CwBvh;
 
-/// Child references with this bit are leaves: `(first triangle << 2) | count`, 1 to 3.
+/// Child references with this bit are leaves: `(first triangle << 2) | (count - 1)`, for 1
+/// to 4 triangles.
 pub const LEAF: u32 = 1 << 31;
+
+/// A triangle prepared for Möller-Trumbore: a vertex and the two edges leaving it.
+/// Unaligned `Vec3`s (40 bytes with the index, not 64): at a million triangles the leaves' cache
+/// misses dominate.
+#[derive(Clone, Copy, Debug)]
+pub struct PreparedTriangle {
+    pub v0: Vec3,
+    pub e1: Vec3,
+    pub e2: Vec3,
+    /// The triangle's index in the scene, next to the data the hit has just loaded.
+    pub original: u32,
+}
+
+impl PreparedTriangle {
+    pub fn new(v0: Vec3A, v1: Vec3A, v2: Vec3A, original: u32) -> PreparedTriangle {
+        PreparedTriangle {
+            v0: v0.into(),
+            e1: (v1 - v0).into(),
+            e2: (v2 - v0).into(),
+            original,
+        }
+    }
+
+    /// `(t, u, v)` of the crossing with `t > 0`, edges included; `u`, `v` weigh vertices 1, 2.
+    /// The tree's leaves run the same test four lanes wide ([`LeafTriangles::intersect`]).
+    #[inline(always)]
+    pub(crate) fn intersect(&self, o: Vec3A, d: Vec3A) -> Option<(f32, f32, f32)> {
+        let (v0, e1, e2) = (
+            Vec3A::from(self.v0),
+            Vec3A::from(self.e1),
+            Vec3A::from(self.e2),
+        );
+        let p = d.cross(e2);
+        let inv = 1.0 / e1.dot(p);
+        let s = o - v0;
+        let u = s.dot(p) * inv;
+        let q = s.cross(e1);
+        let v = d.dot(q) * inv;
+        let t = e2.dot(q) * inv;
+        // NaN from a ray in the triangle's plane fails every comparison.
+        (u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t > 0.0).then_some((t, u, v))
+    }
+}
 
 /// An 8-wide node: six planes per child slot and the slots' references.
 #[derive(Clone, Copy, Debug)]
@@ -38,7 +79,7 @@ pub struct Node8 {
 }
 
 impl Node8 {
-    const EMPTY: Node8 = Node8 {
+    pub(crate) const EMPTY: Node8 = Node8 {
         planes: [
             [f32::INFINITY; 8],
             [f32::NEG_INFINITY; 8],
@@ -55,11 +96,11 @@ impl Node8 {
 #[inline(always)]
 pub fn leaf_range(r: u32) -> std::ops::Range<usize> {
     let first = ((r & !LEAF) >> 2) as usize;
-    first..first + (r & 3) as usize
+    first..first + (r & 3) as usize + 1
 }
 
 /// Words a triangle takes in [`LeafTriangles`]: nine coordinates and its scene index.
-const WORDS: usize = 10;
+pub(crate) const WORDS: usize = 10;
 
 /// The triangles of every leaf, in leaf order, each leaf as ten columns as long as the leaf:
 /// `v0.x`, `v0.y`, `v0.z`, `e1.x` .. `e2.z` (the vertex and the two edges leaving it, local
@@ -67,7 +108,7 @@ const WORDS: usize = 10;
 /// triangle `first` takes words `10 first .. 10 (first + c)`; three words of padding at the end
 /// let every column be read four lanes wide.
 pub struct LeafTriangles {
-    words: Vec<f32>,
+    pub(crate) words: Vec<f32>,
 }
 
 /// The four-wide test of a leaf: a bit per lane that crosses the ray with `t > 0`, and every
@@ -146,11 +187,6 @@ impl LeafTriangles {
         }
     }
 
-    /// The hit's triangle as a row.
-    pub fn of_hit(&self, hit: &TriangleHit) -> PreparedTriangle {
-        self.triangle(hit.leaf, hit.lane as usize)
-    }
-
     /// Where leaf `r`'s words start, and how many bytes they take.
     #[inline(always)]
     pub fn leaf_bytes(&self, r: u32) -> (*const i8, usize) {
@@ -165,49 +201,8 @@ impl LeafTriangles {
     }
 }
 
-/// The CPU's tree: float nodes and their leaves' triangles.
-pub struct WideTree {
-    pub nodes: Vec<Node8>,
-    pub leaves: LeafTriangles,
-}
-
-impl WideTree {
-    /// The nodes of `bvh` with float boxes, in the same order (node 0 is the root), over
-    /// `triangles` in its leaf order. An empty tree gives no nodes.
-    pub fn new(bvh: &CwBvh, triangles: &[PreparedTriangle]) -> WideTree {
-        let mut nodes = vec![Node8::EMPTY; bvh.nodes.len()];
-        let mut words = vec![0.0; WORDS * triangles.len() + 3];
-        if !bvh.nodes.is_empty() {
-            fill(bvh, triangles, 0, &mut nodes, &mut words);
-        }
-        WideTree {
-            nodes,
-            leaves: LeafTriangles { words },
-        }
-    }
-
-    /// Every triangle as a row, in leaf order (what the GPU's wide-tree kernel uploads).
-    pub fn triangles(&self) -> Vec<PreparedTriangle> {
-        let mut out = vec![];
-        for n in &self.nodes {
-            for &r in n.child.iter().filter(|&&r| r & LEAF != 0) {
-                let first = leaf_range(r).start;
-                if out.len() < first + leaf_range(r).len() {
-                    out.resize(first + leaf_range(r).len(), None);
-                }
-                for lane in 0..leaf_range(r).len() {
-                    out[first + lane] = Some(self.leaves.triangle(r, lane));
-                }
-            }
-        }
-        out.into_iter()
-            .map(|t| t.expect("every triangle is in a leaf"))
-            .collect()
-    }
-}
-
 /// Writes leaf `r`'s triangles as columns.
-fn write_leaf(triangles: &[PreparedTriangle], r: u32, words: &mut [f32]) {
+pub(crate) fn write_leaf(triangles: &[PreparedTriangle], r: u32, words: &mut [f32]) {
     let range = leaf_range(r);
     let (base, c) = (WORDS * range.start, range.len());
     for (lane, t) in triangles[range].iter().enumerate() {
@@ -227,49 +222,4 @@ fn write_leaf(triangles: &[PreparedTriangle], r: u32, words: &mut [f32]) {
             words[base + k * c + lane] = w;
         }
     }
-}
-
-/// Fills node `n`, those below it and their leaves; returns the bounds of all they hold.
-fn fill(
-    bvh: &CwBvh,
-    triangles: &[PreparedTriangle],
-    n: usize,
-    out: &mut [Node8],
-    words: &mut [f32],
-) -> (Vec3A, Vec3A) {
-    let node = &bvh.nodes[n];
-    let mut flat = Node8::EMPTY;
-    let mut all = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
-    for i in 0..8 {
-        let meta = node.child_meta[i] as u32;
-        if meta == 0 {
-            continue;
-        }
-        let imask = node.imask as u32;
-        let (r, (lo, hi)) = if imask & (1 << i) != 0 {
-            let c = node.child_base_idx + (imask & ((1 << i) - 1)).count_ones();
-            (c, fill(bvh, triangles, c as usize, out, words))
-        } else {
-            let first = node.primitive_base_idx + (meta & 31);
-            let r = LEAF | (first << 2) | (meta >> 5).count_ones();
-            write_leaf(triangles, r, words);
-            let b = triangles[leaf_range(r)].iter().fold(
-                (Vec3A::INFINITY, Vec3A::NEG_INFINITY),
-                |(lo, hi), t| {
-                    let v0 = Vec3A::from(t.v0);
-                    let (v1, v2) = (v0 + Vec3A::from(t.e1), v0 + Vec3A::from(t.e2));
-                    (lo.min(v0).min(v1).min(v2), hi.max(v0).max(v1).max(v2))
-                },
-            );
-            (r, b)
-        };
-        for axis in 0..3 {
-            flat.planes[2 * axis][i] = lo[axis];
-            flat.planes[2 * axis + 1][i] = hi[axis];
-        }
-        flat.child[i] = r;
-        all = (all.0.min(lo), all.1.max(hi));
-    }
-    out[n] = flat;
-    all
 }

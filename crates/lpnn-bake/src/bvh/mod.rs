@@ -1,8 +1,8 @@
-//! The scene's BVH: obvhs's compressed wide BVH (CWBVH, 8-wide) over the recentred triangles,
-//! traversed on the CPU by our own kernel ([`traverse`], which says why). The binary tree it is
-//! collapsed from (obvhs's `bvh2_to_cwbvh`, the cost-optimal collapse of Ylitie et al. 2017)
-//! comes from our binned-SAH builder ([`binned_sah`], which says why) rather than obvhs's PLOC;
-//! the GPU backend traverses that binary tree.
+//! The scene's BVH: 8-wide nodes with float boxes ([`float8`]) over the recentred triangles,
+//! traversed on the CPU by our own kernel ([`traverse`], which says why). They are collapsed
+//! ([`collapse`], priced for this kernel) from a binary tree that our binned-SAH builder
+//! makes ([`binned_sah`], which says why) rather than obvhs's PLOC; the GPU backend traverses
+//! that binary tree.
 //!
 //! Tried and not kept (`docs/rays.md`): building the 8-wide tree top down, splitting the child
 //! with the largest area until there are eight (as Embree does). It built the 1M-triangle atrium
@@ -10,27 +10,24 @@
 //! its trees traversed up to 10% slower than the collapsed ones on `cornell_box.glb`; a bake
 //! spends far more on rays than on its tree.
 //!
-//! Triangles are stored in BVH leaf order so leaves index them directly; each carries its index
-//! in the scene. Rays start at `t = 0`: callers offset
+//! Each leaf triangle carries its index in the scene. Rays start at `t = 0`: callers offset
 //! their origins by [`SceneBvh::epsilon`] along the surface normal to avoid self-hits.
 
 use crate::scene::Scene;
-use float8::WideTree;
+use collapse::WideTree;
 use glam::{Vec3, Vec3A};
 use lpnn_core::ray::{Hit, Ray, RayQuery};
 use obvhs::aabb::Aabb;
-use obvhs::cwbvh::CwBvh;
 use obvhs::triangle::Triangle;
 use traverse::{Kernel, LANES, PreparedTriangle, TraversalRay, Tree, TriangleHit};
 
 pub mod binned_sah;
+pub mod collapse;
 pub mod float8;
 pub mod traverse;
 
 /// A built BVH over a scene's triangles.
 pub struct SceneBvh {
-    /// The compressed tree the float one is flattened from (the GPU's wide-tree kernel reads it).
-    bvh: CwBvh,
     wide: WideTree,
     stack_len: usize,
     kernel: Kernel,
@@ -94,25 +91,15 @@ impl SceneBvh {
     }
 
     fn build_with(scene: &Scene, keep_binary: bool) -> SceneBvh {
-        use rayon::prelude::*;
         let bvh2 = binned_sah::build(&triangle_aabbs(scene));
-        // obvhs's octant ordering of the children is a quarter of the collapse, but without it
-        // rays traversed 3 to 4% slower on `cornell_box.glb` (occlusion does not sort).
-        let bvh = obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(&bvh2, 3, true, false);
-        let tris: Vec<_> = bvh
-            .primitive_indices
-            .par_iter()
-            .map(|&i| {
-                let [a, b, c] = scene.positions[i as usize].map(Vec3A::from);
-                PreparedTriangle::new(a, b, c, i)
-            })
-            .collect();
+        let wide = WideTree::new(&bvh2, |i| {
+            let [a, b, c] = scene.positions[i as usize].map(Vec3A::from);
+            PreparedTriangle::new(a, b, c, i)
+        });
         let extent = (scene.bounds_max - scene.bounds_min).max_element();
-        let wide = WideTree::new(&bvh, &tris);
         SceneBvh {
-            stack_len: traverse::stack_len(&bvh),
+            stack_len: traverse::stack_len(&wide.nodes),
             interleave: traverse::interleaves(&wide),
-            bvh,
             wide,
             kernel: Kernel::Auto,
             epsilon: 1e-5 * extent.max(1.0),
@@ -166,7 +153,7 @@ impl SceneBvh {
 
     /// The hit in the scene's terms.
     fn scene_hit(&self, hit: TriangleHit, dir: Vec3) -> Hit {
-        let tri = self.wide.leaves.of_hit(&hit);
+        let tri = self.wide.leaves.triangle(hit.leaf, hit.lane as usize);
         let normal = tri.e1.cross(tri.e2).normalize_or_zero();
         Hit {
             t: hit.t,
@@ -178,10 +165,11 @@ impl SceneBvh {
         }
     }
 
-    /// The wide tree and its triangles in leaf order (for the GPU's wide-tree measurement).
+    /// Every triangle as the traversal holds it, in the scene's order (for the GPU's wide-tree
+    /// measurement, which collapses the binary tree its own way).
     #[cfg_attr(not(feature = "gpu"), allow(dead_code))]
-    pub(crate) fn wide_tree(&self) -> (&CwBvh, Vec<PreparedTriangle>) {
-        (&self.bvh, self.wide.triangles())
+    pub(crate) fn prepared_triangles(&self) -> Vec<PreparedTriangle> {
+        self.wide.triangles()
     }
 
     /// What [`TraversalRay::new`] takes for this tree: the largest coordinate magnitude of

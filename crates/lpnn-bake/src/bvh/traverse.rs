@@ -29,55 +29,13 @@
 //! about 4% of a bake's radiance stage; without it the atrium's rays found, now and then, a
 //! slightly farther triangle than the nearest (`docs/rays.md`).
 
-use super::float8::{LEAF, LeafTriangles, Node8, WideTree};
-use glam::{Vec3, Vec3A};
-use obvhs::cwbvh::CwBvh;
+use super::collapse::WideTree;
+pub use super::float8::PreparedTriangle;
+use super::float8::{LEAF, LeafTriangles, Node8};
+use glam::Vec3A;
 
 /// The most triangles a tree can index: leaves pack the first triangle into 29 bits.
 pub use crate::scene::MAX_TRIANGLES;
-
-/// A triangle prepared for Möller-Trumbore: a vertex and the two edges leaving it.
-/// Unaligned `Vec3`s (40 bytes with the index, not 64): at a million triangles the leaves' cache
-/// misses dominate.
-#[derive(Clone, Copy, Debug)]
-pub struct PreparedTriangle {
-    pub v0: Vec3,
-    pub e1: Vec3,
-    pub e2: Vec3,
-    /// The triangle's index in the scene, next to the data the hit has just loaded.
-    pub original: u32,
-}
-
-impl PreparedTriangle {
-    pub fn new(v0: Vec3A, v1: Vec3A, v2: Vec3A, original: u32) -> PreparedTriangle {
-        PreparedTriangle {
-            v0: v0.into(),
-            e1: (v1 - v0).into(),
-            e2: (v2 - v0).into(),
-            original,
-        }
-    }
-
-    /// `(t, u, v)` of the crossing with `t > 0`, edges included; `u`, `v` weigh vertices 1, 2.
-    /// The tree's leaves run the same test four lanes wide ([`LeafTriangles::intersect`]).
-    #[inline(always)]
-    fn intersect(&self, o: Vec3A, d: Vec3A) -> Option<(f32, f32, f32)> {
-        let (v0, e1, e2) = (
-            Vec3A::from(self.v0),
-            Vec3A::from(self.e1),
-            Vec3A::from(self.e2),
-        );
-        let p = d.cross(e2);
-        let inv = 1.0 / e1.dot(p);
-        let s = o - v0;
-        let u = s.dot(p) * inv;
-        let q = s.cross(e1);
-        let v = d.dot(q) * inv;
-        let t = e2.dot(q) * inv;
-        // NaN from a ray in the triangle's plane fails every comparison.
-        (u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t > 0.0).then_some((t, u, v))
-    }
-}
 
 /// The closest hit of `ray` among all `triangles`, each tested (ties to the lower scene index):
 /// what every traversal must find, bit for bit. For tests; linear in the triangles.
@@ -519,24 +477,23 @@ fn trace_one<K: NodeTest, const ANY: bool, const PREFETCH: bool>(
     }
 }
 
-/// The stack length that no traversal of `bvh` can exceed: at most 7 siblings wait per level.
-pub fn stack_len(bvh: &CwBvh) -> usize {
-    fn depth(bvh: &CwBvh, n: usize) -> usize {
-        let node = &bvh.nodes[n];
-        (0..8u32)
-            .filter(|i| node.imask & (1 << i) != 0)
-            .map(|i| {
-                let below = (node.imask as u32 & ((1 << i) - 1)).count_ones();
-                depth(bvh, (node.child_base_idx + below) as usize)
-            })
+/// The stack length that no traversal of `nodes` can exceed: at most 7 siblings wait per level.
+pub fn stack_len(nodes: &[Node8]) -> usize {
+    fn depth(nodes: &[Node8], n: usize) -> usize {
+        nodes[n]
+            .child
+            .iter()
+            .enumerate()
+            .filter(|&(i, &r)| r & LEAF == 0 && nodes[n].planes[0][i] != f32::INFINITY)
+            .map(|(_, &r)| depth(nodes, r as usize))
             .max()
             .unwrap_or(0)
             + 1
     }
-    if bvh.nodes.is_empty() {
+    if nodes.is_empty() {
         1
     } else {
-        7 * depth(bvh, 0) + 8
+        7 * depth(nodes, 0) + 8
     }
 }
 

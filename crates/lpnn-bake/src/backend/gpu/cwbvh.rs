@@ -47,11 +47,19 @@ pub struct CwbvhTracer<'a> {
 }
 
 impl<'a> CwbvhTracer<'a> {
-    /// Uploads `bvh`'s wide tree and its triangles (leaf order). Fails on a tree whose pending
-    /// children would overflow the kernel's stack.
+    /// Uploads obvhs's compressed wide tree, collapsed from `bvh`'s binary tree (built with
+    /// [`SceneBvh::build_keeping_binary`]), and its triangles (leaf order). Fails on a tree
+    /// whose pending children would overflow the kernel's stack.
     pub fn new(device: &'a GpuDevice, bvh: &SceneBvh) -> Result<CwbvhTracer<'a>, GpuError> {
-        let (tree, prepared) = bvh.wide_tree();
-        let need = crate::bvh::traverse::stack_len(tree);
+        let binary = bvh.binary().ok_or(GpuError::NoBinaryTree)?;
+        let tree = &obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(binary, 3, true, false);
+        let by_scene = bvh.prepared_triangles();
+        let prepared: Vec<_> = tree
+            .primitive_indices
+            .iter()
+            .map(|&i| by_scene[i as usize])
+            .collect();
+        let need = stack_len(tree);
         if need > CW_STACK {
             return Err(GpuError::TreeTooDeep {
                 depth: need / 7,
@@ -117,6 +125,27 @@ impl<'a> CwbvhTracer<'a> {
                 })
             })
             .collect())
+    }
+}
+
+/// The stack length that no traversal of `bvh` can exceed: at most 7 siblings wait per level.
+fn stack_len(bvh: &obvhs::cwbvh::CwBvh) -> usize {
+    fn depth(bvh: &obvhs::cwbvh::CwBvh, n: usize) -> usize {
+        let node = &bvh.nodes[n];
+        (0..8u32)
+            .filter(|i| node.imask & (1 << i) != 0)
+            .map(|i| {
+                let below = (node.imask as u32 & ((1 << i) - 1)).count_ones();
+                depth(bvh, (node.child_base_idx + below) as usize)
+            })
+            .max()
+            .unwrap_or(0)
+            + 1
+    }
+    if bvh.nodes.is_empty() {
+        1
+    } else {
+        7 * depth(bvh, 0) + 8
     }
 }
 

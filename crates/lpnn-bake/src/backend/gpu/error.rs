@@ -24,6 +24,8 @@ pub enum GpuError {
     },
     #[error("the BVH is {depth} levels deep, more than the GPU traversal's {max}")]
     TreeTooDeep { depth: usize, max: usize },
+    #[error("the BVH was built without its binary tree (SceneBvh::build_keeping_binary)")]
+    NoBinaryTree,
     #[error("the device ran out of memory: {0}")]
     OutOfMemory(String),
     #[error("the device was lost: {0}")]

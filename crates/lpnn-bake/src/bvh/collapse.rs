@@ -1,0 +1,422 @@
+//! The cost-optimal collapse of a binary BVH into 8-wide nodes (Ylitie, Karras and Laine 2017,
+//! "Efficient incoherent ray traversal on GPUs through compressed wide BVHs", section 4.1),
+//! with a cost model for this CPU kernel.
+//!
+//! Why our own collapse rather than obvhs's `bvh2_to_cwbvh`: obvhs prices a leaf by its
+//! triangles (0.3 of a node test each, the GPU's cost, where a thread tests one triangle after
+//! another) and encodes at most three. Here a leaf's triangles are tested four lanes at once
+//! ([`super::float8::LeafTriangles`]), so a leaf of four costs what a leaf of one does. Priced
+//! so, the collapse fills leaves (about three triangles each instead of two) and spends the
+//! freed child slots on subtrees, so rays visit fewer nodes. It is also parallel (the cost
+//! table of the two halves of a large subtree is filled on two threads), where obvhs's was a
+//! fifth of the build of a million triangles on one.
+//!
+//! The dynamic program: for each binary node `n` and `i` in 1..=8, `cost[n][i]` is the least
+//! cost of `n`'s subtree when it may take `i` child slots of a wide node: either one slot (a
+//! leaf of its triangles, or a wide node of its own), or its slots shared between its two
+//! children. Costs are surface-area weighted: a wide node costs its area, a leaf its area times
+//! [`LEAF_COST`]. The tree is then read off the decisions from the root, top down. The result
+//! depends only on the binary tree (ties go to the first option), not on the threads.
+
+use super::float8::{LEAF, LeafTriangles, Node8, PreparedTriangle, WORDS, leaf_range, write_leaf};
+use obvhs::bvh2::Bvh2;
+use obvhs::bvh2::node::Bvh2Node;
+use rayon::prelude::*;
+
+/// The most triangles a leaf holds: one four-wide test.
+pub const MAX_LEAF: usize = 4;
+
+/// A leaf's cost per unit of area, against a wide node's 1: a four-wide triangle test against
+/// an eight-wide box test. Measured on `cornell_box.glb` and the 100k atrium (`docs/rays.md`).
+const LEAF_COST: f32 = 1.0;
+
+/// The first levels of the binary tree fill their two halves' costs on two threads.
+const PARALLEL_DEPTH: u32 = 10;
+
+/// What a binary node does with `i` slots (index `i - 1`).
+#[derive(Clone, Copy, Default)]
+struct Decision {
+    /// With one slot: 0 a leaf, 1 a wide node of its own. With more: 0 to take one slot fewer,
+    /// else the slots given to the left child (the right takes the rest).
+    choice: u8,
+}
+
+/// Per binary node: the costs with 1..=8 slots, the decisions, the slots its left child takes
+/// when it is a wide node of its own, and the triangle count.
+#[derive(Clone, Copy, Default)]
+struct Entry {
+    cost: [f32; 8],
+    decision: [Decision; 8],
+    wide_split: u8,
+    count: u32,
+}
+
+/// The wide nodes (root first) and, for each leaf-order triangle, the binary tree's primitive
+/// (an index into `bvh2.primitive_indices`).
+pub struct Collapsed {
+    pub nodes: Vec<Node8>,
+    pub primitives: Vec<u32>,
+}
+
+/// The CPU's tree: float nodes and their leaves' triangles.
+pub struct WideTree {
+    pub nodes: Vec<Node8>,
+    pub leaves: LeafTriangles,
+}
+
+impl WideTree {
+    /// Collapses `bvh2` (leaves of one primitive; `primitive_indices` are the scene's
+    /// triangle indices) over the triangles `triangle` gives for a scene index. An empty tree
+    /// gives no nodes.
+    pub fn new(bvh2: &Bvh2, triangle: impl Fn(u32) -> PreparedTriangle + Sync) -> WideTree {
+        let c = collapse(bvh2);
+        let rows: Vec<PreparedTriangle> = c
+            .primitives
+            .par_iter()
+            .map(|&p| triangle(bvh2.primitive_indices[p as usize]))
+            .collect();
+        let mut words = vec![0.0; WORDS * rows.len() + 3];
+        for n in &c.nodes {
+            for &r in n.child.iter().filter(|&&r| r & LEAF != 0) {
+                write_leaf(&rows, r, &mut words);
+            }
+        }
+        WideTree {
+            nodes: c.nodes,
+            leaves: LeafTriangles { words },
+        }
+    }
+
+    /// Every triangle as a row, in the scene's order.
+    pub fn triangles(&self) -> Vec<PreparedTriangle> {
+        let mut out = vec![None; self.leaves.words.len() / WORDS];
+        for n in &self.nodes {
+            for &r in n.child.iter().filter(|&&r| r & LEAF != 0) {
+                for lane in 0..leaf_range(r).len() {
+                    let t = self.leaves.triangle(r, lane);
+                    out[t.original as usize] = Some(t);
+                }
+            }
+        }
+        out.into_iter()
+            .map(|t| t.expect("every triangle is in a leaf"))
+            .collect()
+    }
+}
+
+/// Collapses `bvh2`, whose leaves each hold one primitive (as [`super::binned_sah`] builds
+/// them). Child boxes are the binary nodes' boxes.
+pub fn collapse(bvh2: &Bvh2) -> Collapsed {
+    let n = bvh2.nodes.len();
+    if n == 0 {
+        return Collapsed {
+            nodes: vec![],
+            primitives: vec![],
+        };
+    }
+    let mut table = vec![Entry::default(); n];
+    let shared = Shared(table.as_mut_ptr());
+    fill(&bvh2.nodes, 0, 0, &shared);
+    let mut out = Collapsed {
+        nodes: vec![],
+        primitives: Vec::with_capacity(bvh2.primitive_indices.len()),
+    };
+    let root = &bvh2.nodes[0];
+    if root.prim_count != 0 || table[0].decision[0].choice == 0 {
+        // The whole scene is one leaf: a root node with that leaf in one slot.
+        let mut node = Node8::EMPTY;
+        set_slot(&mut node, 0, root, leaf(bvh2, 0, &mut out.primitives));
+        out.nodes.push(node);
+    } else {
+        emit(bvh2, &table, 0, &mut out);
+    }
+    out
+}
+
+/// The cost table, written by several threads, each in its own subtree's entries.
+struct Shared(*mut Entry);
+// SAFETY: `fill` writes each entry once, from the one task that owns its subtree, and reads
+// only entries of that subtree after they are written.
+unsafe impl Sync for Shared {}
+
+/// Fills the entries of `n`'s subtree (`n` at `depth` below the root); returns `n`'s.
+fn fill(nodes: &[Bvh2Node], n: usize, depth: u32, table: &Shared) -> Entry {
+    let node = &nodes[n];
+    let area = node.aabb().half_area();
+    let mut e = Entry::default();
+    if node.prim_count != 0 {
+        e.count = node.prim_count;
+        e.cost = [area * LEAF_COST; 8];
+    } else {
+        let (l, r) = (node.first_index as usize, node.first_index as usize + 1);
+        let (a, b) = if depth < PARALLEL_DEPTH {
+            rayon::join(
+                || fill(nodes, l, depth + 1, table),
+                || fill(nodes, r, depth + 1, table),
+            )
+        } else {
+            (
+                fill(nodes, l, depth + 1, table),
+                fill(nodes, r, depth + 1, table),
+            )
+        };
+        e.count = a.count + b.count;
+        let mut best = [f32::INFINITY; 8];
+        let mut split = [0u8; 8];
+        for j in 2..=8 {
+            for k in 1..j {
+                let c = a.cost[k - 1] + b.cost[j - k - 1];
+                if c < best[j - 1] {
+                    best[j - 1] = c;
+                    split[j - 1] = k as u8;
+                }
+            }
+        }
+        let as_leaf = if e.count as usize <= MAX_LEAF {
+            area * LEAF_COST
+        } else {
+            f32::INFINITY
+        };
+        let as_node = area + best[7];
+        e.wide_split = split[7];
+        (e.cost[0], e.decision[0].choice) = if as_leaf <= as_node {
+            (as_leaf, 0)
+        } else {
+            (as_node, 1)
+        };
+        for i in 2..=8 {
+            (e.cost[i - 1], e.decision[i - 1].choice) = if e.cost[i - 2] <= best[i - 1] {
+                (e.cost[i - 2], 0)
+            } else {
+                (best[i - 1], split[i - 1])
+            };
+        }
+    }
+    // SAFETY: `n` is in this task's subtree, and `table` has an entry for every node.
+    unsafe { *table.0.add(n) = e };
+    e
+}
+
+/// Writes wide node for binary node `n` (which decided to be one) and those below it; returns
+/// its index.
+fn emit(bvh2: &Bvh2, table: &[Entry], n: usize, out: &mut Collapsed) -> u32 {
+    let index = out.nodes.len() as u32;
+    out.nodes.push(Node8::EMPTY);
+    let node = &bvh2.nodes[n];
+    let mut slots = Vec::with_capacity(8);
+    let (l, r) = (node.first_index as usize, node.first_index as usize + 1);
+    // The node's 8 slots, shared by its two children as it decided.
+    let k = table[n].wide_split as usize;
+    gather(bvh2, table, l, k, &mut slots);
+    gather(bvh2, table, r, 8 - k, &mut slots);
+    let mut flat = Node8::EMPTY;
+    for (s, &child) in slots.iter().enumerate() {
+        let c = &bvh2.nodes[child];
+        let reference = if c.prim_count != 0 || table[child].decision[0].choice == 0 {
+            leaf(bvh2, child, &mut out.primitives)
+        } else {
+            emit(bvh2, table, child, out)
+        };
+        set_slot(&mut flat, s, c, reference);
+    }
+    out.nodes[index as usize] = flat;
+    index
+}
+
+/// The binary nodes that fill (at most) `slots` slots for `n`'s subtree, as it decided: each
+/// becomes a leaf or a wide node, one slot each.
+fn gather(bvh2: &Bvh2, table: &[Entry], n: usize, slots: usize, out: &mut Vec<usize>) {
+    let node = &bvh2.nodes[n];
+    // Taking a slot fewer goes down to one slot at most.
+    let mut i = slots;
+    while i > 1 && table[n].decision[i - 1].choice == 0 {
+        i -= 1;
+    }
+    if node.prim_count != 0 || i == 1 {
+        out.push(n);
+        return;
+    }
+    let k = table[n].decision[i - 1].choice as usize;
+    gather(bvh2, table, node.first_index as usize, k, out);
+    gather(bvh2, table, node.first_index as usize + 1, i - k, out);
+}
+
+/// Appends the primitives under binary node `n` (at most [`MAX_LEAF`]) as a leaf; returns its
+/// reference.
+fn leaf(bvh2: &Bvh2, n: usize, primitives: &mut Vec<u32>) -> u32 {
+    let first = primitives.len() as u32;
+    let mut stack = vec![n];
+    while let Some(m) = stack.pop() {
+        let node = &bvh2.nodes[m];
+        if node.prim_count != 0 {
+            let start = node.first_index as usize;
+            primitives.extend((start..start + node.prim_count as usize).map(|p| p as u32));
+        } else {
+            // Right first, so the left child's primitives come first.
+            stack.push(node.first_index as usize + 1);
+            stack.push(node.first_index as usize);
+        }
+    }
+    let count = primitives.len() as u32 - first;
+    debug_assert!((1..=MAX_LEAF as u32).contains(&count));
+    LEAF | (first << 2) | (count - 1)
+}
+
+/// Puts binary node `c`'s box and `reference` into slot `s`.
+fn set_slot(node: &mut Node8, s: usize, c: &Bvh2Node, reference: u32) {
+    for axis in 0..3 {
+        node.planes[2 * axis][s] = c.aabb.min[axis];
+        node.planes[2 * axis + 1][s] = c.aabb.max[axis];
+    }
+    node.child[s] = reference;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bvh::binned_sah;
+    use glam::Vec3A;
+    use obvhs::aabb::Aabb;
+
+    fn boxes(n: u32) -> Vec<Aabb> {
+        (0..n)
+            .map(|i| {
+                let h = i.wrapping_mul(2_654_435_761);
+                let p = Vec3A::new(
+                    (h % 997) as f32 * 0.1,
+                    ((h >> 10) % 991) as f32 * if i % 3 == 0 { 0.001 } else { 0.1 },
+                    ((h >> 20) % 983) as f32 * 0.1,
+                );
+                Aabb::new(p, p + Vec3A::splat(0.05 + (i % 5) as f32 * 0.1))
+            })
+            .collect()
+    }
+
+    /// Every primitive in exactly one leaf of 1 to 4; every slot's box holds all the boxes
+    /// below it; the root first, every node reached once. Returns the leaves' sizes.
+    fn check(c: &Collapsed, bvh2: &Bvh2, aabbs: &[Aabb]) -> Vec<usize> {
+        let mut seen = vec![0; aabbs.len()];
+        let mut reached = vec![0; c.nodes.len()];
+        let mut sizes = vec![];
+        // (node, the box its parent's slot gives it)
+        let mut stack = vec![(0usize, None::<(Vec3A, Vec3A)>)];
+        while let Some((n, outer)) = stack.pop() {
+            reached[n] += 1;
+            let node = &c.nodes[n];
+            for s in 0..8 {
+                let lo = Vec3A::new(node.planes[0][s], node.planes[2][s], node.planes[4][s]);
+                let hi = Vec3A::new(node.planes[1][s], node.planes[3][s], node.planes[5][s]);
+                if lo.x == f32::INFINITY {
+                    assert_eq!(hi.x, f32::NEG_INFINITY, "an empty slot is inverted");
+                    continue;
+                }
+                if let Some((olo, ohi)) = outer {
+                    assert!(
+                        olo.cmple(lo).all() && ohi.cmpge(hi).all(),
+                        "node {n} slot {s}"
+                    );
+                }
+                let r = node.child[s];
+                if r & LEAF != 0 {
+                    let range = leaf_range(r);
+                    sizes.push(range.len());
+                    assert!((1..=MAX_LEAF).contains(&range.len()));
+                    for &p in &c.primitives[range] {
+                        let prim = bvh2.primitive_indices[p as usize] as usize;
+                        seen[prim] += 1;
+                        let a = aabbs[prim];
+                        assert!(lo.cmple(a.min).all() && hi.cmpge(a.max).all());
+                    }
+                } else {
+                    assert!(r as usize > n, "children follow their parent");
+                    stack.push((r as usize, Some((lo, hi))));
+                }
+            }
+        }
+        assert!(seen.iter().all(|&s| s == 1), "every primitive once");
+        assert!(reached.iter().all(|&r| r == 1), "every node once");
+        assert_eq!(c.primitives.len(), aabbs.len());
+        sizes
+    }
+
+    #[test]
+    fn every_primitive_in_one_leaf_and_boxes_nest() {
+        for n in [1, 2, 3, 4, 5, 9, 33, 1000, 20_000] {
+            let aabbs = boxes(n);
+            let bvh2 = binned_sah::build(&aabbs);
+            let c = collapse(&bvh2);
+            let sizes = check(&c, &bvh2, &aabbs);
+            if n <= MAX_LEAF as u32 {
+                assert_eq!(
+                    (c.nodes.len(), sizes.len()),
+                    (1, 1),
+                    "{n}: one leaf at the root"
+                );
+            }
+        }
+        let empty = collapse(&Bvh2::default());
+        assert!(empty.nodes.is_empty() && empty.primitives.is_empty());
+    }
+
+    /// A wall tiled into small quads (two triangles each, as levels are made): priced for a
+    /// four-wide leaf test, leaves fill up and nodes are fewer than obvhs's collapse of the
+    /// same tree makes (priced per triangle, at most three a leaf).
+    #[test]
+    fn leaves_fill_up_on_tiled_walls() {
+        let aabbs: Vec<Aabb> = (0..200 * 100)
+            .flat_map(|i| {
+                let p = Vec3A::new((i % 200) as f32 * 0.05, (i / 200) as f32 * 0.05, 0.0);
+                let quad = Aabb::new(p, p + Vec3A::new(0.05, 0.05, 0.0));
+                [quad, quad]
+            })
+            .collect();
+        let bvh2 = binned_sah::build(&aabbs);
+        let ours = collapse(&bvh2);
+        let sizes = check(&ours, &bvh2, &aabbs);
+        let theirs = obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(&bvh2, 3, true, false);
+        let their_leaves: usize = theirs
+            .nodes
+            .iter()
+            .map(|n| {
+                (0..8)
+                    .filter(|&i| n.child_meta[i] != 0 && n.imask & (1 << i) == 0)
+                    .count()
+            })
+            .sum();
+        let mean = aabbs.len() as f64 / sizes.len() as f64;
+        let their_mean = aabbs.len() as f64 / their_leaves as f64;
+        assert!(
+            mean > 3.0 && mean > 1.3 * their_mean,
+            "{mean} against {their_mean}"
+        );
+        assert!(
+            ours.nodes.len() < theirs.nodes.len(),
+            "{} nodes against {}",
+            ours.nodes.len(),
+            theirs.nodes.len()
+        );
+    }
+
+    #[test]
+    fn the_same_tree_on_one_thread_and_two() {
+        let aabbs = boxes(60_000);
+        let bvh2 = binned_sah::build(&aabbs);
+        let pool = |n| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+        };
+        let one = pool(1).install(|| collapse(&bvh2));
+        let two = pool(2).install(|| collapse(&bvh2));
+        assert_eq!(one.primitives, two.primitives);
+        assert_eq!(one.nodes.len(), two.nodes.len());
+        for (a, b) in one.nodes.iter().zip(&two.nodes) {
+            assert_eq!(a.child, b.child);
+            assert_eq!(
+                a.planes.map(|r| r.map(f32::to_bits)),
+                b.planes.map(|r| r.map(f32::to_bits))
+            );
+        }
+    }
+}
