@@ -370,7 +370,10 @@ fn split(refs: &mut [PrimRef], extent: &Extent) -> Option<(usize, Extent, Extent
         return Some((n / 2, Extent::of(l), Extent::of(r)));
     };
     let (mut le, mut re) = (Extent::EMPTY, Extent::EMPTY);
-    let left_of = |r: &PrimRef| binner.bins(r)[axis] <= last;
+    // `bins(r)[axis] <= last`, on the one axis: a bin index is the truncation of a value in
+    // `[0, BINS)`, so it is at most `last` exactly when the value is below `last + 1`.
+    let (o, scale, limit) = (binner.origin[axis], binner.scale[axis], (last + 1) as f32);
+    let left_of = |r: &PrimRef| ((r.lo[axis] + r.hi[axis]) - o) * scale < limit;
     let (mut l, mut r) = (0, n);
     loop {
         while l < r && left_of(&refs[l]) {

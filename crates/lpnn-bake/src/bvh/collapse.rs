@@ -33,21 +33,21 @@ const LEAF_COST: f32 = 1.0;
 /// The first levels of the binary tree fill their two halves' costs on two threads.
 const PARALLEL_DEPTH: u32 = 10;
 
-/// What a binary node does with `i` slots (index `i - 1`).
-#[derive(Clone, Copy, Default)]
-struct Decision {
-    /// With one slot: 0 a leaf, 1 a wide node of its own. With more: 0 to take one slot fewer,
-    /// else the slots given to the left child (the right takes the rest).
-    choice: u8,
-}
-
-/// Per binary node: the costs with 1..=8 slots, the decisions, the slots its left child takes
-/// when it is a wide node of its own, and the triangle count.
+/// What a binary node decided, kept for reading the tree off (9 bytes a node).
 #[derive(Clone, Copy, Default)]
 struct Entry {
-    cost: [f32; 8],
-    decision: [Decision; 8],
+    /// With `i` slots (index `i - 1`). With one: 0 a leaf, 1 a wide node of its own. With
+    /// more: 0 to take one slot fewer, else the slots given to the left child (the right
+    /// takes the rest).
+    decision: [u8; 8],
+    /// The slots its left child takes when it is a wide node of its own.
     wide_split: u8,
+}
+
+/// A subtree's costs with 1..=8 slots and its triangle count, handed up to its parent.
+#[derive(Clone, Copy)]
+struct Costs {
+    cost: [f32; 8],
     count: u32,
 }
 
@@ -122,7 +122,7 @@ pub fn collapse(bvh2: &Bvh2) -> Collapsed {
         primitives: Vec::with_capacity(bvh2.primitive_indices.len()),
     };
     let root = &bvh2.nodes[0];
-    if root.prim_count != 0 || table[0].decision[0].choice == 0 {
+    if root.prim_count != 0 || table[0].decision[0] == 0 {
         // The whole scene is one leaf: a root node with that leaf in one slot.
         let mut node = Node8::EMPTY;
         set_slot(&mut node, 0, root, leaf(bvh2, 0, &mut out.primitives));
@@ -139,15 +139,16 @@ struct Shared(*mut Entry);
 // only entries of that subtree after they are written.
 unsafe impl Sync for Shared {}
 
-/// Fills the entries of `n`'s subtree (`n` at `depth` below the root); returns `n`'s.
-fn fill(nodes: &[Bvh2Node], n: usize, depth: u32, table: &Shared) -> Entry {
+/// Fills the entries of `n`'s subtree (`n` at `depth` below the root); returns `n`'s costs.
+fn fill(nodes: &[Bvh2Node], n: usize, depth: u32, table: &Shared) -> Costs {
     let node = &nodes[n];
     let area = node.aabb().half_area();
     let mut e = Entry::default();
-    if node.prim_count != 0 {
-        e.count = node.prim_count;
-        e.cost = [area * LEAF_COST; 8];
-    } else {
+    let mut c = Costs {
+        cost: [area * LEAF_COST; 8],
+        count: node.prim_count,
+    };
+    if node.prim_count == 0 {
         let (l, r) = (node.first_index as usize, node.first_index as usize + 1);
         let (a, b) = if depth < PARALLEL_DEPTH {
             rayon::join(
@@ -160,7 +161,7 @@ fn fill(nodes: &[Bvh2Node], n: usize, depth: u32, table: &Shared) -> Entry {
                 fill(nodes, r, depth + 1, table),
             )
         };
-        e.count = a.count + b.count;
+        c.count = a.count + b.count;
         let mut best = [f32::INFINITY; 8];
         let mut split = [0u8; 8];
         for j in 2..=8 {
@@ -172,21 +173,21 @@ fn fill(nodes: &[Bvh2Node], n: usize, depth: u32, table: &Shared) -> Entry {
                 }
             }
         }
-        let as_leaf = if e.count as usize <= MAX_LEAF {
+        let as_leaf = if c.count as usize <= MAX_LEAF {
             area * LEAF_COST
         } else {
             f32::INFINITY
         };
         let as_node = area + best[7];
         e.wide_split = split[7];
-        (e.cost[0], e.decision[0].choice) = if as_leaf <= as_node {
+        (c.cost[0], e.decision[0]) = if as_leaf <= as_node {
             (as_leaf, 0)
         } else {
             (as_node, 1)
         };
         for i in 2..=8 {
-            (e.cost[i - 1], e.decision[i - 1].choice) = if e.cost[i - 2] <= best[i - 1] {
-                (e.cost[i - 2], 0)
+            (c.cost[i - 1], e.decision[i - 1]) = if c.cost[i - 2] <= best[i - 1] {
+                (c.cost[i - 2], 0)
             } else {
                 (best[i - 1], split[i - 1])
             };
@@ -194,7 +195,7 @@ fn fill(nodes: &[Bvh2Node], n: usize, depth: u32, table: &Shared) -> Entry {
     }
     // SAFETY: `n` is in this task's subtree, and `table` has an entry for every node.
     unsafe { *table.0.add(n) = e };
-    e
+    c
 }
 
 /// Writes wide node for binary node `n` (which decided to be one) and those below it; returns
@@ -212,7 +213,7 @@ fn emit(bvh2: &Bvh2, table: &[Entry], n: usize, out: &mut Collapsed) -> u32 {
     let mut flat = Node8::EMPTY;
     for (s, &child) in slots.iter().enumerate() {
         let c = &bvh2.nodes[child];
-        let reference = if c.prim_count != 0 || table[child].decision[0].choice == 0 {
+        let reference = if c.prim_count != 0 || table[child].decision[0] == 0 {
             leaf(bvh2, child, &mut out.primitives)
         } else {
             emit(bvh2, table, child, out)
@@ -229,14 +230,14 @@ fn gather(bvh2: &Bvh2, table: &[Entry], n: usize, slots: usize, out: &mut Vec<us
     let node = &bvh2.nodes[n];
     // Taking a slot fewer goes down to one slot at most.
     let mut i = slots;
-    while i > 1 && table[n].decision[i - 1].choice == 0 {
+    while i > 1 && table[n].decision[i - 1] == 0 {
         i -= 1;
     }
     if node.prim_count != 0 || i == 1 {
         out.push(n);
         return;
     }
-    let k = table[n].decision[i - 1].choice as usize;
+    let k = table[n].decision[i - 1] as usize;
     gather(bvh2, table, node.first_index as usize, k, out);
     gather(bvh2, table, node.first_index as usize + 1, i - k, out);
 }
