@@ -176,6 +176,7 @@ impl LeafTriangles {
     }
 
     /// Lane `lane` of leaf `r` as a row.
+    #[inline]
     pub fn triangle(&self, r: u32, lane: usize) -> PreparedTriangle {
         let range = leaf_range(r);
         let w = |k: usize| self.words[WORDS * range.start + k * range.len() + lane];

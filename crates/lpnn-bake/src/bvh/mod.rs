@@ -133,22 +133,30 @@ impl SceneBvh {
         }
     }
 
-    /// Runs `f` with a traversal stack `lanes` rays deep: the thread's own, kept between
-    /// queries (zeroing a fresh one cost about 3% of a single ray's traversal). Its contents are
-    /// never read before the traversal writes them.
+    /// Runs `f` with the thread's scratch (kept between queries: zeroing a fresh traversal
+    /// stack cost about 3% of a single ray's traversal, and allocating the prepared rays of
+    /// every batch about as much), its stack `lanes` rays deep. Its contents are never read
+    /// before they are written.
     #[inline(always)]
-    fn with_stack<R>(&self, lanes: usize, f: impl FnOnce(&mut [(u32, f32)]) -> R) -> R {
+    fn with_scratch<R>(&self, lanes: usize, f: impl FnOnce(&mut Scratch) -> R) -> R {
         thread_local! {
-            static STACK: std::cell::Cell<Vec<(u32, f32)>> = const { std::cell::Cell::new(Vec::new()) };
+            static SCRATCH: std::cell::Cell<Scratch> = const { std::cell::Cell::new(Scratch::EMPTY) };
         }
         let len = self.stack_len * lanes;
-        let mut stack = STACK.take();
-        if stack.len() < len {
-            stack.resize(len, (0, 0.0));
+        let mut scratch = SCRATCH.take();
+        if scratch.stack.len() < len {
+            scratch.stack.resize(len, (0, 0.0));
         }
-        let r = f(&mut stack[..len]);
-        STACK.set(stack);
+        let r = f(&mut scratch);
+        SCRATCH.set(scratch);
         r
+    }
+
+    /// Runs `f` with a traversal stack `lanes` rays deep (see [`Self::with_scratch`]).
+    #[inline(always)]
+    fn with_stack<R>(&self, lanes: usize, f: impl FnOnce(&mut [(u32, f32)]) -> R) -> R {
+        let len = self.stack_len * lanes;
+        self.with_scratch(lanes, |s| f(&mut s.stack[..len]))
     }
 
     /// The hit in the scene's terms.
@@ -202,13 +210,15 @@ impl RayQuery for SceneBvh {
 
     fn closest_hits(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
         assert_eq!(rays.len(), hits.len(), "one hit per ray");
-        self.with_stack(LANES, |stack| {
-            let mut found = [None; BATCH];
+        let len = self.stack_len * LANES;
+        self.with_scratch(LANES, |s| {
             for (rays, hits) in rays.chunks(BATCH).zip(hits.chunks_mut(BATCH)) {
-                let (prepared, t_max) = prepare(rays, self.reach);
-                let found = &mut found[..rays.len()];
-                self.tree().closest_batch(&prepared, &t_max, stack, found);
-                for ((h, f), r) in hits.iter_mut().zip(found.iter()).zip(rays) {
+                s.prepare(rays, self.reach);
+                s.found.resize(rays.len(), None);
+                let stack = &mut s.stack[..len];
+                self.tree()
+                    .closest_batch(&s.rays, &s.t_max, stack, &mut s.found);
+                for ((h, f), r) in hits.iter_mut().zip(&s.found).zip(rays) {
                     *h = f.map(|f| self.scene_hit(f, r.dir));
                 }
             }
@@ -217,21 +227,43 @@ impl RayQuery for SceneBvh {
 
     fn occluded_many(&self, rays: &[Ray], blocked: &mut [bool]) {
         assert_eq!(rays.len(), blocked.len(), "one answer per ray");
-        self.with_stack(LANES, |stack| {
+        let len = self.stack_len * LANES;
+        self.with_scratch(LANES, |s| {
             for (rays, blocked) in rays.chunks(BATCH).zip(blocked.chunks_mut(BATCH)) {
-                let (prepared, t_max) = prepare(rays, self.reach);
-                self.tree().any_batch(&prepared, &t_max, stack, blocked);
+                s.prepare(rays, self.reach);
+                let stack = &mut s.stack[..len];
+                self.tree().any_batch(&s.rays, &s.t_max, stack, blocked);
             }
         })
     }
 }
 
-/// Prepared rays and their limits.
-fn prepare(rays: &[Ray], reach: f32) -> (Vec<TraversalRay>, Vec<f32>) {
-    rays.iter()
-        .map(|r| {
-            let ray = TraversalRay::new(r.origin.into(), r.dir.into(), reach);
-            (ray, r.t_max)
-        })
-        .unzip()
+/// A thread's buffers for queries: the traversal stack, a batch's prepared rays, their limits
+/// and their hits.
+#[derive(Default)]
+struct Scratch {
+    stack: Vec<(u32, f32)>,
+    rays: Vec<TraversalRay>,
+    t_max: Vec<f32>,
+    found: Vec<Option<TriangleHit>>,
+}
+
+impl Scratch {
+    const EMPTY: Scratch = Scratch {
+        stack: Vec::new(),
+        rays: Vec::new(),
+        t_max: Vec::new(),
+        found: Vec::new(),
+    };
+
+    /// Prepares `rays` and their limits.
+    fn prepare(&mut self, rays: &[Ray], reach: f32) {
+        self.rays.clear();
+        self.t_max.clear();
+        for r in rays {
+            self.rays
+                .push(TraversalRay::new(r.origin.into(), r.dir.into(), reach));
+            self.t_max.push(r.t_max);
+        }
+    }
 }

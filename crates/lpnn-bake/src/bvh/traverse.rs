@@ -92,15 +92,11 @@ impl TraversalRay {
     /// hit at the same `t` was found first. The pad, `2^-16 (reach + |o|) / |d|` per axis,
     /// covers both: no plane of the tree is farther than `(reach + |o|) / |d|` along that axis,
     /// so it is at least `2^-16` of any distance.
+    #[inline]
     pub fn new(origin: Vec3A, dir: Vec3A, reach: f32) -> TraversalRay {
-        let inv = |x: f32| {
-            if x.abs() <= f32::EPSILON {
-                f32::EPSILON.recip().copysign(x)
-            } else {
-                x.recip()
-            }
-        };
-        let inv_dir = Vec3A::new(inv(dir.x), inv(dir.y), inv(dir.z));
+        let tiny = dir.abs().cmple(Vec3A::splat(f32::EPSILON));
+        let huge = Vec3A::splat(f32::EPSILON.recip()).copysign(dir);
+        let inv_dir = Vec3A::select(tiny, huge, Vec3A::ONE / dir);
         let scale = (reach + origin.abs().max_element()) * (1.0 / 65536.0);
         let pad = inv_dir.abs() * scale;
         let start = -origin * inv_dir;
