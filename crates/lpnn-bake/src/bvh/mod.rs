@@ -133,10 +133,10 @@ impl SceneBvh {
         }
     }
 
-    /// Runs `f` with the thread's scratch (kept between queries: zeroing a fresh traversal
-    /// stack cost about 3% of a single ray's traversal, and allocating the prepared rays of
-    /// every batch about as much), its stack `lanes` rays deep. Its contents are never read
-    /// before they are written.
+    /// Runs `f` with the thread's scratch for batches (kept between queries: zeroing a fresh
+    /// traversal stack cost about 3% of a single ray's traversal, and allocating the prepared
+    /// rays of every batch about as much), its stack `lanes` rays deep. Its contents are never
+    /// read before they are written.
     #[inline(always)]
     fn with_scratch<R>(&self, lanes: usize, f: impl FnOnce(&mut Scratch) -> R) -> R {
         thread_local! {
@@ -152,11 +152,20 @@ impl SceneBvh {
         r
     }
 
-    /// Runs `f` with a traversal stack `lanes` rays deep (see [`Self::with_scratch`]).
+    /// Runs `f` with a traversal stack one ray deep: the thread's own (a single `Vec`, which
+    /// is cheaper to take and put back for every ray than the batches' scratch).
     #[inline(always)]
-    fn with_stack<R>(&self, lanes: usize, f: impl FnOnce(&mut [(u32, f32)]) -> R) -> R {
-        let len = self.stack_len * lanes;
-        self.with_scratch(lanes, |s| f(&mut s.stack[..len]))
+    fn with_stack<R>(&self, f: impl FnOnce(&mut [(u32, f32)]) -> R) -> R {
+        thread_local! {
+            static STACK: std::cell::Cell<Vec<(u32, f32)>> = const { std::cell::Cell::new(Vec::new()) };
+        }
+        let mut stack = STACK.take();
+        if stack.len() < self.stack_len {
+            stack.resize(self.stack_len, (0, 0.0));
+        }
+        let r = f(&mut stack[..self.stack_len]);
+        STACK.set(stack);
+        r
     }
 
     /// The hit in the scene's terms.
@@ -199,13 +208,13 @@ const BATCH: usize = 256;
 impl RayQuery for SceneBvh {
     fn closest_hit(&self, origin: Vec3, dir: Vec3, t_max: f32) -> Option<Hit> {
         let ray = TraversalRay::new(origin.into(), dir.into(), self.reach);
-        let hit = self.with_stack(1, |s| self.tree().closest(&ray, t_max, s))?;
+        let hit = self.with_stack(|s| self.tree().closest(&ray, t_max, s))?;
         Some(self.scene_hit(hit, dir))
     }
 
     fn occluded(&self, origin: Vec3, dir: Vec3, t_max: f32) -> bool {
         let ray = TraversalRay::new(origin.into(), dir.into(), self.reach);
-        self.with_stack(1, |s| self.tree().any(&ray, t_max, s))
+        self.with_stack(|s| self.tree().any(&ray, t_max, s))
     }
 
     fn closest_hits(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {

@@ -536,6 +536,7 @@ pub fn interleaves(tree: &WideTree) -> bool {
 
 impl Tree<'_> {
     /// The closest hit with `t` in `(0, t_max]`; `stack` at least [`stack_len`] long.
+    #[inline]
     pub fn closest(
         &self,
         ray: &TraversalRay,
@@ -546,6 +547,7 @@ impl Tree<'_> {
     }
 
     /// Whether a triangle crosses the ray with `t` in `(0, t_max)`.
+    #[inline]
     pub fn any(&self, ray: &TraversalRay, t_max: f32, stack: &mut [(u32, f32)]) -> bool {
         self.one::<true>(ray, t_max, stack).is_some()
     }
