@@ -360,6 +360,19 @@ fn split(refs: &mut [PrimRef], extent: &Extent) -> Option<(usize, Extent, Extent
     if n == 1 {
         return None;
     }
+    if n == 2 {
+        // What `split_small` finds for two, without its sorts and sweeps (half of all splits):
+        // every split costs the same, so the first axis wins, in centre order.
+        if refs[1].centre2().x < refs[0].centre2().x {
+            refs.swap(0, 1);
+        }
+        let one = |r: &PrimRef| {
+            let mut e = Extent::EMPTY;
+            e.add(r);
+            e
+        };
+        return Some((1, one(&refs[0]), one(&refs[1])));
+    }
     if n <= SMALL {
         return Some(split_small(refs));
     }
@@ -502,6 +515,39 @@ mod tests {
             }
         }
         assert!(seen.iter().all(|s| *s == 1));
+    }
+
+    /// The shortcut for two primitives splits exactly as the small-range sweep does.
+    #[test]
+    fn two_primitives_split_as_the_sweep_splits_them() {
+        let aabbs = |i: u32| {
+            let h = i.wrapping_mul(2_654_435_761);
+            let p = Vec3A::new(
+                (h % 7) as f32,
+                ((h >> 8) % 5) as f32,
+                ((h >> 16) % 3) as f32,
+            );
+            Aabb::new(p, p + Vec3A::splat(0.5 + (h % 3) as f32))
+        };
+        for i in 0..500 {
+            let pair = [aabbs(2 * i), aabbs(2 * i + 1)];
+            let mut fast = PrimRef::of(&pair);
+            let mut sweep = fast.clone();
+            let extent = Extent::of(&fast);
+            let (m, l, r) = split(&mut fast, &extent).unwrap();
+            let (ms, ls, rs) = split_small(&mut sweep);
+            let bits =
+                |e: &Extent| [e.lo, e.hi, e.clo, e.chi].map(|v| v.to_array().map(f32::to_bits));
+            assert_eq!(
+                (m, bits(&l), bits(&r)),
+                (ms, bits(&ls), bits(&rs)),
+                "pair {i}"
+            );
+            assert_eq!(
+                fast.iter().map(PrimRef::index).collect::<Vec<_>>(),
+                sweep.iter().map(PrimRef::index).collect::<Vec<_>>()
+            );
+        }
     }
 
     #[test]

@@ -30,8 +30,11 @@ pub const MAX_LEAF: usize = 4;
 /// an eight-wide box test. Measured on `cornell_box.glb` and the 100k atrium (`docs/rays.md`).
 const LEAF_COST: f32 = 1.0;
 
-/// The first levels of the binary tree fill their two halves' costs on two threads.
+/// The first levels of a large binary tree (at least [`PARALLEL_NODES`] nodes) fill their
+/// two halves' costs on two threads; a small one is filled on one (a task costs more there
+/// than it saves).
 const PARALLEL_DEPTH: u32 = 10;
+const PARALLEL_NODES: usize = 1 << 16;
 
 /// What a binary node decided, kept for reading the tree off (9 bytes a node).
 #[derive(Clone, Copy, Default)]
@@ -116,7 +119,12 @@ pub fn collapse(bvh2: &Bvh2) -> Collapsed {
     }
     let mut table = vec![Entry::default(); n];
     let shared = Shared(table.as_mut_ptr());
-    fill(&bvh2.nodes, 0, 0, &shared);
+    let first_depth = if n >= PARALLEL_NODES {
+        0
+    } else {
+        PARALLEL_DEPTH
+    };
+    fill(&bvh2.nodes, 0, first_depth, &shared);
     let mut out = Collapsed {
         nodes: vec![],
         primitives: Vec::with_capacity(bvh2.primitive_indices.len()),
