@@ -2,8 +2,8 @@
 //! cornell_box.glb and the generated 1M-triangle atrium:
 //! - `SceneBvh` ray by ray (`closest_hit`, `occluded`) and batched (`closest_hits`,
 //!   `occluded_many`, 256 rays per call as the integrator sends them);
-//! - baselines in the same run: obvhs's own CWBVH traversal over the same tree, and over the
-//!   tree of obvhs's PLOC builder.
+//! - baselines in the same run: obvhs's own CWBVH traversal over obvhs's collapse of the same
+//!   binary tree, and over the tree of obvhs's PLOC builder.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use lpnn_bake::bvh::{SceneBvh, binned_sah};

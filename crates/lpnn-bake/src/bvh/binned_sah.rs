@@ -1,5 +1,5 @@
-//! A top-down binned-SAH builder for obvhs's binary BVH (`Bvh2`), which obvhs then converts to
-//! its compressed wide BVH and traverses.
+//! A top-down binned-SAH builder for obvhs's binary BVH (`Bvh2`), which [`super::collapse`]
+//! turns into the CPU's 8-wide nodes and the GPU backend uploads as it is.
 //!
 //! Why our own builder: obvhs 0.4 builds with PLOC (agglomerative clustering in Morton order),
 //! which is fast to build but, on levels made of finely tessellated coplanar surfaces (walls,

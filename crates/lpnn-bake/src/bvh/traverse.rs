@@ -1,22 +1,26 @@
-//! Closest-hit and any-hit traversal of obvhs's compressed wide BVH nodes: our own CPU kernel.
+//! Closest-hit and any-hit traversal of the float 8-wide nodes ([`super::float8`]): our own
+//! CPU kernel.
 //!
 //! Why not obvhs's `ray_traverse`: it ports the GPU algorithm of Ylitie et al. (2017). Children
 //! are visited in an order fixed by the ray's octant and a node group taken from the stack is
 //! never compared with the closest hit found so far, so every pending subtree costs a node test.
 //! On a CPU it pays to do what Embree does instead: test the eight children at once (AVX2 when
 //! the CPU has it, chosen at run time), keep each hit child's entry distance on the stack, visit
-//! the nearest first and drop stack entries that start beyond the closest hit. Leaf children
-//! (up to 3 triangles) go on the same stack, so triangles are also tested nearest first.
+//! the nearest first and drop stack entries that start beyond the closest hit. One hit child
+//! (the common case) is taken without the stack; two are ordered with one comparison. Leaf
+//! children (up to 4 triangles, tested four lanes at once) go on the same stack, so leaves are
+//! also tested nearest first.
 //!
 //! In a large scene a ray waits for memory far more than it computes: on the 1M-triangle
-//! atrium an incoherent ray visits about 8 nodes and 2 triangles, nearly all cache misses. So
-//! every hit child's memory is prefetched when it is pushed, and the batched queries traverse
-//! [`LANES`] rays in turn, one stack entry per ray per turn, so that an entry's memory arrives
+//! atrium an incoherent ray's nodes are nearly all cache misses. So the batched queries on
+//! trees beyond the cache traverse [`LANES`] rays in turn, one stack entry per ray per turn,
+//! prefetching every hit child's memory when it is pushed, so that an entry's memory arrives
 //! while the other rays work (in the spirit of asynchronous memory access chaining). Measured
-//! there (criterion, 2 cores, 200k rays): obvhs's traversal of the same tree 2.3 M closest hits
-//! per second, this one 3.5 M ray by ray and 4.4 M batched. Batching 8 rays, not 4 or 16, and
-//! prefetching every hit child rather than only the entry each lane visits next measured best;
-//! transparent huge pages for the 40 MB of triangles gained nothing.
+//! there (criterion, 2 cores, 200k rays, `README.md`): 2.2 times obvhs's traversal of the same
+//! binary tree batched, 1.6 times ray by ray. Batching 8 rays, not 4 or 16, and prefetching
+//! every hit child rather than only the entry each lane visits next measured best; transparent
+//! huge pages for the triangles gained nothing; on trees that fit the cache, prefetching made
+//! no difference.
 //!
 //! Boxes are widened by a bound on the rounding of their planes' distances (see
 //! [`TraversalRay::new`]), so no box a ray touches is skipped: every traversal
