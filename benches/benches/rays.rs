@@ -4,6 +4,10 @@
 //!   `occluded_many`, 256 rays per call as the integrator sends them);
 //! - baselines in the same run: obvhs's own CWBVH traversal over obvhs's collapse of the same
 //!   binary tree, and over the tree of obvhs's PLOC builder.
+//!
+//! And the BVH build (`bvh_build/`) on both scenes: `SceneBvh::build` (binned SAH, our collapse,
+//! the leaves' columns) against, in the same run, obvhs's PLOC build at medium quality with its
+//! collapse, and our binary tree with obvhs's collapse (what the bake built before).
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use lpnn_bake::bvh::{SceneBvh, binned_sah};
@@ -106,9 +110,36 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene) {
     g.finish();
 }
 
+fn bench_build(c: &mut Criterion, label: &str, scene: &Scene) {
+    let tris = lpnn_bake::bvh::obvhs_triangles(scene);
+    let mut g = c.benchmark_group(format!("bvh_build/{label}"));
+    g.sample_size(10);
+    g.bench_function("scene_bvh", |b| b.iter(|| SceneBvh::build(scene)));
+    g.bench_function("binned_sah_obvhs_collapse", |b| {
+        b.iter(|| {
+            let aabbs = lpnn_bake::bvh::triangle_aabbs(scene);
+            obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh(&binned_sah::build(&aabbs), 3, true, false)
+        })
+    });
+    g.bench_function("obvhs_ploc_medium", |b| {
+        b.iter(|| {
+            obvhs::cwbvh::builder::build_cwbvh_from_tris(
+                &tris,
+                obvhs::BvhBuildParams::medium_build(),
+                &mut Duration::default(),
+            )
+        })
+    });
+    g.finish();
+}
+
 fn rays(c: &mut Criterion) {
-    bench_scene(c, "cornell_box", &shared_scene("cornell_box.glb"));
-    bench_scene(c, "atrium_1m", &atrium(1_000_000));
+    let cornell = shared_scene("cornell_box.glb");
+    let atrium = atrium(1_000_000);
+    bench_scene(c, "cornell_box", &cornell);
+    bench_scene(c, "atrium_1m", &atrium);
+    bench_build(c, "cornell_box", &cornell);
+    bench_build(c, "atrium_1m", &atrium);
 }
 
 criterion_group!(benches, rays);
