@@ -212,14 +212,14 @@ fn emit(bvh2: &Bvh2, table: &[Entry], n: usize, out: &mut Collapsed) -> u32 {
     let index = out.nodes.len() as u32;
     out.nodes.push(Node8::EMPTY);
     let node = &bvh2.nodes[n];
-    let mut slots = Vec::with_capacity(8);
+    let mut slots = Slots::default();
     let (l, r) = (node.first_index as usize, node.first_index as usize + 1);
     // The node's 8 slots, shared by its two children as it decided.
     let k = table[n].wide_split as usize;
     gather(bvh2, table, l, k, &mut slots);
     gather(bvh2, table, r, 8 - k, &mut slots);
     let mut flat = Node8::EMPTY;
-    for (s, &child) in slots.iter().enumerate() {
+    for (s, &child) in slots.nodes[..slots.len].iter().enumerate() {
         let c = &bvh2.nodes[child];
         let reference = if c.prim_count != 0 || table[child].decision[0] == 0 {
             leaf(bvh2, child, &mut out.primitives)
@@ -234,7 +234,7 @@ fn emit(bvh2: &Bvh2, table: &[Entry], n: usize, out: &mut Collapsed) -> u32 {
 
 /// The binary nodes that fill (at most) `slots` slots for `n`'s subtree, as it decided: each
 /// becomes a leaf or a wide node, one slot each.
-fn gather(bvh2: &Bvh2, table: &[Entry], n: usize, slots: usize, out: &mut Vec<usize>) {
+fn gather(bvh2: &Bvh2, table: &[Entry], n: usize, slots: usize, out: &mut Slots) {
     let node = &bvh2.nodes[n];
     // Taking a slot fewer goes down to one slot at most.
     let mut i = slots;
@@ -242,7 +242,8 @@ fn gather(bvh2: &Bvh2, table: &[Entry], n: usize, slots: usize, out: &mut Vec<us
         i -= 1;
     }
     if node.prim_count != 0 || i == 1 {
-        out.push(n);
+        out.nodes[out.len] = n;
+        out.len += 1;
         return;
     }
     let k = table[n].decision[i - 1] as usize;
@@ -253,22 +254,29 @@ fn gather(bvh2: &Bvh2, table: &[Entry], n: usize, slots: usize, out: &mut Vec<us
 /// Appends the primitives under binary node `n` (at most [`MAX_LEAF`]) as a leaf; returns its
 /// reference.
 fn leaf(bvh2: &Bvh2, n: usize, primitives: &mut Vec<u32>) -> u32 {
-    let first = primitives.len() as u32;
-    let mut stack = vec![n];
-    while let Some(m) = stack.pop() {
+    /// The primitives under `m`, left child first (at most three levels for four primitives).
+    fn below(bvh2: &Bvh2, m: usize, primitives: &mut Vec<u32>) {
         let node = &bvh2.nodes[m];
         if node.prim_count != 0 {
             let start = node.first_index as usize;
             primitives.extend((start..start + node.prim_count as usize).map(|p| p as u32));
         } else {
-            // Right first, so the left child's primitives come first.
-            stack.push(node.first_index as usize + 1);
-            stack.push(node.first_index as usize);
+            below(bvh2, node.first_index as usize, primitives);
+            below(bvh2, node.first_index as usize + 1, primitives);
         }
     }
+    let first = primitives.len() as u32;
+    below(bvh2, n, primitives);
     let count = primitives.len() as u32 - first;
     debug_assert!((1..=MAX_LEAF as u32).contains(&count));
     LEAF | (first << 2) | (count - 1)
+}
+
+/// The binary nodes that fill a wide node's slots, in slot order.
+#[derive(Default)]
+struct Slots {
+    nodes: [usize; 8],
+    len: usize,
 }
 
 /// Puts binary node `c`'s box and `reference` into slot `s`.
