@@ -15,7 +15,7 @@
 //! cost of `n`'s subtree when it may take `i` child slots of a wide node: either one slot (a
 //! leaf of its triangles, or a wide node of its own), or its slots shared between its two
 //! children. Costs are surface-area weighted: a wide node costs its area, a leaf its area times
-//! [`LEAF_COST`]. The tree is then read off the decisions from the root, top down. The result
+//! `LEAF_COST`. The tree is then read off the decisions from the root, top down. The result
 //! depends only on the binary tree (ties go to the first option), not on the threads.
 
 use super::float8::{LEAF, LeafTriangles, Node8, PreparedTriangle, WORDS, leaf_range, write_leaf};
@@ -143,8 +143,8 @@ pub fn collapse(bvh2: &Bvh2) -> Collapsed {
 
 /// The cost table, written by several threads, each in its own subtree's entries.
 struct Shared(*mut Entry);
-// SAFETY: `fill` writes each entry once, from the one task that owns its subtree, and reads
-// only entries of that subtree after they are written.
+// SAFETY: a `Bvh2` is a tree (every node but the root is the child of exactly one node), so
+// `fill` writes each entry once, from the one task that owns its subtree.
 unsafe impl Sync for Shared {}
 
 /// Fills the entries of `n`'s subtree (`n` at `depth` below the root); returns `n`'s costs.
@@ -152,6 +152,11 @@ fn fill(nodes: &[Bvh2Node], n: usize, depth: u32, table: &Shared) -> Costs {
     let node = &nodes[n];
     let area = node.aabb().half_area();
     let mut e = Entry::default();
+    assert!(
+        node.prim_count as usize <= MAX_LEAF,
+        "binary leaves hold at most {MAX_LEAF} primitives (node {n}: {})",
+        node.prim_count
+    );
     let mut c = Costs {
         cost: [area * LEAF_COST; 8],
         count: node.prim_count,
