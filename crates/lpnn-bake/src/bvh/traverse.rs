@@ -332,12 +332,13 @@ fn visit_node<K: NodeTest, const ANY: bool, const PREFETCH: bool>(
         prefetch(nodes, tris, first.0);
         prefetch(nodes, tris, second.0);
     }
+    // Any-hit rays need no order.
+    let (near, far) = if !ANY && second.1 < first.1 {
+        (second, first)
+    } else {
+        (first, second)
+    };
     if mask == 0 {
-        let (near, far) = if !ANY && second.1 < first.1 {
-            (second, first)
-        } else {
-            (first, second)
-        };
         stack[*sp] = far;
         *sp += 1;
         return Some(near.0);
@@ -345,11 +346,6 @@ fn visit_node<K: NodeTest, const ANY: bool, const PREFETCH: bool>(
     // Three or more: push them all, farthest at the bottom of the run (insertion sort; three
     // or four on average), and take the nearest from the top.
     let base = *sp;
-    let (near, far) = if second.1 < first.1 {
-        (second, first)
-    } else {
-        (first, second)
-    };
     stack[base] = far;
     stack[base + 1] = near;
     let mut n = base + 2;
@@ -370,6 +366,20 @@ fn visit_node<K: NodeTest, const ANY: bool, const PREFETCH: bool>(
     }
     *sp = n - 1;
     Some(stack[n - 1].0)
+}
+
+/// The next stack entry that starts no farther than `t_best` (the others are dropped); `None`
+/// when the stack runs out.
+#[inline(always)]
+fn pop(stack: &[(u32, f32)], sp: &mut usize, t_best: f32) -> Option<u32> {
+    while *sp > 0 {
+        *sp -= 1;
+        let (r, t_entry) = stack[*sp];
+        if t_entry <= t_best {
+            return Some(r);
+        }
+    }
+    None
 }
 
 /// Rays a batched query traverses in turn (8 measured best, against 4 and 16).
@@ -417,18 +427,12 @@ impl Lane {
         stack: &mut [(u32, f32)],
     ) -> bool {
         // Entries beyond the closest hit cost no memory: skip them within the turn.
-        let r = match self.next.take() {
-            Some(r) => r,
-            None => loop {
-                if self.sp == 0 {
-                    return true;
-                }
-                self.sp -= 1;
-                let (r, t_entry) = stack[self.sp];
-                if t_entry <= self.best.t {
-                    break r;
-                }
-            },
+        let Some(r) = self
+            .next
+            .take()
+            .or_else(|| pop(stack, &mut self.sp, self.best.t))
+        else {
+            return true;
         };
         if r & LEAF != 0 {
             return test_leaf::<ANY>(tris, r, ray, t_max, &mut self.best);
@@ -461,19 +465,10 @@ fn trace_one<K: NodeTest, const ANY: bool, const PREFETCH: bool>(
             }
             None
         };
-        r = match next {
-            Some(r) => r,
-            None => loop {
-                if sp == 0 {
-                    return best;
-                }
-                sp -= 1;
-                let (r, t_entry) = stack[sp];
-                if t_entry <= best.t {
-                    break r;
-                }
-            },
+        let Some(n) = next.or_else(|| pop(stack, &mut sp, best.t)) else {
+            return best;
         };
+        r = n;
     }
 }
 
