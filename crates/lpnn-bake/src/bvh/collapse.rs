@@ -41,7 +41,7 @@ const PARALLEL_NODES: usize = 1 << 16;
 struct Entry {
     /// With `i` slots (index `i - 1`). With one: 0 a leaf, 1 a wide node of its own. With
     /// more: 0 to take one slot fewer, else the slots given to the left child (the right
-    /// takes the rest).
+    /// takes the rest). A binary leaf's are all 0: a leaf, in one slot.
     decision: [u8; 8],
     /// The slots its left child takes when it is a wide node of its own.
     wide_split: u8,
@@ -130,7 +130,7 @@ pub fn collapse(bvh2: &Bvh2) -> Collapsed {
         primitives: Vec::with_capacity(bvh2.primitive_indices.len()),
     };
     let root = &bvh2.nodes[0];
-    if root.prim_count != 0 || table[0].decision[0] == 0 {
+    if table[0].decision[0] == 0 {
         // The whole scene is one leaf: a root node with that leaf in one slot.
         let mut node = Node8::EMPTY;
         set_slot(&mut node, 0, root, leaf(bvh2, 0, &mut out.primitives));
@@ -226,7 +226,7 @@ fn emit(bvh2: &Bvh2, table: &[Entry], n: usize, out: &mut Collapsed) -> u32 {
     let mut flat = Node8::EMPTY;
     for (s, &child) in slots.nodes[..slots.len].iter().enumerate() {
         let c = &bvh2.nodes[child];
-        let reference = if c.prim_count != 0 || table[child].decision[0] == 0 {
+        let reference = if table[child].decision[0] == 0 {
             leaf(bvh2, child, &mut out.primitives)
         } else {
             emit(bvh2, table, child, out)
@@ -240,20 +240,20 @@ fn emit(bvh2: &Bvh2, table: &[Entry], n: usize, out: &mut Collapsed) -> u32 {
 /// The binary nodes that fill (at most) `slots` slots for `n`'s subtree, as it decided: each
 /// becomes a leaf or a wide node, one slot each.
 fn gather(bvh2: &Bvh2, table: &[Entry], n: usize, slots: usize, out: &mut Slots) {
-    let node = &bvh2.nodes[n];
-    // Taking a slot fewer goes down to one slot at most.
+    // Taking a slot fewer goes down to one slot at most (always, for a binary leaf).
     let mut i = slots;
     while i > 1 && table[n].decision[i - 1] == 0 {
         i -= 1;
     }
-    if node.prim_count != 0 || i == 1 {
+    if i == 1 {
         out.nodes[out.len] = n;
         out.len += 1;
         return;
     }
     let k = table[n].decision[i - 1] as usize;
-    gather(bvh2, table, node.first_index as usize, k, out);
-    gather(bvh2, table, node.first_index as usize + 1, i - k, out);
+    let first = bvh2.nodes[n].first_index as usize;
+    gather(bvh2, table, first, k, out);
+    gather(bvh2, table, first + 1, i - k, out);
 }
 
 /// Appends the primitives under binary node `n` (at most [`MAX_LEAF`]) as a leaf; returns its
