@@ -120,12 +120,18 @@ pub struct LeafCrossings {
     pub v: [f32; 4],
 }
 
+/// The word of column `k`, lane `lane` of leaf `r`: the one place the layout is spelled out.
+#[inline(always)]
+fn word(r: u32, k: usize, lane: usize) -> usize {
+    let range = leaf_range(r);
+    WORDS * range.start + k * range.len() + lane
+}
+
 impl LeafTriangles {
     /// Column `k` of leaf `r`, four lanes (those past the leaf's count belong to the next).
     #[inline(always)]
     fn column(&self, r: u32, k: usize) -> Vec4 {
-        let range = leaf_range(r);
-        let at = WORDS * range.start + k * range.len();
+        let at = word(r, k, 0);
         // SAFETY: `at + 4 <= words.len()`: the leaf's last column starts at most 4 words from
         // its end, and three words of padding follow the last leaf.
         unsafe { Vec4::from_slice(self.words.get_unchecked(at..at + 4)) }
@@ -171,15 +177,13 @@ impl LeafTriangles {
     /// The scene index of lane `lane` of leaf `r`.
     #[inline(always)]
     pub fn original(&self, r: u32, lane: usize) -> u32 {
-        let range = leaf_range(r);
-        self.words[WORDS * range.start + 9 * range.len() + lane].to_bits()
+        self.words[word(r, 9, lane)].to_bits()
     }
 
     /// Lane `lane` of leaf `r` as a row.
     #[inline]
     pub fn triangle(&self, r: u32, lane: usize) -> PreparedTriangle {
-        let range = leaf_range(r);
-        let w = |k: usize| self.words[WORDS * range.start + k * range.len() + lane];
+        let w = |k: usize| self.words[word(r, k, lane)];
         PreparedTriangle {
             v0: Vec3::new(w(0), w(1), w(2)),
             e1: Vec3::new(w(3), w(4), w(5)),
@@ -191,9 +195,8 @@ impl LeafTriangles {
     /// Where leaf `r`'s words start, and how many bytes they take.
     #[inline(always)]
     pub fn leaf_bytes(&self, r: u32) -> (*const i8, usize) {
-        let range = leaf_range(r);
-        let p = self.words.as_ptr().wrapping_add(WORDS * range.start) as *const i8;
-        (p, WORDS * range.len() * size_of::<f32>())
+        let p = self.words.as_ptr().wrapping_add(word(r, 0, 0)) as *const i8;
+        (p, WORDS * leaf_range(r).len() * size_of::<f32>())
     }
 
     /// Bytes, for the memory accounts.
@@ -204,9 +207,7 @@ impl LeafTriangles {
 
 /// Writes leaf `r`'s triangles as columns.
 pub(crate) fn write_leaf(triangles: &[PreparedTriangle], r: u32, words: &mut [f32]) {
-    let range = leaf_range(r);
-    let (base, c) = (WORDS * range.start, range.len());
-    for (lane, t) in triangles[range].iter().enumerate() {
+    for (lane, t) in triangles[leaf_range(r)].iter().enumerate() {
         let row = [
             t.v0.x,
             t.v0.y,
@@ -220,7 +221,7 @@ pub(crate) fn write_leaf(triangles: &[PreparedTriangle], r: u32, words: &mut [f3
             f32::from_bits(t.original),
         ];
         for (k, w) in row.into_iter().enumerate() {
-            words[base + k * c + lane] = w;
+            words[word(r, k, lane)] = w;
         }
     }
 }
