@@ -183,17 +183,24 @@ fn bake(a: BakeArgs, progress: Progress) -> Result<()> {
             "tile {}: already done ({}, {} probes); --force bakes it again",
             header.index,
             path.display(),
-            header.probes
+            header.probes_at_target
         ),
         TileOutcome::Baked { path, header } => {
             let t = &header.timings;
             errln!(
-                "tile {} of {}: {} free candidates in its core, {} with the halo; kept {} probes{}; import {:.2}s, bvh {:.2}s, classify {:.2}s, radiance {:.2}s, features {:.2}s, placement {:.2}s, total {:.2}s, peak memory {} MB; wrote {}",
+                "tile {} of {}: {} free candidates in its core, {} with the halo; kept {} probes{}{}; import {:.2}s, bvh {:.2}s, classify {:.2}s, radiance {:.2}s, features {:.2}s, placement {:.2}s, total {:.2}s, peak memory {} MB; wrote {}",
                 header.index,
                 plan.tiles.len(),
                 header.core_counts.free,
                 header.halo_free,
-                header.probes,
+                header.probes_at_target,
+                match header.ranked {
+                    true => format!(
+                        " (the merge shares the world's count: {} offered, ranked)",
+                        header.probes
+                    ),
+                    false => String::new(),
+                },
                 header
                     .empty
                     .as_ref()
@@ -257,7 +264,7 @@ fn status(a: StatusArgs) -> Result<()> {
                 done += 1;
                 format!(
                     "done     {} probes, {:.2}s, peak memory {} MB",
-                    h.probes,
+                    h.probes_at_target,
                     h.timings.total_s,
                     h.peak_rss_bytes / 1_000_000
                 )

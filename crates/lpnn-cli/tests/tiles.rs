@@ -146,8 +146,9 @@ fn merged_layouts_do_not_depend_on_tile_order_retries_or_threads() {
     assert_eq!(from_glb.probes, from_json.probes);
     assert_eq!(from_glb.tetrahedra, from_json.tetrahedra);
 
-    // The merged layout: the core counts add up to the single bake's, the probes are about
-    // (1 - R_t) of the free candidates, each tile's probes in its core, the error measured.
+    // The merged layout: the core counts add up to the single bake's, the probes are the
+    // single bake's count (the polish ranks its removals, so the merge shares the world's
+    // count), each tile's probes in its core, the error measured.
     let v = read_json(&ma);
     let p = &v["provenance"];
     let single = d.path().join("single.json");
@@ -176,14 +177,19 @@ fn merged_layouts_do_not_depend_on_tile_order_retries_or_threads() {
         v["probes"].as_array().unwrap().len() as f64,
         s["probes"].as_array().unwrap().len() as f64,
     );
-    assert!(
-        (n / want - 1.0).abs() < 0.1,
-        "{n} probes merged, {want} single"
-    );
+    assert_eq!(n, want, "probes merged against single");
+    assert_eq!(p["method_details"]["tiles"]["shared_count"], true);
     let tiles = p["method_details"]["tiles"]["tiles"].as_array().unwrap();
     assert_eq!(tiles.len(), 4);
-    let sum: u64 = tiles.iter().map(|t| t["probes"].as_u64().unwrap()).sum();
-    assert_eq!(sum as f64, n);
+    let sum = |k: &str| tiles.iter().map(|t| t[k].as_u64().unwrap()).sum::<u64>() as f64;
+    assert_eq!(sum("probes"), n);
+    // Each tile's own count adds up to about the world's; each offered more.
+    assert!((sum("probes_at_target") / want - 1.0).abs() < 0.1);
+    assert!(
+        tiles
+            .iter()
+            .all(|t| t["probes_offered"].as_u64() > t["probes_at_target"].as_u64())
+    );
     // Same EPs as the single bake: the same noise floor.
     assert_eq!(
         p["metrics"]["noise_floor"],

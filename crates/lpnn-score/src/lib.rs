@@ -30,7 +30,7 @@ pub mod runtime;
 
 use glam::DVec3;
 use lpnn_core::placement::greedy::Updates;
-use lpnn_core::placement::polish::{polish, polish_with, pool_size};
+use lpnn_core::placement::polish::{Polished, polish, polish_with, pool_size};
 use lpnn_core::placement::{
     Dense, Geometric, Needs, Placement, PlacementError, PlacementInput, PlacementMethod, Random,
     Target, Uniform, finish, greedy::Greedy,
@@ -106,15 +106,16 @@ impl Lpnn {
         ))
     }
 
-    /// Kept indices at `count` probes, and whether the polish made them (it is asked for and
-    /// applies: see [`polish`]; where it does not, the rule's own selection at `count`).
+    /// Kept indices at `count` probes, and the polish's result where it made them (it is
+    /// asked for and applies: see [`polish`]; where it does not, the rule's own selection at
+    /// `count`).
     fn kept(
         &self,
         input: &PlacementInput,
         scores: &[f32],
         per_scenario: &[Vec<f32>],
         count: usize,
-    ) -> Result<(Vec<u32>, bool), PlacementError> {
+    ) -> Result<(Vec<u32>, Option<Polished>), PlacementError> {
         if self.polish {
             let n = input.positions.len();
             let size = pool_size(count, n);
@@ -135,11 +136,11 @@ impl Lpnn {
                 None => polish(input, &pool, count)?,
                 Some(u) => polish_with(input, &pool, count, u)?,
             };
-            if let Some(kept) = kept {
-                return Ok((kept, true));
+            if let Some(p) = kept {
+                return Ok((p.kept.clone(), Some(p)));
             }
         }
-        Ok((select(self.rule, scores, input.positions, count), false))
+        Ok((select(self.rule, scores, input.positions, count), None))
     }
 
     /// The smallest count, in the model's order (the selection without the polish), whose cost
@@ -270,10 +271,19 @@ impl PlacementMethod for Lpnn {
             scores.iter_mut().for_each(|s| *s /= k);
         }
         let inference_s = t0.elapsed().as_secs_f64();
+        let mut ranking = None;
         let (kept, polished, search) = match target {
             Target::Count(k) => {
                 let (kept, polished) = self.kept(input, &scores, &per_scenario, k.clamp(1, n))?;
-                (kept, polished, None)
+                let made = polished.is_some();
+                // The polish's removals, scored as kept probes are: by the model.
+                ranking = polished.and_then(|p| p.ranking).map(|mut r| {
+                    for m in &mut r.removals {
+                        m.score = scores[m.index as usize];
+                    }
+                    r
+                });
+                (kept, made, None)
             }
             Target::MaxError { percent, min } => {
                 let (k, plain_cost) = self.search(input, &scores, percent, min)?;
@@ -281,7 +291,7 @@ impl PlacementMethod for Lpnn {
                 // unpolished one the search found (the polish minimises the error at the
                 // candidates, not at those EPs), so the target the search met stays met.
                 let (kept, driving, polished) = match self.kept(input, &scores, &per_scenario, k)? {
-                    (p, true) => match driving_cost(input, &p)? {
+                    (p, Some(_)) => match driving_cost(input, &p)? {
                         c if c <= plain_cost => (p, c, true),
                         _ => (
                             select(self.rule, &scores, input.positions, k),
@@ -289,7 +299,7 @@ impl PlacementMethod for Lpnn {
                             false,
                         ),
                     },
-                    (plain, false) => (plain, plain_cost, false),
+                    (plain, None) => (plain, plain_cost, false),
                 };
                 (
                     kept,
@@ -303,6 +313,7 @@ impl PlacementMethod for Lpnn {
             }
         };
         let mut out = finish(kept, |i| scores[i as usize], t0);
+        out.ranking = ranking;
         out.details = Some(serde_json::json!({
                 "model": self.model.info,
                 "select": self.rule,

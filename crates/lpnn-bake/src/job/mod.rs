@@ -583,6 +583,21 @@ pub fn place(
     cost: CostMode,
     seed: u64,
 ) -> Result<BakeOutput, JobError> {
+    place_ranked(tracer, p, m, target, cost, seed, 0)
+}
+
+/// [`place`], asking decimating methods under a count for `ranked` removals on each side of it
+/// ([`PlacementInput::ranked`]; the placement's `ranking`): a tile of a tiled bake, whose
+/// merge shares the world's count among the tiles.
+pub fn place_ranked(
+    tracer: &Tracer,
+    p: &Prepared,
+    m: &dyn PlacementMethod,
+    target: JobTarget,
+    cost: CostMode,
+    seed: u64,
+    ranked: usize,
+) -> Result<BakeOutput, JobError> {
     let t0 = Instant::now();
     check_method(m, target)?;
     let method_name = m.name();
@@ -637,6 +652,10 @@ pub fn place(
         }),
         scenarios: &scenarios,
         scenario_cost: p.scenario_cost,
+        ranked: match t {
+            Target::Count(_) => ranked,
+            Target::MaxError { .. } => 0,
+        },
     };
     let placement = m.place(&input, t)?;
     // A method may keep fewer than asked (uniform's nearest sub-lattice).

@@ -1,8 +1,10 @@
 //! One tile of a plan, baked: `lpnn tiles bake`.
 
 use crate::chain::{ChainError, whole_lattice};
-use crate::job::{BakeJob, JobError, check_method, default_target, needs_of, place, prepare};
-use crate::tiles::file::{TileFile, TileHeader, tile_path};
+use crate::job::{
+    BakeJob, JobError, JobTarget, check_method, default_target, needs_of, place_ranked, prepare,
+};
+use crate::tiles::file::{NOT_RANKED, TileFile, TileHeader, tile_path};
 use crate::tiles::{TileError, TilePlan};
 use lpnn_core::candidates::{CandidateClass, ClassCounts};
 use lpnn_core::layout::StageTimes;
@@ -155,6 +157,8 @@ pub fn bake_tile(
         core_counts: ClassCounts::default(),
         halo_free: 0,
         probes: 0,
+        probes_at_target: 0,
+        ranked: false,
         empty: None,
         timings: StageTimes {
             import_s: level.import_s,
@@ -168,6 +172,7 @@ pub fn bake_tile(
     };
     let (mut positions, mut sh, mut scores, mut lattice_index) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut rank, mut removal_cost) = (Vec::new(), Vec::new());
     let needs = needs_of(&[method], target);
     match prepare(&tracer, opened.backend(), &job, needs, progress) {
         // A tile inside solid ground, beyond the reach, or that no light reaches keeps no
@@ -187,7 +192,15 @@ pub fn bake_tile(
             header.core_counts = ClassCounts::from_classes(&classes);
             header.halo_free = p.positions.len();
             header.skipped = p.skipped.clone();
-            match place(&tracer, &p, method, target, job.cost, job.seed) {
+            // Under R_t, removals ranked around the tile's own count, so that the merge can
+            // give probes to the tiles whose light needs them (the count is the world's).
+            let ranked = match target {
+                JobTarget::Rt(rt) => {
+                    lpnn_core::select::keep_count(rt, p.positions.len()).map_or(0, ranked_removals)
+                }
+                _ => 0,
+            };
+            match place_ranked(&tracer, &p, method, target, job.cost, job.seed, ranked) {
                 Err(e @ JobError::TooFewProbes { .. }) => header.empty = Some(e.to_string()),
                 Err(e) => return Err(e.into()),
                 Ok(out) => {
@@ -198,21 +211,59 @@ pub fn bake_tile(
                     };
                     header.timings.import_s = level.import_s;
                     header.timings.bvh_s = level.bvh_s;
-                    // The core's probes, in lattice order.
-                    let mut kept: Vec<(u64, usize)> = out
-                        .lattice_index
+                    // The core's probes at the target and, ranked, those removed last before
+                    // it: (free index, score, rank, cost).
+                    let pl = &out.placement;
+                    let mut offered: Vec<(usize, f32, u32, f64)> = pl
+                        .kept
                         .iter()
                         .enumerate()
-                        .filter(|(_, g)| tile.core.contains(plan.lattice.coords(**g)))
-                        .map(|(k, g)| (*g as u64, k))
+                        .map(|(k, i)| {
+                            (
+                                *i as usize,
+                                pl.scores.get(k).copied().unwrap_or(0.0),
+                                NOT_RANKED,
+                                0.0,
+                            )
+                        })
                         .collect();
-                    kept.sort_unstable();
-                    for (g, k) in kept {
-                        let free = out.placement.kept[k] as usize;
+                    if let Some(r) = &pl.ranking {
+                        // Costs summed over the halo box's free cells (see TileFile).
+                        let cells = p.positions.len() as f64;
+                        let at: std::collections::HashMap<u32, usize> =
+                            pl.kept.iter().enumerate().map(|(k, i)| (*i, k)).collect();
+                        for (j, m) in r.removals.iter().enumerate() {
+                            let entry = (m.index as usize, m.score, j as u32, m.cost * cells);
+                            match at.get(&m.index) {
+                                Some(k) => offered[*k] = entry,
+                                None => offered.push(entry),
+                            }
+                        }
+                        header.ranked = true;
+                    }
+                    let in_core = |free: usize| {
+                        let g = p.set.whole_index(p.free[free]);
+                        tile.core
+                            .contains(plan.lattice.coords(g))
+                            .then_some(g as u64)
+                    };
+                    let mut core: Vec<(u64, (usize, f32, u32, f64))> = offered
+                        .into_iter()
+                        .filter_map(|o| in_core(o.0).map(|g| (g, o)))
+                        .collect();
+                    core.sort_unstable_by_key(|(g, _)| *g);
+                    header.probes_at_target = pl
+                        .kept
+                        .iter()
+                        .filter(|i| in_core(**i as usize).is_some())
+                        .count();
+                    for (g, (free, score, r, c)) in core {
                         positions.push(p.positions[free]);
                         sh.push(p.sh[free]);
-                        scores.push(out.placement.scores.get(k).copied().unwrap_or(0.0));
+                        scores.push(score);
                         lattice_index.push(g);
+                        rank.push(r);
+                        removal_cost.push(c);
                     }
                 }
             }
@@ -227,10 +278,25 @@ pub fn bake_tile(
         sh,
         scores,
         lattice_index,
+        rank,
+        removal_cost,
     };
     let (bytes, header) = file.encode();
     crate::io::write_atomic(&path, &bytes)?;
     Ok(TileOutcome::Baked { path, header })
+}
+
+/// The share of a tile's own count that it ranks on each side of it
+/// ([`PlacementInput::ranked`](lpnn_core::placement::PlacementInput)): the merge can give a
+/// tile up to this share more or fewer probes than its own count (less more where the
+/// polish's pool is smaller). Measured on the seam study's 4 x 4 tilings (docs/tiles.md): 0.25 and 0.5
+/// gave the same errors (within 0.2%), and 0.5 cost 20 to 30% more tile compute, 0.25 under 10%
+/// (the polish decimates further).
+pub const RANKED_SHARE: f64 = 0.25;
+
+/// How many removals a tile whose own count is `keep` ranks on each side of it.
+pub fn ranked_removals(keep: usize) -> usize {
+    (RANKED_SHARE * keep as f64).ceil() as usize
 }
 
 /// The process's peak resident memory, bytes (Linux `VmHWM`; 0 elsewhere).

@@ -1,11 +1,13 @@
 //! A tile's file: what one task of a tiled bake hands to the merge.
 //!
-//! Little-endian: the 8 bytes `LPNNTILE`, a u32 version (1), a u32 header length, the header
+//! Little-endian: the 8 bytes `LPNNTILE`, a u32 version (2), a u32 header length, the header
 //! (JSON, [`TileHeader`]), then the payload: per probe its world position (3 f64, metres), its
 //! SH (27 f32: 9 real SH coefficients, Sloan's order and normalization, each RGB, as
-//! `lpnn_core::sh` holds them), its score (f32) and its index in the whole lattice (u64). The
-//! header records the payload's length and SHA-256, the plan's hash and the tile's index: a
-//! cut, damaged or foreign file is refused by name, never merged.
+//! `lpnn_core::sh` holds them), its score (f32), its index in the whole lattice (u64), its
+//! place in the tile's removal order (u32; [`NOT_RANKED`] for a probe the tile never offers to
+//! remove) and the cost of its removal (f64; see [`TileFile::removal_cost`]). The header
+//! records the payload's length and SHA-256, the plan's hash and the tile's index: a cut,
+//! damaged or foreign file is refused by name, never merged.
 
 use crate::tiles::TileError;
 use lpnn_core::candidates::{CellBox, ClassCounts};
@@ -16,10 +18,12 @@ use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"LPNNTILE";
-/// The file version this code writes and reads.
-pub const TILE_VERSION: u32 = 1;
+/// The file version this code writes and reads (1: before the removal order).
+pub const TILE_VERSION: u32 = 2;
 /// Bytes per probe in the payload.
-const PROBE_BYTES: usize = 3 * 8 + 27 * 4 + 4 + 8;
+const PROBE_BYTES: usize = 3 * 8 + 27 * 4 + 4 + 8 + 4 + 8;
+/// The removal rank of a probe that the merge must keep.
+pub const NOT_RANKED: u32 = u32::MAX;
 
 /// What a tile's file says about it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -36,7 +40,14 @@ pub struct TileHeader {
     pub core_counts: ClassCounts,
     /// Free candidates of the halo box (core included), what the tile placed from.
     pub halo_free: usize,
+    /// Probes in the file: the core's at the plan's target, and with a removal order
+    /// (`ranked`) also those the tile removed last before reaching it.
     pub probes: usize,
+    /// The core's probes at the plan's target, the tile alone.
+    pub probes_at_target: usize,
+    /// Whether the probes carry a removal order, so that the merge may share the world's count
+    /// among the tiles (greedy and the polish under `--rt`).
+    pub ranked: bool,
     /// Why the tile keeps no probe, when it keeps none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub empty: Option<String>,
@@ -59,6 +70,14 @@ pub struct TileFile {
     pub sh: Vec<Sh9Rgb>,
     pub scores: Vec<f32>,
     pub lattice_index: Vec<u64>,
+    /// Per probe, its place in the tile's removal order (0 is removed first; [`NOT_RANKED`]:
+    /// never offered for removal).
+    pub rank: Vec<u32>,
+    /// Per ranked probe, the rise of the display error's cost (or the plan's `--cost`) that
+    /// its removal made, summed over the tile's halo box: the rise of the mean over its
+    /// evaluation points times the box's free candidates, one a cell of free space, so that
+    /// costs of tiles of different sizes compare; 0 for an unranked one.
+    pub removal_cost: Vec<f64>,
 }
 
 /// The file name of tile `index` in an output folder.
@@ -97,6 +116,12 @@ impl TileFile {
         }
         for i in &self.lattice_index {
             payload.extend_from_slice(&i.to_le_bytes());
+        }
+        for r in &self.rank {
+            payload.extend_from_slice(&r.to_le_bytes());
+        }
+        for c in &self.removal_cost {
+            payload.extend_from_slice(&c.to_le_bytes());
         }
         let header = TileHeader {
             probes: n,
@@ -175,21 +200,27 @@ impl TileFile {
         let scores_at = sh_at + 108 * n;
         let scores = (0..n).map(|i| f32s(scores_at, i)).collect();
         let index_at = scores_at + 4 * n;
+        // The k-th of an array of N-byte words from `at`.
+        fn word<const N: usize>(payload: &[u8], at: usize, k: usize) -> [u8; N] {
+            payload[at + N * k..at + N * (k + 1)].try_into().unwrap()
+        }
         let lattice_index = (0..n)
-            .map(|i| {
-                u64::from_le_bytes(
-                    payload[index_at + 8 * i..index_at + 8 * i + 8]
-                        .try_into()
-                        .unwrap(),
-                )
-            })
+            .map(|i| u64::from_le_bytes(word(payload, index_at, i)))
             .collect();
+        let rank_at = index_at + 8 * n;
+        let rank = (0..n)
+            .map(|i| u32::from_le_bytes(word(payload, rank_at, i)))
+            .collect();
+        let cost_at = rank_at + 4 * n;
+        let removal_cost = (0..n).map(|i| f64s(cost_at, i)).collect();
         Ok(TileFile {
             header,
             positions,
             sh,
             scores,
             lattice_index,
+            rank,
+            removal_cost,
         })
     }
 
@@ -225,6 +256,32 @@ impl TileFile {
     }
 }
 
+/// A tile header of `probes` probes for unit tests (a greedy CPU tile of one 4 x 1 x 4 box,
+/// ranked).
+#[cfg(test)]
+pub(crate) fn test_header(probes: usize) -> TileHeader {
+    let cell = |hi| CellBox { lo: [0; 3], hi };
+    TileHeader {
+        plan_hash: String::new(),
+        index: 0,
+        core: cell([2, 1, 2]),
+        halo: cell([4, 1, 4]),
+        method: "greedy".into(),
+        backend: "cpu".into(),
+        core_counts: ClassCounts::default(),
+        halo_free: 16,
+        probes,
+        probes_at_target: probes,
+        ranked: true,
+        empty: None,
+        timings: StageTimes::default(),
+        peak_rss_bytes: 0,
+        skipped: vec![],
+        payload_bytes: 0,
+        payload_sha256: String::new(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -236,30 +293,14 @@ mod tests {
             header: TileHeader {
                 plan_hash: "ab".repeat(32),
                 index: 3,
-                core: CellBox {
-                    lo: [0; 3],
-                    hi: [2, 1, 2],
-                },
-                halo: CellBox {
-                    lo: [0; 3],
-                    hi: [4, 1, 4],
-                },
-                method: "greedy".into(),
-                backend: "cpu".into(),
-                core_counts: ClassCounts::default(),
-                halo_free: 16,
-                probes: 0,
-                empty: None,
-                timings: StageTimes::default(),
-                peak_rss_bytes: 0,
-                skipped: vec![],
-                payload_bytes: 0,
-                payload_sha256: String::new(),
+                ..test_header(2)
             },
             positions: vec![glam::DVec3::new(1.0, 2.5, -3.25), glam::DVec3::splat(0.1)],
             sh: vec![sh, Sh9Rgb::ZERO],
             scores: vec![0.25, f32::MIN_POSITIVE],
             lattice_index: vec![7, u64::MAX],
+            rank: vec![NOT_RANKED, 0],
+            removal_cost: vec![0.0, 1.5e-7],
         }
     }
 
@@ -273,6 +314,7 @@ mod tests {
         assert_eq!(back.sh, t.sh);
         assert_eq!(back.scores, t.scores);
         assert_eq!(back.lattice_index, t.lattice_index);
+        assert_eq!((&back.rank, &back.removal_cost), (&t.rank, &t.removal_cost));
         assert_eq!(back.header.probes, 2);
         let why = |b: &[u8]| TileFile::from_bytes(p, b).unwrap_err().to_string();
         assert!(why(&bytes[..bytes.len() - 1]).contains("cut short"));

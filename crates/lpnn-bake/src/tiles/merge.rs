@@ -4,7 +4,8 @@
 use crate::job::eval_points::measure;
 use crate::job::{JobError, box_eval_points, cell_faces};
 use crate::tiles::bake::{TileRead, lock_path, read_tile};
-use crate::tiles::file::TileHeader;
+use crate::tiles::file::{TileFile, TileHeader};
+use crate::tiles::share::share;
 use crate::tiles::{TileError, TilePlan};
 use glam::DVec3;
 use lpnn_core::candidates::ClassCounts;
@@ -68,7 +69,8 @@ pub struct Merged {
 }
 
 /// Merges `plan`'s tiles from `dir`: every tile must be done (the missing and stale ones are
-/// listed otherwise); the probes in tile order, one tetrahedralization.
+/// listed otherwise); the world's count shared among the tiles where they ranked their
+/// removals ([`share`]), the probes in tile order, one tetrahedralization.
 pub fn merge(
     plan: &TilePlan,
     dir: &Path,
@@ -88,16 +90,21 @@ pub fn merge(
     if !missing.is_empty() || !stale.is_empty() {
         return Err(TileError::NotReady { missing, stale });
     }
+    let free: usize = files.iter().map(|f| f.header.core_counts.free).sum();
+    let count = world_count(plan, &files, free);
+    let keep = share(&files.iter().collect::<Vec<_>>(), count);
     let (mut positions, mut sh, mut scores) = (Vec::new(), Vec::new(), Vec::new());
-    let mut headers = Vec::new();
-    for f in files {
-        positions.extend(f.positions);
-        sh.extend(f.sh);
-        scores.extend(f.scores);
+    let (mut headers, mut kept) = (Vec::new(), Vec::new());
+    for (f, keep) in files.into_iter().zip(keep) {
+        let stays = |i: &usize| keep[*i];
+        let n = f.positions.len();
+        positions.extend((0..n).filter(stays).map(|i| f.positions[i]));
+        sh.extend((0..n).filter(stays).map(|i| f.sh[i]));
+        scores.extend((0..n).filter(stays).map(|i| f.scores[i]));
+        kept.push((0..n).filter(stays).count());
         headers.push(f.header);
     }
     let o = plan.options(options.scene);
-    let free: usize = headers.iter().map(|h| h.core_counts.free).sum();
     if positions.len() < lpnn_core::placement::MIN_PROBES {
         return Err(JobError::TooFewProbes {
             count: positions.len(),
@@ -125,7 +132,7 @@ pub fn merge(
         &sh,
         &scores,
         &tetra,
-        provenance(plan, &headers, report, tetrahedralize_s, t0),
+        provenance(plan, &headers, &kept, report, tetrahedralize_s, t0),
     );
     Ok(Merged {
         layout,
@@ -133,6 +140,19 @@ pub fn merge(
         tiles: headers,
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// How many probes the merged layout keeps: under R_t, where some tile ranked its removals,
+/// the count a single bake keeps of the world's free candidates ([`share`] spends it); else
+/// every tile's own.
+fn world_count(plan: &TilePlan, files: &[TileFile], free: usize) -> usize {
+    let own: usize = files.iter().map(|f| f.positions.len()).sum();
+    match plan.bake.target.rt {
+        Some(rt) if files.iter().any(|f| f.header.ranked) => {
+            lpnn_core::select::keep_count(rt, free).unwrap_or(own)
+        }
+        _ => own,
+    }
 }
 
 /// The merged layout's error at the EPs a single bake of the plan measures at: the whole
@@ -171,6 +191,7 @@ fn evaluate(
 fn provenance(
     plan: &TilePlan,
     headers: &[TileHeader],
+    kept: &[usize],
     report: Option<Report>,
     tetrahedralize_s: f64,
     t0: Instant,
@@ -226,13 +247,16 @@ fn provenance(
                 "plan_hash": plan.hash,
                 "counts": plan.counts,
                 "halo": plan.halo,
-                "tiles": headers.iter().map(|h| serde_json::json!({
+                "shared_count": headers.iter().any(|h| h.ranked),
+                "tiles": headers.iter().zip(kept).map(|(h, kept)| serde_json::json!({
                     "index": h.index,
                     "core": h.core,
                     "halo": h.halo,
                     "free_in_core": h.core_counts.free,
                     "free_in_halo": h.halo_free,
-                    "probes": h.probes,
+                    "probes": kept,
+                    "probes_at_target": h.probes_at_target,
+                    "probes_offered": h.probes,
                     "empty": h.empty,
                     "timings": h.timings,
                     "peak_rss_bytes": h.peak_rss_bytes,

@@ -36,10 +36,14 @@
 //!   bakes and scores only the halo box's candidates, from the random streams a single bake
 //!   gives them ([`crate::chain::ChainSettings::window`]): a candidate's SH is the single
 //!   bake's, bit for bit. It places at the plan's R_t over the halo box and keeps the probes
-//!   in its core; the halo is context only. Its file ([`file`]) is written atomically, under a
-//!   lock that the kernel releases when the task dies, and carries the plan's hash.
-//! - [`merge`] refuses missing tiles and tiles of another plan, listing them, then puts the
-//!   tiles' probes in tile order, tetrahedralizes them once, and can measure the whole.
+//!   in its core; the halo is context only. Decimating methods (greedy, the polish) also rank
+//!   the removals around the tile's own count, with what each cost. Its file ([`file`]) is
+//!   written atomically, under a lock that the kernel releases when the task dies, and
+//!   carries the plan's hash.
+//! - [`merge`] refuses missing tiles and tiles of another plan, listing them, then keeps the
+//!   count a single bake keeps, shared among the tiles by those costs ([`share`]: alone, each
+//!   tile would keep its own share of probes where the light asks for more or fewer), puts
+//!   the tiles' probes in tile order, tetrahedralizes them once, and can measure the whole.
 //!
 //! Memory: a task holds the scene and its BVH (all of it) plus its halo box's candidates (SH,
 //! features, evaluation points); the merge holds every probe and one tetrahedralization, and
@@ -49,6 +53,7 @@ pub mod bake;
 pub mod file;
 pub mod merge;
 pub mod plan;
+pub mod share;
 
 pub use bake::{TileBake, TileOutcome, bake_tile};
 pub use file::{TileFile, TileHeader, tile_path};

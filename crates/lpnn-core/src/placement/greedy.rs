@@ -27,7 +27,8 @@
 //! refreshes made 1.7 estimates a removal where eager ones made about 19.
 
 use super::{
-    Placement, PlacementError, PlacementInput, PlacementMethod, ScenarioCost, Target, finish,
+    Placement, PlacementError, PlacementInput, PlacementMethod, Ranking, Removal, ScenarioCost,
+    Target, finish,
 };
 use crate::sh::Sh9Rgb;
 use crate::tetra::predicates::in_sphere;
@@ -406,11 +407,17 @@ pub fn decimate(
     if input.eps.is_empty() {
         return Err(PlacementError::NoEvalPoints);
     }
-    let (min_keep, max_cost) = match target {
+    let (target_keep, max_cost) = match target {
         Target::Count(k) => (k.clamp(1, n), None),
         Target::MaxError { percent, min } => (min.clamp(1, n), Some(percent)),
     };
-    let min_keep = min_keep.max(4.min(n));
+    let target_keep = target_keep.max(4.min(n));
+    // Under a count, ranked removals past it: the path to the count is the same, so is its set.
+    let ranked = match max_cost {
+        None => input.ranked,
+        Some(_) => 0,
+    };
+    let min_keep = target_keep.saturating_sub(ranked).max(4.min(n));
     let (rebuild_every, lazy, exact_links) = match updates {
         Updates::Eager { rebuild_every } => (rebuild_every.max(1), false, false),
         Updates::EagerExact => (usize::MAX, false, true),
@@ -434,6 +441,8 @@ pub fn decimate(
     let mut count = n;
     let mut since_rebuild = 0usize;
     let mut removed: Vec<u32> = Vec::new();
+    // Per removal, the estimate it was chosen by (fresh: a stale one is refreshed first).
+    let mut removal_cost: Vec<f64> = Vec::new();
     let stage = input
         .progress
         .start("decimation", Some((n - min_keep) as u64));
@@ -475,6 +484,7 @@ pub fn decimate(
         }
         active[v as usize] = false;
         removed.push(v);
+        removal_cost.push(estimate[v as usize]);
         count -= 1;
         stage.tick(1);
         // An atomic load a removal, which costs far more: a cancelled run stops at once.
@@ -493,6 +503,7 @@ pub fn decimate(
             {
                 active[v as usize] = true;
                 removed.pop();
+                removal_cost.pop();
                 break;
             }
             state = next;
@@ -525,7 +536,17 @@ pub fn decimate(
             heap.push(Reverse((Key(d), u, version[u as usize])));
         }
     }
-    let kept: Vec<u32> = (0..n as u32).filter(|i| active[*i as usize]).collect();
+    // The removals that went past the target count (ranked ones) are in its kept set, each
+    // scored by the cost it was removed at.
+    let before_target = removed.len().min(n - target_keep);
+    let mut score: Vec<f64> = estimate.clone();
+    for (v, c) in removed[before_target..]
+        .iter()
+        .zip(&removal_cost[before_target..])
+    {
+        score[*v as usize] = *c;
+    }
+    let mut kept: Vec<u32> = (0..n as u32).filter(|i| active[*i as usize]).collect();
     // The full order: removals first, then the survivors by what removing them would cost.
     let mut survivors = kept.clone();
     survivors.sort_by(|a, b| {
@@ -533,10 +554,27 @@ pub fn decimate(
             .cmp(&Key(estimate[*b as usize]))
             .then(a.cmp(b))
     });
+    kept.extend_from_slice(&removed[before_target..]);
+    let ranking = (ranked > 0).then(|| {
+        let first = before_target.saturating_sub(ranked);
+        Ranking {
+            removals: removed[first..]
+                .iter()
+                .zip(&removal_cost[first..])
+                .map(|(v, c)| Removal {
+                    index: *v,
+                    cost: *c,
+                    score: (100.0 * score[*v as usize]) as f32,
+                })
+                .collect(),
+            before_target: before_target - first,
+        }
+    });
     removed.extend(survivors);
     // Score: the cost (percent) its removal would add now; the most important score highest.
-    let mut out = finish(kept, |i| (100.0 * estimate[i as usize]) as f32, t0);
+    let mut out = finish(kept, |i| (100.0 * score[i as usize]) as f32, t0);
     out.order = removed;
+    out.ranking = ranking;
     if let Some(target) = max_cost {
         // Exact: under an error target every removal rebuilt the state, and a refused one
         // left the state of the kept set.
@@ -675,6 +713,63 @@ mod tests {
                 assert_eq!(again.kept, first.kept, "{updates:?}, {threads} threads");
                 assert_eq!(again.order, first.order, "{updates:?}, {threads} threads");
             }
+        }
+    }
+    /// A ranking is the decimation's own path: the target's set is the unranked one's, and
+    /// the sets it gives at nearby counts are those decimating to them keeps, for every kind
+    /// of update; each removal's cost is the estimate it was chosen by.
+    #[test]
+    fn a_ranking_gives_the_sets_of_nearby_counts() {
+        let cube = lit_cube();
+        let plain = with_eps(&cube, &cube.positions);
+        let ranked = PlacementInput {
+            ranked: 12,
+            ..with_eps(&cube, &cube.positions)
+        };
+        let keep = 60;
+        for updates in [
+            Updates::Eager {
+                rebuild_every: REBUILD_EVERY,
+            },
+            Updates::EagerExact,
+            Updates::Lazy,
+        ] {
+            let at = |input: &PlacementInput, k: usize| {
+                decimate(input, Target::Count(k), updates).unwrap()
+            };
+            let (one, r) = (at(&plain, keep), at(&ranked, keep));
+            assert_eq!(r.kept, one.kept, "{updates:?}");
+            assert!(one.ranking.is_none());
+            let rk = r.ranking.expect("ranked");
+            assert_eq!((rk.removals.len(), rk.before_target), (24, 12));
+            for j in [0, 5, 12, 13, 24usize] {
+                let mut set: Vec<u32> = r
+                    .kept
+                    .iter()
+                    .copied()
+                    .chain(rk.removals[..12].iter().map(|m| m.index))
+                    .filter(|i| !rk.removals[..j].iter().any(|m| m.index == *i))
+                    .collect();
+                set.sort_unstable();
+                assert_eq!(set, at(&plain, keep + 12 - j).kept, "{updates:?}, {j}");
+            }
+            assert!(rk.removals.iter().all(|m| m.cost.is_finite()));
+            // Past the target, a removal's score is its cost, as a kept probe's is.
+            let m = rk.removals[12];
+            let k = r.kept.iter().position(|i| *i == m.index).unwrap();
+            assert_eq!(r.scores[k], m.score);
+            assert_eq!(m.score, (100.0 * m.cost) as f32);
+            // No ranking under an error target.
+            let e = decimate(
+                &ranked,
+                Target::MaxError {
+                    percent: 0.0,
+                    min: 4,
+                },
+                updates,
+            )
+            .unwrap();
+            assert!(e.ranking.is_none());
         }
     }
 }

@@ -64,6 +64,11 @@ pub struct PlacementInput<'a> {
     pub scenarios: &'a [Lighting<'a>],
     /// How error-driven methods fold the scenarios' costs at an EP.
     pub scenario_cost: ScenarioCost,
+    /// Decimating methods (greedy, the polish) asked for a count go on ranking this many
+    /// removals on each side of it ([`Placement::ranking`]), for a caller that shares one
+    /// count among several placements (a tiled bake's merge); 0: no ranking. The kept set is
+    /// the count's all the same.
+    pub ranked: usize,
 }
 
 /// Another lighting scenario of the same candidates and EPs: its SH at the candidates, their
@@ -163,6 +168,33 @@ pub struct Placement {
     pub order: Vec<u32>,
     /// What the method records in the layout's provenance (`method_details`).
     pub details: Option<serde_json::Value>,
+    /// Asked for ([`PlacementInput::ranked`]) and made (by greedy and the polish, under a
+    /// count): the removals around the count.
+    pub ranking: Option<Ranking>,
+}
+
+/// A decimation's removals around its target count, in the order it made them: what the kept
+/// set is at nearby counts, and what each removal cost. At `kept.len() + before_target - j`
+/// probes (for `j` up to `removals.len()`) the kept set is `kept` with the first
+/// `before_target` removals added back and the first `j` removed.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Ranking {
+    pub removals: Vec<Removal>,
+    /// How many of `removals` were made before the target count was reached (they are not in
+    /// `kept`; the others are).
+    pub before_target: usize,
+}
+
+/// One removal of a [`Ranking`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Removal {
+    /// The candidate removed (an index into the input's candidates).
+    pub index: u32,
+    /// The rise of the mean EP cost that removing it made, as the method estimated it when it
+    /// chose it (in the units of the input's cost: for the display error, its exposure's).
+    pub cost: f64,
+    /// The score the probe has as a kept one ([`Placement::scores`]).
+    pub score: f32,
 }
 
 /// A placement that cannot be made.
@@ -230,6 +262,7 @@ pub fn finish(mut kept: Vec<u32>, scores_of: impl Fn(u32) -> f32, t0: Instant) -
         seconds: t0.elapsed().as_secs_f64(),
         order: Vec::new(),
         details: None,
+        ranking: None,
     }
 }
 
@@ -400,6 +433,7 @@ pub(crate) mod fixture {
                 leak: None,
                 scenarios: &[],
                 scenario_cost: ScenarioCost::Mean,
+                ranked: 0,
             }
         }
     }

@@ -18,7 +18,7 @@
 //! worse than the scores there.
 
 use super::greedy::{Updates, decimate};
-use super::{Lighting, PlacementError, PlacementInput, Target};
+use super::{Lighting, PlacementError, PlacementInput, Ranking, Target};
 use crate::eval::EpCost;
 use crate::tetra::{Kind, Tetrahedralization};
 
@@ -35,8 +35,17 @@ pub fn pool_size(keep: usize, n: usize) -> usize {
     (keep + extra).clamp(keep.min(n), n)
 }
 
+/// A polished selection: kept candidates (indices into the input), ascending, and the
+/// decimation's [`Ranking`] where the input asked for one ([`PlacementInput::ranked`]; its
+/// removals index the input too, and reach at most `pool.len() - keep` above the budget).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Polished {
+    pub kept: Vec<u32>,
+    pub ranking: Option<Ranking>,
+}
+
 /// Decimates `pool` (candidate indices into `input`, any order) to `keep`, by the cost mode of
-/// `input.cost` at every candidate of `input`; returns kept indices into `input`, ascending, or
+/// `input.cost` at every candidate of `input`; returns the kept set ([`Polished`]), or
 /// `None` where it does not apply, and the caller keeps its unpolished selection: pools no
 /// larger than `keep`, budgets under 4, and pools that span no volume (a lattice one layer
 /// thick: greedy's local updates need cells, and without them every removal rebuilds, which
@@ -45,7 +54,7 @@ pub fn polish(
     input: &PlacementInput,
     pool: &[u32],
     keep: usize,
-) -> Result<Option<Vec<u32>>, PlacementError> {
+) -> Result<Option<Polished>, PlacementError> {
     let updates = match pool.len() <= LAZY_FROM {
         true => Updates::EagerExact,
         false => Updates::Lazy,
@@ -61,7 +70,7 @@ pub fn polish_with(
     pool: &[u32],
     keep: usize,
     updates: Updates,
-) -> Result<Option<Vec<u32>>, PlacementError> {
+) -> Result<Option<Polished>, PlacementError> {
     if pool.len() <= keep || keep < 4 {
         return Ok(None);
     }
@@ -107,6 +116,7 @@ pub fn polish_with(
         leak: input.leak,
         scenarios: &scenarios,
         scenario_cost: input.scenario_cost,
+        ranked: input.ranked,
     };
     // No periodic rebuilds (greedy's every REBUILD_EVERY removals): each costs a
     // tetrahedralization of the pool and the weights of every EP, two thirds of the polish's
@@ -115,7 +125,13 @@ pub fn polish_with(
     let out = decimate(&sub, Target::Count(keep), updates)?;
     let mut kept: Vec<u32> = out.kept.iter().map(|k| pool[*k as usize]).collect();
     kept.sort_unstable();
-    Ok(Some(kept))
+    let ranking = out.ranking.map(|mut r| {
+        for m in &mut r.removals {
+            m.index = pool[m.index as usize];
+        }
+        r
+    });
+    Ok(Some(Polished { kept, ranking }))
 }
 
 #[cfg(test)]
@@ -170,7 +186,8 @@ mod tests {
         let pool: Vec<u32> = (0..n).rev().filter(|i| i % 3 != 1).collect();
         let kept = polish(&input, &pool, 30)
             .unwrap()
-            .expect("a volume: polished");
+            .expect("a volume: polished")
+            .kept;
         assert_eq!(kept.len(), 30);
         assert!(kept.windows(2).all(|w| w[0] < w[1]));
         assert!(kept.iter().all(|k| pool.contains(k)));
@@ -182,9 +199,37 @@ mod tests {
         assert!(e_kept < e_prefix, "{e_kept} vs {e_prefix}");
         // The same bits again (greedy is deterministic); small budgets and pools no larger
         // than the budget are left to the caller.
-        assert_eq!(polish(&input, &pool, 30).unwrap(), Some(kept));
+        assert_eq!(
+            polish(&input, &pool, 30).unwrap().map(|p| p.kept),
+            Some(kept)
+        );
         assert_eq!(polish(&input, &pool, 3).unwrap(), None);
         assert_eq!(polish(&input, &pool[..20], 20).unwrap(), None);
+    }
+
+    #[test]
+    fn a_ranked_polish_keeps_the_same_set_and_ranks_within_the_pool() {
+        let cube = lattice();
+        let n = cube.positions.len() as u32;
+        let pool: Vec<u32> = (0..n).rev().filter(|i| i % 3 != 1).collect();
+        let plain = polish(&cube.input(&[]), &pool, 30).unwrap().unwrap();
+        assert!(plain.ranking.is_none());
+        let input = PlacementInput {
+            ranked: 200,
+            ..cube.input(&[])
+        };
+        let ranked = polish(&input, &pool, 30).unwrap().unwrap();
+        assert_eq!(ranked.kept, plain.kept);
+        let r = ranked.ranking.unwrap();
+        // Above the budget, the pool is all there is; below it, down to four probes.
+        assert_eq!(r.before_target, pool.len() - 30);
+        assert_eq!(r.removals.len() - r.before_target, 30 - 4);
+        assert!(r.removals.iter().all(|m| pool.contains(&m.index)));
+        assert!(
+            r.removals[r.before_target..]
+                .iter()
+                .all(|m| ranked.kept.contains(&m.index))
+        );
     }
 
     #[test]
@@ -201,7 +246,7 @@ mod tests {
         let cost = EpCost::new(CostMode::Display, sh);
         let input = cube.input(&[]);
         let pool: Vec<u32> = (0..n).rev().collect();
-        let kept = polish(&input, &pool, 400).unwrap().expect("polished");
+        let kept = polish(&input, &pool, 400).unwrap().expect("polished").kept;
         assert_eq!(kept.len(), 400);
         let prefix: Vec<u32> = pool[..400].to_vec();
         let (e_kept, e_prefix) = (
@@ -215,7 +260,7 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap();
-            let again = pool_of.install(|| polish(&input, &pool, 400).unwrap());
+            let again = pool_of.install(|| polish(&input, &pool, 400).unwrap().map(|p| p.kept));
             assert_eq!(again.as_ref(), Some(&kept), "{threads} threads");
         }
     }
@@ -229,6 +274,9 @@ mod tests {
         assert_eq!(polish(&input, &layer, 10).unwrap(), None);
         // Two layers span a volume.
         let two: Vec<u32> = (0..72).collect();
-        assert_eq!(polish(&input, &two, 10).unwrap().map(|k| k.len()), Some(10));
+        assert_eq!(
+            polish(&input, &two, 10).unwrap().map(|p| p.kept.len()),
+            Some(10)
+        );
     }
 }
