@@ -33,7 +33,7 @@ use lpnn_core::placement::greedy::Updates;
 use lpnn_core::placement::polish::{Polished, polish, polish_with, pool_size};
 use lpnn_core::placement::{
     Dense, Geometric, Needs, Placement, PlacementError, PlacementInput, PlacementMethod, Random,
-    Target, Uniform, finish, greedy::Greedy,
+    Ranking, Target, Uniform, finish, greedy::Greedy,
 };
 use lpnn_core::select::{SelectRule, select};
 use lpnn_core::sh::Sh9Rgb;
@@ -106,16 +106,16 @@ impl Lpnn {
         ))
     }
 
-    /// Kept indices at `count` probes, and the polish's result where it made them (it is
-    /// asked for and applies: see [`polish`]; where it does not, the rule's own selection at
-    /// `count`).
+    /// Kept indices at `count` probes, whether the polish made them (it is asked for and
+    /// applies: see [`polish`]; where it does not, the rule's own selection at `count`), and
+    /// its ranking where it made one.
     fn kept(
         &self,
         input: &PlacementInput,
         scores: &[f32],
         per_scenario: &[Vec<f32>],
         count: usize,
-    ) -> Result<(Vec<u32>, Option<Polished>), PlacementError> {
+    ) -> Result<(Vec<u32>, bool, Option<Ranking>), PlacementError> {
         if self.polish {
             let n = input.positions.len();
             let size = pool_size(count, n);
@@ -136,11 +136,15 @@ impl Lpnn {
                 None => polish(input, &pool, count)?,
                 Some(u) => polish_with(input, &pool, count, u)?,
             };
-            if let Some(p) = kept {
-                return Ok((p.kept.clone(), Some(p)));
+            if let Some(Polished { kept, ranking }) = kept {
+                return Ok((kept, true, ranking));
             }
         }
-        Ok((select(self.rule, scores, input.positions, count), None))
+        Ok((
+            select(self.rule, scores, input.positions, count),
+            false,
+            None,
+        ))
     }
 
     /// The smallest count, in the model's order (the selection without the polish), whose cost
@@ -274,16 +278,16 @@ impl PlacementMethod for Lpnn {
         let mut ranking = None;
         let (kept, polished, search) = match target {
             Target::Count(k) => {
-                let (kept, polished) = self.kept(input, &scores, &per_scenario, k.clamp(1, n))?;
-                let made = polished.is_some();
+                let (kept, polished, r) =
+                    self.kept(input, &scores, &per_scenario, k.clamp(1, n))?;
                 // The polish's removals, scored as kept probes are: by the model.
-                ranking = polished.and_then(|p| p.ranking).map(|mut r| {
+                ranking = r.map(|mut r| {
                     for m in &mut r.removals {
                         m.score = scores[m.index as usize];
                     }
                     r
                 });
-                (kept, made, None)
+                (kept, polished, None)
             }
             Target::MaxError { percent, min } => {
                 let (k, plain_cost) = self.search(input, &scores, percent, min)?;
@@ -291,7 +295,7 @@ impl PlacementMethod for Lpnn {
                 // unpolished one the search found (the polish minimises the error at the
                 // candidates, not at those EPs), so the target the search met stays met.
                 let (kept, driving, polished) = match self.kept(input, &scores, &per_scenario, k)? {
-                    (p, Some(_)) => match driving_cost(input, &p)? {
+                    (p, true, _) => match driving_cost(input, &p)? {
                         c if c <= plain_cost => (p, c, true),
                         _ => (
                             select(self.rule, &scores, input.positions, k),
@@ -299,7 +303,7 @@ impl PlacementMethod for Lpnn {
                             false,
                         ),
                     },
-                    (plain, None) => (plain, plain_cost, false),
+                    (plain, false, _) => (plain, plain_cost, false),
                 };
                 (
                     kept,

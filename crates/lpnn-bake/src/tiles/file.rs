@@ -176,12 +176,12 @@ impl TileFile {
                 payload.len()
             )));
         }
-        let f64s = |at: usize, k: usize| {
-            f64::from_le_bytes(payload[at + 8 * k..at + 8 * k + 8].try_into().unwrap())
-        };
-        let f32s = |at: usize, k: usize| {
-            f32::from_le_bytes(payload[at + 4 * k..at + 4 * k + 4].try_into().unwrap())
-        };
+        // The k-th of an array of N-byte words from `at`.
+        fn word<const N: usize>(payload: &[u8], at: usize, k: usize) -> [u8; N] {
+            payload[at + N * k..at + N * (k + 1)].try_into().unwrap()
+        }
+        let f64s = |at: usize, k: usize| f64::from_le_bytes(word(payload, at, k));
+        let f32s = |at: usize, k: usize| f32::from_le_bytes(word(payload, at, k));
         let positions = (0..n)
             .map(|i| glam::DVec3::new(f64s(0, 3 * i), f64s(0, 3 * i + 1), f64s(0, 3 * i + 2)))
             .collect();
@@ -200,10 +200,6 @@ impl TileFile {
         let scores_at = sh_at + 108 * n;
         let scores = (0..n).map(|i| f32s(scores_at, i)).collect();
         let index_at = scores_at + 4 * n;
-        // The k-th of an array of N-byte words from `at`.
-        fn word<const N: usize>(payload: &[u8], at: usize, k: usize) -> [u8; N] {
-            payload[at + N * k..at + N * (k + 1)].try_into().unwrap()
-        }
         let lattice_index = (0..n)
             .map(|i| u64::from_le_bytes(word(payload, index_at, i)))
             .collect();

@@ -96,12 +96,13 @@ pub fn merge(
     let (mut positions, mut sh, mut scores) = (Vec::new(), Vec::new(), Vec::new());
     let (mut headers, mut kept) = (Vec::new(), Vec::new());
     for (f, keep) in files.into_iter().zip(keep) {
-        let stays = |i: &usize| keep[*i];
-        let n = f.positions.len();
-        positions.extend((0..n).filter(stays).map(|i| f.positions[i]));
-        sh.extend((0..n).filter(stays).map(|i| f.sh[i]));
-        scores.extend((0..n).filter(stays).map(|i| f.scores[i]));
-        kept.push((0..n).filter(stays).count());
+        let before = positions.len();
+        for i in (0..keep.len()).filter(|i| keep[*i]) {
+            positions.push(f.positions[i]);
+            sh.push(f.sh[i]);
+            scores.push(f.scores[i]);
+        }
+        kept.push(positions.len() - before);
         headers.push(f.header);
     }
     let o = plan.options(options.scene);

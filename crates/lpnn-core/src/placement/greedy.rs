@@ -441,8 +441,6 @@ pub fn decimate(
     let mut count = n;
     let mut since_rebuild = 0usize;
     let mut removed: Vec<u32> = Vec::new();
-    // Per removal, the estimate it was chosen by (fresh: a stale one is refreshed first).
-    let mut removal_cost: Vec<f64> = Vec::new();
     let stage = input
         .progress
         .start("decimation", Some((n - min_keep) as u64));
@@ -484,7 +482,6 @@ pub fn decimate(
         }
         active[v as usize] = false;
         removed.push(v);
-        removal_cost.push(estimate[v as usize]);
         count -= 1;
         stage.tick(1);
         // An atomic load a removal, which costs far more: a cancelled run stops at once.
@@ -503,7 +500,6 @@ pub fn decimate(
             {
                 active[v as usize] = true;
                 removed.pop();
-                removal_cost.pop();
                 break;
             }
             state = next;
@@ -536,16 +532,10 @@ pub fn decimate(
             heap.push(Reverse((Key(d), u, version[u as usize])));
         }
     }
-    // The removals that went past the target count (ranked ones) are in its kept set, each
-    // scored by the cost it was removed at.
+    // A removed candidate's estimate is the one it was chosen by (fresh: a stale one is
+    // refreshed first), and stays so: only active candidates are re-estimated. The removals
+    // past the target count (ranked ones) are in its kept set, scored by that estimate too.
     let before_target = removed.len().min(n - target_keep);
-    let mut score: Vec<f64> = estimate.clone();
-    for (v, c) in removed[before_target..]
-        .iter()
-        .zip(&removal_cost[before_target..])
-    {
-        score[*v as usize] = *c;
-    }
     let mut kept: Vec<u32> = (0..n as u32).filter(|i| active[*i as usize]).collect();
     // The full order: removals first, then the survivors by what removing them would cost.
     let mut survivors = kept.clone();
@@ -560,11 +550,10 @@ pub fn decimate(
         Ranking {
             removals: removed[first..]
                 .iter()
-                .zip(&removal_cost[first..])
-                .map(|(v, c)| Removal {
+                .map(|v| Removal {
                     index: *v,
-                    cost: *c,
-                    score: (100.0 * score[*v as usize]) as f32,
+                    cost: estimate[*v as usize],
+                    score: (100.0 * estimate[*v as usize]) as f32,
                 })
                 .collect(),
             before_target: before_target - first,
@@ -572,7 +561,7 @@ pub fn decimate(
     });
     removed.extend(survivors);
     // Score: the cost (percent) its removal would add now; the most important score highest.
-    let mut out = finish(kept, |i| (100.0 * score[i as usize]) as f32, t0);
+    let mut out = finish(kept, |i| (100.0 * estimate[i as usize]) as f32, t0);
     out.order = removed;
     out.ranking = ranking;
     if let Some(target) = max_cost {
