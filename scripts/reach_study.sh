@@ -12,7 +12,9 @@ cargo build --release --locked -q -p lpnn-benches --bin reach_study
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 start=$(date +%s)
-target/release/reach_study --write "$work" >"$work/study.tsv"
+# Measured at 2048 EPs with references of 4096 directions (the bake's own are 256 and 1024:
+# at those the atrium's figures moved by 10% from one setting to the next; docs/reach.md).
+target/release/reach_study --write "$work" --floor --eps 2048 --ref-samples 4096 >"$work/study.tsv"
 secs=$(($(date +%s) - start))
 cp "$work"/thin_walls_5m_walkable.png docs/img/reach-thin-walls-walkable.png
 cp "$work"/thin_walls_5m_walkable_side.png docs/img/reach-thin-walls-walkable-side.png
@@ -34,25 +36,27 @@ marker='<!-- Below: written by scripts/reach_study.sh. -->'
     echo "\`scripts/reach_study.sh\` ($(date -u +%F), $(nproc) cores, ${secs} s). Each level is baked"
     echo "on one lattice twice, over the whole volume and over the reach; both are placed at the"
     echo "same probe count (a quarter, then a twelfth, of the reach's free candidates) and measured"
-    echo "at the same 256 evaluation points, those in the reach. \`bake s\`: classification,"
-    echo "radiance and features. \`hidden\`: the mean share of an EP's interpolation weight on"
-    echo "probes geometry hides from it (leaks)."
+    echo "at the same 2048 evaluation points, those in the reach, with references of 4096"
+    echo "directions (the methods are driven by the bake's own 256, of 1024). \`all\`: every free"
+    echo "candidate kept. \`bake s\`: classification, radiance and features. \`hidden\`: the mean"
+    echo "share of an EP's interpolation weight on probes geometry hides from it (leaks). *noise"
+    echo "floor*: a second bake of the references against the first."
     echo
     python3 - "$work/study.tsv" <<'PY'
 import csv, sys
 rows = list(csv.DictReader(open(sys.argv[1]), delimiter="\t"))
-print("| level | triangles | reach | method | free candidates | bake s | probes | display % | relative RMSE | hidden % | display vs volume |")
-print("| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+print("| level | triangles | reach | method | free candidates | bake s | probes | display % | relative RMSE | hidden % | noise floor % | display vs volume |")
+print("| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
 vol = {}
 for r in rows:
     # Volume rows come just before the reach rows they are measured with (the same EPs).
-    key = (r["level"], r["method"], r["probes"])
+    key = (r["level"], r["method"], r["probes"] if r["method"] != "all" else "")
     if r["reach"] == "volume":
         vol[key] = float(r["display_percent"])
         ratio = ""
     else:
         ratio = f'{float(r["display_percent"]) / vol[key]:.2f}x'
-    print(f'| {r["level"]} | {int(r["triangles"]):,} | {r["reach"]} | {r["method"]} | {int(r["free"]):,} | {r["bake_s"]} | {r["probes"]} | {r["display_percent"]} | {r["relative_rmse"]} | {100 * float(r["hidden_mean"]):.2f} | {ratio} |')
+    print(f'| {r["level"]} | {int(r["triangles"]):,} | {r["reach"]} | {r["method"]} | {int(r["free"]):,} | {r["bake_s"]} | {r["probes"]} | {r["display_percent"]} | {r["relative_rmse"]} | {100 * float(r["hidden_mean"]):.2f} | {r["noise_floor_percent"]} | {ratio} |')
 PY
 } >"$out.tmp"
 mv "$out.tmp" "$out"

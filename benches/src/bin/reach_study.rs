@@ -7,9 +7,16 @@
 //! seconds (classification, radiance, features), probes, display error, relative RMSE and the
 //! mean hidden weight (leaks). `scripts/reach_study.sh` runs it for `docs/reach.md`.
 //!
-//! `reach_study [--quick] [--write DIR] [--leak-weight W]`: `--quick` takes small levels (a
-//! smoke run), `--write` leaves the generated GLBs and pictures in DIR, `--leak-weight` prices
-//! leaks at W (default 1).
+//! `reach_study [--quick] [--write DIR] [--leak-weight W] [--only LEVEL] [--floor]
+//! [--ref-samples N] [--eps N] [--samples N]`: `--quick`
+//! takes small levels (a smoke run), `--write` leaves the generated GLBs and pictures in DIR,
+//! `--leak-weight` prices leaks at W (default 1), `--only` runs the levels whose name starts so,
+//! `--floor` adds per bake a row with every free candidate kept (what keeping them all gives at
+//! these EPs; method `all`), `--ref-samples N` measures at references of N
+//! directions (the bake's are 4x the probes', 1024; their noise floor is the last column),
+//! `--eps N` measures at N evaluation points (default 256), `--samples N` bakes the candidates
+//! with N directions (default 256). The methods are driven by the bake's own training EPs (256,
+//! references of 1024 directions) whatever the measuring ones are.
 
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::job::level::SceneSource;
@@ -128,15 +135,38 @@ fn main() {
     let tmp = tempfile::tempdir().unwrap();
     let dir: &Path = keep.as_deref().unwrap_or(tmp.path());
     std::fs::create_dir_all(dir).unwrap();
+    let only = args
+        .iter()
+        .position(|a| a == "--only")
+        .map(|i| args[i + 1].clone());
+    let floor = args.iter().any(|a| a == "--floor");
+    let ref_samples: Option<u32> = args
+        .iter()
+        .position(|a| a == "--ref-samples")
+        .map(|i| args[i + 1].parse().unwrap());
+    let eps: Option<usize> = args
+        .iter()
+        .position(|a| a == "--eps")
+        .map(|i| args[i + 1].parse().unwrap());
+    let samples: Option<u32> = args
+        .iter()
+        .position(|a| a == "--samples")
+        .map(|i| args[i + 1].parse().unwrap());
     let progress = Progress::quiet();
     let lpnn = lpnn_score::Lpnn::builtin(Default::default(), 2).unwrap();
     let greedy = lpnn_core::placement::greedy::Greedy;
     let methods: [(&str, &dyn PlacementMethod); 2] = [("lpnn+polish", &lpnn), ("greedy", &greedy)];
     let refs: Vec<&dyn PlacementMethod> = methods.iter().map(|m| m.1).collect();
     println!(
-        "level\ttriangles\treach\tmethod\tfree\tbake_s\tprobes\tdisplay_percent\trelative_rmse\thidden_mean"
+        "level\ttriangles\treach\tmethod\tfree\tbake_s\tprobes\tdisplay_percent\trelative_rmse\thidden_mean\tnoise_floor_percent"
     );
     for case in cases(quick) {
+        if only
+            .as_ref()
+            .is_some_and(|o| !case.name.starts_with(o.as_str()))
+        {
+            continue;
+        }
         let path = dir.join(format!("{}.glb", case.name));
         case.gltf.write(&path).unwrap();
         for (reach, node) in &case.reaches {
@@ -150,25 +180,73 @@ fn main() {
             let tracer = level.tracer();
             let mut job = BakeJob::default();
             job.chain.density = Density::Spacing(case.spacing);
+            if let Some(n) = samples {
+                job.chain.radiance.samples = n;
+            }
             let needs = needs_of(&refs, JobTarget::Budget(8));
             let mut volume = prepare(&tracer, &CpuBackend, &job, needs, &progress).unwrap();
             job.chain.reach = *reach;
-            let region = prepare(&tracer, &CpuBackend, &job, needs, &progress).unwrap();
+            let mut region = prepare(&tracer, &CpuBackend, &job, needs, &progress).unwrap();
+            if ref_samples.is_some() || eps.is_some() {
+                let settings = lpnn_bake::job::eval_points::EvalSettings {
+                    ref_samples: ref_samples.unwrap_or(job.eval.ref_samples),
+                    eps: eps.unwrap_or(job.eval.eps),
+                    ..job.eval
+                };
+                let eps = lpnn_bake::job::lattice_eval_points(
+                    &[&tracer],
+                    &CpuBackend,
+                    &region.set,
+                    &region.chain,
+                    &settings,
+                    job.seed,
+                    &progress,
+                )
+                .unwrap();
+                region.eval = Some(eps);
+            }
             // Both measured where the player is: the region's EPs.
             volume.eval = region.eval.clone();
+            let reach_label = match node {
+                Some(n) => format!("mesh={n}"),
+                None => reach.to_string(),
+            };
+            if floor {
+                for (p, label) in [(&volume, "volume"), (&region, reach_label.as_str())] {
+                    let all = p.positions.len();
+                    let out = place(
+                        &tracer,
+                        p,
+                        &greedy,
+                        JobTarget::Budget(all),
+                        CostMode::Display,
+                        0,
+                    )
+                    .unwrap();
+                    let r = out.report.expect("evaluated");
+                    println!(
+                        "{}\t{}\t{label}\tall\t{all}\t{:.2}\t{}\t{:.3}\t{:.4}\t{:.4}\t{:.3}",
+                        case.name,
+                        level.scene.positions.len(),
+                        bake_time(p),
+                        out.layout.probes.len(),
+                        r.layout.display_percent,
+                        r.layout.relative_rmse,
+                        r.leaks.map_or(f64::NAN, |l| l.mean_share),
+                        r.noise_floor.display_percent,
+                    );
+                }
+            }
             for share in [4, 12] {
                 let budget = (region.positions.len() / share).max(8);
-                let reach_name = match node {
-                    Some(n) => format!("mesh={n}"),
-                    None => reach.to_string(),
-                };
                 // The region again, greedy and the polish pricing leaks ([`Leak`], weight 1).
                 let mut priced = prepare(&tracer, &CpuBackend, &job, needs, &progress).unwrap();
                 priced.leak_weight = leak_weight;
-                let priced_name = format!("{reach_name}, leak {leak_weight}");
+                priced.eval = region.eval.clone();
+                let priced_name = format!("{reach_label}, leak {leak_weight}");
                 for (p, label) in [
                     (&volume, "volume"),
-                    (&region, reach_name.as_str()),
+                    (&region, reach_label.as_str()),
                     (&priced, priced_name.as_str()),
                 ] {
                     for (name, m) in methods {
@@ -182,11 +260,11 @@ fn main() {
                         )
                         .unwrap();
                         let r = out.report.expect("evaluated");
-                        if name == "lpnn+polish" && label == reach_name && share == 4 {
+                        if name == "lpnn+polish" && label == reach_label && share == 4 {
                             picture(dir, case.name, label, &level.scene, p, &out);
                         }
                         println!(
-                            "{}\t{}\t{label}\t{name}\t{}\t{:.2}\t{}\t{:.3}\t{:.4}\t{:.4}",
+                            "{}\t{}\t{label}\t{name}\t{}\t{:.2}\t{}\t{:.3}\t{:.4}\t{:.4}\t{:.3}",
                             case.name,
                             level.scene.positions.len(),
                             p.positions.len(),
@@ -195,6 +273,7 @@ fn main() {
                             r.layout.display_percent,
                             r.layout.relative_rmse,
                             r.leaks.map_or(f64::NAN, |l| l.mean_share),
+                            r.noise_floor.display_percent,
                         );
                     }
                 }
