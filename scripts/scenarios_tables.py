@@ -2,15 +2,22 @@
 `python3 scripts/scenarios_tables.py STUDY.tsv SECONDS CORES OUTDIR` writes OUTDIR/scenarios.md
 (the goals per case, R_t and method, then every fold of the scenarios) and OUTDIR/times.md."""
 import csv
+import os
 import sys
 
 study, secs, cores, out = sys.argv[1:5]
 rows = list(csv.DictReader(open(study), delimiter="\t"))
-# The joint placement each method makes by default (lpnn bake --scenarios).
+# The joint placement each method makes by default (lpnn bake --scenarios), or with
+# SCENARIO_FOLD=balanced its balanced fold (--scenario-cost balanced).
 DEFAULT = {
     "lpnn+polish": "joint (cost mean, pools joined)",
     "greedy": "joint (cost mean)",
 }
+if os.environ.get("SCENARIO_FOLD") == "balanced":
+    DEFAULT = {
+        "lpnn+polish": "joint (cost balanced, pools joined)",
+        "greedy": "joint (cost balanced)",
+    }
 place = [r for r in rows if r["kind"] == "place"]
 times = [r for r in rows if r["kind"] == "time"]
 

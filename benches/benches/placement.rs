@@ -105,6 +105,7 @@ fn greedy(c: &mut Criterion) {
             leak: None,
             scenarios: &[],
             scenario_cost: lpnn_core::placement::ScenarioCost::Mean,
+            scenario_weights: &[],
             ranked: 0,
         };
         let label = format!("{}_to_{keep}", s.positions.len());

@@ -80,6 +80,7 @@ fn input<'a>(p: &'a Prepared, cost: &'a EpCost) -> PlacementInput<'a> {
         leak: None,
         scenarios: &[],
         scenario_cost: lpnn_core::placement::ScenarioCost::Mean,
+        scenario_weights: &[],
         ranked: 0,
     }
 }

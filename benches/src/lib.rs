@@ -116,6 +116,7 @@ impl Lattice {
             leak: None,
             scenarios: &[],
             scenario_cost: lpnn_core::placement::ScenarioCost::Mean,
+            scenario_weights: &[],
             ranked: 0,
         }
     }

@@ -274,9 +274,21 @@ fn main() {
                     ScenarioCost::Mean,
                 ),
             ];
+            variants.push((
+                "lpnn+polish",
+                "joint (cost balanced, pools joined)",
+                &lpnn_pools,
+                ScenarioCost::Balanced,
+            ));
             if case.greedy {
                 variants.push(("greedy", "joint (cost mean)", &greedy, ScenarioCost::Mean));
                 variants.push(("greedy", "joint (cost worst)", &greedy, ScenarioCost::Worst));
+                variants.push((
+                    "greedy",
+                    "joint (cost balanced)",
+                    &greedy,
+                    ScenarioCost::Balanced,
+                ));
             }
             for (method, variant, m, fold) in variants {
                 p.scenario_cost = fold;

@@ -294,3 +294,40 @@ fn a_scenario_sky_map_is_read_beside_the_file_and_recorded_for_eval() {
         "{err}"
     );
 }
+
+/// `--scenario-cost balanced` is recorded with the weights and ratios of the round it kept,
+/// and a fold that does not exist is refused, naming those that do.
+#[test]
+fn a_balanced_fold_records_its_weights() {
+    let dir = tempfile::tempdir().unwrap();
+    let dn = lpnn_tests::scenarios::day_night(3);
+    let (scene, file) = dn.write(dir.path());
+    let out = dir.path().join("layout.json");
+    assert_ok(&bake(&scene, &file, &out, &["--scenario-cost", "balanced"]));
+    let l = read_json(&out);
+    assert_eq!(l["provenance"]["scenario_cost"], "balanced");
+    let details = &l["provenance"]["method_details"];
+    let weights: Vec<f64> = details["scenario_weights"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_f64().unwrap())
+        .collect();
+    assert_eq!(weights.len(), 2);
+    assert!(
+        weights.iter().all(|w| w.is_finite() && *w > 0.0),
+        "{weights:?}"
+    );
+    assert!(
+        ((weights[0] + weights[1]) / 2.0 - 1.0).abs() < 1e-9,
+        "{weights:?}"
+    );
+    let ratios = details["driving_ratio_to_own_layout"].as_array().unwrap();
+    assert_eq!(ratios.len(), 2);
+    assert!(ratios.iter().all(|r| r.as_f64().unwrap() > 0.0));
+
+    let r = bake(&scene, &file, &out, &["--scenario-cost", "fairest"]);
+    assert!(!r.status.success());
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains("balanced") && err.contains("fairest"), "{err}");
+}

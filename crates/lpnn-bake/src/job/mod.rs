@@ -652,6 +652,7 @@ pub fn place_ranked(
         }),
         scenarios: &scenarios,
         scenario_cost: p.scenario_cost,
+        scenario_weights: &[],
         ranked: match t {
             Target::Count(_) => ranked,
             Target::MaxError { .. } => 0,

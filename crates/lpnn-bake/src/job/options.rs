@@ -320,7 +320,8 @@ pub struct BakeOptions {
     #[cfg_attr(feature = "clap", arg(long, default_value_t = 0.0))]
     pub leak_weight: f64,
     /// Under `--scenarios`: how greedy and lpnn's polish fold the scenarios' costs at each
-    /// evaluation point, `mean` or `worst`.
+    /// evaluation point, `mean`, `worst` or `balanced` (the mean, each scenario's cost
+    /// against what a layout placed for it alone reaches; one more decimation per scenario).
     #[cfg_attr(feature = "clap", arg(long, default_value = "mean"))]
     #[serde(default, skip_serializing_if = "is_default")]
     pub scenario_cost: lpnn_core::placement::ScenarioCost,

@@ -318,10 +318,103 @@ fn cost_at(input: &PlacementInput, w: &[(u32, f64); 4], ep: usize) -> f64 {
         .scenarios
         .iter()
         .map(|l| lit_cost(l.sh, l.reference, &l.cost));
-    match input.scenario_cost {
-        ScenarioCost::Mean => (first + rest.sum::<f64>()) / (1 + input.scenarios.len()) as f64,
-        ScenarioCost::Worst => rest.fold(first, f64::max),
+    let weights = input.scenario_weights;
+    if weights.is_empty() {
+        return match input.scenario_cost {
+            ScenarioCost::Mean | ScenarioCost::Balanced => {
+                (first + rest.sum::<f64>()) / (1 + input.scenarios.len()) as f64
+            }
+            ScenarioCost::Worst => rest.fold(first, f64::max),
+        };
     }
+    let weighted = std::iter::once(first)
+        .chain(rest)
+        .zip(weights)
+        .map(|(c, w)| c * w);
+    match input.scenario_cost {
+        ScenarioCost::Mean | ScenarioCost::Balanced => {
+            weighted.sum::<f64>() / weights.iter().sum::<f64>()
+        }
+        ScenarioCost::Worst => weighted.fold(0.0, f64::max),
+    }
+}
+
+/// [`ScenarioCost::Balanced`]'s rounds: the first folds by the plain mean, each next one
+/// reweighs the lightings by their ratios to their own layouts in the round before.
+pub const BALANCE_ROUNDS: usize = 4;
+
+/// [`ScenarioCost::Balanced`]: decimates for each lighting alone at `target`, then for all of
+/// them in [`BALANCE_ROUNDS`] rounds of weighted means, and keeps the round whose worst ratio
+/// of a lighting's mean cost at the driving points to its own layout's is lowest (the first
+/// of equals; so never worse there than the plain mean, the first round).
+fn balanced(
+    input: &PlacementInput,
+    target: Target,
+    updates: Updates,
+) -> Result<Placement, PlacementError> {
+    let t0 = Instant::now();
+    let alone: Vec<PlacementInput> = input
+        .lightings()
+        .map(|l| PlacementInput {
+            sh: l.sh,
+            features: l.features,
+            reference: l.reference,
+            cost: l.cost,
+            scenarios: &[],
+            scenario_weights: &[],
+            ranked: 0,
+            ..*input
+        })
+        .collect();
+    let cost_of = |k: usize, kept: &[u32]| -> Result<f64, PlacementError> {
+        let mut active = vec![false; input.positions.len()];
+        kept.iter().for_each(|i| active[*i as usize] = true);
+        Ok(State::build(&alone[k], &active)?.total())
+    };
+    let own = (0..alone.len())
+        .map(|k| cost_of(k, &decimate(&alone[k], target, updates)?.kept))
+        .collect::<Result<Vec<f64>, PlacementError>>()?;
+    let mut weights = vec![1.0; alone.len()];
+    let mut best: Option<(f64, Placement, Vec<f64>, Vec<f64>)> = None;
+    for round in 0..BALANCE_ROUNDS {
+        let out = match round {
+            // The plain mean, bit for bit.
+            0 => decimate(
+                &PlacementInput {
+                    scenario_cost: ScenarioCost::Mean,
+                    scenario_weights: &[],
+                    ..*input
+                },
+                target,
+                updates,
+            )?,
+            _ => decimate(
+                &PlacementInput {
+                    scenario_weights: &weights,
+                    ..*input
+                },
+                target,
+                updates,
+            )?,
+        };
+        // A lighting its own layout fits exactly still counts, at a large finite ratio.
+        let ratios = (0..alone.len())
+            .map(|k| Ok(cost_of(k, &out.kept)? / own[k].max(1e-12)))
+            .collect::<Result<Vec<f64>, PlacementError>>()?;
+        let worst = ratios.iter().copied().fold(0.0, f64::max);
+        if best.as_ref().is_none_or(|b| worst < b.0) {
+            best = Some((worst, out, weights.clone(), ratios.clone()));
+        }
+        let next: Vec<f64> = weights.iter().zip(&ratios).map(|(w, r)| w * r).collect();
+        let mean = next.iter().sum::<f64>() / next.len() as f64;
+        weights = next.iter().map(|x| x / mean).collect();
+    }
+    let (_, mut out, weights, ratios) = best.expect("at least one round");
+    out.seconds = t0.elapsed().as_secs_f64();
+    let details = out.details.get_or_insert_with(|| serde_json::json!({}));
+    details["scenario_weights"] = serde_json::json!(weights);
+    details["driving_ratio_to_own_layout"] = serde_json::json!(ratios);
+    Ok(out)
 }
 
 /// The figure an error target bounds, at the EPs' current weights: the reported percentage of
@@ -406,6 +499,12 @@ pub fn decimate(
     }
     if input.eps.is_empty() {
         return Err(PlacementError::NoEvalPoints);
+    }
+    if input.scenario_cost == ScenarioCost::Balanced
+        && !input.scenarios.is_empty()
+        && input.scenario_weights.is_empty()
+    {
+        return balanced(input, target, updates);
     }
     let (target_keep, max_cost) = match target {
         Target::Count(k) => (k.clamp(1, n), None),
@@ -582,6 +681,7 @@ pub fn decimate(
 mod tests {
     use super::*;
     use crate::eval::{CostMode, EpCost};
+    use crate::placement::Lighting;
     use crate::placement::fixture::Cube;
 
     /// A 7 x 7 x 7 lattice lit by waves with a step (no layout of a few probes is exact), as a
@@ -760,5 +860,129 @@ mod tests {
             .unwrap();
             assert!(e.ranking.is_none());
         }
+    }
+
+    /// A second lighting of the cube: waves across z with no step, so that each lighting's
+    /// own layout differs from the other's.
+    fn second_light(cube: &Cube) -> Vec<Sh9Rgb> {
+        cube.positions
+            .iter()
+            .map(|p| {
+                let mut s = Sh9Rgb::ZERO;
+                let v = 1.0 + 0.8 * (2.1 * p.z as f32).sin() * (0.7 * p.y as f32).cos();
+                s.coeffs[0] = [0.4, v, 0.3 * v];
+                s.coeffs[2] = [0.0, 0.2 * (p.x as f32 * 0.9).sin(), 0.0];
+                s
+            })
+            .collect()
+    }
+
+    /// The mean cost at the driving EPs of `kept` as probes, under `light` (SH and reference).
+    fn cost_of(cube: &Cube, light: &[Sh9Rgb], kept: &[u32]) -> f64 {
+        let kp: Vec<DVec3> = kept.iter().map(|i| cube.positions[*i as usize]).collect();
+        let ks: Vec<Sh9Rgb> = kept.iter().map(|i| light[*i as usize]).collect();
+        let cost = EpCost::new(CostMode::Display, light);
+        let at = crate::tetra::interpolate_at(&kp, &ks, &cube.positions, 0).unwrap();
+        at.iter()
+            .zip(light)
+            .map(|(a, r)| cost.cost(a, r))
+            .sum::<f64>()
+            / at.len() as f64
+    }
+
+    /// Balanced folding: equal lightings place exactly as one; different ones end with a
+    /// worst ratio to their own layouts (at the driving points) no higher than the plain
+    /// mean's, and here lower; the details say the weights and ratios of the round kept.
+    #[test]
+    fn balanced_scenarios_are_weighed_by_their_own_layouts() {
+        let cube = lit_cube();
+        let keep = 50;
+        let one = with_eps(&cube, &cube.positions);
+        let twin = [Lighting {
+            sh: &cube.sh,
+            features: &[],
+            reference: &cube.sh,
+            cost: one.cost,
+        }];
+        let fold = |scenarios, fold| PlacementInput {
+            scenarios,
+            scenario_cost: fold,
+            ..with_eps(&cube, &cube.positions)
+        };
+        for updates in [
+            Updates::Eager {
+                rebuild_every: REBUILD_EVERY,
+            },
+            Updates::Lazy,
+        ] {
+            let alone = decimate(&one, Target::Count(keep), updates).unwrap();
+            let both = decimate(
+                &fold(&twin, ScenarioCost::Balanced),
+                Target::Count(keep),
+                updates,
+            )
+            .unwrap();
+            assert_eq!(both.kept, alone.kept, "{updates:?}");
+            assert_eq!(both.scores, alone.scores, "{updates:?}");
+            let d = both.details.unwrap();
+            assert_eq!(d["scenario_weights"], serde_json::json!([1.0, 1.0]));
+            assert_eq!(
+                d["driving_ratio_to_own_layout"],
+                serde_json::json!([1.0, 1.0])
+            );
+        }
+
+        let night = second_light(&cube);
+        let other = [Lighting {
+            sh: &night,
+            features: &[],
+            reference: &night,
+            cost: EpCost::new(CostMode::Display, &night),
+        }];
+        let updates = Updates::Eager {
+            rebuild_every: REBUILD_EVERY,
+        };
+        let own = |light: &[Sh9Rgb]| {
+            let input = PlacementInput {
+                sh: light,
+                reference: light,
+                cost: EpCost::new(CostMode::Display, light),
+                ..with_eps(&cube, &cube.positions)
+            };
+            let kept = decimate(&input, Target::Count(keep), updates).unwrap().kept;
+            cost_of(&cube, light, &kept)
+        };
+        let (own_a, own_b) = (own(&cube.sh), own(&night));
+        let ratios = |kept: &[u32]| {
+            [
+                cost_of(&cube, &cube.sh, kept) / own_a,
+                cost_of(&cube, &night, kept) / own_b,
+            ]
+        };
+        let mean = decimate(
+            &fold(&other, ScenarioCost::Mean),
+            Target::Count(keep),
+            updates,
+        )
+        .unwrap();
+        let balanced = decimate(
+            &fold(&other, ScenarioCost::Balanced),
+            Target::Count(keep),
+            updates,
+        )
+        .unwrap();
+        let (rm, rb) = (ratios(&mean.kept), ratios(&balanced.kept));
+        let d = balanced.details.unwrap();
+        for (k, r) in rb.iter().enumerate() {
+            let said = d["driving_ratio_to_own_layout"][k].as_f64().unwrap();
+            assert!((said - r).abs() <= 1e-9 * r, "{said} against {r}");
+        }
+        let worst = |r: [f64; 2]| r[0].max(r[1]);
+        assert!(
+            worst(rb) < worst(rm),
+            "balanced {rb:?} against the mean's {rm:?}"
+        );
+        assert!(rb.iter().all(|r| *r >= 1.0), "{rb:?}");
+        assert_ne!(d["scenario_weights"], serde_json::json!([1.0, 1.0]));
     }
 }

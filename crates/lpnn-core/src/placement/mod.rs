@@ -64,6 +64,9 @@ pub struct PlacementInput<'a> {
     pub scenarios: &'a [Lighting<'a>],
     /// How error-driven methods fold the scenarios' costs at an EP.
     pub scenario_cost: ScenarioCost,
+    /// Per lighting (the first, then `scenarios`), the weight of its cost in the fold; empty:
+    /// all 1 (folded as the plain mean). [`ScenarioCost::Balanced`] sets them itself.
+    pub scenario_weights: &'a [f64],
     /// Decimating methods (greedy, the polish) asked for a count go on ranking this many
     /// removals on each side of it ([`Placement::ranking`]), for a caller that shares one
     /// count among several placements (a tiled bake's merge); 0: no ranking. The kept set is
@@ -93,6 +96,13 @@ pub enum ScenarioCost {
     Mean,
     /// The largest of the scenarios' costs at each EP.
     Worst,
+    /// A weighted mean, the weights chosen so that no scenario ends far above what a layout
+    /// placed for it alone reaches: greedy and the polish decimate for each scenario alone,
+    /// then for all in [`greedy::BALANCE_ROUNDS`] rounds, the first by the plain mean, each
+    /// next one reweighing the scenarios by their ratios to their own layouts; the round with
+    /// the lowest worst ratio (at the driving points) is kept. Decimations: one per scenario
+    /// and one per round.
+    Balanced,
 }
 
 impl std::str::FromStr for ScenarioCost {
@@ -101,7 +111,10 @@ impl std::str::FromStr for ScenarioCost {
         match s {
             "mean" => Ok(ScenarioCost::Mean),
             "worst" => Ok(ScenarioCost::Worst),
-            _ => Err(format!("{s:?} is not a scenario cost: mean or worst")),
+            "balanced" => Ok(ScenarioCost::Balanced),
+            _ => Err(format!(
+                "{s:?} is not a scenario cost: mean, worst or balanced"
+            )),
         }
     }
 }
@@ -433,6 +446,7 @@ pub(crate) mod fixture {
                 leak: None,
                 scenarios: &[],
                 scenario_cost: ScenarioCost::Mean,
+                scenario_weights: &[],
                 ranked: 0,
             }
         }

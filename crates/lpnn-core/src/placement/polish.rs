@@ -116,6 +116,7 @@ pub fn polish_with(
         leak: input.leak,
         scenarios: &scenarios,
         scenario_cost: input.scenario_cost,
+        scenario_weights: input.scenario_weights,
         ranked: input.ranked,
     };
     // No periodic rebuilds (greedy's every REBUILD_EVERY removals): each costs a
