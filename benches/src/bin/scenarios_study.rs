@@ -1,18 +1,21 @@
 //! Lighting scenarios, measured (#24): each case is one geometry under two lightings (generated
 //! day and night pairs, the shared scenes under two lightings, a generated 120k-triangle town
-//! by day and by night), baked once for both, and placed at the same probe count four ways per
-//! method: for both scenarios jointly (greedy and the polish folding the scenarios' costs by
-//! their mean, then by their worst; lpnn's scores folded by their maximum, then their mean),
-//! and for each scenario alone. Every layout is measured in both scenarios at the same EPs.
+//! by day and by night), baked once for both, and placed at the same probe count in several
+//! ways per method: for both scenarios jointly (greedy and the polish folding the scenarios'
+//! costs by their mean, their worst, and balanced; lpnn's scores folded by their maximum, their
+//! mean, or its pools joined), and for each scenario alone. Every layout is measured in both
+//! scenarios at the same EPs.
 //! Also the bake's time for both scenarios against the bake of the first alone.
 //!
 //! One tab-separated row per case, R_t, method and variant on stdout (`kind` `place`), and one
 //! per case for the time (`kind` `time`). `scripts/scenarios_study.sh` runs it for
 //! `docs/scenarios.md`.
 //!
-//! `scenarios_study [--quick] [--case NAME] [--time-only]`: `--quick` takes one small case (a
-//! smoke run), `--case` the cases whose name starts with NAME, `--time-only` the time rows
-//! alone.
+//! `scenarios_study [--quick] [--case NAME] [--time-only] [--eps N] [--ref-samples N]`:
+//! `--quick` takes one small case (a smoke run), `--case` the cases whose name starts with NAME,
+//! `--time-only` the time rows alone, `--eps` and `--ref-samples` measure at N EPs (default
+//! 1024) with references of N directions (default the bake's, 1024), baked apart from those
+//! that drive the methods.
 
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::job::level::{Level, SceneSource, SkySource};
@@ -136,6 +139,12 @@ fn main() {
         .iter()
         .position(|a| a == "--case")
         .map(|i| args[i + 1].clone());
+    let number = |flag: &str| {
+        args.iter()
+            .position(|a| a == flag)
+            .map(|i| args[i + 1].parse::<u32>().unwrap())
+    };
+    let (measure_eps, ref_samples) = (number("--eps"), number("--ref-samples"));
     let tmp = tempfile::tempdir().unwrap();
     let progress = Progress::quiet();
     let lpnn_max = Lpnn {
@@ -200,6 +209,25 @@ fn main() {
             kept = Some(both);
         }
         let mut p = kept.unwrap();
+        if measure_eps.is_some() || ref_samples.is_some() {
+            let settings = lpnn_bake::job::eval_points::EvalSettings {
+                eps: measure_eps.map_or(job.eval.eps, |n| n as usize),
+                ref_samples: ref_samples.unwrap_or(job.eval.ref_samples),
+                ..job.eval
+            };
+            p.eval = Some(
+                lpnn_bake::job::lattice_eval_points(
+                    &refs,
+                    &CpuBackend,
+                    &p.set,
+                    &p.chain,
+                    &settings,
+                    job.seed,
+                    &progress,
+                )
+                .unwrap(),
+            );
+        }
         let tri = level.scene.positions.len();
         let free = p.positions.len();
         // What the scenarios share (the rest of a bake alone, the least of them), plus each
