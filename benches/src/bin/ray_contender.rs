@@ -95,9 +95,11 @@ fn main() {
         rv.len() / 6
     );
     for t in 1..=max_t {
+        // The threads are started before the clock, as Embree's device is.
+        let threads = pool(t);
         for r in 0..reps {
             let t0 = Instant::now();
-            let bvh = pool(t).install(|| SceneBvh::build(&scene));
+            let bvh = threads.install(|| SceneBvh::build(&scene));
             let s = t0.elapsed().as_secs_f64();
             drop(bvh);
             println!("RESULT lpnn build {t} {r} {s:.6}");

@@ -27,8 +27,11 @@ use rayon::prelude::*;
 
 const BINS: usize = 16;
 
-/// Ranges of at least this many primitives build their two halves in parallel.
-const PARALLEL_MIN: usize = 16_384;
+/// Ranges of at least this many primitives build their two halves in parallel. Measured on
+/// two threads (`docs/rays.md`): from 16,384 down to 1,024, `cornell_box.glb` (4,410
+/// triangles, which built on one thread before) 2.7 ms to 1.4 ms, the 100k atrium 38 to 27 ms;
+/// one thread unchanged.
+const PARALLEL_MIN: usize = 1_024;
 
 /// Parallel splits nest at most this deep (the call stack stays shallow whatever the tree).
 const PARALLEL_DEPTH: u32 = 16;
