@@ -123,35 +123,31 @@ fn bake_time(p: &Prepared) -> f64 {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    // The value after `name`, if given; a value that does not parse stops the study.
+    let value = |name: &str| -> Option<&str> {
+        let i = args.iter().position(|a| a == name)?;
+        Some(
+            args.get(i + 1)
+                .unwrap_or_else(|| panic!("{name} needs a value")),
+        )
+    };
+    fn parse<T: std::str::FromStr>(name: &str, v: Option<&str>) -> Option<T> {
+        v.map(|v| {
+            v.parse()
+                .unwrap_or_else(|_| panic!("{name}: {v:?} is not a number"))
+        })
+    }
     let quick = args.iter().any(|a| a == "--quick");
-    let keep = args
-        .iter()
-        .position(|a| a == "--write")
-        .map(|i| std::path::PathBuf::from(&args[i + 1]));
-    let leak_weight: f64 = args
-        .iter()
-        .position(|a| a == "--leak-weight")
-        .map_or(1.0, |i| args[i + 1].parse().unwrap());
+    let floor = args.iter().any(|a| a == "--floor");
+    let keep = value("--write").map(std::path::PathBuf::from);
+    let only = value("--only").map(str::to_string);
+    let leak_weight: f64 = parse("--leak-weight", value("--leak-weight")).unwrap_or(1.0);
+    let ref_samples: Option<u32> = parse("--ref-samples", value("--ref-samples"));
+    let eps: Option<usize> = parse("--eps", value("--eps"));
+    let samples: Option<u32> = parse("--samples", value("--samples"));
     let tmp = tempfile::tempdir().unwrap();
     let dir: &Path = keep.as_deref().unwrap_or(tmp.path());
     std::fs::create_dir_all(dir).unwrap();
-    let only = args
-        .iter()
-        .position(|a| a == "--only")
-        .map(|i| args[i + 1].clone());
-    let floor = args.iter().any(|a| a == "--floor");
-    let ref_samples: Option<u32> = args
-        .iter()
-        .position(|a| a == "--ref-samples")
-        .map(|i| args[i + 1].parse().unwrap());
-    let eps: Option<usize> = args
-        .iter()
-        .position(|a| a == "--eps")
-        .map(|i| args[i + 1].parse().unwrap());
-    let samples: Option<u32> = args
-        .iter()
-        .position(|a| a == "--samples")
-        .map(|i| args[i + 1].parse().unwrap());
     let progress = Progress::quiet();
     let lpnn = lpnn_score::Lpnn::builtin(Default::default(), 2).unwrap();
     let greedy = lpnn_core::placement::greedy::Greedy;
