@@ -1,4 +1,5 @@
-//! Inputs shared by the benchmarks: scenes (shared and generated) and seeded ray sets.
+//! Inputs shared by the benchmarks: scenes (shared and generated) and seeded ray sets; and
+//! what the studies share: measuring EPs of their own.
 
 use glam::{DVec3, UVec3, Vec3};
 use lpnn_bake::scene::Scene;
@@ -153,4 +154,37 @@ pub fn synthetic_layout(n: usize, seed: u64) -> lpnn_core::layout::Layout {
         ..Default::default()
     };
     lpnn_core::layout::Layout::new(&positions, &sh, &scores, &t, provenance)
+}
+
+/// A study's measuring EPs: with `eps` or `ref_samples` given, `p`'s are replaced by EPs of that
+/// count (default `job`'s) with references of that many directions (default `job`'s), baked
+/// afresh under `tracers`' lightings with `job`'s seed; the EPs that drive the methods
+/// (`p.train`) are kept. Without either, `p` is left as it is.
+pub fn measure_at(
+    p: &mut lpnn_bake::job::Prepared,
+    tracers: &[&lpnn_bake::trace::Tracer],
+    job: &lpnn_bake::job::BakeJob,
+    eps: Option<usize>,
+    ref_samples: Option<u32>,
+    progress: &lpnn_core::progress::Progress,
+) {
+    if eps.is_none() && ref_samples.is_none() {
+        return;
+    }
+    let settings = lpnn_bake::job::eval_points::EvalSettings {
+        eps: eps.unwrap_or(job.eval.eps),
+        ref_samples: ref_samples.unwrap_or(job.eval.ref_samples),
+        ..job.eval
+    };
+    let measuring = lpnn_bake::job::lattice_eval_points(
+        tracers,
+        &lpnn_bake::backend::CpuBackend,
+        &p.set,
+        &p.chain,
+        &settings,
+        job.seed,
+        progress,
+    )
+    .unwrap();
+    p.eval = Some(measuring);
 }

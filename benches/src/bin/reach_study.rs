@@ -20,7 +20,7 @@
 
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::job::level::SceneSource;
-use lpnn_bake::job::{BakeJob, JobTarget, Prepared, needs_of, place, prepare};
+use lpnn_bake::job::{BakeJob, BakeOutput, JobTarget, Prepared, needs_of, place, prepare};
 use lpnn_core::candidates::Density;
 use lpnn_core::eval::CostMode;
 use lpnn_core::placement::PlacementMethod;
@@ -84,7 +84,7 @@ fn picture(
     reach: &str,
     scene: &lpnn_bake::scene::Scene,
     p: &Prepared,
-    out: &lpnn_bake::job::BakeOutput,
+    out: &BakeOutput,
 ) {
     use lpnn_bake::job::plots;
     let triangles: Vec<[glam::DVec3; 3]> = scene
@@ -183,29 +183,28 @@ fn main() {
             let mut volume = prepare(&tracer, &CpuBackend, &job, needs, &progress).unwrap();
             job.chain.reach = *reach;
             let mut region = prepare(&tracer, &CpuBackend, &job, needs, &progress).unwrap();
-            if ref_samples.is_some() || eps.is_some() {
-                let settings = lpnn_bake::job::eval_points::EvalSettings {
-                    ref_samples: ref_samples.unwrap_or(job.eval.ref_samples),
-                    eps: eps.unwrap_or(job.eval.eps),
-                    ..job.eval
-                };
-                let eps = lpnn_bake::job::lattice_eval_points(
-                    &[&tracer],
-                    &CpuBackend,
-                    &region.set,
-                    &region.chain,
-                    &settings,
-                    job.seed,
-                    &progress,
-                )
-                .unwrap();
-                region.eval = Some(eps);
-            }
+            lpnn_benches::measure_at(&mut region, &[&tracer], &job, eps, ref_samples, &progress);
             // Both measured where the player is: the region's EPs.
             volume.eval = region.eval.clone();
             let reach_label = match node {
                 Some(n) => format!("mesh={n}"),
                 None => reach.to_string(),
+            };
+            // One row of the table: the level, the reach, the method and its layout's figures.
+            let row = |label: &str, method: &str, p: &Prepared, out: &BakeOutput| {
+                let r = out.report.expect("evaluated");
+                println!(
+                    "{}\t{}\t{label}\t{method}\t{}\t{:.2}\t{}\t{:.3}\t{:.4}\t{:.4}\t{:.3}",
+                    case.name,
+                    level.scene.positions.len(),
+                    p.positions.len(),
+                    bake_time(p),
+                    out.layout.probes.len(),
+                    r.layout.display_percent,
+                    r.layout.relative_rmse,
+                    r.leaks.map_or(f64::NAN, |l| l.mean_share),
+                    r.noise_floor.display_percent,
+                );
             };
             if floor {
                 for (p, label) in [(&volume, "volume"), (&region, reach_label.as_str())] {
@@ -219,18 +218,7 @@ fn main() {
                         0,
                     )
                     .unwrap();
-                    let r = out.report.expect("evaluated");
-                    println!(
-                        "{}\t{}\t{label}\tall\t{all}\t{:.2}\t{}\t{:.3}\t{:.4}\t{:.4}\t{:.3}",
-                        case.name,
-                        level.scene.positions.len(),
-                        bake_time(p),
-                        out.layout.probes.len(),
-                        r.layout.display_percent,
-                        r.layout.relative_rmse,
-                        r.leaks.map_or(f64::NAN, |l| l.mean_share),
-                        r.noise_floor.display_percent,
-                    );
+                    row(label, "all", p, &out);
                 }
             }
             for share in [4, 12] {
@@ -255,22 +243,10 @@ fn main() {
                             0,
                         )
                         .unwrap();
-                        let r = out.report.expect("evaluated");
                         if name == "lpnn+polish" && label == reach_label && share == 4 {
                             picture(dir, case.name, label, &level.scene, p, &out);
                         }
-                        println!(
-                            "{}\t{}\t{label}\t{name}\t{}\t{:.2}\t{}\t{:.3}\t{:.4}\t{:.4}\t{:.3}",
-                            case.name,
-                            level.scene.positions.len(),
-                            p.positions.len(),
-                            bake_time(p),
-                            out.layout.probes.len(),
-                            r.layout.display_percent,
-                            r.layout.relative_rmse,
-                            r.leaks.map_or(f64::NAN, |l| l.mean_share),
-                            r.noise_floor.display_percent,
-                        );
+                        row(label, name, p, &out);
                     }
                 }
             }

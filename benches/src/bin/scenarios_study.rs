@@ -209,25 +209,8 @@ fn main() {
             kept = Some(both);
         }
         let mut p = kept.unwrap();
-        if measure_eps.is_some() || ref_samples.is_some() {
-            let settings = lpnn_bake::job::eval_points::EvalSettings {
-                eps: measure_eps.map_or(job.eval.eps, |n| n as usize),
-                ref_samples: ref_samples.unwrap_or(job.eval.ref_samples),
-                ..job.eval
-            };
-            p.eval = Some(
-                lpnn_bake::job::lattice_eval_points(
-                    &refs,
-                    &CpuBackend,
-                    &p.set,
-                    &p.chain,
-                    &settings,
-                    job.seed,
-                    &progress,
-                )
-                .unwrap(),
-            );
-        }
+        let measure_eps = measure_eps.map(|n| n as usize);
+        lpnn_benches::measure_at(&mut p, &refs, &job, measure_eps, ref_samples, &progress);
         let tri = level.scene.positions.len();
         let free = p.positions.len();
         // What the scenarios share (the rest of a bake alone, the least of them), plus each
