@@ -340,7 +340,8 @@ fn cost_at(input: &PlacementInput, w: &[(u32, f64); 4], ep: usize) -> f64 {
 }
 
 /// [`ScenarioCost::Balanced`]'s rounds: the first folds by the plain mean, each next one
-/// reweighs the lightings by their ratios to their own layouts in the round before.
+/// reweighs the lightings by their ratios to their own layouts in the round before (and none
+/// follows a weighted round that leaves the weights as they were).
 pub const BALANCE_ROUNDS: usize = 4;
 
 /// [`ScenarioCost::Balanced`]: decimates for each lighting alone at `target`, then for all of
@@ -407,7 +408,13 @@ fn balanced(
         }
         let next: Vec<f64> = weights.iter().zip(&ratios).map(|(w, r)| w * r).collect();
         let mean = next.iter().sum::<f64>() / next.len() as f64;
-        weights = next.iter().map(|x| x / mean).collect();
+        let next: Vec<f64> = next.iter().map(|x| x / mean).collect();
+        // A weighted round whose ratios leave its weights as they were would be repeated bit
+        // for bit (equal ratios: equal scenarios).
+        if round > 0 && next == weights {
+            break;
+        }
+        weights = next;
     }
     let (_, mut out, weights, ratios) = best.expect("at least one round");
     out.seconds = t0.elapsed().as_secs_f64();
