@@ -717,3 +717,108 @@ fn references_follow_the_probes_samples_as_lpnn_bake_sets_them() {
         lpnn_core::sphere::MAX_SAMPLES
     );
 }
+
+/// The final bake (`BakeJob::final_samples`): the same probes, their SH baked again from
+/// random streams of their own with more directions. Where the candidates' noise dominates
+/// (16 directions each) the layout's error falls; the file records the bake; the bits are the
+/// same whatever the threads, and are a bake of those points from those streams.
+#[test]
+fn the_final_bake_keeps_the_probes_and_takes_their_noise_down() {
+    use lpnn_bake::job::final_bake::FinalBake;
+    let dir = tempfile::tempdir().unwrap();
+    let scene = shadow_scene(dir.path());
+    let bvh = SceneBvh::build(&scene);
+    let mut j = job("uniform", JobTarget::Rt(0.7));
+    j.job.chain.radiance.samples = 16;
+    j.job.eval.ref_samples = 4096;
+    let plain = run(&scene, &bvh, &j).unwrap();
+    j.job.final_samples = Some(1024);
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| run(&scene, &bvh, &j).unwrap())
+    };
+    let fin = on(2);
+    let (a, b) = (&plain.layout, &fin.layout);
+    assert_eq!(a.probes.len(), b.probes.len());
+    assert!(a.tetrahedra == b.tetrahedra);
+    for (p, q) in a.probes.iter().zip(&b.probes) {
+        assert_eq!(p.position, q.position);
+        assert_ne!(p.sh, q.sh, "probe at {:?} baked again", p.position);
+    }
+    let prov = &b.provenance;
+    assert_eq!((prov.samples, prov.final_samples), (16, Some(1024)));
+    assert_eq!(prov.probe_samples(), 1024);
+    assert!(prov.timings.final_bake_s > 0.0);
+    assert_eq!(a.provenance.final_samples, None);
+    let (e0, e1) = (
+        plain.report.unwrap().layout.display_percent,
+        fin.report.unwrap().layout.display_percent,
+    );
+    assert!(e1 < e0, "display error {e1}% after, {e0}% before");
+    assert_eq!(
+        prov.metrics, fin.report,
+        "the file's report is the final one"
+    );
+    // The same bits on one thread.
+    let strip = |mut l: Layout| {
+        l.provenance.timings = Default::default();
+        l
+    };
+    assert!(strip(on(1).layout) == strip(fin.layout.clone()));
+    // A bake of the probes' points from the final streams, by hand.
+    let tracer = Tracer::new(&scene, &bvh, &Sky::None);
+    let fb = FinalBake {
+        tracers: &[&tracer],
+        backend: &CpuBackend,
+        samples: 1024,
+    };
+    let positions: Vec<DVec3> = b
+        .probes
+        .iter()
+        .map(|q| DVec3::from_array(q.position))
+        .collect();
+    let index: Vec<u64> = fin.lattice_index.iter().map(|g| *g as u64).collect();
+    let chain = j.job.chain.with_seed(j.job.seed);
+    let sh = fb
+        .bake(&positions, &index, &chain, &Progress::quiet())
+        .unwrap();
+    assert_eq!(sh[0], b.sh().unwrap());
+    // Against a bake of 16,384 directions from other streams, the final SH are much closer
+    // than the candidates' (the noise's variance falls as 1 / directions: 64x here).
+    let far: Vec<u64> = index.iter().map(|g| g + (1 << 30)).collect();
+    let converged = FinalBake {
+        samples: 16_384,
+        ..fb
+    }
+    .bake(&positions, &far, &chain, &Progress::quiet())
+    .unwrap()
+    .remove(0);
+    let sq = |sh: &[lpnn_core::sh::Sh9Rgb]| -> f64 {
+        sh.iter()
+            .zip(&converged)
+            .flat_map(|(a, c)| a.to_flat().into_iter().zip(c.to_flat()))
+            .map(|(a, c)| ((a - c) as f64).powi(2))
+            .sum()
+    };
+    let (before, after) = (sq(&a.sh().unwrap()), sq(&sh[0]));
+    assert!(
+        after < 0.1 * before,
+        "squared SH error {after} after, {before} before"
+    );
+    // Directions no bake takes are refused by name.
+    let fb = FinalBake { samples: 0, ..fb };
+    let e = fb
+        .bake(&positions, &index, &chain, &Progress::quiet())
+        .unwrap_err();
+    assert!(e.to_string().contains("final bake"), "{e}");
+    // The layout written and read again keeps the final bake's record, and validates.
+    let back = Layout::read(&b.to_json()).unwrap();
+    assert_eq!(back.provenance.final_samples, Some(1024));
+    let schema: serde_json::Value =
+        serde_json::from_str(include_str!("../../docs/layout.schema.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&b.to_json()).unwrap();
+    assert!(jsonschema::validator_for(&schema).unwrap().is_valid(&v));
+}

@@ -32,6 +32,11 @@ fn bake(
     scenarios: Option<&Path>,
     method: Box<dyn PlacementMethod>,
 ) -> Result<BakeRun, lpnn_bake::RunError> {
+    small(scene, sky, scenarios).method(method).run()
+}
+
+/// [`bake`]'s settings, to run with a method and more.
+fn small(scene: &Path, sky: [f32; 3], scenarios: Option<&Path>) -> Bake<'static> {
     let source = SceneSource {
         sky: match sky == [0.0; 3] {
             true => SkySource::None,
@@ -47,8 +52,6 @@ fn bake(
         .eval_points(64)
         .rt(0.75)
         .threads(2)
-        .method(method)
-        .run()
 }
 
 fn write_json(dir: &Path, name: &str, v: &serde_json::Value) -> std::path::PathBuf {
@@ -88,6 +91,47 @@ fn two_equal_scenarios_place_exactly_as_one() {
             "{name}: the same error"
         );
     }
+}
+
+/// The final bake bakes every scenario again at the same probes: each scenario's SH and report
+/// are the final bake's, and two equal scenarios stay equal.
+#[test]
+fn the_final_bake_bakes_every_scenario_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let dn = day_night(3);
+    let scene = write(dir.path(), "level.glb", &dn.level.gltf);
+    let fwd = write_json(dir.path(), "fwd.json", &dn.scenarios);
+    let same = write_json(
+        dir.path(),
+        "same.json",
+        &json!({"scenarios": [{"name": "a"}, {"name": "b"}]}),
+    );
+    let run = |file: &Path, fin: Option<u32>| {
+        let b = small(&scene, dn.level.sky, Some(file)).method(Box::new(Greedy));
+        match fin {
+            Some(n) => b.final_samples(n),
+            None => b,
+        }
+        .run()
+        .unwrap()
+        .output
+    };
+    let (plain, fin) = (run(&fwd, None), run(&fwd, Some(256)));
+    let (a, b) = (&plain.layout, &fin.layout);
+    assert_eq!(positions(a), positions(b));
+    assert_eq!(b.provenance.final_samples, Some(256));
+    for (k, s) in ["day", "night"].iter().enumerate() {
+        assert_ne!(a.scenario_sh(s).unwrap(), b.scenario_sh(s).unwrap(), "{s}");
+        assert_eq!(b.scenarios[k].metrics, Some(fin.scenario_reports[k]), "{s}");
+        assert_eq!(
+            b.scenarios[k].positions_sha256,
+            a.scenarios[k].positions_sha256
+        );
+    }
+    assert_eq!(b.scenario_sh("day").unwrap(), b.sh().unwrap());
+    assert_eq!(fin.report, b.provenance.metrics);
+    let two = run(&same, Some(256)).layout;
+    assert_eq!(two.scenarios[0].sh, two.scenarios[1].sh);
 }
 
 #[test]

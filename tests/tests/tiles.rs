@@ -121,6 +121,8 @@ fn a_merged_layout_validates_against_the_schema() {
     o.lattice.samples = 16;
     o.eval.eps = 16;
     o.target.rt = Some(0.6);
+    // With a final bake: each tile bakes the probes it offers again.
+    o.final_samples = Some(32);
     let q = Progress::quiet();
     let request = PlanRequest {
         split: Split::Tiles([2, 1, 2]),
@@ -158,4 +160,29 @@ fn a_merged_layout_validates_against_the_schema() {
     let mut bad = v.clone();
     bad["provenance"]["method_details"]["tiles"]["counts"] = serde_json::json!([2, 2]);
     assert!(!validator.is_valid(&bad), "the schema checks the tiles");
+    // A probe both the tiles and a single bake keep has the same final SH, bit for bit.
+    let p = &merged.layout.provenance;
+    assert_eq!((p.samples, p.final_samples), (16, Some(32)));
+    assert!(p.timings.final_bake_s > 0.0);
+    let single = lpnn_bake::Bake::from_options(&o)
+        .unwrap()
+        .method(Box::new(greedy))
+        .threads(2)
+        .run()
+        .unwrap();
+    let at: std::collections::HashMap<[u64; 3], &Vec<f32>> = single
+        .output
+        .layout
+        .probes
+        .iter()
+        .map(|q| (q.position.map(f64::to_bits), &q.sh))
+        .collect();
+    let shared: Vec<_> = merged
+        .layout
+        .probes
+        .iter()
+        .filter_map(|q| at.get(&q.position.map(f64::to_bits)).map(|sh| (&q.sh, *sh)))
+        .collect();
+    assert!(shared.len() > 10, "{} probes in both", shared.len());
+    assert!(shared.iter().all(|(a, b)| a == b));
 }

@@ -19,6 +19,7 @@
 //! references of 1024 directions) whatever the measuring ones are.
 
 use lpnn_bake::backend::CpuBackend;
+use lpnn_bake::job::final_bake::FinalBake;
 use lpnn_bake::job::level::SceneSource;
 use lpnn_bake::job::{BakeJob, BakeOutput, JobTarget, Prepared, needs_of, place, prepare};
 use lpnn_core::candidates::Density;
@@ -145,6 +146,7 @@ fn main() {
     let ref_samples: Option<u32> = parse("--ref-samples", value("--ref-samples"));
     let eps: Option<usize> = parse("--eps", value("--eps"));
     let samples: Option<u32> = parse("--samples", value("--samples"));
+    let final_samples: Option<u32> = parse("--final-samples", value("--final-samples"));
     let tmp = tempfile::tempdir().unwrap();
     let dir: &Path = keep.as_deref().unwrap_or(tmp.path());
     std::fs::create_dir_all(dir).unwrap();
@@ -186,6 +188,18 @@ fn main() {
             lpnn_benches::measure_at(&mut region, &[&tracer], &job, eps, ref_samples, &progress);
             // Both measured where the player is: the region's EPs.
             volume.eval = region.eval.clone();
+            // The kept probes baked again, when asked (`--final-samples`).
+            let lit = [&tracer];
+            let final_bake = |p: &Prepared, out: &mut BakeOutput| {
+                if let Some(samples) = final_samples {
+                    let fb = FinalBake {
+                        tracers: &lit,
+                        backend: &CpuBackend,
+                        samples,
+                    };
+                    fb.apply(p, out, CostMode::Display, 0).unwrap();
+                }
+            };
             let reach_label = match node {
                 Some(n) => format!("mesh={n}"),
                 None => reach.to_string(),
@@ -209,7 +223,7 @@ fn main() {
             if floor {
                 for (p, label) in [(&volume, "volume"), (&region, reach_label.as_str())] {
                     let all = p.positions.len();
-                    let out = place(
+                    let mut out = place(
                         &tracer,
                         p,
                         &greedy,
@@ -218,6 +232,7 @@ fn main() {
                         0,
                     )
                     .unwrap();
+                    final_bake(p, &mut out);
                     row(label, "all", p, &out);
                 }
             }
@@ -234,7 +249,7 @@ fn main() {
                     (&priced, priced_name.as_str()),
                 ] {
                     for (name, m) in methods {
-                        let out = place(
+                        let mut out = place(
                             &tracer,
                             p,
                             m,
@@ -243,6 +258,7 @@ fn main() {
                             0,
                         )
                         .unwrap();
+                        final_bake(p, &mut out);
                         if name == "lpnn+polish" && label == reach_label && share == 4 {
                             picture(dir, case.name, label, &level.scene, p, &out);
                         }

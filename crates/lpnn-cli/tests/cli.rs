@@ -279,6 +279,8 @@ fn bake_writes_layout_and_gltf_atomically() {
         vec!["--method", "random", "--max-error", "3"],
         vec!["--rt", "-0.1"],
         vec!["--ref-samples", "0"],
+        vec!["--final-samples", "0"],
+        vec!["--final-samples", "2000000"],
         vec!["--threads", "100000"],
         vec!["--method", "dense", "--budget", "10"],
         vec!["--method", "greedy", "--budget", "2"],
@@ -396,6 +398,57 @@ fn compare_writes_table_plots_and_pictures() {
         .output()
         .unwrap();
     assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("bogus"));
+}
+
+/// `--final-samples`: the kept probes baked again, said on stderr and in the file; `lpnn eval`
+/// measures the layout against references of 4x the final bake's directions.
+#[test]
+fn a_final_bake_is_recorded_and_evaluated_at_its_directions() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("layout.json");
+    let r = lpnn()
+        .args([
+            "-q",
+            "bake",
+            "--method",
+            "uniform",
+            "--rt",
+            "0.5",
+            "--resolution",
+            "5",
+            "--samples",
+            "16",
+            "--final-samples",
+            "64",
+            "--eps",
+            "16",
+            "--scene",
+        ])
+        .arg(scene("PCCMExample.glb"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_ok(&r);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("final bake") && err.contains("at 64 directions each"),
+        "{err}"
+    );
+    let v = read_json(&out);
+    assert_eq!(v["provenance"]["samples"], 16);
+    assert_eq!(v["provenance"]["final_samples"], 64);
+    assert!(v["provenance"]["timings"]["final_bake_s"].as_f64().unwrap() > 0.0);
+    let r = lpnn()
+        .args(["-q", "eval", "--eps", "16", "--json", "--scene"])
+        .arg(scene("PCCMExample.glb"))
+        .arg("--layout")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_ok(&r);
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(v["ref_samples"], 256);
 }
 
 #[test]

@@ -105,6 +105,7 @@ impl Baking {
             seed,
             leak_weight: 0.0,
             scenario_cost: Default::default(),
+            final_samples: None,
         }
     }
 }

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 pub struct ProbeFile {
     pub positions: Vec<glam::DVec3>,
     pub sh: Vec<lpnn_core::sh::Sh9Rgb>,
+    /// Directions each probe was baked with (a layout's final bake's, where it had one).
     pub samples: u32,
     pub bounces: u32,
     /// World box of the candidate lattice (cell faces), metres.

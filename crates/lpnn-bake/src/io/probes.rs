@@ -42,7 +42,7 @@ pub fn parse_probes(
         sh: layout
             .sh()
             .map_err(|e| fail("layout", lpnn_core::error::chain(&e)))?,
-        samples: layout.provenance.samples,
+        samples: layout.provenance.probe_samples(),
         bounces: layout.provenance.bounces,
         bounds: scene_bounds,
         scene: Some(layout.provenance.scene.clone()),
@@ -138,6 +138,10 @@ mod tests {
                 "provenance.samples",
             ),
             (
+                ("/provenance/final_samples", serde_json::json!(0)),
+                "provenance.final_samples",
+            ),
+            (
                 ("/provenance/samples", serde_json::json!(4_294_967_296u64)),
                 "expected u32",
             ),
@@ -147,6 +151,8 @@ mod tests {
             ),
         ] {
             let mut v = base.clone();
+            // A field the file lacks (the final bake's directions) is added.
+            v["provenance"]["final_samples"] = serde_json::json!(64);
             *v.pointer_mut(edit.0).unwrap() = edit.1;
             let e = parse(&v).expect_err(edit.0).to_string();
             assert!(e.contains(words), "{}: {e}", edit.0);

@@ -117,6 +117,13 @@ impl<'a> Bake<'a> {
         self
     }
 
+    /// Bake the kept probes again with `samples` directions each after placement
+    /// ([`crate::job::final_bake`]).
+    pub fn final_samples(mut self, samples: u32) -> Self {
+        self.job.final_samples = Some(samples);
+        self
+    }
+
     pub fn ref_samples(mut self, samples: u32) -> Self {
         self.ref_samples = Some(samples);
         self
@@ -250,6 +257,10 @@ impl<'a> Bake<'a> {
             job.eval.ref_samples = r;
         }
         job.chain.check().map_err(RunError::Settings)?;
+        if let Some(n) = job.final_samples {
+            crate::chain::check_samples(n, "probe of the final bake")
+                .map_err(RunError::Settings)?;
+        }
         if job.evaluate {
             job.eval.check().map_err(RunError::Settings)?;
         }
@@ -344,6 +355,15 @@ impl std::fmt::Display for BakeRun {
             t.tetrahedralize_s,
             t.total_s
         )?;
+        if let Some(n) = p.final_samples {
+            write!(
+                f,
+                "\nfinal bake: the {} probes again at {n} directions each, {:.2}s (candidates at {})",
+                out.layout.probes.len(),
+                t.final_bake_s,
+                p.samples
+            )?;
+        }
         if out.scenario_reports.is_empty() {
             if let Some(r) = &out.report {
                 write!(f, "\nerror at {r}")?;

@@ -22,6 +22,7 @@ pub mod error;
 pub mod eval_points;
 pub mod evaluate;
 pub mod features;
+pub mod final_bake;
 pub mod level;
 pub mod options;
 pub mod plots;
@@ -80,6 +81,9 @@ pub struct BakeJob {
     pub leak_weight: f64,
     /// How greedy and the polish fold several scenarios' costs (lighting scenarios only).
     pub scenario_cost: ScenarioCost,
+    /// Bake the kept probes again with this many directions each, after placement
+    /// ([`final_bake`]); `None` (the default): the layout's SH are the candidates' own.
+    pub final_samples: Option<u32>,
 }
 
 impl Default for BakeJob {
@@ -94,6 +98,7 @@ impl Default for BakeJob {
             seed: 0,
             leak_weight: 0.0,
             scenario_cost: ScenarioCost::default(),
+            final_samples: None,
         }
     }
 }
@@ -151,6 +156,10 @@ pub enum JobError {
         "the error came out not finite ({what}): the light is beyond what f32 sums hold; scale the scene's light units down"
     )]
     NotFinite { what: &'static str },
+    #[error(
+        "a final bake was given {tracers} lightings for a bake of {lightings}: one tracer per lighting scenario, in order"
+    )]
+    FinalBakeLightings { tracers: usize, lightings: usize },
 }
 
 /// The job's result.
@@ -712,6 +721,7 @@ pub fn place_ranked(
         leak_weight: (p.leak_weight > 0.0).then_some(p.leak_weight),
         scenario_cost: (!p.more.is_empty()).then_some(p.scenario_cost),
         samples: p.chain.radiance.samples,
+        final_samples: None,
         bounces: p.chain.radiance.bounces,
         timings: StageTimes {
             import_s: 0.0,
@@ -722,6 +732,7 @@ pub fn place_ranked(
             eval_points_s: p.eval_points_s,
             placement_s: placement.seconds,
             tetrahedralize_s,
+            final_bake_s: 0.0,
             total_s: set.timings.classify_s
                 + set.timings.radiance_s
                 + set.timings.features_s
@@ -765,7 +776,7 @@ pub fn place_ranked(
 }
 
 /// Refuses a report with a figure that is not finite (never written to a file or printed).
-fn check_report(r: &Report) -> Result<(), JobError> {
+pub(crate) fn check_report(r: &Report) -> Result<(), JobError> {
     let finite = |m: &lpnn_core::eval::Metrics| {
         [
             m.display_percent,
@@ -861,7 +872,16 @@ pub fn bake_layout_lit(
         needs_of(&[method], job.target),
         progress,
     )?;
-    place(tracers[0], &p, method, job.target, job.cost, job.seed)
+    let mut out = place(tracers[0], &p, method, job.target, job.cost, job.seed)?;
+    if let Some(samples) = job.final_samples {
+        let fb = final_bake::FinalBake {
+            tracers,
+            backend,
+            samples,
+        };
+        fb.apply(&p, &mut out, job.cost, job.seed)?;
+    }
+    Ok(out)
 }
 
 /// A layout measured by [`evaluate_probes`]: its EPs and its report at them; `Display` is the

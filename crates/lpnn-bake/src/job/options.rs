@@ -325,6 +325,12 @@ pub struct BakeOptions {
     #[cfg_attr(feature = "clap", arg(long, default_value = "mean"))]
     #[serde(default, skip_serializing_if = "is_default")]
     pub scenario_cost: lpnn_core::placement::ScenarioCost,
+    /// Bake the kept probes again with this many directions each after placement (1 to
+    /// 1048576): the layout's SH carry less noise than the candidates' (`--samples`), which
+    /// still rank them. Costs the kept probes x these directions; default: no final bake.
+    #[cfg_attr(feature = "clap", arg(long, value_parser = clap::value_parser!(u32).range(1..=MAX_SAMPLES)))]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_samples: Option<u32>,
 }
 
 fn is_default<T: Default + PartialEq>(x: &T) -> bool {
@@ -345,6 +351,13 @@ impl BakeOptions {
             seed: self.scene.seed,
             leak_weight: self.leak_weight()?,
             scenario_cost: self.scenario_cost,
+            final_samples: match self.final_samples {
+                Some(n) => {
+                    crate::chain::check_samples(n, "probe of the final bake")?;
+                    Some(n)
+                }
+                None => None,
+            },
             ..BakeJob::default()
         })
     }

@@ -1,6 +1,7 @@
 //! One tile of a plan, baked: `lpnn tiles bake`.
 
 use crate::chain::{ChainError, whole_lattice};
+use crate::job::final_bake::FinalBake;
 use crate::job::{
     BakeJob, JobError, JobTarget, check_method, default_target, needs_of, place_ranked, prepare,
 };
@@ -264,6 +265,21 @@ pub fn bake_tile(
                         lattice_index.push(g);
                         rank.push(r);
                         removal_cost.push(c);
+                    }
+                    // The probes offered baked again, as a single bake bakes those it keeps
+                    // (the same streams: the same bits for the same probe).
+                    if let Some(samples) = job.final_samples {
+                        let t = std::time::Instant::now();
+                        let fb = FinalBake {
+                            tracers: &[&tracer],
+                            backend: opened.backend(),
+                            samples,
+                        };
+                        sh = fb
+                            .bake(&positions, &lattice_index, &p.chain, progress)
+                            .map_err(JobError::Chain)?
+                            .remove(0);
+                        header.timings.final_bake_s = t.elapsed().as_secs_f64();
                     }
                 }
             }

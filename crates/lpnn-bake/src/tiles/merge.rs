@@ -212,6 +212,7 @@ fn provenance(
         t.features_s += s.features_s;
         t.eval_points_s += s.eval_points_s;
         t.placement_s += s.placement_s;
+        t.final_bake_s += s.final_bake_s;
         t.total_s += s.total_s;
     }
     t.tetrahedralize_s = tetrahedralize_s;
@@ -240,6 +241,7 @@ fn provenance(
         leak_weight: (o.leak_weight > 0.0).then_some(o.leak_weight),
         scenario_cost: None,
         samples: o.lattice.samples,
+        final_samples: o.final_samples,
         bounces: o.scene.bounces.unwrap_or(2),
         timings: t,
         metrics: report,

@@ -99,7 +99,15 @@ pub struct StageTimes {
     pub eval_points_s: f64,
     pub placement_s: f64,
     pub tetrahedralize_s: f64,
+    /// Baking the kept probes again (`final_samples`; 0 without, and in layouts written
+    /// before it existed).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub final_bake_s: f64,
     pub total_s: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// Where the layout came from.
@@ -124,7 +132,14 @@ pub struct Provenance {
     /// (`--scenario-cost`); absent for one lighting.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scenario_cost: Option<crate::placement::ScenarioCost>,
+    /// Directions per candidate: what the placement ranked them by, and the probes' SH unless
+    /// `final_samples` is given.
     pub samples: u32,
+    /// Directions per probe of the final bake, when the kept probes were baked again after
+    /// placement (`--final-samples`): the probes' SH are that bake's. [`Provenance::probe_samples`]
+    /// gives whichever holds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_samples: Option<u32>,
     pub bounces: u32,
     pub timings: StageTimes,
     /// The error report at the EPs, when evaluated. Written with its keys in alphabetical
@@ -143,6 +158,13 @@ pub struct Provenance {
     /// the reason ("features: uniform does not use them").
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub skipped: Vec<String>,
+}
+
+impl Provenance {
+    /// The directions each probe's SH were baked with: the final bake's, else the candidates'.
+    pub fn probe_samples(&self) -> u32 {
+        self.final_samples.unwrap_or(self.samples)
+    }
 }
 
 /// `value` with every object's keys in alphabetical order (through `serde_json::Value`, whose
@@ -347,6 +369,21 @@ impl Layout {
         self
     }
 
+    /// The same probes with new SH (a final bake): `sh[k]` is scenario `k`'s per probe (the
+    /// first's also the probes' own) and `reports[k]` its error, where measured. The positions,
+    /// and so the scenarios' hashes, stay.
+    pub fn replace_sh(&mut self, sh: &[Vec<Sh9Rgb>], reports: &[crate::eval::Report]) {
+        if let Some(first) = sh.first() {
+            for (p, s) in self.probes.iter_mut().zip(first) {
+                p.sh = s.to_flat().to_vec();
+            }
+        }
+        for (k, (s, sh)) in self.scenarios.iter_mut().zip(sh).enumerate() {
+            s.sh = sh.iter().flat_map(|x| x.to_flat()).collect();
+            s.metrics = reports.get(k).copied();
+        }
+    }
+
     /// The SH of the scenario named `name` (of the probes' own SH for a layout of one
     /// lighting, whatever the name), per probe.
     pub fn scenario_sh(&self, name: &str) -> Result<Vec<Sh9Rgb>, LayoutError> {
@@ -452,12 +489,17 @@ impl Layout {
                 return Err(LayoutError::Probe(i, why));
             }
         }
-        let samples = l.provenance.samples;
-        if !(1..=crate::sphere::MAX_SAMPLES).contains(&samples) {
-            return Err(LayoutError::Structure(format!(
-                "provenance.samples is {samples}: a bake takes 1 to {} directions per probe",
-                crate::sphere::MAX_SAMPLES
-            )));
+        let final_samples = l.provenance.final_samples.map(|n| ("final_samples", n));
+        for (name, samples) in [("samples", l.provenance.samples)]
+            .into_iter()
+            .chain(final_samples)
+        {
+            if !(1..=crate::sphere::MAX_SAMPLES).contains(&samples) {
+                return Err(LayoutError::Structure(format!(
+                    "provenance.{name} is {samples}: a bake takes 1 to {} directions per probe",
+                    crate::sphere::MAX_SAMPLES
+                )));
+            }
         }
         if l.provenance.bounces > crate::sphere::MAX_BOUNCES {
             return Err(LayoutError::Structure(format!(
