@@ -14,7 +14,7 @@ trap 'rm -rf "$work"' EXIT
 start=$(date +%s)
 # Measured at 2048 EPs with references of 4096 directions (the bake's own are 256 and 1024:
 # at those the atrium's figures moved by 10% from one setting to the next; docs/reach.md).
-target/release/reach_study --write "$work" --floor --eps 2048 --ref-samples 4096 >"$work/study.tsv"
+target/release/reach_study --write "$work" --floor --equal-candidates --eps 2048 --ref-samples 4096 >"$work/study.tsv"
 secs=$(($(date +%s) - start))
 cp "$work"/thin_walls_5m_walkable.png docs/img/reach-thin-walls-walkable.png
 cp "$work"/thin_walls_5m_walkable_side.png docs/img/reach-thin-walls-walkable-side.png
@@ -40,13 +40,15 @@ marker='<!-- Below: written by scripts/reach_study.sh. -->'
     echo "directions (the methods are driven by the bake's own 256, of 1024). \`all\`: every free"
     echo "candidate kept. \`bake s\`: classification, radiance and features. \`hidden\`: the mean"
     echo "share of an EP's interpolation weight on probes geometry hides from it (leaks). *noise"
-    echo "floor*: a second bake of the references against the first."
+    echo "floor*: a second bake of the references against the first. *in reach*: the share of"
+    echo "the layout's probes among the reach's candidates. A reach with a spacing (\"0.84 m\") is"
+    echo "baked on a finer lattice, with about as many free candidates as the volume has."
     echo
     python3 - "$work/study.tsv" <<'PY'
 import csv, sys
 rows = list(csv.DictReader(open(sys.argv[1]), delimiter="\t"))
-print("| level | triangles | reach | method | free candidates | bake s | probes | display % | relative RMSE | hidden % | noise floor % | display vs volume |")
-print("| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+print("| level | triangles | reach | method | free candidates | bake s | probes | display % | relative RMSE | hidden % | noise floor % | in reach % | display vs volume |")
+print("| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
 vol = {}
 for r in rows:
     # Volume rows come just before the reach rows they are measured with (the same EPs).
@@ -56,7 +58,7 @@ for r in rows:
         ratio = ""
     else:
         ratio = f'{float(r["display_percent"]) / vol[key]:.2f}x'
-    print(f'| {r["level"]} | {int(r["triangles"]):,} | {r["reach"]} | {r["method"]} | {int(r["free"]):,} | {r["bake_s"]} | {r["probes"]} | {r["display_percent"]} | {r["relative_rmse"]} | {100 * float(r["hidden_mean"]):.2f} | {r["noise_floor_percent"]} | {ratio} |')
+    print(f'| {r["level"]} | {int(r["triangles"]):,} | {r["reach"]} | {r["method"]} | {int(r["free"]):,} | {r["bake_s"]} | {r["probes"]} | {r["display_percent"]} | {r["relative_rmse"]} | {100 * float(r["hidden_mean"]):.2f} | {r["noise_floor_percent"]} | {r["in_reach_percent"]} | {ratio} |')
 PY
 } >"$out.tmp"
 mv "$out.tmp" "$out"

@@ -375,3 +375,37 @@ fn pricing_leaks_lowers_the_hidden_weight_through_thin_walls() {
         "hidden weight {priced_hidden} priced, {plain_hidden} not"
     );
 }
+
+/// lpnn's polish pricing leaks, with the points beside the walls as EPs
+/// ([`lpnn_core::placement::polish::wall_points`]), reads less light through thin walls than
+/// the polish on its cost alone, at the same count and EPs.
+#[test]
+fn the_polish_pricing_leaks_lowers_the_hidden_weight_through_thin_walls() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(dir.path(), "thin.glb", &levels::thin_walls(2, 0.1, 3.0, 2));
+    let level = load(&path, None).unwrap();
+    let tracer = level.tracer();
+    let mut job = BakeJob::default().with_probe_samples(64);
+    job.chain.density = Density::Spacing(0.6);
+    job.eval.eps = 256;
+    let lpnn = lpnn_score::Lpnn::builtin(lpnn_core::select::SelectRule::Spread, 2).unwrap();
+    let needs = lpnn_bake::job::needs_of(&[&lpnn], JobTarget::Budget(8));
+    let q = Progress::quiet();
+    let mut p = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &q).unwrap();
+    let target = JobTarget::Budget(p.positions.len() / 12);
+    let place = |p: &lpnn_bake::job::Prepared| {
+        let out = lpnn_bake::job::place(&tracer, p, &lpnn, target, Default::default(), 0).unwrap();
+        (
+            out.placement.kept,
+            out.report.unwrap().leaks.unwrap().mean_share,
+        )
+    };
+    let (plain, plain_hidden) = place(&p);
+    p.leak_weight = 1.0;
+    let (priced, priced_hidden) = place(&p);
+    assert_ne!(priced, plain);
+    assert!(
+        priced_hidden < 0.75 * plain_hidden,
+        "hidden weight {priced_hidden} priced, {plain_hidden} not"
+    );
+}

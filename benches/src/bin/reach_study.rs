@@ -15,7 +15,9 @@
 //! these EPs; method `all`), `--ref-samples N` measures at references of N
 //! directions (the bake's are 4x the probes', 1024; their noise floor is the last column),
 //! `--eps N` measures at N evaluation points (default 256), `--samples N` bakes the candidates
-//! with N directions (default 256). The methods are driven by the bake's own training EPs (256,
+//! with N directions (default 256), `--final-samples N` bakes the kept probes again with N
+//! directions, `--equal-candidates` adds the reach on a lattice fine enough for as many free
+//! candidates as the volume has (measured at the same EPs). The methods are driven by the bake's own training EPs (256,
 //! references of 1024 directions) whatever the measuring ones are.
 
 use lpnn_bake::backend::CpuBackend;
@@ -147,6 +149,7 @@ fn main() {
     let eps: Option<usize> = parse("--eps", value("--eps"));
     let samples: Option<u32> = parse("--samples", value("--samples"));
     let final_samples: Option<u32> = parse("--final-samples", value("--final-samples"));
+    let equal_candidates = args.iter().any(|a| a == "--equal-candidates");
     let tmp = tempfile::tempdir().unwrap();
     let dir: &Path = keep.as_deref().unwrap_or(tmp.path());
     std::fs::create_dir_all(dir).unwrap();
@@ -156,7 +159,7 @@ fn main() {
     let methods: [(&str, &dyn PlacementMethod); 2] = [("lpnn+polish", &lpnn), ("greedy", &greedy)];
     let refs: Vec<&dyn PlacementMethod> = methods.iter().map(|m| m.1).collect();
     println!(
-        "level\ttriangles\treach\tmethod\tfree\tbake_s\tprobes\tdisplay_percent\trelative_rmse\thidden_mean\tnoise_floor_percent"
+        "level\ttriangles\treach\tmethod\tfree\tbake_s\tprobes\tdisplay_percent\trelative_rmse\thidden_mean\tnoise_floor_percent\tin_reach_percent"
     );
     for case in cases(quick) {
         if only
@@ -188,6 +191,25 @@ fn main() {
             lpnn_benches::measure_at(&mut region, &[&tracer], &job, eps, ref_samples, &progress);
             // Both measured where the player is: the region's EPs.
             volume.eval = region.eval.clone();
+            // The reach on a finer lattice with as many free candidates as the volume's: the
+            // bake time the reach saves spent on choice in the band (`--equal-candidates`).
+            // Where the reach keeps (nearly) every candidate, there is no finer lattice to bake.
+            let ratio = region.positions.len() as f64 / volume.positions.len() as f64;
+            // The spacing is guessed from the ratio of counts, then corrected once by the count
+            // it gave (the reach's half-cell margin shrinks with the cells).
+            let fine = (equal_candidates && ratio < 0.9).then(|| {
+                let mut j = job.clone();
+                let mut spacing = case.spacing * ratio.cbrt() as f32;
+                let mut bake = |spacing: f32| {
+                    j.chain.density = Density::Spacing(spacing);
+                    prepare(&tracer, &CpuBackend, &j, needs, &progress).unwrap()
+                };
+                let first = bake(spacing).positions.len() as f64;
+                spacing *= (first / volume.positions.len() as f64).cbrt() as f32;
+                let mut p = bake(spacing);
+                p.eval = region.eval.clone();
+                (p, spacing)
+            });
             // The kept probes baked again, when asked (`--final-samples`).
             let lit = [&tracer];
             let final_bake = |p: &Prepared, out: &mut BakeOutput| {
@@ -204,11 +226,23 @@ fn main() {
                 Some(n) => format!("mesh={n}"),
                 None => reach.to_string(),
             };
+            // The reach's candidates (both lattices'): a probe among them lies in the reach.
+            let in_reach: std::collections::HashSet<[u64; 3]> = region
+                .positions
+                .iter()
+                .chain(fine.iter().flat_map(|(f, _)| &f.positions))
+                .map(|q| q.to_array().map(f64::to_bits))
+                .collect();
             // One row of the table: the level, the reach, the method and its layout's figures.
             let row = |label: &str, method: &str, p: &Prepared, out: &BakeOutput| {
                 let r = out.report.expect("evaluated");
+                let probes = &out.layout.probes;
+                let inside = probes
+                    .iter()
+                    .filter(|q| in_reach.contains(&q.position.map(f64::to_bits)))
+                    .count();
                 println!(
-                    "{}\t{}\t{label}\t{method}\t{}\t{:.2}\t{}\t{:.3}\t{:.4}\t{:.4}\t{:.3}",
+                    "{}\t{}\t{label}\t{method}\t{}\t{:.2}\t{}\t{:.3}\t{:.4}\t{:.4}\t{:.3}\t{:.1}",
                     case.name,
                     level.scene.positions.len(),
                     p.positions.len(),
@@ -218,6 +252,7 @@ fn main() {
                     r.layout.relative_rmse,
                     r.leaks.map_or(f64::NAN, |l| l.mean_share),
                     r.noise_floor.display_percent,
+                    100.0 * inside as f64 / probes.len() as f64,
                 );
             };
             if floor {
@@ -243,11 +278,16 @@ fn main() {
                 priced.leak_weight = leak_weight;
                 priced.eval = region.eval.clone();
                 let priced_name = format!("{reach_label}, leak {leak_weight}");
-                for (p, label) in [
-                    (&volume, "volume"),
-                    (&region, reach_label.as_str()),
-                    (&priced, priced_name.as_str()),
-                ] {
+                let mut sets = vec![
+                    (&volume, "volume".to_string()),
+                    (&region, reach_label.clone()),
+                    (&priced, priced_name),
+                ];
+                if let Some((fine, spacing)) = &fine {
+                    sets.push((fine, format!("{reach_label}, {spacing:.2} m")));
+                }
+                for (p, label) in sets {
+                    let label = label.as_str();
                     for (name, m) in methods {
                         let mut out = place(
                             &tracer,

@@ -18,9 +18,11 @@
 //! worse than the scores there.
 
 use super::greedy::{Updates, decimate};
-use super::{Lighting, PlacementError, PlacementInput, Ranking, Target};
+use super::{Leak, Lighting, PlacementError, PlacementInput, Ranking, Target};
 use crate::eval::EpCost;
+use crate::sh::Sh9Rgb;
 use crate::tetra::{Kind, Tetrahedralization};
+use glam::DVec3;
 
 /// Pools larger than this are polished with lazy updates ([`Updates::Lazy`]), smaller ones
 /// eagerly with exact links ([`Updates::EagerExact`]), which there costs little (a pool of
@@ -82,20 +84,41 @@ pub fn polish_with(
         return Ok(None);
     }
     let sh: Vec<_> = pool.iter().map(|i| input.sh[*i as usize]).collect();
-    // Each further scenario: its SH on the pool, its own SH at every candidate the reference.
+    // The EPs: every candidate, and where leaks are priced the points beside its walls, each
+    // with the SH of the candidate it stands beside as its reference.
+    let beside = match &input.leak {
+        Some(leak) => wall_points(input.positions, input.spacing, leak),
+        None => Vec::new(),
+    };
+    let eps: Vec<DVec3> = input
+        .positions
+        .iter()
+        .copied()
+        .chain(beside.iter().map(|(q, _)| *q))
+        .collect();
+    let with_beside = |sh: &[Sh9Rgb]| -> Vec<Sh9Rgb> {
+        sh.iter()
+            .copied()
+            .chain(beside.iter().map(|(_, i)| sh[*i as usize]))
+            .collect()
+    };
+    let reference = with_beside(input.sh);
+    // Each further scenario: its SH on the pool, its own SH at every EP the reference.
     let pool_sh: Vec<Vec<_>> = input
         .scenarios
         .iter()
         .map(|l| pool.iter().map(|i| l.sh[*i as usize]).collect())
         .collect();
+    let references: Vec<Vec<Sh9Rgb>> = input.scenarios.iter().map(|l| with_beside(l.sh)).collect();
     let scenarios: Vec<Lighting> = input
         .scenarios
         .iter()
         .zip(&pool_sh)
-        .map(|(l, sh)| Lighting {
+        .zip(&references)
+        .map(|((l, sh), reference)| Lighting {
             sh,
             features: &[],
-            reference: l.sh,
+            reference,
             cost: EpCost::new(input.cost.mode, l.sh),
         })
         .collect();
@@ -108,8 +131,8 @@ pub fn polish_with(
         origin: input.origin,
         triangles: &[],
         features: &[],
-        eps: input.positions,
-        reference: input.sh,
+        eps: &eps,
+        reference: &reference,
         cost: EpCost::new(input.cost.mode, input.sh),
         seed: input.seed,
         progress: input.progress,
@@ -135,9 +158,77 @@ pub fn polish_with(
     Ok(Some(Polished { kept, ranking }))
 }
 
+/// Where a polish prices leaks, the points beside the walls its candidates face, as more EPs:
+/// for each candidate `positions[i]` (world metres, on a lattice of `spacing`) and each of the
+/// six lattice directions in which geometry lies within one spacing, the point a quarter of a
+/// spacing that way, if it is on the candidate's side; `(point, i)`, by candidate then
+/// direction.
+///
+/// Why: the candidates alone never sample the gap between the last row of candidates and a
+/// wall, and that is where the leaks are: an EP there reads the probes on the wall's far side
+/// however many are kept (in the thin-walled rooms of docs/reach.md, keeping every candidate
+/// still left 1.7% of the weight hidden).
+pub fn wall_points(positions: &[DVec3], spacing: f64, leak: &Leak) -> Vec<(DVec3, u32)> {
+    use rayon::prelude::*;
+    const DIRECTIONS: [DVec3; 6] = [
+        DVec3::X,
+        DVec3::NEG_X,
+        DVec3::Y,
+        DVec3::NEG_Y,
+        DVec3::Z,
+        DVec3::NEG_Z,
+    ];
+    positions
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(i, p)| {
+            DIRECTIONS.iter().filter_map(move |d| {
+                let q = *p + 0.25 * spacing * *d;
+                ((leak.blocked)(*p, *p + spacing * *d) && !(leak.blocked)(*p, q))
+                    .then_some((q, i as u32))
+            })
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Points beside walls: a quarter spacing toward geometry within one spacing, on the
+    /// candidate's own side only, none where no wall is near.
+    #[test]
+    fn wall_points_stand_in_the_gap_before_a_wall() {
+        // A wall as a plane x = `at`: a segment that crosses it is blocked.
+        let wall = |at: f64| move |a: DVec3, b: DVec3| (a.x - at) * (b.x - at) < 0.0;
+        let candidates = [
+            DVec3::ZERO,
+            DVec3::new(0.5, 0.0, 0.0),
+            DVec3::new(5.0, 0.0, 0.0),
+        ];
+        let blocked = wall(0.3);
+        let leak = Leak {
+            weight: 1.0,
+            blocked: &blocked,
+        };
+        let points = wall_points(&candidates, 0.5, &leak);
+        assert_eq!(
+            points,
+            vec![
+                (DVec3::new(0.125, 0.0, 0.0), 0),
+                (DVec3::new(0.375, 0.0, 0.0), 1)
+            ]
+        );
+        // A wall closer than a quarter spacing to the first candidate: no point beside it
+        // (it would lie behind the wall); the second candidate still has its own.
+        let blocked = wall(0.1);
+        let leak = Leak {
+            weight: 1.0,
+            blocked: &blocked,
+        };
+        let points = wall_points(&candidates, 0.5, &leak);
+        assert_eq!(points, vec![(DVec3::new(0.375, 0.0, 0.0), 1)]);
+    }
     use crate::eval::CostMode;
     use crate::placement::fixture::Cube;
     use crate::sh::Sh9Rgb;
