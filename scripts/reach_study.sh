@@ -41,7 +41,7 @@ marker='<!-- Below: written by scripts/reach_study.sh. -->'
     echo "candidate kept. \`bake s\`: classification, radiance and features. \`hidden\`: the mean"
     echo "share of an EP's interpolation weight on probes geometry hides from it (leaks). *noise"
     echo "floor*: a second bake of the references against the first. *in reach*: the share of"
-    echo "the layout's probes among the reach's candidates. A reach with a spacing (\"0.84 m\") is"
+    echo "the layout's probes among the reach's candidates. A reach with a spacing (\"0.62 m\") is"
     echo "baked on a finer lattice, with about as many free candidates as the volume has."
     echo
     python3 - "$work/study.tsv" <<'PY'
