@@ -256,7 +256,14 @@ fn main() {
                 );
             };
             if floor {
-                for (p, label) in [(&volume, "volume"), (&region, reach_label.as_str())] {
+                let fine_label = fine
+                    .as_ref()
+                    .map(|(_, spacing)| format!("{reach_label}, {spacing:.2} m"));
+                let mut sets = vec![(&volume, "volume"), (&region, reach_label.as_str())];
+                if let (Some((p, _)), Some(label)) = (&fine, &fine_label) {
+                    sets.push((p, label.as_str()));
+                }
+                for (p, label) in sets {
                     let all = p.positions.len();
                     let mut out = place(
                         &tracer,

@@ -47,7 +47,11 @@ impl FinalBake<'_> {
         progress: &lpnn_core::progress::Progress,
     ) -> Result<Vec<Vec<Sh9Rgb>>, ChainError> {
         check_samples(self.samples, "probe of the final bake")?;
-        let scene = self.tracers[0].scene;
+        // No lighting, no SH ([`FinalBake::apply`] refuses a count that is not the bake's).
+        let Some(first) = self.tracers.first() else {
+            return Ok(Vec::new());
+        };
+        let scene = first.scene;
         let local: Vec<_> = positions.iter().map(|p| scene.to_local(*p)).collect();
         let ids: Vec<u64> = lattice_index.iter().map(|g| FINAL_STREAMS + g).collect();
         let settings = RadianceSettings {

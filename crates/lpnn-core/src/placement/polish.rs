@@ -1,7 +1,8 @@
 //! Polishing a scored selection: keep a larger pool than the budget by the scores, then let
 //! greedy decimation ([`super::greedy::decimate`]) remove the pool's least useful probes down to
 //! the budget, with every free candidate as an evaluation point (its own baked SH the
-//! reference), so no reference bake is needed.
+//! reference), so no reference bake is needed. Where leaks are priced, the points beside the
+//! walls the candidates face are EPs too ([`wall_points`]).
 //!
 //! Why: a score per candidate cannot say that a probe matters once its neighbours are gone,
 //! and the spread selection that keeps coverage also overrides the scores where they cluster.
