@@ -16,9 +16,10 @@
 //! directions (the bake's are 4x the probes', 1024; their noise floor is the last column),
 //! `--eps N` measures at N evaluation points (default 256), `--samples N` bakes the candidates
 //! with N directions (default 256), `--final-samples N` bakes the kept probes again with N
-//! directions, `--equal-candidates` adds the reach on a lattice fine enough for as many free
-//! candidates as the volume has (measured at the same EPs). The methods are driven by the bake's own training EPs (256,
-//! references of 1024 directions) whatever the measuring ones are.
+//! directions, `--equal-candidates` adds the reach on a lattice fine enough for about as many
+//! free candidates as the volume has (measured at the same EPs). The methods are driven by the
+//! bake's own training EPs (256, references of 1024 directions) whatever the measuring ones
+//! are. The last column is the share of a layout's probes among the reach's candidates.
 
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::job::final_bake::FinalBake;
@@ -226,6 +227,9 @@ fn main() {
                 Some(n) => format!("mesh={n}"),
                 None => reach.to_string(),
             };
+            let fine_label = fine
+                .as_ref()
+                .map(|(_, spacing)| format!("{reach_label}, {spacing:.2} m"));
             // The reach's candidates (both lattices'): a probe among them lies in the reach.
             let in_reach: std::collections::HashSet<[u64; 3]> = region
                 .positions
@@ -256,9 +260,6 @@ fn main() {
                 );
             };
             if floor {
-                let fine_label = fine
-                    .as_ref()
-                    .map(|(_, spacing)| format!("{reach_label}, {spacing:.2} m"));
                 let mut sets = vec![(&volume, "volume"), (&region, reach_label.as_str())];
                 if let (Some((p, _)), Some(label)) = (&fine, &fine_label) {
                     sets.push((p, label.as_str()));
@@ -290,8 +291,8 @@ fn main() {
                     (&region, reach_label.clone()),
                     (&priced, priced_name),
                 ];
-                if let Some((fine, spacing)) = &fine {
-                    sets.push((fine, format!("{reach_label}, {spacing:.2} m")));
+                if let (Some((p, _)), Some(label)) = (&fine, &fine_label) {
+                    sets.push((p, label.clone()));
                 }
                 for (p, label) in sets {
                     let label = label.as_str();
