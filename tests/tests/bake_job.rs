@@ -166,11 +166,7 @@ fn layout_round_trips_and_its_tetrahedra_are_consistent() {
     let back = Layout::from_json(&bytes).unwrap();
     assert!(back == layout, "the layout round-trips exactly");
     assert_eq!(layout.kind, lpnn_core::layout::LayoutKind::Volume);
-    let p: Vec<DVec3> = layout
-        .probes
-        .iter()
-        .map(|p| DVec3::from_array(p.position))
-        .collect();
+    let p = layout.positions();
     for (i, t) in layout.tetrahedra.iter().enumerate() {
         let v = t.vertices.map(|k| p[k as usize]);
         assert!(
@@ -535,12 +531,7 @@ fn evaluating_a_layout_reproduces_its_bakes_report() {
     let out = place(&tracer, &p, &Uniform, j.target, j.cost, j.seed).unwrap();
     let half = DVec3::splat(p.set.lattice.spacing as f64 * 0.5);
     let probes = lpnn_bake::io::ProbeFile {
-        positions: out
-            .layout
-            .probes
-            .iter()
-            .map(|q| DVec3::from_array(q.position))
-            .collect(),
+        positions: out.layout.positions(),
         sh: out.layout.sh().unwrap(),
         samples: out.layout.provenance.samples,
         bounces: out.layout.provenance.bounces,
@@ -775,11 +766,7 @@ fn the_final_bake_keeps_the_probes_and_takes_their_noise_down() {
         backend: &CpuBackend,
         samples: 1024,
     };
-    let positions: Vec<DVec3> = b
-        .probes
-        .iter()
-        .map(|q| DVec3::from_array(q.position))
-        .collect();
+    let positions = b.positions();
     let index: Vec<u64> = fin.lattice_index.iter().map(|g| *g as u64).collect();
     let chain = j.job.chain.with_seed(j.job.seed);
     let sh = fb

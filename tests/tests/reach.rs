@@ -339,39 +339,52 @@ fn bad_regions_are_clear_errors_before_any_bake() {
     );
 }
 
-/// Greedy pricing leaks ([`lpnn_core::placement::Leak`]) reads less light through the thin
-/// walls of two differently lit rooms than greedy on its cost alone, at the same count and
-/// the same EPs, and weight 0 is greedy as it was.
-#[test]
-fn pricing_leaks_lowers_the_hidden_weight_through_thin_walls() {
+/// `m`'s layouts of the small thin-walled level (two differently lit rooms) at a twelfth of
+/// its candidates, one per leak weight of `weights`, all from one bake and measured at the same
+/// `eps` EPs: each layout's kept candidates and mean hidden weight.
+fn placed_through_thin_walls(
+    m: &dyn lpnn_core::placement::PlacementMethod,
+    eps: usize,
+    weights: &[f64],
+) -> Vec<(Vec<u32>, f64)> {
     let dir = tempfile::tempdir().unwrap();
     let path = write(dir.path(), "thin.glb", &levels::thin_walls(2, 0.1, 3.0, 2));
     let level = load(&path, None).unwrap();
     let tracer = level.tracer();
     let mut job = BakeJob::default().with_probe_samples(64);
     job.chain.density = Density::Spacing(0.6);
-    job.eval.eps = 128;
-    let greedy = lpnn_core::placement::greedy::Greedy;
-    let needs = lpnn_bake::job::needs_of(&[&greedy], JobTarget::Budget(8));
+    job.eval.eps = eps;
+    let needs = lpnn_bake::job::needs_of(&[m], JobTarget::Budget(8));
     let q = Progress::quiet();
     let mut p = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &q).unwrap();
     let target = JobTarget::Budget(p.positions.len() / 12);
-    let place = |p: &lpnn_bake::job::Prepared| {
-        let out =
-            lpnn_bake::job::place(&tracer, p, &greedy, target, Default::default(), 0).unwrap();
-        (
-            out.placement.kept,
-            out.report.unwrap().leaks.unwrap().mean_share,
-        )
+    weights
+        .iter()
+        .map(|w| {
+            p.leak_weight = *w;
+            let out = lpnn_bake::job::place(&tracer, &p, m, target, Default::default(), 0).unwrap();
+            (
+                out.placement.kept,
+                out.report.unwrap().leaks.unwrap().mean_share,
+            )
+        })
+        .collect()
+}
+
+/// Greedy pricing leaks ([`lpnn_core::placement::Leak`]) reads less light through the thin
+/// walls of two differently lit rooms than greedy on its cost alone, at the same count and
+/// the same EPs, and weight 0 is greedy as it was.
+#[test]
+fn pricing_leaks_lowers_the_hidden_weight_through_thin_walls() {
+    let greedy = lpnn_core::placement::greedy::Greedy;
+    let placed = placed_through_thin_walls(&greedy, 128, &[0.0, 0.0, 1.0]);
+    let [(plain, plain_hidden), (again, _), (priced, priced_hidden)] = &placed[..] else {
+        unreachable!("three weights")
     };
-    let (plain, plain_hidden) = place(&p);
-    p.leak_weight = 0.0;
-    assert_eq!(place(&p).0, plain, "weight 0 is the plain cost");
-    p.leak_weight = 1.0;
-    let (priced, priced_hidden) = place(&p);
+    assert_eq!(again, plain, "weight 0 is the plain cost");
     assert_ne!(priced, plain);
     assert!(
-        priced_hidden < 0.9 * plain_hidden,
+        *priced_hidden < 0.9 * plain_hidden,
         "hidden weight {priced_hidden} priced, {plain_hidden} not"
     );
 }
@@ -381,31 +394,14 @@ fn pricing_leaks_lowers_the_hidden_weight_through_thin_walls() {
 /// the polish on its cost alone, at the same count and EPs.
 #[test]
 fn the_polish_pricing_leaks_lowers_the_hidden_weight_through_thin_walls() {
-    let dir = tempfile::tempdir().unwrap();
-    let path = write(dir.path(), "thin.glb", &levels::thin_walls(2, 0.1, 3.0, 2));
-    let level = load(&path, None).unwrap();
-    let tracer = level.tracer();
-    let mut job = BakeJob::default().with_probe_samples(64);
-    job.chain.density = Density::Spacing(0.6);
-    job.eval.eps = 256;
     let lpnn = lpnn_score::Lpnn::builtin(lpnn_core::select::SelectRule::Spread, 2).unwrap();
-    let needs = lpnn_bake::job::needs_of(&[&lpnn], JobTarget::Budget(8));
-    let q = Progress::quiet();
-    let mut p = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &q).unwrap();
-    let target = JobTarget::Budget(p.positions.len() / 12);
-    let place = |p: &lpnn_bake::job::Prepared| {
-        let out = lpnn_bake::job::place(&tracer, p, &lpnn, target, Default::default(), 0).unwrap();
-        (
-            out.placement.kept,
-            out.report.unwrap().leaks.unwrap().mean_share,
-        )
+    let placed = placed_through_thin_walls(&lpnn, 256, &[0.0, 1.0]);
+    let [(plain, plain_hidden), (priced, priced_hidden)] = &placed[..] else {
+        unreachable!("two weights")
     };
-    let (plain, plain_hidden) = place(&p);
-    p.leak_weight = 1.0;
-    let (priced, priced_hidden) = place(&p);
     assert_ne!(priced, plain);
     assert!(
-        priced_hidden < 0.75 * plain_hidden,
+        *priced_hidden < 0.75 * plain_hidden,
         "hidden weight {priced_hidden} priced, {plain_hidden} not"
     );
 }

@@ -199,11 +199,7 @@ fn scenario_order_moves_no_probe_and_blends_give_each_scenario() {
         );
 
         // Blending at weights 0 and 1 is each scenario's own interpolation.
-        let p: Vec<DVec3> = la
-            .probes
-            .iter()
-            .map(|q| DVec3::from_array(q.position))
-            .collect();
+        let p = la.positions();
         let t = lpnn_core::tetra::Tetrahedralization::new(&p, la.provenance.seed).unwrap();
         let (lo, hi) = p
             .iter()

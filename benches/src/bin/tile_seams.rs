@@ -194,12 +194,7 @@ fn main() {
                     tiles_total_s += s.total_s;
                 }
                 let merged = tiles::merge(&plan, &dir, &Default::default(), &progress).unwrap();
-                let pos: Vec<DVec3> = merged
-                    .layout
-                    .probes
-                    .iter()
-                    .map(|p| DVec3::from_array(p.position))
-                    .collect();
+                let pos = merged.layout.positions();
                 let sh: Vec<Sh9Rgb> = merged
                     .layout
                     .probes

@@ -77,11 +77,7 @@ impl Sampler {
     /// [`Layout::from_json`] has its indices checked; [`Layout::check_tetrahedra`] proves them
     /// Delaunay).
     pub fn new(layout: &Layout) -> Result<Sampler, LayoutError> {
-        let positions: Vec<DVec3> = layout
-            .probes
-            .iter()
-            .map(|p| DVec3::from_array(p.position))
-            .collect();
+        let positions = layout.positions();
         let sh = layout.sh()?;
         if positions.is_empty() {
             return Err(LayoutError::Structure("the layout has no probes".into()));

@@ -34,11 +34,7 @@ pub fn parse_probes(
         .check_tetrahedra()
         .map_err(|e| fail("layout", lpnn_core::error::chain(&e)))?;
     Ok(ProbeFile {
-        positions: layout
-            .probes
-            .iter()
-            .map(|p| glam::DVec3::from_array(p.position))
-            .collect(),
+        positions: layout.positions(),
         sh: layout
             .sh()
             .map_err(|e| fail("layout", lpnn_core::error::chain(&e)))?,

@@ -257,10 +257,8 @@ impl<'a> Bake<'a> {
             job.eval.ref_samples = r;
         }
         job.chain.check().map_err(RunError::Settings)?;
-        if let Some(n) = job.final_samples {
-            crate::chain::check_samples(n, "probe of the final bake")
-                .map_err(RunError::Settings)?;
-        }
+        crate::job::final_bake::check_final_samples(job.final_samples)
+            .map_err(RunError::Settings)?;
         if job.evaluate {
             job.eval.check().map_err(RunError::Settings)?;
         }

@@ -261,17 +261,28 @@ pub fn measure_lit(
     eps: &EvalPoints,
 ) -> (Vec<Report>, Vec<f64>) {
     let hidden = hidden_shares(tracer, tetra, positions, &eps.positions);
-    let leaks = Leaks::of(&hidden);
-    let reports = sh
-        .iter()
+    let reports = reports_lit(tetra, sh, eps, &hidden);
+    (reports, hidden)
+}
+
+/// [`measure_lit`]'s reports where each EP's hidden weight is already traced (`hidden`, as
+/// [`hidden_shares`] gives it for these probes): probes whose SH changed but not their places
+/// (a final bake) are measured again without a ray.
+pub fn reports_lit(
+    tetra: &Tetrahedralization,
+    sh: &[&[Sh9Rgb]],
+    eps: &EvalPoints,
+    hidden: &[f64],
+) -> Vec<Report> {
+    let leaks = Leaks::of(hidden);
+    sh.iter()
         .enumerate()
         .map(|(k, sh)| {
             let at = tetra.interpolate(sh, &eps.positions);
             let (reference, rebake) = eps.bakes(k);
             Report::new(metrics(&at, reference), metrics(rebake, reference)).with_leaks(leaks)
         })
-        .collect();
-    (reports, hidden)
+        .collect()
 }
 
 /// For each EP of `at`, the part of its interpolation weight on probes whose segment to it

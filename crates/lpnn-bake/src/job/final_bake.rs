@@ -26,6 +26,13 @@ use std::time::Instant;
 /// from 2^40 and their noise floor's re-bake from 2^41 (`eval_points`).
 pub const FINAL_STREAMS: u64 = 3 << 40;
 
+/// Refuses a final bake's directions that no bake takes (outside 1 to
+/// [`lpnn_core::sphere::MAX_SAMPLES`]); `None`, no final bake, passes. Runs check it before any
+/// work, and [`FinalBake::bake`] again.
+pub fn check_final_samples(samples: Option<u32>) -> Result<(), ChainError> {
+    samples.map_or(Ok(()), |n| check_samples(n, "probe of the final bake"))
+}
+
 /// A final bake of the kept probes: `samples` directions each, under every lighting of
 /// `tracers` (one per scenario, in order; they share the geometry), on `backend`.
 #[derive(Clone, Copy)]
@@ -46,7 +53,7 @@ impl FinalBake<'_> {
         chain: &ChainSettings,
         progress: &lpnn_core::progress::Progress,
     ) -> Result<Vec<Vec<Sh9Rgb>>, ChainError> {
-        check_samples(self.samples, "probe of the final bake")?;
+        check_final_samples(Some(self.samples))?;
         // No lighting, no SH ([`FinalBake::apply`] refuses a count that is not the bake's).
         let Some(first) = self.tracers.first() else {
             return Ok(Vec::new());
@@ -97,19 +104,14 @@ impl FinalBake<'_> {
             });
         }
         let t = Instant::now();
-        let positions: Vec<DVec3> = out
-            .layout
-            .probes
-            .iter()
-            .map(|q| DVec3::from_array(q.position))
-            .collect();
+        let positions = out.layout.positions();
         let index: Vec<u64> = out.lattice_index.iter().map(|g| *g as u64).collect();
         let sh = self.bake(&positions, &index, &p.chain, &p.progress)?;
         if let Some(e) = &p.eval {
             let tetra = Tetrahedralization::new(&positions, seed)?;
             let refs: Vec<&[Sh9Rgb]> = sh.iter().map(Vec::as_slice).collect();
-            let (reports, _) =
-                crate::job::eval_points::measure_lit(self.tracers[0], &tetra, &positions, &refs, e);
+            // The probes stay where they were, so do the leaks `place` traced.
+            let reports = crate::job::eval_points::reports_lit(&tetra, &refs, e, &out.hidden);
             reports.iter().try_for_each(check_report)?;
             out.report = crate::job::worst_report(&reports, cost);
             if !p.more.is_empty() {

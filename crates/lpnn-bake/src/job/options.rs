@@ -343,6 +343,7 @@ impl BakeOptions {
     /// is [`TargetOptions::target`], else [`crate::job::default_target`] of its method.
     pub fn job(&self) -> Result<BakeJob, OptionError> {
         let chain = self.lattice.chain(&self.scene)?;
+        crate::job::final_bake::check_final_samples(self.final_samples)?;
         Ok(BakeJob {
             eval: self.eval.settings(chain.radiance.samples, &self.scene)?,
             chain,
@@ -351,13 +352,7 @@ impl BakeOptions {
             seed: self.scene.seed,
             leak_weight: self.leak_weight()?,
             scenario_cost: self.scenario_cost,
-            final_samples: match self.final_samples {
-                Some(n) => {
-                    crate::chain::check_samples(n, "probe of the final bake")?;
-                    Some(n)
-                }
-                None => None,
-            },
+            final_samples: self.final_samples,
             ..BakeJob::default()
         })
     }

@@ -369,6 +369,14 @@ impl Layout {
         self
     }
 
+    /// The probes' positions, world metres, in probe order.
+    pub fn positions(&self) -> Vec<glam::DVec3> {
+        self.probes
+            .iter()
+            .map(|p| glam::DVec3::from_array(p.position))
+            .collect()
+    }
+
     /// The same probes with new SH (a final bake): `sh[k]` is scenario `k`'s per probe (the
     /// first's also the probes' own) and `reports[k]` its error, where measured. The positions,
     /// and so the scenarios' hashes, stay.
@@ -533,11 +541,7 @@ impl Layout {
     /// what an engine loads is then what `lpnn eval` measures. A flat or flipped tetrahedron,
     /// a missing or extra one, a wrong neighbour or hull face is named with its index.
     pub fn check_tetrahedra(&self) -> Result<(), LayoutError> {
-        let p: Vec<glam::DVec3> = self
-            .probes
-            .iter()
-            .map(|p| glam::DVec3::from_array(p.position))
-            .collect();
+        let p = self.positions();
         for (i, t) in self.tetrahedra.iter().enumerate() {
             let v = t.vertices.map(|k| p[k as usize]);
             if (v[1] - v[0]).dot((v[2] - v[0]).cross(v[3] - v[0])) <= 0.0 {
