@@ -16,8 +16,12 @@
 //! axis then bin, bins are counts and box unions (exact in any order), and every subtree
 //! writes a block of nodes whose place follows from its primitive count alone (a full binary
 //! tree over `m` primitives has `2m - 1` nodes), so the two halves of a large range can be
-//! built on two threads. Every leaf holds one primitive;
-//! obvhs's converter collapses subtrees into CWBVH leaves of up to 3.
+//! built on two threads. Every leaf of [`build`] holds one primitive (the GPU's tree, and
+//! obvhs's converter collapses subtrees into CWBVH leaves of up to 3); the CPU's tree stops at
+//! ranges of up to three ([`build_with_leaves`]), which the collapse would almost always keep
+//! whole: on `cornell_box.glb` its cost came to 1.00026 times that of single leaves (the 100k
+//! atrium's the same to 1e-6), and the build took 0.87x the time, the splits of the smallest
+//! ranges and the collapse's table of their nodes left out (`docs/rays.md`).
 
 use glam::{Vec3A, Vec4};
 use obvhs::aabb::Aabb;
@@ -45,6 +49,10 @@ const BIN_PIECE: usize = 32_768;
 /// Ranges of at most this many primitives are split by sorting their centres on each axis and
 /// trying every split (exact, and cheaper than filling and sweeping the bins).
 const SMALL: usize = 8;
+
+/// Ranges below this many primitives are binned into one table (see [`Bins::of`]): there,
+/// clearing and merging a second table costs more than the stores that wait.
+const SINGLE_TABLE: usize = 256;
 
 /// A primitive's box with its index in the `w` of `lo` (as bits). Partitioning moves these
 /// 32-byte records themselves rather than indices into the boxes, so every pass over a range
@@ -217,9 +225,14 @@ impl Bins {
     }
 
     /// Two tables, for the even and the odd records, so that neighbours (which often share
-    /// a bin) do not wait for each other's stores.
+    /// a bin) do not wait for each other's stores; one below [`SINGLE_TABLE`].
     fn of(binner: &Binner, refs: &[PrimRef]) -> Bins {
         let serial = |refs: &[PrimRef]| {
+            if refs.len() < SINGLE_TABLE {
+                let mut bins = Bins::EMPTY;
+                bins.fill(binner, refs);
+                return bins;
+            }
             let mut even = Bins::EMPTY;
             let mut odd = Bins::EMPTY;
             let mut pairs = refs.chunks_exact(2);
@@ -278,8 +291,19 @@ impl Bins {
     }
 }
 
-/// The BVH2 over the given primitive bounds.
+/// The BVH2 over the given primitive bounds, one primitive a leaf (what the GPU uploads).
 pub fn build(aabbs: &[Aabb]) -> Bvh2 {
+    build_with_leaves(aabbs, 1)
+}
+
+/// The BVH2 over the given primitive bounds, with ranges of up to `max_leaf` (at least 1)
+/// primitives left as leaves. With `max_leaf > 1` the tree keeps the node array of the full
+/// tree (`2n - 1` nodes, each subtree's block where [`build`] puts it), so some nodes are
+/// unused: they are default and no node reaches them. Only [`super::collapse`], which reads
+/// the tree from its root, should take such a tree; [`super::SceneBvh`] builds its CPU tree
+/// with leaves of up to [`super::collapse::BINARY_LEAF`].
+pub fn build_with_leaves(aabbs: &[Aabb], max_leaf: usize) -> Bvh2 {
+    let max_leaf = max_leaf.max(1);
     let n = aabbs.len();
     if n == 0 {
         return Bvh2::default();
@@ -288,7 +312,7 @@ pub fn build(aabbs: &[Aabb]) -> Bvh2 {
     let extent = Extent::of(&refs);
     let mut nodes = vec![Bvh2Node::default(); 2 * n - 1];
     let (root, block) = nodes.split_at_mut(1);
-    root[0] = subtree(&mut refs, extent, 0, block, 1, 0);
+    root[0] = subtree(&mut refs, extent, 0, block, 1, 0, max_leaf);
     Bvh2 {
         nodes,
         primitive_indices: refs.par_iter().map(PrimRef::index).collect(),
@@ -306,11 +330,12 @@ fn subtree(
     block: &mut [Bvh2Node],
     block_start: usize,
     depth: u32,
+    max_leaf: usize,
 ) -> Bvh2Node {
     if refs.len() < PARALLEL_MIN || depth >= PARALLEL_DEPTH {
-        return serial(refs, extent, base, block, block_start);
+        return serial(refs, extent, base, block, block_start, max_leaf);
     }
-    let Some((mid, le, re)) = split(refs, &extent) else {
+    let Some((mid, le, re)) = split(refs, &extent, max_leaf) else {
         unreachable!("a range of {} primitives splits", refs.len())
     };
     let (left, right) = refs.split_at_mut(mid);
@@ -318,8 +343,28 @@ fn subtree(
     let (left_block, right_block) = rest.split_at_mut(2 * mid - 2);
     let right_start = block_start + 2 + 2 * mid - 2;
     let (l, r) = rayon::join(
-        || subtree(left, le, base, left_block, block_start + 2, depth + 1),
-        || subtree(right, re, base + mid, right_block, right_start, depth + 1),
+        || {
+            subtree(
+                left,
+                le,
+                base,
+                left_block,
+                block_start + 2,
+                depth + 1,
+                max_leaf,
+            )
+        },
+        || {
+            subtree(
+                right,
+                re,
+                base + mid,
+                right_block,
+                right_start,
+                depth + 1,
+                max_leaf,
+            )
+        },
     );
     pair[0] = l;
     pair[1] = r;
@@ -333,14 +378,15 @@ fn serial(
     base: usize,
     block: &mut [Bvh2Node],
     block_start: usize,
+    max_leaf: usize,
 ) -> Bvh2Node {
     let mut root = Bvh2Node::default();
     // (range of `refs`, its extent, the node's slot in `block` or None for the root, the local
     // start of the range's block).
     let mut stack = vec![(0, refs.len(), extent, None, 0)];
     while let Some((start, end, extent, slot, first)) = stack.pop() {
-        let node = match split(&mut refs[start..end], &extent) {
-            None => Bvh2Node::new(extent.aabb(), 1, (base + start) as u32),
+        let node = match split(&mut refs[start..end], &extent, max_leaf) {
+            None => Bvh2Node::new(extent.aabb(), (end - start) as u32, (base + start) as u32),
             Some((mid, le, re)) => {
                 let right_first = first + 2 + 2 * mid - 2;
                 stack.push((start, start + mid, le, Some(first), first + 2));
@@ -356,11 +402,15 @@ fn serial(
     root
 }
 
-/// Where the primitives of `refs` split, unless there is only one: `refs` is partitioned so
-/// that the left side is `..mid`, and both sides' extents are returned with it.
-fn split(refs: &mut [PrimRef], extent: &Extent) -> Option<(usize, Extent, Extent)> {
+/// Where the primitives of `refs` split, unless there are at most `max_leaf`: `refs` is
+/// partitioned so that the left side is `..mid`, and both sides' extents are returned with it.
+fn split(
+    refs: &mut [PrimRef],
+    extent: &Extent,
+    max_leaf: usize,
+) -> Option<(usize, Extent, Extent)> {
     let n = refs.len();
-    if n == 1 {
+    if n <= max_leaf {
         return None;
     }
     if n == 2 {
@@ -418,39 +468,50 @@ fn split(refs: &mut [PrimRef], extent: &Extent) -> Option<(usize, Extent, Extent
 /// point.
 fn split_small(refs: &mut [PrimRef]) -> (usize, Extent, Extent) {
     let n = refs.len();
-    let mut best: Option<(f32, usize, [u8; SMALL])> = None;
-    for axis in 0..3 {
-        let mut order = [0u8; SMALL];
+    // The centres' coordinates, axis by axis, read once (the sorts compare them often).
+    let mut keys = [[0.0f32; SMALL]; 3];
+    for (i, r) in refs.iter().enumerate() {
+        let c = r.centre2();
+        (keys[0][i], keys[1][i], keys[2][i]) = (c.x, c.y, c.z);
+    }
+    let mut orders = [[0u8; SMALL]; 3];
+    let mut best: Option<(f32, usize, usize)> = None;
+    for (axis, (key, order)) in keys.iter().zip(&mut orders).enumerate() {
         for (i, o) in order.iter_mut().enumerate().take(n) {
             *o = i as u8;
         }
-        let key = |i: u8| refs[i as usize].centre2()[axis];
-        // Insertion sort: stable, and at most 8 items.
+        // Insertion sort: stable, and few items.
         for i in 1..n {
+            let o = order[i];
+            let k = key[o as usize];
             let mut j = i;
-            while j > 0 && key(order[j - 1]) > key(order[j]) {
-                order.swap(j - 1, j);
+            while j > 0 && key[order[j - 1] as usize] > k {
+                order[j] = order[j - 1];
                 j -= 1;
             }
+            order[j] = o;
         }
+        // Only the boxes count here, not the centres' extent.
         let mut right = [0.0f32; SMALL];
-        let mut acc = Extent::EMPTY;
+        let (mut lo, mut hi) = (Extent::EMPTY.lo, Extent::EMPTY.hi);
         for k in (1..n).rev() {
-            acc.add(&refs[order[k] as usize]);
-            right[k] = half_area(acc.lo, acc.hi) * (n - k) as f32;
+            let r = &refs[order[k] as usize];
+            (lo, hi) = (lo.min(r.lo), hi.max(r.hi));
+            right[k] = half_area(lo, hi) * (n - k) as f32;
         }
-        let mut acc = Extent::EMPTY;
+        let (mut lo, mut hi) = (Extent::EMPTY.lo, Extent::EMPTY.hi);
         for k in 0..n - 1 {
-            acc.add(&refs[order[k] as usize]);
-            let cost = half_area(acc.lo, acc.hi) * (k + 1) as f32 + right[k + 1];
+            let r = &refs[order[k] as usize];
+            (lo, hi) = (lo.min(r.lo), hi.max(r.hi));
+            let cost = half_area(lo, hi) * (k + 1) as f32 + right[k + 1];
             if best.is_none_or(|(bc, _, _)| cost < bc) {
-                best = Some((cost, k + 1, order));
+                best = Some((cost, k + 1, axis));
             }
         }
     }
-    let (_, mid, order) = best.expect("a range of 2 or more primitives has a split");
+    let (_, mid, axis) = best.expect("a range of 2 or more primitives has a split");
     let mut sorted = [refs[0]; SMALL];
-    for (s, &o) in sorted.iter_mut().zip(&order[..n]) {
+    for (s, &o) in sorted.iter_mut().zip(&orders[axis][..n]) {
         *s = refs[o as usize];
     }
     refs.copy_from_slice(&sorted[..n]);
@@ -537,7 +598,7 @@ mod tests {
             let mut fast = PrimRef::of(&pair);
             let mut sweep = fast.clone();
             let extent = Extent::of(&fast);
-            let (m, l, r) = split(&mut fast, &extent).unwrap();
+            let (m, l, r) = split(&mut fast, &extent, 1).unwrap();
             let (ms, ls, rs) = split_small(&mut sweep);
             let bits =
                 |e: &Extent| [e.lo, e.hi, e.clo, e.chi].map(|v| v.to_array().map(f32::to_bits));

@@ -26,15 +26,21 @@ use rayon::prelude::*;
 /// The most triangles a leaf holds: one four-wide test.
 pub const MAX_LEAF: usize = 4;
 
+/// The most primitives a leaf of the binary tree holds when it is built for this collapse
+/// ([`super::binned_sah::build_with_leaves`]): splitting a range of three into leaves of their
+/// own almost never pays (see that module).
+pub const BINARY_LEAF: usize = 3;
+
 /// A leaf's cost per unit of area, against a wide node's 1: a four-wide triangle test against
 /// an eight-wide box test. Measured on `cornell_box.glb` and the 100k atrium (`docs/rays.md`).
 const LEAF_COST: f32 = 1.0;
 
-/// The first levels of a large binary tree (at least [`PARALLEL_NODES`] nodes) fill their
-/// two halves' costs on two threads; a small one is filled on one (a task costs more there
-/// than it saves).
+/// The first levels of the binary tree fill their two halves' costs on two threads, as many
+/// levels as leave subtrees of about [`PARALLEL_NODES`] nodes (at most [`PARALLEL_DEPTH`]).
+/// Measured on two threads (`docs/rays.md`): `cornell_box.glb`'s build, which filled on one
+/// thread before, 1.39 to 1.23 ms.
 const PARALLEL_DEPTH: u32 = 10;
-const PARALLEL_NODES: usize = 1 << 16;
+const PARALLEL_NODES: usize = 2048;
 
 /// What a binary node decided, kept for reading the tree off (9 bytes a node).
 #[derive(Clone, Copy, Default)]
@@ -59,6 +65,9 @@ struct Costs {
 pub struct Collapsed {
     pub nodes: Vec<Node8>,
     pub primitives: Vec<u32>,
+    /// The leaves' references in the order of their primitives (each leaf's follow the one
+    /// before's).
+    pub leaves: Vec<u32>,
 }
 
 /// The CPU's tree: float nodes and their leaves' triangles.
@@ -73,17 +82,29 @@ impl WideTree {
     /// gives no nodes.
     pub fn new(bvh2: &Bvh2, triangle: impl Fn(u32) -> PreparedTriangle + Sync) -> WideTree {
         let c = collapse(bvh2);
-        let rows: Vec<PreparedTriangle> = c
-            .primitives
-            .par_iter()
-            .map(|&p| triangle(bvh2.primitive_indices[p as usize]))
-            .collect();
-        let mut words = vec![0.0; WORDS * rows.len() + 3];
-        for n in &c.nodes {
-            for &r in n.child.iter().filter(|&&r| r & LEAF != 0) {
-                write_leaf(&rows, r, &mut words);
-            }
+        // Three words more, so that a column's four-lane load from the last leaf stays inside.
+        let mut words = vec![0.0; WORDS * c.primitives.len() + 3];
+        // Each leaf's words, in leaf order: consecutive, so the leaves are written in parallel
+        // straight from the scene's triangles.
+        let mut slices = Vec::with_capacity(c.leaves.len());
+        let mut rest = &mut words[..];
+        for &r in &c.leaves {
+            let (leaf, tail) = rest.split_at_mut(WORDS * leaf_range(r).len());
+            slices.push((r, leaf));
+            rest = tail;
         }
+        slices
+            .into_par_iter()
+            .with_min_len(1024)
+            .for_each(|(r, leaf)| {
+                let primitives = &c.primitives[leaf_range(r)];
+                write_leaf(
+                    leaf,
+                    primitives
+                        .iter()
+                        .map(|&p| triangle(bvh2.primitive_indices[p as usize])),
+                );
+            });
         WideTree {
             nodes: c.nodes,
             leaves: LeafTriangles { words },
@@ -115,25 +136,27 @@ pub fn collapse(bvh2: &Bvh2) -> Collapsed {
         return Collapsed {
             nodes: vec![],
             primitives: vec![],
+            leaves: vec![],
         };
     }
     let mut table = vec![Entry::default(); n];
     let shared = Shared(table.as_mut_ptr());
-    let first_depth = if n >= PARALLEL_NODES {
-        0
-    } else {
-        PARALLEL_DEPTH
-    };
+    // As many parallel levels as leave subtrees of about PARALLEL_NODES nodes each.
+    let levels = (n / PARALLEL_NODES).max(1).ilog2() + u32::from(n >= PARALLEL_NODES);
+    let first_depth = PARALLEL_DEPTH.saturating_sub(levels);
     fill(&bvh2.nodes, 0, first_depth, &shared);
+    let prims = bvh2.primitive_indices.len();
     let mut out = Collapsed {
-        nodes: vec![],
-        primitives: Vec::with_capacity(bvh2.primitive_indices.len()),
+        // About a node for every 4 triangles and a leaf for every 3 (`docs/rays.md`).
+        nodes: Vec::with_capacity(prims / 4 + 1),
+        primitives: Vec::with_capacity(prims),
+        leaves: Vec::with_capacity(prims / 2 + 1),
     };
     let root = &bvh2.nodes[0];
     if table[0].decision[0] == 0 {
         // The whole scene is one leaf: a root node with that leaf in one slot.
         let mut node = Node8::EMPTY;
-        set_slot(&mut node, 0, root, leaf(bvh2, 0, &mut out.primitives));
+        set_slot(&mut node, 0, root, leaf(bvh2, 0, &mut out));
         out.nodes.push(node);
     } else {
         emit(bvh2, &table, 0, &mut out);
@@ -175,15 +198,21 @@ fn fill(nodes: &[Bvh2Node], n: usize, depth: u32, table: &Shared) -> Costs {
             )
         };
         c.count = a.count + b.count;
+        // best[j - 1]: the least cost of `j` slots shared, `k` of them (split[j - 1]) to the
+        // left child; the first `k` wins a tie. Written k-major over a padded row of the right
+        // child's costs so that the eight `j` of one `k` are one vector operation.
+        let mut right = [f32::INFINITY; 16];
+        right[8..].copy_from_slice(&b.cost);
         let mut best = [f32::INFINITY; 8];
         let mut split = [0u8; 8];
-        for j in 2..=8 {
-            for k in 1..j {
-                let c = a.cost[k - 1] + b.cost[j - k - 1];
-                if c < best[j - 1] {
-                    best[j - 1] = c;
-                    split[j - 1] = k as u8;
-                }
+        for k in 1..8 {
+            let shifted: &[f32; 8] = right[8 - k..16 - k].try_into().expect("eight costs");
+            for j in 0..8 {
+                // right[8 - k + j] is b.cost[j - k] for j >= k, infinite (no split) below.
+                let c = a.cost[k - 1] + shifted[j];
+                let better = c < best[j];
+                best[j] = if better { c } else { best[j] };
+                split[j] = if better { k as u8 } else { split[j] };
             }
         }
         let as_leaf = if c.count as usize <= MAX_LEAF {
@@ -227,7 +256,7 @@ fn emit(bvh2: &Bvh2, table: &[Entry], n: usize, out: &mut Collapsed) -> u32 {
     for (s, &child) in slots.nodes[..slots.len].iter().enumerate() {
         let c = &bvh2.nodes[child];
         let reference = if table[child].decision[0] == 0 {
-            leaf(bvh2, child, &mut out.primitives)
+            leaf(bvh2, child, out)
         } else {
             emit(bvh2, table, child, out)
         };
@@ -258,7 +287,7 @@ fn gather(bvh2: &Bvh2, table: &[Entry], n: usize, slots: usize, out: &mut Slots)
 
 /// Appends the primitives under binary node `n` (at most [`MAX_LEAF`]) as a leaf; returns its
 /// reference.
-fn leaf(bvh2: &Bvh2, n: usize, primitives: &mut Vec<u32>) -> u32 {
+fn leaf(bvh2: &Bvh2, n: usize, out: &mut Collapsed) -> u32 {
     /// The primitives under `m`, left child first (at most three levels for four primitives).
     fn below(bvh2: &Bvh2, m: usize, primitives: &mut Vec<u32>) {
         let node = &bvh2.nodes[m];
@@ -270,11 +299,13 @@ fn leaf(bvh2: &Bvh2, n: usize, primitives: &mut Vec<u32>) -> u32 {
             below(bvh2, node.first_index as usize + 1, primitives);
         }
     }
-    let first = primitives.len() as u32;
-    below(bvh2, n, primitives);
-    let count = primitives.len() as u32 - first;
+    let first = out.primitives.len() as u32;
+    below(bvh2, n, &mut out.primitives);
+    let count = out.primitives.len() as u32 - first;
     debug_assert!((1..=MAX_LEAF as u32).contains(&count));
-    LEAF | (first << 2) | (count - 1)
+    let reference = LEAF | (first << 2) | (count - 1);
+    out.leaves.push(reference);
+    reference
 }
 
 /// The binary nodes that fill a wide node's slots, in slot order.

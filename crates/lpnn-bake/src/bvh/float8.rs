@@ -205,9 +205,14 @@ impl LeafTriangles {
     }
 }
 
-/// Writes leaf `r`'s triangles as columns.
-pub(crate) fn write_leaf(triangles: &[PreparedTriangle], r: u32, words: &mut [f32]) {
-    for (lane, t) in triangles[leaf_range(r)].iter().enumerate() {
+/// Writes a leaf's triangles as columns into its own words (`WORDS` times its triangles).
+pub(crate) fn write_leaf(
+    words: &mut [f32],
+    triangles: impl ExactSizeIterator<Item = PreparedTriangle>,
+) {
+    let len = triangles.len();
+    debug_assert_eq!(words.len(), WORDS * len);
+    for (lane, t) in triangles.enumerate() {
         let row = [
             t.v0.x,
             t.v0.y,
@@ -221,7 +226,7 @@ pub(crate) fn write_leaf(triangles: &[PreparedTriangle], r: u32, words: &mut [f3
             f32::from_bits(t.original),
         ];
         for (k, w) in row.into_iter().enumerate() {
-            words[word(r, k, lane)] = w;
+            words[k * len + lane] = w;
         }
     }
 }

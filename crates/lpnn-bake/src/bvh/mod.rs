@@ -91,7 +91,13 @@ impl SceneBvh {
     }
 
     fn build_with(scene: &Scene, keep_binary: bool) -> SceneBvh {
-        let bvh2 = binned_sah::build(&triangle_aabbs(scene));
+        // The GPU traverses the binary tree itself, one triangle a leaf.
+        let max_leaf = if keep_binary {
+            1
+        } else {
+            collapse::BINARY_LEAF
+        };
+        let bvh2 = binned_sah::build_with_leaves(&triangle_aabbs(scene), max_leaf);
         let wide = WideTree::new(&bvh2, |i| {
             let [a, b, c] = scene.positions[i as usize].map(Vec3A::from);
             PreparedTriangle::new(a, b, c, i)
