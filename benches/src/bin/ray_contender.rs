@@ -94,10 +94,16 @@ fn main() {
         world.len(),
         rv.len() / 6
     );
+    // One untimed build first, as Embree's side makes (its verbose build): the first build of a
+    // process also pays for the allocator's first pages.
+    drop(pool(max_t).install(|| SceneBvh::build(&scene)));
     for t in 1..=max_t {
         // The threads are started before the clock, as Embree's device is.
         let threads = pool(t);
         for r in 0..reps {
+            // Every worker has run before the clock starts (a new thread's first wake-up is
+            // not the build's cost; Embree's workers outlive its devices).
+            threads.broadcast(|_| ());
             let t0 = Instant::now();
             let bvh = threads.install(|| SceneBvh::build(&scene));
             let s = t0.elapsed().as_secs_f64();
