@@ -66,14 +66,16 @@ struct PrimRef {
 }
 
 impl PrimRef {
-    /// The records of `aabbs`, in order.
-    fn of(aabbs: &[Aabb]) -> Vec<PrimRef> {
-        aabbs
-            .par_iter()
-            .enumerate()
-            .map(|(i, a)| PrimRef {
-                lo: a.min.extend(f32::from_bits(i as u32)),
-                hi: a.max.extend(0.0),
+    /// The records of primitives `0..n`, in order.
+    fn of(n: usize, aabb_of: impl Fn(usize) -> Aabb + Sync) -> Vec<PrimRef> {
+        (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let a = aabb_of(i);
+                PrimRef {
+                    lo: a.min.extend(f32::from_bits(i as u32)),
+                    hi: a.max.extend(0.0),
+                }
             })
             .collect()
     }
@@ -366,12 +368,22 @@ pub fn build(aabbs: &[Aabb]) -> Bvh2 {
 /// the tree from its root, should take such a tree; [`super::SceneBvh`] builds its CPU tree
 /// with leaves of up to [`super::collapse::BINARY_LEAF`].
 pub fn build_with_leaves(aabbs: &[Aabb], max_leaf: usize) -> Bvh2 {
+    build_with_leaves_of(aabbs.len(), |i| aabbs[i], max_leaf)
+}
+
+/// [`build_with_leaves`] over primitives `0..n` whose bounds `aabb_of` gives, so that a caller
+/// need not gather them into an array first (at a million triangles, 32 MB written and read
+/// once more).
+pub fn build_with_leaves_of(
+    n: usize,
+    aabb_of: impl Fn(usize) -> Aabb + Sync,
+    max_leaf: usize,
+) -> Bvh2 {
     let max_leaf = max_leaf.max(1);
-    let n = aabbs.len();
     if n == 0 {
         return Bvh2::default();
     }
-    let mut refs = PrimRef::of(aabbs);
+    let mut refs = PrimRef::of(n, aabb_of);
     let extent = Extent::of(&refs);
     let mut nodes = vec![Bvh2Node::default(); 2 * n - 1];
     let (root, block) = nodes.split_at_mut(1);
@@ -659,7 +671,7 @@ mod tests {
                 Aabb::new(p, p + Vec3A::splat((i % 5) as f32))
             })
             .collect();
-        let refs = PrimRef::of(&aabbs);
+        let refs = PrimRef::of(aabbs.len(), |i| aabbs[i]);
         let binner = Binner::new(&Extent::of(&refs));
         let bits = |b: &Bins| {
             let boxes = b.boxes.map(|axis| {
@@ -695,7 +707,7 @@ mod tests {
         };
         for i in 0..500 {
             let pair = [aabbs(2 * i), aabbs(2 * i + 1)];
-            let mut fast = PrimRef::of(&pair);
+            let mut fast = PrimRef::of(2, |i| pair[i]);
             let mut sweep = fast.clone();
             let extent = Extent::of(&fast);
             let (m, l, r) = split(&mut fast, &extent, 1).unwrap();

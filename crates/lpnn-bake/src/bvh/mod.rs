@@ -56,14 +56,12 @@ pub fn obvhs_triangles(scene: &Scene) -> Vec<Triangle> {
 /// builder takes, for the CPU's tree and the GPU's alike.
 pub fn triangle_aabbs(scene: &Scene) -> Vec<Aabb> {
     use rayon::prelude::*;
-    scene
-        .positions
-        .par_iter()
-        .map(|t| {
-            let [a, b, c] = t.map(Vec3A::from);
-            Aabb::new(a.min(b).min(c), a.max(b).max(c))
-        })
-        .collect()
+    scene.positions.par_iter().map(triangle_aabb).collect()
+}
+
+fn triangle_aabb(t: &[Vec3; 3]) -> Aabb {
+    let [a, b, c] = t.map(Vec3A::from);
+    Aabb::new(a.min(b).min(c), a.max(b).max(c))
 }
 
 /// The largest coordinate magnitude of the scene's bounds (see [`TraversalRay::new`]); 0 for an
@@ -97,7 +95,11 @@ impl SceneBvh {
         } else {
             collapse::BINARY_LEAF
         };
-        let bvh2 = binned_sah::build_with_leaves(&triangle_aabbs(scene), max_leaf);
+        let bvh2 = binned_sah::build_with_leaves_of(
+            scene.positions.len(),
+            |i| triangle_aabb(&scene.positions[i]),
+            max_leaf,
+        );
         let wide = WideTree::new(&bvh2, |i| {
             let [a, b, c] = scene.positions[i as usize].map(Vec3A::from);
             PreparedTriangle::new(a, b, c, i)
