@@ -386,8 +386,12 @@ pub fn build_with_leaves_of(
     let mut refs = PrimRef::of(n, aabb_of);
     let extent = Extent::of(&refs);
     let mut nodes = vec![Bvh2Node::default(); 2 * n - 1];
-    let (root, block) = nodes.split_at_mut(1);
-    root[0] = subtree(&mut refs, extent, 0, block, 1, 0, max_leaf);
+    let (root, rest) = nodes.split_at_mut(1);
+    let block = Block {
+        nodes: rest,
+        start: 1,
+    };
+    root[0] = subtree(&mut refs, extent, 0, block, 0, max_leaf);
     Bvh2 {
         nodes,
         primitive_indices: refs.par_iter().map(PrimRef::index).collect(),
@@ -395,55 +399,47 @@ pub fn build_with_leaves_of(
     }
 }
 
+/// Where a subtree's nodes go: its block of the node array, which starts at node `start`.
+struct Block<'a> {
+    nodes: &'a mut [Bvh2Node],
+    start: usize,
+}
+
 /// Builds the subtree over `refs` (the primitives at positions `base..`, whose extent is
-/// `extent`) and returns its root. Its other `2m - 2` nodes fill `block`, node `block_start`
-/// onward: the root's children, then the left child's block, then the right child's.
+/// `extent`) and returns its root. Its other `2m - 2` nodes fill `block`: the root's children,
+/// then the left child's block, then the right child's.
 fn subtree(
     refs: &mut [PrimRef],
     extent: Extent,
     base: usize,
-    block: &mut [Bvh2Node],
-    block_start: usize,
+    block: Block,
     depth: u32,
     max_leaf: usize,
 ) -> Bvh2Node {
     if refs.len() < PARALLEL_MIN || depth >= PARALLEL_DEPTH {
-        return serial(refs, extent, base, block, block_start, max_leaf);
+        return serial(refs, extent, base, block, max_leaf);
     }
     let Some((mid, le, re)) = split(refs, &extent, max_leaf) else {
         unreachable!("a range of {} primitives splits", refs.len())
     };
     let (left, right) = refs.split_at_mut(mid);
-    let (pair, rest) = block.split_at_mut(2);
-    let (left_block, right_block) = rest.split_at_mut(2 * mid - 2);
-    let right_start = block_start + 2 + 2 * mid - 2;
+    let (pair, rest) = block.nodes.split_at_mut(2);
+    let (left_nodes, right_nodes) = rest.split_at_mut(2 * mid - 2);
+    let left_block = Block {
+        nodes: left_nodes,
+        start: block.start + 2,
+    };
+    let right_block = Block {
+        nodes: right_nodes,
+        start: block.start + 2 + 2 * mid - 2,
+    };
     let (l, r) = rayon::join(
-        || {
-            subtree(
-                left,
-                le,
-                base,
-                left_block,
-                block_start + 2,
-                depth + 1,
-                max_leaf,
-            )
-        },
-        || {
-            subtree(
-                right,
-                re,
-                base + mid,
-                right_block,
-                right_start,
-                depth + 1,
-                max_leaf,
-            )
-        },
+        || subtree(left, le, base, left_block, depth + 1, max_leaf),
+        || subtree(right, re, base + mid, right_block, depth + 1, max_leaf),
     );
     pair[0] = l;
     pair[1] = r;
-    Bvh2Node::new(extent.aabb(), 0, block_start as u32)
+    Bvh2Node::new(extent.aabb(), 0, block.start as u32)
 }
 
 /// [`subtree`] on one thread, with an explicit stack (no recursion).
@@ -451,8 +447,7 @@ fn serial(
     refs: &mut [PrimRef],
     extent: Extent,
     base: usize,
-    block: &mut [Bvh2Node],
-    block_start: usize,
+    block: Block,
     max_leaf: usize,
 ) -> Bvh2Node {
     let mut root = Bvh2Node::default();
@@ -466,12 +461,12 @@ fn serial(
                 let right_first = first + 2 + 2 * mid - 2;
                 stack.push((start, start + mid, le, Some(first), first + 2));
                 stack.push((start + mid, end, re, Some(first + 1), right_first));
-                Bvh2Node::new(extent.aabb(), 0, (block_start + first) as u32)
+                Bvh2Node::new(extent.aabb(), 0, (block.start + first) as u32)
             }
         };
         match slot {
             None => root = node,
-            Some(i) => block[i] = node,
+            Some(i) => block.nodes[i] = node,
         }
     }
     root
