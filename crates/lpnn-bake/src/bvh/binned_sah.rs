@@ -636,10 +636,14 @@ mod tests {
         while let Some(n) = stack.pop() {
             let node = &bvh.nodes[n];
             if node.prim_count > 0 {
-                let prim = bvh.primitive_indices[node.first_index as usize] as usize;
-                seen[prim] += 1;
-                let a = aabbs[prim];
-                assert!(node.aabb().min.cmple(a.min).all() && node.aabb().max.cmpge(a.max).all());
+                let first = node.first_index as usize;
+                for &prim in &bvh.primitive_indices[first..first + node.prim_count as usize] {
+                    seen[prim as usize] += 1;
+                    let a = aabbs[prim as usize];
+                    assert!(
+                        node.aabb().min.cmple(a.min).all() && node.aabb().max.cmpge(a.max).all()
+                    );
+                }
             } else {
                 for c in [node.first_index as usize, node.first_index as usize + 1] {
                     let (p, q) = (node.aabb(), bvh.nodes[c].aabb());
@@ -731,5 +735,41 @@ mod tests {
             .chain(std::iter::repeat_n(Aabb::new(Vec3A::ZERO, Vec3A::ONE), 5))
             .collect();
         check(&build(&aabbs), &aabbs);
+    }
+
+    /// With larger leaves, every primitive is still in exactly one leaf, no leaf holds more
+    /// than asked, and ranges of at most that many are never split.
+    #[test]
+    fn leaves_of_up_to_three_hold_every_primitive_once() {
+        let aabbs: Vec<Aabb> = (0..5_000u32)
+            .map(|i| {
+                let h = i.wrapping_mul(2_654_435_761);
+                let p = Vec3A::new((h % 97) as f32, ((h >> 8) % 89) as f32, (i % 13) as f32);
+                Aabb::new(p, p + Vec3A::splat(0.25 + (h % 5) as f32))
+            })
+            .collect();
+        let bvh = build_with_leaves(&aabbs, 3);
+        check(&bvh, &aabbs);
+        let mut stack = vec![0usize];
+        let mut leaves = 0;
+        while let Some(n) = stack.pop() {
+            let node = &bvh.nodes[n];
+            if node.prim_count > 0 {
+                assert!(node.prim_count <= 3);
+                leaves += 1;
+            } else {
+                stack.extend([node.first_index as usize, node.first_index as usize + 1]);
+                let below = |c: usize| bvh.nodes[c].prim_count;
+                // A split range had more than three primitives: two leaves under one node
+                // hold at least four between them.
+                let (a, b) = (below(stack[stack.len() - 2]), below(stack[stack.len() - 1]));
+                assert!(a == 0 || b == 0 || a + b > 3, "node {n} split {a} + {b}");
+            }
+        }
+        assert!(
+            leaves < aabbs.len() / 2,
+            "{leaves} leaves for {} primitives",
+            aabbs.len()
+        );
     }
 }
