@@ -19,9 +19,11 @@
 //! built on two threads. Every leaf of [`build`] holds one primitive (the GPU's tree, and
 //! obvhs's converter collapses subtrees into CWBVH leaves of up to 3); the CPU's tree stops at
 //! ranges of up to three ([`build_with_leaves`]), which the collapse would almost always keep
-//! whole: on `cornell_box.glb` and the generated 100k and 1M atria the 8-wide tree came out bit
-//! for bit the same as from single leaves, and the build took 0.87x the time, the splits of the
-//! smallest ranges and the collapse's table of their nodes left out (`docs/rays.md`).
+//! whole: on the generated 100k and 1M atria the 8-wide nodes came out bit for bit the same as
+//! from single leaves (each leaf the same triangles, in another lane order), on
+//! `cornell_box.glb` 304 nodes instead of 301 at 1.00026 times the cost; and the build took
+//! 0.87x the time, the splits of the smallest ranges and the collapse's table of their nodes
+//! left out (`docs/rays.md`).
 
 use glam::{Vec3A, Vec4};
 use obvhs::aabb::Aabb;
