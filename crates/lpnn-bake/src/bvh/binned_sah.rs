@@ -366,7 +366,7 @@ pub fn build(aabbs: &[Aabb]) -> Bvh2 {
 /// The BVH2 over the given primitive bounds, with ranges of up to `max_leaf` (at least 1)
 /// primitives left as leaves. With `max_leaf > 1` the tree keeps the node array of the full
 /// tree (`2n - 1` nodes, each subtree's block where [`build`] puts it), so some nodes are
-/// unused: they are default and no node reaches them. Only [`super::collapse`], which reads
+/// unused: they are all zero and no node reaches them. Only [`super::collapse`], which reads
 /// the tree from its root, should take such a tree; [`super::SceneBvh`] builds its CPU tree
 /// with leaves of up to [`super::collapse::BINARY_LEAF`].
 pub fn build_with_leaves(aabbs: &[Aabb], max_leaf: usize) -> Bvh2 {
@@ -387,7 +387,9 @@ pub fn build_with_leaves_of(
     }
     let mut refs = PrimRef::of(n, aabb_of);
     let extent = Extent::of(&refs);
-    let mut nodes = vec![Bvh2Node::default(); 2 * n - 1];
+    // Zeroed pages straight from the allocator: the slots a tree with larger leaves leaves
+    // unused are never written, so their memory is never touched.
+    let mut nodes: Vec<Bvh2Node> = bytemuck::zeroed_vec(2 * n - 1);
     let (root, rest) = nodes.split_at_mut(1);
     let block = Block {
         nodes: rest,
