@@ -19,8 +19,9 @@
 //! there (criterion, 2 cores, 200k rays, `README.md`): 2.2 times obvhs's traversal of the same
 //! binary tree batched, 1.6 times ray by ray. Batching 8 rays, not 4 or 16, and prefetching
 //! every hit child rather than only the entry each lane visits next measured best; transparent
-//! huge pages for the triangles gained nothing; on trees that fit the cache, prefetching made
-//! no difference.
+//! huge pages for the triangles gained nothing. Rays traced one after another prefetch their
+//! hit children too: on the 100k atrium (5.6 MB, beyond the per-core L2) closest hits and
+//! occlusion 7 to 9% faster, on `cornell_box.glb` (its tree in L2) the same (`docs/rays.md`).
 //!
 //! Boxes are widened by a bound on the rounding of their planes' distances (see
 //! [`TraversalRay::new`]), so no box a ray touches is skipped: every traversal
@@ -298,9 +299,9 @@ fn test_leaf<const ANY: bool>(
 }
 
 /// Visits internal node `r`: pushes its hit children but the nearest, which it returns (any of
-/// them with `ANY`); `None` when none is hit. With `PREFETCH`, asks for every hit child's memory.
+/// them with `ANY`); `None` when none is hit. Asks for every hit child's memory.
 #[inline(always)]
-fn visit_node<K: NodeTest, const ANY: bool, const PREFETCH: bool>(
+fn visit_node<K: NodeTest, const ANY: bool>(
     nodes: &[Node8],
     tris: &LeafTriangles,
     r: u32,
@@ -320,18 +321,14 @@ fn visit_node<K: NodeTest, const ANY: bool, const PREFETCH: bool>(
     let first = (node.child[i], t_near[i]);
     if mask == 0 {
         // One child hit (the common case): no stack, no sort.
-        if PREFETCH {
-            prefetch(nodes, tris, first.0);
-        }
+        prefetch(nodes, tris, first.0);
         return Some(first.0);
     }
     let j = mask.trailing_zeros() as usize;
     mask &= mask - 1;
     let second = (node.child[j], t_near[j]);
-    if PREFETCH {
-        prefetch(nodes, tris, first.0);
-        prefetch(nodes, tris, second.0);
-    }
+    prefetch(nodes, tris, first.0);
+    prefetch(nodes, tris, second.0);
     // Any-hit rays need no order.
     let (near, far) = if !ANY && second.1 < first.1 {
         (second, first)
@@ -353,9 +350,7 @@ fn visit_node<K: NodeTest, const ANY: bool, const PREFETCH: bool>(
         let k = mask.trailing_zeros() as usize;
         mask &= mask - 1;
         let item = (node.child[k], t_near[k]);
-        if PREFETCH {
-            prefetch(nodes, tris, item.0);
-        }
+        prefetch(nodes, tris, item.0);
         let mut m = n;
         while !ANY && m > base && stack[m - 1].1 < item.1 {
             stack[m] = stack[m - 1];
@@ -437,8 +432,7 @@ impl Lane {
         if r & LEAF != 0 {
             return test_leaf::<ANY>(tris, r, ray, t_max, &mut self.best);
         }
-        self.next =
-            visit_node::<K, ANY, true>(nodes, tris, r, ray, self.best.t, stack, &mut self.sp);
+        self.next = visit_node::<K, ANY>(nodes, tris, r, ray, self.best.t, stack, &mut self.sp);
         false
     }
 }
@@ -446,7 +440,7 @@ impl Lane {
 /// One ray from the root to its answer: the closest hit (with `ANY`, the first before
 /// `t_max`), `triangle == u32::MAX` for none.
 #[inline(always)]
-fn trace_one<K: NodeTest, const ANY: bool, const PREFETCH: bool>(
+fn trace_one<K: NodeTest, const ANY: bool>(
     nodes: &[Node8],
     tris: &LeafTriangles,
     ray: &TraversalRay,
@@ -458,7 +452,7 @@ fn trace_one<K: NodeTest, const ANY: bool, const PREFETCH: bool>(
     let mut r = 0u32;
     loop {
         let next = if r & LEAF == 0 {
-            visit_node::<K, ANY, PREFETCH>(nodes, tris, r, ray, best.t, stack, &mut sp)
+            visit_node::<K, ANY>(nodes, tris, r, ray, best.t, stack, &mut sp)
         } else {
             if test_leaf::<ANY>(tris, r, ray, t_max, &mut best) {
                 return best;
@@ -631,11 +625,7 @@ impl Tree<'_> {
         let (nodes, tris) = (&self.tree.nodes[..], &self.tree.leaves);
         if rays.len() == 1 || !self.interleave {
             for (i, ray) in rays.iter().enumerate() {
-                let hit = if self.interleave {
-                    trace_one::<K, ANY, true>(nodes, tris, ray, t_max[i], stack)
-                } else {
-                    trace_one::<K, ANY, false>(nodes, tris, ray, t_max[i], stack)
-                };
+                let hit = trace_one::<K, ANY>(nodes, tris, ray, t_max[i], stack);
                 out(i, hit.found());
             }
             return;
