@@ -762,11 +762,11 @@ mod tests {
                 assert!(node.prim_count <= 3);
                 leaves += 1;
             } else {
-                stack.extend([node.first_index as usize, node.first_index as usize + 1]);
-                let below = |c: usize| bvh.nodes[c].prim_count;
+                let left = node.first_index as usize;
+                stack.extend([left, left + 1]);
                 // A split range had more than three primitives: two leaves under one node
                 // hold at least four between them.
-                let (a, b) = (below(stack[stack.len() - 2]), below(stack[stack.len() - 1]));
+                let (a, b) = (bvh.nodes[left].prim_count, bvh.nodes[left + 1].prim_count);
                 assert!(a == 0 || b == 0 || a + b > 3, "node {n} split {a} + {b}");
             }
         }

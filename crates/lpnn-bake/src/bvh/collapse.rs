@@ -198,21 +198,15 @@ fn fill(nodes: &[Bvh2Node], n: usize, depth: u32, table: &Shared) -> Costs {
             )
         };
         c.count = a.count + b.count;
-        // best[j - 1]: the least cost of `j` slots shared, `k` of them (split[j - 1]) to the
-        // left child; the first `k` wins a tie. Written k-major over a padded row of the right
-        // child's costs so that the eight `j` of one `k` are one vector operation.
-        let mut right = [f32::INFINITY; 16];
-        right[8..].copy_from_slice(&b.cost);
         let mut best = [f32::INFINITY; 8];
         let mut split = [0u8; 8];
-        for k in 1..8 {
-            let shifted: &[f32; 8] = right[8 - k..16 - k].try_into().expect("eight costs");
-            for j in 0..8 {
-                // right[8 - k + j] is b.cost[j - k] for j >= k, infinite (no split) below.
-                let c = a.cost[k - 1] + shifted[j];
-                let better = c < best[j];
-                best[j] = if better { c } else { best[j] };
-                split[j] = if better { k as u8 } else { split[j] };
+        for j in 2..=8 {
+            for k in 1..j {
+                let c = a.cost[k - 1] + b.cost[j - k - 1];
+                if c < best[j - 1] {
+                    best[j - 1] = c;
+                    split[j - 1] = k as u8;
+                }
             }
         }
         let as_leaf = if c.count as usize <= MAX_LEAF {
