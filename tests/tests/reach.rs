@@ -405,3 +405,195 @@ fn the_polish_pricing_leaks_lowers_the_hidden_weight_through_thin_walls() {
         "hidden weight {priced_hidden} priced, {plain_hidden} not"
     );
 }
+
+/// The thin-walled rooms baked on the lattice alone and with candidates beside surfaces
+/// (`ChainSettings::surface`), measured at the same EPs.
+fn thin_walls_with_and_without_surface() -> (
+    lpnn_bake::job::level::Level,
+    lpnn_bake::job::Prepared<'static>,
+    lpnn_bake::job::Prepared<'static>,
+) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(dir.path(), "thin.glb", &levels::thin_walls(2, 0.1, 3.0, 2));
+    let level = load(&path, None).unwrap();
+    let mut job = BakeJob::default().with_probe_samples(64);
+    job.chain.density = Density::Spacing(0.6);
+    job.eval.eps = 256;
+    let needs = lpnn_bake::job::needs_of(
+        &[&lpnn_core::placement::greedy::Greedy],
+        JobTarget::Budget(8),
+    );
+    let q = Progress::quiet();
+    let (lattice, beside) = {
+        let tracer = level.tracer();
+        let lattice = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &q).unwrap();
+        job.chain.surface = true;
+        let mut beside = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &q).unwrap();
+        beside.eval = lattice.eval.clone();
+        (lattice, beside)
+    };
+    (level, lattice, beside)
+}
+
+/// Candidates beside surfaces stand in free space, an eighth of a spacing in front of a wall,
+/// floor or ceiling along a lattice axis, and keeping every candidate with them reads less
+/// light through the thin walls (0.58x) and errs less (0.91x) than every lattice candidate
+/// alone;
+/// uniform is offered the lattice's alone; the layout counts them; a tiled bake refuses them.
+#[test]
+fn surface_candidates_stand_before_walls_and_cut_the_light_read_through_them() {
+    let (level, lattice, beside) = thin_walls_with_and_without_surface();
+    let tracer = level.tracer();
+    let set = &beside.set;
+    let n = lattice.positions.len();
+    assert_eq!(beside.free.len(), n, "the same lattice candidates");
+    assert_eq!(&beside.positions[..n], &lattice.positions[..]);
+    let extra = set.surface.len();
+    assert!(extra > n / 4, "{extra} beside surfaces, {n} on the lattice");
+    assert_eq!(beside.positions.len(), n + extra);
+    let spacing = set.lattice.spacing;
+    let eps = tracer.bvh.epsilon();
+    let classify = lpnn_bake::chain::classify::ClassifySettings::default();
+    for (j, q) in set.surface.iter().enumerate() {
+        let d = lpnn_bake::chain::surface::DIRECTIONS[q.dir as usize];
+        let standoff = lpnn_bake::chain::surface::STANDOFF * spacing;
+        use lpnn_core::ray::RayQuery;
+        let hit = tracer
+            .bvh
+            .closest_hit(q.position, d, 2.0 * standoff)
+            .expect("a surface ahead");
+        assert!(
+            (hit.t - standoff).abs() < 4.0 * eps + 1e-4,
+            "{j}: {q:?} {hit:?}"
+        );
+        assert!(hit.front_face);
+        assert_eq!(
+            lpnn_bake::chain::classify::classify_point(tracer.bvh, q.position, &classify, j as u64),
+            CandidateClass::Free,
+            "{q:?}"
+        );
+    }
+    let dense = lpnn_core::placement::Dense;
+    let all = |p: &lpnn_bake::job::Prepared| {
+        let out = lpnn_bake::job::place(
+            &tracer,
+            p,
+            &dense,
+            JobTarget::Rt(0.0),
+            Default::default(),
+            0,
+        )
+        .unwrap();
+        let r = out.report.unwrap();
+        (r.layout.display_percent, r.leaks.unwrap().mean_share, out)
+    };
+    let (plain_error, plain_hidden, _) = all(&lattice);
+    let (error, hidden, out) = all(&beside);
+    assert!(
+        hidden < 0.75 * plain_hidden,
+        "hidden weight {hidden} with surface candidates, {plain_hidden} without"
+    );
+    assert!(
+        error < 0.97 * plain_error,
+        "display error {error}% with surface candidates, {plain_error}% without"
+    );
+    assert_eq!(out.layout.probes.len(), n + extra);
+    assert_eq!(out.layout.provenance.surface_candidates, Some(extra));
+    let schema: serde_json::Value =
+        serde_json::from_str(include_str!("../../docs/layout.schema.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.layout.to_json()).unwrap();
+    assert!(jsonschema::validator_for(&schema).unwrap().is_valid(&v));
+    assert_eq!(
+        lpnn_core::layout::Layout::read(&out.layout.to_json())
+            .unwrap()
+            .provenance
+            .surface_candidates,
+        Some(extra)
+    );
+    assert_eq!(lattice_provenance_surface(&lattice, &tracer), None);
+    // Uniform works on the lattice's structure: it is offered the lattice's candidates only.
+    let uniform = lpnn_bake::job::place(
+        &tracer,
+        &beside,
+        &lpnn_core::placement::Uniform,
+        JobTarget::Rt(0.8),
+        Default::default(),
+        0,
+    )
+    .unwrap();
+    assert!(uniform.placement.kept.iter().all(|i| (*i as usize) < n));
+    // A tile's window and surface candidates: refused before any work.
+    let mut tiled = beside.chain;
+    tiled.window = Some(lpnn_core::candidates::CellBox::whole(set.whole.dims));
+    assert!(matches!(tiled.check(), Err(ChainError::SurfaceInTiles)));
+    let mut o = lpnn_bake::job::options::BakeOptions::default();
+    o.scene.scene = "thin.glb".into();
+    o.lattice.surface_candidates = true;
+    let request = lpnn_bake::tiles::PlanRequest {
+        split: lpnn_bake::tiles::Split::Tiles([2, 1, 1]),
+        halo: None,
+        method: json!({"method": "greedy"}),
+        method_inputs: vec![],
+    };
+    let e = lpnn_bake::tiles::plan(&o, &request, &Progress::quiet()).unwrap_err();
+    assert!(e.to_string().contains("--surface-candidates"), "{e}");
+}
+
+fn lattice_provenance_surface(
+    p: &lpnn_bake::job::Prepared,
+    tracer: &lpnn_bake::trace::Tracer,
+) -> Option<usize> {
+    let out = lpnn_bake::job::place(
+        tracer,
+        p,
+        &lpnn_core::placement::Random,
+        JobTarget::Rt(0.5),
+        Default::default(),
+        0,
+    )
+    .unwrap();
+    out.layout.provenance.surface_candidates
+}
+
+/// Surface candidates bake the same bits on one thread as on two, and a final bake gives
+/// them streams of their own.
+#[test]
+fn surface_candidates_bake_the_same_bits_on_any_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(dir.path(), "thin.glb", &levels::thin_walls(2, 0.1, 3.0, 2));
+    let level = load(&path, None).unwrap();
+    let tracer = level.tracer();
+    let mut cs = chain(Reach::Walkable(Band::default()));
+    cs.surface = true;
+    let on = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| bake_candidates(&tracer, &CpuBackend, &cs, &Progress::quiet()).unwrap())
+    };
+    let (a, b) = (on(1), on(2));
+    assert!(!a.surface.is_empty());
+    assert_eq!(a.surface, b.surface);
+    let bits = |s: &lpnn_bake::chain::CandidateSet| -> Vec<u32> {
+        s.surface_lit[0]
+            .sh
+            .iter()
+            .flat_map(|sh| sh.coeffs.iter().flatten().map(|c| c.to_bits()))
+            .collect()
+    };
+    assert_eq!(bits(&a), bits(&b));
+    assert!(a.surface_lit[0].features.iter().all(|f| f.is_some()));
+    // Every surface candidate is in the band, as the lattice's are.
+    let region = lpnn_bake::chain::reach::Region::new(
+        tracer.scene,
+        tracer.bvh,
+        Reach::Walkable(Band::default()),
+    )
+    .unwrap();
+    let at: Vec<Vec3> = a.surface.iter().map(|q| q.position).collect();
+    assert!(region.candidates(&at, a.lattice.spacing).iter().all(|k| *k));
+    let streams: std::collections::HashSet<u64> =
+        (0..a.surface.len()).map(|j| a.surface_stream(j)).collect();
+    assert_eq!(streams.len(), a.surface.len(), "one stream each");
+}

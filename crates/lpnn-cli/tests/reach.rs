@@ -117,3 +117,69 @@ fn reach_is_recorded_and_bad_regions_are_refused_keeping_the_old_output() {
     assert_ok(&r);
     assert!(read_json(&out)["provenance"].get("reach").is_none());
 }
+
+/// `--surface-candidates` through the binary: the layout counts them, some of its probes
+/// stand off the lattice, and `tiles plan` and `features` refuse it before any work.
+#[test]
+fn surface_candidates_are_counted_and_refused_by_tiles() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("thin.glb");
+    levels::thin_walls(2, 0.1, 3.0, 2).write(&scene).unwrap();
+    let out = dir.path().join("layout.json");
+    let r = bake_with(
+        &scene,
+        &out,
+        "random",
+        &["--surface-candidates", "--rt", "0.2"],
+    );
+    assert_ok(&r);
+    let v = read_json(&out);
+    let extra = v["provenance"]["surface_candidates"].as_u64().unwrap();
+    assert!(extra > 0, "{v}");
+    let probes = v["probes"].as_array().unwrap();
+    let free = v["provenance"]["free_candidates"].as_u64().unwrap();
+    // 80% of lattice and surface candidates: more than the lattice alone holds.
+    assert!(
+        probes.len() as u64 > free,
+        "{} probes of {free} + {extra}",
+        probes.len()
+    );
+    let plan = dir.path().join("plan.json");
+    let r = lpnn()
+        .args([
+            "-q", "tiles", "plan", "--tiles", "2,1,1", "--method", "random",
+        ])
+        .args(["--spacing", "1.0", "--surface-candidates", "--scene"])
+        .arg(&scene)
+        .arg("--out")
+        .arg(&plan)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        !r.status.success() && err.contains("--surface-candidates"),
+        "{err}"
+    );
+    assert!(!plan.exists());
+    let features = dir.path().join("features.json");
+    let r = lpnn()
+        .args([
+            "-q",
+            "features",
+            "--spacing",
+            "1.0",
+            "--surface-candidates",
+            "--scene",
+        ])
+        .arg(&scene)
+        .arg("--out")
+        .arg(&features)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        !r.status.success() && err.contains("--surface-candidates"),
+        "{err}"
+    );
+    assert!(!features.exists());
+}

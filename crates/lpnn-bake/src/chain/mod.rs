@@ -15,6 +15,7 @@
 
 pub mod classify;
 pub mod reach;
+pub mod surface;
 
 use crate::backend::BakeBackend;
 use crate::chain::classify::{ClassifySettings, at_lights, classify};
@@ -56,6 +57,10 @@ pub struct ChainSettings {
     /// is the whole bake's, bit for bit; features read the SH field within the box only.
     /// `None`: the whole lattice.
     pub window: Option<CellBox>,
+    /// Add candidates beside the surfaces the free lattice candidates face ([`surface`]),
+    /// baked and given features as the lattice's are ([`CandidateSet::surface`]). Not with a
+    /// window (a tiled bake).
+    pub surface: bool,
 }
 
 impl Default for ChainSettings {
@@ -71,6 +76,7 @@ impl Default for ChainSettings {
             allow_unlit: false,
             reach: lpnn_core::reach::Reach::Volume,
             window: None,
+            surface: false,
         }
     }
 }
@@ -104,6 +110,9 @@ impl ChainSettings {
         let c = self.classify.light_clearance;
         if !(c.is_finite() && c >= 0.0) {
             return Err(ChainError::LightClearance(c));
+        }
+        if self.surface && self.window.is_some() {
+            return Err(ChainError::SurfaceInTiles);
         }
         check_samples(self.radiance.samples, "probe")?;
         check_bounces(self.radiance.bounces)
@@ -189,6 +198,10 @@ pub enum ChainError {
         baked: usize,
         sources: String,
     },
+    #[error(
+        "surface candidates (--surface-candidates) are not baked in tiles yet: bake the level whole, or leave them out"
+    )]
+    SurfaceInTiles,
     #[error("the window {window} of the lattice is empty or reaches past its {dims} points")]
     Window { window: CellBox, dims: glam::UVec3 },
     #[error(
@@ -301,6 +314,11 @@ pub struct CandidateSet {
     /// features for the same candidates; `sh` and `features` above are the first's. Empty for
     /// a bake of one lighting.
     pub more: Vec<Relit>,
+    /// Candidates beside surfaces ([`ChainSettings::surface`], [`surface`]), all free, after
+    /// the lattice's: where they stand and, per lighting (the first, then `more`'s), their SH
+    /// and features (`None` where features are left out). Empty unless asked for.
+    pub surface: Vec<surface::SurfacePoint>,
+    pub surface_lit: Vec<Relit>,
     pub counts: ClassCounts,
     pub timings: Timings,
 }
@@ -328,6 +346,18 @@ impl CandidateSet {
     /// World position of candidate `i` (the whole lattice's, bit for bit).
     pub fn world_position(&self, i: usize) -> DVec3 {
         self.origin + self.whole.position(self.whole_index(i)).as_dvec3()
+    }
+
+    /// World position of surface candidate `j` ([`CandidateSet::surface`]).
+    pub fn surface_world_position(&self, j: usize) -> DVec3 {
+        self.origin + self.surface[j].position.as_dvec3()
+    }
+
+    /// The random stream of surface candidate `j` (its radiance's; a final bake's is offset
+    /// from it as a lattice candidate's is from its index).
+    pub fn surface_stream(&self, j: usize) -> u64 {
+        let q = &self.surface[j];
+        q.stream(self.whole_index(q.parent as usize))
     }
 }
 
@@ -615,6 +645,43 @@ pub fn bake_scenarios(
         });
     }
     drop(bar);
+    // Candidates beside surfaces, baked from their own streams under every lighting.
+    let surface = match settings.surface {
+        true => surface_candidates(tracer, &region, &lights, &points, &free, &lattice, &cs),
+        false => Vec::new(),
+    };
+    let surface_at: Vec<Vec3> = surface.iter().map(|q| q.position).collect();
+    let surface_ids: Vec<u64> = surface
+        .iter()
+        .map(|q| q.stream(whole_index(q.parent as usize)))
+        .collect();
+    let bar = progress.start(
+        "surface radiance",
+        Some((surface.len() * tracers.len()) as u64),
+    );
+    let mut surface_sh = Vec::with_capacity(tracers.len());
+    for tr in tracers {
+        let sh = bake_batched(
+            backend,
+            tr,
+            &surface_at,
+            &surface_ids,
+            &settings.radiance,
+            progress,
+            &bar,
+        )?;
+        if let Some(j) = sh
+            .iter()
+            .position(|s| s.coeffs.iter().flatten().any(|c| !c.is_finite()))
+        {
+            return Err(ChainError::NotFinite {
+                index: whole_index(surface[j].parent as usize),
+                position: scene.to_world(surface_at[j]),
+            });
+        }
+        surface_sh.push(sh);
+    }
+    drop(bar);
     let radiance_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
@@ -631,7 +698,7 @@ pub fn bake_scenarios(
         Some(if settings.skip_features {
             0
         } else {
-            free.len() as u64
+            (free.len() + surface_at.len()) as u64
         }),
     );
     let todo: &[usize] = if settings.skip_features { &[] } else { &free };
@@ -646,7 +713,33 @@ pub fn bake_scenarios(
         &settings.features,
         &|n| bar.tick(n),
     )?;
+    // The surface candidates' features, from the same fields.
+    let surface_todo: Vec<usize> = match settings.skip_features {
+        true => Vec::new(),
+        false => (0..surface.len()).collect(),
+    };
+    let surface_feats = lit_candidate_features(
+        tracer,
+        backend,
+        &field_refs,
+        &surface_at,
+        &surface_todo,
+        &|j| surface_ids[j] as usize,
+        &settings.features,
+        &|n| bar.tick(n),
+    )?;
     drop(bar);
+    let surface_lit: Vec<Relit> = surface_sh
+        .into_iter()
+        .zip(surface_feats)
+        .map(|(sh, f)| Relit {
+            features: match f.len() == sh.len() {
+                true => f.into_iter().map(Some).collect(),
+                false => vec![None; sh.len()],
+            },
+            sh,
+        })
+        .collect();
     let mut lit: Vec<Relit> = lit_sh
         .into_iter()
         .zip(feats)
@@ -669,10 +762,42 @@ pub fn bake_scenarios(
         sh: first.sh,
         features: first.features,
         more: lit,
+        surface,
+        surface_lit,
         timings: Timings {
             classify_s,
             radiance_s,
             features_s: t.elapsed().as_secs_f64(),
         },
     })
+}
+
+/// The surface candidates ([`surface`]) of the free lattice candidates `free` (indices into
+/// `points`, the lattice's local positions): those in the region, and none closer to a point
+/// or spot light than the lattice's own clearance (`cs`).
+fn surface_candidates(
+    tracer: &Tracer,
+    region: &reach::Region,
+    lights: &[crate::scene::Light],
+    points: &[Vec3],
+    free: &[usize],
+    lattice: &Lattice,
+    cs: &ClassifySettings,
+) -> Vec<surface::SurfacePoint> {
+    let at: Vec<Vec3> = free.iter().map(|i| points[*i]).collect();
+    let mut found = surface::surface_points(tracer.bvh, &at, free, lattice.spacing);
+    let positions: Vec<Vec3> = found.iter().map(|q| q.position).collect();
+    let inside = region.candidates(&positions, lattice.spacing);
+    let radius = cs.light_clearance * lattice.spacing;
+    let mut k = 0;
+    found.retain(|q| {
+        let keep = inside[k]
+            && !lights.iter().any(|l| {
+                !matches!(l.kind, crate::scene::LightKind::Directional)
+                    && l.position.distance(q.position) < radius
+            });
+        k += 1;
+        keep
+    });
+    found
 }

@@ -49,6 +49,7 @@ impl FeaturesOptions {
         let (npy, backend) = (self.npy(), self.backend.backend);
         let files = [self.out.clone(), npy.clone()];
         self.scene.one_lighting("features")?;
+        self.lattice.lattice_only("features")?;
         let source = self.scene.source()?;
         let mut outputs = Outputs::check(&source.files_read(), &files, &[])?;
         let settings = self.lattice.chain(&self.scene)?;

@@ -171,7 +171,8 @@ pub struct BakeOutput {
     /// The method's own result (kept indices into the free candidates, scores, order).
     pub placement: Placement,
     /// Each probe's index in the whole candidate lattice, in the layout's order (a tile's
-    /// probes are told from its halo's by it).
+    /// probes are told from its halo's by it); for a probe beside a surface, its own random
+    /// stream ([`Prepared::stream_index`]).
     pub lattice_index: Vec<usize>,
     /// Under several lighting scenarios, each scenario's report in order (`report` is then the
     /// worst's); empty for one lighting or without EPs.
@@ -256,9 +257,11 @@ pub fn is_unlit(e: &(dyn std::error::Error + 'static)) -> bool {
 /// Everything methods are placed from: the baked candidates and the EPs, made once.
 pub struct Prepared<'a> {
     pub set: crate::chain::CandidateSet,
-    /// The free candidates' indices in `set`, ascending.
+    /// The free lattice candidates' indices in `set`, ascending.
     pub free: Vec<usize>,
-    /// Free candidates: world positions, SH, lattice coordinates.
+    /// Free candidates: world positions, SH, lattice coordinates. The first `free.len()` are
+    /// the lattice's, in `free`'s order; the rest are `set`'s surface candidates
+    /// ([`crate::chain::surface`]), in its order, each with its parent's coordinates.
     pub positions: Vec<DVec3>,
     pub sh: Vec<lpnn_core::sh::Sh9Rgb>,
     pub coords: Vec<glam::UVec3>,
@@ -329,6 +332,16 @@ impl<'a> Prepared<'a> {
             more: Vec::new(),
             scenarios: Vec::new(),
             scenario_cost: self.scenario_cost,
+        }
+    }
+
+    /// The random stream that names free candidate `i` (an index into `positions`): a lattice
+    /// candidate's index in the whole lattice, or a surface candidate's own stream
+    /// ([`crate::chain::surface::SURFACE_STREAMS`]).
+    pub fn stream_index(&self, i: usize) -> usize {
+        match self.free.get(i) {
+            Some(c) => self.set.whole_index(*c),
+            None => self.set.surface_stream(i - self.free.len()) as usize,
         }
     }
 
@@ -443,25 +456,49 @@ pub fn prepare_lit<'a>(
         skipped.push("texture decoding: no material is textured".to_string());
     }
     let free = set.free();
-    let positions: Vec<DVec3> = free.iter().map(|i| set.world_position(*i)).collect();
-    let sh: Vec<_> = free.iter().map(|i| set.sh[*i]).collect();
-    let coords: Vec<_> = free.iter().map(|i| set.lattice.coords(*i)).collect();
-    let features_of = |f: &[Option<FeatureVector>]| -> Vec<FeatureVector> {
+    // The lattice's free candidates, then those beside surfaces.
+    let positions: Vec<DVec3> = free
+        .iter()
+        .map(|i| set.world_position(*i))
+        .chain((0..set.surface.len()).map(|j| set.surface_world_position(j)))
+        .collect();
+    let coords: Vec<_> = free
+        .iter()
+        .map(|i| set.lattice.coords(*i))
+        .chain(
+            set.surface
+                .iter()
+                .map(|q| set.lattice.coords(q.parent as usize)),
+        )
+        .collect();
+    let sh_of = |sh: &[lpnn_core::sh::Sh9Rgb], k: usize| -> Vec<lpnn_core::sh::Sh9Rgb> {
+        let beside = set.surface_lit.get(k).map_or(&[][..], |l| &l.sh[..]);
+        free.iter()
+            .map(|i| sh[*i])
+            .chain(beside.iter().copied())
+            .collect()
+    };
+    let features_of = |f: &[Option<FeatureVector>], k: usize| -> Vec<FeatureVector> {
+        let beside = set.surface_lit.get(k).map_or(&[][..], |l| &l.features[..]);
         match needs.features {
             true => free
                 .iter()
-                .map(|i| f[*i].expect("free candidates have features"))
+                .map(|i| &f[*i])
+                .chain(beside)
+                .map(|f| f.expect("free candidates have features"))
                 .collect(),
             false => Vec::new(),
         }
     };
-    let features = features_of(&set.features);
+    let sh = sh_of(&set.sh, 0);
+    let features = features_of(&set.features, 0);
     let more: Vec<PreparedLighting> = set
         .more
         .iter()
-        .map(|r| PreparedLighting {
-            sh: free.iter().map(|i| r.sh[*i]).collect(),
-            features: features_of(&r.features),
+        .enumerate()
+        .map(|(k, r)| PreparedLighting {
+            sh: sh_of(&r.sh, k + 1),
+            features: features_of(&r.features, k + 1),
         })
         .collect();
     // Greedy is driven by EPs of its own; the error is measured at an independent set, so that
@@ -625,6 +662,16 @@ pub fn place_ranked(
     {
         return Err(JobError::TooFewProbes { count, free: n });
     }
+    // A method that works on the lattice's structure is offered its candidates alone (the
+    // first `free.len()`), at the count the target gives for all of them, as far as they go.
+    let offered = match m.lattice_only() {
+        true => p.free.len(),
+        false => n,
+    };
+    let t = match t {
+        Target::Count(c) => Target::Count(c.min(offered)),
+        t => t,
+    };
     let set = &p.set;
     let blocked = |a: DVec3, b: DVec3| crate::job::eval_points::blocked(tracer, a, b);
     let scenarios: Vec<Lighting> = p
@@ -634,22 +681,22 @@ pub fn place_ranked(
         .map(|(k, l)| {
             let reference = p.train.as_ref().map_or(&[][..], |e| &e.more[k].reference);
             Lighting {
-                sh: &l.sh,
-                features: &l.features,
+                sh: &l.sh[..offered],
+                features: &l.features[..l.features.len().min(offered)],
                 reference,
                 cost: EpCost::new(cost, reference),
             }
         })
         .collect();
     let input = PlacementInput {
-        positions: &p.positions,
-        sh: &p.sh,
-        coords: &p.coords,
+        positions: &p.positions[..offered],
+        sh: &p.sh[..offered],
+        coords: &p.coords[..offered],
         dims: set.lattice.dims,
         spacing: set.lattice.spacing as f64,
         origin: set.world_position(0),
         triangles: &p.triangles,
-        features: &p.features,
+        features: &p.features[..p.features.len().min(offered)],
         eps: p.train.as_ref().map_or(&[], |e| &e.positions),
         reference: p.train.as_ref().map_or(&[], |e| &e.reference),
         cost: EpCost::new(cost, p.train.as_ref().map_or(&[], |e| &e.reference)),
@@ -713,6 +760,7 @@ pub fn place_ranked(
         seed,
         candidates: set.counts.total,
         free_candidates: set.counts.free,
+        surface_candidates: p.chain.surface.then_some(set.surface.len()),
         reach: (!p.chain.reach.is_volume()).then(|| lpnn_core::reach::ReachRecord {
             reach: p.chain.reach,
             node: tracer.scene.region.as_ref().map(|r| r.name.clone()),
@@ -763,7 +811,7 @@ pub fn place_ranked(
     let lattice_index = placement
         .kept
         .iter()
-        .map(|i| set.whole_index(p.free[*i as usize]))
+        .map(|i| p.stream_index(*i as usize))
         .collect();
     Ok(BakeOutput {
         lattice_index,

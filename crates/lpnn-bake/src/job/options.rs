@@ -30,6 +30,10 @@ pub enum OptionError {
     )]
     ScenariosUnsupported(&'static str),
     #[error(
+        "--surface-candidates: {0} writes the lattice's candidates only; candidates beside surfaces are for bake and compare"
+    )]
+    SurfaceUnsupported(&'static str),
+    #[error(
         "bounds {0:?}: expected 6 finite comma-separated numbers (minx,miny,minz,maxx,maxy,maxz)"
     )]
     Bounds(Vec<f64>),
@@ -169,6 +173,13 @@ pub struct LatticeOptions {
     /// Directions per candidate (1 to 1048576).
     #[cfg_attr(feature = "clap", arg(long, default_value_t = 256, value_parser = clap::value_parser!(u32).range(1..=MAX_SAMPLES)))]
     pub samples: u32,
+    /// Add candidates an eighth of a spacing in front of the walls, floors and ceilings that
+    /// the lattice's candidates face (within one spacing), so that probes can stand on each
+    /// side of a thin wall or floor. More candidates to bake (about half as many again in
+    /// rooms); not with tiles.
+    #[cfg_attr(feature = "clap", arg(long))]
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub surface_candidates: bool,
 }
 
 impl Default for LatticeOptions {
@@ -178,11 +189,21 @@ impl Default for LatticeOptions {
             resolution: None,
             bounds: None,
             samples: 256,
+            surface_candidates: false,
         }
     }
 }
 
 impl LatticeOptions {
+    /// Refuses `--surface-candidates` for a command (`what`) whose output holds the lattice's
+    /// candidates only.
+    pub fn lattice_only(&self, what: &'static str) -> Result<(), OptionError> {
+        match self.surface_candidates {
+            true => Err(OptionError::SurfaceUnsupported(what)),
+            false => Ok(()),
+        }
+    }
+
     /// The chain's settings for `scene`'s seed, bounces and unlit choice, checked.
     pub fn chain(&self, scene: &SceneOptions) -> Result<ChainSettings, OptionError> {
         let mut settings = ChainSettings::default().with_seed(scene.seed);
@@ -190,6 +211,7 @@ impl LatticeOptions {
         settings.radiance.bounces = scene.bounces.unwrap_or(2);
         settings.allow_unlit = scene.allow_unlit;
         settings.reach = scene.reach().reach;
+        settings.surface = self.surface_candidates;
         settings.density = match (self.spacing, self.resolution) {
             (Some(sp), _) => Density::Spacing(sp),
             (None, r) => Density::Resolution(r.unwrap_or(16)),

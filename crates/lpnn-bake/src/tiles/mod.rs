@@ -75,6 +75,10 @@ pub enum TileError {
         .0.display()
     )]
     Scenarios(std::path::PathBuf),
+    #[error(
+        "--surface-candidates: a tiled bake places on the lattice alone; bake candidates beside surfaces with lpnn bake"
+    )]
+    SurfaceCandidates,
     #[error("{0}")]
     Split(String),
     #[error("{}: {why}", path.display())]

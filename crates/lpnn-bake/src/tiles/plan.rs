@@ -133,6 +133,9 @@ pub fn plan(
     if let Some(b) = options.target.budget {
         return Err(TileError::Budget(b));
     }
+    if options.lattice.surface_candidates {
+        return Err(TileError::SurfaceCandidates);
+    }
     let mut bake = options.clone();
     bake.scene.scene = absolute(&options.scene.scene)?;
     if let Some(p) = &bake.scene.env {

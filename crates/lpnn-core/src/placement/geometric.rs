@@ -15,6 +15,9 @@ use std::time::Instant;
 pub struct Geometric;
 
 impl PlacementMethod for Geometric {
+    fn lattice_only(&self) -> bool {
+        true
+    }
     fn needs(&self) -> super::Needs {
         super::Needs {
             triangles: true,

@@ -262,6 +262,11 @@ pub trait PlacementMethod: Sync {
     fn keeps_all(&self) -> bool {
         false
     }
+    /// Whether it places on the lattice's structure ([`PlacementInput::coords`]): candidates
+    /// off the lattice (beside surfaces) are then not offered to it.
+    fn lattice_only(&self) -> bool {
+        false
+    }
 }
 
 /// A placement of the candidates `kept` (sorted and deduplicated here), each scored by
@@ -328,6 +333,9 @@ pub struct Uniform;
 impl PlacementMethod for Uniform {
     fn name(&self) -> &str {
         "uniform"
+    }
+    fn lattice_only(&self) -> bool {
+        true
     }
     fn place(&self, input: &PlacementInput, target: Target) -> Result<Placement, PlacementError> {
         let t0 = Instant::now();

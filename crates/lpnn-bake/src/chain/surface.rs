@@ -1,0 +1,175 @@
+//! Candidates beside surfaces: off the lattice, an eighth of a spacing in front of the
+//! surfaces the free lattice candidates face.
+//!
+//! Why: a lattice leaves a gap of up to one spacing between its last candidates and a wall,
+//! a floor or a ceiling, and the points in that gap are interpolated from tetrahedra that
+//! reach across the surface to the probes on its far side (light read through walls), or
+//! they lie outside every tetrahedron and read the nearest hull point. Measured on the
+//! generated atrium (docs/reach.md): on a lattice of 0.7526 m one layer fell inside the
+//! balcony's 0.3 m floor slab, so the balcony's band was interpolated between probes 0.7 m
+//! above it and probes under the slab, and its EPs' display error came to 27 to 33% (5 to 7%
+//! on a lattice of 1.2 m whose layer stands just above the slab). And in the thin-walled rooms,
+//! keeping every lattice candidate still left 1.7% of the weight read through walls. A
+//! candidate just in front of each surface closes the gap on the surface's own side.
+//!
+//! For each free lattice candidate `p` and each of the six lattice directions `d`, one ray
+//! from `p` along `d`, as long as one spacing: where it first meets a front face at `t`, the
+//! candidate `p + (t - spacing / 8) d`, unless that is within a quarter spacing of `p` (the
+//! lattice candidate already stands close to the surface). Positions are the scene's local
+//! frame (metres, glTF's +Y up), like the lattice's.
+
+use crate::bvh::SceneBvh;
+use glam::Vec3;
+use lpnn_core::ray::{Ray, RayQuery};
+
+/// Where a surface candidate stands in front of its surface, in spacings.
+pub const STANDOFF: f32 = 0.125;
+
+/// The least distance of a surface candidate from the lattice candidate it comes from, in
+/// spacings: nearer, that candidate already samples the surface's side.
+pub const MIN_STEP: f32 = 0.25;
+
+/// The six lattice directions, in the order of [`SurfacePoint::dir`].
+pub const DIRECTIONS: [Vec3; 6] = [
+    Vec3::X,
+    Vec3::NEG_X,
+    Vec3::Y,
+    Vec3::NEG_Y,
+    Vec3::Z,
+    Vec3::NEG_Z,
+];
+
+/// A candidate beside a surface.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfacePoint {
+    /// Position, the scene's local frame (metres).
+    pub position: Vec3,
+    /// The lattice candidate it stands beside (an index into the candidate set).
+    pub parent: u32,
+    /// Which of [`DIRECTIONS`] the surface lies in from the parent.
+    pub dir: u8,
+}
+
+impl SurfacePoint {
+    /// The candidate's random stream, from its parent's index in the whole lattice: apart from
+    /// every lattice candidate's, EP's and final bake's ([`SURFACE_STREAMS`]).
+    pub fn stream(&self, parent_whole_index: usize) -> u64 {
+        SURFACE_STREAMS + 6 * parent_whole_index as u64 + self.dir as u64
+    }
+}
+
+/// Random streams of surface candidates start here (lattice candidates use their index in
+/// the lattice, under 2^24; EPs 2^40 and 2^41; final bakes 3 x 2^40 plus a candidate's
+/// stream).
+pub const SURFACE_STREAMS: u64 = 4 << 40;
+
+/// The surface candidates of the free lattice candidates at `points` (local frame, a lattice
+/// of `spacing`), indexed by `ids` (their indices in the set), in order of candidate then
+/// direction.
+pub fn surface_points(
+    bvh: &SceneBvh,
+    points: &[Vec3],
+    ids: &[usize],
+    spacing: f32,
+) -> Vec<SurfacePoint> {
+    let rays: Vec<Ray> = points
+        .iter()
+        .flat_map(|p| {
+            DIRECTIONS.iter().map(move |d| Ray {
+                origin: *p,
+                dir: *d,
+                t_max: spacing,
+            })
+        })
+        .collect();
+    let mut hits = vec![None; rays.len()];
+    use rayon::prelude::*;
+    rays.par_chunks(4096)
+        .zip(hits.par_chunks_mut(4096))
+        .for_each(|(r, h)| bvh.closest_hits(r, h));
+    let mut out = Vec::new();
+    for (k, (ray, hit)) in rays.iter().zip(&hits).enumerate() {
+        let Some(hit) = hit else { continue };
+        let step = hit.t - STANDOFF * spacing;
+        if !hit.front_face || step < MIN_STEP * spacing {
+            continue;
+        }
+        out.push(SurfacePoint {
+            position: ray.origin + step * ray.dir,
+            parent: ids[k / 6] as u32,
+            dir: (k % 6) as u8,
+        });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Material, Scene};
+
+    /// A floor quad at y = 0, 10 m wide, facing up (or down), one-sided.
+    fn floor(up: bool) -> Scene {
+        let (a, b, c, d) = (
+            Vec3::new(-5.0, 0.0, -5.0),
+            Vec3::new(5.0, 0.0, -5.0),
+            Vec3::new(5.0, 0.0, 5.0),
+            Vec3::new(-5.0, 0.0, 5.0),
+        );
+        // Counter-clockwise seen from +Y faces up.
+        let positions = match up {
+            true => vec![[a, d, c], [a, c, b]],
+            false => vec![[a, b, c], [a, c, d]],
+        };
+        Scene {
+            material: vec![0; 2],
+            uv: vec![Default::default(); 2],
+            triangle_node: vec![0; 2],
+            positions,
+            materials: vec![Material::default()],
+            bounds_min: Vec3::splat(-5.0),
+            bounds_max: Vec3::splat(5.0),
+            ..Scene::default()
+        }
+    }
+
+    /// A candidate 0.7 spacings above a floor gets one in front of it, an eighth of a spacing
+    /// up; one 0.3 spacings above (already near), one beyond a spacing, and one above the
+    /// floor's back face get none.
+    #[test]
+    fn a_surface_candidate_stands_an_eighth_of_a_spacing_in_front_of_a_near_face() {
+        let bvh = SceneBvh::build(&floor(true));
+        let points = [
+            Vec3::new(1.0, 1.4, 2.0),
+            Vec3::new(0.0, 0.6, 0.0),
+            Vec3::new(0.0, 2.5, 0.0),
+        ];
+        let found = surface_points(&bvh, &points, &[7, 8, 9], 2.0);
+        assert_eq!(found.len(), 1, "{found:?}");
+        let q = found[0];
+        assert_eq!((q.parent, q.dir), (7, 3), "below the first candidate");
+        assert!(
+            (q.position - Vec3::new(1.0, 0.25, 2.0)).length() < 1e-5,
+            "{q:?}"
+        );
+        assert!(
+            surface_points(&SceneBvh::build(&floor(false)), &points, &[7, 8, 9], 2.0).is_empty()
+        );
+    }
+
+    /// Streams of surface candidates are their own: apart from the lattice's, the EPs' and
+    /// the final bake's, and one per parent and direction.
+    #[test]
+    fn surface_streams_are_apart_from_every_other() {
+        let q = |dir| SurfacePoint {
+            position: Vec3::ZERO,
+            parent: 0,
+            dir,
+        };
+        let lattice_max = lpnn_core::candidates::MAX_CANDIDATES;
+        let s = q(5).stream(lattice_max as usize - 1);
+        assert!(q(0).stream(0) > (3 << 40) + lattice_max && s < 5 << 40);
+        assert_ne!(q(1).stream(0), q(0).stream(1));
+        assert_eq!(q(0).stream(1), q(0).stream(0) + 6);
+    }
+}
