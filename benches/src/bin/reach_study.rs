@@ -8,7 +8,8 @@
 //! mean hidden weight (leaks). `scripts/reach_study.sh` runs it for `docs/reach.md`.
 //!
 //! `reach_study [--quick] [--write DIR] [--leak-weight W] [--only LEVEL] [--floor]
-//! [--ref-samples N] [--eps N] [--samples N]`: `--quick`
+//! [--ref-samples N] [--eps N] [--samples N] [--final-samples N] [--equal-candidates]
+//! [--surface] [--shares 4,12]`: `--quick`
 //! takes small levels (a smoke run), `--write` leaves the generated GLBs and pictures in DIR,
 //! `--leak-weight` prices leaks at W (default 1), `--only` runs the levels whose name starts so,
 //! `--floor` adds per bake a row with every free candidate kept (what keeping them all gives at
@@ -17,7 +18,10 @@
 //! `--eps N` measures at N evaluation points (default 256), `--samples N` bakes the candidates
 //! with N directions (default 256), `--final-samples N` bakes the kept probes again with N
 //! directions, `--equal-candidates` adds the reach on a lattice fine enough for about as many
-//! free candidates as the volume has (measured at the same EPs). The methods are driven by the
+//! free candidates as the volume has (measured at the same EPs), `--surface` adds the reach
+//! with candidates beside surfaces (`lpnn_bake::chain::surface`), as it is and pricing
+//! leaks, and on the finer lattice, `--shares` places at these fractions of the reach's free
+//! candidates (1/4 and 1/12 unless told). The methods are driven by the
 //! bake's own training EPs (256, references of 1024 directions) whatever the measuring ones
 //! are. The last column is the share of a layout's probes among the reach's candidates.
 
@@ -151,6 +155,12 @@ fn main() {
     let samples: Option<u32> = parse("--samples", value("--samples"));
     let final_samples: Option<u32> = parse("--final-samples", value("--final-samples"));
     let equal_candidates = args.iter().any(|a| a == "--equal-candidates");
+    let surface = args.iter().any(|a| a == "--surface");
+    let shares: Vec<usize> = value("--shares").map_or(vec![4, 12], |v| {
+        v.split(',')
+            .map(|x| parse("--shares", Some(x)).expect("a share"))
+            .collect()
+    });
     let tmp = tempfile::tempdir().unwrap();
     let dir: &Path = keep.as_deref().unwrap_or(tmp.path());
     std::fs::create_dir_all(dir).unwrap();
@@ -211,6 +221,27 @@ fn main() {
                 p.eval = region.eval.clone();
                 (p, spacing)
             });
+            // The reach with candidates beside its surfaces (`--surface`), as it is and
+            // pricing leaks.
+            let beside = surface.then(|| {
+                let mut j = job.clone();
+                j.chain.surface = true;
+                let mut plain = prepare(&tracer, &CpuBackend, &j, needs, &progress).unwrap();
+                plain.eval = region.eval.clone();
+                let mut priced = prepare(&tracer, &CpuBackend, &j, needs, &progress).unwrap();
+                priced.eval = region.eval.clone();
+                priced.leak_weight = leak_weight;
+                (plain, priced)
+            });
+            // The finer lattice with candidates beside its surfaces (`--surface`).
+            let fine_beside = fine.as_ref().filter(|_| surface).map(|(_, spacing)| {
+                let mut j = job.clone();
+                j.chain.surface = true;
+                j.chain.density = Density::Spacing(*spacing);
+                let mut p = prepare(&tracer, &CpuBackend, &j, needs, &progress).unwrap();
+                p.eval = region.eval.clone();
+                p
+            });
             // The kept probes baked again, when asked (`--final-samples`).
             let lit = [&tracer];
             let final_bake = |p: &Prepared, out: &mut BakeOutput| {
@@ -264,6 +295,14 @@ fn main() {
                 if let (Some((p, _)), Some(label)) = (&fine, &fine_label) {
                     sets.push((p, label.as_str()));
                 }
+                let surface_label = format!("{reach_label}, surface");
+                if let Some((p, _)) = &beside {
+                    sets.push((p, surface_label.as_str()));
+                }
+                let fine_surface_label = fine_label.as_ref().map(|l| format!("{l}, surface"));
+                if let (Some(p), Some(label)) = (&fine_beside, &fine_surface_label) {
+                    sets.push((p, label.as_str()));
+                }
                 for (p, label) in sets {
                     let all = p.positions.len();
                     let mut out = place(
@@ -279,7 +318,7 @@ fn main() {
                     row(label, "all", p, &out);
                 }
             }
-            for share in [4, 12] {
+            for share in shares.iter().copied() {
                 let budget = (region.positions.len() / share).max(8);
                 // The region again, greedy and the polish pricing leaks ([`Leak`], weight 1).
                 let mut priced = prepare(&tracer, &CpuBackend, &job, needs, &progress).unwrap();
@@ -293,6 +332,16 @@ fn main() {
                 ];
                 if let (Some((p, _)), Some(label)) = (&fine, &fine_label) {
                     sets.push((p, label.clone()));
+                }
+                if let Some((plain, priced)) = &beside {
+                    sets.push((plain, format!("{reach_label}, surface")));
+                    sets.push((
+                        priced,
+                        format!("{reach_label}, surface, leak {leak_weight}"),
+                    ));
+                }
+                if let (Some(p), Some(label)) = (&fine_beside, &fine_label) {
+                    sets.push((p, format!("{label}, surface")));
                 }
                 for (p, label) in sets {
                     let label = label.as_str();
