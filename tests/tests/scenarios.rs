@@ -93,6 +93,36 @@ fn two_equal_scenarios_place_exactly_as_one() {
     }
 }
 
+/// With candidates beside surfaces, two equal scenarios still place exactly as one (the
+/// polish's pool is their union in one pool's order, as one scenario has it), and every
+/// scenario has an SH for each of them.
+#[test]
+fn surface_candidates_under_scenarios_place_as_under_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let dn = day_night(3);
+    let scene = write(dir.path(), "level.glb", &dn.level.gltf);
+    let same = write_json(
+        dir.path(),
+        "same.json",
+        &json!({"scenarios": [{"name": "a"}, {"name": "b"}]}),
+    );
+    let run = |scenarios: Option<&Path>| {
+        small(&scene, dn.level.sky, scenarios)
+            .surface_candidates(lpnn_core::candidates::SurfaceFaces::All)
+            .method(lpnn())
+            .run()
+            .unwrap()
+    };
+    let (one, two) = (run(None), run(Some(&same)));
+    let (l1, l2) = (&one.output.layout, &two.output.layout);
+    let extra = l1.provenance.surface.unwrap().candidates;
+    assert!(extra > 0);
+    assert_eq!(l2.provenance.surface, l1.provenance.surface);
+    assert_eq!(l1.probes, l2.probes);
+    assert_eq!(l2.scenarios[0].sh, l2.scenarios[1].sh);
+    assert_eq!(l2.scenarios[1].sh.len(), 27 * l2.probes.len());
+}
+
 /// The final bake bakes every scenario again at the same probes: each scenario's SH and report
 /// are the final bake's, and two equal scenarios stay equal.
 #[test]

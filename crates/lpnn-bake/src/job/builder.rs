@@ -111,6 +111,12 @@ impl<'a> Bake<'a> {
         self
     }
 
+    /// Candidates beside `faces` too ([`crate::chain::surface`]).
+    pub fn surface_candidates(mut self, faces: lpnn_core::candidates::SurfaceFaces) -> Self {
+        self.job.chain.surface = Some(faces);
+        self
+    }
+
     /// Directions per candidate (references follow at 4x unless [`Bake::ref_samples`] says).
     pub fn samples(mut self, samples: u32) -> Self {
         self.job.chain.radiance.samples = samples;
