@@ -14,7 +14,7 @@ trap 'rm -rf "$work"' EXIT
 start=$(date +%s)
 # Measured at 2048 EPs with references of 4096 directions (the bake's own are 256 and 1024:
 # at those the atrium's figures moved by 10% from one setting to the next; docs/reach.md).
-target/release/reach_study --write "$work" --floor --equal-candidates --surface --eps 2048 --ref-samples 4096 >"$work/study.tsv"
+target/release/reach_study --write "$work" --floor --equal-candidates --surface floors --eps 2048 --ref-samples 4096 >"$work/study.tsv"
 secs=$(($(date +%s) - start))
 cp "$work"/thin_walls_5m_walkable.png docs/img/reach-thin-walls-walkable.png
 cp "$work"/thin_walls_5m_walkable_side.png docs/img/reach-thin-walls-walkable-side.png

@@ -11,7 +11,7 @@ use lpnn_bake::chain::{ChainError, ChainSettings, bake_candidates};
 use lpnn_bake::job::level::{LevelError, SceneSource};
 use lpnn_bake::job::{BakeJob, JobTarget, bake_layout};
 use lpnn_bake::scene::RegionError;
-use lpnn_core::candidates::{CandidateClass, Density};
+use lpnn_core::candidates::{CandidateClass, Density, SurfaceFaces, SurfaceRecord};
 use lpnn_core::progress::Progress;
 use lpnn_core::reach::{Band, Reach};
 use lpnn_tests::{Gltf, levels, levels::MeshData};
@@ -406,10 +406,11 @@ fn the_polish_pricing_leaks_lowers_the_hidden_weight_through_thin_walls() {
     );
 }
 
-/// The thin-walled rooms baked on the lattice alone and with candidates beside surfaces
-/// (`ChainSettings::surface`), measured at the same EPs.
+/// The thin-walled rooms baked on the lattice alone and with candidates beside `faces`
+/// (`ChainSettings::surface`), and beside floors and ceilings alone, measured at the same EPs.
 fn thin_walls_with_and_without_surface() -> (
     lpnn_bake::job::level::Level,
+    lpnn_bake::job::Prepared<'static>,
     lpnn_bake::job::Prepared<'static>,
     lpnn_bake::job::Prepared<'static>,
 ) {
@@ -424,25 +425,30 @@ fn thin_walls_with_and_without_surface() -> (
         JobTarget::Budget(8),
     );
     let q = Progress::quiet();
-    let (lattice, beside) = {
+    let (lattice, beside, floors) = {
         let tracer = level.tracer();
         let lattice = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &q).unwrap();
-        job.chain.surface = true;
-        let mut beside = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &q).unwrap();
-        beside.eval = lattice.eval.clone();
-        (lattice, beside)
+        let mut with = |faces| {
+            job.chain.surface = Some(faces);
+            let mut p = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &q).unwrap();
+            p.eval = lattice.eval.clone();
+            p
+        };
+        let beside = with(SurfaceFaces::All);
+        let floors = with(SurfaceFaces::Floors);
+        (lattice, beside, floors)
     };
-    (level, lattice, beside)
+    (level, lattice, beside, floors)
 }
 
 /// Candidates beside surfaces stand in free space, an eighth of a spacing in front of a wall,
 /// floor or ceiling along a lattice axis, and keeping every candidate with them reads less
 /// light through the thin walls (0.58x) and errs less (0.91x) than every lattice candidate
-/// alone;
+/// alone; beside floors and ceilings alone they are those of `All` that face ±Y;
 /// uniform is offered the lattice's alone; the layout counts them; a tiled bake refuses them.
 #[test]
 fn surface_candidates_stand_before_walls_and_cut_the_light_read_through_them() {
-    let (level, lattice, beside) = thin_walls_with_and_without_surface();
+    let (level, lattice, beside, floors) = thin_walls_with_and_without_surface();
     let tracer = level.tracer();
     let set = &beside.set;
     let n = lattice.positions.len();
@@ -487,6 +493,12 @@ fn surface_candidates_stand_before_walls_and_cut_the_light_read_through_them() {
         let r = out.report.unwrap();
         (r.layout.display_percent, r.leaks.unwrap().mean_share, out)
     };
+    let vertical: Vec<_> = set.surface.iter().filter(|q| q.dir / 2 == 1).collect();
+    assert!(!vertical.is_empty() && vertical.len() < extra);
+    assert_eq!(
+        floors.set.surface,
+        vertical.into_iter().copied().collect::<Vec<_>>()
+    );
     let (plain_error, plain_hidden, _) = all(&lattice);
     let (error, hidden, out) = all(&beside);
     assert!(
@@ -498,7 +510,11 @@ fn surface_candidates_stand_before_walls_and_cut_the_light_read_through_them() {
         "display error {error}% with surface candidates, {plain_error}% without"
     );
     assert_eq!(out.layout.probes.len(), n + extra);
-    assert_eq!(out.layout.provenance.surface_candidates, Some(extra));
+    let record = SurfaceRecord {
+        faces: SurfaceFaces::All,
+        candidates: extra,
+    };
+    assert_eq!(out.layout.provenance.surface, Some(record));
     let schema: serde_json::Value =
         serde_json::from_str(include_str!("../../docs/layout.schema.json")).unwrap();
     let v: serde_json::Value = serde_json::from_slice(&out.layout.to_json()).unwrap();
@@ -507,8 +523,8 @@ fn surface_candidates_stand_before_walls_and_cut_the_light_read_through_them() {
         lpnn_core::layout::Layout::read(&out.layout.to_json())
             .unwrap()
             .provenance
-            .surface_candidates,
-        Some(extra)
+            .surface,
+        Some(record)
     );
     assert_eq!(lattice_provenance_surface(&lattice, &tracer), None);
     // Uniform works on the lattice's structure: it is offered the lattice's candidates only.
@@ -528,7 +544,7 @@ fn surface_candidates_stand_before_walls_and_cut_the_light_read_through_them() {
     assert!(matches!(tiled.check(), Err(ChainError::SurfaceInTiles)));
     let mut o = lpnn_bake::job::options::BakeOptions::default();
     o.scene.scene = "thin.glb".into();
-    o.lattice.surface_candidates = true;
+    o.lattice.surface_candidates = Some(SurfaceFaces::Floors);
     let request = lpnn_bake::tiles::PlanRequest {
         split: lpnn_bake::tiles::Split::Tiles([2, 1, 1]),
         halo: None,
@@ -552,7 +568,7 @@ fn lattice_provenance_surface(
         0,
     )
     .unwrap();
-    out.layout.provenance.surface_candidates
+    out.layout.provenance.surface.map(|r| r.candidates)
 }
 
 /// Surface candidates bake the same bits on one thread as on two, and a final bake gives
@@ -564,7 +580,7 @@ fn surface_candidates_bake_the_same_bits_on_any_thread_count() {
     let level = load(&path, None).unwrap();
     let tracer = level.tracer();
     let mut cs = chain(Reach::Walkable(Band::default()));
-    cs.surface = true;
+    cs.surface = Some(SurfaceFaces::All);
     let on = |threads: usize| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

@@ -9,7 +9,7 @@
 //!
 //! `reach_study [--quick] [--write DIR] [--leak-weight W] [--only LEVEL] [--floor]
 //! [--ref-samples N] [--eps N] [--samples N] [--final-samples N] [--equal-candidates]
-//! [--surface] [--shares 4,12]`: `--quick`
+//! [--surface floors|all] [--shares 4,12]`: `--quick`
 //! takes small levels (a smoke run), `--write` leaves the generated GLBs and pictures in DIR,
 //! `--leak-weight` prices leaks at W (default 1), `--only` runs the levels whose name starts so,
 //! `--floor` adds per bake a row with every free candidate kept (what keeping them all gives at
@@ -18,8 +18,8 @@
 //! `--eps N` measures at N evaluation points (default 256), `--samples N` bakes the candidates
 //! with N directions (default 256), `--final-samples N` bakes the kept probes again with N
 //! directions, `--equal-candidates` adds the reach on a lattice fine enough for about as many
-//! free candidates as the volume has (measured at the same EPs), `--surface` adds the reach
-//! with candidates beside surfaces (`lpnn_bake::chain::surface`), as it is and pricing
+//! free candidates as the volume has (measured at the same EPs), `--surface FACES` adds the
+//! reach with candidates beside those surfaces (`lpnn_bake::chain::surface`), as it is and pricing
 //! leaks, and on the finer lattice, `--shares` places at these fractions of the reach's free
 //! candidates (1/4 and 1/12 unless told). The methods are driven by the
 //! bake's own training EPs (256, references of 1024 directions) whatever the measuring ones
@@ -155,7 +155,8 @@ fn main() {
     let samples: Option<u32> = parse("--samples", value("--samples"));
     let final_samples: Option<u32> = parse("--final-samples", value("--final-samples"));
     let equal_candidates = args.iter().any(|a| a == "--equal-candidates");
-    let surface = args.iter().any(|a| a == "--surface");
+    let surface: Option<lpnn_core::candidates::SurfaceFaces> =
+        parse("--surface", value("--surface"));
     let shares: Vec<usize> = value("--shares").map_or(vec![4, 12], |v| {
         v.split(',')
             .map(|x| parse("--shares", Some(x)).expect("a share"))
@@ -223,9 +224,9 @@ fn main() {
             });
             // The reach with candidates beside its surfaces (`--surface`), as it is and
             // pricing leaks.
-            let beside = surface.then(|| {
+            let beside = surface.map(|faces| {
                 let mut j = job.clone();
-                j.chain.surface = true;
+                j.chain.surface = Some(faces);
                 let mut plain = prepare(&tracer, &CpuBackend, &j, needs, &progress).unwrap();
                 plain.eval = region.eval.clone();
                 let mut priced = prepare(&tracer, &CpuBackend, &j, needs, &progress).unwrap();
@@ -234,14 +235,17 @@ fn main() {
                 (plain, priced)
             });
             // The finer lattice with candidates beside its surfaces (`--surface`).
-            let fine_beside = fine.as_ref().filter(|_| surface).map(|(_, spacing)| {
-                let mut j = job.clone();
-                j.chain.surface = true;
-                j.chain.density = Density::Spacing(*spacing);
-                let mut p = prepare(&tracer, &CpuBackend, &j, needs, &progress).unwrap();
-                p.eval = region.eval.clone();
-                p
-            });
+            let fine_beside = fine
+                .as_ref()
+                .filter(|_| surface.is_some())
+                .map(|(_, spacing)| {
+                    let mut j = job.clone();
+                    j.chain.surface = surface;
+                    j.chain.density = Density::Spacing(*spacing);
+                    let mut p = prepare(&tracer, &CpuBackend, &j, needs, &progress).unwrap();
+                    p.eval = region.eval.clone();
+                    p
+                });
             // The kept probes baked again, when asked (`--final-samples`).
             let lit = [&tracer];
             let final_bake = |p: &Prepared, out: &mut BakeOutput| {

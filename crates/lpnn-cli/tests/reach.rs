@@ -134,7 +134,8 @@ fn surface_candidates_are_counted_and_refused_by_tiles() {
     );
     assert_ok(&r);
     let v = read_json(&out);
-    let extra = v["provenance"]["surface_candidates"].as_u64().unwrap();
+    assert_eq!(v["provenance"]["surface"]["faces"], "floors", "the default");
+    let extra = v["provenance"]["surface"]["candidates"].as_u64().unwrap();
     assert!(extra > 0, "{v}");
     let probes = v["probes"].as_array().unwrap();
     let free = v["provenance"]["free_candidates"].as_u64().unwrap();

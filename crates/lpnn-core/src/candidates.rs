@@ -351,3 +351,44 @@ mod tests {
         assert_eq!(l.dims, UVec3::new(2, 1, 2));
     }
 }
+
+/// Which surfaces get candidates in front of them (`--surface-candidates`;
+/// `lpnn_bake::chain::surface`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SurfaceFaces {
+    /// Floors and ceilings: the faces met along ±Y (glTF's up).
+    #[default]
+    Floors,
+    /// Walls too: the faces met along any of the six lattice directions.
+    All,
+}
+
+impl std::str::FromStr for SurfaceFaces {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "floors" => Ok(SurfaceFaces::Floors),
+            "all" => Ok(SurfaceFaces::All),
+            _ => Err(format!("{s:?} is not a choice of surfaces: floors or all")),
+        }
+    }
+}
+
+impl std::fmt::Display for SurfaceFaces {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            SurfaceFaces::Floors => "floors",
+            SurfaceFaces::All => "all",
+        })
+    }
+}
+
+/// A layout's record of its candidates beside surfaces: which surfaces, and how many free
+/// candidates stood there (the layout's `candidates` and `free_candidates` count the
+/// lattice's only).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SurfaceRecord {
+    pub faces: SurfaceFaces,
+    pub candidates: usize,
+}

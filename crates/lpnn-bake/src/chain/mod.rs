@@ -57,10 +57,11 @@ pub struct ChainSettings {
     /// is the whole bake's, bit for bit; features read the SH field within the box only.
     /// `None`: the whole lattice.
     pub window: Option<CellBox>,
-    /// Add candidates beside the surfaces the free lattice candidates face ([`surface`]),
-    /// baked and given features as the lattice's are ([`CandidateSet::surface`]). Not with a
-    /// window (a tiled bake).
-    pub surface: bool,
+    /// Add candidates beside these surfaces where the free lattice candidates face them
+    /// ([`surface`]), baked and given features as the lattice's are
+    /// ([`CandidateSet::surface`]); `None`: the lattice alone. Not with a window (a tiled
+    /// bake).
+    pub surface: Option<lpnn_core::candidates::SurfaceFaces>,
 }
 
 impl Default for ChainSettings {
@@ -76,7 +77,7 @@ impl Default for ChainSettings {
             allow_unlit: false,
             reach: lpnn_core::reach::Reach::Volume,
             window: None,
-            surface: false,
+            surface: None,
         }
     }
 }
@@ -111,7 +112,7 @@ impl ChainSettings {
         if !(c.is_finite() && c >= 0.0) {
             return Err(ChainError::LightClearance(c));
         }
-        if self.surface && self.window.is_some() {
+        if self.surface.is_some() && self.window.is_some() {
             return Err(ChainError::SurfaceInTiles);
         }
         check_samples(self.radiance.samples, "probe")?;
@@ -647,20 +648,29 @@ pub fn bake_scenarios(
     drop(bar);
     // Candidates beside surfaces, baked from their own streams under every lighting.
     let surface = match settings.surface {
-        true => surface_candidates(tracer, &region, &lights, &points, &free, &lattice, &cs),
-        false => Vec::new(),
+        Some(faces) => surface_candidates(
+            tracer, &region, &lights, &points, &free, &lattice, &cs, faces,
+        ),
+        None => Vec::new(),
     };
     let surface_at: Vec<Vec3> = surface.iter().map(|q| q.position).collect();
     let surface_ids: Vec<u64> = surface
         .iter()
         .map(|q| q.stream(whole_index(q.parent as usize)))
         .collect();
-    let bar = progress.start(
-        "surface radiance",
-        Some((surface.len() * tracers.len()) as u64),
-    );
     let mut surface_sh = Vec::with_capacity(tracers.len());
+    // No stage shown where there are none.
+    let bar = (!surface.is_empty()).then(|| {
+        progress.start(
+            "surface radiance",
+            Some((surface.len() * tracers.len()) as u64),
+        )
+    });
     for tr in tracers {
+        let Some(bar) = &bar else {
+            surface_sh.push(Vec::new());
+            continue;
+        };
         let sh = bake_batched(
             backend,
             tr,
@@ -668,7 +678,7 @@ pub fn bake_scenarios(
             &surface_ids,
             &settings.radiance,
             progress,
-            &bar,
+            bar,
         )?;
         if let Some(j) = sh
             .iter()
@@ -772,9 +782,10 @@ pub fn bake_scenarios(
     })
 }
 
-/// The surface candidates ([`surface`]) of the free lattice candidates `free` (indices into
-/// `points`, the lattice's local positions): those in the region, and none closer to a point
-/// or spot light than the lattice's own clearance (`cs`).
+/// The surface candidates ([`surface`]) before `faces` of the free lattice candidates `free`
+/// (indices into `points`, the lattice's local positions): those in the region, and none
+/// closer to a point or spot light than the lattice's own clearance (`cs`).
+#[allow(clippy::too_many_arguments)]
 fn surface_candidates(
     tracer: &Tracer,
     region: &reach::Region,
@@ -783,9 +794,10 @@ fn surface_candidates(
     free: &[usize],
     lattice: &Lattice,
     cs: &ClassifySettings,
+    faces: lpnn_core::candidates::SurfaceFaces,
 ) -> Vec<surface::SurfacePoint> {
     let at: Vec<Vec3> = free.iter().map(|i| points[*i]).collect();
-    let mut found = surface::surface_points(tracer.bvh, &at, free, lattice.spacing);
+    let mut found = surface::surface_points(tracer.bvh, &at, free, lattice.spacing, faces);
     let positions: Vec<Vec3> = found.iter().map(|q| q.position).collect();
     let inside = region.candidates(&positions, lattice.spacing);
     let radius = cs.light_clearance * lattice.spacing;

@@ -12,14 +12,21 @@
 //! keeping every lattice candidate still left 1.7% of the weight read through walls. A
 //! candidate just in front of each surface closes the gap on the surface's own side.
 //!
-//! For each free lattice candidate `p` and each of the six lattice directions `d`, one ray
-//! from `p` along `d`, as long as one spacing: where it first meets a front face at `t`, the
-//! candidate `p + (t - spacing / 8) d`, unless that is within a quarter spacing of `p` (the
-//! lattice candidate already stands close to the surface). Positions are the scene's local
-//! frame (metres, glTF's +Y up), like the lattice's.
+//! For each free lattice candidate `p` and each lattice direction `d` (±Y for floors and
+//! ceilings, [`SurfaceFaces::Floors`], the default; all six with walls, [`SurfaceFaces::All`]),
+//! one ray from `p` along `d`, as long as one spacing: where it first meets a front face at
+//! `t`, the candidate `p + (t - spacing / 8) d`, unless that is within a quarter spacing of `p`
+//! (the lattice candidate already stands close to the surface). Positions are the scene's
+//! local frame (metres, glTF's +Y up), like the lattice's.
+//!
+//! Why floors by default: at a quarter or a twelfth of the candidates kept, candidates before
+//! walls made the thin-walled rooms' layouts leak more (a probe kept before one side of a wall
+//! without its twin on the other is the nearest probe of the points beyond the wall), while
+//! floors alone gave the storeys the same gain at fewer candidates (docs/reach.md).
 
 use crate::bvh::SceneBvh;
 use glam::Vec3;
+pub use lpnn_core::candidates::SurfaceFaces;
 use lpnn_core::ray::{Ray, RayQuery};
 
 /// Where a surface candidate stands in front of its surface, in spacings.
@@ -63,21 +70,26 @@ impl SurfacePoint {
 /// stream).
 pub const SURFACE_STREAMS: u64 = 4 << 40;
 
-/// The surface candidates of the free lattice candidates at `points` (local frame, a lattice
-/// of `spacing`), indexed by `ids` (their indices in the set), in order of candidate then
-/// direction.
+/// The surface candidates before `faces` of the free lattice candidates at `points` (local
+/// frame, a lattice of `spacing`), indexed by `ids` (their indices in the set), in order of
+/// candidate then direction.
 pub fn surface_points(
     bvh: &SceneBvh,
     points: &[Vec3],
     ids: &[usize],
     spacing: f32,
+    faces: SurfaceFaces,
 ) -> Vec<SurfacePoint> {
+    let dirs: &[u8] = match faces {
+        SurfaceFaces::Floors => &[2, 3],
+        SurfaceFaces::All => &[0, 1, 2, 3, 4, 5],
+    };
     let rays: Vec<Ray> = points
         .iter()
         .flat_map(|p| {
-            DIRECTIONS.iter().map(move |d| Ray {
+            dirs.iter().map(move |d| Ray {
                 origin: *p,
-                dir: *d,
+                dir: DIRECTIONS[*d as usize],
                 t_max: spacing,
             })
         })
@@ -96,8 +108,8 @@ pub fn surface_points(
         }
         out.push(SurfacePoint {
             position: ray.origin + step * ray.dir,
-            parent: ids[k / 6] as u32,
-            dir: (k % 6) as u8,
+            parent: ids[k / dirs.len()] as u32,
+            dir: dirs[k % dirs.len()],
         });
     }
     out
@@ -144,7 +156,11 @@ mod tests {
             Vec3::new(0.0, 0.6, 0.0),
             Vec3::new(0.0, 2.5, 0.0),
         ];
-        let found = surface_points(&bvh, &points, &[7, 8, 9], 2.0);
+        let found = surface_points(&bvh, &points, &[7, 8, 9], 2.0, SurfaceFaces::Floors);
+        assert_eq!(
+            found,
+            surface_points(&bvh, &points, &[7, 8, 9], 2.0, SurfaceFaces::All)
+        );
         assert_eq!(found.len(), 1, "{found:?}");
         let q = found[0];
         assert_eq!((q.parent, q.dir), (7, 3), "below the first candidate");
@@ -152,9 +168,31 @@ mod tests {
             (q.position - Vec3::new(1.0, 0.25, 2.0)).length() < 1e-5,
             "{q:?}"
         );
-        assert!(
-            surface_points(&SceneBvh::build(&floor(false)), &points, &[7, 8, 9], 2.0).is_empty()
+        let down = SceneBvh::build(&floor(false));
+        for faces in [SurfaceFaces::Floors, SurfaceFaces::All] {
+            assert!(surface_points(&down, &points, &[7, 8, 9], 2.0, faces).is_empty());
+        }
+    }
+
+    /// A wall (the plane x = 0, facing +x) gets a candidate before it with walls asked for
+    /// (`All`), none with floors alone.
+    #[test]
+    fn walls_get_candidates_only_when_asked_for() {
+        let (a, b, c, d) = (
+            Vec3::new(0.0, -5.0, -5.0),
+            Vec3::new(0.0, 5.0, -5.0),
+            Vec3::new(0.0, 5.0, 5.0),
+            Vec3::new(0.0, -5.0, 5.0),
         );
+        let mut scene = floor(true);
+        scene.positions = vec![[a, b, c], [a, c, d]];
+        let bvh = SceneBvh::build(&scene);
+        let points = [Vec3::new(1.4, 1.0, 0.0)];
+        assert!(surface_points(&bvh, &points, &[4], 2.0, SurfaceFaces::Floors).is_empty());
+        let found = surface_points(&bvh, &points, &[4], 2.0, SurfaceFaces::All);
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert_eq!((found[0].parent, found[0].dir), (4, 1));
+        assert!((found[0].position - Vec3::new(0.25, 1.0, 0.0)).length() < 1e-5);
     }
 
     /// Streams of surface candidates are their own: apart from the lattice's, the EPs' and

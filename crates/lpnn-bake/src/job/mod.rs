@@ -760,7 +760,13 @@ pub fn place_ranked(
         seed,
         candidates: set.counts.total,
         free_candidates: set.counts.free,
-        surface_candidates: p.chain.surface.then_some(set.surface.len()),
+        surface: p
+            .chain
+            .surface
+            .map(|faces| lpnn_core::candidates::SurfaceRecord {
+                faces,
+                candidates: set.surface.len(),
+            }),
         reach: (!p.chain.reach.is_volume()).then(|| lpnn_core::reach::ReachRecord {
             reach: p.chain.reach,
             node: tracer.scene.region.as_ref().map(|r| r.name.clone()),

@@ -173,13 +173,17 @@ pub struct LatticeOptions {
     /// Directions per candidate (1 to 1048576).
     #[cfg_attr(feature = "clap", arg(long, default_value_t = 256, value_parser = clap::value_parser!(u32).range(1..=MAX_SAMPLES)))]
     pub samples: u32,
-    /// Add candidates an eighth of a spacing in front of the walls, floors and ceilings that
-    /// the lattice's candidates face (within one spacing), so that probes can stand on each
-    /// side of a thin wall or floor. More candidates to bake (about half as many again in
-    /// rooms); not with tiles.
-    #[cfg_attr(feature = "clap", arg(long))]
-    #[serde(default, skip_serializing_if = "is_default")]
-    pub surface_candidates: bool,
+    /// Add candidates an eighth of a spacing in front of the floors and ceilings (`floors`,
+    /// the default) or of every surface, walls too (`all`), that the lattice's candidates face
+    /// within one spacing, so that probes can stand just above a floor or on each side of a
+    /// slab. More candidates to bake (a fifth more in rooms with floors, about half with
+    /// walls); not with tiles.
+    #[cfg_attr(
+        feature = "clap",
+        arg(long, num_args = 0..=1, default_missing_value = "floors", value_name = "floors|all")
+    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface_candidates: Option<lpnn_core::candidates::SurfaceFaces>,
 }
 
 impl Default for LatticeOptions {
@@ -189,7 +193,7 @@ impl Default for LatticeOptions {
             resolution: None,
             bounds: None,
             samples: 256,
-            surface_candidates: false,
+            surface_candidates: None,
         }
     }
 }
@@ -199,8 +203,8 @@ impl LatticeOptions {
     /// candidates only.
     pub fn lattice_only(&self, what: &'static str) -> Result<(), OptionError> {
         match self.surface_candidates {
-            true => Err(OptionError::SurfaceUnsupported(what)),
-            false => Ok(()),
+            Some(_) => Err(OptionError::SurfaceUnsupported(what)),
+            None => Ok(()),
         }
     }
 

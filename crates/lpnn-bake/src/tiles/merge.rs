@@ -233,7 +233,7 @@ fn provenance(
         seed: o.scene.seed,
         candidates: plan.lattice.len(),
         free_candidates: counts.free,
-        surface_candidates: None,
+        surface: None,
         reach: (!reach.reach.is_volume()).then(|| lpnn_core::reach::ReachRecord {
             reach: reach.reach,
             node: reach.node.clone(),

@@ -133,7 +133,7 @@ pub fn plan(
     if let Some(b) = options.target.budget {
         return Err(TileError::Budget(b));
     }
-    if options.lattice.surface_candidates {
+    if options.lattice.surface_candidates.is_some() {
         return Err(TileError::SurfaceCandidates);
     }
     let mut bake = options.clone();

@@ -120,10 +120,11 @@ pub struct Provenance {
     pub seed: u64,
     pub candidates: usize,
     pub free_candidates: usize,
-    /// Free candidates beside surfaces (`--surface-candidates`), when asked for: baked besides
-    /// the lattice's (`candidates` and `free_candidates` count the lattice's only).
+    /// Candidates beside surfaces (`--surface-candidates`), when asked for: which surfaces,
+    /// and the free candidates baked there besides the lattice's (`candidates` and
+    /// `free_candidates` count the lattice's only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub surface_candidates: Option<usize>,
+    pub surface: Option<crate::candidates::SurfaceRecord>,
     /// Where the player goes, when not the whole volume: the region and the free candidates
     /// it left out (`free_candidates` counts those inside only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
