@@ -93,11 +93,11 @@ fn two_equal_scenarios_place_exactly_as_one() {
     }
 }
 
-/// With candidates beside surfaces, two equal scenarios still place exactly as one (the
-/// polish's pool is their union in one pool's order, as one scenario has it), and every
-/// scenario has an SH for each of them.
+/// Candidates beside surfaces are refused under lighting scenarios, before any bake: the
+/// polish's choice among them depends on the order of its pool where costs tie, and two
+/// equal scenarios (whose pool is the union of two) then placed differently from one.
 #[test]
-fn surface_candidates_under_scenarios_place_as_under_one() {
+fn surface_candidates_are_refused_under_scenarios() {
     let dir = tempfile::tempdir().unwrap();
     let dn = day_night(3);
     let scene = write(dir.path(), "level.glb", &dn.level.gltf);
@@ -106,21 +106,29 @@ fn surface_candidates_under_scenarios_place_as_under_one() {
         "same.json",
         &json!({"scenarios": [{"name": "a"}, {"name": "b"}]}),
     );
-    let run = |scenarios: Option<&Path>| {
-        small(&scene, dn.level.sky, scenarios)
-            .surface_candidates(lpnn_core::candidates::SurfaceFaces::All)
-            .method(lpnn())
-            .run()
-            .unwrap()
-    };
-    let (one, two) = (run(None), run(Some(&same)));
-    let (l1, l2) = (&one.output.layout, &two.output.layout);
-    let extra = l1.provenance.surface.unwrap().candidates;
-    assert!(extra > 0);
-    assert_eq!(l2.provenance.surface, l1.provenance.surface);
-    assert_eq!(l1.probes, l2.probes);
-    assert_eq!(l2.scenarios[0].sh, l2.scenarios[1].sh);
-    assert_eq!(l2.scenarios[1].sh.len(), 27 * l2.probes.len());
+    let e = small(&scene, dn.level.sky, Some(&same))
+        .surface_candidates(lpnn_core::candidates::SurfaceFaces::Floors)
+        .method(lpnn())
+        .run()
+        .err()
+        .expect("refused");
+    let mut chain = e.to_string();
+    let mut source = std::error::Error::source(&e);
+    while let Some(s) = source {
+        chain += &format!(": {s}");
+        source = s.source();
+    }
+    assert!(
+        chain.contains("not placed under lighting scenarios"),
+        "{chain}"
+    );
+    // Without scenarios the same bake runs.
+    let one = small(&scene, dn.level.sky, None)
+        .surface_candidates(lpnn_core::candidates::SurfaceFaces::Floors)
+        .method(lpnn())
+        .run()
+        .unwrap();
+    assert!(one.output.layout.provenance.surface.unwrap().candidates > 0);
 }
 
 /// The final bake bakes every scenario again at the same probes: each scenario's SH and report

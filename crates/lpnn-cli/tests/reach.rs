@@ -119,7 +119,8 @@ fn reach_is_recorded_and_bad_regions_are_refused_keeping_the_old_output() {
 }
 
 /// `--surface-candidates` through the binary: the layout counts them, some of its probes
-/// stand off the lattice, and `tiles plan` and `features` refuse it before any work.
+/// stand off the lattice, and `tiles plan`, `features` and a bake under scenarios refuse it
+/// before any work.
 #[test]
 fn surface_candidates_are_counted_and_refused_by_tiles() {
     let dir = tempfile::tempdir().unwrap();
@@ -162,6 +163,29 @@ fn surface_candidates_are_counted_and_refused_by_tiles() {
         "{err}"
     );
     assert!(!plan.exists());
+    let scenarios = dir.path().join("scenarios.json");
+    std::fs::write(
+        &scenarios,
+        r#"{"scenarios": [{"name": "a"}, {"name": "b"}]}"#,
+    )
+    .unwrap();
+    let kept = std::fs::read(&out).unwrap();
+    let r = bake_with(
+        &scene,
+        &out,
+        "random",
+        &[
+            "--surface-candidates",
+            "--scenarios",
+            scenarios.to_str().unwrap(),
+        ],
+    );
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        !r.status.success() && err.contains("--surface-candidates"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), kept, "the old layout is kept");
     let features = dir.path().join("features.json");
     let r = lpnn()
         .args([

@@ -122,24 +122,13 @@ impl Lpnn {
             let pool = match self.scenario_scores == ScenarioScores::Pools && per_scenario.len() > 1
             {
                 true => {
-                    // The union in the order one scenario's pool has (the polish's choice
-                    // depends on it where costs tie): by each candidate's best rank in any
-                    // scenario's pool, then by index. Equal scenarios give the one pool they
-                    // share, and the scenarios' order does not matter.
-                    let mut best = std::collections::HashMap::new();
-                    for s in per_scenario {
-                        for (rank, i) in select(self.rule, s, input.positions, size)
-                            .into_iter()
-                            .enumerate()
-                        {
-                            let r = best.entry(i).or_insert(rank);
-                            *r = (*r).min(rank);
-                        }
-                    }
-                    let mut pool: Vec<(usize, u32)> =
-                        best.into_iter().map(|(i, r)| (r, i)).collect();
+                    let mut pool: Vec<u32> = per_scenario
+                        .iter()
+                        .flat_map(|s| select(self.rule, s, input.positions, size))
+                        .collect();
                     pool.sort_unstable();
-                    pool.into_iter().map(|(_, i)| i).collect()
+                    pool.dedup();
+                    pool
                 }
                 false => select(self.rule, scores, input.positions, size),
             };

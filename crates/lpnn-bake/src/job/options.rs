@@ -30,7 +30,7 @@ pub enum OptionError {
     )]
     ScenariosUnsupported(&'static str),
     #[error(
-        "--surface-candidates: {0} writes the lattice's candidates only; candidates beside surfaces are for bake and compare"
+        "--surface-candidates: {0} takes the lattice's candidates only; candidates beside surfaces are for bake and compare of one lighting"
     )]
     SurfaceUnsupported(&'static str),
     #[error(
@@ -199,8 +199,8 @@ impl Default for LatticeOptions {
 }
 
 impl LatticeOptions {
-    /// Refuses `--surface-candidates` for a command (`what`) whose output holds the lattice's
-    /// candidates only.
+    /// Refuses `--surface-candidates` for a command (`what`) that takes the lattice's
+    /// candidates only (`features`, and a bake under lighting scenarios).
     pub fn lattice_only(&self, what: &'static str) -> Result<(), OptionError> {
         match self.surface_candidates {
             Some(_) => Err(OptionError::SurfaceUnsupported(what)),
@@ -368,6 +368,9 @@ impl BakeOptions {
     /// cost, the seed and the leak weight. Its target is [`BakeJob::default`]'s: the caller's
     /// is [`TargetOptions::target`], else [`crate::job::default_target`] of its method.
     pub fn job(&self) -> Result<BakeJob, OptionError> {
+        if self.scene.scenarios.is_some() {
+            self.lattice.lattice_only("a bake under --scenarios")?;
+        }
         let chain = self.lattice.chain(&self.scene)?;
         crate::job::final_bake::check_final_samples(self.final_samples)?;
         Ok(BakeJob {
