@@ -375,15 +375,6 @@ impl std::str::FromStr for SurfaceFaces {
     }
 }
 
-impl std::fmt::Display for SurfaceFaces {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            SurfaceFaces::Floors => "floors",
-            SurfaceFaces::All => "all",
-        })
-    }
-}
-
 /// A layout's record of its candidates beside surfaces: which surfaces, and how many free
 /// candidates stood there (the layout's `candidates` and `free_candidates` count the
 /// lattice's only).

@@ -589,10 +589,7 @@ pub fn bake_scenarios(
         for (i, s) in baked_ids.iter().zip(baked) {
             sh[*i] = s;
         }
-        if let Some(&index) = baked_ids
-            .iter()
-            .find(|i| sh[**i].coeffs.iter().flatten().any(|c| !c.is_finite()))
-        {
+        if let Some(&index) = baked_ids.iter().find(|i| !sh[**i].is_finite()) {
             return Err(ChainError::NotFinite {
                 index: whole_index(index),
                 position: scene.to_world(points[index]),
@@ -665,40 +662,30 @@ pub fn bake_scenarios(
         .iter()
         .map(|q| q.stream(whole_index(q.parent as usize)))
         .collect();
-    let mut surface_sh = Vec::with_capacity(tracers.len());
+    let mut surface_sh = vec![Vec::new(); tracers.len()];
     // No stage shown where there are none.
-    let bar = (!surface.is_empty()).then(|| {
-        progress.start(
-            "surface radiance",
-            Some((surface.len() * tracers.len()) as u64),
-        )
-    });
-    for tr in tracers {
-        let Some(bar) = &bar else {
-            surface_sh.push(Vec::new());
-            continue;
-        };
-        let sh = bake_batched(
-            backend,
-            tr,
-            &surface_at,
-            &surface_ids,
-            &settings.radiance,
-            progress,
-            bar,
-        )?;
-        if let Some(j) = sh
-            .iter()
-            .position(|s| s.coeffs.iter().flatten().any(|c| !c.is_finite()))
-        {
-            return Err(ChainError::NotFinite {
-                index: whole_index(surface[j].parent as usize),
-                position: scene.to_world(surface_at[j]),
-            });
+    if !surface.is_empty() {
+        let n = (surface.len() * tracers.len()) as u64;
+        let bar = progress.start("surface radiance", Some(n));
+        for (tr, out) in tracers.iter().zip(&mut surface_sh) {
+            let sh = bake_batched(
+                backend,
+                tr,
+                &surface_at,
+                &surface_ids,
+                &settings.radiance,
+                progress,
+                &bar,
+            )?;
+            if let Some(j) = sh.iter().position(|s| !s.is_finite()) {
+                return Err(ChainError::NotFinite {
+                    index: whole_index(surface[j].parent as usize),
+                    position: scene.to_world(surface_at[j]),
+                });
+            }
+            *out = sh;
         }
-        surface_sh.push(sh);
     }
-    drop(bar);
     let radiance_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
@@ -750,9 +737,9 @@ pub fn bake_scenarios(
         .into_iter()
         .zip(surface_feats)
         .map(|(sh, f)| Relit {
-            features: match f.len() == sh.len() {
-                true => f.into_iter().map(Some).collect(),
-                false => vec![None; sh.len()],
+            features: match settings.skip_features {
+                true => vec![None; sh.len()],
+                false => f.into_iter().map(Some).collect(),
             },
             sh,
         })
@@ -804,19 +791,22 @@ fn surface_candidates(
     faces: lpnn_core::candidates::SurfaceFaces,
 ) -> Vec<surface::SurfacePoint> {
     let at: Vec<Vec3> = free.iter().map(|i| points[*i]).collect();
-    let mut found = surface::surface_points(tracer.bvh, &at, free, lattice.spacing, faces);
+    let found = surface::surface_points(tracer.bvh, &at, free, lattice.spacing, faces);
     let positions: Vec<Vec3> = found.iter().map(|q| q.position).collect();
     let inside = region.candidates(&positions, lattice.spacing);
     let radius = cs.light_clearance * lattice.spacing;
-    let mut k = 0;
-    found.retain(|q| {
-        let keep = inside[k]
-            && !lights.iter().any(|l| {
-                !matches!(l.kind, crate::scene::LightKind::Directional)
-                    && l.position.distance(q.position) < radius
-            });
-        k += 1;
-        keep
-    });
+    let placed: Vec<Vec3> = lights
+        .iter()
+        .filter(|l| !matches!(l.kind, crate::scene::LightKind::Directional))
+        .map(|l| l.position)
+        .collect();
+    let clear: Vec<bool> = positions
+        .par_iter()
+        .map(|q| placed.iter().all(|l| l.distance(*q) >= radius))
+        .collect();
     found
+        .into_iter()
+        .zip(inside.into_iter().zip(clear))
+        .filter_map(|(q, (inside, clear))| (inside && clear).then_some(q))
+        .collect()
 }

@@ -124,15 +124,10 @@ impl<'a> Region<'a> {
             return vec![true; points.len()];
         }
         let step = 0.5 * step;
-        let offsets = [
-            Vec3::ZERO,
-            Vec3::X,
-            Vec3::NEG_X,
-            Vec3::Y,
-            Vec3::NEG_Y,
-            Vec3::Z,
-            Vec3::NEG_Z,
-        ];
+        // The centre, then the six face centres.
+        let offsets: Vec<Vec3> = std::iter::once(Vec3::ZERO)
+            .chain(super::surface::DIRECTIONS)
+            .collect();
         points
             .par_iter()
             .map(|p| offsets.iter().any(|o| self.contains(*p + *o * step)))
