@@ -229,9 +229,10 @@ fn main() {
                 j.chain.surface = Some(faces);
                 let mut plain = prepare(&tracer, &CpuBackend, &j, needs, &progress).unwrap();
                 plain.eval = region.eval.clone();
-                let mut priced = prepare(&tracer, &CpuBackend, &j, needs, &progress).unwrap();
-                priced.eval = region.eval.clone();
-                priced.leak_weight = leak_weight;
+                let priced = Prepared {
+                    leak_weight,
+                    ..plain.clone()
+                };
                 (plain, priced)
             });
             // The finer lattice with candidates beside its surfaces (`--surface`).
@@ -325,9 +326,10 @@ fn main() {
             for share in shares.iter().copied() {
                 let budget = (region.positions.len() / share).max(8);
                 // The region again, greedy and the polish pricing leaks ([`Leak`], weight 1).
-                let mut priced = prepare(&tracer, &CpuBackend, &job, needs, &progress).unwrap();
-                priced.leak_weight = leak_weight;
-                priced.eval = region.eval.clone();
+                let priced = Prepared {
+                    leak_weight,
+                    ..region.clone()
+                };
                 let priced_name = format!("{reach_label}, leak {leak_weight}");
                 let mut sets = vec![
                     (&volume, "volume".to_string()),

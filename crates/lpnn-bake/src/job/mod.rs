@@ -255,6 +255,7 @@ pub fn is_unlit(e: &(dyn std::error::Error + 'static)) -> bool {
 }
 
 /// Everything methods are placed from: the baked candidates and the EPs, made once.
+#[derive(Clone)]
 pub struct Prepared<'a> {
     pub set: crate::chain::CandidateSet,
     /// The free lattice candidates' indices in `set`, ascending.
@@ -387,6 +388,7 @@ pub fn worst_report(reports: &[Report], cost: CostMode) -> Option<Report> {
 }
 
 /// The free candidates under another lighting scenario.
+#[derive(Clone)]
 pub struct PreparedLighting {
     pub sh: Vec<lpnn_core::sh::Sh9Rgb>,
     pub features: Vec<FeatureVector>,
@@ -472,14 +474,14 @@ pub fn prepare_lit<'a>(
         )
         .collect();
     let sh_of = |sh: &[lpnn_core::sh::Sh9Rgb], k: usize| -> Vec<lpnn_core::sh::Sh9Rgb> {
-        let beside = set.surface_lit.get(k).map_or(&[][..], |l| &l.sh[..]);
+        let beside = &set.surface_lit[k].sh;
         free.iter()
             .map(|i| sh[*i])
             .chain(beside.iter().copied())
             .collect()
     };
     let features_of = |f: &[Option<FeatureVector>], k: usize| -> Vec<FeatureVector> {
-        let beside = set.surface_lit.get(k).map_or(&[][..], |l| &l.features[..]);
+        let beside = &set.surface_lit[k].features;
         match needs.features {
             true => free
                 .iter()
