@@ -339,6 +339,21 @@ fn bad_regions_are_clear_errors_before_any_bake() {
     );
 }
 
+/// The small thin-walled level: two differently lit 3 m rooms, 0.1 m walls.
+fn small_thin_walls() -> lpnn_bake::job::level::Level {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(dir.path(), "thin.glb", &levels::thin_walls(2, 0.1, 3.0, 2));
+    load(&path, None).unwrap()
+}
+
+/// Its bake: a 0.6 m lattice, 64 directions, `eps` EPs.
+fn thin_walls_job(eps: usize) -> BakeJob {
+    let mut job = BakeJob::default().with_probe_samples(64);
+    job.chain.density = Density::Spacing(0.6);
+    job.eval.eps = eps;
+    job
+}
+
 /// `m`'s layouts of the small thin-walled level (two differently lit rooms) at a twelfth of
 /// its candidates, one per leak weight of `weights`, all from one bake and measured at the same
 /// `eps` EPs: each layout's kept candidates and mean hidden weight.
@@ -347,13 +362,9 @@ fn placed_through_thin_walls(
     eps: usize,
     weights: &[f64],
 ) -> Vec<(Vec<u32>, f64)> {
-    let dir = tempfile::tempdir().unwrap();
-    let path = write(dir.path(), "thin.glb", &levels::thin_walls(2, 0.1, 3.0, 2));
-    let level = load(&path, None).unwrap();
+    let level = small_thin_walls();
     let tracer = level.tracer();
-    let mut job = BakeJob::default().with_probe_samples(64);
-    job.chain.density = Density::Spacing(0.6);
-    job.eval.eps = eps;
+    let job = thin_walls_job(eps);
     let needs = lpnn_bake::job::needs_of(&[m], JobTarget::Budget(8));
     let q = Progress::quiet();
     let mut p = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &q).unwrap();
@@ -406,20 +417,17 @@ fn the_polish_pricing_leaks_lowers_the_hidden_weight_through_thin_walls() {
     );
 }
 
-/// The thin-walled rooms baked on the lattice alone and with candidates beside `faces`
-/// (`ChainSettings::surface`), and beside floors and ceilings alone, measured at the same EPs.
+/// The small thin-walled level baked on the lattice alone, with candidates beside every
+/// surface (`ChainSettings::surface`) and beside floors and ceilings alone, measured at the
+/// same EPs.
 fn thin_walls_with_and_without_surface() -> (
     lpnn_bake::job::level::Level,
     lpnn_bake::job::Prepared<'static>,
     lpnn_bake::job::Prepared<'static>,
     lpnn_bake::job::Prepared<'static>,
 ) {
-    let dir = tempfile::tempdir().unwrap();
-    let path = write(dir.path(), "thin.glb", &levels::thin_walls(2, 0.1, 3.0, 2));
-    let level = load(&path, None).unwrap();
-    let mut job = BakeJob::default().with_probe_samples(64);
-    job.chain.density = Density::Spacing(0.6);
-    job.eval.eps = 256;
+    let level = small_thin_walls();
+    let mut job = thin_walls_job(256);
     let needs = lpnn_bake::job::needs_of(
         &[&lpnn_core::placement::greedy::Greedy],
         JobTarget::Budget(8),
@@ -571,13 +579,11 @@ fn lattice_provenance_surface(
     out.layout.provenance.surface.map(|r| r.candidates)
 }
 
-/// Surface candidates bake the same bits on one thread as on two, and a final bake gives
-/// them streams of their own.
+/// Surface candidates bake the same bits on one thread as on two, lie in the band, and each
+/// has a random stream of its own.
 #[test]
 fn surface_candidates_bake_the_same_bits_on_any_thread_count() {
-    let dir = tempfile::tempdir().unwrap();
-    let path = write(dir.path(), "thin.glb", &levels::thin_walls(2, 0.1, 3.0, 2));
-    let level = load(&path, None).unwrap();
+    let level = small_thin_walls();
     let tracer = level.tracer();
     let mut cs = chain(Reach::Walkable(Band::default()));
     cs.surface = Some(SurfaceFaces::All);

@@ -10,7 +10,7 @@ use lpnn_bake::{Bake, BakeRun};
 use lpnn_core::layout::Layout;
 use lpnn_core::placement::PlacementMethod;
 use lpnn_core::placement::greedy::Greedy;
-use lpnn_tests::scenarios::day_night;
+use lpnn_tests::scenarios::{DayNight, day_night};
 use serde_json::json;
 use std::path::Path;
 
@@ -60,6 +60,19 @@ fn write_json(dir: &Path, name: &str, v: &serde_json::Value) -> std::path::PathB
     p
 }
 
+/// A day/night level in `dir` and a scenarios file of two scenarios that are the scene as it
+/// is: the level, its scene file and that file.
+fn two_equal_scenarios(dir: &Path) -> (DayNight, std::path::PathBuf, std::path::PathBuf) {
+    let dn = day_night(3);
+    let scene = write(dir, "level.glb", &dn.level.gltf);
+    let same = write_json(
+        dir,
+        "same.json",
+        &json!({"scenarios": [{"name": "a"}, {"name": "b"}]}),
+    );
+    (dn, scene, same)
+}
+
 fn positions(l: &Layout) -> Vec<[f64; 3]> {
     l.probes.iter().map(|p| p.position).collect()
 }
@@ -67,13 +80,7 @@ fn positions(l: &Layout) -> Vec<[f64; 3]> {
 #[test]
 fn two_equal_scenarios_place_exactly_as_one() {
     let dir = tempfile::tempdir().unwrap();
-    let dn = day_night(3);
-    let scene = write(dir.path(), "level.glb", &dn.level.gltf);
-    let same = write_json(
-        dir.path(),
-        "same.json",
-        &json!({"scenarios": [{"name": "a"}, {"name": "b"}]}),
-    );
+    let (dn, scene, same) = two_equal_scenarios(dir.path());
     for (name, method) in methods() {
         let one = bake(&scene, dn.level.sky, None, method()).unwrap();
         let two = bake(&scene, dn.level.sky, Some(&same), method()).unwrap();
@@ -99,13 +106,7 @@ fn two_equal_scenarios_place_exactly_as_one() {
 #[test]
 fn surface_candidates_are_refused_under_scenarios() {
     let dir = tempfile::tempdir().unwrap();
-    let dn = day_night(3);
-    let scene = write(dir.path(), "level.glb", &dn.level.gltf);
-    let same = write_json(
-        dir.path(),
-        "same.json",
-        &json!({"scenarios": [{"name": "a"}, {"name": "b"}]}),
-    );
+    let (dn, scene, same) = two_equal_scenarios(dir.path());
     let e = small(&scene, dn.level.sky, Some(&same))
         .surface_candidates(lpnn_core::candidates::SurfaceFaces::Floors)
         .method(lpnn())
@@ -136,14 +137,8 @@ fn surface_candidates_are_refused_under_scenarios() {
 #[test]
 fn the_final_bake_bakes_every_scenario_again() {
     let dir = tempfile::tempdir().unwrap();
-    let dn = day_night(3);
-    let scene = write(dir.path(), "level.glb", &dn.level.gltf);
+    let (dn, scene, same) = two_equal_scenarios(dir.path());
     let fwd = write_json(dir.path(), "fwd.json", &dn.scenarios);
-    let same = write_json(
-        dir.path(),
-        "same.json",
-        &json!({"scenarios": [{"name": "a"}, {"name": "b"}]}),
-    );
     let run = |file: &Path, fin: Option<u32>| {
         let b = small(&scene, dn.level.sky, Some(file)).method(Box::new(Greedy));
         match fin {

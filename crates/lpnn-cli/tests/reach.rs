@@ -146,22 +146,30 @@ fn surface_candidates_are_counted_and_refused_by_tiles() {
         "{} probes of {free} + {extra}",
         probes.len()
     );
+    // Each refusal names the option and writes nothing.
+    let refused = |r: std::process::Output| {
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(
+            !r.status.success() && err.contains("--surface-candidates"),
+            "{err}"
+        );
+    };
+    let run = |command: &[&str], out: &std::path::Path| {
+        lpnn()
+            .arg("-q")
+            .args(command)
+            .args(["--spacing", "1.0", "--surface-candidates", "--scene"])
+            .arg(&scene)
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
     let plan = dir.path().join("plan.json");
-    let r = lpnn()
-        .args([
-            "-q", "tiles", "plan", "--tiles", "2,1,1", "--method", "random",
-        ])
-        .args(["--spacing", "1.0", "--surface-candidates", "--scene"])
-        .arg(&scene)
-        .arg("--out")
-        .arg(&plan)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert!(
-        !r.status.success() && err.contains("--surface-candidates"),
-        "{err}"
-    );
+    refused(run(
+        &["tiles", "plan", "--tiles", "2,1,1", "--method", "random"],
+        &plan,
+    ));
     assert!(!plan.exists());
     let scenarios = dir.path().join("scenarios.json");
     std::fs::write(
@@ -170,7 +178,7 @@ fn surface_candidates_are_counted_and_refused_by_tiles() {
     )
     .unwrap();
     let kept = std::fs::read(&out).unwrap();
-    let r = bake_with(
+    refused(bake_with(
         &scene,
         &out,
         "random",
@@ -179,32 +187,9 @@ fn surface_candidates_are_counted_and_refused_by_tiles() {
             "--scenarios",
             scenarios.to_str().unwrap(),
         ],
-    );
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert!(
-        !r.status.success() && err.contains("--surface-candidates"),
-        "{err}"
-    );
+    ));
     assert_eq!(std::fs::read(&out).unwrap(), kept, "the old layout is kept");
     let features = dir.path().join("features.json");
-    let r = lpnn()
-        .args([
-            "-q",
-            "features",
-            "--spacing",
-            "1.0",
-            "--surface-candidates",
-            "--scene",
-        ])
-        .arg(&scene)
-        .arg("--out")
-        .arg(&features)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert!(
-        !r.status.success() && err.contains("--surface-candidates"),
-        "{err}"
-    );
+    refused(run(&["features"], &features));
     assert!(!features.exists());
 }
