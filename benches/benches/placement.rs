@@ -107,6 +107,7 @@ fn greedy(c: &mut Criterion) {
             scenario_cost: lpnn_core::placement::ScenarioCost::Mean,
             scenario_weights: &[],
             ranked: 0,
+            twins: &[],
         };
         let label = format!("{}_to_{keep}", s.positions.len());
         g.bench_function(BenchmarkId::new("greedy", &label), |b| {

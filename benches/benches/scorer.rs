@@ -82,6 +82,7 @@ fn input<'a>(p: &'a Prepared, cost: &'a EpCost) -> PlacementInput<'a> {
         scenario_cost: lpnn_core::placement::ScenarioCost::Mean,
         scenario_weights: &[],
         ranked: 0,
+        twins: &[],
     }
 }
 

@@ -119,6 +119,7 @@ impl Lattice {
             scenario_cost: lpnn_core::placement::ScenarioCost::Mean,
             scenario_weights: &[],
             ranked: 0,
+            twins: &[],
         }
     }
 }

@@ -428,10 +428,14 @@ fn thin_walls_with_and_without_surface() -> (
 ) {
     let level = small_thin_walls();
     let mut job = thin_walls_job(256);
-    let needs = lpnn_bake::job::needs_of(
-        &[&lpnn_core::placement::greedy::Greedy],
-        JobTarget::Budget(8),
-    );
+    // Greedy's needs, and lpnn's features.
+    let needs = lpnn_core::placement::Needs {
+        features: true,
+        ..lpnn_bake::job::needs_of(
+            &[&lpnn_core::placement::greedy::Greedy],
+            JobTarget::Budget(8),
+        )
+    };
     let q = Progress::quiet();
     let (lattice, beside, floors) = {
         let tracer = level.tracer();
@@ -447,6 +451,60 @@ fn thin_walls_with_and_without_surface() -> (
         (lattice, beside, floors)
     };
     (level, lattice, beside, floors)
+}
+
+/// Candidates beside walls that face each other across one are twins
+/// (`CandidateSet::surface_twin`), and greedy and the polish keep or drop them together (a
+/// pair may split at the count's last removal); without that (`Prepared::twins` off) both
+/// split many pairs, and greedy reads more light through the walls.
+#[test]
+fn twins_across_thin_walls_are_kept_or_dropped_together() {
+    let (level, _, beside, _) = thin_walls_with_and_without_surface();
+    let tracer = level.tracer();
+    let set = &beside.set;
+    let pairs = set.surface_twin.iter().filter(|t| t.is_some()).count() / 2;
+    assert!(pairs > 20, "{pairs} pairs of {}", set.surface.len());
+    let twins = beside.twin_indices(beside.positions.len());
+    let split = |kept: &[u32]| {
+        let on: std::collections::HashSet<u32> = kept.iter().copied().collect();
+        (0..twins.len())
+            .filter(|i| twins[*i] != lpnn_core::placement::NO_TWIN && *i < twins[*i] as usize)
+            .filter(|i| on.contains(&(*i as u32)) != on.contains(&twins[*i]))
+            .count()
+    };
+    let unpaired = lpnn_bake::job::Prepared {
+        twins: false,
+        ..beside.clone()
+    };
+    assert!(unpaired.twin_indices(unpaired.positions.len()).is_empty());
+    let greedy = lpnn_core::placement::greedy::Greedy;
+    let lpnn = lpnn_score::Lpnn::builtin(lpnn_core::select::SelectRule::Spread, 2).unwrap();
+    let target = JobTarget::Budget(beside.positions.len() / 12);
+    let mut hidden = Vec::new();
+    for m in [&greedy as &dyn lpnn_core::placement::PlacementMethod, &lpnn] {
+        let place =
+            |p| lpnn_bake::job::place(&tracer, p, m, target, Default::default(), 0).unwrap();
+        let (together, apart) = (place(&beside), place(&unpaired));
+        assert!(split(&together.placement.kept) <= 1, "{}", m.name());
+        let leaks =
+            |o: &lpnn_bake::job::BakeOutput| o.report.as_ref().unwrap().leaks.unwrap().mean_share;
+        hidden.push((
+            leaks(&together),
+            leaks(&apart),
+            split(&apart.placement.kept),
+        ));
+    }
+    // The polish's EPs are the candidates themselves, and a wall candidate whose twin is gone
+    // reads the far side at its own point: here it splits none on its own.
+    let (together, apart, split_apart) = hidden[0];
+    assert!(
+        split_apart > 3,
+        "greedy split {split_apart} pairs on its own"
+    );
+    assert!(
+        together < 0.9 * apart,
+        "greedy: hidden weight {together} with twins, {apart} without"
+    );
 }
 
 /// Candidates beside surfaces stand in free space, an eighth of a spacing in front of a wall,

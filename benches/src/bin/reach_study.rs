@@ -9,7 +9,7 @@
 //!
 //! `reach_study [--quick] [--write DIR] [--leak-weight W] [--only LEVEL] [--floor]
 //! [--ref-samples N] [--eps N] [--samples N] [--final-samples N] [--equal-candidates]
-//! [--surface floors|all] [--shares 4,12]`: `--quick`
+//! [--surface floors|all] [--shares 4,12] [--no-twins]`: `--quick`
 //! takes small levels (a smoke run), `--write` leaves the generated GLBs and pictures in DIR,
 //! `--leak-weight` prices leaks at W (default 1), `--only` runs the levels whose name starts so,
 //! `--floor` adds per bake a row with every free candidate kept (what keeping them all gives at
@@ -21,7 +21,9 @@
 //! free candidates as the volume has (measured at the same EPs), `--surface FACES` adds the
 //! reach with candidates beside those surfaces (`lpnn_bake::chain::surface`), as it is and pricing
 //! leaks, and on the finer lattice, `--shares` places at these fractions of the reach's free
-//! candidates (1/4 and 1/12 unless told). The methods are driven by the
+//! candidates (1/4 and 1/12 unless told), `--no-twins` lets greedy and the polish split the
+//! surface candidates that face each other across a wall (`lpnn_bake::job::BakeJob::twins`).
+//! The methods are driven by the
 //! bake's own training EPs (256, references of 1024 directions) whatever the measuring ones
 //! are. The last column is the share of a layout's probes among the reach's candidates.
 
@@ -155,6 +157,7 @@ fn main() {
     let samples: Option<u32> = parse("--samples", value("--samples"));
     let final_samples: Option<u32> = parse("--final-samples", value("--final-samples"));
     let equal_candidates = args.iter().any(|a| a == "--equal-candidates");
+    let no_twins = args.iter().any(|a| a == "--no-twins");
     let surface: Option<lpnn_core::candidates::SurfaceFaces> =
         parse("--surface", value("--surface"));
     let shares: Vec<usize> = value("--shares").map_or(vec![4, 12], |v| {
@@ -191,7 +194,10 @@ fn main() {
                 .load(lpnn_bake::backend::open::Choice::Cpu, &progress)
                 .unwrap_or_else(|e| panic!("{}: {e}", case.name));
             let tracer = level.tracer();
-            let mut job = BakeJob::default();
+            let mut job = BakeJob {
+                twins: !no_twins,
+                ..BakeJob::default()
+            };
             job.chain.density = Density::Spacing(case.spacing);
             if let Some(n) = samples {
                 job.chain.radiance.samples = n;

@@ -106,6 +106,7 @@ impl Baking {
             leak_weight: 0.0,
             scenario_cost: Default::default(),
             final_samples: None,
+            twins: true,
         }
     }
 }

@@ -324,6 +324,9 @@ pub struct CandidateSet {
     /// and features (`None` where features are left out). Empty unless asked for.
     pub surface: Vec<surface::SurfacePoint>,
     pub surface_lit: Vec<Relit>,
+    /// Per surface candidate, the one facing it across a thin wall or slab
+    /// ([`surface::twins`]), or `None`.
+    pub surface_twin: Vec<Option<u32>>,
     pub counts: ClassCounts,
     pub timings: Timings,
 }
@@ -657,6 +660,7 @@ pub fn bake_scenarios(
         ),
         None => Vec::new(),
     };
+    let surface_twin = surface::twins(tracer.bvh, &surface, lattice.spacing);
     let surface_at: Vec<Vec3> = surface.iter().map(|q| q.position).collect();
     let surface_ids: Vec<u64> = surface
         .iter()
@@ -768,6 +772,7 @@ pub fn bake_scenarios(
         more: lit,
         surface,
         surface_lit,
+        surface_twin,
         timings: Timings {
             classify_s,
             radiance_s,

@@ -19,10 +19,14 @@
 //! (the lattice candidate already stands close to the surface). Positions are the scene's
 //! local frame (metres, glTF's +Y up), like the lattice's.
 //!
+//! Candidates that face each other across a thin wall or slab are *twins* ([`twins`]), and
+//! greedy and the polish keep or drop them together: a probe kept before one side of a wall
+//! without its twin on the other is the nearest probe of the points just beyond the wall.
+//!
 //! Why floors by default: at a quarter or a twelfth of the candidates kept, candidates before
-//! walls made the thin-walled rooms' layouts leak more (a probe kept before one side of a wall
-//! without its twin on the other is the nearest probe of the points beyond the wall), while
-//! floors alone gave the storeys the same gain at fewer candidates (docs/reach.md).
+//! walls made the thin-walled rooms' layouts leak more than the lattice alone, with twins
+//! kept together too (less than without: docs/reach.md), while floors alone gave the storeys
+//! the same gain at fewer candidates.
 
 use crate::bvh::SceneBvh;
 use glam::Vec3;
@@ -115,6 +119,69 @@ pub fn surface_points(
     out
 }
 
+/// Surface candidates that face each other across a thin wall or slab, as [`SurfacePoint`]s'
+/// twins: per point of `points`, the index of the one it faces, or `None`.
+///
+/// Two points are twins when they stand on one lattice line (a candidate stands on its
+/// parent's line, so their other two coordinates are equal bit for bit), face opposite ways
+/// towards each other, are next on that line among the points facing along it, no more than
+/// one `spacing` apart, and geometry lies between them. Why: a probe kept before one side of a
+/// thin wall without its twin is the nearest probe of the points just beyond the wall, which
+/// read it through the wall; greedy and the polish keep or drop twins together
+/// ([`lpnn_core::placement::PlacementInput::twins`]).
+pub fn twins(bvh: &SceneBvh, points: &[SurfacePoint], spacing: f32) -> Vec<Option<u32>> {
+    // Per axis, the line's two other coordinates and the coordinate along it.
+    let mut lines: Vec<(usize, [u32; 2], f32, u32)> = points
+        .iter()
+        .enumerate()
+        .map(|(k, q)| {
+            let axis = (q.dir / 2) as usize;
+            let p = q.position.to_array();
+            let other = [p[(axis + 1) % 3].to_bits(), p[(axis + 2) % 3].to_bits()];
+            (axis, other, p[axis], k as u32)
+        })
+        .collect();
+    lines.sort_by(|a, b| {
+        (a.0, a.1)
+            .cmp(&(b.0, b.1))
+            .then(a.2.total_cmp(&b.2))
+            .then(a.3.cmp(&b.3))
+    });
+    let mut pairs = Vec::new();
+    for w in lines.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        let (qa, qb) = (&points[a.3 as usize], &points[b.3 as usize]);
+        // `a` faces up the axis (even directions), `b` down it, and `b` lies ahead of `a`.
+        if a.0 == b.0 && a.1 == b.1 && qa.dir.is_multiple_of(2) && qb.dir == qa.dir + 1 {
+            let gap = b.2 - a.2;
+            if gap > 0.0 && gap <= spacing {
+                pairs.push((a.3, b.3));
+            }
+        }
+    }
+    let rays: Vec<Ray> = pairs
+        .iter()
+        .map(|(a, b)| {
+            let (pa, pb) = (points[*a as usize].position, points[*b as usize].position);
+            Ray {
+                origin: pa,
+                dir: (pb - pa).normalize(),
+                t_max: pa.distance(pb),
+            }
+        })
+        .collect();
+    let mut blocked = vec![false; rays.len()];
+    bvh.occluded_many(&rays, &mut blocked);
+    let mut out = vec![None; points.len()];
+    for ((a, b), blocked) in pairs.into_iter().zip(blocked) {
+        if blocked {
+            out[a as usize] = Some(b);
+            out[b as usize] = Some(a);
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -193,6 +260,69 @@ mod tests {
         assert_eq!(found.len(), 1, "{found:?}");
         assert_eq!((found[0].parent, found[0].dir), (4, 1));
         assert!((found[0].position - Vec3::new(0.25, 1.0, 0.0)).length() < 1e-5);
+    }
+
+    /// A wall 0.2 m thick between x = 0 and x = 0.2 (faces out both ways, no ends).
+    fn thick_wall() -> Scene {
+        let quad = |x: f32, out: bool| {
+            let p = [
+                Vec3::new(x, -5.0, -5.0),
+                Vec3::new(x, 5.0, -5.0),
+                Vec3::new(x, 5.0, 5.0),
+                Vec3::new(x, -5.0, 5.0),
+            ];
+            // [p0, p1, p2] faces +x.
+            match out {
+                true => vec![[p[0], p[1], p[2]], [p[0], p[2], p[3]]],
+                false => vec![[p[0], p[2], p[1]], [p[0], p[3], p[2]]],
+            }
+        };
+        let mut scene = floor(true);
+        scene.positions = [quad(0.0, false), quad(0.2, true)].concat();
+        scene.material = vec![0; 4];
+        scene.uv = vec![Default::default(); 4];
+        scene.triangle_node = vec![0; 4];
+        scene
+    }
+
+    /// The candidates before the two faces of a thin wall, on one lattice line, are twins;
+    /// one with no partner across, two facing each other with no wall between, two on
+    /// different lines and two farther apart than a spacing are not.
+    #[test]
+    fn candidates_facing_each_other_across_a_thin_wall_are_twins() {
+        let bvh = SceneBvh::build(&thick_wall());
+        let points = [
+            Vec3::new(-0.6, 1.0, 0.0),
+            Vec3::new(0.8, 1.0, 0.0),
+            Vec3::new(-0.6, 2.0, 0.0),
+        ];
+        let found = surface_points(&bvh, &points, &[0, 1, 2], 1.0, SurfaceFaces::All);
+        assert_eq!(found.len(), 3, "{found:?}");
+        assert_eq!(twins(&bvh, &found, 1.0), vec![Some(1), Some(0), None]);
+        let at = |x: f32, y: f32, dir: u8| SurfacePoint {
+            position: Vec3::new(x, y, 0.0),
+            parent: 0,
+            dir,
+        };
+        // Facing each other in open space (left of the wall): no wall between.
+        assert_eq!(
+            twins(&bvh, &[at(-0.9, 1.0, 0), at(-0.5, 1.0, 1)], 1.0),
+            vec![None, None]
+        );
+        // Across the wall, but on different lines, or beyond a spacing apart.
+        assert_eq!(
+            twins(&bvh, &[at(-0.1, 1.0, 0), at(0.3, 1.5, 1)], 1.0),
+            vec![None, None]
+        );
+        assert_eq!(
+            twins(&bvh, &[at(-0.5, 1.0, 0), at(0.7, 1.0, 1)], 1.0),
+            vec![None, None]
+        );
+        // Back to back (each facing away from the other) are not twins either.
+        assert_eq!(
+            twins(&bvh, &[at(-0.1, 1.0, 1), at(0.3, 1.0, 0)], 1.0),
+            vec![None, None]
+        );
     }
 
     /// Streams of surface candidates are their own: apart from the lattice's, the EPs' and

@@ -38,8 +38,8 @@ use lpnn_core::eval::{CostMode, EpCost, Report, metrics};
 use lpnn_core::features::FeatureVector;
 use lpnn_core::layout::{Layout, Provenance, StageTimes};
 use lpnn_core::placement::{
-    Lighting, MIN_PROBES, Needs, Placement, PlacementError, PlacementInput, PlacementMethod,
-    ScenarioCost, Target,
+    Lighting, MIN_PROBES, NO_TWIN, Needs, Placement, PlacementError, PlacementInput,
+    PlacementMethod, ScenarioCost, Target,
 };
 use lpnn_core::progress::Progress;
 use lpnn_core::select::{SelectError, check_budget, keep_count};
@@ -84,6 +84,9 @@ pub struct BakeJob {
     /// Bake the kept probes again with this many directions each, after placement
     /// ([`final_bake`]); `None` (the default): the layout's SH are the candidates' own.
     pub final_samples: Option<u32>,
+    /// Keep or drop surface candidates that face each other across a thin wall together in
+    /// greedy and the polish ([`Prepared::twins`]); on by default.
+    pub twins: bool,
 }
 
 impl Default for BakeJob {
@@ -99,6 +102,7 @@ impl Default for BakeJob {
             leak_weight: 0.0,
             scenario_cost: ScenarioCost::default(),
             final_samples: None,
+            twins: true,
         }
     }
 }
@@ -294,6 +298,10 @@ pub struct Prepared<'a> {
     pub scenarios: Vec<(String, serde_json::Value)>,
     /// How greedy and the polish fold the scenarios' costs.
     pub scenario_cost: ScenarioCost,
+    /// Whether greedy and the polish keep or drop the surface candidates that face each other
+    /// across a thin wall together ([`crate::chain::CandidateSet::surface_twin`],
+    /// [`lpnn_core::placement::PlacementInput::twins`]).
+    pub twins: bool,
 }
 
 impl<'a> Prepared<'a> {
@@ -303,6 +311,24 @@ impl<'a> Prepared<'a> {
             0 => &self.sh,
             _ => &self.more[k - 1].sh,
         }
+    }
+
+    /// [`PlacementInput::twins`] for the first `offered` free candidates: the surface
+    /// candidates' twins ([`crate::chain::CandidateSet::surface_twin`]) by their places among
+    /// them; empty where twins are not kept together ([`Prepared::twins`]), none is offered or
+    /// none has a twin.
+    pub fn twin_indices(&self, offered: usize) -> Vec<u32> {
+        let first = self.free.len();
+        let twins = &self.set.surface_twin;
+        if !self.twins || offered <= first || twins.iter().all(Option::is_none) {
+            return Vec::new();
+        }
+        (0..offered)
+            .map(|i| match i.checked_sub(first).and_then(|j| twins[j]) {
+                Some(t) if first + (t as usize) < offered => (first + t as usize) as u32,
+                _ => NO_TWIN,
+            })
+            .collect()
     }
 
     /// The same candidates and EPs under scenario `k` alone (0 the first), as if baked for it
@@ -333,6 +359,7 @@ impl<'a> Prepared<'a> {
             more: Vec::new(),
             scenarios: Vec::new(),
             scenario_cost: self.scenario_cost,
+            twins: self.twins,
         }
     }
 
@@ -552,6 +579,7 @@ pub fn prepare_lit<'a>(
         more,
         scenarios: scenarios.to_vec(),
         scenario_cost: job.scenario_cost,
+        twins: job.twins,
     })
 }
 
@@ -690,6 +718,7 @@ pub fn place_ranked(
             }
         })
         .collect();
+    let twins = p.twin_indices(offered);
     let input = PlacementInput {
         positions: &p.positions[..offered],
         sh: &p.sh[..offered],
@@ -715,6 +744,7 @@ pub fn place_ranked(
             Target::Count(_) => ranked,
             Target::MaxError { .. } => 0,
         },
+        twins: &twins,
     };
     let placement = m.place(&input, t)?;
     // A method may keep fewer than asked (uniform's nearest sub-lattice).

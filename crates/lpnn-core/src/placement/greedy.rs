@@ -20,6 +20,12 @@
 //!   needs the exact cost). The polish's gain only the edges of the cells that fill the hole,
 //!   which keeps the links exact, and never rebuilds.
 //!   The layout's reported error is always measured afresh on the final tetrahedralization.
+//! - Twins ([`PlacementInput::twins`]: candidates facing each other across a thin wall) are
+//!   removed together, ranked by the sum of their two estimates (each made with the other
+//!   present), so that no kept probe stands before one side of a wall without its twin on the
+//!   other, where the points just beyond the wall would read it through the wall. Only the
+//!   count's last removal may split a pair. Measured in docs/reach.md: with candidates before
+//!   every wall, greedy's layouts of thin-walled rooms leak 4 to 23% less with twins together.
 //!
 //! Lazy updates and exact links, measured on a generated flat at R_t 0.9 (the README's scaling
 //! table): at 158k candidates the polish took 0.11x of the eager polish's time, with display
@@ -27,8 +33,8 @@
 //! refreshes made 1.7 estimates a removal where eager ones made about 19.
 
 use super::{
-    Placement, PlacementError, PlacementInput, PlacementMethod, Ranking, Removal, ScenarioCost,
-    Target, finish,
+    NO_TWIN, Placement, PlacementError, PlacementInput, PlacementMethod, Ranking, Removal,
+    ScenarioCost, Target, finish,
 };
 use crate::sh::Sh9Rgb;
 use crate::tetra::predicates::in_sphere;
@@ -492,6 +498,38 @@ impl PlacementMethod for Greedy {
     }
 }
 
+/// `v`'s twin ([`PlacementInput::twins`]) while it is active.
+fn twin_of(twins: &[u32], active: &[bool], v: u32) -> Option<u32> {
+    match twins.get(v as usize) {
+        Some(&t) if t != NO_TWIN && active[t as usize] => Some(t),
+        _ => None,
+    }
+}
+
+/// `ids` and their active twins, ascending, once each.
+fn with_twins_of(twins: &[u32], active: &[bool], mut ids: Vec<u32>) -> Vec<u32> {
+    if !twins.is_empty() {
+        let more: Vec<u32> = ids
+            .iter()
+            .filter_map(|u| twin_of(twins, active, *u))
+            .collect();
+        ids.extend(more);
+    }
+    ids.sort_unstable();
+    ids.dedup();
+    ids
+}
+
+/// Where `u` is queued: its estimate (under lazy updates less what its EPs' costs have risen
+/// since, per EP of `eps`), plus its active twin's so reckoned.
+fn queue_key(u: u32, estimate: &[f64], rise: &[f64], eps: f64, twin: Option<u32>) -> f64 {
+    let own = |i: u32| estimate[i as usize] - rise.get(i as usize).map_or(0.0, |r| r / eps);
+    match twin {
+        Some(t) => own(u) + own(t),
+        None => own(u),
+    }
+}
+
 /// [`Greedy`]'s decimation, its estimates kept up to date as `updates` says: [`Greedy`]
 /// eagerly, the polish of a scored pool ([`super::polish`]) lazily.
 pub fn decimate(
@@ -541,8 +579,15 @@ pub fn decimate(
     // refresh no estimate).
     let mut stale = vec![false; n];
     let mut rise = if lazy { vec![0.0; n] } else { Vec::new() };
+    // Twins are queued under each member at the sum of both members' estimates (each made
+    // with the other present), and whichever comes up first takes its twin with it.
+    let twins = input.twins;
+    let eps = input.eps.len() as f64;
     let mut heap: BinaryHeap<Reverse<(Key, u32, u32)>> = (0..n as u32)
-        .map(|v| Reverse((Key(estimate[v as usize]), v, 0)))
+        .map(|v| {
+            let key = queue_key(v, &estimate, &rise, eps, twin_of(twins, &active, v));
+            Reverse((Key(key), v, 0))
+        })
         .collect();
     let mut count = n;
     let mut since_rebuild = 0usize;
@@ -550,92 +595,131 @@ pub fn decimate(
     let stage = input
         .progress
         .start("decimation", Some((n - min_keep) as u64));
-    while count > min_keep {
+    'removals: while count > min_keep {
         let Some(Reverse((_, v, ver))) = heap.pop() else {
             break;
         };
         if !active[v as usize] || ver != version[v as usize] {
             continue;
         }
-        if stale[v as usize] {
-            // Refresh the stale estimates at the top of the queue, up to REFRESH_BATCH, in
-            // parallel. The batch is cut by the queue alone, never by the threads, so the
-            // result does not depend on their number.
-            let mut batch = vec![v];
-            while batch.len() < REFRESH_BATCH {
+        let needs_refresh = |u: u32, active: &[bool], stale: &[bool]| {
+            stale[u as usize] || twin_of(twins, active, u).is_some_and(|t| stale[t as usize])
+        };
+        if needs_refresh(v, &active, &stale) {
+            // Refresh the stale estimates at the top of the queue (and their twins'), from up
+            // to REFRESH_BATCH entries, in parallel. The batch is cut by the queue alone, never
+            // by the threads, so the result does not depend on their number.
+            let mut popped = vec![v];
+            while popped.len() < REFRESH_BATCH {
                 match heap.peek() {
                     Some(Reverse((_, u, uv)))
                         if !active[*u as usize] || *uv != version[*u as usize] =>
                     {
                         heap.pop();
                     }
-                    Some(Reverse((_, u, _))) if stale[*u as usize] => {
-                        batch.push(*u);
+                    Some(Reverse((_, u, _))) if needs_refresh(*u, &active, &stale) => {
+                        popped.push(*u);
                         heap.pop();
                     }
                     _ => break,
                 }
             }
-            let fresh: Vec<f64> = batch.par_iter().map(|u| state.delta(input, *u)).collect();
-            for (u, d) in batch.into_iter().zip(fresh) {
-                stale[u as usize] = false;
-                rise[u as usize] = 0.0;
-                estimate[u as usize] = d;
+            let mut todo: Vec<u32> = popped
+                .iter()
+                .flat_map(|u| std::iter::once(*u).chain(twin_of(twins, &active, *u)))
+                .filter(|u| stale[*u as usize])
+                .collect();
+            todo.sort_unstable();
+            todo.dedup();
+            let fresh: Vec<f64> = todo.par_iter().map(|u| state.delta(input, *u)).collect();
+            for (u, d) in todo.iter().zip(fresh) {
+                stale[*u as usize] = false;
+                rise[*u as usize] = 0.0;
+                estimate[*u as usize] = d;
+            }
+            popped.extend_from_slice(&todo);
+            let requeue = with_twins_of(twins, &active, popped);
+            for u in requeue {
                 version[u as usize] += 1;
-                heap.push(Reverse((Key(d), u, version[u as usize])));
+                let key = queue_key(u, &estimate, &rise, eps, twin_of(twins, &active, u));
+                heap.push(Reverse((Key(key), u, version[u as usize])));
             }
             continue;
         }
-        active[v as usize] = false;
-        removed.push(v);
-        count -= 1;
-        stage.tick(1);
+        // A twin goes too, unless the count would pass the target.
+        let group: Vec<u32> = match twin_of(twins, &active, v) {
+            Some(t) if count - 1 > min_keep => vec![v, t],
+            _ => vec![v],
+        };
+        for u in &group {
+            active[*u as usize] = false;
+            removed.push(*u);
+            count -= 1;
+            stage.tick(1);
+        }
         // An atomic load a removal, which costs far more: a cancelled run stops at once.
         input.progress.check()?;
-        since_rebuild += 1;
-        let dirty: Vec<u32> = if max_cost.is_none()
-            && since_rebuild < rebuild_every
-            && !state.link[v as usize].is_empty()
-        {
-            state.remove_local(input, v, exact_links, lazy.then_some(&mut rise[..]))
-        } else {
-            let link = state.link[v as usize].clone();
+        let mut dirty: Vec<u32> = Vec::new();
+        for (k, u) in group.iter().enumerate() {
+            since_rebuild += 1;
+            if max_cost.is_none()
+                && since_rebuild < rebuild_every
+                && !state.link[*u as usize].is_empty()
+            {
+                dirty.extend(state.remove_local(
+                    input,
+                    *u,
+                    exact_links,
+                    lazy.then_some(&mut rise[..]),
+                ));
+                continue;
+            }
+            // A rebuild, without the members of the group not yet removed too.
+            let left = &group[k..];
+            let any_unlinked = left.iter().any(|w| state.link[*w as usize].is_empty());
+            let links: Vec<u32> = left
+                .iter()
+                .flat_map(|w| state.link[*w as usize].iter().copied())
+                .collect();
             let next = State::build(input, &active)?;
             if let Some(m) = max_cost
                 && driving_percent(input, &next) > m
             {
-                active[v as usize] = true;
-                removed.pop();
-                break;
+                // Under an error target every removal rebuilds: the group is the first's.
+                for w in &group {
+                    active[*w as usize] = true;
+                    removed.pop();
+                }
+                break 'removals;
             }
             state = next;
             since_rebuild = 0;
-            if link.is_empty() {
-                (0..n as u32).filter(|i| active[*i as usize]).collect()
-            } else {
-                link
+            match any_unlinked {
+                true => dirty = (0..n as u32).filter(|i| active[*i as usize]).collect(),
+                false => dirty.extend(links),
             }
-        };
-        let dirty: Vec<u32> = dirty.into_iter().filter(|i| active[*i as usize]).collect();
+            break;
+        }
+        let mut dirty: Vec<u32> = dirty.into_iter().filter(|i| active[*i as usize]).collect();
+        dirty.sort_unstable();
+        dirty.dedup();
         if lazy {
             // Requeued at the estimate less what its EPs' costs rose since it was made: an
             // estimate falls as its neighbourhood worsens, and one left high would come up too
             // late for its refresh.
-            let eps = state.ep_cost.len() as f64;
-            for u in dirty {
-                let u = u as usize;
-                stale[u] = true;
-                version[u] += 1;
-                let key = estimate[u] - rise[u] / eps;
-                heap.push(Reverse((Key(key), u as u32, version[u])));
+            for u in &dirty {
+                stale[*u as usize] = true;
             }
-            continue;
+        } else {
+            let fresh: Vec<f64> = dirty.par_iter().map(|u| state.delta(input, *u)).collect();
+            for (u, d) in dirty.iter().zip(fresh) {
+                estimate[*u as usize] = d;
+            }
         }
-        let fresh: Vec<f64> = dirty.par_iter().map(|u| state.delta(input, *u)).collect();
-        for (u, d) in dirty.into_iter().zip(fresh) {
-            estimate[u as usize] = d;
+        for u in with_twins_of(twins, &active, dirty) {
             version[u as usize] += 1;
-            heap.push(Reverse((Key(d), u, version[u as usize])));
+            let key = queue_key(u, &estimate, &rise, eps, twin_of(twins, &active, u));
+            heap.push(Reverse((Key(key), u, version[u as usize])));
         }
     }
     // A removed candidate's estimate is the one it was chosen by (fresh: a stale one is
@@ -685,7 +769,7 @@ pub fn decimate(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::eval::{CostMode, EpCost};
     use crate::placement::Lighting;
@@ -991,5 +1075,82 @@ mod tests {
         );
         assert!(rb.iter().all(|r| *r >= 1.0), "{rb:?}");
         assert_ne!(d["scenario_weights"], serde_json::json!([1.0, 1.0]));
+    }
+
+    /// Pairs of neighbours along x on an `n`-wide lattice (x = 0 with 1, 2 with 3, ...) as
+    /// twins.
+    pub(crate) fn x_pairs(positions: &[DVec3], n: usize) -> Vec<u32> {
+        let mut twins = vec![NO_TWIN; positions.len()];
+        for i in 0..positions.len() {
+            let x = i % n;
+            if x.is_multiple_of(2) && x + 1 < n {
+                twins[i] = (i + 1) as u32;
+                twins[i + 1] = i as u32;
+            }
+        }
+        twins
+    }
+
+    /// How many pairs of `twins` have one member in `kept` and the other not.
+    pub(crate) fn split_pairs(twins: &[u32], kept: &[u32]) -> usize {
+        let mut on = vec![false; twins.len()];
+        kept.iter().for_each(|i| on[*i as usize] = true);
+        (0..twins.len())
+            .filter(|i| twins[*i] != NO_TWIN && *i < twins[*i] as usize)
+            .filter(|i| on[*i] != on[twins[*i] as usize])
+            .count()
+    }
+
+    /// Twins are removed together under every kind of update and under an error target (a
+    /// pair may split only at the count's last removal); without them the same decimations
+    /// split many pairs, and twins that are all `NO_TWIN` decimate as no twins do.
+    #[test]
+    fn twins_are_kept_or_dropped_together() {
+        let cube = lit_cube();
+        let plain = with_eps(&cube, &cube.positions);
+        let twins = x_pairs(&cube.positions, 7);
+        let paired = PlacementInput {
+            twins: &twins,
+            ..plain
+        };
+        let none = vec![NO_TWIN; twins.len()];
+        let unpaired = PlacementInput {
+            twins: &none,
+            ..plain
+        };
+        let targets = [
+            Target::Count(100),
+            Target::Count(51),
+            Target::MaxError {
+                percent: 6.0,
+                min: 4,
+            },
+        ];
+        for updates in [
+            Updates::Eager {
+                rebuild_every: REBUILD_EVERY,
+            },
+            Updates::EagerExact,
+            Updates::Lazy,
+        ] {
+            for target in targets {
+                let out = decimate(&paired, target, updates).unwrap();
+                if let Target::Count(k) = target {
+                    assert_eq!(out.kept.len(), k);
+                }
+                assert!(
+                    split_pairs(&twins, &out.kept) <= 1,
+                    "{updates:?} {target:?}: {} split",
+                    split_pairs(&twins, &out.kept)
+                );
+                let alone = decimate(&plain, target, updates).unwrap();
+                assert!(
+                    split_pairs(&twins, &alone.kept) > 5,
+                    "{updates:?} {target:?}"
+                );
+                let same = decimate(&unpaired, target, updates).unwrap();
+                assert_eq!((&same.kept, &same.order), (&alone.kept, &alone.order));
+            }
+        }
     }
 }

@@ -72,7 +72,14 @@ pub struct PlacementInput<'a> {
     /// count among several placements (a tiled bake's merge); 0: no ranking. The kept set is
     /// the count's all the same.
     pub ranked: usize,
+    /// Per candidate, the candidate that stands facing it across a thin wall or slab (its
+    /// *twin*), or [`NO_TWIN`]; empty: none has one. Greedy and the polish keep or drop twins
+    /// together ([`greedy`]'s module doc says why), other methods ignore them.
+    pub twins: &'a [u32],
 }
+
+/// [`PlacementInput::twins`]: no twin.
+pub const NO_TWIN: u32 = u32::MAX;
 
 /// Another lighting scenario of the same candidates and EPs: its SH at the candidates, their
 /// features, its reference at the EPs and its cost (with its own exposure).
@@ -456,6 +463,7 @@ pub(crate) mod fixture {
                 scenario_cost: ScenarioCost::Mean,
                 scenario_weights: &[],
                 ranked: 0,
+                twins: &[],
             }
         }
     }

@@ -19,7 +19,7 @@
 //! worse than the scores there.
 
 use super::greedy::{Updates, decimate};
-use super::{Leak, Lighting, PlacementError, PlacementInput, Ranking, Target};
+use super::{Leak, Lighting, NO_TWIN, PlacementError, PlacementInput, Ranking, Target};
 use crate::eval::EpCost;
 use crate::sh::Sh9Rgb;
 use crate::tetra::{Kind, Tetrahedralization};
@@ -77,6 +77,10 @@ pub fn polish_with(
     if pool.len() <= keep || keep < 4 {
         return Ok(None);
     }
+    // Twins enter the pool together (appended, so a pool without twins keeps its order), and
+    // are the sub-problem's twins by their places in it.
+    let (pool, twins) = with_twins(pool, input.twins);
+    let pool = &pool[..];
     let positions: Vec<_> = pool.iter().map(|i| input.positions[*i as usize]).collect();
     if !matches!(
         Tetrahedralization::new(&positions, input.seed)?.kind,
@@ -142,6 +146,7 @@ pub fn polish_with(
         scenario_cost: input.scenario_cost,
         scenario_weights: input.scenario_weights,
         ranked: input.ranked,
+        twins: &twins,
     };
     // No periodic rebuilds (greedy's every REBUILD_EVERY removals): each costs a
     // tetrahedralization of the pool and the weights of every EP, two thirds of the polish's
@@ -157,6 +162,34 @@ pub fn polish_with(
         r
     });
     Ok(Some(Polished { kept, ranking }))
+}
+
+/// `pool` with the twins of its members that it lacks appended, and the twins of the result
+/// by their places in it (empty where `twins` is).
+fn with_twins(pool: &[u32], twins: &[u32]) -> (Vec<u32>, Vec<u32>) {
+    if twins.is_empty() {
+        return (pool.to_vec(), Vec::new());
+    }
+    let mut place = vec![NO_TWIN; twins.len()];
+    let mut out = pool.to_vec();
+    for (k, i) in pool.iter().enumerate() {
+        place[*i as usize] = k as u32;
+    }
+    for i in pool {
+        let t = twins[*i as usize];
+        if t != NO_TWIN && place[t as usize] == NO_TWIN {
+            place[t as usize] = out.len() as u32;
+            out.push(t);
+        }
+    }
+    let local = out
+        .iter()
+        .map(|i| match twins[*i as usize] {
+            NO_TWIN => NO_TWIN,
+            t => place[t as usize],
+        })
+        .collect();
+    (out, local)
 }
 
 /// Where a polish prices leaks, the points beside the walls its candidates face, as more EPs:
@@ -371,5 +404,31 @@ mod tests {
             polish(&input, &two, 10).unwrap().map(|p| p.kept.len()),
             Some(10)
         );
+    }
+
+    /// The polish takes a pool member's twin into the pool and keeps or drops twins together.
+    #[test]
+    fn the_polish_keeps_twins_together_and_pools_them() {
+        use crate::placement::greedy::tests::{split_pairs, x_pairs};
+        let cube = lattice();
+        let twins = x_pairs(&cube.positions, 6);
+        let input = PlacementInput {
+            twins: &twins,
+            ..cube.input(&[])
+        };
+        // Every third candidate: most pool members' twins are not in it.
+        let pool: Vec<u32> = (0..cube.positions.len() as u32).step_by(3).collect();
+        let (grown, local) = with_twins(&pool, &twins);
+        assert_eq!(&grown[..pool.len()], &pool[..]);
+        assert!(grown.len() > pool.len());
+        assert_eq!(
+            split_pairs(&local, &(0..grown.len() as u32).collect::<Vec<_>>()),
+            0
+        );
+        let kept = polish(&input, &pool, 30).unwrap().expect("polished").kept;
+        assert_eq!(kept.len(), 30);
+        assert!(split_pairs(&twins, &kept) <= 1, "{kept:?}");
+        let alone = polish(&cube.input(&[]), &pool, 30).unwrap().unwrap().kept;
+        assert!(split_pairs(&twins, &alone) > 1);
     }
 }
