@@ -9,7 +9,7 @@
 //!
 //! `reach_study [--quick] [--write DIR] [--leak-weight W] [--only LEVEL] [--floor]
 //! [--ref-samples N] [--eps N] [--samples N] [--final-samples N] [--equal-candidates]
-//! [--surface floors|all] [--shares 4,12] [--no-twins]`: `--quick`
+//! [--surface floors|all] [--shares 4,12] [--no-twins] [--fine-spacing S]`: `--quick`
 //! takes small levels (a smoke run), `--write` leaves the generated GLBs and pictures in DIR,
 //! `--leak-weight` prices leaks at W (default 1), `--only` runs the levels whose name starts so,
 //! `--floor` adds per bake a row with every free candidate kept (what keeping them all gives at
@@ -22,7 +22,9 @@
 //! reach with candidates beside those surfaces (`lpnn_bake::chain::surface`), as it is and pricing
 //! leaks, and on the finer lattice, `--shares` places at these fractions of the reach's free
 //! candidates (1/4 and 1/12 unless told), `--no-twins` lets greedy and the polish split the
-//! surface candidates that face each other across a wall (`lpnn_bake::job::BakeJob::twins`).
+//! surface candidates that face each other across a wall (`lpnn_bake::job::BakeJob::twins`),
+//! `--fine-spacing S` bakes the finer lattice at S metres on every level instead (whatever
+//! its count).
 //! The methods are driven by the
 //! bake's own training EPs (256, references of 1024 directions) whatever the measuring ones
 //! are. The last column is the share of a layout's probes among the reach's candidates.
@@ -158,6 +160,7 @@ fn main() {
     let final_samples: Option<u32> = parse("--final-samples", value("--final-samples"));
     let equal_candidates = args.iter().any(|a| a == "--equal-candidates");
     let no_twins = args.iter().any(|a| a == "--no-twins");
+    let fine_spacing: Option<f32> = parse("--fine-spacing", value("--fine-spacing"));
     let surface: Option<lpnn_core::candidates::SurfaceFaces> =
         parse("--surface", value("--surface"));
     let shares: Vec<usize> = value("--shares").map_or(vec![4, 12], |v| {
@@ -215,7 +218,7 @@ fn main() {
             let ratio = region.positions.len() as f64 / volume.positions.len() as f64;
             // The spacing is guessed from the ratio of counts, then corrected once by the count
             // it gave (the reach's half-cell margin shrinks with the cells).
-            let fine = (equal_candidates && ratio < 0.9).then(|| {
+            let fine = (equal_candidates && ratio < 0.9 && fine_spacing.is_none()).then(|| {
                 let mut j = job.clone();
                 let mut spacing = case.spacing * ratio.cbrt() as f32;
                 let mut bake = |spacing: f32| {
@@ -227,6 +230,16 @@ fn main() {
                 let mut p = bake(spacing);
                 p.eval = region.eval.clone();
                 (p, spacing)
+            });
+            // Or on a lattice of the spacing given (`--fine-spacing`), whatever it costs.
+            let fine = fine.or_else(|| {
+                fine_spacing.map(|spacing| {
+                    let mut j = job.clone();
+                    j.chain.density = Density::Spacing(spacing);
+                    let mut p = prepare(&tracer, &CpuBackend, &j, needs, &progress).unwrap();
+                    p.eval = region.eval.clone();
+                    (p, spacing)
+                })
             });
             // The reach with candidates beside its surfaces (`--surface`), as it is and
             // pricing leaks.
