@@ -507,6 +507,76 @@ fn twins_across_thin_walls_are_kept_or_dropped_together() {
     );
 }
 
+/// With `BakeJob::lattice_twins`, lattice neighbours with a wall between them are twins
+/// (`Prepared::lattice_twins`: one spacing apart along one axis, the segment between them
+/// blocked); greedy keeps or drops them together and reads less light through the thin walls
+/// than without them, at the same count and EPs. Off by default.
+#[test]
+fn lattice_neighbours_across_a_wall_are_twins_when_asked_for() {
+    let level = small_thin_walls();
+    let tracer = level.tracer();
+    let greedy = lpnn_core::placement::greedy::Greedy;
+    let needs = lpnn_bake::job::needs_of(&[&greedy], JobTarget::Budget(8));
+    let q = Progress::quiet();
+    let job = thin_walls_job(256);
+    assert!(!job.lattice_twins);
+    let plain = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &q).unwrap();
+    assert!(plain.lattice_twins.is_empty());
+    let job = BakeJob {
+        lattice_twins: true,
+        ..job
+    };
+    let mut paired = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &q).unwrap();
+    paired.eval = plain.eval.clone();
+    let twins = &paired.lattice_twins;
+    let pairs: Vec<(usize, usize)> = (0..twins.len())
+        .filter(|i| twins[*i] != lpnn_core::placement::NO_TWIN && *i < twins[*i] as usize)
+        .map(|i| (i, twins[i] as usize))
+        .collect();
+    assert!(pairs.len() > 20, "{} pairs", pairs.len());
+    let spacing = paired.set.lattice.spacing as f64;
+    for (a, b) in &pairs {
+        assert_eq!(twins[*b] as usize, *a, "one to one");
+        let d = paired.positions[*b] - paired.positions[*a];
+        let along = d.abs().max_element();
+        assert!(
+            (along - spacing).abs() < 1e-4 && (d.length() - along).abs() < 1e-4,
+            "{d}"
+        );
+        assert!(lpnn_bake::job::eval_points::blocked(
+            &tracer,
+            paired.positions[*a],
+            paired.positions[*b]
+        ));
+    }
+    let target = JobTarget::Budget(plain.positions.len() / 12);
+    let place =
+        |p| lpnn_bake::job::place(&tracer, p, &greedy, target, Default::default(), 0).unwrap();
+    let (together, apart) = (place(&paired), place(&plain));
+    let kept: std::collections::HashSet<u32> = together.placement.kept.iter().copied().collect();
+    let split = pairs
+        .iter()
+        .filter(|(a, b)| kept.contains(&(*a as u32)) != kept.contains(&(*b as u32)))
+        .count();
+    assert!(split <= 1, "{split} pairs split");
+    // The layout counts the pairs, as the schema allows; without them it says nothing.
+    let layout = &together.layout;
+    assert_eq!(layout.provenance.lattice_twins, Some(pairs.len()));
+    assert_eq!(apart.layout.provenance.lattice_twins, None);
+    let schema: serde_json::Value =
+        serde_json::from_str(include_str!("../../docs/layout.schema.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&layout.to_json()).unwrap();
+    assert!(jsonschema::validator_for(&schema).unwrap().is_valid(&v));
+    let leaks =
+        |o: &lpnn_bake::job::BakeOutput| o.report.as_ref().unwrap().leaks.unwrap().mean_share;
+    let (t, a) = (leaks(&together), leaks(&apart));
+    eprintln!("hidden weight {t} with lattice twins, {a} without");
+    assert!(
+        t < 0.9 * a,
+        "hidden weight {t} with lattice twins, {a} without"
+    );
+}
+
 /// Candidates beside surfaces stand in free space, an eighth of a spacing in front of a wall,
 /// floor or ceiling along a lattice axis, and keeping every candidate with them reads less
 /// light through the thin walls (0.58x) and errs less (0.91x) than every lattice candidate

@@ -9,7 +9,8 @@
 //!
 //! `reach_study [--quick] [--write DIR] [--leak-weight W] [--only LEVEL] [--floor]
 //! [--ref-samples N] [--eps N] [--samples N] [--final-samples N] [--equal-candidates]
-//! [--surface floors|all] [--shares 4,12] [--no-twins] [--fine-spacing S]`: `--quick`
+//! [--surface floors|all] [--shares 4,12] [--no-twins] [--lattice-twins] [--fine-spacing S]`:
+//! `--quick`
 //! takes small levels (a smoke run), `--write` leaves the generated GLBs and pictures in DIR,
 //! `--leak-weight` prices leaks at W (default 1), `--only` runs the levels whose name starts so,
 //! `--floor` adds per bake a row with every free candidate kept (what keeping them all gives at
@@ -23,7 +24,8 @@
 //! leaks, and on the finer lattice, `--shares` places at these fractions of the reach's free
 //! candidates (1/4 and 1/12 unless told), `--no-twins` lets greedy and the polish split the
 //! surface candidates that face each other across a wall (`lpnn_bake::job::BakeJob::twins`),
-//! `--fine-spacing S` bakes the finer lattice at S metres on every level instead (whatever
+//! `--lattice-twins` makes lattice neighbours across a wall twins too
+//! (`BakeJob::lattice_twins`), `--fine-spacing S` bakes the finer lattice at S metres on every level instead (whatever
 //! its count).
 //! The methods are driven by the
 //! bake's own training EPs (256, references of 1024 directions) whatever the measuring ones
@@ -160,6 +162,7 @@ fn main() {
     let final_samples: Option<u32> = parse("--final-samples", value("--final-samples"));
     let equal_candidates = args.iter().any(|a| a == "--equal-candidates");
     let no_twins = args.iter().any(|a| a == "--no-twins");
+    let lattice_twins = args.iter().any(|a| a == "--lattice-twins");
     let fine_spacing: Option<f32> = parse("--fine-spacing", value("--fine-spacing"));
     let surface: Option<lpnn_core::candidates::SurfaceFaces> =
         parse("--surface", value("--surface"));
@@ -199,6 +202,7 @@ fn main() {
             let tracer = level.tracer();
             let mut job = BakeJob {
                 twins: !no_twins,
+                lattice_twins,
                 ..BakeJob::default()
             };
             job.chain.density = Density::Spacing(case.spacing);

@@ -193,3 +193,49 @@ fn surface_candidates_are_counted_and_refused_by_tiles() {
     refused(run(&["features"], &features));
     assert!(!features.exists());
 }
+
+/// `--lattice-twins`: the layout counts the pairs it kept together, a bake without the flag
+/// records none, and `tiles plan` refuses it, naming it, writing nothing.
+#[test]
+fn lattice_twins_are_recorded_and_refused_by_tiles() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("thin.glb");
+    levels::thin_walls(2, 0.1, 3.0, 2).write(&scene).unwrap();
+    let (with, without) = (
+        dir.path().join("with.json"),
+        dir.path().join("without.json"),
+    );
+    assert_ok(&bake_with(
+        &scene,
+        &with,
+        "greedy",
+        &["--lattice-twins", "--rt", "0.8"],
+    ));
+    assert_ok(&bake_with(&scene, &without, "greedy", &["--rt", "0.8"]));
+    let pairs = read_json(&with)["provenance"]["lattice_twins"]
+        .as_u64()
+        .unwrap();
+    assert!(pairs > 0);
+    assert!(
+        read_json(&without)["provenance"]
+            .get("lattice_twins")
+            .is_none()
+    );
+    let plan = dir.path().join("plan.json");
+    let r = lpnn()
+        .args([
+            "-q", "tiles", "plan", "--tiles", "2,1,1", "--method", "random",
+        ])
+        .args(["--spacing", "1.0", "--lattice-twins", "--scene"])
+        .arg(&scene)
+        .arg("--out")
+        .arg(&plan)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        !r.status.success() && err.contains("--lattice-twins"),
+        "{err}"
+    );
+    assert!(!plan.exists());
+}

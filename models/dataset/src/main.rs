@@ -107,6 +107,7 @@ impl Baking {
             scenario_cost: Default::default(),
             final_samples: None,
             twins: true,
+            lattice_twins: false,
         }
     }
 }

@@ -117,6 +117,13 @@ impl<'a> Bake<'a> {
         self
     }
 
+    /// Greedy and the polish keep or drop lattice neighbours with a wall between them together
+    /// ([`BakeJob::lattice_twins`]).
+    pub fn lattice_twins(mut self) -> Self {
+        self.job.lattice_twins = true;
+        self
+    }
+
     /// Directions per candidate (references follow at 4x unless [`Bake::ref_samples`] says).
     pub fn samples(mut self, samples: u32) -> Self {
         self.job.chain.radiance.samples = samples;

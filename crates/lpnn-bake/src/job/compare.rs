@@ -143,6 +143,10 @@ pub struct CompareOptions {
     /// or `worst`.
     #[cfg_attr(feature = "clap", arg(long, default_value = "mean"))]
     pub scenario_cost: lpnn_core::placement::ScenarioCost,
+    /// Greedy and lpnn's polish keep or drop lattice neighbours with a wall between them
+    /// together (as `bake --lattice-twins`).
+    #[cfg_attr(feature = "clap", arg(long))]
+    pub lattice_twins: bool,
 }
 
 impl CompareOptions {
@@ -175,6 +179,7 @@ impl CompareOptions {
             cost: self.cost,
             seed: self.scene.seed,
             scenario_cost: self.scenario_cost,
+            lattice_twins: self.lattice_twins,
             ..Default::default()
         };
         let done = compare(&level, opened.backend(), &job, methods, settings, progress)?;

@@ -87,6 +87,9 @@ pub struct BakeJob {
     /// Keep or drop surface candidates that face each other across a thin wall together in
     /// greedy and the polish ([`Prepared::twins`]); on by default.
     pub twins: bool,
+    /// Also lattice neighbours with a wall between them ([`Prepared::lattice_twins`]); off by
+    /// default (measured on generated levels only: docs/reach.md).
+    pub lattice_twins: bool,
 }
 
 impl Default for BakeJob {
@@ -103,6 +106,7 @@ impl Default for BakeJob {
             scenario_cost: ScenarioCost::default(),
             final_samples: None,
             twins: true,
+            lattice_twins: false,
         }
     }
 }
@@ -302,6 +306,53 @@ pub struct Prepared<'a> {
     /// across a thin wall together ([`crate::chain::CandidateSet::surface_twin`],
     /// [`lpnn_core::placement::PlacementInput::twins`]).
     pub twins: bool,
+    /// Per free lattice candidate, the lattice neighbour across a wall from it (its twin, by
+    /// its place among the free candidates), or `NO_TWIN`; empty when none has one or
+    /// [`BakeJob::lattice_twins`] is off.
+    pub lattice_twins: Vec<u32>,
+    /// Whether they were asked for ([`BakeJob::lattice_twins`]; the layout records it).
+    pub lattice_twins_asked: bool,
+}
+
+/// The free lattice candidates' twins ([`Prepared::lattice_twins`]): neighbours one spacing
+/// apart along a lattice axis with geometry between them, matched one to one (in candidate
+/// order, then axis order).
+fn lattice_twins(tracer: &Tracer, set: &crate::chain::CandidateSet, free: &[usize]) -> Vec<u32> {
+    use rayon::prelude::*;
+    let dims = set.lattice.dims;
+    let found: Vec<[Option<u32>; 3]> = free
+        .par_iter()
+        .map(|i| {
+            let c = set.lattice.coords(*i);
+            std::array::from_fn(|axis| {
+                let mut n = c;
+                n[axis] += 1;
+                if n[axis] >= dims[axis] {
+                    return None;
+                }
+                let j = free.binary_search(&set.lattice.index(n)).ok()?;
+                crate::job::eval_points::blocked(
+                    tracer,
+                    set.world_position(*i),
+                    set.world_position(free[j]),
+                )
+                .then_some(j as u32)
+            })
+        })
+        .collect();
+    let mut twins = vec![NO_TWIN; free.len()];
+    for (k, f) in found.iter().enumerate() {
+        for j in f.iter().flatten() {
+            if twins[k] == NO_TWIN && twins[*j as usize] == NO_TWIN {
+                twins[k] = *j;
+                twins[*j as usize] = k as u32;
+            }
+        }
+    }
+    match twins.iter().all(|t| *t == NO_TWIN) {
+        true => Vec::new(),
+        false => twins,
+    }
 }
 
 impl<'a> Prepared<'a> {
@@ -320,13 +371,19 @@ impl<'a> Prepared<'a> {
     pub fn twin_indices(&self, offered: usize) -> Vec<u32> {
         let first = self.free.len();
         let twins = &self.set.surface_twin;
-        if !self.twins || offered <= first || twins.iter().all(Option::is_none) {
+        let lattice = &self.lattice_twins;
+        if !self.twins
+            || (lattice.is_empty() && (offered <= first || twins.iter().all(Option::is_none)))
+        {
             return Vec::new();
         }
         (0..offered)
-            .map(|i| match i.checked_sub(first).and_then(|j| twins[j]) {
-                Some(t) if first + (t as usize) < offered => (first + t as usize) as u32,
-                _ => NO_TWIN,
+            .map(|i| match i.checked_sub(first) {
+                None => lattice.get(i).copied().unwrap_or(NO_TWIN),
+                Some(j) => match twins[j] {
+                    Some(t) if first + (t as usize) < offered => (first + t as usize) as u32,
+                    _ => NO_TWIN,
+                },
             })
             .collect()
     }
@@ -360,6 +417,8 @@ impl<'a> Prepared<'a> {
             scenarios: Vec::new(),
             scenario_cost: self.scenario_cost,
             twins: self.twins,
+            lattice_twins: self.lattice_twins.clone(),
+            lattice_twins_asked: self.lattice_twins_asked,
         }
     }
 
@@ -485,6 +544,10 @@ pub fn prepare_lit<'a>(
         skipped.push("texture decoding: no material is textured".to_string());
     }
     let free = set.free();
+    let lattice_twins = match job.twins && job.lattice_twins {
+        true => lattice_twins(tracer, &set, &free),
+        false => Vec::new(),
+    };
     // The lattice's free candidates, then those beside surfaces.
     let positions: Vec<DVec3> = free
         .iter()
@@ -580,6 +643,8 @@ pub fn prepare_lit<'a>(
         scenarios: scenarios.to_vec(),
         scenario_cost: job.scenario_cost,
         twins: job.twins,
+        lattice_twins,
+        lattice_twins_asked: job.twins && job.lattice_twins,
     })
 }
 
@@ -805,6 +870,12 @@ pub fn place_ranked(
             unreachable_candidates: set.counts.unreachable,
         }),
         leak_weight: (p.leak_weight > 0.0).then_some(p.leak_weight),
+        lattice_twins: p.lattice_twins_asked.then(|| {
+            let t = &p.lattice_twins;
+            (0..t.len())
+                .filter(|i| t[*i] != NO_TWIN && *i < t[*i] as usize)
+                .count()
+        }),
         scenario_cost: (!p.more.is_empty()).then_some(p.scenario_cost),
         samples: p.chain.radiance.samples,
         final_samples: None,

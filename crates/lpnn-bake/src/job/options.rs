@@ -357,6 +357,12 @@ pub struct BakeOptions {
     #[cfg_attr(feature = "clap", arg(long, value_parser = clap::value_parser!(u32).range(1..=MAX_SAMPLES)))]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub final_samples: Option<u32>,
+    /// Greedy and lpnn's polish keep or drop lattice neighbours with a wall between them
+    /// together (a probe kept on one side of a thin wall without its neighbour on the other
+    /// is read through the wall); off by default.
+    #[cfg_attr(feature = "clap", arg(long))]
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub lattice_twins: bool,
 }
 
 fn is_default<T: Default + PartialEq>(x: &T) -> bool {
@@ -382,6 +388,7 @@ impl BakeOptions {
             leak_weight: self.leak_weight()?,
             scenario_cost: self.scenario_cost,
             final_samples: self.final_samples,
+            lattice_twins: self.lattice_twins,
             ..BakeJob::default()
         })
     }

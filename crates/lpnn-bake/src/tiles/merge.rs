@@ -240,6 +240,7 @@ fn provenance(
             unreachable_candidates: counts.unreachable,
         }),
         leak_weight: (o.leak_weight > 0.0).then_some(o.leak_weight),
+        lattice_twins: None,
         scenario_cost: None,
         samples: o.lattice.samples,
         final_samples: o.final_samples,

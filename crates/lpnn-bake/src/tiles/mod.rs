@@ -79,6 +79,10 @@ pub enum TileError {
         "--surface-candidates: a tiled bake places on the lattice alone; bake candidates beside surfaces with lpnn bake"
     )]
     SurfaceCandidates,
+    #[error(
+        "--lattice-twins: a tile's twins would stop at its window; bake with lattice twins with lpnn bake"
+    )]
+    LatticeTwins,
     #[error("{0}")]
     Split(String),
     #[error("{}: {why}", path.display())]

@@ -136,6 +136,9 @@ pub fn plan(
     if options.lattice.surface_candidates.is_some() {
         return Err(TileError::SurfaceCandidates);
     }
+    if options.lattice_twins {
+        return Err(TileError::LatticeTwins);
+    }
     let mut bake = options.clone();
     bake.scene.scene = absolute(&options.scene.scene)?;
     if let Some(p) = &bake.scene.env {

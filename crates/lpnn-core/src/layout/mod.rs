@@ -133,6 +133,10 @@ pub struct Provenance {
     /// asked for (`--leak-weight`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub leak_weight: Option<f64>,
+    /// When greedy and the polish kept lattice neighbours across a wall together
+    /// (`--lattice-twins`): how many such pairs the candidates held.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lattice_twins: Option<usize>,
     /// Under lighting scenarios, how greedy and the polish folded their costs
     /// (`--scenario-cost`); absent for one lighting.
     #[serde(default, skip_serializing_if = "Option::is_none")]
