@@ -140,14 +140,7 @@ fn parity_rays(scene: &Scene) -> Vec<Ray> {
         let r = (1.0 - z * z).max(0.0).sqrt();
         Vec3::new(r * phi.cos(), r * phi.sin(), z)
     };
-    let axes = [
-        Vec3::X,
-        Vec3::NEG_X,
-        Vec3::Y,
-        Vec3::NEG_Y,
-        Vec3::Z,
-        Vec3::NEG_Z,
-    ];
+    let axes = lpnn_core::candidates::AXIS_DIRECTIONS;
     let mut rays = Vec::new();
     for i in 0..100_000usize {
         let (origin, dir) = match i % 5 {

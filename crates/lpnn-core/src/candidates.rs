@@ -352,6 +352,17 @@ mod tests {
     }
 }
 
+/// The lattice's six axis directions, in this order: +X, -X, +Y, -Y, +Z, -Z (unit steps; a
+/// candidate beside a surface names its direction by its index here).
+pub const AXIS_DIRECTIONS: [Vec3; 6] = [
+    Vec3::X,
+    Vec3::NEG_X,
+    Vec3::Y,
+    Vec3::NEG_Y,
+    Vec3::Z,
+    Vec3::NEG_Z,
+];
+
 /// Which surfaces get candidates in front of them (`--surface-candidates`;
 /// `lpnn_bake::chain::surface`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]

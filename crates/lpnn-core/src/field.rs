@@ -132,17 +132,10 @@ fn flood_nearest(lattice: &Lattice, valid: &[bool]) -> Option<Vec<u32>> {
         return None;
     }
     let dims = lattice.dims.as_ivec3();
-    const STEPS: [IVec3; 6] = [
-        IVec3::X,
-        IVec3::NEG_X,
-        IVec3::Y,
-        IVec3::NEG_Y,
-        IVec3::Z,
-        IVec3::NEG_Z,
-    ];
+    let steps = crate::candidates::AXIS_DIRECTIONS.map(|d| d.as_ivec3());
     while let Some(i) = queue.pop_front() {
         let c = lattice.coords(i).as_ivec3();
-        for s in STEPS {
+        for s in steps {
             let n = c + s;
             if n.cmplt(IVec3::ZERO).any() || n.cmpge(dims).any() {
                 continue;

@@ -41,14 +41,7 @@ pub const STANDOFF: f32 = 0.125;
 pub const MIN_STEP: f32 = 0.25;
 
 /// The six lattice directions, in the order of [`SurfacePoint::dir`].
-pub const DIRECTIONS: [Vec3; 6] = [
-    Vec3::X,
-    Vec3::NEG_X,
-    Vec3::Y,
-    Vec3::NEG_Y,
-    Vec3::Z,
-    Vec3::NEG_Z,
-];
+pub use lpnn_core::candidates::AXIS_DIRECTIONS as DIRECTIONS;
 
 /// A candidate beside a surface.
 #[derive(Clone, Copy, Debug, PartialEq)]

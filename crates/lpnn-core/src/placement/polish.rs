@@ -204,19 +204,12 @@ fn with_twins(pool: &[u32], twins: &[u32]) -> (Vec<u32>, Vec<u32>) {
 /// still left 1.7% of the weight hidden).
 pub fn wall_points(positions: &[DVec3], spacing: f64, leak: &Leak) -> Vec<(DVec3, u32)> {
     use rayon::prelude::*;
-    const DIRECTIONS: [DVec3; 6] = [
-        DVec3::X,
-        DVec3::NEG_X,
-        DVec3::Y,
-        DVec3::NEG_Y,
-        DVec3::Z,
-        DVec3::NEG_Z,
-    ];
+    let directions = crate::candidates::AXIS_DIRECTIONS.map(|d| d.as_dvec3());
     positions
         .par_iter()
         .enumerate()
         .flat_map_iter(|(i, p)| {
-            DIRECTIONS.iter().filter_map(move |d| {
+            directions.iter().filter_map(move |d| {
                 let q = *p + 0.25 * spacing * *d;
                 ((leak.blocked)(*p, *p + spacing * *d) && !(leak.blocked)(*p, q))
                     .then_some((q, i as u32))
