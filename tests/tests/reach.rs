@@ -453,6 +453,15 @@ fn thin_walls_with_and_without_surface() -> (
     (level, lattice, beside, floors)
 }
 
+/// How many pairs of `twins` (`PlacementInput::twins`) `kept` splits: one member kept, the
+/// other not.
+fn split_pairs(twins: &[u32], kept: &[u32]) -> usize {
+    let on: std::collections::HashSet<u32> = kept.iter().copied().collect();
+    lpnn_core::placement::twin_pairs(twins)
+        .filter(|(a, b)| on.contains(&(*a as u32)) != on.contains(&(*b as u32)))
+        .count()
+}
+
 /// Candidates beside walls that face each other across one are twins
 /// (`CandidateSet::surface_twin`), and greedy and the polish keep or drop them together (a
 /// pair may split at the count's last removal); without that (`Prepared::twins` off) both
@@ -465,13 +474,7 @@ fn twins_across_thin_walls_are_kept_or_dropped_together() {
     let pairs = set.surface_twin.iter().filter(|t| t.is_some()).count() / 2;
     assert!(pairs > 20, "{pairs} pairs of {}", set.surface.len());
     let twins = beside.twin_indices(beside.positions.len());
-    let split = |kept: &[u32]| {
-        let on: std::collections::HashSet<u32> = kept.iter().copied().collect();
-        (0..twins.len())
-            .filter(|i| twins[*i] != lpnn_core::placement::NO_TWIN && *i < twins[*i] as usize)
-            .filter(|i| on.contains(&(*i as u32)) != on.contains(&twins[*i]))
-            .count()
-    };
+    let split = |kept: &[u32]| split_pairs(&twins, kept);
     let unpaired = lpnn_bake::job::Prepared {
         twins: false,
         ..beside.clone()
@@ -521,18 +524,15 @@ fn lattice_neighbours_across_a_wall_are_twins_when_asked_for() {
     let job = thin_walls_job(256);
     assert!(!job.lattice_twins);
     let plain = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &q).unwrap();
-    assert!(plain.lattice_twins.is_empty());
+    assert!(plain.lattice_twins.is_none());
     let job = BakeJob {
         lattice_twins: true,
         ..job
     };
     let mut paired = lpnn_bake::job::prepare(&tracer, &CpuBackend, &job, needs, &q).unwrap();
     paired.eval = plain.eval.clone();
-    let twins = &paired.lattice_twins;
-    let pairs: Vec<(usize, usize)> = (0..twins.len())
-        .filter(|i| twins[*i] != lpnn_core::placement::NO_TWIN && *i < twins[*i] as usize)
-        .map(|i| (i, twins[i] as usize))
-        .collect();
+    let twins = paired.lattice_twins.as_ref().expect("asked for");
+    let pairs: Vec<(usize, usize)> = lpnn_core::placement::twin_pairs(twins).collect();
     assert!(pairs.len() > 20, "{} pairs", pairs.len());
     let spacing = paired.set.lattice.spacing as f64;
     for (a, b) in &pairs {
@@ -553,11 +553,7 @@ fn lattice_neighbours_across_a_wall_are_twins_when_asked_for() {
     let place =
         |p| lpnn_bake::job::place(&tracer, p, &greedy, target, Default::default(), 0).unwrap();
     let (together, apart) = (place(&paired), place(&plain));
-    let kept: std::collections::HashSet<u32> = together.placement.kept.iter().copied().collect();
-    let split = pairs
-        .iter()
-        .filter(|(a, b)| kept.contains(&(*a as u32)) != kept.contains(&(*b as u32)))
-        .count();
+    let split = split_pairs(twins, &together.placement.kept);
     assert!(split <= 1, "{split} pairs split");
     // The layout counts the pairs, as the schema allows; without them it says nothing.
     let layout = &together.layout;

@@ -306,12 +306,10 @@ pub struct Prepared<'a> {
     /// across a thin wall together ([`crate::chain::CandidateSet::surface_twin`],
     /// [`lpnn_core::placement::PlacementInput::twins`]).
     pub twins: bool,
-    /// Per free lattice candidate, the lattice neighbour across a wall from it (its twin, by
-    /// its place among the free candidates), or `NO_TWIN`; empty when none has one or
-    /// [`BakeJob::lattice_twins`] is off.
-    pub lattice_twins: Vec<u32>,
-    /// Whether they were asked for ([`BakeJob::lattice_twins`]; the layout records it).
-    pub lattice_twins_asked: bool,
+    /// Where [`BakeJob::lattice_twins`] asked for them (the layout then records how many
+    /// pairs): per free lattice candidate, the lattice neighbour across a wall from it (its
+    /// twin, by its place among the free candidates), or `NO_TWIN`; empty when none has one.
+    pub lattice_twins: Option<Vec<u32>>,
 }
 
 /// The free lattice candidates' twins ([`Prepared::lattice_twins`]): neighbours one spacing
@@ -371,7 +369,7 @@ impl<'a> Prepared<'a> {
     pub fn twin_indices(&self, offered: usize) -> Vec<u32> {
         let first = self.free.len();
         let twins = &self.set.surface_twin;
-        let lattice = &self.lattice_twins;
+        let lattice = self.lattice_twins.as_deref().unwrap_or_default();
         if !self.twins
             || (lattice.is_empty() && (offered <= first || twins.iter().all(Option::is_none)))
         {
@@ -418,7 +416,6 @@ impl<'a> Prepared<'a> {
             scenario_cost: self.scenario_cost,
             twins: self.twins,
             lattice_twins: self.lattice_twins.clone(),
-            lattice_twins_asked: self.lattice_twins_asked,
         }
     }
 
@@ -544,10 +541,8 @@ pub fn prepare_lit<'a>(
         skipped.push("texture decoding: no material is textured".to_string());
     }
     let free = set.free();
-    let lattice_twins = match job.twins && job.lattice_twins {
-        true => lattice_twins(tracer, &set, &free),
-        false => Vec::new(),
-    };
+    let lattice_twins =
+        (job.twins && job.lattice_twins).then(|| lattice_twins(tracer, &set, &free));
     // The lattice's free candidates, then those beside surfaces.
     let positions: Vec<DVec3> = free
         .iter()
@@ -644,7 +639,6 @@ pub fn prepare_lit<'a>(
         scenario_cost: job.scenario_cost,
         twins: job.twins,
         lattice_twins,
-        lattice_twins_asked: job.twins && job.lattice_twins,
     })
 }
 
@@ -870,12 +864,10 @@ pub fn place_ranked(
             unreachable_candidates: set.counts.unreachable,
         }),
         leak_weight: (p.leak_weight > 0.0).then_some(p.leak_weight),
-        lattice_twins: p.lattice_twins_asked.then(|| {
-            let t = &p.lattice_twins;
-            (0..t.len())
-                .filter(|i| t[*i] != NO_TWIN && *i < t[*i] as usize)
-                .count()
-        }),
+        lattice_twins: p
+            .lattice_twins
+            .as_ref()
+            .map(|t| lpnn_core::placement::twin_pairs(t).count()),
         scenario_cost: (!p.more.is_empty()).then_some(p.scenario_cost),
         samples: p.chain.radiance.samples,
         final_samples: None,

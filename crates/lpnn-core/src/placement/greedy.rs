@@ -24,8 +24,9 @@
 //!   removed together, ranked by the sum of their two estimates (each made with the other
 //!   present), so that no kept probe stands before one side of a wall without its twin on the
 //!   other, where the points just beyond the wall would read it through the wall. Only the
-//!   count's last removal may split a pair. Measured in docs/reach.md: with candidates before
-//!   every wall, greedy's layouts of thin-walled rooms leak 4 to 23% less with twins together.
+//!   count's last removal may split a pair. Measured in docs/reach.md: greedy's layouts of
+//!   thin-walled rooms leak 3 to 15% less with twins together among candidates before every
+//!   wall, and about half as much with lattice neighbours across a wall as twins too.
 //!
 //! Lazy updates and exact links, measured on a generated flat at R_t 0.9 (the README's scaling
 //! table): at 158k candidates the polish took 0.11x of the eager polish's time, with display
@@ -1095,9 +1096,8 @@ pub(crate) mod tests {
     pub(crate) fn split_pairs(twins: &[u32], kept: &[u32]) -> usize {
         let mut on = vec![false; twins.len()];
         kept.iter().for_each(|i| on[*i as usize] = true);
-        (0..twins.len())
-            .filter(|i| twins[*i] != NO_TWIN && *i < twins[*i] as usize)
-            .filter(|i| on[*i] != on[twins[*i] as usize])
+        crate::placement::twin_pairs(twins)
+            .filter(|(a, b)| on[*a] != on[*b])
             .count()
     }
 

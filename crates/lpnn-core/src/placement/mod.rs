@@ -81,6 +81,15 @@ pub struct PlacementInput<'a> {
 /// [`PlacementInput::twins`]: no twin.
 pub const NO_TWIN: u32 = u32::MAX;
 
+/// The pairs of `twins` ([`PlacementInput::twins`]), each once, as `(lower, higher)` indices.
+pub fn twin_pairs(twins: &[u32]) -> impl Iterator<Item = (usize, usize)> + '_ {
+    twins
+        .iter()
+        .enumerate()
+        .filter(|(i, t)| **t != NO_TWIN && *i < **t as usize)
+        .map(|(i, t)| (i, *t as usize))
+}
+
 /// Another lighting scenario of the same candidates and EPs: its SH at the candidates, their
 /// features, its reference at the EPs and its cost (with its own exposure).
 #[derive(Clone, Copy)]
