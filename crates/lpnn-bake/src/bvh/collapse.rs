@@ -19,6 +19,7 @@
 //! depends only on the binary tree (ties go to the first option), not on the threads.
 
 use super::float8::{LEAF, LeafTriangles, Node8, PreparedTriangle, WORDS, leaf_range, write_leaf};
+use glam::Vec3;
 use obvhs::bvh2::Bvh2;
 use obvhs::bvh2::node::Bvh2Node;
 use rayon::prelude::*;
@@ -86,20 +87,24 @@ impl WideTree {
         let mut words = vec![0.0; WORDS * c.primitives.len() + 3];
         // Each leaf's words, in leaf order: consecutive, so the leaves are written in parallel
         // straight from the scene's triangles.
+        let mut normals = vec![Vec3::ZERO; c.primitives.len()];
         let mut slices = Vec::with_capacity(c.leaves.len());
-        let mut rest = &mut words[..];
+        let (mut rest, mut rest_normals) = (&mut words[..], &mut normals[..]);
         for &r in &c.leaves {
-            let (leaf, tail) = rest.split_at_mut(WORDS * leaf_range(r).len());
-            slices.push((r, leaf));
-            rest = tail;
+            let len = leaf_range(r).len();
+            let (leaf, tail) = rest.split_at_mut(WORDS * len);
+            let (leaf_normals, tail_normals) = rest_normals.split_at_mut(len);
+            slices.push((r, leaf, leaf_normals));
+            (rest, rest_normals) = (tail, tail_normals);
         }
         slices
             .into_par_iter()
             .with_min_len(1024)
-            .for_each(|(r, leaf)| {
+            .for_each(|(r, leaf, leaf_normals)| {
                 let primitives = &c.primitives[leaf_range(r)];
                 write_leaf(
                     leaf,
+                    leaf_normals,
                     primitives
                         .iter()
                         .map(|&p| triangle(bvh2.primitive_indices[p as usize])),
@@ -107,7 +112,7 @@ impl WideTree {
             });
         WideTree {
             nodes: c.nodes,
-            leaves: LeafTriangles { words },
+            leaves: LeafTriangles { words, normals },
         }
     }
 
@@ -442,6 +447,57 @@ mod tests {
             ours.nodes.len(),
             theirs.nodes.len()
         );
+    }
+
+    /// The normals stored at the build are, bit for bit, those a hit computes from its leaf's
+    /// words (unit length, zero for a degenerate triangle), lane by lane in every leaf.
+    #[test]
+    fn stored_normals_are_the_words_normals() {
+        let tris: Vec<[Vec3A; 3]> = (0..5_000u32)
+            .map(|i| {
+                let h = i.wrapping_mul(2_654_435_761);
+                let p = Vec3A::new((h % 997) as f32, ((h >> 10) % 991) as f32, (i % 83) as f32);
+                let a = p + Vec3A::new(0.3, (i % 7) as f32 * 0.1, 0.05);
+                // Every tenth is degenerate: its third vertex on the line of the first two.
+                let b = if i % 10 == 0 {
+                    p + (a - p) * 2.0
+                } else {
+                    p + Vec3A::new(0.02, 0.4, 0.1)
+                };
+                [p, a, b]
+            })
+            .collect();
+        let aabbs: Vec<Aabb> = tris
+            .iter()
+            .map(|t| Aabb::new(t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])))
+            .collect();
+        let bvh2 = binned_sah::build_with_leaves_of(aabbs.len(), |i| aabbs[i], BINARY_LEAF);
+        let wide = WideTree::new(&bvh2, |i| {
+            let [a, b, c] = tris[i as usize];
+            PreparedTriangle::new(a, b, c, i)
+        });
+        let (mut lanes, mut zero) = (0, 0);
+        for n in &wide.nodes {
+            for &r in n.child.iter().filter(|&&r| r & LEAF != 0) {
+                for lane in 0..leaf_range(r).len() {
+                    let (stored, computed) = (
+                        wide.leaves.normal(r, lane),
+                        wide.leaves.normal_from_words(r, lane),
+                    );
+                    assert_eq!(
+                        stored.to_array().map(f32::to_bits),
+                        computed.to_array().map(f32::to_bits)
+                    );
+                    if stored == Vec3::ZERO {
+                        zero += 1;
+                    } else {
+                        assert!((stored.length() - 1.0).abs() < 1e-6, "{stored}");
+                    }
+                    lanes += 1;
+                }
+            }
+        }
+        assert_eq!((lanes, zero), (5_000, 500));
     }
 
     #[test]

@@ -16,7 +16,8 @@
 //! A leaf's triangles (one to four) are stored as columns ([`LeafTriangles`]), so that one
 //! four-wide Möller-Trumbore test takes them all at once, as Embree's `Triangle4` does, instead
 //! of one shuffled cross product after another. Each column is as long as the leaf, not four,
-//! so the columns take exactly the memory rows would (40 bytes a triangle).
+//! so the columns take exactly the memory rows would (40 bytes a triangle). Each triangle's unit
+//! normal is stored beside them, in leaf order (12 bytes a triangle), for the hits to report.
 
 use glam::{Vec3, Vec3A, Vec4};
 
@@ -109,6 +110,12 @@ pub(crate) const WORDS: usize = 10;
 /// let every column be read four lanes wide.
 pub struct LeafTriangles {
     pub(crate) words: Vec<f32>,
+    /// Each triangle's unit normal, `e1 x e2` normalized (zero for a degenerate triangle), in
+    /// leaf order (triangle `first + lane`): what a hit reports. Computed once at the build
+    /// instead of from the leaf's words at every hit, where the cross product, the square
+    /// root and the division cost about a tenth of a closest hit on `cornell_box.glb`
+    /// (`docs/rays.md`).
+    pub(crate) normals: Vec<Vec3>,
 }
 
 /// The four-wide test of a leaf: a bit per lane that crosses the ray with `t > 0`, and every
@@ -192,6 +199,42 @@ impl LeafTriangles {
         }
     }
 
+    /// The unit normal of lane `lane` of leaf `r` (`e1 x e2` normalized, zero when
+    /// degenerate), as stored.
+    #[inline(always)]
+    pub fn normal(&self, r: u32, lane: usize) -> Vec3 {
+        self.normals[leaf_range(r).start + lane]
+    }
+
+    /// The same normal, bit for bit, computed from the leaf's words: what a single ray's hit
+    /// takes, whose leaf has just been loaded, where the stored normal of a large scene would
+    /// be a cache miss with nothing else to do meanwhile (a fifth of single closest hits on
+    /// the 1M-triangle atrium).
+    #[inline(always)]
+    pub fn normal_from_words(&self, r: u32, lane: usize) -> Vec3 {
+        let t = self.triangle(r, lane);
+        unit_normal(t.e1, t.e2)
+    }
+
+    /// Asks for the memory of the normal of lane `lane` of leaf `r`: a closest hit's, once
+    /// found, arrives while the traversal goes on (the normals of a large scene are beyond
+    /// the caches).
+    #[inline(always)]
+    pub(crate) fn prefetch_normal(&self, r: u32, lane: usize) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+            let p = self
+                .normals
+                .as_ptr()
+                .wrapping_add(leaf_range(r).start + lane);
+            // SAFETY: prefetching is a hint and never faults, whatever the address.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(p as *const i8) }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (r, lane);
+    }
+
     /// Where leaf `r`'s words start, and how many bytes they take.
     #[inline(always)]
     pub fn leaf_bytes(&self, r: u32) -> (*const i8, usize) {
@@ -199,20 +242,32 @@ impl LeafTriangles {
         (p, WORDS * leaf_range(r).len() * size_of::<f32>())
     }
 
-    /// Bytes, for the memory accounts.
+    /// Bytes of the words, what traversals read (the normals, 12 bytes a triangle more, are
+    /// read once per closest hit).
     pub fn bytes(&self) -> usize {
         self.words.len() * size_of::<f32>()
     }
 }
 
-/// Writes a leaf's triangles as columns into its own words (`WORDS` times its triangles).
+/// A triangle's unit normal from its edges, zero when degenerate: the one expression both
+/// [`LeafTriangles::normal`] and [`LeafTriangles::normal_from_words`] come from.
+#[inline(always)]
+fn unit_normal(e1: Vec3, e2: Vec3) -> Vec3 {
+    e1.cross(e2).normalize_or_zero()
+}
+
+/// Writes a leaf's triangles as columns into its own words (`WORDS` times its triangles), and
+/// their unit normals.
 pub(crate) fn write_leaf(
     words: &mut [f32],
+    normals: &mut [Vec3],
     triangles: impl ExactSizeIterator<Item = PreparedTriangle>,
 ) {
     let len = triangles.len();
     debug_assert_eq!(words.len(), WORDS * len);
+    debug_assert_eq!(normals.len(), len);
     for (lane, t) in triangles.enumerate() {
+        normals[lane] = unit_normal(t.e1, t.e2);
         let row = [
             t.v0.x,
             t.v0.y,

@@ -177,9 +177,7 @@ impl SceneBvh {
     }
 
     /// The hit in the scene's terms.
-    fn scene_hit(&self, hit: TriangleHit, dir: Vec3) -> Hit {
-        let tri = self.wide.leaves.triangle(hit.leaf, hit.lane as usize);
-        let normal = tri.e1.cross(tri.e2).normalize_or_zero();
+    fn scene_hit(&self, hit: TriangleHit, dir: Vec3, normal: Vec3) -> Hit {
         Hit {
             t: hit.t,
             triangle: hit.triangle,
@@ -217,7 +215,11 @@ impl RayQuery for SceneBvh {
     fn closest_hit(&self, origin: Vec3, dir: Vec3, t_max: f32) -> Option<Hit> {
         let ray = TraversalRay::new(origin.into(), dir.into(), self.reach);
         let hit = self.with_stack(|s| self.tree().closest(&ray, t_max, s))?;
-        Some(self.scene_hit(hit, dir))
+        let normal = self
+            .wide
+            .leaves
+            .normal_from_words(hit.leaf, hit.lane as usize);
+        Some(self.scene_hit(hit, dir, normal))
     }
 
     fn occluded(&self, origin: Vec3, dir: Vec3, t_max: f32) -> bool {
@@ -236,7 +238,10 @@ impl RayQuery for SceneBvh {
                 self.tree()
                     .closest_batch(&s.rays, &s.t_max, stack, &mut s.found);
                 for ((h, f), r) in hits.iter_mut().zip(&s.found).zip(rays) {
-                    *h = f.map(|f| self.scene_hit(f, r.dir));
+                    *h = f.map(|f| {
+                        let normal = self.wide.leaves.normal(f.leaf, f.lane as usize);
+                        self.scene_hit(f, r.dir, normal)
+                    });
                 }
             }
         })

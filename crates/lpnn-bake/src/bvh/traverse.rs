@@ -260,7 +260,7 @@ fn prefetch(nodes: &[Node8], tris: &LeafTriangles, r: u32) {
 /// The triangles of leaf `r` against the ray: updates `best` with a closer hit (with `ANY`, any
 /// hit before `t_max`); true when `ANY` found one.
 #[inline(always)]
-fn test_leaf<const ANY: bool>(
+fn test_leaf<const ANY: bool, const NORMAL: bool>(
     leaves: &LeafTriangles,
     r: u32,
     ray: &TraversalRay,
@@ -292,6 +292,9 @@ fn test_leaf<const ANY: bool>(
                     leaf: r,
                     lane: lane as u32,
                 };
+                if NORMAL {
+                    leaves.prefetch_normal(r, lane);
+                }
             }
         }
     }
@@ -413,7 +416,7 @@ impl Lane {
     /// Visits one stack entry. Returns true when the traversal is over: the stack is empty,
     /// or with `ANY` a hit before `t_max` was found.
     #[inline(always)]
-    fn step<K: NodeTest, const ANY: bool>(
+    fn step<K: NodeTest, const ANY: bool, const NORMAL: bool>(
         &mut self,
         nodes: &[Node8],
         tris: &LeafTriangles,
@@ -430,7 +433,7 @@ impl Lane {
             return true;
         };
         if r & LEAF != 0 {
-            return test_leaf::<ANY>(tris, r, ray, t_max, &mut self.best);
+            return test_leaf::<ANY, NORMAL>(tris, r, ray, t_max, &mut self.best);
         }
         self.next = visit_node::<K, ANY>(nodes, tris, r, ray, self.best.t, stack, &mut self.sp);
         false
@@ -440,7 +443,7 @@ impl Lane {
 /// One ray from the root to its answer: the closest hit (with `ANY`, the first before
 /// `t_max`), `triangle == u32::MAX` for none.
 #[inline(always)]
-fn trace_one<K: NodeTest, const ANY: bool>(
+fn trace_one<K: NodeTest, const ANY: bool, const NORMAL: bool>(
     nodes: &[Node8],
     tris: &LeafTriangles,
     ray: &TraversalRay,
@@ -454,7 +457,7 @@ fn trace_one<K: NodeTest, const ANY: bool>(
         let next = if r & LEAF == 0 {
             visit_node::<K, ANY>(nodes, tris, r, ray, best.t, stack, &mut sp)
         } else {
-            if test_leaf::<ANY>(tris, r, ray, t_max, &mut best) {
+            if test_leaf::<ANY, NORMAL>(tris, r, ray, t_max, &mut best) {
                 return best;
             }
             None
@@ -554,7 +557,7 @@ impl Tree<'_> {
         stack: &mut [(u32, f32)],
         out: &mut [Option<TriangleHit>],
     ) {
-        self.batch::<false>(rays, t_max, stack, |i, h| out[i] = h);
+        self.batch::<false, true>(rays, t_max, stack, |i, h| out[i] = h);
     }
 
     /// [`Self::any`] for every ray, traversed together.
@@ -565,7 +568,7 @@ impl Tree<'_> {
         stack: &mut [(u32, f32)],
         out: &mut [bool],
     ) {
-        self.batch::<true>(rays, t_max, stack, |i, h| out[i] = h.is_some());
+        self.batch::<true, false>(rays, t_max, stack, |i, h| out[i] = h.is_some());
     }
 
     fn one<const ANY: bool>(
@@ -575,11 +578,11 @@ impl Tree<'_> {
         stack: &mut [(u32, f32)],
     ) -> Option<TriangleHit> {
         let mut out = None;
-        self.batch::<ANY>(std::slice::from_ref(ray), &[t_max], stack, |_, h| out = h);
+        self.batch::<ANY, false>(std::slice::from_ref(ray), &[t_max], stack, |_, h| out = h);
         out
     }
 
-    fn batch<const ANY: bool>(
+    fn batch<const ANY: bool, const NORMAL: bool>(
         &self,
         rays: &[TraversalRay],
         t_max: &[f32],
@@ -595,27 +598,27 @@ impl Tree<'_> {
         #[cfg(target_arch = "x86_64")]
         if self.kernel.avx2() {
             // SAFETY: the CPU has AVX2 and FMA.
-            return unsafe { self.batch_avx2::<ANY>(rays, t_max, stack, out) };
+            return unsafe { self.batch_avx2::<ANY, NORMAL>(rays, t_max, stack, out) };
         }
-        self.run::<Portable, ANY>(rays, t_max, stack, out)
+        self.run::<Portable, ANY, NORMAL>(rays, t_max, stack, out)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn batch_avx2<const ANY: bool>(
+    fn batch_avx2<const ANY: bool, const NORMAL: bool>(
         &self,
         rays: &[TraversalRay],
         t_max: &[f32],
         stack: &mut [(u32, f32)],
         out: impl FnMut(usize, Option<TriangleHit>),
     ) {
-        self.run::<Avx2, ANY>(rays, t_max, stack, out)
+        self.run::<Avx2, ANY, NORMAL>(rays, t_max, stack, out)
     }
 
     /// Traverses up to [`LANES`] rays in turn, one stack entry each per turn, on trees that
     /// interleave; otherwise, and for a single ray, one ray after another.
     #[inline(always)]
-    fn run<K: NodeTest, const ANY: bool>(
+    fn run<K: NodeTest, const ANY: bool, const NORMAL: bool>(
         &self,
         rays: &[TraversalRay],
         t_max: &[f32],
@@ -625,7 +628,7 @@ impl Tree<'_> {
         let (nodes, tris) = (&self.tree.nodes[..], &self.tree.leaves);
         if rays.len() == 1 || !self.interleave {
             for (i, ray) in rays.iter().enumerate() {
-                let hit = trace_one::<K, ANY>(nodes, tris, ray, t_max[i], stack);
+                let hit = trace_one::<K, ANY, NORMAL>(nodes, tris, ray, t_max[i], stack);
                 out(i, hit.found());
             }
             return;
@@ -645,7 +648,7 @@ impl Tree<'_> {
                     continue;
                 }
                 let stack = &mut stack[l * depth..(l + 1) * depth];
-                if lane.step::<K, ANY>(nodes, tris, &rays[i], t_max[i], stack) {
+                if lane.step::<K, ANY, NORMAL>(nodes, tris, &rays[i], t_max[i], stack) {
                     out(i, lane.best.found());
                     if fed < rays.len() {
                         *lane = Lane::start(fed, t_max[fed]);
