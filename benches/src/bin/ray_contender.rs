@@ -10,6 +10,9 @@
 //! `occl_1` and `occl_batch`, on 1 to MAX_THREADS threads. The first 10,000 rays' closest `t`
 //! (infinite on a miss) and occlusion flags go to `DUMP_PREFIX.lpnn.t` and `.occ`.
 //!
+//! With `RAY_CONTENDER_ONLY=MODE` in the environment only that mode runs (for profiling one
+//! kind of query; `compare.sh` never sets it).
+//!
 //! `ray_contender --write-atrium TRIANGLES OUT.glb` writes the generated atrium of at least
 //! that many triangles (the scenes of the comparison that are not in `../shared/scenes`).
 
@@ -175,6 +178,9 @@ fn main() {
     // Warm-up, as Embree's side does.
     run(&closest[..n.min(100_000)], &closest_1);
     for (name, rays, each) in modes {
+        if std::env::var("RAY_CONTENDER_ONLY").is_ok_and(|m| m != name) {
+            continue;
+        }
         for t in 1..=max_t {
             let p = pool(t);
             for r in 0..reps {
