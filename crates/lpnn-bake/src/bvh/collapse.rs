@@ -85,8 +85,8 @@ impl WideTree {
         let c = collapse(bvh2);
         // Three words more, so that a column's four-lane load from the last leaf stays inside.
         let mut words = vec![0.0; WORDS * c.primitives.len() + 3];
-        // Each leaf's words, in leaf order: consecutive, so the leaves are written in parallel
-        // straight from the scene's triangles.
+        // Each leaf's words and normals, in leaf order: consecutive, so the leaves are written
+        // in parallel straight from the scene's triangles.
         let mut normals = vec![Vec3::ZERO; c.primitives.len()];
         let mut slices = Vec::with_capacity(c.leaves.len());
         let (mut rest, mut rest_normals) = (&mut words[..], &mut normals[..]);

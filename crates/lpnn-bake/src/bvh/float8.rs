@@ -216,23 +216,13 @@ impl LeafTriangles {
         unit_normal(t.e1, t.e2)
     }
 
-    /// Asks for the memory of the normal of lane `lane` of leaf `r`: a closest hit's, once
-    /// found, arrives while the traversal goes on (the normals of a large scene are beyond
-    /// the caches).
+    /// Where the normal of lane `lane` of leaf `r` is stored (for prefetching: a closest hit's
+    /// normal, once found, arrives while the traversal goes on).
     #[inline(always)]
-    pub(crate) fn prefetch_normal(&self, r: u32, lane: usize) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-            let p = self
-                .normals
-                .as_ptr()
-                .wrapping_add(leaf_range(r).start + lane);
-            // SAFETY: prefetching is a hint and never faults, whatever the address.
-            unsafe { _mm_prefetch::<_MM_HINT_T0>(p as *const i8) }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = (r, lane);
+    pub(crate) fn normal_address(&self, r: u32, lane: usize) -> *const i8 {
+        self.normals
+            .as_ptr()
+            .wrapping_add(leaf_range(r).start + lane) as *const i8
     }
 
     /// Where leaf `r`'s words start, and how many bytes they take.

@@ -237,17 +237,23 @@ fn avx2_hits(node: &Node8, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]
 /// Asks for the memory of a stack entry early: hit siblings load while the nearest is visited.
 #[inline(always)]
 fn prefetch(nodes: &[Node8], tris: &LeafTriangles, r: u32) {
+    let (p, lines) = if r & LEAF != 0 {
+        let (p, bytes) = tris.leaf_bytes(r);
+        // A 3-triangle leaf (120 bytes) can start anywhere in a line and span three.
+        (p, (p as usize % 64 + bytes).div_ceil(64))
+    } else {
+        // The planes (192 bytes) and the references: four lines.
+        (nodes.as_ptr().wrapping_add(r as usize) as *const i8, 4)
+    };
+    prefetch_lines(p, lines);
+}
+
+/// Asks for `lines` cache lines from `p` on (nothing on other architectures).
+#[inline(always)]
+fn prefetch_lines(p: *const i8, lines: usize) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        let (p, lines) = if r & LEAF != 0 {
-            let (p, bytes) = tris.leaf_bytes(r);
-            // A 3-triangle leaf (120 bytes) can start anywhere in a line and span three.
-            (p, (p as usize % 64 + bytes).div_ceil(64))
-        } else {
-            // The planes (192 bytes) and the references: four lines.
-            (nodes.as_ptr().wrapping_add(r as usize) as *const i8, 4)
-        };
         // SAFETY: prefetching is a hint and never faults, whatever the address.
         unsafe {
             for l in 0..lines {
@@ -255,12 +261,16 @@ fn prefetch(nodes: &[Node8], tris: &LeafTriangles, r: u32) {
             }
         }
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (p, lines);
 }
 
 /// The triangles of leaf `r` against the ray: updates `best` with a closer hit (with `ANY`, any
-/// hit before `t_max`); true when `ANY` found one.
+/// hit before `t_max`); true when `ANY` found one. With `PREFETCH_NORMAL` a closer hit asks for
+/// its stored normal (batched closest hits, which read it after the batch; a single ray
+/// computes it from the words instead, `SceneBvh::closest_hit`).
 #[inline(always)]
-fn test_leaf<const ANY: bool, const NORMAL: bool>(
+fn test_leaf<const ANY: bool, const PREFETCH_NORMAL: bool>(
     leaves: &LeafTriangles,
     r: u32,
     ray: &TraversalRay,
@@ -292,8 +302,8 @@ fn test_leaf<const ANY: bool, const NORMAL: bool>(
                     leaf: r,
                     lane: lane as u32,
                 };
-                if NORMAL {
-                    leaves.prefetch_normal(r, lane);
+                if PREFETCH_NORMAL {
+                    prefetch_lines(leaves.normal_address(r, lane), 1);
                 }
             }
         }
@@ -416,7 +426,7 @@ impl Lane {
     /// Visits one stack entry. Returns true when the traversal is over: the stack is empty,
     /// or with `ANY` a hit before `t_max` was found.
     #[inline(always)]
-    fn step<K: NodeTest, const ANY: bool, const NORMAL: bool>(
+    fn step<K: NodeTest, const ANY: bool, const PREFETCH_NORMAL: bool>(
         &mut self,
         nodes: &[Node8],
         tris: &LeafTriangles,
@@ -433,7 +443,7 @@ impl Lane {
             return true;
         };
         if r & LEAF != 0 {
-            return test_leaf::<ANY, NORMAL>(tris, r, ray, t_max, &mut self.best);
+            return test_leaf::<ANY, PREFETCH_NORMAL>(tris, r, ray, t_max, &mut self.best);
         }
         self.next = visit_node::<K, ANY>(nodes, tris, r, ray, self.best.t, stack, &mut self.sp);
         false
@@ -443,7 +453,7 @@ impl Lane {
 /// One ray from the root to its answer: the closest hit (with `ANY`, the first before
 /// `t_max`), `triangle == u32::MAX` for none.
 #[inline(always)]
-fn trace_one<K: NodeTest, const ANY: bool, const NORMAL: bool>(
+fn trace_one<K: NodeTest, const ANY: bool, const PREFETCH_NORMAL: bool>(
     nodes: &[Node8],
     tris: &LeafTriangles,
     ray: &TraversalRay,
@@ -457,7 +467,7 @@ fn trace_one<K: NodeTest, const ANY: bool, const NORMAL: bool>(
         let next = if r & LEAF == 0 {
             visit_node::<K, ANY>(nodes, tris, r, ray, best.t, stack, &mut sp)
         } else {
-            if test_leaf::<ANY, NORMAL>(tris, r, ray, t_max, &mut best) {
+            if test_leaf::<ANY, PREFETCH_NORMAL>(tris, r, ray, t_max, &mut best) {
                 return best;
             }
             None
@@ -582,7 +592,7 @@ impl Tree<'_> {
         out
     }
 
-    fn batch<const ANY: bool, const NORMAL: bool>(
+    fn batch<const ANY: bool, const PREFETCH_NORMAL: bool>(
         &self,
         rays: &[TraversalRay],
         t_max: &[f32],
@@ -598,27 +608,27 @@ impl Tree<'_> {
         #[cfg(target_arch = "x86_64")]
         if self.kernel.avx2() {
             // SAFETY: the CPU has AVX2 and FMA.
-            return unsafe { self.batch_avx2::<ANY, NORMAL>(rays, t_max, stack, out) };
+            return unsafe { self.batch_avx2::<ANY, PREFETCH_NORMAL>(rays, t_max, stack, out) };
         }
-        self.run::<Portable, ANY, NORMAL>(rays, t_max, stack, out)
+        self.run::<Portable, ANY, PREFETCH_NORMAL>(rays, t_max, stack, out)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn batch_avx2<const ANY: bool, const NORMAL: bool>(
+    fn batch_avx2<const ANY: bool, const PREFETCH_NORMAL: bool>(
         &self,
         rays: &[TraversalRay],
         t_max: &[f32],
         stack: &mut [(u32, f32)],
         out: impl FnMut(usize, Option<TriangleHit>),
     ) {
-        self.run::<Avx2, ANY, NORMAL>(rays, t_max, stack, out)
+        self.run::<Avx2, ANY, PREFETCH_NORMAL>(rays, t_max, stack, out)
     }
 
     /// Traverses up to [`LANES`] rays in turn, one stack entry each per turn, on trees that
     /// interleave; otherwise, and for a single ray, one ray after another.
     #[inline(always)]
-    fn run<K: NodeTest, const ANY: bool, const NORMAL: bool>(
+    fn run<K: NodeTest, const ANY: bool, const PREFETCH_NORMAL: bool>(
         &self,
         rays: &[TraversalRay],
         t_max: &[f32],
@@ -628,7 +638,7 @@ impl Tree<'_> {
         let (nodes, tris) = (&self.tree.nodes[..], &self.tree.leaves);
         if rays.len() == 1 || !self.interleave {
             for (i, ray) in rays.iter().enumerate() {
-                let hit = trace_one::<K, ANY, NORMAL>(nodes, tris, ray, t_max[i], stack);
+                let hit = trace_one::<K, ANY, PREFETCH_NORMAL>(nodes, tris, ray, t_max[i], stack);
                 out(i, hit.found());
             }
             return;
@@ -648,7 +658,7 @@ impl Tree<'_> {
                     continue;
                 }
                 let stack = &mut stack[l * depth..(l + 1) * depth];
-                if lane.step::<K, ANY, NORMAL>(nodes, tris, &rays[i], t_max[i], stack) {
+                if lane.step::<K, ANY, PREFETCH_NORMAL>(nodes, tris, &rays[i], t_max[i], stack) {
                     out(i, lane.best.found());
                     if fed < rays.len() {
                         *lane = Lane::start(fed, t_max[fed]);
