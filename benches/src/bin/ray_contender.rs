@@ -97,12 +97,12 @@ fn main() {
         world.len(),
         rv.len() / 6
     );
-    // One untimed build first, as Embree's side makes (its verbose build): the first build of a
-    // process also pays for the allocator's first pages.
-    drop(pool(max_t).install(|| SceneBvh::build(&scene)));
     for t in 1..=max_t {
-        // The threads are started before the clock, as Embree's device is.
+        // The threads are started before the clock, as Embree's device is, and make one
+        // untimed build first, as Embree's workers (which outlive its devices) make its
+        // verbose build: a new thread's first build also pays for its allocator's first pages.
         let threads = pool(t);
+        drop(threads.install(|| SceneBvh::build(&scene)));
         for r in 0..reps {
             // Every worker has run before the clock starts (a new thread's first wake-up is
             // not the build's cost; Embree's workers outlive its devices).

@@ -319,37 +319,54 @@ impl Bins {
 
     /// The cheapest split by the surface area heuristic: `(axis, last bin of the left side)`.
     /// Ties go to the lower axis, then the lower bin.
+    ///
+    /// The three axes are swept side by side, bin by bin: each axis's running union is a chain
+    /// of dependent minima, and three independent chains overlap where one after another
+    /// waited on each (`cornell_box.glb`'s build, where small ranges make the sweeps a larger
+    /// share, measured in `docs/rays.md`). Every cost is the same expression as an axis-by-axis
+    /// sweep's, and the choice is made after, in axis then bin order.
     fn best(&self, n: usize, binner: &Binner) -> Option<(usize, usize)> {
-        let mut best: Option<(f32, usize, usize)> = None;
-        for axis in 0..3 {
-            if binner.scale[axis] == 0.0 {
-                continue;
-            }
-            let count = &self.count[axis];
-            let lo = self.boxes[axis].map(|b| b.lo);
-            let hi = self.boxes[axis].map(|b| -b.neg_hi);
-            let mut right_cost = [0.0f32; BINS];
-            let (mut alo, mut ahi, mut c) = (lo[BINS - 1], hi[BINS - 1], 0usize);
-            for b in (1..BINS).rev() {
-                alo = alo.min(lo[b]);
-                ahi = ahi.max(hi[b]);
-                c += count[b] as usize;
-                right_cost[b] = if c > 0 {
-                    half_area(alo, ahi) * c as f32
+        let lo = |a: usize, b: usize| self.boxes[a][b].lo;
+        let hi = |a: usize, b: usize| -self.boxes[a][b].neg_hi;
+        let mut right_cost = [[0.0f32; BINS]; 3];
+        let mut alo = [0, 1, 2].map(|a| lo(a, BINS - 1));
+        let mut ahi = [0, 1, 2].map(|a| hi(a, BINS - 1));
+        let mut c = [0usize; 3];
+        for b in (1..BINS).rev() {
+            for a in 0..3 {
+                alo[a] = alo[a].min(lo(a, b));
+                ahi[a] = ahi[a].max(hi(a, b));
+                c[a] += self.count[a][b] as usize;
+                right_cost[a][b] = if c[a] > 0 {
+                    half_area(alo[a], ahi[a]) * c[a] as f32
                 } else {
                     0.0
                 };
             }
-            let (mut alo, mut ahi, mut c) = (lo[0], hi[0], 0usize);
-            for b in 0..BINS - 1 {
-                alo = alo.min(lo[b]);
-                ahi = ahi.max(hi[b]);
-                c += count[b] as usize;
-                if c == 0 || c == n {
-                    continue;
+        }
+        // A split that leaves one side empty is no split: its cost stays NaN, which no
+        // comparison takes.
+        let mut cost = [[f32::NAN; BINS]; 3];
+        let mut alo = [0, 1, 2].map(|a| lo(a, 0));
+        let mut ahi = [0, 1, 2].map(|a| hi(a, 0));
+        let mut c = [0usize; 3];
+        for b in 0..BINS - 1 {
+            for a in 0..3 {
+                alo[a] = alo[a].min(lo(a, b));
+                ahi[a] = ahi[a].max(hi(a, b));
+                c[a] += self.count[a][b] as usize;
+                if c[a] != 0 && c[a] != n {
+                    cost[a][b] = half_area(alo[a], ahi[a]) * c[a] as f32 + right_cost[a][b + 1];
                 }
-                let cost = half_area(alo, ahi) * c as f32 + right_cost[b + 1];
-                if best.is_none_or(|(bc, _, _)| cost < bc) {
+            }
+        }
+        let mut best: Option<(f32, usize, usize)> = None;
+        for (axis, costs) in cost.iter().enumerate() {
+            if binner.scale[axis] == 0.0 {
+                continue;
+            }
+            for (b, &cost) in costs.iter().enumerate().take(BINS - 1) {
+                if !cost.is_nan() && best.is_none_or(|(bc, _, _)| cost < bc) {
                     best = Some((cost, axis, b));
                 }
             }
@@ -693,6 +710,65 @@ mod tests {
                 let avx = unsafe { Bins::serial_avx(&binner, &refs[..n]) };
                 assert_eq!(bits(&portable), bits(&avx), "{n} records");
             }
+        }
+    }
+
+    /// The sweep over the three axes at once chooses what costing every split on its own
+    /// chooses: the cheapest, ties to the lower axis, then the lower bin.
+    #[test]
+    fn the_sweep_chooses_the_cheapest_split_of_all() {
+        for seed in 0..300u32 {
+            let n = 9 + (seed as usize * 7) % 200;
+            let aabbs: Vec<Aabb> = (0..n as u32)
+                .map(|i| {
+                    let h = (i + 1000 * seed).wrapping_mul(2_654_435_761);
+                    // Few distinct positions, so that ties and empty bins happen.
+                    let p = Vec3A::new(
+                        (h % 5) as f32,
+                        ((h >> 8) % 3) as f32,
+                        ((h >> 16) % 9) as f32,
+                    );
+                    let flat = if seed % 4 == 0 {
+                        Vec3A::new(1.0, 1.0, 0.0)
+                    } else {
+                        Vec3A::ONE
+                    };
+                    Aabb::new(p, p + flat * (0.5 + (h >> 24) as f32 / 64.0))
+                })
+                .collect();
+            let refs = PrimRef::of(n, |i| aabbs[i]);
+            let binner = Binner::new(&Extent::of(&refs));
+            let bins = Bins::serial::<false>(&binner, &refs);
+            let mut expected: Option<(f32, usize, usize)> = None;
+            for axis in 0..3 {
+                if binner.scale[axis] == 0.0 {
+                    continue;
+                }
+                for last in 0..BINS - 1 {
+                    let side = |range: std::ops::Range<usize>| {
+                        let (mut lo, mut hi, mut c) = (Extent::EMPTY.lo, Extent::EMPTY.hi, 0);
+                        for b in range {
+                            lo = lo.min(bins.boxes[axis][b].lo);
+                            hi = hi.max(-bins.boxes[axis][b].neg_hi);
+                            c += bins.count[axis][b] as usize;
+                        }
+                        (half_area(lo, hi) * c as f32, c)
+                    };
+                    let ((left, cl), (right, cr)) = (side(0..last + 1), side(last + 1..BINS));
+                    if cl == 0 || cr == 0 {
+                        continue;
+                    }
+                    let cost = left + right;
+                    if expected.is_none_or(|(bc, _, _)| cost < bc) {
+                        expected = Some((cost, axis, last));
+                    }
+                }
+            }
+            assert_eq!(
+                bins.best(n, &binner),
+                expected.map(|(_, axis, last)| (axis, last)),
+                "seed {seed}"
+            );
         }
     }
 
