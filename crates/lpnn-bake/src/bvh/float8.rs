@@ -134,6 +134,13 @@ fn word(r: u32, k: usize, lane: usize) -> usize {
     WORDS * range.start + k * range.len() + lane
 }
 
+/// The index in [`LeafTriangles::normals`] of lane `lane` of leaf `r`: the normals' one place,
+/// as [`word`] is the words'.
+#[inline(always)]
+fn normal_index(r: u32, lane: usize) -> usize {
+    leaf_range(r).start + lane
+}
+
 impl LeafTriangles {
     /// Column `k` of leaf `r`, four lanes (those past the leaf's count belong to the next).
     #[inline(always)]
@@ -203,7 +210,7 @@ impl LeafTriangles {
     /// degenerate), as stored.
     #[inline(always)]
     pub fn normal(&self, r: u32, lane: usize) -> Vec3 {
-        self.normals[leaf_range(r).start + lane]
+        self.normals[normal_index(r, lane)]
     }
 
     /// The same normal, bit for bit, computed from the leaf's words: what a single ray's hit
@@ -220,9 +227,7 @@ impl LeafTriangles {
     /// normal, once found, arrives while the traversal goes on).
     #[inline(always)]
     pub(crate) fn normal_address(&self, r: u32, lane: usize) -> *const i8 {
-        self.normals
-            .as_ptr()
-            .wrapping_add(leaf_range(r).start + lane) as *const i8
+        self.normals.as_ptr().wrapping_add(normal_index(r, lane)) as *const i8
     }
 
     /// Where leaf `r`'s words start, and how many bytes they take.
