@@ -19,7 +19,7 @@
 //! so the columns take exactly the memory rows would (40 bytes a triangle). Each triangle's unit
 //! normal is stored beside them, in leaf order (12 bytes a triangle), for the hits to report.
 
-use glam::{Vec3, Vec3A, Vec4};
+use glam::{BVec4A, Vec3, Vec3A, Vec4};
 
 /// Child references with this bit are leaves: `(first triangle << 2) | (count - 1)`, for 1
 /// to 4 triangles.
@@ -134,6 +134,12 @@ fn word(r: u32, k: usize, lane: usize) -> usize {
     WORDS * range.start + k * range.len() + lane
 }
 
+/// A bit per lane of leaf `r` that holds a triangle.
+#[inline(always)]
+fn lanes(r: u32) -> u32 {
+    (1u32 << leaf_range(r).len()) - 1
+}
+
 /// The index in [`LeafTriangles::normals`] of lane `lane` of leaf `r`: the normals' one place,
 /// as [`word`] is the words'.
 #[inline(always)]
@@ -155,6 +161,28 @@ impl LeafTriangles {
     /// in the same order as [`PreparedTriangle::intersect`] (no fused ones), so the same bits.
     #[inline(always)]
     pub fn intersect(&self, r: u32, o: Vec3A, d: Vec3A) -> LeafCrossings {
+        let (hit, t, u, v) = self.crossings(r, o, d);
+        LeafCrossings {
+            mask: hit.bitmask() & lanes(r),
+            t: t.to_array(),
+            u: u.to_array(),
+            v: v.to_array(),
+        }
+    }
+
+    /// The lanes of leaf `r` that cross the ray with `t` in `(0, t_max)`: the any-hit answer,
+    /// with the same `t` as [`Self::intersect`] (the `u` and `v` it has no use for are
+    /// compiled away).
+    #[inline(always)]
+    pub fn crossings_before(&self, r: u32, o: Vec3A, d: Vec3A, t_max: f32) -> u32 {
+        let (hit, t, _, _) = self.crossings(r, o, d);
+        (hit & t.cmplt(Vec4::splat(t_max))).bitmask() & lanes(r)
+    }
+
+    /// The four-wide test: which lanes cross with `t > 0` (those past the leaf's count
+    /// included), and every lane's `t`, `u`, `v`.
+    #[inline(always)]
+    fn crossings(&self, r: u32, o: Vec3A, d: Vec3A) -> (BVec4A, Vec4, Vec4, Vec4) {
         let c = |k| self.column(r, k);
         let (v0x, v0y, v0z) = (c(0), c(1), c(2));
         let (e1x, e1y, e1z) = (c(3), c(4), c(5));
@@ -179,13 +207,7 @@ impl LeafTriangles {
             & v.cmpge(Vec4::ZERO)
             & (u + v).cmple(Vec4::ONE)
             & t.cmpgt(Vec4::ZERO);
-        let lanes = (1u32 << leaf_range(r).len()) - 1;
-        LeafCrossings {
-            mask: hit.bitmask() & lanes,
-            t: t.to_array(),
-            u: u.to_array(),
-            v: v.to_array(),
-        }
+        (hit, t, u, v)
     }
 
     /// The scene index of lane `lane` of leaf `r`.

@@ -21,6 +21,7 @@ use obvhs::aabb::Aabb;
 use obvhs::triangle::Triangle;
 use traverse::{Kernel, LANES, PreparedTriangle, TraversalRay, Tree, TriangleHit};
 
+pub mod any_hit;
 pub mod binned_sah;
 pub mod collapse;
 pub mod float8;
@@ -155,6 +156,10 @@ impl SceneBvh {
         if scratch.stack.len() < len {
             scratch.stack.resize(len, (0, 0.0));
         }
+        let refs = any_hit::refs_len(self.stack_len);
+        if scratch.refs.len() < refs {
+            scratch.refs.resize(refs, 0);
+        }
         let r = f(&mut scratch);
         SCRATCH.set(scratch);
         r
@@ -254,17 +259,20 @@ impl RayQuery for SceneBvh {
             for (rays, blocked) in rays.chunks(BATCH).zip(blocked.chunks_mut(BATCH)) {
                 s.prepare(rays, self.reach);
                 let stack = &mut s.stack[..len];
-                self.tree().any_batch(&s.rays, &s.t_max, stack, blocked);
+                let refs = &mut s.refs[..any_hit::refs_len(self.stack_len)];
+                self.tree()
+                    .any_batch(&s.rays, &s.t_max, stack, refs, blocked);
             }
         })
     }
 }
 
-/// A thread's buffers for queries: the traversal stack, a batch's prepared rays, their limits
-/// and their hits.
+/// A thread's buffers for queries: the traversal stack, the branch-free any-hit's stacks
+/// ([`any_hit`]), a batch's prepared rays, their limits and their hits.
 #[derive(Default)]
 struct Scratch {
     stack: Vec<(u32, f32)>,
+    refs: Vec<u32>,
     rays: Vec<TraversalRay>,
     t_max: Vec<f32>,
     found: Vec<Option<TriangleHit>>,
@@ -273,6 +281,7 @@ struct Scratch {
 impl Scratch {
     const EMPTY: Scratch = Scratch {
         stack: Vec::new(),
+        refs: Vec::new(),
         rays: Vec::new(),
         t_max: Vec::new(),
         found: Vec::new(),

@@ -71,8 +71,8 @@ pub fn brute_force(
 /// A ray with what every node test needs precomputed.
 #[derive(Clone, Copy, Debug)]
 pub struct TraversalRay {
-    origin: Vec3A,
-    dir: Vec3A,
+    pub(super) origin: Vec3A,
+    pub(super) dir: Vec3A,
     /// Reciprocal direction, large but finite along axis-parallel directions.
     inv_dir: Vec3A,
     /// Per axis, the term a near plane's distance adds to `plane * inv_dir`: `-origin *
@@ -210,10 +210,37 @@ impl NodeTest for Avx2 {
 #[inline]
 fn avx2_hits(node: &Node8, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]) -> u32 {
     use std::arch::x86_64::*;
+    let (tn, tf) = avx2_entry_exit(node, ray, t_max);
+    // SAFETY: the store writes 8 floats to `[f32; 8]`.
+    unsafe { _mm256_storeu_ps(t_near.as_mut_ptr(), tn) };
+    _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32
+}
+
+/// A bit per child slot of `node` that the ray enters before `t_max` (AVX2 and FMA): the
+/// test of [`avx2_hits`] without the entry distances, which any-hit queries have no use for.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+pub(super) fn avx2_hit_mask(node: &Node8, ray: &TraversalRay, t_max: f32) -> u32 {
+    use std::arch::x86_64::*;
+    let (tn, tf) = avx2_entry_exit(node, ray, t_max);
+    _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32
+}
+
+/// The eight children's entry and exit distances, widened by the ray's pad, clipped to
+/// `[0, t_max]`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn avx2_entry_exit(
+    node: &Node8,
+    ray: &TraversalRay,
+    t_max: f32,
+) -> (std::arch::x86_64::__m256, std::arch::x86_64::__m256) {
+    use std::arch::x86_64::*;
     let p = &node.planes;
     let (s, lo, hi) = (ray.inv_dir, ray.near_offset, ray.far_offset);
-    // SAFETY: every load reads a 32-byte-aligned `[f32; 8]` row (nodes are 64-byte aligned);
-    // the store writes 8 floats to `[f32; 8]`.
+    // SAFETY: every load reads a 32-byte-aligned `[f32; 8]` row (nodes are 64-byte aligned).
     unsafe {
         let t = |row: u8, s: f32, o: f32| {
             let plane = _mm256_load_ps(p.get_unchecked(row as usize).as_ptr());
@@ -229,8 +256,7 @@ fn avx2_hits(node: &Node8, ray: &TraversalRay, t_max: f32, t_near: &mut [f32; 8]
             _mm256_min_ps(t(fx, s.x, hi.x), t(fy, s.y, hi.y)),
             _mm256_min_ps(t(fz, s.z, hi.z), _mm256_set1_ps(t_max)),
         );
-        _mm256_storeu_ps(t_near.as_mut_ptr(), tn);
-        _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32
+        (tn, tf)
     }
 }
 
@@ -570,14 +596,28 @@ impl Tree<'_> {
         self.batch::<false, true>(rays, t_max, stack, |i, h| out[i] = h);
     }
 
-    /// [`Self::any`] for every ray, traversed together.
+    /// [`Self::any`] for every ray, traversed together: with AVX2, on a tree that does not
+    /// interleave, in branch-free steps ([`super::any_hit`]), on `refs` (at least
+    /// [`super::any_hit::refs_len`] long); otherwise as [`Self::closest_batch`] does, on
+    /// `stack`.
     pub fn any_batch(
         &self,
         rays: &[TraversalRay],
         t_max: &[f32],
         stack: &mut [(u32, f32)],
+        refs: &mut [u32],
         out: &mut [bool],
     ) {
+        #[cfg(target_arch = "x86_64")]
+        if rays.len() > 1 && !self.interleave && !self.tree.nodes.is_empty() && self.kernel.avx2() {
+            let (nodes, leaves) = (&self.tree.nodes[..], &self.tree.leaves);
+            // SAFETY: the CPU has AVX2 and FMA.
+            unsafe {
+                super::any_hit::any_batch(nodes, leaves, rays, t_max, refs, |i, b| out[i] = b)
+            };
+            return;
+        }
+        let _ = refs;
         self.batch::<true, false>(rays, t_max, stack, |i, h| out[i] = h.is_some());
     }
 

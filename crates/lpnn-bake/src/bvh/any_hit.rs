@@ -1,0 +1,288 @@
+//! Any-hit batches traversed in branch-free steps, [`WAYS`] rays in turn (AVX2).
+//!
+//! Why: on trees that fit the caches a ray's any-hit traversal is a few node tests and a leaf
+//! test (on `cornell_box.glb` about two nodes and one leaf), and the kernel of
+//! [`super::traverse`] branches on each of their results: is the entry a leaf, how many
+//! children were hit, does the leaf answer. Those branches follow the rays, not a pattern, and
+//! a mispredicted one throws away the work after it. Here each step does the same work
+//! whatever it finds: the entry is tested both as a node (a leaf tests an empty node that no
+//! ray enters) and as a leaf (a node tests no lanes), and every hit child is pushed at once
+//! (a permutation of the eight references, from a table by the hit mask, stored eight wide).
+//! The only branches left end a ray. Each step of a ray waits on the one before (its stack),
+//! so several rays take steps in turn and their chains overlap.
+//!
+//! Measured against the branching kernel on the same rays (the contender's batched occlusion,
+//! one thread, medians over 18 to 36 processes, which differ by up to 30% from one to the next;
+//! `docs/rays.md`): `cornell_box.glb` incoherent rays 1.17x and probe rays 1.13x, the 100k
+//! atrium 1.39x and 1.13x. One ray alone in this form was 0.86 to 1.0x (its chain has nothing
+//! to overlap with), 2 rays about 1.1x, 4 the best, 6 and 8 less; AVX-512's compress
+//! instruction instead of the table, the same. On trees beyond the cache,
+//! where the interleaved kernel prefetches, it measured the same within the noise, so those
+//! stay with it. The answers are the same bit for bit: whether any triangle crosses the ray
+//! before its limit does not depend on the order of visits (tested against the other kernels).
+
+use super::float8::{LEAF, LeafTriangles, Node8};
+use super::traverse::{TraversalRay, avx2_hit_mask};
+
+/// Rays in flight (4 measured best, against 1, 2, 6 and 8).
+pub const WAYS: usize = 4;
+
+/// References a ray's stack needs beyond [`super::traverse::stack_len`]: every push stores
+/// eight.
+pub const STACK_SLACK: usize = 8;
+
+/// The length of the `stack` that [`any_batch`] takes for a tree of `stack_len`
+/// ([`super::traverse::stack_len`]).
+pub fn refs_len(stack_len: usize) -> usize {
+    WAYS * (stack_len + STACK_SLACK)
+}
+
+/// What a leaf's step tests as a node: no ray enters it.
+static EMPTY_NODE: Node8 = Node8::EMPTY;
+
+/// Per 8-bit hit mask, the slots of its set bits in order, then zeros: the permutation that
+/// packs the hit children's references.
+#[repr(C, align(32))]
+struct PackTable([[u32; 8]; 256]);
+
+static PACK: PackTable = {
+    let mut t = [[0u32; 8]; 256];
+    let mut mask = 0;
+    while mask < 256 {
+        let (mut k, mut slot) = (0, 0);
+        while slot < 8 {
+            if mask & (1 << slot) != 0 {
+                t[mask][k] = slot as u32;
+                k += 1;
+            }
+            slot += 1;
+        }
+        mask += 1;
+    }
+    PackTable(t)
+};
+
+/// Whether each ray crosses a triangle with `t` in `(0, t_max)`, `out(i, blocked)` for ray `i`
+/// (in the order rays finish), on a `stack` at least [`refs_len`] long.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+pub unsafe fn any_batch(
+    nodes: &[Node8],
+    leaves: &LeafTriangles,
+    rays: &[TraversalRay],
+    t_max: &[f32],
+    stack: &mut [u32],
+    mut out: impl FnMut(usize, bool),
+) {
+    use std::arch::x86_64::*;
+    use std::hint::select_unpredictable as pick;
+    assert_eq!(rays.len(), t_max.len(), "one t_max per ray");
+    let depth = stack.len() / WAYS;
+    let (base, st) = (nodes.as_ptr(), stack.as_mut_ptr());
+    // Per way: the ray (`usize::MAX` when idle) and its stack's length.
+    let mut ray = [usize::MAX; WAYS];
+    let mut sp = [0usize; WAYS];
+    let (mut fed, mut active) = (0, 0);
+    // SAFETY: every stack access is below `depth` entries into its way's stack (at most
+    // `stack_len` references wait, and a push writes 8 from there); a node is read only at an
+    // index the tree holds (or the empty node), a leaf's words through `crossings_before`.
+    unsafe {
+        let start = |w: usize, ray: &mut [usize; WAYS], sp: &mut [usize; WAYS], fed: &mut usize| {
+            if *fed < rays.len() {
+                ray[w] = *fed;
+                *fed += 1;
+                *st.add(w * depth) = 0; // the root
+                sp[w] = 1;
+                true
+            } else {
+                ray[w] = usize::MAX;
+                false
+            }
+        };
+        for w in 0..WAYS {
+            active += start(w, &mut ray, &mut sp, &mut fed) as usize;
+        }
+        while active > 0 {
+            for w in 0..WAYS {
+                let i = ray[w];
+                if i == usize::MAX {
+                    continue;
+                }
+                let (r, t) = (rays.get_unchecked(i), *t_max.get_unchecked(i));
+                let s = st.add(w * depth);
+                let blocked = if sp[w] == 0 {
+                    Some(false)
+                } else {
+                    sp[w] -= 1;
+                    let entry = *s.add(sp[w]);
+                    let leaf = entry & LEAF != 0;
+                    // The pointer is read only when the entry is a node.
+                    let at = base.wrapping_add(entry as usize);
+                    let node = &*pick(leaf, &EMPTY_NODE as *const Node8, at);
+                    let mask = avx2_hit_mask(node, r, t);
+                    let refs = _mm256_load_si256(node.child.as_ptr() as *const __m256i);
+                    let order =
+                        _mm256_load_si256(PACK.0.as_ptr().add(mask as usize) as *const __m256i);
+                    let packed = _mm256_permutevar8x32_epi32(refs, order);
+                    _mm256_storeu_si256(s.add(sp[w]) as *mut __m256i, packed);
+                    sp[w] += mask.count_ones() as usize;
+                    // A node's step tests the first leaf's words with no lanes.
+                    let lanes = pick(leaf, u32::MAX, 0);
+                    let leaf_ref = pick(leaf, entry, LEAF);
+                    (leaves.crossings_before(leaf_ref, r.origin, r.dir, t) & lanes != 0)
+                        .then_some(true)
+                };
+                if let Some(blocked) = blocked {
+                    out(i, blocked);
+                    if !start(w, &mut ray, &mut sp, &mut fed) {
+                        active -= 1;
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+mod tests {
+    use super::*;
+    use crate::bvh::binned_sah;
+    use crate::bvh::collapse::{BINARY_LEAF, WideTree};
+    use crate::bvh::traverse::{Kernel, PreparedTriangle, Tree, brute_force, stack_len};
+    use glam::Vec3A;
+    use obvhs::aabb::Aabb;
+    use rand::{Rng, SeedableRng};
+
+    /// Random triangles of every size in a 10 m box, and axis-aligned walls on the box's faces
+    /// (triangles lying on their boxes' faces).
+    fn soup(rng: &mut impl Rng) -> Vec<[Vec3A; 3]> {
+        let mut v = |s: f32| Vec3A::new(rng.random(), rng.random(), rng.random()) * s;
+        let mut tris: Vec<[Vec3A; 3]> = (0..3_000)
+            .map(|i| {
+                let a = v(10.0);
+                let size = [0.05, 0.5, 3.0][i % 3];
+                [a, a + v(size), a + v(size)]
+            })
+            .collect();
+        for axis in 0..3 {
+            for side in [0.0, 10.0] {
+                let corner = |u: f32, w: f32| {
+                    let mut p = [u, w, u];
+                    p[axis] = side;
+                    p[(axis + 1) % 3] = w;
+                    Vec3A::from_array(p)
+                };
+                tris.push([corner(0.0, 0.0), corner(10.0, 0.0), corner(0.0, 10.0)]);
+            }
+        }
+        tris
+    }
+
+    /// Whether each ray is blocked, by testing every triangle: the closest crossing before the
+    /// limit.
+    fn blocked_by_brute_force(
+        all: &[PreparedTriangle],
+        rays: &[TraversalRay],
+        t_max: &[f32],
+    ) -> Vec<bool> {
+        rays.iter()
+            .zip(t_max)
+            .map(|(r, &t)| brute_force(all, r, f32::INFINITY).is_some_and(|h| h.t < t))
+            .collect()
+    }
+
+    /// The branch-free steps answer as testing every triangle does, and as the branching
+    /// kernel does, for every batch size (fewer rays than ways too), with limits that fall
+    /// exactly on a hit (not blocked: the limit is exclusive) and just beyond it (blocked).
+    #[test]
+    fn steps_answer_as_every_triangle_tested() {
+        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
+            return;
+        }
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        let tris = soup(&mut rng);
+        let bvh2 = binned_sah::build_with_leaves_of(
+            tris.len(),
+            |i| {
+                let [a, b, c] = tris[i];
+                Aabb::new(a.min(b).min(c), a.max(b).max(c))
+            },
+            BINARY_LEAF,
+        );
+        let prepared = |i: u32| {
+            let [a, b, c] = tris[i as usize];
+            PreparedTriangle::new(a, b, c, i)
+        };
+        let wide = WideTree::new(&bvh2, prepared);
+        let all: Vec<_> = (0..tris.len() as u32).map(prepared).collect();
+        let mut rays = Vec::new();
+        let mut t_max = Vec::new();
+        for i in 0..4_000 {
+            let o = Vec3A::new(rng.random(), rng.random(), rng.random()) * 10.0;
+            let d = if i % 4 == 0 {
+                [Vec3A::X, Vec3A::NEG_Y, Vec3A::Z][i / 4 % 3]
+            } else {
+                Vec3A::new(rng.random(), rng.random(), rng.random()) * 2.0 - Vec3A::ONE
+            }
+            .normalize();
+            let ray = TraversalRay::new(o, d, 10.0);
+            let hit = brute_force(&all, &ray, f32::INFINITY).map_or(f32::INFINITY, |h| h.t);
+            t_max.push(match i % 5 {
+                0 => hit,
+                1 => hit.next_up(),
+                2 => 0.5,
+                3 => 3.0,
+                _ => f32::INFINITY,
+            });
+            rays.push(ray);
+        }
+        let want = blocked_by_brute_force(&all, &rays, &t_max);
+        assert!(want.iter().filter(|b| **b).count() > 1_000);
+        assert!(want.iter().filter(|b| !**b).count() > 1_000);
+        let tree = Tree {
+            tree: &wide,
+            kernel: Kernel::Auto,
+            interleave: false,
+        };
+        let mut branching = vec![(0, 0.0); stack_len(&wide.nodes)];
+        let mut refs = vec![0; refs_len(stack_len(&wide.nodes))];
+        let mut start = 0;
+        for len in (0..10).chain([255, 256, 257]).cycle() {
+            if start >= rays.len() {
+                break;
+            }
+            let end = (start + len).min(rays.len());
+            let mut got = vec![None; end - start];
+            // SAFETY: AVX2 and FMA were detected.
+            unsafe {
+                any_batch(
+                    &wide.nodes,
+                    &wide.leaves,
+                    &rays[start..end],
+                    &t_max[start..end],
+                    &mut refs,
+                    |i, b| assert!(got[i].replace(b).is_none(), "ray {i} answered twice"),
+                )
+            };
+            for (k, g) in got.into_iter().enumerate() {
+                let i = start + k;
+                assert_eq!(
+                    g,
+                    Some(want[i]),
+                    "ray {i}: {:?}, t_max {}",
+                    rays[i],
+                    t_max[i]
+                );
+                assert_eq!(
+                    tree.any(&rays[i], t_max[i], &mut branching),
+                    want[i],
+                    "ray {i}"
+                );
+            }
+            start = end;
+        }
+    }
+}
