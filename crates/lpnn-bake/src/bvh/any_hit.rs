@@ -16,10 +16,13 @@
 //! `docs/rays.md`): `cornell_box.glb` incoherent rays 1.17x and probe rays 1.13x, the 100k
 //! atrium 1.39x and 1.13x. One ray alone in this form was 0.86 to 1.0x (its chain has nothing
 //! to overlap with), 2 rays about 1.1x, 4 the best, 6 and 8 less; AVX-512's compress
-//! instruction instead of the table, the same. On trees beyond the cache,
-//! where the interleaved kernel prefetches, it measured the same within the noise, so those
-//! stay with it. The answers are the same bit for bit: whether any triangle crosses the ray
-//! before its limit does not depend on the order of visits (tested against the other kernels).
+//! instruction instead of the table, the same. On trees beyond the cache (the 1M-triangle
+//! atrium), where the branching kernel interleaves 8 rays and prefetches, each step asks for
+//! the memory of the entry its ray takes next: 1.14x that kernel on incoherent rays and 1.29x on
+//! probe rays (without the prefetch, 1.02x and 1.22x); on trees in the cache the prefetch costs
+//! a fifth, so only those trees take it. The answers are the same bit for bit: whether any
+//! triangle crosses the ray before its limit does not depend on the order of visits (tested
+//! against every triangle and against the other kernels).
 
 use super::float8::{LEAF, LeafTriangles, Node8};
 use super::traverse::{TraversalRay, avx2_hit_mask};
@@ -63,13 +66,15 @@ static PACK: PackTable = {
 };
 
 /// Whether each ray crosses a triangle with `t` in `(0, t_max)`, `out(i, blocked)` for ray `i`
-/// (in the order rays finish), on a `stack` at least [`refs_len`] long.
+/// (in the order rays finish), on a `stack` at least [`refs_len`] long. With `PREFETCH`
+/// (trees beyond the cache, see [`super::traverse::interleaves`]) each step asks for the
+/// memory of the entry its ray takes next.
 ///
 /// # Safety
 /// The CPU must have AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-pub unsafe fn any_batch(
+pub unsafe fn any_batch<const PREFETCH: bool>(
     nodes: &[Node8],
     leaves: &LeafTriangles,
     rays: &[TraversalRay],
@@ -129,6 +134,16 @@ pub unsafe fn any_batch(
                     let packed = _mm256_permutevar8x32_epi32(refs, order);
                     _mm256_storeu_si256(s.add(sp[w]) as *mut __m256i, packed);
                     sp[w] += mask.count_ones() as usize;
+                    if PREFETCH && sp[w] > 0 {
+                        // The entry this ray takes next, branch-free: a leaf's words or a node.
+                        let top = *s.add(sp[w] - 1);
+                        let (lp, _) = leaves.leaf_bytes(pick(top & LEAF != 0, top, LEAF));
+                        let np = base.wrapping_add(top as usize) as *const i8;
+                        let p = pick(top & LEAF != 0, lp, np);
+                        for l in 0..4 {
+                            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64 * l));
+                        }
+                    }
                     // A node's step tests the first leaf's words with no lanes.
                     let lanes = pick(leaf, u32::MAX, 0);
                     let leaf_ref = pick(leaf, entry, LEAF);
@@ -256,16 +271,15 @@ mod tests {
             }
             let end = (start + len).min(rays.len());
             let mut got = vec![None; end - start];
-            // SAFETY: AVX2 and FMA were detected.
+            let (batch, limits) = (&rays[start..end], &t_max[start..end]);
+            let out = |i: usize, b| assert!(got[i].replace(b).is_none(), "ray {i} answered twice");
+            // SAFETY: AVX2 and FMA were detected. Both forms, batch by batch.
             unsafe {
-                any_batch(
-                    &wide.nodes,
-                    &wide.leaves,
-                    &rays[start..end],
-                    &t_max[start..end],
-                    &mut refs,
-                    |i, b| assert!(got[i].replace(b).is_none(), "ray {i} answered twice"),
-                )
+                if start % 2 == 0 {
+                    any_batch::<true>(&wide.nodes, &wide.leaves, batch, limits, &mut refs, out)
+                } else {
+                    any_batch::<false>(&wide.nodes, &wide.leaves, batch, limits, &mut refs, out)
+                }
             };
             for (k, g) in got.into_iter().enumerate() {
                 let i = start + k;

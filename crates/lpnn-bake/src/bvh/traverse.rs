@@ -596,8 +596,8 @@ impl Tree<'_> {
         self.batch::<false, true>(rays, t_max, stack, |i, h| out[i] = h);
     }
 
-    /// [`Self::any`] for every ray, traversed together: with AVX2, on a tree that does not
-    /// interleave, in branch-free steps ([`super::any_hit`]), on `refs` (at least
+    /// [`Self::any`] for every ray, traversed together: with AVX2, in branch-free steps
+    /// ([`super::any_hit`], prefetching on trees that interleave) on `refs` (at least
     /// [`super::any_hit::refs_len`] long); otherwise as [`Self::closest_batch`] does, on
     /// `stack`.
     pub fn any_batch(
@@ -609,11 +609,16 @@ impl Tree<'_> {
         out: &mut [bool],
     ) {
         #[cfg(target_arch = "x86_64")]
-        if rays.len() > 1 && !self.interleave && !self.tree.nodes.is_empty() && self.kernel.avx2() {
+        if rays.len() > 1 && !self.tree.nodes.is_empty() && self.kernel.avx2() {
             let (nodes, leaves) = (&self.tree.nodes[..], &self.tree.leaves);
+            let out = |i, b| out[i] = b;
             // SAFETY: the CPU has AVX2 and FMA.
             unsafe {
-                super::any_hit::any_batch(nodes, leaves, rays, t_max, refs, |i, b| out[i] = b)
+                if self.interleave {
+                    super::any_hit::any_batch::<true>(nodes, leaves, rays, t_max, refs, out)
+                } else {
+                    super::any_hit::any_batch::<false>(nodes, leaves, rays, t_max, refs, out)
+                }
             };
             return;
         }
