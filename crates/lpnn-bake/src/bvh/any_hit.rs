@@ -95,12 +95,22 @@ pub unsafe fn any_batch<const PREFETCH: bool>(
     // `stack_len` references wait, and a push writes 8 from there); a node is read only at an
     // index the tree holds (or the empty node), a leaf's words through `crossings_before`.
     unsafe {
+        // A ray starts with the root's hit children on its stack: the root is a node, so its
+        // step needs no leaf test.
         let start = |w: usize, ray: &mut [usize; WAYS], sp: &mut [usize; WAYS], fed: &mut usize| {
             if *fed < rays.len() {
-                ray[w] = *fed;
+                let i = *fed;
+                ray[w] = i;
                 *fed += 1;
-                *st.add(w * depth) = 0; // the root
-                sp[w] = 1;
+                let root = &*base;
+                let mask = avx2_hit_mask(root, rays.get_unchecked(i), *t_max.get_unchecked(i));
+                let refs = _mm256_load_si256(root.child.as_ptr() as *const __m256i);
+                let order = _mm256_load_si256(PACK.0.as_ptr().add(mask as usize) as *const __m256i);
+                _mm256_storeu_si256(
+                    st.add(w * depth) as *mut __m256i,
+                    _mm256_permutevar8x32_epi32(refs, order),
+                );
+                sp[w] = mask.count_ones() as usize;
                 true
             } else {
                 ray[w] = usize::MAX;
