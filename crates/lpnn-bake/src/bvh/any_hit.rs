@@ -65,10 +65,34 @@ static PACK: PackTable = {
     PackTable(t)
 };
 
+/// Writes the references of the children of `node` that the ray enters before `t_max` from
+/// `to` on, in slot order, with one 8-wide store (what follows them is garbage above the
+/// stack's top), and returns how many.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA; `to` must have room for 8 references.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn push_hit_children(node: &Node8, ray: &TraversalRay, t_max: f32, to: *mut u32) -> usize {
+    use std::arch::x86_64::*;
+    let mask = avx2_hit_mask(node, ray, t_max);
+    // SAFETY: `child` is 32-byte aligned (at byte 192 of a 64-byte-aligned node), as is every
+    // row of the table; the caller gives room for the store.
+    unsafe {
+        let refs = _mm256_load_si256(node.child.as_ptr() as *const __m256i);
+        let order = _mm256_load_si256(PACK.0.as_ptr().add(mask as usize) as *const __m256i);
+        _mm256_storeu_si256(to as *mut __m256i, _mm256_permutevar8x32_epi32(refs, order));
+    }
+    mask.count_ones() as usize
+}
+
 /// Whether each ray crosses a triangle with `t` in `(0, t_max)`, `out(i, blocked)` for ray `i`
 /// (in the order rays finish), on a `stack` at least [`refs_len`] long. With `PREFETCH`
 /// (trees beyond the cache, see [`super::traverse::interleaves`]) each step asks for the
 /// memory of the entry its ray takes next.
+///
+/// A `stack` shorter than [`refs_len`]`(`[`super::traverse::stack_len`]`(nodes))` may panic.
 ///
 /// # Safety
 /// The CPU must have AVX2 and FMA.
@@ -85,15 +109,16 @@ pub unsafe fn any_batch<const PREFETCH: bool>(
     use std::arch::x86_64::*;
     use std::hint::select_unpredictable as pick;
     assert_eq!(rays.len(), t_max.len(), "one t_max per ray");
+    assert!(!nodes.is_empty(), "an empty tree");
     let depth = stack.len() / WAYS;
     let (base, st) = (nodes.as_ptr(), stack.as_mut_ptr());
     // Per way: the ray (`usize::MAX` when idle) and its stack's length.
     let mut ray = [usize::MAX; WAYS];
     let mut sp = [0usize; WAYS];
     let (mut fed, mut active) = (0, 0);
-    // SAFETY: every stack access is below `depth` entries into its way's stack (at most
-    // `stack_len` references wait, and a push writes 8 from there); a node is read only at an
-    // index the tree holds (or the empty node), a leaf's words through `crossings_before`.
+    // SAFETY: every stack access is below `depth` entries into its way's stack (a push, which
+    // writes 8, is checked); a node is read only at an index the tree holds (or the empty
+    // node), a leaf's words through `crossings_before`.
     unsafe {
         // A ray starts with the root's hit children on its stack: the root is a node, so its
         // step needs no leaf test.
@@ -102,15 +127,9 @@ pub unsafe fn any_batch<const PREFETCH: bool>(
                 let i = *fed;
                 ray[w] = i;
                 *fed += 1;
-                let root = &*base;
-                let mask = avx2_hit_mask(root, rays.get_unchecked(i), *t_max.get_unchecked(i));
-                let refs = _mm256_load_si256(root.child.as_ptr() as *const __m256i);
-                let order = _mm256_load_si256(PACK.0.as_ptr().add(mask as usize) as *const __m256i);
-                _mm256_storeu_si256(
-                    st.add(w * depth) as *mut __m256i,
-                    _mm256_permutevar8x32_epi32(refs, order),
-                );
-                sp[w] = mask.count_ones() as usize;
+                let (r, t) = (rays.get_unchecked(i), *t_max.get_unchecked(i));
+                assert!(STACK_SLACK <= depth, "stack too short");
+                sp[w] = push_hit_children(&*base, r, t, st.add(w * depth));
                 true
             } else {
                 ray[w] = usize::MAX;
@@ -137,13 +156,9 @@ pub unsafe fn any_batch<const PREFETCH: bool>(
                     // The pointer is read only when the entry is a node.
                     let at = base.wrapping_add(entry as usize);
                     let node = &*pick(leaf, &EMPTY_NODE as *const Node8, at);
-                    let mask = avx2_hit_mask(node, r, t);
-                    let refs = _mm256_load_si256(node.child.as_ptr() as *const __m256i);
-                    let order =
-                        _mm256_load_si256(PACK.0.as_ptr().add(mask as usize) as *const __m256i);
-                    let packed = _mm256_permutevar8x32_epi32(refs, order);
-                    _mm256_storeu_si256(s.add(sp[w]) as *mut __m256i, packed);
-                    sp[w] += mask.count_ones() as usize;
+                    // Never taken with a stack of `refs_len`; a shorter one panics here.
+                    assert!(sp[w] + STACK_SLACK <= depth, "stack too short");
+                    sp[w] += push_hit_children(node, r, t, s.add(sp[w]));
                     if PREFETCH && sp[w] > 0 {
                         // The entry this ray takes next, branch-free: a leaf's words or a node.
                         let top = *s.add(sp[w] - 1);
@@ -206,6 +221,25 @@ mod tests {
         tris
     }
 
+    /// The soup's tree, as the bake builds it, and its triangles in scene order.
+    fn soup_tree(rng: &mut impl Rng) -> (WideTree, Vec<PreparedTriangle>) {
+        let tris = soup(rng);
+        let bvh2 = binned_sah::build_with_leaves_of(
+            tris.len(),
+            |i| {
+                let [a, b, c] = tris[i];
+                Aabb::new(a.min(b).min(c), a.max(b).max(c))
+            },
+            BINARY_LEAF,
+        );
+        let prepared = |i: u32| {
+            let [a, b, c] = tris[i as usize];
+            PreparedTriangle::new(a, b, c, i)
+        };
+        let all = (0..tris.len() as u32).map(prepared).collect();
+        (WideTree::new(&bvh2, prepared), all)
+    }
+
     /// Whether each ray is blocked, by testing every triangle: the closest crossing before the
     /// limit.
     fn blocked_by_brute_force(
@@ -228,21 +262,7 @@ mod tests {
             return;
         }
         let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
-        let tris = soup(&mut rng);
-        let bvh2 = binned_sah::build_with_leaves_of(
-            tris.len(),
-            |i| {
-                let [a, b, c] = tris[i];
-                Aabb::new(a.min(b).min(c), a.max(b).max(c))
-            },
-            BINARY_LEAF,
-        );
-        let prepared = |i: u32| {
-            let [a, b, c] = tris[i as usize];
-            PreparedTriangle::new(a, b, c, i)
-        };
-        let wide = WideTree::new(&bvh2, prepared);
-        let all: Vec<_> = (0..tris.len() as u32).map(prepared).collect();
+        let (wide, all) = soup_tree(&mut rng);
         let mut rays = Vec::new();
         let mut t_max = Vec::new();
         for i in 0..4_000 {
@@ -308,5 +328,51 @@ mod tests {
             }
             start = end;
         }
+    }
+
+    /// A stack too short for the tree panics instead of writing beyond it.
+    #[test]
+    fn a_short_stack_panics() {
+        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
+            return;
+        }
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        let (wide, _) = soup_tree(&mut rng);
+        let rays: Vec<_> = (0..64)
+            .map(|_| {
+                let o = Vec3A::new(rng.random(), rng.random(), rng.random()) * 10.0;
+                TraversalRay::new(o, Vec3A::X, 10.0)
+            })
+            .collect();
+        let mut refs = vec![0; WAYS * STACK_SLACK];
+        let t_max = [f32::INFINITY; 64];
+        let run = std::panic::AssertUnwindSafe(|| {
+            // SAFETY: AVX2 and FMA were detected.
+            unsafe {
+                any_batch::<false>(
+                    &wide.nodes,
+                    &wide.leaves,
+                    &rays,
+                    &t_max,
+                    &mut refs,
+                    |_, _| {},
+                )
+            }
+        });
+        let message = std::panic::catch_unwind(run).expect_err("a stack of 8 references a ray");
+        assert_eq!(message.downcast_ref::<&str>(), Some(&"stack too short"));
+        // Long enough, the same rays run.
+        let mut refs = vec![0; refs_len(stack_len(&wide.nodes))];
+        // SAFETY: as above.
+        unsafe {
+            any_batch::<false>(
+                &wide.nodes,
+                &wide.leaves,
+                &rays,
+                &t_max,
+                &mut refs,
+                |_, _| {},
+            )
+        };
     }
 }
