@@ -344,11 +344,11 @@ mod tests {
                 TraversalRay::new(o, Vec3A::X, 10.0)
             })
             .collect();
-        let mut refs = vec![0; WAYS * STACK_SLACK];
         let t_max = [f32::INFINITY; 64];
-        let run = std::panic::AssertUnwindSafe(|| {
+        let run = |len: usize| {
+            let mut refs = vec![0; len];
             // SAFETY: AVX2 and FMA were detected.
-            unsafe {
+            let go = || unsafe {
                 any_batch::<false>(
                     &wide.nodes,
                     &wide.leaves,
@@ -357,22 +357,12 @@ mod tests {
                     &mut refs,
                     |_, _| {},
                 )
-            }
-        });
-        let message = std::panic::catch_unwind(run).expect_err("a stack of 8 references a ray");
+            };
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(go))
+        };
+        let message = run(WAYS * STACK_SLACK).expect_err("a stack of 8 references a ray");
         assert_eq!(message.downcast_ref::<&str>(), Some(&"stack too short"));
         // Long enough, the same rays run.
-        let mut refs = vec![0; refs_len(stack_len(&wide.nodes))];
-        // SAFETY: as above.
-        unsafe {
-            any_batch::<false>(
-                &wide.nodes,
-                &wide.leaves,
-                &rays,
-                &t_max,
-                &mut refs,
-                |_, _| {},
-            )
-        };
+        assert!(run(refs_len(stack_len(&wide.nodes))).is_ok());
     }
 }
