@@ -258,10 +258,23 @@ impl RayQuery for SceneBvh {
         self.with_scratch(LANES, |s| {
             for (rays, blocked) in rays.chunks(BATCH).zip(blocked.chunks_mut(BATCH)) {
                 s.prepare(rays, self.reach);
+                #[cfg(target_arch = "x86_64")]
+                if rays.len() > 1 && !self.wide.nodes.is_empty() && self.kernel.avx2() {
+                    let (nodes, leaves) = (&self.wide.nodes[..], &self.wide.leaves);
+                    let refs = &mut s.refs[..any_hit::refs_len(self.stack_len)];
+                    let out = |i, b| blocked[i] = b;
+                    // SAFETY: the CPU has AVX2 and FMA.
+                    unsafe {
+                        if self.interleave {
+                            any_hit::any_batch::<true>(nodes, leaves, &s.rays, &s.t_max, refs, out)
+                        } else {
+                            any_hit::any_batch::<false>(nodes, leaves, &s.rays, &s.t_max, refs, out)
+                        }
+                    };
+                    continue;
+                }
                 let stack = &mut s.stack[..len];
-                let refs = &mut s.refs[..any_hit::refs_len(self.stack_len)];
-                self.tree()
-                    .any_batch(&s.rays, &s.t_max, stack, refs, blocked);
+                self.tree().any_batch(&s.rays, &s.t_max, stack, blocked);
             }
         })
     }

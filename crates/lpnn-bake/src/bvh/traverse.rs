@@ -535,7 +535,8 @@ pub enum Kernel {
 }
 
 impl Kernel {
-    fn avx2(self) -> bool {
+    /// Whether this kernel runs with AVX2 and FMA on this CPU.
+    pub fn avx2(self) -> bool {
         #[cfg(target_arch = "x86_64")]
         {
             self == Kernel::Auto
@@ -596,33 +597,15 @@ impl Tree<'_> {
         self.batch::<false, true>(rays, t_max, stack, |i, h| out[i] = h);
     }
 
-    /// [`Self::any`] for every ray, traversed together: with AVX2, in branch-free steps
-    /// ([`super::any_hit`], prefetching on trees that interleave) on `refs` (at least
-    /// [`super::any_hit::refs_len`] long); otherwise as [`Self::closest_batch`] does, on
-    /// `stack`.
+    /// [`Self::any`] for every ray, traversed together (with AVX2, `SceneBvh::occluded_many`
+    /// takes [`super::any_hit`]'s branch-free steps instead).
     pub fn any_batch(
         &self,
         rays: &[TraversalRay],
         t_max: &[f32],
         stack: &mut [(u32, f32)],
-        refs: &mut [u32],
         out: &mut [bool],
     ) {
-        #[cfg(target_arch = "x86_64")]
-        if rays.len() > 1 && !self.tree.nodes.is_empty() && self.kernel.avx2() {
-            let (nodes, leaves) = (&self.tree.nodes[..], &self.tree.leaves);
-            let out = |i, b| out[i] = b;
-            // SAFETY: the CPU has AVX2 and FMA.
-            unsafe {
-                if self.interleave {
-                    super::any_hit::any_batch::<true>(nodes, leaves, rays, t_max, refs, out)
-                } else {
-                    super::any_hit::any_batch::<false>(nodes, leaves, rays, t_max, refs, out)
-                }
-            };
-            return;
-        }
-        let _ = refs;
         self.batch::<true, false>(rays, t_max, stack, |i, h| out[i] = h.is_some());
     }
 
