@@ -27,7 +27,7 @@
 use super::float8::{LEAF, LeafTriangles, Node8};
 use super::traverse::{TraversalRay, avx2_hit_mask};
 
-/// Rays in flight (4 measured best, against 1, 2, 6 and 8).
+/// Rays in flight (4 measured best, against 1, 2, 3, 5, 6 and 8).
 pub const WAYS: usize = 4;
 
 /// References a ray's stack needs beyond [`super::traverse::stack_len`]: every push stores
