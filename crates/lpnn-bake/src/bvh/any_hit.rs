@@ -111,6 +111,8 @@ pub unsafe fn any_batch<const PREFETCH: bool>(
     assert_eq!(rays.len(), t_max.len(), "one t_max per ray");
     assert!(!nodes.is_empty(), "an empty tree");
     let depth = stack.len() / WAYS;
+    // Room for a ray's first push (the root's children); every later push is checked.
+    assert!(STACK_SLACK <= depth, "stack too short");
     let (base, st) = (nodes.as_ptr(), stack.as_mut_ptr());
     // Per way: the ray (`usize::MAX` when idle) and its stack's length.
     let mut ray = [usize::MAX; WAYS];
@@ -128,7 +130,6 @@ pub unsafe fn any_batch<const PREFETCH: bool>(
                 ray[w] = i;
                 *fed += 1;
                 let (r, t) = (rays.get_unchecked(i), *t_max.get_unchecked(i));
-                assert!(STACK_SLACK <= depth, "stack too short");
                 sp[w] = push_hit_children(&*base, r, t, st.add(w * depth));
                 true
             } else {
@@ -258,7 +259,7 @@ mod tests {
     /// exactly on a hit (not blocked: the limit is exclusive) and just beyond it (blocked).
     #[test]
     fn steps_answer_as_every_triangle_tested() {
-        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
+        if !Kernel::Auto.avx2() {
             return;
         }
         let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
@@ -333,7 +334,7 @@ mod tests {
     /// A stack too short for the tree panics instead of writing beyond it.
     #[test]
     fn a_short_stack_panics() {
-        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
+        if !Kernel::Auto.avx2() {
             return;
         }
         let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
