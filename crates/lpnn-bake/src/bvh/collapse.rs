@@ -43,6 +43,11 @@ const LEAF_COST: f32 = 1.0;
 const PARALLEL_DEPTH: u32 = 10;
 const PARALLEL_NODES: usize = 2048;
 
+/// The leaves' words are written in tasks of at least this many leaves. Measured on two
+/// threads (`docs/rays.md`): `cornell_box.glb` (about 1,500 leaves, which 1,024 kept on one
+/// thread) 1.25 to 1.19 ms, medians of 600 builds.
+const LEAVES_PER_TASK: usize = 64;
+
 /// What a binary node decided, kept for reading the tree off (9 bytes a node).
 #[derive(Clone, Copy, Default)]
 struct Entry {
@@ -99,7 +104,7 @@ impl WideTree {
         }
         slices
             .into_par_iter()
-            .with_min_len(1024)
+            .with_min_len(LEAVES_PER_TASK)
             .for_each(|(r, leaf, leaf_normals)| {
                 let primitives = &c.primitives[leaf_range(r)];
                 write_leaf(
