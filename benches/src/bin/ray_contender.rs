@@ -98,11 +98,15 @@ fn main() {
         rv.len() / 6
     );
     for t in 1..=max_t {
-        // The threads are started before the clock, as Embree's device is, and make one
+        // The threads are started before the clock, as Embree's device is, and each makes an
         // untimed build first, as Embree's workers (which outlive its devices) make its
-        // verbose build: a new thread's first build also pays for its allocator's first pages.
+        // verbose build: a thread's first build also pays for its allocator's first pages
+        // (glibc's malloc keeps an arena per thread, and the thread that runs a build makes
+        // its large allocations). With one untimed build on the pool, the first timed build on
+        // two threads took 0.27 ms more than the builds after it (the Cornell box, medians of
+        // 16 processes), and 0.04 ms more with every thread in one arena (`MALLOC_ARENA_MAX=1`).
         let threads = pool(t);
-        drop(threads.install(|| SceneBvh::build(&scene)));
+        threads.broadcast(|_| drop(SceneBvh::build(&scene)));
         for r in 0..reps {
             // Every worker has run before the clock starts (a new thread's first wake-up is
             // not the build's cost; Embree's workers outlive its devices).
