@@ -22,7 +22,6 @@ use super::float8::{LEAF, LeafTriangles, Node8, PreparedTriangle, WORDS, leaf_ra
 use glam::Vec3;
 use obvhs::bvh2::Bvh2;
 use obvhs::bvh2::node::Bvh2Node;
-use rayon::prelude::*;
 
 /// The most triangles a leaf holds: one four-wide test.
 pub const MAX_LEAF: usize = 4;
@@ -43,10 +42,12 @@ const LEAF_COST: f32 = 1.0;
 const PARALLEL_DEPTH: u32 = 10;
 const PARALLEL_NODES: usize = 2048;
 
-/// The leaves' words are written in tasks of at least this many leaves. Measured on two
-/// threads (`docs/rays.md`): `cornell_box.glb` (about 1,500 leaves, which 1,024 kept on one
-/// thread) 1.25 to 1.19 ms, medians of 600 builds.
-const LEAVES_PER_TASK: usize = 64;
+/// The leaves' words are written in tasks of this many leaves, handed out while the tree is
+/// read off (on one thread, after it). Measured on two threads against writing them all after
+/// the reading-off (`docs/rays.md`, builds alternating): `cornell_box.glb` 1.07 to 1.03 ms,
+/// the 100k atrium 31.1 to 28.7 ms, the 1M atrium 282 to 260 ms; one thread the same within
+/// the noise. Tasks of 64 leaves: the 100k atrium 29.9 ms.
+const LEAVES_PER_TASK: usize = 256;
 
 /// What a binary node decided, kept for reading the tree off (9 bytes a node).
 #[derive(Clone, Copy, Default)]
@@ -87,34 +88,32 @@ impl WideTree {
     /// triangle indices) over the triangles `triangle` gives for a scene index. An empty tree
     /// gives no nodes.
     pub fn new(bvh2: &Bvh2, triangle: impl Fn(u32) -> PreparedTriangle + Sync) -> WideTree {
-        let c = collapse(bvh2);
+        let prims = bvh2.primitive_indices.len();
         // Three words more, so that a column's four-lane load from the last leaf stays inside.
-        let mut words = vec![0.0; WORDS * c.primitives.len() + 3];
+        let mut words = vec![0.0; WORDS * prims + 3];
+        let mut normals = vec![Vec3::ZERO; prims];
         // Each leaf's words and normals, in leaf order: consecutive, so the leaves are written
-        // in parallel straight from the scene's triangles.
-        let mut normals = vec![Vec3::ZERO; c.primitives.len()];
-        let mut slices = Vec::with_capacity(c.leaves.len());
-        let (mut rest, mut rest_normals) = (&mut words[..], &mut normals[..]);
-        for &r in &c.leaves {
-            let len = leaf_range(r).len();
-            let (leaf, tail) = rest.split_at_mut(WORDS * len);
-            let (leaf_normals, tail_normals) = rest_normals.split_at_mut(len);
-            slices.push((r, leaf, leaf_normals));
-            (rest, rest_normals) = (tail, tail_normals);
-        }
-        slices
-            .into_par_iter()
-            .with_min_len(LEAVES_PER_TASK)
-            .for_each(|(r, leaf, leaf_normals)| {
-                let primitives = &c.primitives[leaf_range(r)];
-                write_leaf(
-                    leaf,
-                    leaf_normals,
-                    primitives
-                        .iter()
-                        .map(|&p| triangle(bvh2.primitive_indices[p as usize])),
-                );
-            });
+        // straight from the scene's triangles, in tasks handed out as the reading-off (serial)
+        // reaches them, which the other threads take up meanwhile.
+        let c = rayon::scope(|scope| {
+            let mut writer = LeafWriter {
+                scope,
+                // On one thread a task would only wait for the reading-off to end.
+                per_task: if rayon::current_num_threads() > 1 {
+                    LEAVES_PER_TASK
+                } else {
+                    usize::MAX
+                },
+                words: &mut words[..WORDS * prims],
+                normals: &mut normals,
+                handed: 0,
+                bvh2,
+                triangle: &triangle,
+            };
+            let c = collapse_with(bvh2, &mut writer);
+            writer.finish(&c);
+            c
+        });
         WideTree {
             nodes: c.nodes,
             leaves: LeafTriangles { words, normals },
@@ -138,9 +137,118 @@ impl WideTree {
     }
 }
 
+/// Told of each leaf as the reading-off appends it.
+trait LeafSink {
+    fn leaf_added(&mut self, out: &Collapsed);
+}
+
+impl LeafSink for () {
+    fn leaf_added(&mut self, _: &Collapsed) {}
+}
+
+/// Hands the leaves' words out to tasks on `scope`, [`LEAVES_PER_TASK`] leaves at a time, each
+/// task with its own part of the words and normals (the leaves' primitives are consecutive,
+/// in leaf order).
+struct LeafWriter<'s, 'w, F> {
+    scope: &'s rayon::Scope<'w>,
+    per_task: usize,
+    words: &'w mut [f32],
+    normals: &'w mut [Vec3],
+    /// Leaves handed out so far.
+    handed: usize,
+    bvh2: &'w Bvh2,
+    triangle: &'w F,
+}
+
+impl<'w, F: Fn(u32) -> PreparedTriangle + Sync> LeafWriter<'_, 'w, F> {
+    /// The leaves not yet handed out, where their primitives start, and their words and
+    /// normals (split off the front of what is left).
+    #[allow(clippy::type_complexity)]
+    fn take<'c>(
+        &mut self,
+        out: &'c Collapsed,
+    ) -> (&'c [u32], usize, &'w mut [f32], &'w mut [Vec3]) {
+        let leaves = &out.leaves[self.handed..];
+        self.handed = out.leaves.len();
+        let (start, end) = match (leaves.first(), leaves.last()) {
+            (Some(&first), Some(&last)) => (leaf_range(first).start, leaf_range(last).end),
+            _ => (0, 0),
+        };
+        let (words, rest) = std::mem::take(&mut self.words).split_at_mut(WORDS * (end - start));
+        self.words = rest;
+        let (normals, rest) = std::mem::take(&mut self.normals).split_at_mut(end - start);
+        self.normals = rest;
+        (leaves, start, words, normals)
+    }
+
+    /// Writes the leaves left over, here.
+    fn finish(mut self, out: &Collapsed) {
+        let (leaves, start, words, normals) = self.take(out);
+        let primitives = &out.primitives[start..];
+        write_leaves(
+            leaves,
+            primitives,
+            start,
+            words,
+            normals,
+            self.bvh2,
+            self.triangle,
+        );
+    }
+}
+
+impl<F: Fn(u32) -> PreparedTriangle + Sync> LeafSink for LeafWriter<'_, '_, F> {
+    /// Hands the leaves not yet handed out to a task, once there are enough of them.
+    fn leaf_added(&mut self, out: &Collapsed) {
+        if out.leaves.len() - self.handed < self.per_task {
+            return;
+        }
+        let (leaves, start, words, normals) = self.take(out);
+        // Copied: the reading-off goes on appending to `out`.
+        let leaves = leaves.to_vec();
+        let primitives = out.primitives[start..].to_vec();
+        let (bvh2, triangle) = (self.bvh2, self.triangle);
+        self.scope.spawn(move |_| {
+            write_leaves(&leaves, &primitives, start, words, normals, bvh2, triangle)
+        });
+    }
+}
+
+/// Writes `leaves` (consecutive, their primitives from `start` on in `primitives`) into their
+/// words and normals.
+fn write_leaves(
+    leaves: &[u32],
+    primitives: &[u32],
+    start: usize,
+    mut words: &mut [f32],
+    mut normals: &mut [Vec3],
+    bvh2: &Bvh2,
+    triangle: &(impl Fn(u32) -> PreparedTriangle + Sync),
+) {
+    for &r in leaves {
+        let range = leaf_range(r);
+        let len = range.len();
+        let (leaf, tail) = std::mem::take(&mut words).split_at_mut(WORDS * len);
+        let (leaf_normals, tail_normals) = std::mem::take(&mut normals).split_at_mut(len);
+        (words, normals) = (tail, tail_normals);
+        write_leaf(
+            leaf,
+            leaf_normals,
+            primitives[range.start - start..range.end - start]
+                .iter()
+                .map(|&p| triangle(bvh2.primitive_indices[p as usize])),
+        );
+    }
+}
+
 /// Collapses `bvh2`, whose leaves each hold one primitive (as [`super::binned_sah`] builds
 /// them). Child boxes are the binary nodes' boxes.
 pub fn collapse(bvh2: &Bvh2) -> Collapsed {
+    collapse_with(bvh2, &mut ())
+}
+
+/// [`collapse`], telling `sink` of each leaf as it is appended.
+fn collapse_with(bvh2: &Bvh2, sink: &mut impl LeafSink) -> Collapsed {
     let n = bvh2.nodes.len();
     if n == 0 {
         return Collapsed {
@@ -167,9 +275,10 @@ pub fn collapse(bvh2: &Bvh2) -> Collapsed {
         // The whole scene is one leaf: a root node with that leaf in one slot.
         let mut node = Node8::EMPTY;
         set_slot(&mut node, 0, root, leaf(bvh2, 0, &mut out));
+        sink.leaf_added(&out);
         out.nodes.push(node);
     } else {
-        emit(bvh2, &table, 0, &mut out);
+        emit(bvh2, &table, 0, &mut out, sink);
     }
     out
 }
@@ -246,7 +355,13 @@ fn fill(nodes: &[Bvh2Node], n: usize, depth: u32, table: &Shared) -> Costs {
 
 /// Writes wide node for binary node `n` (which decided to be one) and those below it; returns
 /// its index.
-fn emit(bvh2: &Bvh2, table: &[Entry], n: usize, out: &mut Collapsed) -> u32 {
+fn emit(
+    bvh2: &Bvh2,
+    table: &[Entry],
+    n: usize,
+    out: &mut Collapsed,
+    sink: &mut impl LeafSink,
+) -> u32 {
     let index = out.nodes.len() as u32;
     out.nodes.push(Node8::EMPTY);
     let node = &bvh2.nodes[n];
@@ -260,9 +375,11 @@ fn emit(bvh2: &Bvh2, table: &[Entry], n: usize, out: &mut Collapsed) -> u32 {
     for (s, &child) in slots.nodes[..slots.len].iter().enumerate() {
         let c = &bvh2.nodes[child];
         let reference = if table[child].decision[0] == 0 {
-            leaf(bvh2, child, out)
+            let reference = leaf(bvh2, child, out);
+            sink.leaf_added(out);
+            reference
         } else {
-            emit(bvh2, table, child, out)
+            emit(bvh2, table, child, out, sink)
         };
         set_slot(&mut flat, s, c, reference);
     }
@@ -503,6 +620,71 @@ mod tests {
             }
         }
         assert_eq!((lanes, zero), (5_000, 500));
+    }
+
+    /// The leaves' words, written by tasks handed out during the reading-off, are bit for bit
+    /// those of writing every leaf in order after it, on one thread and on two, for trees of
+    /// one leaf, of fewer leaves than a task takes, and of many tasks.
+    #[test]
+    fn leaves_written_during_the_reading_off_are_written_in_order() {
+        for n in [1u32, 3, 40, 5_000] {
+            let tris: Vec<[Vec3A; 3]> = (0..n)
+                .map(|i| {
+                    let h = i.wrapping_mul(2_654_435_761);
+                    let p = Vec3A::new((h % 997) as f32, ((h >> 10) % 991) as f32, (i % 83) as f32);
+                    [
+                        p,
+                        p + Vec3A::new(0.3, 0.1, 0.05),
+                        p + Vec3A::new(0.02, 0.4, 0.1),
+                    ]
+                })
+                .collect();
+            let aabbs: Vec<Aabb> = tris
+                .iter()
+                .map(|t| Aabb::new(t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])))
+                .collect();
+            let bvh2 = binned_sah::build_with_leaves_of(aabbs.len(), |i| aabbs[i], BINARY_LEAF);
+            let triangle = |i: u32| {
+                let [a, b, c] = tris[i as usize];
+                PreparedTriangle::new(a, b, c, i)
+            };
+            let c = collapse(&bvh2);
+            let mut words = vec![0.0f32; WORDS * n as usize + 3];
+            let mut normals = vec![Vec3::ZERO; n as usize];
+            let (mut at, mut lane) = (0, 0);
+            for &r in &c.leaves {
+                let len = leaf_range(r).len();
+                write_leaf(
+                    &mut words[at..at + WORDS * len],
+                    &mut normals[lane..lane + len],
+                    c.primitives[leaf_range(r)]
+                        .iter()
+                        .map(|&p| triangle(bvh2.primitive_indices[p as usize])),
+                );
+                (at, lane) = (at + WORDS * len, lane + len);
+            }
+            assert_eq!(lane, n as usize);
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let wide = pool.install(|| WideTree::new(&bvh2, triangle));
+                assert_eq!(wide.nodes.len(), c.nodes.len());
+                let bits = |w: &[f32]| w.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&wide.leaves.words), bits(&words), "{n} triangles");
+                let nbits = |v: &[Vec3]| {
+                    v.iter()
+                        .map(|x| x.to_array().map(f32::to_bits))
+                        .collect::<Vec<_>>()
+                };
+                assert_eq!(
+                    nbits(&wide.leaves.normals),
+                    nbits(&normals),
+                    "{n} triangles"
+                );
+            }
+        }
     }
 
     #[test]
