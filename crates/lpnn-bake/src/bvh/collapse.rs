@@ -75,12 +75,18 @@ pub struct Collapsed {
     /// The leaves' references in the order of their primitives (each leaf's follow the one
     /// before's).
     pub leaves: Vec<u32>,
+    /// Levels of wide nodes (0 for an empty tree).
+    pub depth: usize,
 }
 
 /// The CPU's tree: float nodes and their leaves' triangles.
 pub struct WideTree {
     pub nodes: Vec<Node8>,
     pub leaves: LeafTriangles,
+    /// Levels of wide nodes, counted as the tree was read off (walking it again to find them
+    /// was serial work at the end of each build: 0.23 ms of the 100k atrium's, 2.1 ms of the
+    /// 1M atrium's).
+    pub depth: usize,
 }
 
 impl WideTree {
@@ -117,6 +123,7 @@ impl WideTree {
         WideTree {
             nodes: c.nodes,
             leaves: LeafTriangles { words, normals },
+            depth: c.depth,
         }
     }
 
@@ -255,6 +262,7 @@ fn collapse_with(bvh2: &Bvh2, sink: &mut impl LeafSink) -> Collapsed {
             nodes: vec![],
             primitives: vec![],
             leaves: vec![],
+            depth: 0,
         };
     }
     let mut table = vec![Entry::default(); n];
@@ -269,6 +277,7 @@ fn collapse_with(bvh2: &Bvh2, sink: &mut impl LeafSink) -> Collapsed {
         nodes: Vec::with_capacity(prims / 4 + 1),
         primitives: Vec::with_capacity(prims),
         leaves: Vec::with_capacity(prims / 2 + 1),
+        depth: 1,
     };
     let root = &bvh2.nodes[0];
     if table[0].decision[0] == 0 {
@@ -278,7 +287,7 @@ fn collapse_with(bvh2: &Bvh2, sink: &mut impl LeafSink) -> Collapsed {
         sink.leaf_added(&out);
         out.nodes.push(node);
     } else {
-        emit(bvh2, &table, 0, &mut out, sink);
+        emit(bvh2, &table, 0, 1, &mut out, sink);
     }
     out
 }
@@ -359,10 +368,12 @@ fn emit(
     bvh2: &Bvh2,
     table: &[Entry],
     n: usize,
+    level: usize,
     out: &mut Collapsed,
     sink: &mut impl LeafSink,
 ) -> u32 {
     let index = out.nodes.len() as u32;
+    out.depth = out.depth.max(level);
     out.nodes.push(Node8::EMPTY);
     let node = &bvh2.nodes[n];
     let mut slots = Slots::default();
@@ -379,7 +390,7 @@ fn emit(
             sink.leaf_added(out);
             reference
         } else {
-            emit(bvh2, table, child, out, sink)
+            emit(bvh2, table, child, level + 1, out, sink)
         };
         set_slot(&mut flat, s, c, reference);
     }
@@ -685,6 +696,24 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The depth counted while reading off is the depth a walk of the wide nodes finds.
+    #[test]
+    fn the_depth_read_off_is_the_trees() {
+        use crate::bvh::traverse::{stack_len, stack_len_of_depth};
+        for n in [1, 2, 9, 5_000, 60_000] {
+            for leaves in [1, BINARY_LEAF] {
+                let c = collapse(&binned_sah::build_with_leaves(&boxes(n), leaves));
+                assert_eq!(
+                    stack_len_of_depth(c.depth),
+                    stack_len(&c.nodes),
+                    "{n} boxes"
+                );
+            }
+        }
+        assert_eq!(collapse(&Bvh2::default()).depth, 0);
+        assert_eq!(stack_len_of_depth(0), stack_len(&[]));
     }
 
     #[test]

@@ -506,6 +506,8 @@ fn trace_one<K: NodeTest, const ANY: bool, const PREFETCH_NORMAL: bool>(
 }
 
 /// The stack length that no traversal of `nodes` can exceed: at most 7 siblings wait per level.
+/// Walks the tree; [`stack_len_of_depth`] takes its depth where it is known
+/// ([`WideTree::depth`]).
 pub fn stack_len(nodes: &[Node8]) -> usize {
     fn depth(nodes: &[Node8], n: usize) -> usize {
         nodes[n]
@@ -518,11 +520,12 @@ pub fn stack_len(nodes: &[Node8]) -> usize {
             .unwrap_or(0)
             + 1
     }
-    if nodes.is_empty() {
-        1
-    } else {
-        7 * depth(nodes, 0) + 8
-    }
+    stack_len_of_depth(if nodes.is_empty() { 0 } else { depth(nodes, 0) })
+}
+
+/// [`stack_len`] of a tree `depth` levels of wide nodes deep (0: empty).
+pub fn stack_len_of_depth(depth: usize) -> usize {
+    if depth == 0 { 1 } else { 7 * depth + 8 }
 }
 
 /// Which node-test kernel runs.
