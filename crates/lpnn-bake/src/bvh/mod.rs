@@ -107,7 +107,7 @@ impl SceneBvh {
         });
         let extent = (scene.bounds_max - scene.bounds_min).max_element();
         SceneBvh {
-            stack_len: traverse::stack_len(&wide.nodes),
+            stack_len: traverse::stack_len_of_depth(wide.depth),
             interleave: traverse::interleaves(&wide),
             wide,
             kernel: Kernel::Auto,
