@@ -582,6 +582,21 @@ mod tests {
         );
     }
 
+    /// The binary tree over `tris`, as the bake builds it, and each triangle as the traversal
+    /// holds it (by its index).
+    fn triangle_tree(tris: &[[Vec3A; 3]]) -> (Bvh2, impl Fn(u32) -> PreparedTriangle + Sync) {
+        let aabbs: Vec<Aabb> = tris
+            .iter()
+            .map(|t| Aabb::new(t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])))
+            .collect();
+        let bvh2 = binned_sah::build_with_leaves_of(aabbs.len(), |i| aabbs[i], BINARY_LEAF);
+        let tris = tris.to_vec();
+        (bvh2, move |i: u32| {
+            let [a, b, c] = tris[i as usize];
+            PreparedTriangle::new(a, b, c, i)
+        })
+    }
+
     /// The normals stored at the build are, bit for bit, those a hit computes from its leaf's
     /// words (unit length, zero for a degenerate triangle), lane by lane in every leaf.
     #[test]
@@ -600,15 +615,8 @@ mod tests {
                 [p, a, b]
             })
             .collect();
-        let aabbs: Vec<Aabb> = tris
-            .iter()
-            .map(|t| Aabb::new(t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])))
-            .collect();
-        let bvh2 = binned_sah::build_with_leaves_of(aabbs.len(), |i| aabbs[i], BINARY_LEAF);
-        let wide = WideTree::new(&bvh2, |i| {
-            let [a, b, c] = tris[i as usize];
-            PreparedTriangle::new(a, b, c, i)
-        });
+        let (bvh2, triangle) = triangle_tree(&tris);
+        let wide = WideTree::new(&bvh2, triangle);
         let (mut lanes, mut zero) = (0, 0);
         for n in &wide.nodes {
             for &r in n.child.iter().filter(|&&r| r & LEAF != 0) {
@@ -650,15 +658,7 @@ mod tests {
                     ]
                 })
                 .collect();
-            let aabbs: Vec<Aabb> = tris
-                .iter()
-                .map(|t| Aabb::new(t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])))
-                .collect();
-            let bvh2 = binned_sah::build_with_leaves_of(aabbs.len(), |i| aabbs[i], BINARY_LEAF);
-            let triangle = |i: u32| {
-                let [a, b, c] = tris[i as usize];
-                PreparedTriangle::new(a, b, c, i)
-            };
+            let (bvh2, triangle) = triangle_tree(&tris);
             let c = collapse(&bvh2);
             let mut words = vec![0.0f32; WORDS * n as usize + 3];
             let mut normals = vec![Vec3::ZERO; n as usize];
@@ -680,7 +680,7 @@ mod tests {
                     .num_threads(threads)
                     .build()
                     .unwrap();
-                let wide = pool.install(|| WideTree::new(&bvh2, triangle));
+                let wide = pool.install(|| WideTree::new(&bvh2, &triangle));
                 assert_eq!(wide.nodes.len(), c.nodes.len());
                 let bits = |w: &[f32]| w.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                 assert_eq!(bits(&wide.leaves.words), bits(&words), "{n} triangles");
