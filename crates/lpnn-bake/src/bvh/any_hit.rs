@@ -1,21 +1,30 @@
-//! Any-hit batches traversed in branch-free steps, [`WAYS`] rays in turn (AVX2).
+//! Any-hit batches traversed in steps with few branches, [`WAYS`] rays in turn (AVX2).
 //!
 //! Why: on trees that fit the caches a ray's any-hit traversal is a few node tests and a leaf
 //! test (on `cornell_box.glb` about two nodes and one leaf), and the kernel of
 //! [`super::traverse`] branches on each of their results: is the entry a leaf, how many
 //! children were hit, does the leaf answer. Those branches follow the rays, not a pattern, and
-//! a mispredicted one throws away the work after it. Here each step does the same work
-//! whatever it finds: the entry is tested both as a node (a leaf tests an empty node that no
-//! ray enters) and as a leaf (a node tests no lanes), and every hit child is pushed at once
-//! (a permutation of the eight references, from a table by the hit mask, stored eight wide).
-//! The only branches left end a ray. Each step of a ray waits on the one before (its stack),
-//! so several rays take steps in turn and their chains overlap.
+//! a mispredicted one throws away the work after it. Here every hit child of a node is pushed
+//! at once (a permutation of the eight references, from a table by the hit mask, stored eight
+//! wide), so a step branches only on whether its entry is a node or a leaf, and on the end of
+//! its ray. Each step of a ray waits on the one before (its stack), so several rays take steps
+//! in turn and their chains overlap.
 //!
-//! Measured against the branching kernel on the same rays (the contender's batched occlusion,
-//! one thread, medians over 18 to 36 processes, which differ by up to 30% from one to the next;
-//! `docs/rays.md`): `cornell_box.glb` incoherent rays 1.17x and probe rays 1.13x, the 100k
-//! atrium 1.39x and 1.13x. One ray alone in this form was 0.86 to 1.0x (its chain has nothing
-//! to overlap with), 2 rays about 1.1x, 4 the best, 6 and 8 less; AVX-512's compress
+//! On trees beyond the cache a step has no branch on the entry's kind either: it tests the
+//! entry both as a node (a leaf tests an empty node that no ray enters) and as a leaf (a node
+//! tests no lanes). There the step waits for memory, and the test it did not need is done
+//! meanwhile. In the cache the unneeded test costs more than the mispredicted branch it
+//! saves. This form was first used for every tree. Then the branch on the kind was measured
+//! on trees in the cache (batched occlusion, one thread, medians of 12 to 30 processes,
+//! alternating; `docs/rays.md`). `cornell_box.glb` became 1.12 to 1.17x as fast on incoherent
+//! rays and 1.05 to 1.17x on probe rays; the 100k atrium, 1.03 to 1.17x. On the 1M-triangle
+//! atrium, beyond the cache, the same branch made it 0.85 to 0.95x as fast.
+//!
+//! The fully branch-free steps, measured against the branching kernel on the same rays (the
+//! contender's batched occlusion, one thread, medians over 18 to 36 processes, which differ by
+//! up to 30% from one to the next; `docs/rays.md`): `cornell_box.glb` incoherent rays 1.17x and
+//! probe rays 1.13x, the 100k atrium 1.39x and 1.13x. One ray alone in this form was 0.86 to
+//! 1.0x (its chain has nothing to overlap with), 2 rays about 1.1x, 4 the best, 6 and 8 less; AVX-512's compress
 //! instruction instead of the table, the same. On trees beyond the cache (the 1M-triangle
 //! atrium), where the branching kernel interleaves 8 rays and prefetches, each step asks for
 //! the memory of the entry its ray takes next: 1.14x that kernel on incoherent rays and 1.29x on
@@ -27,7 +36,8 @@
 use super::float8::{LEAF, LeafTriangles, Node8};
 use super::traverse::{TraversalRay, avx2_hit_mask};
 
-/// Rays in flight (4 measured best, against 1, 2, 3, 5, 6 and 8).
+/// Rays in flight (4 measured best, against 1, 2, 3, 5, 6 and 8; with the branch on the
+/// entry's kind, against 2, 3, 6 and 8 on `cornell_box.glb`).
 pub const WAYS: usize = 4;
 
 /// References a ray's stack needs beyond [`super::traverse::stack_len`]: every push stores
@@ -89,8 +99,9 @@ unsafe fn push_hit_children(node: &Node8, ray: &TraversalRay, t_max: f32, to: *m
 
 /// Whether each ray crosses a triangle with `t` in `(0, t_max)`, `out(i, blocked)` for ray `i`
 /// (in the order rays finish), on a `stack` at least [`refs_len`] long. With `PREFETCH`
-/// (trees beyond the cache, see [`super::traverse::interleaves`]) each step asks for the
-/// memory of the entry its ray takes next.
+/// (trees beyond the cache, see [`super::traverse::interleaves`]) each step tests its entry
+/// both as a node and as a leaf, with no branch on its kind, and asks for the memory of the
+/// entry its ray takes next; without, a step tests the entry as what it is.
 ///
 /// A `stack` shorter than [`refs_len`]`(`[`super::traverse::stack_len`]`(nodes))` may panic.
 ///
@@ -154,27 +165,42 @@ pub unsafe fn any_batch<const PREFETCH: bool>(
                     sp[w] -= 1;
                     let entry = *s.add(sp[w]);
                     let leaf = entry & LEAF != 0;
-                    // The pointer is read only when the entry is a node.
-                    let at = base.wrapping_add(entry as usize);
-                    let node = &*pick(leaf, &EMPTY_NODE as *const Node8, at);
-                    // Never taken with a stack of `refs_len`; a shorter one panics here.
-                    assert!(sp[w] + STACK_SLACK <= depth, "stack too short");
-                    sp[w] += push_hit_children(node, r, t, s.add(sp[w]));
-                    if PREFETCH && sp[w] > 0 {
-                        // The entry this ray takes next, branch-free: a leaf's words or a node.
-                        let top = *s.add(sp[w] - 1);
-                        let (lp, _) = leaves.leaf_bytes(pick(top & LEAF != 0, top, LEAF));
-                        let np = base.wrapping_add(top as usize) as *const i8;
-                        let p = pick(top & LEAF != 0, lp, np);
-                        for l in 0..4 {
-                            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64 * l));
+                    if !PREFETCH {
+                        // In the cache: one branch, on the entry's kind (see the module doc).
+                        if leaf {
+                            (leaves.crossings_before(entry, r.origin, r.dir, t) != 0)
+                                .then_some(true)
+                        } else {
+                            // Never taken with a stack of `refs_len`; a shorter one panics here.
+                            assert!(sp[w] + STACK_SLACK <= depth, "stack too short");
+                            let node = &*base.add(entry as usize);
+                            sp[w] += push_hit_children(node, r, t, s.add(sp[w]));
+                            None
                         }
+                    } else {
+                        // The pointer is read only when the entry is a node.
+                        let at = base.wrapping_add(entry as usize);
+                        let node = &*pick(leaf, &EMPTY_NODE as *const Node8, at);
+                        // Never taken with a stack of `refs_len`; a shorter one panics here.
+                        assert!(sp[w] + STACK_SLACK <= depth, "stack too short");
+                        sp[w] += push_hit_children(node, r, t, s.add(sp[w]));
+                        if sp[w] > 0 {
+                            // The entry this ray takes next, branch-free: a leaf's words or a
+                            // node.
+                            let top = *s.add(sp[w] - 1);
+                            let (lp, _) = leaves.leaf_bytes(pick(top & LEAF != 0, top, LEAF));
+                            let np = base.wrapping_add(top as usize) as *const i8;
+                            let p = pick(top & LEAF != 0, lp, np);
+                            for l in 0..4 {
+                                _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64 * l));
+                            }
+                        }
+                        // A node's step tests the first leaf's words with no lanes.
+                        let lanes = pick(leaf, u32::MAX, 0);
+                        let leaf_ref = pick(leaf, entry, LEAF);
+                        (leaves.crossings_before(leaf_ref, r.origin, r.dir, t) & lanes != 0)
+                            .then_some(true)
                     }
-                    // A node's step tests the first leaf's words with no lanes.
-                    let lanes = pick(leaf, u32::MAX, 0);
-                    let leaf_ref = pick(leaf, entry, LEAF);
-                    (leaves.crossings_before(leaf_ref, r.origin, r.dir, t) & lanes != 0)
-                        .then_some(true)
                 };
                 if let Some(blocked) = blocked {
                     out(i, blocked);
