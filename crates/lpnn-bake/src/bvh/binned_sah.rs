@@ -36,8 +36,10 @@ const BINS: usize = 16;
 /// Ranges of at least this many primitives build their two halves in parallel. Measured on
 /// two threads (`docs/rays.md`): from 16,384 down to 1,024, `cornell_box.glb` (4,410
 /// triangles, which built on one thread before) 2.7 ms to 1.4 ms, the 100k atrium 38 to 27 ms;
-/// one thread unchanged.
-const PARALLEL_MIN: usize = 1_024;
+/// from 1,024 to 256, the Cornell box 0.88 to 0.95x the time (three sets of 400 to 600 builds),
+/// the 100k atrium 0.89 to 0.98x (finer tasks even out the two threads' shares); 128 and 64
+/// gained less. One thread unchanged.
+const PARALLEL_MIN: usize = 256;
 
 /// Parallel splits nest at most this deep (the call stack stays shallow whatever the tree).
 const PARALLEL_DEPTH: u32 = 16;
