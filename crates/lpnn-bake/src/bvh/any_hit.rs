@@ -10,34 +10,33 @@
 //! its ray. Each step of a ray waits on the one before (its stack), so several rays take steps
 //! in turn and their chains overlap.
 //!
-//! On trees beyond the cache a step has no branch on the entry's kind either: it tests the
-//! entry both as a node (a leaf tests an empty node that no ray enters) and as a leaf (a node
-//! tests no lanes). There the step waits for memory, and the test it did not need is done
-//! meanwhile. In the cache the unneeded test costs more than the mispredicted branch it
-//! saves. This form was first used for every tree. Then the branch on the kind was measured
-//! on trees in the cache (batched occlusion, one thread, medians of 12 to 30 processes,
-//! alternating; `docs/rays.md`). `cornell_box.glb` became 1.12 to 1.17x as fast on incoherent
-//! rays and 1.05 to 1.17x on probe rays; the 100k atrium, 1.03 to 1.17x. On the 1M-triangle
-//! atrium, beyond the cache, the same branch made it 0.85 to 0.95x as fast.
+//! Measured (the contender's batched occlusion, one thread; `docs/rays.md`). The first form
+//! had no branch on the entry's kind either: each step tested its entry both as a node (a
+//! leaf tested an empty node that no ray enters) and as a leaf (a node tested no lanes).
+//! Against the branching kernel, medians over 18 to 36 processes: `cornell_box.glb`
+//! incoherent rays 1.17x and probe rays 1.13x, the 100k atrium 1.39x and 1.13x. One ray alone
+//! in that form was 0.86 to 1.0x (its chain has nothing to overlap with), 2 rays about 1.1x, 4
+//! the best, 6 and 8 less; AVX-512's compress instruction instead of the table, the same. Then
+//! the branch on the kind, one test a step, against those steps batch by batch in one process
+//! (so that both meet the same machine): `cornell_box.glb` 1.11 to 1.16x (incoherent and probe
+//! rays), the 100k atrium 1.03 to 1.06x, the 1M-triangle atrium (both prefetching) 1.00 to
+//! 1.02x. In the cache the test a step did not need cost more than the mispredicted branch it
+//! saved; beyond it, the step waits for memory either way.
 //!
-//! The fully branch-free steps, measured against the branching kernel on the same rays (the
-//! contender's batched occlusion, one thread, medians over 18 to 36 processes, which differ by
-//! up to 30% from one to the next; `docs/rays.md`): `cornell_box.glb` incoherent rays 1.17x and
-//! probe rays 1.13x, the 100k atrium 1.39x and 1.13x. One ray alone in this form was 0.86 to
-//! 1.0x (its chain has nothing to overlap with), 2 rays about 1.1x, 4 the best, 6 and 8 less; AVX-512's compress
-//! instruction instead of the table, the same. On trees beyond the cache (the 1M-triangle
-//! atrium), where the branching kernel interleaves 8 rays and prefetches, each step asks for
-//! the memory of the entry its ray takes next: 1.14x that kernel on incoherent rays and 1.29x on
-//! probe rays (without the prefetch, 1.02x and 1.22x); on trees in the cache the prefetch costs
-//! a fifth, so only those trees take it. The answers are the same bit for bit: whether any
-//! triangle crosses the ray before its limit does not depend on the order of visits (tested
-//! against every triangle and against the other kernels).
+//! On trees beyond the cache (the 1M-triangle atrium), where the branching kernel interleaves
+//! 8 rays and prefetches, each step asks for the memory of the entry its ray takes next: 1.14x
+//! that kernel on incoherent rays and 1.29x on probe rays (without the prefetch, 1.02x and
+//! 1.22x); on trees in the cache the prefetch costs a fifth, so only those trees take it. The
+//! answers are the same bit for bit: whether any triangle crosses the ray before its limit does
+//! not depend on the order of visits (tested against every triangle and against the other
+//! kernels).
 
 use super::float8::{LEAF, LeafTriangles, Node8};
 use super::traverse::{TraversalRay, avx2_hit_mask};
 
 /// Rays in flight (4 measured best, against 1, 2, 3, 5, 6 and 8; with the branch on the
-/// entry's kind, against 2, 3, 6 and 8 on `cornell_box.glb`).
+/// entry's kind, against 2, 3, 6 and 8 on `cornell_box.glb`, and 6 the same as 4 on the 100k
+/// and 1M atria, batch by batch in one process).
 pub const WAYS: usize = 4;
 
 /// References a ray's stack needs beyond [`super::traverse::stack_len`]: every push stores
@@ -49,9 +48,6 @@ pub const STACK_SLACK: usize = 8;
 pub fn refs_len(stack_len: usize) -> usize {
     WAYS * (stack_len + STACK_SLACK)
 }
-
-/// What a leaf's step tests as a node: no ray enters it.
-static EMPTY_NODE: Node8 = Node8::EMPTY;
 
 /// Per 8-bit hit mask, the slots of its set bits in order, then zeros: the permutation that
 /// packs the hit children's references.
@@ -99,9 +95,8 @@ unsafe fn push_hit_children(node: &Node8, ray: &TraversalRay, t_max: f32, to: *m
 
 /// Whether each ray crosses a triangle with `t` in `(0, t_max)`, `out(i, blocked)` for ray `i`
 /// (in the order rays finish), on a `stack` at least [`refs_len`] long. With `PREFETCH`
-/// (trees beyond the cache, see [`super::traverse::interleaves`]) each step tests its entry
-/// both as a node and as a leaf, with no branch on its kind, and asks for the memory of the
-/// entry its ray takes next; without, a step tests the entry as what it is.
+/// (trees beyond the cache, see [`super::traverse::interleaves`]) each step asks for the
+/// memory of the entry its ray takes next.
 ///
 /// A `stack` shorter than [`refs_len`]`(`[`super::traverse::stack_len`]`(nodes))` may panic.
 ///
@@ -130,8 +125,8 @@ pub unsafe fn any_batch<const PREFETCH: bool>(
     let mut sp = [0usize; WAYS];
     let (mut fed, mut active) = (0, 0);
     // SAFETY: every stack access is below `depth` entries into its way's stack (a push, which
-    // writes 8, is checked); a node is read only at an index the tree holds (or the empty
-    // node), a leaf's words through `crossings_before`.
+    // writes 8, is checked); a node is read only at an index the tree holds, a leaf's words
+    // through `crossings_before`.
     unsafe {
         // A ray starts with the root's hit children on its stack: the root is a node, so its
         // step needs no leaf test.
@@ -164,43 +159,26 @@ pub unsafe fn any_batch<const PREFETCH: bool>(
                 } else {
                     sp[w] -= 1;
                     let entry = *s.add(sp[w]);
-                    let leaf = entry & LEAF != 0;
-                    if !PREFETCH {
-                        // In the cache: one branch, on the entry's kind (see the module doc).
-                        if leaf {
-                            (leaves.crossings_before(entry, r.origin, r.dir, t) != 0)
-                                .then_some(true)
-                        } else {
-                            // Never taken with a stack of `refs_len`; a shorter one panics here.
-                            assert!(sp[w] + STACK_SLACK <= depth, "stack too short");
-                            let node = &*base.add(entry as usize);
-                            sp[w] += push_hit_children(node, r, t, s.add(sp[w]));
-                            None
-                        }
+                    let answer = if entry & LEAF != 0 {
+                        (leaves.crossings_before(entry, r.origin, r.dir, t) != 0).then_some(true)
                     } else {
-                        // The pointer is read only when the entry is a node.
-                        let at = base.wrapping_add(entry as usize);
-                        let node = &*pick(leaf, &EMPTY_NODE as *const Node8, at);
                         // Never taken with a stack of `refs_len`; a shorter one panics here.
                         assert!(sp[w] + STACK_SLACK <= depth, "stack too short");
+                        let node = &*base.add(entry as usize);
                         sp[w] += push_hit_children(node, r, t, s.add(sp[w]));
-                        if sp[w] > 0 {
-                            // The entry this ray takes next, branch-free: a leaf's words or a
-                            // node.
-                            let top = *s.add(sp[w] - 1);
-                            let (lp, _) = leaves.leaf_bytes(pick(top & LEAF != 0, top, LEAF));
-                            let np = base.wrapping_add(top as usize) as *const i8;
-                            let p = pick(top & LEAF != 0, lp, np);
-                            for l in 0..4 {
-                                _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64 * l));
-                            }
+                        None
+                    };
+                    if PREFETCH && sp[w] > 0 {
+                        // The entry this ray takes next, branch-free: a leaf's words or a node.
+                        let top = *s.add(sp[w] - 1);
+                        let (lp, _) = leaves.leaf_bytes(pick(top & LEAF != 0, top, LEAF));
+                        let np = base.wrapping_add(top as usize) as *const i8;
+                        let p = pick(top & LEAF != 0, lp, np);
+                        for l in 0..4 {
+                            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64 * l));
                         }
-                        // A node's step tests the first leaf's words with no lanes.
-                        let lanes = pick(leaf, u32::MAX, 0);
-                        let leaf_ref = pick(leaf, entry, LEAF);
-                        (leaves.crossings_before(leaf_ref, r.origin, r.dir, t) & lanes != 0)
-                            .then_some(true)
                     }
+                    answer
                 };
                 if let Some(blocked) = blocked {
                     out(i, blocked);
@@ -280,8 +258,8 @@ mod tests {
             .collect()
     }
 
-    /// The branch-free steps answer as testing every triangle does, and as the branching
-    /// kernel does, for every batch size (fewer rays than ways too), with limits that fall
+    /// The steps (prefetching or not) answer as testing every triangle does, and as the
+    /// branching kernel does, for every batch size (fewer rays than ways too), with limits that fall
     /// exactly on a hit (not blocked: the limit is exclusive) and just beyond it (blocked).
     #[test]
     fn steps_answer_as_every_triangle_tested() {
@@ -330,7 +308,7 @@ mod tests {
             let mut got = vec![None; end - start];
             let (batch, limits) = (&rays[start..end], &t_max[start..end]);
             let out = |i: usize, b| assert!(got[i].replace(b).is_none(), "ray {i} answered twice");
-            // SAFETY: AVX2 and FMA were detected. Both forms, batch by batch.
+            // SAFETY: AVX2 and FMA were detected. With and without the prefetch, batch by batch.
             unsafe {
                 if start % 2 == 0 {
                     any_batch::<true>(&wide.nodes, &wide.leaves, batch, limits, &mut refs, out)
