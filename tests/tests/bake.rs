@@ -348,21 +348,27 @@ fn bvh_agrees_with_brute_force() {
 }
 
 /// Every way of asking gives the same answers, bit for bit: ray by ray or batched (interleaved
-/// in a scene big enough, one at a time in a small one), AVX2 or portable kernel.
+/// and prefetching, as for trees beyond the cache, or one ray at a time; the build chooses
+/// by the tree's size and the machine's cache, both are tested on both scenes), AVX2 or
+/// portable kernel.
 #[test]
 fn traversal_kernels_and_batches_agree_exactly() {
     use lpnn_bake::bvh::traverse::Kernel;
     use lpnn_core::ray::Ray;
-    for (scene, interleaved) in [
-        (load(&levels::atrium(300_000)), true),
-        (
-            import::load(&shared_scene("cornell_box.glb")).unwrap(),
-            false,
-        ),
+    let atrium = load(&levels::atrium(300_000));
+    let cornell = import::load(&shared_scene("cornell_box.glb")).unwrap();
+    for (scene, beyond_cache) in [
+        (&atrium, true),
+        (&atrium, false),
+        (&cornell, false),
+        (&cornell, true),
     ] {
-        let auto = SceneBvh::build(&scene);
-        assert_eq!(auto.interleaves(), interleaved);
-        let portable = SceneBvh::build(&scene).with_kernel(Kernel::Portable);
+        let auto = SceneBvh::build(scene).with_interleave(beyond_cache);
+        assert_eq!(auto.interleaves(), beyond_cache);
+        assert_eq!(auto.prefetches_any(), beyond_cache);
+        let portable = SceneBvh::build(scene)
+            .with_kernel(Kernel::Portable)
+            .with_interleave(beyond_cache);
         let mut rng = lpnn_core::rng::stream(9, 0, 0);
         let (lo, hi) = (scene.bounds_min, scene.bounds_max);
         let rays: Vec<Ray> = (0..20_000)

@@ -34,6 +34,15 @@
 use super::float8::{LEAF, LeafTriangles, Node8};
 use super::traverse::{TraversalRay, avx2_hit_mask};
 
+/// Whether the steps prefetch on a tree of `bytes` ([`super::traverse::tree_bytes`]): beyond
+/// 16 MiB. Measured against the steps without, batch by batch in one process (one thread, 1
+/// MiB of L2 a core): the generated atrium's incoherent rays 1.04x at 100k triangles, 1.09x at
+/// 200k and 400k, 1.14x at 1M, but its probe rays 0.93x, 0.94x, 0.98x and 1.01x. So not at the
+/// sizes where closest hits start to interleave ([`super::traverse::interleaves`]).
+pub fn prefetches(bytes: usize) -> bool {
+    bytes > 16 << 20
+}
+
 /// Rays in flight (4 measured best, against 1, 2, 3, 5, 6 and 8; with the branch on the
 /// entry's kind, against 2, 3, 6 and 8 on `cornell_box.glb`, and 6 the same as 4 on the 100k
 /// and 1M atria, batch by batch in one process).
@@ -95,8 +104,8 @@ unsafe fn push_hit_children(node: &Node8, ray: &TraversalRay, t_max: f32, to: *m
 
 /// Whether each ray crosses a triangle with `t` in `(0, t_max)`, `out(i, blocked)` for ray `i`
 /// (in the order rays finish), on a `stack` at least [`refs_len`] long. With `PREFETCH`
-/// (trees beyond the cache, see [`super::traverse::interleaves`]) each step asks for the
-/// memory of the entry its ray takes next.
+/// (trees far beyond the cache, see [`prefetches`]) each step asks for the memory of the entry
+/// its ray takes next.
 ///
 /// A `stack` shorter than [`refs_len`]`(`[`super::traverse::stack_len`]`(nodes))` may panic.
 ///

@@ -32,7 +32,10 @@ pub struct SceneBvh {
     wide: WideTree,
     stack_len: usize,
     kernel: Kernel,
+    /// Batched closest hits interleave their rays ([`traverse::interleaves`]).
     interleave: bool,
+    /// Batched occlusion's steps prefetch ([`any_hit::prefetches`]).
+    prefetch_any: bool,
     epsilon: f32,
     /// See [`SceneBvh::reach`].
     reach: f32,
@@ -109,6 +112,7 @@ impl SceneBvh {
         SceneBvh {
             stack_len: traverse::stack_len_of_depth(wide.depth),
             interleave: traverse::interleaves(&wide),
+            prefetch_any: any_hit::prefetches(traverse::tree_bytes(&wide)),
             wide,
             kernel: Kernel::Auto,
             epsilon: 1e-5 * extent.max(1.0),
@@ -129,9 +133,29 @@ impl SceneBvh {
         self
     }
 
-    /// Whether batched queries interleave their rays (trees well beyond the per-core cache).
+    /// The same tree traversed as if it were beyond the cache or not, whatever its size:
+    /// batched closest hits interleaving their rays and batched occlusion prefetching
+    /// (measurements and tests; the build chooses by [`traverse::interleaves`] and
+    /// [`any_hit::prefetches`]). The answers are the same either way.
+    pub fn with_interleave(mut self, beyond_cache: bool) -> SceneBvh {
+        self.interleave = beyond_cache;
+        self.prefetch_any = beyond_cache;
+        self
+    }
+
+    /// Bytes a traversal reads ([`traverse::tree_bytes`]).
+    pub fn tree_bytes(&self) -> usize {
+        traverse::tree_bytes(&self.wide)
+    }
+
+    /// Whether batched closest hits interleave their rays (trees beyond the per-core cache).
     pub fn interleaves(&self) -> bool {
         self.interleave
+    }
+
+    /// Whether batched occlusion prefetches (trees far beyond the per-core cache).
+    pub fn prefetches_any(&self) -> bool {
+        self.prefetch_any
     }
 
     fn tree(&self) -> Tree<'_> {
@@ -265,7 +289,7 @@ impl RayQuery for SceneBvh {
                     let out = |i, b| blocked[i] = b;
                     // SAFETY: the CPU has AVX2 and FMA.
                     unsafe {
-                        if self.interleave {
+                        if self.prefetch_any {
                             any_hit::any_batch::<true>(nodes, leaves, &s.rays, &s.t_max, refs, out)
                         } else {
                             any_hit::any_batch::<false>(nodes, leaves, &s.rays, &s.t_max, refs, out)

@@ -13,9 +13,10 @@
 //!
 //! In a large scene a ray waits for memory far more than it computes: on the 1M-triangle
 //! atrium an incoherent ray's nodes are nearly all cache misses. So the batched queries on
-//! trees beyond the cache traverse [`LANES`] rays in turn, one stack entry per ray per turn,
-//! prefetching every hit child's memory when it is pushed, so that an entry's memory arrives
-//! while the other rays work (in the spirit of asynchronous memory access chaining). Measured
+//! trees beyond the cache ([`interleaves`]) traverse [`LANES`] rays in turn, one stack entry
+//! per ray per turn, prefetching every hit child's memory when it is pushed, so that an
+//! entry's memory arrives while the other rays work (in the spirit of asynchronous memory
+//! access chaining). Measured
 //! there (criterion, 2 cores, 200k rays, `README.md`): 2.2 times obvhs's traversal of the same
 //! binary tree batched, 1.6 times ray by ray. Batching 8 rays, not 4 or 16, and prefetching
 //! every hit child rather than only the entry each lane visits next measured best; transparent
@@ -562,12 +563,62 @@ pub struct Tree<'a> {
     pub interleave: bool,
 }
 
-/// Whether interleaving rays pays for a tree: only when it is well beyond the per-core cache.
-/// Measured on the generated atrium (2 cores with 4 MiB of L2 each): one ray at a time is
-/// faster up to 100k triangles, even at 200k, and slower from 300k on.
+/// Bytes a traversal of `tree` reads: the wide nodes and the leaves' words (the stored
+/// normals, 12 bytes a triangle more, are read once per closest hit).
+pub fn tree_bytes(tree: &WideTree) -> usize {
+    tree.nodes.len() * size_of::<Node8>() + tree.leaves.bytes()
+}
+
+/// Whether interleaving rays pays for a tree's closest hits: when the tree is more than four
+/// times the per-core second-level cache ([`l2_bytes`]). Measured on the generated atrium,
+/// interleaved against one ray after another batch by batch in one process (closest hits,
+/// one thread; incoherent rays, then probe rays), on 2 cores with 1 MiB of L2 each (an AMD
+/// EPYC, family 26): 50k triangles (2.8 MB) 1.00x and 0.94x, then 1.09x and 0.95x; 75k (4.1
+/// MB) 1.20x and 1.00x, then 0.98x and 0.97x; 100k (5.6 MB) 1.28x and 1.09x, then 1.32x and
+/// 1.08x; 200k 1.51x and 1.20x; 400k 1.57x and 1.32x; `cornell_box.glb` (0.25 MB) 0.60 to
+/// 0.63x. On the first machine (4 MiB of L2 a core) one ray at a time was faster up to 200k
+/// triangles (about 11 MB) and slower from 300k (17 MB) on: there four times the L2 is the
+/// 16 MiB this rule was first written with.
 pub fn interleaves(tree: &WideTree) -> bool {
-    let bytes = tree.nodes.len() * size_of::<Node8>() + tree.leaves.bytes();
-    bytes > 16 << 20
+    tree_bytes(tree) > 4 * l2_bytes()
+}
+
+/// The second-level cache of one core, in bytes, as Linux reports it for the first CPU
+/// (`/sys/devices/system/cpu/cpu0/cache`), read once; 4 MiB where nothing says (other
+/// systems, or no such file). Only the speed of batched traversals depends on it, never their
+/// answers.
+pub fn l2_bytes() -> usize {
+    static L2: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *L2.get_or_init(|| read_l2_bytes().unwrap_or(4 << 20))
+}
+
+/// The level-2 data or unified cache's size from sysfs.
+fn read_l2_bytes() -> Option<usize> {
+    let dir = std::path::Path::new("/sys/devices/system/cpu/cpu0/cache");
+    std::fs::read_dir(dir).ok()?.flatten().find_map(|entry| {
+        let read = |name: &str| std::fs::read_to_string(entry.path().join(name)).ok();
+        let level = read("level")?;
+        let kind = read("type")?;
+        (level.trim() == "2" && kind.trim() != "Instruction")
+            .then(|| parse_cache_size(read("size")?.trim()))
+            .flatten()
+    })
+}
+
+/// A sysfs cache size: `1024K`, `2M` or a plain count of bytes.
+fn parse_cache_size(text: &str) -> Option<usize> {
+    let (digits, unit) = match text.strip_suffix(['K', 'M', 'G']) {
+        Some(d) => (d, &text[d.len()..]),
+        None => (text, ""),
+    };
+    let n: usize = digits.parse().ok()?;
+    let shift = match unit {
+        "K" => 10,
+        "M" => 20,
+        "G" => 30,
+        _ => 0,
+    };
+    n.checked_mul(1 << shift).filter(|&b| b > 0)
 }
 
 impl Tree<'_> {
@@ -701,5 +752,22 @@ impl Tree<'_> {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cache_sizes_parse_as_sysfs_writes_them() {
+        assert_eq!(parse_cache_size("1024K"), Some(1 << 20));
+        assert_eq!(parse_cache_size("2M"), Some(2 << 20));
+        assert_eq!(parse_cache_size("1G"), Some(1 << 30));
+        assert_eq!(parse_cache_size("65536"), Some(65536));
+        for bad in ["", "K", "0K", "12Q", "-4K", "99999999999999999999G"] {
+            assert_eq!(parse_cache_size(bad), None, "{bad:?}");
+        }
+        assert!(l2_bytes() > 0);
     }
 }
