@@ -16,13 +16,13 @@
 //! trees beyond the cache ([`interleaves`]) traverse [`LANES`] rays in turn, one stack entry
 //! per ray per turn, prefetching every hit child's memory when it is pushed, so that an
 //! entry's memory arrives while the other rays work (in the spirit of asynchronous memory
-//! access chaining). Measured
-//! there (criterion, 2 cores, 200k rays, `README.md`): 2.2 times obvhs's traversal of the same
-//! binary tree batched, 1.6 times ray by ray. Batching 8 rays, not 4 or 16, and prefetching
-//! every hit child rather than only the entry each lane visits next measured best; transparent
-//! huge pages for the triangles gained nothing. Rays traced one after another prefetch their
-//! hit children too: on the 100k atrium (5.6 MB, beyond the per-core L2) closest hits and
-//! occlusion 7 to 9% faster, on `cornell_box.glb` (its tree in L2) the same (`docs/rays.md`).
+//! access chaining). Measured there (criterion, 2 cores, 200k rays, `README.md`): 2.2 times
+//! obvhs's traversal of the same binary tree batched, 1.6 times ray by ray. Batching 16 rays
+//! (see [`LANES`]) and prefetching every hit child rather than only the entry each lane
+//! visits next measured best; transparent huge pages for the triangles gained nothing. Rays
+//! traced one after another prefetch their hit children too: on the 100k atrium (5.6 MB,
+//! beyond the per-core L2) closest hits and occlusion 7 to 9% faster, on `cornell_box.glb`
+//! (its tree in L2) the same (`docs/rays.md`).
 //!
 //! Boxes are widened by a bound on the rounding of their planes' distances (see
 //! [`TraversalRay::new`]), so no box a ray touches is skipped: every traversal
@@ -417,8 +417,14 @@ fn pop(stack: &[(u32, f32)], sp: &mut usize, t_best: f32) -> Option<u32> {
     None
 }
 
-/// Rays a batched query traverses in turn (8 measured best, against 4 and 16).
-pub const LANES: usize = 8;
+/// Rays a batched query traverses in turn. On the first machine (4 MiB of L2 a core) 8
+/// measured best, against 4 and 16. On the second (1 MiB of L2, 32 MiB of L3 shared), 16
+/// against 8, batch by batch in one process (closest hits, one thread, incoherent and probe
+/// rays, two processes each): the 100k atrium 1.06 to 1.10x, 200k 1.08 to 1.14x, 1M 1.11 to
+/// 1.18x; the radiance stage of the 100k atrium 1.03 to 1.06x, 400k 1.08x; 12, 24 and 32
+/// about as 16, 4 and 6 worse than 8 (0.78 to 0.94x). The second machine is the one the
+/// comparison with Embree runs on, so 16.
+pub const LANES: usize = 16;
 
 /// One ray's traversal in progress, for the interleaved batches.
 #[derive(Clone, Copy)]
