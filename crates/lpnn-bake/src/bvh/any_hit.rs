@@ -24,9 +24,10 @@
 //! saved; beyond it, the step waits for memory either way.
 //!
 //! On trees beyond the cache (the 1M-triangle atrium), where the branching kernel interleaves
-//! 8 rays and prefetches, each step asks for the memory of the entry its ray takes next: 1.14x
-//! that kernel on incoherent rays and 1.29x on probe rays (without the prefetch, 1.02x and
-//! 1.22x); on trees in the cache the prefetch costs a fifth, so only those trees take it. The
+//! its rays (8 then) and prefetches, each step asks for the memory of the entry its ray takes
+//! next: 1.14x that kernel on incoherent rays and 1.29x on probe rays (without the prefetch,
+//! 1.02x and 1.22x); on trees in the cache the prefetch costs a fifth, so only trees beyond
+//! 16 MiB take it ([`prefetches`]). The
 //! answers are the same bit for bit: whether any triangle crosses the ray before its limit does
 //! not depend on the order of visits (tested against every triangle and against the other
 //! kernels).
