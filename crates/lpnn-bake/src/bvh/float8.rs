@@ -158,7 +158,7 @@ impl LeafTriangles {
     }
 
     /// Möller-Trumbore on every triangle of leaf `r` at once. Lane by lane the same operations
-    /// in the same order as [`PreparedTriangle::intersect`] (no fused ones), so the same bits.
+    /// in the same order as `PreparedTriangle::intersect` (no fused ones), so the same bits.
     #[inline(always)]
     pub fn intersect(&self, r: u32, o: Vec3A, d: Vec3A) -> LeafCrossings {
         let (hit, t, u, v) = self.crossings(r, o, d);

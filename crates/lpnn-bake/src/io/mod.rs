@@ -1,4 +1,4 @@
-//! File formats and writes, one file each: outputs written all-or-nothing ([`write`]), the
+//! File formats and writes, one file each: outputs written all-or-nothing ([`mod@write`]), the
 //! `.npy` codec ([`npy`]), the candidates file ([`candidates`]), the probes of a layout or a
 //! candidates file ([`probes`], read as a [`probe_file::ProbeFile`]; a layout in any of its
 //! forms by [`read_layout`]), and the scene with its layout embedded ([`gltf`]).

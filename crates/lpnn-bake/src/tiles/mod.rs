@@ -29,7 +29,7 @@
 //! ```
 //!
 //! How it divides the work, and why the seams stay small:
-//! - [`plan`] splits the whole candidate lattice (the one a single bake makes) along its
+//! - [`plan()`] splits the whole candidate lattice (the one a single bake makes) along its
 //!   cells into tiles, each a core box and a halo box around it ([`plan::default_halo`]).
 //! - [`bake_tile`] traces against the whole scene (light crosses tiles; the BVH of a large
 //!   level fits in memory, it is the candidates and their bake that grow), but classifies,
@@ -37,10 +37,10 @@
 //!   gives them ([`crate::chain::ChainSettings::window`]): a candidate's SH is the single
 //!   bake's, bit for bit. It places at the plan's R_t over the halo box and keeps the probes
 //!   in its core; the halo is context only. Decimating methods (greedy, the polish) also rank
-//!   the removals around the tile's own count, with what each cost. Its file ([`file`]) is
+//!   the removals around the tile's own count, with what each cost. Its file ([`mod@file`]) is
 //!   written atomically, under a lock that the kernel releases when the task dies, and
 //!   carries the plan's hash.
-//! - [`merge`] refuses missing tiles and tiles of another plan, listing them, then keeps the
+//! - [`merge()`] refuses missing tiles and tiles of another plan, listing them, then keeps the
 //!   count a single bake keeps, shared among the tiles by those costs ([`share`]: alone, each
 //!   tile would keep its own share of probes where the light asks for more or fewer), puts
 //!   the tiles' probes in tile order, tetrahedralizes them once, and can measure the whole.
