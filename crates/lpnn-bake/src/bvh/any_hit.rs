@@ -269,8 +269,9 @@ mod tests {
     }
 
     /// The steps (prefetching or not) answer as testing every triangle does, and as the
-    /// branching kernel does, for every batch size (fewer rays than ways too), with limits that fall
-    /// exactly on a hit (not blocked: the limit is exclusive) and just beyond it (blocked).
+    /// branching kernel does, for every batch size (fewer rays than ways too), with limits
+    /// that fall exactly on a hit (not blocked: the limit is exclusive) and just beyond it
+    /// (blocked).
     #[test]
     fn steps_answer_as_every_triangle_tested() {
         if !Kernel::Auto.avx2() {

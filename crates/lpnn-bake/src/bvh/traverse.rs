@@ -575,40 +575,56 @@ pub fn tree_bytes(tree: &WideTree) -> usize {
     tree.nodes.len() * size_of::<Node8>() + tree.leaves.bytes()
 }
 
-/// Whether interleaving rays pays for a tree's closest hits: when the tree is more than four
-/// times the per-core second-level cache ([`l2_bytes`]). Measured on the generated atrium,
-/// interleaved against one ray after another batch by batch in one process (closest hits,
-/// one thread; incoherent rays, then probe rays), on 2 cores with 1 MiB of L2 each (an AMD
-/// EPYC, family 26): 50k triangles (2.8 MB) 1.00x and 0.94x, then 1.09x and 0.95x; 75k (4.1
-/// MB) 1.20x and 1.00x, then 0.98x and 0.97x; 100k (5.6 MB) 1.28x and 1.09x, then 1.32x and
-/// 1.08x; 200k 1.51x and 1.20x; 400k 1.57x and 1.32x; `cornell_box.glb` (0.25 MB) 0.60 to
-/// 0.63x. On the first machine (4 MiB of L2 a core) one ray at a time was faster up to 200k
-/// triangles (about 11 MB) and slower from 300k (17 MB) on: there four times the L2 is the
-/// 16 MiB this rule was first written with.
+/// Whether interleaving rays pays for a tree's closest hits: when the tree is more than four times
+/// one CPU's share of the second-level cache ([`l2_bytes`]). Measured on the generated atrium,
+/// interleaved against one ray after another batch by batch in one process (closest hits, one
+/// thread; incoherent rays, then probe rays), on 2 cores with 1 MiB of L2 each (an AMD EPYC, family
+/// 26): 50k triangles (2.8 MB) 1.00x and 0.94x, then 1.09x and 0.95x; 75k (4.1 MB) 1.20x and 1.00x,
+/// then 0.98x and 0.97x; 100k (5.6 MB) 1.28x and 1.09x, then 1.32x and 1.08x; 200k 1.51x and 1.20x;
+/// 400k 1.57x and 1.32x; `cornell_box.glb` (0.25 MB) 0.60 to 0.63x. On the first machine (4 MiB of
+/// L2 a core) one ray at a time was faster up to 200k triangles (about 11 MB) and slower from 300k
+/// (17 MB) on: there four times the L2 is the 16 MiB this rule was first written with.
 pub fn interleaves(tree: &WideTree) -> bool {
     tree_bytes(tree) > 4 * l2_bytes()
 }
 
-/// The second-level cache of one core, in bytes, as Linux reports it for the first CPU
-/// (`/sys/devices/system/cpu/cpu0/cache`), read once; 4 MiB where nothing says (other
-/// systems, or no such file). Only the speed of batched traversals depends on it, never their
-/// answers.
+/// The second-level cache of one CPU, in bytes, as Linux reports it for the first CPU
+/// (`/sys/devices/system/cpu/cpu0/cache`): its size over the CPUs that share it (two
+/// hardware threads of a core, or a cluster of cores, each run a bake thread), read once; 4
+/// MiB where nothing says (other systems, or no such file). Only the speed of batched
+/// traversals depends on it, never their answers. Measured on CPUs with an L2 each.
 pub fn l2_bytes() -> usize {
     static L2: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
     *L2.get_or_init(|| read_l2_bytes().unwrap_or(4 << 20))
 }
 
-/// The level-2 data or unified cache's size from sysfs.
+/// The level-2 data or unified cache's share of one CPU, from sysfs.
 fn read_l2_bytes() -> Option<usize> {
     let dir = std::path::Path::new("/sys/devices/system/cpu/cpu0/cache");
     std::fs::read_dir(dir).ok()?.flatten().find_map(|entry| {
         let read = |name: &str| std::fs::read_to_string(entry.path().join(name)).ok();
         let level = read("level")?;
         let kind = read("type")?;
-        (level.trim() == "2" && kind.trim() != "Instruction")
-            .then(|| parse_cache_size(read("size")?.trim()))
-            .flatten()
+        if level.trim() != "2" || kind.trim() == "Instruction" {
+            return None;
+        }
+        let size = parse_cache_size(read("size")?.trim())?;
+        let sharers = read("shared_cpu_list")
+            .and_then(|list| count_cpus(list.trim()))
+            .unwrap_or(1);
+        Some(size / sharers)
     })
+}
+
+/// How many CPUs a sysfs CPU list names (`0`, `0-3`, `0,64` or `0-1,8-9`).
+fn count_cpus(list: &str) -> Option<usize> {
+    let mut n = 0usize;
+    for part in list.split(',') {
+        let (a, b) = part.split_once('-').unwrap_or((part, part));
+        let (a, b): (usize, usize) = (a.parse().ok()?, b.parse().ok()?);
+        n += b.checked_sub(a)? + 1;
+    }
+    (n > 0).then_some(n)
 }
 
 /// A sysfs cache size: `1024K`, `2M` or a plain count of bytes.
@@ -775,5 +791,16 @@ mod tests {
             assert_eq!(parse_cache_size(bad), None, "{bad:?}");
         }
         assert!(l2_bytes() > 0);
+    }
+
+    #[test]
+    fn cpu_lists_count_as_sysfs_writes_them() {
+        assert_eq!(count_cpus("0"), Some(1));
+        assert_eq!(count_cpus("0-1"), Some(2));
+        assert_eq!(count_cpus("0,64"), Some(2));
+        assert_eq!(count_cpus("0-1,8-9"), Some(4));
+        for bad in ["", "a", "3-1", "0,,1"] {
+            assert_eq!(count_cpus(bad), None, "{bad:?}");
+        }
     }
 }
