@@ -27,10 +27,9 @@
 //! its rays (8 then) and prefetches, each step asks for the memory of the entry its ray takes
 //! next: 1.14x that kernel on incoherent rays and 1.29x on probe rays (without the prefetch,
 //! 1.02x and 1.22x); on trees in the cache the prefetch costs a fifth, so only trees beyond
-//! 16 MiB take it ([`prefetches`]). The
-//! answers are the same bit for bit: whether any triangle crosses the ray before its limit does
-//! not depend on the order of visits (tested against every triangle and against the other
-//! kernels).
+//! 16 MiB take it ([`prefetches`]). The answers are the same bit for bit: whether any
+//! triangle crosses the ray before its limit does not depend on the order of visits (tested
+//! against every triangle and against the other kernels).
 
 use super::float8::{LEAF, LeafTriangles, Node8};
 use super::traverse::{TraversalRay, avx2_hit_mask};

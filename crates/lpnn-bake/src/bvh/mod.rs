@@ -109,10 +109,11 @@ impl SceneBvh {
             PreparedTriangle::new(a, b, c, i)
         });
         let extent = (scene.bounds_max - scene.bounds_min).max_element();
+        let bytes = traverse::tree_bytes(&wide);
         SceneBvh {
             stack_len: traverse::stack_len_of_depth(wide.depth),
-            interleave: traverse::interleaves(&wide),
-            prefetch_any: any_hit::prefetches(traverse::tree_bytes(&wide)),
+            interleave: traverse::interleaves(bytes),
+            prefetch_any: any_hit::prefetches(bytes),
             wide,
             kernel: Kernel::Auto,
             epsilon: 1e-5 * extent.max(1.0),
@@ -141,11 +142,6 @@ impl SceneBvh {
         self.interleave = beyond_cache;
         self.prefetch_any = beyond_cache;
         self
-    }
-
-    /// Bytes a traversal reads ([`traverse::tree_bytes`]).
-    pub fn tree_bytes(&self) -> usize {
-        traverse::tree_bytes(&self.wide)
     }
 
     /// Whether batched closest hits interleave their rays (trees beyond the per-core cache).

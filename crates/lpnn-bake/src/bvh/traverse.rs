@@ -575,17 +575,18 @@ pub fn tree_bytes(tree: &WideTree) -> usize {
     tree.nodes.len() * size_of::<Node8>() + tree.leaves.bytes()
 }
 
-/// Whether interleaving rays pays for a tree's closest hits: when the tree is more than four times
-/// one CPU's share of the second-level cache ([`l2_bytes`]). Measured on the generated atrium,
-/// interleaved against one ray after another batch by batch in one process (closest hits, one
-/// thread; incoherent rays, then probe rays), on 2 cores with 1 MiB of L2 each (an AMD EPYC, family
-/// 26): 50k triangles (2.8 MB) 1.00x and 0.94x, then 1.09x and 0.95x; 75k (4.1 MB) 1.20x and 1.00x,
-/// then 0.98x and 0.97x; 100k (5.6 MB) 1.28x and 1.09x, then 1.32x and 1.08x; 200k 1.51x and 1.20x;
-/// 400k 1.57x and 1.32x; `cornell_box.glb` (0.25 MB) 0.60 to 0.63x. On the first machine (4 MiB of
-/// L2 a core) one ray at a time was faster up to 200k triangles (about 11 MB) and slower from 300k
-/// (17 MB) on: there four times the L2 is the 16 MiB this rule was first written with.
-pub fn interleaves(tree: &WideTree) -> bool {
-    tree_bytes(tree) > 4 * l2_bytes()
+/// Whether interleaving rays pays for the closest hits of a tree of `bytes` ([`tree_bytes`]):
+/// when the tree is more than four times one CPU's share of the second-level cache
+/// ([`l2_bytes`]). Measured on the generated atrium, interleaved against one ray after another
+/// batch by batch in one process (closest hits, one thread; incoherent rays, then probe rays),
+/// on 2 cores with 1 MiB of L2 each (an AMD EPYC, family 26): 50k triangles (2.8 MB) 1.00x and
+/// 0.94x, then 1.09x and 0.95x; 75k (4.1 MB) 1.20x and 1.00x, then 0.98x and 0.97x; 100k (5.6
+/// MB) 1.28x and 1.09x, then 1.32x and 1.08x; 200k 1.51x and 1.20x; 400k 1.57x and 1.32x;
+/// `cornell_box.glb` (0.25 MB) 0.60 to 0.63x. On the first machine (4 MiB of L2 a core) one ray
+/// at a time was faster up to 200k triangles (about 11 MB) and slower from 300k (17 MB) on:
+/// there four times the L2 is the 16 MiB this rule was first written with.
+pub fn interleaves(bytes: usize) -> bool {
+    bytes > 4 * l2_bytes()
 }
 
 /// The second-level cache of one CPU, in bytes, as Linux reports it for the first CPU
