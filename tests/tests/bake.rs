@@ -357,18 +357,9 @@ fn traversal_kernels_and_batches_agree_exactly() {
     use lpnn_core::ray::Ray;
     let atrium = load(&levels::atrium(300_000));
     let cornell = import::load(&shared_scene("cornell_box.glb")).unwrap();
-    for (scene, beyond_cache) in [
-        (&atrium, true),
-        (&atrium, false),
-        (&cornell, false),
-        (&cornell, true),
-    ] {
-        let auto = SceneBvh::build(scene).with_interleave(beyond_cache);
-        assert_eq!(auto.interleaves(), beyond_cache);
-        assert_eq!(auto.prefetches_any(), beyond_cache);
-        let portable = SceneBvh::build(scene)
-            .with_kernel(Kernel::Portable)
-            .with_interleave(beyond_cache);
+    for scene in [&atrium, &cornell] {
+        let mut auto = SceneBvh::build(scene);
+        let mut portable = SceneBvh::build(scene).with_kernel(Kernel::Portable);
         let mut rng = lpnn_core::rng::stream(9, 0, 0);
         let (lo, hi) = (scene.bounds_min, scene.bounds_max);
         let rays: Vec<Ray> = (0..20_000)
@@ -385,30 +376,36 @@ fn traversal_kernels_and_batches_agree_exactly() {
                 }
             })
             .collect();
-        let mut hits = vec![None; rays.len()];
-        auto.closest_hits(&rays, &mut hits);
-        let mut hits_portable = vec![None; rays.len()];
-        portable.closest_hits(&rays, &mut hits_portable);
-        let mut blocked = vec![false; rays.len()];
-        auto.occluded_many(&rays, &mut blocked);
-        let mut blocked_portable = vec![false; rays.len()];
-        portable.occluded_many(&rays, &mut blocked_portable);
-        let mut n_hits = 0;
-        for (i, r) in rays.iter().enumerate() {
-            let one = auto.closest_hit(r.origin, r.dir, r.t_max);
-            assert_eq!(one, hits[i], "ray {i}: batched");
-            assert_eq!(one, hits_portable[i], "ray {i}: portable");
-            assert_eq!(portable.closest_hit(r.origin, r.dir, r.t_max), one);
-            let occ = auto.occluded(r.origin, r.dir, r.t_max);
-            assert_eq!(occ, blocked[i], "ray {i}: batched occlusion");
-            assert_eq!(occ, blocked_portable[i], "ray {i}: portable occlusion");
-            assert_eq!(portable.occluded(r.origin, r.dir, r.t_max), occ);
-            // Occlusion is the closest hit's existence, short of the limit.
-            assert_eq!(occ, one.is_some_and(|h| h.t < r.t_max), "ray {i}");
-            n_hits += one.is_some() as usize;
+        for beyond_cache in [true, false] {
+            auto = auto.with_interleave(beyond_cache);
+            portable = portable.with_interleave(beyond_cache);
+            assert_eq!(auto.interleaves(), beyond_cache);
+            assert_eq!(auto.prefetches_any(), beyond_cache);
+            let mut hits = vec![None; rays.len()];
+            auto.closest_hits(&rays, &mut hits);
+            let mut hits_portable = vec![None; rays.len()];
+            portable.closest_hits(&rays, &mut hits_portable);
+            let mut blocked = vec![false; rays.len()];
+            auto.occluded_many(&rays, &mut blocked);
+            let mut blocked_portable = vec![false; rays.len()];
+            portable.occluded_many(&rays, &mut blocked_portable);
+            let mut n_hits = 0;
+            for (i, r) in rays.iter().enumerate() {
+                let one = auto.closest_hit(r.origin, r.dir, r.t_max);
+                assert_eq!(one, hits[i], "ray {i}: batched");
+                assert_eq!(one, hits_portable[i], "ray {i}: portable");
+                assert_eq!(portable.closest_hit(r.origin, r.dir, r.t_max), one);
+                let occ = auto.occluded(r.origin, r.dir, r.t_max);
+                assert_eq!(occ, blocked[i], "ray {i}: batched occlusion");
+                assert_eq!(occ, blocked_portable[i], "ray {i}: portable occlusion");
+                assert_eq!(portable.occluded(r.origin, r.dir, r.t_max), occ);
+                // Occlusion is the closest hit's existence, short of the limit.
+                assert_eq!(occ, one.is_some_and(|h| h.t < r.t_max), "ray {i}");
+                n_hits += one.is_some() as usize;
+            }
+            // Both kinds of ray occur.
+            assert!(n_hits > 1_000 && n_hits < rays.len(), "{n_hits}");
         }
-        // Both kinds of ray occur.
-        assert!(n_hits > 1_000 && n_hits < rays.len(), "{n_hits}");
     }
 }
 
