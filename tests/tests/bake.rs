@@ -489,7 +489,7 @@ fn two_different_trees_give_the_same_hits() {
         let other = Tree {
             tree: &wide,
             kernel: Kernel::Auto,
-            interleave: false,
+            beyond_cache: false,
         };
         let mut stack = vec![(0u32, 0.0f32); stack_len(&wide.nodes)];
         let mut rng = lpnn_core::rng::stream(11, 0, 0);

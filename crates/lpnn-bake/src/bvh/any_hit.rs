@@ -305,7 +305,7 @@ mod tests {
         let tree = Tree {
             tree: &wide,
             kernel: Kernel::Auto,
-            interleave: false,
+            beyond_cache: false,
         };
         let mut branching = vec![(0, 0.0); stack_len(&wide.nodes)];
         let mut refs = vec![0; refs_len(stack_len(&wide.nodes))];

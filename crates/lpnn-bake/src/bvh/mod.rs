@@ -32,7 +32,8 @@ pub struct SceneBvh {
     wide: WideTree,
     stack_len: usize,
     kernel: Kernel,
-    /// Batched closest hits interleave their rays ([`traverse::interleaves`]).
+    /// The tree is beyond the per-core cache ([`traverse::interleaves`]): batched closest hits
+    /// interleave their rays, and the branching kernel asks for hit children's memory ahead.
     interleave: bool,
     /// Batched occlusion's steps prefetch ([`any_hit::prefetches`]).
     prefetch_any: bool,
@@ -135,7 +136,8 @@ impl SceneBvh {
     }
 
     /// The same tree traversed as if it were beyond the cache or not, whatever its size:
-    /// batched closest hits interleaving their rays and batched occlusion prefetching
+    /// batched closest hits interleaving their rays, the branching kernel prefetching hit
+    /// children, and batched occlusion prefetching
     /// (measurements and tests; the build chooses by [`traverse::interleaves`] and
     /// [`any_hit::prefetches`]). The answers are the same either way.
     pub fn with_interleave(mut self, beyond_cache: bool) -> SceneBvh {
@@ -158,7 +160,7 @@ impl SceneBvh {
         Tree {
             tree: &self.wide,
             kernel: self.kernel,
-            interleave: self.interleave,
+            beyond_cache: self.interleave,
         }
     }
 

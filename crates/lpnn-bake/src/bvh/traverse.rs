@@ -20,9 +20,11 @@
 //! obvhs's traversal of the same binary tree batched, 1.6 times ray by ray. Batching 16 rays
 //! (see [`LANES`]) and prefetching every hit child rather than only the entry each lane
 //! visits next measured best; transparent huge pages for the triangles gained nothing. Rays
-//! traced one after another prefetch their hit children too: on the 100k atrium (5.6 MB,
-//! beyond the per-core L2) closest hits and occlusion 7 to 9% faster, on `cornell_box.glb`
-//! (its tree in L2) the same (`docs/rays.md`).
+//! traced one after another prefetch their hit children too where the tree is beyond the
+//! cache (on the 100k atrium, 5.6 MB, closest hits and occlusion 7 to 9% faster; 6 to 12% on
+//! the 1M atrium), but not within it, where the prefetches only cost: without them batched
+//! closest hits on `cornell_box.glb` and the 25k and 50k atria ran 1.00 to 1.07x, the
+//! radiance stage 1.02 to 1.03x (`docs/rays.md`).
 //!
 //! Boxes are widened by a bound on the rounding of their planes' distances (see
 //! [`TraversalRay::new`]), so no box a ray touches is skipped: every traversal
@@ -339,9 +341,10 @@ fn test_leaf<const ANY: bool, const PREFETCH_NORMAL: bool>(
 }
 
 /// Visits internal node `r`: pushes its hit children but the nearest, which it returns (any of
-/// them with `ANY`); `None` when none is hit. Asks for every hit child's memory.
+/// them with `ANY`); `None` when none is hit. With `PREFETCH` it asks for every hit child's
+/// memory (trees beyond the cache; see [`Tree::beyond_cache`]).
 #[inline(always)]
-fn visit_node<K: NodeTest, const ANY: bool>(
+fn visit_node<K: NodeTest, const ANY: bool, const PREFETCH: bool>(
     nodes: &[Node8],
     tris: &LeafTriangles,
     r: u32,
@@ -361,14 +364,18 @@ fn visit_node<K: NodeTest, const ANY: bool>(
     let first = (node.child[i], t_near[i]);
     if mask == 0 {
         // One child hit (the common case): no stack, no sort.
-        prefetch(nodes, tris, first.0);
+        if PREFETCH {
+            prefetch(nodes, tris, first.0);
+        }
         return Some(first.0);
     }
     let j = mask.trailing_zeros() as usize;
     mask &= mask - 1;
     let second = (node.child[j], t_near[j]);
-    prefetch(nodes, tris, first.0);
-    prefetch(nodes, tris, second.0);
+    if PREFETCH {
+        prefetch(nodes, tris, first.0);
+        prefetch(nodes, tris, second.0);
+    }
     // Any-hit rays need no order.
     let (near, far) = if !ANY && second.1 < first.1 {
         (second, first)
@@ -390,7 +397,9 @@ fn visit_node<K: NodeTest, const ANY: bool>(
         let k = mask.trailing_zeros() as usize;
         mask &= mask - 1;
         let item = (node.child[k], t_near[k]);
-        prefetch(nodes, tris, item.0);
+        if PREFETCH {
+            prefetch(nodes, tris, item.0);
+        }
         let mut m = n;
         while !ANY && m > base && stack[m - 1].1 < item.1 {
             stack[m] = stack[m - 1];
@@ -478,7 +487,8 @@ impl Lane {
         if r & LEAF != 0 {
             return test_leaf::<ANY, PREFETCH_NORMAL>(tris, r, ray, t_max, &mut self.best);
         }
-        self.next = visit_node::<K, ANY>(nodes, tris, r, ray, self.best.t, stack, &mut self.sp);
+        self.next =
+            visit_node::<K, ANY, true>(nodes, tris, r, ray, self.best.t, stack, &mut self.sp);
         false
     }
 }
@@ -486,7 +496,7 @@ impl Lane {
 /// One ray from the root to its answer: the closest hit (with `ANY`, the first before
 /// `t_max`), `triangle == u32::MAX` for none.
 #[inline(always)]
-fn trace_one<K: NodeTest, const ANY: bool, const PREFETCH_NORMAL: bool>(
+fn trace_one<K: NodeTest, const ANY: bool, const PREFETCH_NORMAL: bool, const PREFETCH: bool>(
     nodes: &[Node8],
     tris: &LeafTriangles,
     ray: &TraversalRay,
@@ -498,7 +508,7 @@ fn trace_one<K: NodeTest, const ANY: bool, const PREFETCH_NORMAL: bool>(
     let mut r = 0u32;
     loop {
         let next = if r & LEAF == 0 {
-            visit_node::<K, ANY>(nodes, tris, r, ray, best.t, stack, &mut sp)
+            visit_node::<K, ANY, PREFETCH>(nodes, tris, r, ray, best.t, stack, &mut sp)
         } else {
             if test_leaf::<ANY, PREFETCH_NORMAL>(tris, r, ray, t_max, &mut best) {
                 return best;
@@ -565,8 +575,10 @@ impl Kernel {
 pub struct Tree<'a> {
     pub tree: &'a WideTree,
     pub kernel: Kernel,
-    /// Whether batches interleave rays; see [`interleaves`].
-    pub interleave: bool,
+    /// Whether the tree is beyond the cache ([`interleaves`]): batches interleave their rays,
+    /// and every traversal asks for its hit children's memory ahead of the visits. Within the
+    /// cache neither pays.
+    pub beyond_cache: bool,
 }
 
 /// Bytes a traversal of `tree` reads: the wide nodes and the leaves' words (the stored
@@ -741,9 +753,13 @@ impl Tree<'_> {
         mut out: impl FnMut(usize, Option<TriangleHit>),
     ) {
         let (nodes, tris) = (&self.tree.nodes[..], &self.tree.leaves);
-        if rays.len() == 1 || !self.interleave {
+        if rays.len() == 1 || !self.beyond_cache {
             for (i, ray) in rays.iter().enumerate() {
-                let hit = trace_one::<K, ANY, PREFETCH_NORMAL>(nodes, tris, ray, t_max[i], stack);
+                let hit = if self.beyond_cache {
+                    trace_one::<K, ANY, PREFETCH_NORMAL, true>(nodes, tris, ray, t_max[i], stack)
+                } else {
+                    trace_one::<K, ANY, PREFETCH_NORMAL, false>(nodes, tris, ray, t_max[i], stack)
+                };
                 out(i, hit.found());
             }
             return;
