@@ -34,7 +34,7 @@ pub struct SceneBvh {
     kernel: Kernel,
     /// The tree is beyond the per-core cache ([`traverse::interleaves`]): batched closest hits
     /// interleave their rays, and the branching kernel asks for hit children's memory ahead.
-    interleave: bool,
+    beyond_cache: bool,
     /// Batched occlusion's steps prefetch ([`any_hit::prefetches`]).
     prefetch_any: bool,
     epsilon: f32,
@@ -113,7 +113,7 @@ impl SceneBvh {
         let bytes = traverse::tree_bytes(&wide);
         SceneBvh {
             stack_len: traverse::stack_len_of_depth(wide.depth),
-            interleave: traverse::interleaves(bytes),
+            beyond_cache: traverse::interleaves(bytes),
             prefetch_any: any_hit::prefetches(bytes),
             wide,
             kernel: Kernel::Auto,
@@ -141,14 +141,14 @@ impl SceneBvh {
     /// (measurements and tests; the build chooses by [`traverse::interleaves`] and
     /// [`any_hit::prefetches`]). The answers are the same either way.
     pub fn with_interleave(mut self, beyond_cache: bool) -> SceneBvh {
-        self.interleave = beyond_cache;
+        self.beyond_cache = beyond_cache;
         self.prefetch_any = beyond_cache;
         self
     }
 
     /// Whether batched closest hits interleave their rays (trees beyond the per-core cache).
     pub fn interleaves(&self) -> bool {
-        self.interleave
+        self.beyond_cache
     }
 
     /// Whether batched occlusion prefetches (trees far beyond the per-core cache).
@@ -160,7 +160,7 @@ impl SceneBvh {
         Tree {
             tree: &self.wide,
             kernel: self.kernel,
-            beyond_cache: self.interleave,
+            beyond_cache: self.beyond_cache,
         }
     }
 

@@ -753,15 +753,18 @@ impl Tree<'_> {
         mut out: impl FnMut(usize, Option<TriangleHit>),
     ) {
         let (nodes, tris) = (&self.tree.nodes[..], &self.tree.leaves);
-        if rays.len() == 1 || !self.beyond_cache {
+        if !self.beyond_cache {
+            // In the cache: no prefetches.
             for (i, ray) in rays.iter().enumerate() {
-                let hit = if self.beyond_cache {
-                    trace_one::<K, ANY, PREFETCH_NORMAL, true>(nodes, tris, ray, t_max[i], stack)
-                } else {
-                    trace_one::<K, ANY, PREFETCH_NORMAL, false>(nodes, tris, ray, t_max[i], stack)
-                };
+                let hit =
+                    trace_one::<K, ANY, PREFETCH_NORMAL, false>(nodes, tris, ray, t_max[i], stack);
                 out(i, hit.found());
             }
+            return;
+        }
+        if let [ray] = rays {
+            let hit = trace_one::<K, ANY, PREFETCH_NORMAL, true>(nodes, tris, ray, t_max[0], stack);
+            out(0, hit.found());
             return;
         }
         let depth = stack.len() / LANES;
