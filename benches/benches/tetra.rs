@@ -4,7 +4,11 @@
 //! point should stay near-constant with size). `tetra/lookup`: an engine's lookups, 100k points
 //! along a path through 10k probes (coherent, a hint kept between them), with the runtime
 //! sampler on the stored layout against the tetrahedralization itself (the baseline, same run);
-//! target: the sampler within 2x of it.
+//! target: the sampler within 2x of it. `tetra/in_sphere`: the Delaunay's in-sphere test
+//! (`tetra::exact`: filter, integers, then `robust`) against `robust::insphere` alone (the
+//! baseline, same run), on 10k lattice cells' corners (f32 positions, the probes' case:
+//! cospherical, so exactly zero) and on 10k random f32 quintuples; targets: no slower on random
+//! points, and lattice ties at most a quarter of `robust`'s time.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec3;
@@ -118,5 +122,52 @@ fn lookup(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, build, interpolate, lookup);
+fn in_sphere(c: &mut Criterion) {
+    use lpnn_core::tetra::exact;
+    use robust::Coord3D;
+    let mut r = stream(5, 77, 0);
+    // A cube's corners from an f32 origin and spacing, as f32 arithmetic rounds them: four
+    // corners of a positive tetrahedron and a fifth on their sphere.
+    let lattice: Vec<[[f64; 3]; 5]> = (0..10_000)
+        .map(|_| {
+            let o: [f32; 3] = [r.random(), r.random(), r.random()].map(|x: f32| x * 100.0);
+            let s = 0.25 + r.random::<f32>();
+            let cells = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]];
+            cells.map(|c: [u8; 3]| std::array::from_fn(|a| (o[a] + c[a] as f32 * s) as f64))
+        })
+        .collect();
+    let random: Vec<[[f64; 3]; 5]> = (0..10_000)
+        .map(|_| std::array::from_fn(|_| std::array::from_fn(|_| r.random::<f32>() as f64 * 10.0)))
+        .collect();
+    let c3 = |p: &[f64; 3]| Coord3D {
+        x: p[0],
+        y: p[1],
+        z: p[2],
+    };
+    let mut g = c.benchmark_group("tetra/in_sphere");
+    for (name, set) in [("lattice_10k", &lattice), ("random_10k", &random)] {
+        g.throughput(Throughput::Elements(set.len() as u64));
+        g.bench_function(BenchmarkId::new("exact", name), |b| {
+            b.iter(|| {
+                set.iter()
+                    .map(|p| exact::insphere(&p[0], &p[1], &p[2], &p[3], &p[4]) as i64)
+                    .sum::<i64>()
+            })
+        });
+        g.bench_function(BenchmarkId::new("robust_baseline", name), |b| {
+            b.iter(|| {
+                set.iter()
+                    .map(|p| {
+                        let d =
+                            robust::insphere(c3(&p[0]), c3(&p[1]), c3(&p[2]), c3(&p[3]), c3(&p[4]));
+                        d.partial_cmp(&0.0).unwrap() as i64
+                    })
+                    .sum::<i64>()
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, build, interpolate, lookup, in_sphere);
 criterion_main!(benches);

@@ -18,6 +18,7 @@
 //! Weights are in f64, sum to 1, and are never negative.
 
 pub mod delaunay3;
+pub mod exact;
 pub mod predicates;
 
 use delaunay3::{Delaunay3, INFINITE, Walk};

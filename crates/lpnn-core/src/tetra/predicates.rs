@@ -1,5 +1,6 @@
-//! Exact geometric predicates (Shewchuk's adaptive arithmetic, from the `robust` crate) and
-//! their symbolic perturbation.
+//! Exact geometric predicates ([`super::exact`]: Shewchuk's filter, then integer arithmetic where
+//! the coordinates allow it, then the `robust` crate's adaptive stages) and their symbolic
+//! perturbation.
 //!
 //! Orientation convention used throughout lpnn: `orient(a, b, c, d) > 0` when
 //! `det[b − a, c − a, d − a] > 0`, i.e. `d` lies on the side of plane `abc` that `(b − a) × (c − a)`
@@ -15,31 +16,18 @@
 //! sign of the query point's barycentric coordinate `λ_j` (an exact `orient`). The query point's
 //! own term never vanishes, so the perturbed test is never zero.
 
-use robust::{Coord, Coord3D};
+use super::exact;
+use robust::Coord;
+use std::cmp::Ordering;
 
 /// A point in f64.
 pub type P3 = [f64; 3];
 
-#[inline]
-fn c3(p: &P3) -> Coord3D<f64> {
-    Coord3D {
-        x: p[0],
-        y: p[1],
-        z: p[2],
-    }
-}
-
 /// Exact sign of `det[b − a, c − a, d − a]`: 1, 0 or −1.
 #[inline]
 pub fn orient(a: &P3, b: &P3, c: &P3, d: &P3) -> i32 {
-    let r = robust::orient3d(c3(a), c3(b), c3(c), c3(d));
-    if r < 0.0 {
-        1
-    } else if r > 0.0 {
-        -1
-    } else {
-        0
-    }
+    // Shewchuk's sign is the opposite of ours.
+    -(exact::orient3d(a, b, c, d) as i32)
 }
 
 /// Whether a, b, c are exactly collinear (all three axis projections degenerate).
@@ -57,10 +45,10 @@ pub fn collinear(a: &P3, b: &P3, c: &P3) -> bool {
 /// Perturbed in-sphere test: is point `q` (index `qi`) inside the circumsphere of the positively
 /// oriented tetrahedron `t` (points `tp`, indices `ti`)? Never ambiguous.
 pub fn in_sphere(tp: [&P3; 4], ti: [u32; 4], q: &P3, qi: u32) -> bool {
-    // robust::insphere wants Shewchuk-positive order: swap the last two.
-    let d = robust::insphere(c3(tp[0]), c3(tp[1]), c3(tp[3]), c3(tp[2]), c3(q));
-    if d != 0.0 {
-        return d > 0.0;
+    // Shewchuk's insphere wants his positive order: swap the last two.
+    let d = exact::insphere(tp[0], tp[1], tp[3], tp[2], q);
+    if d != Ordering::Equal {
+        return d == Ordering::Greater;
     }
     let mut order = [0usize, 1, 2, 3, 4];
     order.sort_by_key(|&k| std::cmp::Reverse(if k == 4 { qi } else { ti[k] }));
@@ -101,9 +89,9 @@ pub fn in_circle_coplanar(tp: [&P3; 3], ti: [u32; 3], q: &P3, qi: u32) -> bool {
     } else {
         [tp[1], tp[0], tp[2], &off]
     };
-    let d = robust::insphere(c3(t4[0]), c3(t4[1]), c3(t4[3]), c3(t4[2]), c3(q));
-    if d != 0.0 {
-        return d > 0.0;
+    let d = exact::insphere(t4[0], t4[1], t4[3], t4[2], q);
+    if d != Ordering::Equal {
+        return d == Ordering::Greater;
     }
     let mut order = [0usize, 1, 2, 3];
     order.sort_by_key(|&k| std::cmp::Reverse(if k == 3 { qi } else { ti[k] }));
