@@ -1,5 +1,6 @@
 //! Tetrahedralization and interpolation. Targets (2 cores): 10k random points in 0.06 s, the
-//! 10x10x10 grid in 0.025 s, 100k random points in 1 s; locating and interpolating 1M queries
+//! 10x10x10 grid in 0.025 s, 100k random points in 1 s, 100k of a lattice's f32 points (what a
+//! placement keeps; the same build on 100k random points is its baseline) in 1 s too; locating and interpolating 1M queries
 //! in 0.5 s. The baseline in the same run is the same build on 1k random points (cost per
 //! point should stay near-constant with size). `tetra/lookup`: an engine's lookups, 100k points
 //! along a path through 10k probes (coherent, a hint kept between them), with the runtime
@@ -31,6 +32,25 @@ fn grid(n: usize) -> Vec<DVec3> {
         .collect()
 }
 
+/// `keep` of an `n`-cubed lattice's cell centres, f32 as candidates are (an origin and spacing
+/// that f32 rounds), the others dropped by a seeded shuffle.
+fn lattice_subset(n: usize, keep: usize, seed: u64) -> Vec<DVec3> {
+    let (origin, spacing) = ([-12.37f32, 0.41, 3.9], 0.7f32);
+    let mut all: Vec<DVec3> = (0..n * n * n)
+        .map(|i| {
+            let c = [i % n, (i / n) % n, i / (n * n)];
+            let x: [f32; 3] = std::array::from_fn(|a| origin[a] + (c[a] as f32 + 0.5) * spacing);
+            DVec3::new(x[0] as f64, x[1] as f64, x[2] as f64)
+        })
+        .collect();
+    let mut r = stream(seed, 77, 0);
+    for i in (1..all.len()).rev() {
+        all.swap(i, r.random_range(0..=i));
+    }
+    all.truncate(keep);
+    all
+}
+
 fn build(c: &mut Criterion) {
     let mut g = c.benchmark_group("tetra/build");
     g.sample_size(10);
@@ -44,6 +64,13 @@ fn build(c: &mut Criterion) {
     let p = grid(10);
     g.throughput(Throughput::Elements(1000));
     g.bench_function(BenchmarkId::new("grid", "10x10x10"), |b| {
+        b.iter(|| Tetrahedralization::new(&p, 1).unwrap())
+    });
+    // What a placement keeps of a lattice (and a tiled bake's merge tetrahedralizes): 100k of a
+    // 50 x 50 x 50 lattice's f32 positions, the others dropped at random.
+    let p = lattice_subset(50, 100_000, 6);
+    g.throughput(Throughput::Elements(p.len() as u64));
+    g.bench_function(BenchmarkId::new("lattice_subset", 100_000), |b| {
         b.iter(|| Tetrahedralization::new(&p, 1).unwrap())
     });
     g.finish();
