@@ -147,8 +147,9 @@ impl Delaunay3 {
                     s if s > 0 => true,
                     s if s < 0 => false,
                     _ => {
-                        let f: Vec<u32> =
-                            (0..4).filter(|i| *i != k).map(|i| c.vertices[i]).collect();
+                        // The hull face's vertices in cell order (no allocation: lattices
+                        // meet this tie on every flat side of their hull).
+                        let f = [0, 1, 2].map(|i| c.vertices[i + (i >= k) as usize]);
                         in_circle_coplanar(
                             [
                                 &pts[f[0] as usize],
