@@ -265,18 +265,14 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    fn c(p: &P3) -> Coord3D<f64> {
-        c3(p)
-    }
-
     fn robust_orient(p: [P3; 4]) -> Ordering {
-        robust::orient3d(c(&p[0]), c(&p[1]), c(&p[2]), c(&p[3]))
+        robust::orient3d(c3(&p[0]), c3(&p[1]), c3(&p[2]), c3(&p[3]))
             .partial_cmp(&0.0)
             .unwrap()
     }
 
     fn robust_insphere(p: [P3; 5]) -> Ordering {
-        robust::insphere(c(&p[0]), c(&p[1]), c(&p[2]), c(&p[3]), c(&p[4]))
+        robust::insphere(c3(&p[0]), c3(&p[1]), c3(&p[2]), c3(&p[3]), c3(&p[4]))
             .partial_cmp(&0.0)
             .unwrap()
     }
@@ -376,6 +372,26 @@ mod tests {
         assert_eq!(orient3d(&a, &b, &o, &up), robust_orient([a, b, o, up]));
     }
 
+    /// Both tests' signs against `robust`'s on five points (the orientation on the first four):
+    /// the integer stage's where it decides (it must when `decided`), the full test's always.
+    fn agrees_with_robust(p: [P3; 5], decided: bool) -> Result<(), TestCaseError> {
+        let (sphere, plane) = (robust_insphere(p), robust_orient([p[0], p[1], p[2], p[3]]));
+        let exact_sphere = insphere_exact(&p[0], &p[1], &p[2], &p[3], &p[4]);
+        let exact_plane = orient3d_exact(&p[0], &p[1], &p[2], &p[3]);
+        if decided {
+            prop_assert!(exact_sphere.is_some() && exact_plane.is_some());
+        }
+        if let Some(s) = exact_sphere {
+            prop_assert_eq!(s, sphere);
+        }
+        if let Some(s) = exact_plane {
+            prop_assert_eq!(s, plane);
+        }
+        prop_assert_eq!(insphere(&p[0], &p[1], &p[2], &p[3], &p[4]), sphere);
+        prop_assert_eq!(orient3d(&p[0], &p[1], &p[2], &p[3]), plane);
+        Ok(())
+    }
+
     proptest! {
         #[test]
         fn lattice_signs_are_robusts(
@@ -383,16 +399,7 @@ mod tests {
             spacing in 0.05f32..4.0,
             cells in prop::array::uniform5(prop::array::uniform3(0u8..4)),
         ) {
-            let p = lattice(origin, spacing, cells);
-            let (sphere, plane) = (robust_insphere(p), robust_orient([p[0], p[1], p[2], p[3]]));
-            if let Some(s) = insphere_exact(&p[0], &p[1], &p[2], &p[3], &p[4]) {
-                prop_assert_eq!(s, sphere);
-            }
-            if let Some(s) = orient3d_exact(&p[0], &p[1], &p[2], &p[3]) {
-                prop_assert_eq!(s, plane);
-            }
-            prop_assert_eq!(insphere(&p[0], &p[1], &p[2], &p[3], &p[4]), sphere);
-            prop_assert_eq!(orient3d(&p[0], &p[1], &p[2], &p[3]), plane);
+            agrees_with_robust(lattice(origin, spacing, cells), false)?;
         }
 
         #[test]
@@ -410,27 +417,14 @@ mod tests {
                     q[a] = f32::from_bits(bits) as f64;
                 }
             }
-            let (sphere, plane) = (robust_insphere(p), robust_orient([p[0], p[1], p[2], p[3]]));
-            prop_assert_eq!(insphere_exact(&p[0], &p[1], &p[2], &p[3], &p[4]), Some(sphere));
-            prop_assert_eq!(orient3d_exact(&p[0], &p[1], &p[2], &p[3]), Some(plane));
-            prop_assert_eq!(insphere(&p[0], &p[1], &p[2], &p[3], &p[4]), sphere);
-            prop_assert_eq!(orient3d(&p[0], &p[1], &p[2], &p[3]), plane);
+            agrees_with_robust(p, true)?;
         }
 
         #[test]
         fn random_f32_points_agree(
             p in prop::array::uniform5(prop::array::uniform3(-1e3f32..1e3)),
         ) {
-            let p = p.map(|q| q.map(f64::from));
-            let (sphere, plane) = (robust_insphere(p), robust_orient([p[0], p[1], p[2], p[3]]));
-            if let Some(s) = insphere_exact(&p[0], &p[1], &p[2], &p[3], &p[4]) {
-                prop_assert_eq!(s, sphere);
-            }
-            if let Some(s) = orient3d_exact(&p[0], &p[1], &p[2], &p[3]) {
-                prop_assert_eq!(s, plane);
-            }
-            prop_assert_eq!(insphere(&p[0], &p[1], &p[2], &p[3], &p[4]), sphere);
-            prop_assert_eq!(orient3d(&p[0], &p[1], &p[2], &p[3]), plane);
+            agrees_with_robust(p.map(|q| q.map(f64::from)), false)?;
         }
 
         #[test]
