@@ -24,6 +24,7 @@ use crate::eval::EpCost;
 use crate::sh::Sh9Rgb;
 use crate::tetra::{Kind, Tetrahedralization};
 use glam::DVec3;
+use std::borrow::Cow;
 
 /// Pools larger than this are polished with lazy updates ([`Updates::Lazy`]), smaller ones
 /// eagerly with exact links ([`Updates::EagerExact`]), which there costs little (a pool of
@@ -68,8 +69,8 @@ pub fn polish(
 /// [`polish`] with its decimation's estimates kept up to date as `updates` says
 /// ([`Updates::Eager`] without rebuilds is the polish as it was before lazy updates and exact
 /// links, kept for comparison).
-pub fn polish_with(
-    input: &PlacementInput,
+pub fn polish_with<'a>(
+    input: &PlacementInput<'a>,
     pool: &[u32],
     keep: usize,
     updates: Updates,
@@ -95,17 +96,26 @@ pub fn polish_with(
         Some(leak) => wall_points(input.positions, input.spacing, leak),
         None => Vec::new(),
     };
-    let eps: Vec<DVec3> = input
-        .positions
-        .iter()
-        .copied()
-        .chain(beside.iter().map(|(q, _)| *q))
-        .collect();
-    let with_beside = |sh: &[Sh9Rgb]| -> Vec<Sh9Rgb> {
-        sh.iter()
+    // Borrowed where there are none: copying every candidate's position and SH (132 bytes a
+    // candidate) raised a 130k-candidate tile task's peak memory by 16 MB (docs/tiles.md).
+    let eps: Cow<[DVec3]> = match beside.is_empty() {
+        true => Cow::Borrowed(input.positions),
+        false => input
+            .positions
+            .iter()
             .copied()
-            .chain(beside.iter().map(|(_, i)| sh[*i as usize]))
-            .collect()
+            .chain(beside.iter().map(|(q, _)| *q))
+            .collect(),
+    };
+    let with_beside = |sh: &'a [Sh9Rgb]| -> Cow<'a, [Sh9Rgb]> {
+        match beside.is_empty() {
+            true => Cow::Borrowed(sh),
+            false => sh
+                .iter()
+                .copied()
+                .chain(beside.iter().map(|(_, i)| sh[*i as usize]))
+                .collect(),
+        }
     };
     let reference = with_beside(input.sh);
     // Each further scenario: its SH on the pool, its own SH at every EP the reference.
@@ -114,7 +124,8 @@ pub fn polish_with(
         .iter()
         .map(|l| pool.iter().map(|i| l.sh[*i as usize]).collect())
         .collect();
-    let references: Vec<Vec<Sh9Rgb>> = input.scenarios.iter().map(|l| with_beside(l.sh)).collect();
+    let references: Vec<Cow<[Sh9Rgb]>> =
+        input.scenarios.iter().map(|l| with_beside(l.sh)).collect();
     let scenarios: Vec<Lighting> = input
         .scenarios
         .iter()
