@@ -743,3 +743,63 @@ fn surface_candidates_bake_the_same_bits_on_any_thread_count() {
         (0..a.surface.len()).map(|j| a.surface_stream(j)).collect();
     assert_eq!(streams.len(), a.surface.len(), "one stream each");
 }
+
+/// Every candidate as the polish's pool (`lpnn_score::PolishPool::All`): the polish decimates
+/// all of them, as greedy decimation with the candidates as EPs does, which the scores'
+/// pool, chosen by a model that never saw candidates beside walls, keeps too few of. With
+/// candidates before every wall, at a quarter of them, it reads less light through the thin
+/// walls than the scored pool, at the same EPs, and records its pool.
+#[test]
+fn the_polish_on_every_candidate_reads_less_light_through_thin_walls() {
+    use lpnn_core::placement::{Placement, PlacementError, PlacementInput, Target, finish};
+    use lpnn_score::{Lpnn, PolishPool};
+    /// The polish called on every candidate directly.
+    struct PolishEvery;
+    impl lpnn_core::placement::PlacementMethod for PolishEvery {
+        fn name(&self) -> &str {
+            "polish-every"
+        }
+        fn place(&self, input: &PlacementInput, t: Target) -> Result<Placement, PlacementError> {
+            let Target::Count(k) = t else {
+                unreachable!("a count")
+            };
+            let all: Vec<u32> = (0..input.positions.len() as u32).collect();
+            let p = lpnn_core::placement::polish::polish(input, &all, k)?.expect("polished");
+            Ok(finish(p.kept, |_| 0.0, std::time::Instant::now()))
+        }
+    }
+    let (level, _, beside, _) = thin_walls_with_and_without_surface();
+    let tracer = level.tracer();
+    let target = JobTarget::Budget(beside.positions.len() / 4);
+    let scored = Lpnn::builtin(lpnn_core::select::SelectRule::Spread, 2).unwrap();
+    let every = Lpnn::builtin(lpnn_core::select::SelectRule::Spread, 2)
+        .unwrap()
+        .with_pool(PolishPool::All);
+    let place = |m: &dyn lpnn_core::placement::PlacementMethod| {
+        lpnn_bake::job::place(&tracer, &beside, m, target, Default::default(), 0).unwrap()
+    };
+    let (a, b, c) = (place(&scored), place(&every), place(&PolishEvery));
+    assert_eq!(
+        b.placement.kept, c.placement.kept,
+        "the pool is every candidate"
+    );
+    let details = |o: &lpnn_bake::job::BakeOutput| o.placement.details.clone().unwrap();
+    assert_eq!(details(&a)["pool"], "scores");
+    assert_eq!(details(&b)["pool"], "all");
+    let report = |o: &lpnn_bake::job::BakeOutput| o.report.unwrap();
+    let (ra, rb) = (report(&a), report(&b));
+    let hidden = |r: &lpnn_core::eval::Report| r.leaks.as_ref().unwrap().mean_share;
+    eprintln!(
+        "scored: {}% hidden {}; every: {}% hidden {}",
+        ra.layout.display_percent,
+        hidden(&ra),
+        rb.layout.display_percent,
+        hidden(&rb)
+    );
+    assert!(
+        hidden(&rb) < 0.8 * hidden(&ra),
+        "hidden weight {} on every candidate, {} on the scores' pool",
+        hidden(&rb),
+        hidden(&ra)
+    );
+}

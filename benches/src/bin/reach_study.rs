@@ -9,7 +9,8 @@
 //!
 //! `reach_study [--quick] [--write DIR] [--leak-weight W] [--only LEVEL] [--floor]
 //! [--ref-samples N] [--eps N] [--samples N] [--final-samples N] [--equal-candidates]
-//! [--surface floors|all] [--shares 4,12] [--no-twins] [--lattice-twins] [--fine-spacing S]`:
+//! [--surface floors|all] [--shares 4,12] [--no-twins] [--lattice-twins] [--fine-spacing S]
+//! [--polish-pool scores|all]`:
 //! `--quick`
 //! takes small levels (a smoke run), `--write` leaves the generated GLBs and pictures in DIR,
 //! `--leak-weight` prices leaks at W (default 1), `--only` runs the levels whose name starts so,
@@ -26,7 +27,8 @@
 //! surface candidates that face each other across a wall (`lpnn_bake::job::BakeJob::twins`),
 //! `--lattice-twins` makes lattice neighbours across a wall twins too
 //! (`BakeJob::lattice_twins`), `--fine-spacing S` bakes the finer lattice at S metres on every level instead (whatever
-//! its count).
+//! its count), `--polish-pool all` has lpnn's polish decimate every candidate
+//! (`lpnn_score::PolishPool`).
 //! The methods are driven by the
 //! bake's own training EPs (256, references of 1024 directions) whatever the measuring ones
 //! are. The last column is the share of a layout's probes among the reach's candidates.
@@ -175,7 +177,12 @@ fn main() {
     let dir: &Path = keep.as_deref().unwrap_or(tmp.path());
     std::fs::create_dir_all(dir).unwrap();
     let progress = Progress::quiet();
-    let lpnn = lpnn_score::Lpnn::builtin(Default::default(), 2).unwrap();
+    let pool: lpnn_score::PolishPool = value("--polish-pool").map_or(Default::default(), |v| {
+        v.parse().unwrap_or_else(|e| panic!("--polish-pool: {e}"))
+    });
+    let lpnn = lpnn_score::Lpnn::builtin(Default::default(), 2)
+        .unwrap()
+        .with_pool(pool);
     let greedy = lpnn_core::placement::greedy::Greedy;
     let methods: [(&str, &dyn PlacementMethod); 2] = [("lpnn+polish", &lpnn), ("greedy", &greedy)];
     let refs: Vec<&dyn PlacementMethod> = methods.iter().map(|m| m.1).collect();

@@ -61,6 +61,38 @@ pub struct Lpnn {
     pub polish_updates: Option<Updates>,
     /// How the scores of several lighting scenarios fold into one per candidate.
     pub scenario_scores: ScenarioScores,
+    /// Which candidates the polish decimates.
+    pub pool: PolishPool,
+}
+
+/// Which candidates lpnn's polish decimates to the budget.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PolishPool {
+    /// A pool the scores choose, up to three times the budget
+    /// ([`lpnn_core::placement::polish::pool_size`]): the default.
+    #[default]
+    Scores,
+    /// Every candidate: the scores then choose nothing, and the polish is greedy decimation
+    /// with the candidates as evaluation points, at the cost of decimating all of them.
+    /// Measured between thin walls with candidates before every wall
+    /// (`--surface-candidates all`, `docs/reach.md`): at a quarter of the candidates the
+    /// layouts read 63 to 66% less light through walls than the default's on the lattice
+    /// alone, at the same or a lower display error; the scored pool leaves out the candidates
+    /// beside the walls that keep the light apart. On the lattice alone it measured 0.95 to
+    /// 1.09x the scored pool's display error.
+    All,
+}
+
+impl std::str::FromStr for PolishPool {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "scores" => Ok(PolishPool::Scores),
+            "all" => Ok(PolishPool::All),
+            _ => Err(format!("unknown polish pool {s:?}: scores or all")),
+        }
+    }
 }
 
 /// How a candidate's scores under several lighting scenarios (each scenario's features
@@ -90,12 +122,18 @@ impl Lpnn {
             polish: true,
             polish_updates: None,
             scenario_scores: ScenarioScores::default(),
+            pool: PolishPool::default(),
         }
     }
 
     /// The same method with the polish on or off.
     pub fn with_polish(self, polish: bool) -> Lpnn {
         Lpnn { polish, ..self }
+    }
+
+    /// The same method with the polish decimating `pool`.
+    pub fn with_pool(self, pool: PolishPool) -> Lpnn {
+        Lpnn { pool, ..self }
     }
 
     /// The built-in model on `threads` threads, polished as [`Lpnn::new`] is.
@@ -119,9 +157,9 @@ impl Lpnn {
         if self.polish {
             let n = input.positions.len();
             let size = pool_size(count, n);
-            let pool = match self.scenario_scores == ScenarioScores::Pools && per_scenario.len() > 1
-            {
-                true => {
+            let pool = match (self.pool, self.scenario_scores) {
+                (PolishPool::All, _) => (0..n as u32).collect(),
+                (PolishPool::Scores, ScenarioScores::Pools) if per_scenario.len() > 1 => {
                     let mut pool: Vec<u32> = per_scenario
                         .iter()
                         .flat_map(|s| select(self.rule, s, input.positions, size))
@@ -130,7 +168,7 @@ impl Lpnn {
                     pool.dedup();
                     pool
                 }
-                false => select(self.rule, scores, input.positions, size),
+                (PolishPool::Scores, _) => select(self.rule, scores, input.positions, size),
             };
             let kept = match self.polish_updates {
                 None => polish(input, &pool, count)?,
@@ -326,10 +364,13 @@ impl PlacementMethod for Lpnn {
                 "max_error_search": search,
                 "inference_s": inference_s,
         }));
-        if !input.scenarios.is_empty()
-            && let Some(d) = out.details.as_mut()
-        {
-            d["scenario_scores"] = serde_json::json!(self.scenario_scores);
+        if let Some(d) = out.details.as_mut() {
+            if self.polish {
+                d["pool"] = serde_json::json!(self.pool);
+            }
+            if !input.scenarios.is_empty() {
+                d["scenario_scores"] = serde_json::json!(self.scenario_scores);
+            }
         }
         Ok(out)
     }
@@ -358,6 +399,12 @@ pub struct MethodOptions {
     /// selection alone.
     #[cfg_attr(feature = "clap", arg(long))]
     pub no_polish: bool,
+    /// lpnn only: which candidates the polish decimates: scores (a pool the scores choose, up
+    /// to three times the budget) or all (every candidate: greedy decimation with the
+    /// candidates as evaluation points; with --surface-candidates all, between thin walls, it
+    /// reads far less light through them).
+    #[cfg_attr(feature = "clap", arg(long, default_value = "scores"))]
+    pub polish_pool: PolishPool,
 }
 
 impl Default for MethodOptions {
@@ -367,6 +414,7 @@ impl Default for MethodOptions {
             model: None,
             select: SelectRule::Spread,
             no_polish: false,
+            polish_pool: PolishPool::Scores,
         }
     }
 }
@@ -376,9 +424,13 @@ impl MethodOptions {
     /// neither is refused rather than ignored).
     pub fn spec(&self) -> Result<MethodSpec, MethodError> {
         let spec = MethodSpec::parse(&self.method, self.model.clone(), self.select)?;
-        match self.no_polish {
-            true => spec.with_polish(false),
-            false => Ok(spec),
+        let spec = match self.no_polish {
+            true => spec.with_polish(false)?,
+            false => spec,
+        };
+        match self.polish_pool {
+            PolishPool::Scores => Ok(spec),
+            pool => spec.with_pool(pool),
         }
     }
 }
@@ -407,13 +459,25 @@ pub struct MethodSetOptions {
     /// Leave out the polished lpnn rows (`lpnn+polish`, what `lpnn bake` places by default).
     #[cfg_attr(feature = "clap", arg(long))]
     pub no_polish: bool,
+    /// Which candidates the polished lpnn rows decimate: scores or all (as `bake`'s).
+    #[cfg_attr(feature = "clap", arg(long, default_value = "scores"))]
+    pub polish_pool: PolishPool,
 }
 
 impl MethodSetOptions {
     /// The methods, built (models loaded on `threads` onnxruntime threads).
     pub fn build(&self, threads: usize) -> Result<Vec<Box<dyn PlacementMethod>>, MethodSetError> {
         let (model, polish) = (self.model.clone(), !self.no_polish);
-        let specs = MethodSpec::compare_set(&self.methods, model, self.select, polish)?;
+        if !polish && self.polish_pool != PolishPool::Scores {
+            return Err(MethodError::PoolWithoutPolish.into());
+        }
+        let specs = MethodSpec::compare_set(&self.methods, model, self.select, polish)?
+            .into_iter()
+            .map(|s| match s {
+                MethodSpec::Lpnn { polish: true, .. } => s.with_pool(self.polish_pool),
+                s => Ok(s),
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         if specs.is_empty() {
             return Err(MethodSetError::Empty);
         }
@@ -444,12 +508,14 @@ pub enum MethodSpec {
     Random,
     Geometric,
     Greedy,
-    /// The scorer: a model file (the built-in one when `None`), the selection rule, and
-    /// whether the selection is polished ([`Lpnn::polish`]).
+    /// The scorer: a model file (the built-in one when `None`), the selection rule, whether
+    /// the selection is polished ([`Lpnn::polish`]) and what the polish decimates
+    /// ([`Lpnn::pool`]).
     Lpnn {
         model: Option<PathBuf>,
         rule: SelectRule,
         polish: bool,
+        pool: PolishPool,
     },
 }
 
@@ -469,6 +535,10 @@ pub enum MethodError {
     },
     #[error("the polish is lpnn's; {method} has none to leave out")]
     Polish { method: &'static str },
+    #[error("the polish pool is lpnn's polish's; {method} has no polish")]
+    Pool { method: &'static str },
+    #[error("a polish pool is for the polish, which --no-polish leaves out")]
+    PoolWithoutPolish,
 }
 
 impl MethodSpec {
@@ -492,6 +562,7 @@ impl MethodSpec {
                     model,
                     rule,
                     polish: true,
+                    pool: PolishPool::Scores,
                 });
             }
             _ => {
@@ -523,15 +594,25 @@ impl MethodSpec {
 
     /// The same spec with lpnn's polish on or off; another method has no polish, and asking
     /// for it there is refused rather than ignored.
-    pub fn with_polish(self, polish: bool) -> Result<MethodSpec, MethodError> {
-        match self {
-            MethodSpec::Lpnn { model, rule, .. } => Ok(MethodSpec::Lpnn {
-                model,
-                rule,
-                polish,
-            }),
-            s => Err(MethodError::Polish { method: s.name() }),
+    pub fn with_polish(mut self, polish: bool) -> Result<MethodSpec, MethodError> {
+        match &mut self {
+            MethodSpec::Lpnn { polish: p, .. } => *p = polish,
+            s => return Err(MethodError::Polish { method: s.name() }),
         }
+        Ok(self)
+    }
+
+    /// The same spec with lpnn's polish decimating `pool`; refused for another method, and
+    /// for `pool` all where the polish is left out.
+    pub fn with_pool(mut self, pool: PolishPool) -> Result<MethodSpec, MethodError> {
+        match &mut self {
+            MethodSpec::Lpnn { polish: false, .. } if pool != PolishPool::Scores => {
+                return Err(MethodError::PoolWithoutPolish);
+            }
+            MethodSpec::Lpnn { pool: p, .. } => *p = pool,
+            s => return Err(MethodError::Pool { method: s.name() }),
+        }
+        Ok(self)
     }
 
     /// The methods of a comparison: each of `names` (lpnn twice, its scores and selection alone
@@ -572,15 +653,17 @@ impl MethodSpec {
             MethodSpec::Geometric => Box::new(Geometric),
             MethodSpec::Greedy => Box::new(Greedy),
             MethodSpec::Lpnn {
-                model: None,
+                model,
                 rule,
                 polish,
-            } => Box::new(Lpnn::builtin(*rule, threads)?.with_polish(*polish)),
-            MethodSpec::Lpnn {
-                model: Some(p),
-                rule,
-                polish,
-            } => Box::new(Lpnn::new(Model::from_file(p, threads)?, *rule).with_polish(*polish)),
+                pool,
+            } => {
+                let lpnn = match model {
+                    None => Lpnn::builtin(*rule, threads)?,
+                    Some(p) => Lpnn::new(Model::from_file(p, threads)?, *rule),
+                };
+                Box::new(lpnn.with_polish(*polish).with_pool(*pool))
+            }
         })
     }
 }

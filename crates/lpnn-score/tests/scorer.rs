@@ -1,4 +1,5 @@
-//! The scorer against the trainer's onnxruntime, its determinism, and the models it refuses.
+//! The scorer against the trainer's onnxruntime, its determinism, the models it refuses, and
+//! the options that name its method.
 
 use lpnn_core::features::FeatureVector;
 use lpnn_core::placement::PlacementMethod;
@@ -232,4 +233,58 @@ fn the_library_places_with_what_lpnn_bake_places_with() {
     assert_eq!(lib.name(), cli.name());
     assert_eq!(lib.name(), "lpnn+polish");
     assert_eq!(lib.with_polish(false).name(), "lpnn");
+}
+
+#[test]
+fn a_polish_pool_is_for_lpnns_polish_only() {
+    use lpnn_score::{MethodError, MethodOptions, MethodSpec, PolishPool};
+    let opts = |method: &str, no_polish: bool, pool: PolishPool| MethodOptions {
+        method: method.into(),
+        no_polish,
+        polish_pool: pool,
+        ..Default::default()
+    };
+    assert!(matches!(
+        opts("lpnn", false, PolishPool::All).spec(),
+        Ok(MethodSpec::Lpnn {
+            polish: true,
+            pool: PolishPool::All,
+            ..
+        })
+    ));
+    assert_eq!(
+        opts("greedy", false, PolishPool::All).spec(),
+        Err(MethodError::Pool { method: "greedy" })
+    );
+    assert_eq!(
+        opts("lpnn", true, PolishPool::All).spec(),
+        Err(MethodError::PoolWithoutPolish)
+    );
+    // The default pool goes with every method, polished or not.
+    assert!(opts("greedy", false, PolishPool::Scores).spec().is_ok());
+    assert!(opts("lpnn", true, PolishPool::Scores).spec().is_ok());
+    // The same for a comparison's lpnn rows.
+    let set = |no_polish: bool| lpnn_score::MethodSetOptions {
+        methods: vec!["greedy".into(), "lpnn".into()],
+        model: None,
+        select: SelectRule::Spread,
+        no_polish,
+        polish_pool: PolishPool::All,
+    };
+    assert!(matches!(
+        set(true).build(1),
+        Err(lpnn_score::MethodSetError::Method(
+            MethodError::PoolWithoutPolish
+        ))
+    ));
+    let names: Vec<String> = set(false)
+        .build(1)
+        .unwrap()
+        .iter()
+        .map(|m| m.name().to_string())
+        .collect();
+    assert_eq!(names, ["greedy", "lpnn", "lpnn+polish"]);
+    assert_eq!("all".parse(), Ok(PolishPool::All));
+    assert_eq!("scores".parse(), Ok(PolishPool::Scores));
+    assert!("every".parse::<PolishPool>().is_err());
 }

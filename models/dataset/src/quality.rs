@@ -236,16 +236,19 @@ pub fn run(a: QualityArgs) -> Result<()> {
             model: a.model.clone(),
             rule: SelectRule::Spread,
             polish: true,
+            pool: Default::default(),
         },
         MethodSpec::Lpnn {
             model: a.model.clone(),
             rule: SelectRule::Spread,
             polish: false,
+            pool: Default::default(),
         },
         MethodSpec::Lpnn {
             model: a.model.clone(),
             rule: SelectRule::Top,
             polish: false,
+            pool: Default::default(),
         },
     ]) {
         methods.push((label, spec.build(threads)?));

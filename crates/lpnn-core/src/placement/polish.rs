@@ -16,7 +16,9 @@
 //! the budget ([`pool_size`]): 1.3 times at R_t 0.5, 1.9 times at 0.75, 3 times at 0.9. Measured
 //! on the validation levels (models/README.md): larger pools help where few are kept, and at R_t
 //! 0.5 a pool of 1.6 times did worse than 1.3 times, the candidates-as-EPs objective choosing
-//! worse than the scores there.
+//! worse than the scores there. With candidates before every wall the scored pool is the limit
+//! instead: there every candidate as the pool (lpnn's `--polish-pool all`) kept the pairs
+//! before thin walls that keep the rooms' light apart (`docs/reach.md`).
 
 use super::greedy::{Updates, decimate};
 use super::{Leak, Lighting, NO_TWIN, PlacementError, PlacementInput, Ranking, Target};
