@@ -745,10 +745,10 @@ fn surface_candidates_bake_the_same_bits_on_any_thread_count() {
 }
 
 /// Every candidate as the polish's pool (`lpnn_score::PolishPool::All`): the polish decimates
-/// all of them, as greedy decimation with the candidates as EPs does, which the scores'
-/// pool, chosen by a model that never saw candidates beside walls, keeps too few of. With
-/// candidates before every wall, at a quarter of them, it reads less light through the thin
-/// walls than the scored pool, at the same EPs, and records its pool.
+/// all of them (greedy decimation with the candidates as EPs), where the scores' pool, chosen
+/// by a model that never saw candidates beside walls, holds too few of those. With candidates
+/// before every wall, at a quarter of them, it reads less light through the thin walls than
+/// the scored pool at the same EPs, and the layout records its pool.
 #[test]
 fn the_polish_on_every_candidate_reads_less_light_through_thin_walls() {
     use lpnn_core::placement::{Placement, PlacementError, PlacementInput, Target, finish};
