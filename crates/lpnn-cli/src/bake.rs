@@ -1,6 +1,6 @@
 //! `lpnn bake`: the main job, through the library's [`lpnn_bake::Bake`].
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use lpnn_bake::io::{LayoutFiles, LayoutFilesError};
 use lpnn_bake::job::options::BakeOptions;
 use lpnn_core::progress::Progress;
@@ -25,12 +25,10 @@ pub struct BakeArgs {
 
 pub fn run(a: BakeArgs, progress: Progress) -> Result<()> {
     // The method (and its model) before anything is baked: a bad model fails in a second.
-    let flag = if a.method.no_polish {
-        "--no-polish"
-    } else {
-        "--model"
-    };
-    let spec = a.method.spec().context(flag)?;
+    let spec = a.method.spec().map_err(|e| {
+        let flag = e.flag();
+        anyhow::Error::new(e).context(flag)
+    })?;
     let method = spec.build(rayon::current_num_threads())?;
     let source = a.options.scene.source()?;
     let inputs: Vec<PathBuf> = source

@@ -601,6 +601,21 @@ fn scorer_errors_are_clear_and_touch_no_output() {
             None,
             "--no-polish: the polish is lpnn's; uniform has none to leave out",
         ),
+        (
+            vec!["--method", "greedy", "--polish-pool", "all"],
+            None,
+            "--polish-pool: the polish pool is lpnn's polish's; greedy has no polish",
+        ),
+        (
+            vec!["--no-polish", "--polish-pool", "all"],
+            None,
+            "--polish-pool: a polish pool is for the polish, which --no-polish leaves out",
+        ),
+        (
+            vec!["--polish-pool", "every"],
+            None,
+            "unknown polish pool \"every\": scores or all",
+        ),
     ] {
         let r = bake(&extra, env);
         let err = String::from_utf8_lossy(&r.stderr);

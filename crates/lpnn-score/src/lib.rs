@@ -541,6 +541,18 @@ pub enum MethodError {
     PoolWithoutPolish,
 }
 
+impl MethodError {
+    /// The command-line option ([`MethodOptions`]) that asked for what is refused.
+    pub fn flag(&self) -> &'static str {
+        match self {
+            MethodError::Unknown { .. } => "--method",
+            MethodError::Model { .. } => "--model",
+            MethodError::Polish { .. } => "--no-polish",
+            MethodError::Pool { .. } | MethodError::PoolWithoutPolish => "--polish-pool",
+        }
+    }
+}
+
 impl MethodSpec {
     /// The method `name`; `model` and `rule` go to `lpnn` (a model given to another method is
     /// refused rather than ignored).
