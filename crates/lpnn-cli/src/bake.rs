@@ -25,10 +25,7 @@ pub struct BakeArgs {
 
 pub fn run(a: BakeArgs, progress: Progress) -> Result<()> {
     // The method (and its model) before anything is baked: a bad model fails in a second.
-    let spec = a.method.spec().map_err(|e| {
-        let flag = e.flag();
-        anyhow::Error::new(e).context(flag)
-    })?;
+    let spec = crate::method_spec(&a.method)?;
     let method = spec.build(rayon::current_num_threads())?;
     let source = a.options.scene.source()?;
     let inputs: Vec<PathBuf> = source

@@ -78,6 +78,14 @@ fn unlit_hint<E: Into<anyhow::Error>>(scene: &std::path::Path) -> impl Fn(E) -> 
     }
 }
 
+/// The method the options name, a refusal reported under the option that asked for it.
+fn method_spec(m: &lpnn_score::MethodOptions) -> Result<lpnn_score::MethodSpec> {
+    m.spec().map_err(|e| {
+        let flag = e.flag();
+        anyhow::Error::new(e).context(flag)
+    })
+}
+
 /// The error and those of its causes that add something (library errors that quote their
 /// cause would have it printed twice under "Caused by").
 fn render(e: &anyhow::Error) -> String {

@@ -109,10 +109,7 @@ pub fn run(c: TilesCommand, progress: Progress) -> Result<()> {
 }
 
 fn plan(a: PlanArgs, progress: Progress) -> Result<()> {
-    let spec = a.method.spec().map_err(|e| {
-        let flag = e.flag();
-        anyhow::Error::new(e).context(flag)
-    })?;
+    let spec = crate::method_spec(&a.method)?;
     // Built once here, so that a bad model fails at the plan rather than in every task.
     spec.build(rayon::current_num_threads())?;
     let source = a.options.scene.source()?;
