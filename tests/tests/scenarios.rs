@@ -100,36 +100,55 @@ fn two_equal_scenarios_place_exactly_as_one() {
     }
 }
 
-/// Candidates beside surfaces are refused under lighting scenarios, before any bake: the
-/// polish's choice among them depends on the order of its pool where costs tie, and two
-/// equal scenarios (whose pool is the union of two) then placed differently from one.
+/// Both properties on more levels, on the lattice and with candidates beside floors, for
+/// greedy and lpnn: two equal scenarios place exactly as one, and the scenarios' order moves
+/// no probe. The polish depends on its pool's order, so lpnn joins the scenarios' pools by
+/// rank (`lpnn_score`'s `joined_pools`). Joined in index order, as before, equal scenarios
+/// placed differently from one here (first at seed 28 with the floors' candidates, which were
+/// refused under scenarios for it).
 #[test]
-fn surface_candidates_are_refused_under_scenarios() {
+fn equal_scenarios_and_their_order_place_alike_on_more_levels() {
     let dir = tempfile::tempdir().unwrap();
-    let (dn, scene, same) = two_equal_scenarios(dir.path());
-    let e = small(&scene, dn.level.sky, Some(&same))
-        .surface_candidates(lpnn_core::candidates::SurfaceFaces::Floors)
-        .method(lpnn())
-        .run()
-        .err()
-        .expect("refused");
-    let mut chain = e.to_string();
-    let mut source = std::error::Error::source(&e);
-    while let Some(s) = source {
-        chain += &format!(": {s}");
-        source = s.source();
+    for seed in [3, 28, 42] {
+        let dn = day_night(seed);
+        let scene = write(dir.path(), "level.glb", &dn.level.gltf);
+        let same = write_json(
+            dir.path(),
+            "same.json",
+            &json!({"scenarios": [{"name": "a"}, {"name": "b"}]}),
+        );
+        let fwd = write_json(dir.path(), "fwd.json", &dn.scenarios);
+        let mut rev = dn.scenarios.clone();
+        rev["scenarios"].as_array_mut().unwrap().reverse();
+        let rev = write_json(dir.path(), "rev.json", &rev);
+        for surface in [false, true] {
+            for (name, method) in methods() {
+                let run = |file: Option<&Path>| {
+                    let b = small(&scene, dn.level.sky, file).method(method());
+                    let b = match surface {
+                        true => b.surface_candidates(lpnn_core::candidates::SurfaceFaces::Floors),
+                        false => b,
+                    };
+                    b.run().unwrap().output.layout
+                };
+                let at = format!("{name}, seed {seed}, surface {surface}");
+                let (one, two) = (run(None), run(Some(&same)));
+                assert_eq!(
+                    positions(&one),
+                    positions(&two),
+                    "{at}: equal scenarios as one"
+                );
+                assert!(one.probes == two.probes, "{at}: the same SH and scores");
+                assert_eq!(
+                    one.provenance.surface.is_some_and(|s| s.candidates > 0),
+                    surface,
+                    "{at}"
+                );
+                let (a, b) = (run(Some(&fwd)), run(Some(&rev)));
+                assert_eq!(positions(&a), positions(&b), "{at}: the scenarios' order");
+            }
+        }
     }
-    assert!(
-        chain.contains("not placed under lighting scenarios"),
-        "{chain}"
-    );
-    // Without scenarios the same bake runs.
-    let one = small(&scene, dn.level.sky, None)
-        .surface_candidates(lpnn_core::candidates::SurfaceFaces::Floors)
-        .method(lpnn())
-        .run()
-        .unwrap();
-    assert!(one.output.layout.provenance.surface.unwrap().candidates > 0);
 }
 
 /// The final bake bakes every scenario again at the same probes: each scenario's SH and report

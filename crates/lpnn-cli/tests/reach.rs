@@ -119,8 +119,8 @@ fn reach_is_recorded_and_bad_regions_are_refused_keeping_the_old_output() {
 }
 
 /// `--surface-candidates` through the binary: the layout counts them, some of its probes
-/// stand off the lattice, and `tiles plan`, `features` and a bake under scenarios refuse it
-/// before any work.
+/// stand off the lattice, a bake under scenarios places them, and `tiles plan` and
+/// `features` refuse them before any work.
 #[test]
 fn surface_candidates_are_counted_and_refused_by_tiles() {
     let dir = tempfile::tempdir().unwrap();
@@ -177,18 +177,23 @@ fn surface_candidates_are_counted_and_refused_by_tiles() {
         r#"{"scenarios": [{"name": "a"}, {"name": "b"}]}"#,
     )
     .unwrap();
-    let kept = std::fs::read(&out).unwrap();
-    refused(bake_with(
+    // Under scenarios they are placed, and each scenario has SH for every probe.
+    let both = dir.path().join("both.json");
+    assert_ok(&bake_with(
         &scene,
-        &out,
-        "random",
+        &both,
+        "greedy",
         &[
             "--surface-candidates",
+            "--rt",
+            "0.5",
             "--scenarios",
             scenarios.to_str().unwrap(),
         ],
     ));
-    assert_eq!(std::fs::read(&out).unwrap(), kept, "the old layout is kept");
+    let v = read_json(&both);
+    assert!(v["provenance"]["surface"]["candidates"].as_u64().unwrap() > 0);
+    assert_eq!(v["scenarios"].as_array().unwrap().len(), 2, "{v}");
     let features = dir.path().join("features.json");
     refused(run(&["features"], &features));
     assert!(!features.exists());

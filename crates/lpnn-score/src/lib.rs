@@ -160,13 +160,12 @@ impl Lpnn {
             let pool = match (self.pool, self.scenario_scores) {
                 (PolishPool::All, _) => (0..n as u32).collect(),
                 (PolishPool::Scores, ScenarioScores::Pools) if per_scenario.len() > 1 => {
-                    let mut pool: Vec<u32> = per_scenario
-                        .iter()
-                        .flat_map(|s| select(self.rule, s, input.positions, size))
-                        .collect();
-                    pool.sort_unstable();
-                    pool.dedup();
-                    pool
+                    joined_pools(
+                        per_scenario
+                            .iter()
+                            .map(|s| select(self.rule, s, input.positions, size)),
+                        n,
+                    )
                 }
                 (PolishPool::Scores, _) => select(self.rule, scores, input.positions, size),
             };
@@ -234,6 +233,31 @@ impl Lpnn {
         }
         Ok((hi, at_hi))
     }
+}
+
+/// The scenarios' pools (each candidate indices below `n`, in its selection's order) as one:
+/// every member once, by its best rank in any pool, ties by index.
+///
+/// Why this order: the polish depends on its pool's order (its tetrahedra's symbolic
+/// perturbation and its ties follow it), and #24 asks both that two equal scenarios place
+/// exactly as one and that the scenarios' order moves no probe. Ranks give both by
+/// construction: equal pools join into that pool in its own order, and the best rank does not
+/// depend on which scenario comes first. Index order (before 2026-12-25) kept the scenarios'
+/// order but not the first: two equal scenarios placed differently from one on three of six
+/// generated day/night levels, and on five of six with candidates beside floors (the first
+/// scenario's pool, then what each next one adds, had the opposite flaw).
+fn joined_pools(pools: impl Iterator<Item = Vec<u32>>, n: usize) -> Vec<u32> {
+    let mut best = vec![u32::MAX; n];
+    for pool in pools {
+        for (rank, i) in pool.iter().enumerate() {
+            best[*i as usize] = best[*i as usize].min(rank as u32);
+        }
+    }
+    let mut out: Vec<u32> = (0..n as u32)
+        .filter(|i| best[*i as usize] != u32::MAX)
+        .collect();
+    out.sort_unstable_by_key(|i| (best[*i as usize], *i));
+    out
 }
 
 /// The cost of the probes `kept` at the driving EPs of `input`, as [`lpnn_core::eval::EpCost::percent`] reports
@@ -677,5 +701,24 @@ impl MethodSpec {
                 Box::new(lpnn.with_polish(*polish).with_pool(*pool))
             }
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::joined_pools;
+
+    /// Equal pools join into that pool in its own order, whichever comes first; different
+    /// pools join the same way in either order, each member once, by its best rank.
+    #[test]
+    fn pools_join_by_best_rank() {
+        let a = vec![7, 2, 9, 4];
+        assert_eq!(joined_pools([a.clone(), a.clone()].into_iter(), 10), a);
+        assert_eq!(joined_pools([a.clone()].into_iter(), 10), a);
+        let b = vec![4, 8, 2, 1];
+        let ab = joined_pools([a.clone(), b.clone()].into_iter(), 10);
+        assert_eq!(ab, joined_pools([b, a].into_iter(), 10));
+        // Ranks 0: 7 and 4 (by index: 4, 7); 1: 2 and 8; 2: 9 (2 came at rank 1); 3: 1.
+        assert_eq!(ab, vec![4, 7, 2, 8, 9, 1]);
     }
 }

@@ -203,10 +203,6 @@ pub enum ChainError {
         "surface candidates (--surface-candidates) are not baked in tiles yet: bake the level whole, or leave them out"
     )]
     SurfaceInTiles,
-    #[error(
-        "surface candidates (--surface-candidates) are not placed under lighting scenarios yet ({0} given): two equal scenarios would not place as one"
-    )]
-    SurfaceWithScenarios(usize),
     #[error("the window {window} of the lattice is empty or reaches past its {dims} points")]
     Window { window: CellBox, dims: glam::UVec3 },
     #[error(
@@ -499,9 +495,6 @@ pub fn bake_scenarios(
     progress: &Progress,
 ) -> Result<CandidateSet, ChainError> {
     settings.check()?;
-    if settings.surface.is_some() && tracers.len() > 1 {
-        return Err(ChainError::SurfaceWithScenarios(tracers.len()));
-    }
     let tracer = tracers[0];
     let scene = tracer.scene;
     let lights: Vec<crate::scene::Light> = tracers

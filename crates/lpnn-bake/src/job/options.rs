@@ -30,7 +30,7 @@ pub enum OptionError {
     )]
     ScenariosUnsupported(&'static str),
     #[error(
-        "--surface-candidates: {0} takes the lattice's candidates only; candidates beside surfaces are for bake and compare of one lighting"
+        "--surface-candidates: {0} takes the lattice's candidates only; candidates beside surfaces are for bake and compare"
     )]
     SurfaceUnsupported(&'static str),
     #[error(
@@ -177,7 +177,7 @@ pub struct LatticeOptions {
     /// the default) or of every surface, walls too (`all`), that the lattice's candidates face
     /// within one spacing, so that probes can stand just above a floor or on each side of a
     /// slab. More candidates to bake (a fifth more in rooms with floors, about half with
-    /// walls); not with tiles.
+    /// walls); not with tiles or `features`.
     #[cfg_attr(
         feature = "clap",
         arg(long, num_args = 0..=1, default_missing_value = "floors", value_name = "floors|all")
@@ -200,7 +200,7 @@ impl Default for LatticeOptions {
 
 impl LatticeOptions {
     /// Refuses `--surface-candidates` for a command (`what`) that takes the lattice's
-    /// candidates only (`features`, and a bake under lighting scenarios).
+    /// candidates only (`features`).
     pub fn lattice_only(&self, what: &'static str) -> Result<(), OptionError> {
         match self.surface_candidates {
             Some(_) => Err(OptionError::SurfaceUnsupported(what)),
@@ -374,9 +374,6 @@ impl BakeOptions {
     /// cost, the seed and the leak weight. Its target is [`BakeJob::default`]'s: the caller's
     /// is [`TargetOptions::target`], else [`crate::job::default_target`] of its method.
     pub fn job(&self) -> Result<BakeJob, OptionError> {
-        if self.scene.scenarios.is_some() {
-            self.lattice.lattice_only("a bake under --scenarios")?;
-        }
         let chain = self.lattice.chain(&self.scene)?;
         crate::job::final_bake::check_final_samples(self.final_samples)?;
         Ok(BakeJob {
