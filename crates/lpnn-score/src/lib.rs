@@ -718,7 +718,7 @@ mod tests {
         let b = vec![4, 8, 2, 1];
         let ab = joined_pools([a.clone(), b.clone()].into_iter(), 10);
         assert_eq!(ab, joined_pools([b, a].into_iter(), 10));
-        // Ranks 0: 7 and 4 (by index: 4, 7); 1: 2 and 8; 2: 9 (2 came at rank 1); 3: 1.
+        // Best ranks: 0 for 4 and 7 (by index), 1 for 2 and 8, 2 for 9, 3 for 1.
         assert_eq!(ab, vec![4, 7, 2, 8, 9, 1]);
     }
 }
