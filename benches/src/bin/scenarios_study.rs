@@ -11,11 +11,13 @@
 //! per case for the time (`kind` `time`). `scripts/scenarios_study.sh` runs it for
 //! `docs/scenarios.md`.
 //!
-//! `scenarios_study [--quick] [--case NAME] [--time-only] [--eps N] [--ref-samples N]`:
+//! `scenarios_study [--quick] [--case NAME] [--time-only] [--eps N] [--ref-samples N]
+//! [--surface floors|all]`:
 //! `--quick` takes one small case (a smoke run), `--case` the cases whose name starts with NAME,
 //! `--time-only` the time rows alone, `--eps` and `--ref-samples` measure at N EPs (default
 //! 1024) with references of N directions (default the bake's, 1024), baked apart from those
-//! that drive the methods.
+//! that drive the methods, `--surface` adds the candidates beside those surfaces
+//! (`--surface-candidates`) to every bake.
 
 use lpnn_bake::backend::CpuBackend;
 use lpnn_bake::job::level::{Level, SceneSource, SkySource};
@@ -145,6 +147,10 @@ fn main() {
             .map(|i| args[i + 1].parse::<u32>().unwrap())
     };
     let (measure_eps, ref_samples) = (number("--eps"), number("--ref-samples"));
+    let surface: Option<lpnn_core::candidates::SurfaceFaces> = args
+        .iter()
+        .position(|a| a == "--surface")
+        .map(|i| args[i + 1].parse().expect("--surface floors|all"));
     let tmp = tempfile::tempdir().unwrap();
     let progress = Progress::quiet();
     let lpnn_max = Lpnn {
@@ -173,6 +179,7 @@ fn main() {
         let refs: Vec<&lpnn_bake::trace::Tracer> = tracers.iter().collect();
         let mut job = BakeJob::default();
         job.chain.density = case.density;
+        job.chain.surface = surface;
         job.eval.eps = 1024;
         let methods: Vec<&dyn PlacementMethod> = vec![&lpnn_pools, &greedy];
         let needs = needs_of(&methods, JobTarget::Rt(0.5));
