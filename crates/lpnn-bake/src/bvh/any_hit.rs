@@ -58,8 +58,19 @@ pub fn refs_len(stack_len: usize) -> usize {
     WAYS * (stack_len + STACK_SLACK)
 }
 
-/// Per 8-bit hit mask, the slots of its set bits in order, then zeros: the permutation that
-/// packs the hit children's references.
+/// Per 8-bit hit mask, the slots of its set bits from the highest down, then zeros: the
+/// permutation that packs the hit children's references, so that the stack's top, taken
+/// next, is the lowest hit slot.
+///
+/// Why that order: a node's slots hold its binary subtrees left first, and the binned SAH's
+/// left side is the lower one along its split axis (`binned_sah`). Taking the lowest slot
+/// first measured, against the highest first (in one process, batch by batch, one thread;
+/// the single rays, whose kernel did not change, 0.99 to 1.00x): `cornell_box.glb` 1.04 to
+/// 1.07x (incoherent rays) and 1.03 to 1.06x (probe rays), the 25k atrium 1.07 and 1.02x, the
+/// 100k one 1.09 to 1.10x and 1.05x, the 1M one 1.12 and 1.09x. Probably the levels' own shape: along Y the
+/// lower side is down, where floors and what stands on them are, so an any-hit ray meets a
+/// blocker sooner there. Choosing the order per ray by the direction's sign cost more than it
+/// could show (0.74 to 0.87x either way round). The answers do not depend on the order.
 #[repr(C, align(32))]
 struct PackTable([[u32; 8]; 256]);
 
@@ -67,13 +78,13 @@ static PACK: PackTable = {
     let mut t = [[0u32; 8]; 256];
     let mut mask = 0;
     while mask < 256 {
-        let (mut k, mut slot) = (0, 0);
-        while slot < 8 {
+        let (mut k, mut slot) = (0, 8);
+        while slot > 0 {
+            slot -= 1;
             if mask & (1 << slot) != 0 {
                 t[mask][k] = slot as u32;
                 k += 1;
             }
-            slot += 1;
         }
         mask += 1;
     }
@@ -81,7 +92,7 @@ static PACK: PackTable = {
 };
 
 /// Writes the references of the children of `node` that the ray enters before `t_max` from
-/// `to` on, in slot order, with one 8-wide store (what follows them is garbage above the
+/// `to` on, the highest slot first ([`PACK`]), with one 8-wide store (what follows them is garbage above the
 /// stack's top), and returns how many.
 ///
 /// # Safety
