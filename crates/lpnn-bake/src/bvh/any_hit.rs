@@ -67,10 +67,11 @@ pub fn refs_len(stack_len: usize) -> usize {
 /// first measured, against the highest first (in one process, batch by batch, one thread;
 /// the single rays, whose kernel did not change, 0.99 to 1.00x): `cornell_box.glb` 1.04 to
 /// 1.07x (incoherent rays) and 1.03 to 1.06x (probe rays), the 25k atrium 1.07 and 1.02x, the
-/// 100k one 1.09 to 1.10x and 1.05x, the 1M one 1.12 and 1.09x. Probably the levels' own shape: along Y the
-/// lower side is down, where floors and what stands on them are, so an any-hit ray meets a
-/// blocker sooner there. Choosing the order per ray by the direction's sign cost more than it
-/// could show (0.74 to 0.87x either way round). The answers do not depend on the order.
+/// 100k one 1.09 to 1.10x and 1.05x, the 1M one 1.12 and 1.09x. Probably the levels' own
+/// shape: along Y the lower side is down, where floors and what stands on them are, so an
+/// any-hit ray meets a blocker sooner there. Choosing the order per ray by the direction's
+/// sign cost more than it could show (0.74 to 0.87x either way round). The answers do not
+/// depend on the order.
 #[repr(C, align(32))]
 struct PackTable([[u32; 8]; 256]);
 
@@ -92,8 +93,8 @@ static PACK: PackTable = {
 };
 
 /// Writes the references of the children of `node` that the ray enters before `t_max` from
-/// `to` on, the highest slot first ([`PACK`]), with one 8-wide store (what follows them is garbage above the
-/// stack's top), and returns how many.
+/// `to` on, the highest slot first ([`PACK`]), with one 8-wide store (what follows them is
+/// garbage above the stack's top), and returns how many.
 ///
 /// # Safety
 /// The CPU must have AVX2 and FMA; `to` must have room for 8 references.
